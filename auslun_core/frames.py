@@ -1,0 +1,85 @@
+"""Frames and rotations: local level frame L (ENU), body B and camera C (forward-left-up).
+
+Conventions (see README "Frames"):
+
+* L is east-north-up with its origin at the take-off point and the water at z = 0.
+  Yaw is counter-clockwise from +x seen from above ("positive to the left").
+* B and C are forward-left-up.  The camera's x axis is the optical axis.
+* A positive rotation about +y (left) tilts the nose down, so pitch is positive **down**
+  for the UAV as well as for the pod, and yaw is positive **left**.
+* ``R_L_B`` maps body vectors into L (the paper's R_B^I); ``R_B_C`` maps camera vectors
+  into B (the paper's R_C^B).
+
+Radians everywhere in this module.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+Vec3 = NDArray[np.float64]
+Mat3 = NDArray[np.float64]
+
+
+def rot_x(angle_rad: float) -> Mat3:
+    """Rotation about +x by ``angle_rad`` (right-handed)."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(angle_rad: float) -> Mat3:
+    """Rotation about +y by ``angle_rad``; in FLU a positive angle tilts +x downward."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(angle_rad: float) -> Mat3:
+    """Rotation about +z by ``angle_rad`` (counter-clockwise seen from above)."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def R_L_B(roll_rad: float, pitch_down_rad: float, yaw_left_rad: float) -> Mat3:
+    """Body (FLU) to local (ENU) rotation from UAV attitude, Z-Y-X order.
+
+    ``R_L_B = Rz(yaw) @ Ry(pitch) @ Rx(roll)``; pitch positive nose-down (positive rotation
+    about body +y in FLU), yaw counter-clockwise from east.
+    """
+    return rot_z(yaw_left_rad) @ rot_y(pitch_down_rad) @ rot_x(roll_rad)
+
+
+def R_B_C(pod_pitch_down_rad: float, pod_yaw_left_rad: float) -> Mat3:
+    """Camera to body rotation from the pod angles: ``R_B_C = Rz(yaw) @ Ry(pitch)``."""
+    return rot_z(pod_yaw_left_rad) @ rot_y(pod_pitch_down_rad)
+
+
+def R_L_C(
+    pod_pitch_down_rad: float,
+    pod_yaw_left_rad: float,
+    roll_rad: float = 0.0,
+    pitch_down_rad: float = 0.0,
+    yaw_left_rad: float = 0.0,
+) -> Mat3:
+    """Camera to local rotation ``R_L_B @ R_B_C`` (the paper's R_B^I R_C^B)."""
+    return R_L_B(roll_rad, pitch_down_rad, yaw_left_rad) @ R_B_C(pod_pitch_down_rad, pod_yaw_left_rad)
+
+
+def wrap_angle_rad(angle_rad: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
+    """Wrap an angle (or array of angles) to [-pi, pi).
+
+    The one wrapping function of the project: angle residuals in the estimator and its gate
+    and bearing arithmetic in the planner all use it.
+    """
+    if isinstance(angle_rad, np.ndarray):
+        return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+    return (float(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def wrap_angle_deg(angle_deg: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
+    """Wrap an angle in degrees to [-180, 180) (edges only: files, API, UI)."""
+    if isinstance(angle_deg, np.ndarray):
+        return (angle_deg + 180.0) % 360.0 - 180.0
+    return (float(angle_deg) + 180.0) % 360.0 - 180.0
