@@ -324,6 +324,8 @@ class _Context:
     profile: PolarProfile
     state: _RayState
     step_rad: float
+    req_cont: FloatArray = field(default_factory=lambda: np.zeros(0))
+    req_fresh: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def h(self) -> float:
@@ -333,25 +335,30 @@ class _Context:
         b = self.profile.bearings_rad
         return float(b[p.hi] - b[p.lo]) + self.step_rad
 
-    def shape(self, pc: _Piece) -> _Piece:
-        """Pitch and band of a piece: its image top clears every ray's requirement
-        (eq. overlap_constraint with the previous ring, the pointing margin at a fresh edge)."""
+    def begin_ring(self) -> None:
+        """Per-ray requirements on the next ring's image top edge (depression, rad).
+
+        A ray whose remaining water continues from the previous ring's bottom edge needs the
+        overlap of eq. overlap_constraint: top <= bottom_prev - eta (V_prev + V) / 2, i.e.
+        ``cont - eta V / 2``; a ray whose water starts afresh needs the top to clear its
+        farthest point by the pointing margin: top <= ``fresh``.
+        """
         s = self.mission.search
         st = self.state
+        act = st.far_m > 0
+        bprev = st.bottom_prev
+        rho_prev = _ranges_of_depression(self.h, np.nan_to_num(bprev, nan=-1.0))
+        continuing = act & np.isfinite(bprev) & np.isclose(st.far_m, rho_prev, rtol=1e-9, atol=1e-9)
+        self.req_cont = np.where(continuing, bprev - s.ring_overlap * st.vfov_prev / 2.0, np.inf)
+        dep_far = np.arctan2(self.h, np.where(act, st.far_m, 1.0))
+        self.req_fresh = np.where(act & ~continuing, dep_far - s.pointing_margin_rad, np.inf)
+
+    def shape(self, pc: _Piece) -> _Piece:
+        """Pitch and band of a piece: its image top clears every ray's requirement."""
         pc.vfov = vfov_from_hfov(pc.hfov, self.mission.pod.aspect_ratio)
         sl = slice(pc.lo, pc.hi + 1)
-        far = st.far_m[sl]
-        act = far > 0
-        bprev = st.bottom_prev[sl]
-        rho_prev = _ranges_of_depression(self.h, np.nan_to_num(bprev, nan=-1.0))
-        continuing = act & np.isfinite(bprev) & np.isclose(far, rho_prev, rtol=1e-9, atol=1e-9)
-        dep_far = np.arctan2(self.h, np.where(act, far, 1.0))
-        req = np.where(
-            continuing,
-            bprev - s.ring_overlap * (st.vfov_prev[sl] + pc.vfov) / 2.0,
-            dep_far - s.pointing_margin_rad,
-        )
-        pc.top = float(np.where(act, req, np.inf).min())
+        top_cont = float(self.req_cont[sl].min()) - self.mission.search.ring_overlap * pc.vfov / 2.0
+        pc.top = min(top_cont, float(self.req_fresh[sl].min()))
         return self.place(pc)
 
     def place(self, pc: _Piece) -> _Piece:
@@ -364,7 +371,7 @@ class _Context:
         rho_b = _range_of_pitch(self.h, pc.bottom)
         far = self.state.far_m[pc.lo : pc.hi + 1]
         pc.swept = (far > 0) & (far >= rho_b * (1 - 1e-12))
-        pc.far_m = float(far[far > 0].max()) if (far > 0).any() else 0.0
+        pc.far_m = float(far.max()) if len(far) else 0.0
         return pc
 
 
@@ -442,13 +449,14 @@ class RingPlanner:
             active = state.far_m > 0
             if not active.any():
                 break
+            ctx.begin_ring()
             pieces = self._ring_pieces(ctx, active, strategy)
             progressed = False
             for pc in pieces:
                 swept = np.arange(pc.lo, pc.hi + 1)[pc.swept]
                 if len(swept) == 0:
                     continue
-                new_far = profile.farthest_below(_range_of_pitch(ctx.h, pc.bottom))[swept]
+                new_far = profile.farthest_below(_range_of_pitch(ctx.h, pc.bottom), swept)
                 progressed |= bool(np.any(new_far < state.far_m[swept]))
                 state.far_m[swept] = new_far
                 state.bottom_prev[swept] = pc.bottom
@@ -513,20 +521,27 @@ class RingPlanner:
             zoom = abs(math.log(p.hfov / q.hfov)) / mission.pod.zoom_log_rate_per_s
             return max(zoom, abs(p.pitch - q.pitch) / mission.pod.max_rate_rad_s)
 
-        while len(pieces) > 1:
-            best_gain, best_k, best = 0.0, -1, None
-            for k in range(len(pieces) - 1):
-                p, q = pieces[k], pieces[k + 1]
-                merged = ctx.shape(_Piece(p.lo, q.hi, min(p.hfov, q.hfov)))
-                extra = (switch(pieces[k - 1], p) - switch(pieces[k - 1], merged)) if k > 0 else 0.0
-                if k + 2 < len(pieces):
-                    extra += switch(q, pieces[k + 2]) - switch(merged, pieces[k + 2])
-                gain = cost(p) + cost(q) + switch(p, q) + extra - cost(merged)
-                if gain > best_gain:
-                    best_gain, best_k, best = gain, k, merged
-            if best is None:
+        def gain(k: int) -> tuple[float, _Piece | None]:
+            p, q = pieces[k], pieces[k + 1]
+            merged = ctx.shape(_Piece(p.lo, q.hi, min(p.hfov, q.hfov)))
+            g = cost(p) + cost(q) + switch(p, q) - cost(merged)
+            if k > 0:
+                g += switch(pieces[k - 1], p) - switch(pieces[k - 1], merged)
+            if k + 2 < len(pieces):
+                g += switch(q, pieces[k + 2]) - switch(merged, pieces[k + 2])
+            return g, merged
+
+        cand = [gain(k) for k in range(len(pieces) - 1)]
+        while cand:
+            k = max(range(len(cand)), key=lambda j: cand[j][0])
+            g, merged = cand[k]
+            if g <= 0.0 or merged is None:
                 break
-            pieces[best_k : best_k + 2] = [best]
+            pieces[k : k + 2] = [merged]
+            del cand[k]
+            for j in (k - 1, k, k + 1):
+                if 0 <= j < len(cand):
+                    cand[j] = gain(j)
         return pieces
 
     @staticmethod

@@ -69,15 +69,17 @@ class PolarProfile:
     def has_polygon(self) -> NDArray[np.bool_]:
         return np.isfinite(self.starts_m[:, 0]) if self.starts_m.size else np.zeros(len(self.bearings_rad), bool)
 
-    def farthest_below(self, cap_m: FloatArray | float) -> FloatArray:
-        """Farthest polygon range along each ray that is <= ``cap_m`` (strictly < for points
-        of intervals starting at the cap); -inf where there is none."""
-        cap = np.broadcast_to(np.asarray(cap_m, dtype=float), self.bearings_rad.shape)[:, None]
+    def farthest_below(self, cap_m: FloatArray | float, index: NDArray[np.intp] | None = None) -> FloatArray:
+        """Farthest polygon range along each ray (or the rays ``index``) that is <= ``cap_m``
+        (intervals starting at the cap do not count); -inf where there is none."""
         s, e = self.starts_m, self.ends_m
+        if index is not None:
+            s, e = s[index], e[index]
+        cap = np.broadcast_to(np.asarray(cap_m, dtype=float), (len(s),))[:, None]
         with np.errstate(invalid="ignore"):
             cand = np.where(s < cap, np.minimum(e, cap), -np.inf)
         cand = np.where(np.isnan(cand), -np.inf, cand)
-        return cand.max(axis=1) if cand.shape[1] else np.full(len(self.bearings_rad), -np.inf)
+        return cand.max(axis=1) if cand.shape[1] else np.full(len(s), -np.inf)
 
     def nearest(self) -> FloatArray:
         """Nearest polygon range along each ray (inf where there is none)."""
