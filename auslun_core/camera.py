@@ -54,8 +54,12 @@ class ZoomModel:
                 f"hfov limits: need 0 < hfov_min <= hfov_max < 180 deg, got "
                 f"{math.degrees(self.hfov_min_rad):.3f}..{math.degrees(self.hfov_max_rad):.3f} deg"
             )
-        if list(self.steps_rad) != sorted(self.steps_rad):
-            raise ValueError("zoom steps: must be ascending")
+        if list(self.steps_rad) != sorted(set(self.steps_rad)):
+            raise ValueError("zoom steps: must be strictly ascending")
+        if self.steps_rad and not (
+            self.hfov_min_rad * (1 - 1e-12) <= self.steps_rad[0] and self.steps_rad[-1] <= self.hfov_max_rad * (1 + 1e-12)
+        ):
+            raise ValueError("zoom steps: must lie within the HFOV limits")
 
     @classmethod
     def geometric(cls, hfov_min_rad: float, hfov_max_rad: float, count: int) -> ZoomModel:

@@ -74,12 +74,16 @@ def wrap_angle_rad(angle_rad: float | NDArray[np.float64]) -> float | NDArray[np
     and bearing arithmetic in the planner all use it.
     """
     if isinstance(angle_rad, np.ndarray):
-        return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-    return (float(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi
+        out = (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+        return np.where(out >= math.pi, out - 2.0 * math.pi, out)
+    out = (float(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi
+    return out - 2.0 * math.pi if out >= math.pi else out
 
 
 def wrap_angle_deg(angle_deg: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
     """Wrap an angle in degrees to [-180, 180) (edges only: files, API, UI)."""
     if isinstance(angle_deg, np.ndarray):
-        return (angle_deg + 180.0) % 360.0 - 180.0
-    return (float(angle_deg) + 180.0) % 360.0 - 180.0
+        out = (angle_deg + 180.0) % 360.0 - 180.0
+        return np.where(out >= 180.0, out - 360.0, out)
+    out = (float(angle_deg) + 180.0) % 360.0 - 180.0
+    return out - 360.0 if out >= 180.0 else out

@@ -313,8 +313,12 @@ def _aspect(raw: Any) -> float:
 def _zoom(p: Mapping[str, Any]) -> ZoomModel:
     lo = _num(p, "pod", "hfov_min_deg", HFOV_MIN_DEG)
     hi = _num(p, "pod", "hfov_max_deg", HFOV_MAX_DEG)
-    if not 0 < lo <= hi < 180:
-        raise MissionError("pod.hfov_min_deg", f"need 0 < hfov_min_deg <= hfov_max_deg < 180, got {lo:g}, {hi:g}")
+    if not 0 < lo < 180:
+        raise MissionError("pod.hfov_min_deg", f"must be in (0, 180), got {lo:g}")
+    if not 0 < hi < 180:
+        raise MissionError("pod.hfov_max_deg", f"must be in (0, 180), got {hi:g}")
+    if lo > hi:
+        raise MissionError("pod.hfov_min_deg", f"must not exceed hfov_max_deg ({hi:g}), got {lo:g}")
     lo_r, hi_r = math.radians(lo), math.radians(hi)
     steps = p.get("zoom_steps_deg")
     count = p.get("zoom_step_count")

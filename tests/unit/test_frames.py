@@ -197,17 +197,11 @@ def test_wrap_angle_rad_property(x):
 @given(st.floats(min_value=-1e6, max_value=1e6, allow_nan=False))
 def test_wrap_angle_deg_property(x):
     w = wrap_angle_deg(x)
-    assert -180.0 <= w <= 180.0
+    assert -180.0 <= w < 180.0
     k = (x - w) / 360.0
     assert k == pytest.approx(round(k), abs=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: wrap of an input one ulp below the lower bound returns the excluded upper bound "
-    "(e.g. wrap_angle_rad(nextafter(-pi, -inf)) == +pi, wrap_angle_deg(nextafter(-180, -inf)) == "
-    "+180.0) because (x + pi) % 2pi rounds to exactly 2pi; documented range is [-pi, pi) / [-180, 180)",
-)
 @pytest.mark.parametrize(
     ("fn", "x", "half"),
     [
