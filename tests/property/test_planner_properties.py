@@ -151,7 +151,9 @@ def test_plans_meet_contract_and_stay_in_sector(gen: st.SearchStrategy[Mission],
 @family
 @SLOW
 @given(data=st.data())
-def test_no_undetectable_water_within_detection_limit(gen: st.SearchStrategy[Mission], data: st.DataObject) -> None:
+def test_no_undetectable_water_within_detection_limit(
+    gen: st.SearchStrategy[Mission], data: st.DataObject
+) -> None:
     m = data.draw(gen)
     r_det = detection_limit_m(m)
     # the generators keep every vertex within the detection limit (2427 m for the defaults)
@@ -251,12 +253,18 @@ def test_non_positive_altitude(z: float) -> None:
     assert exc.value.field == "uav.z"
     if math.isfinite(z):  # the file form refuses non-finite numbers before the altitude check
         with pytest.raises(MissionError) as exc:
-            Mission.from_dict({"name": "low", "polygon": [list(p) for p in SQUARE], "uav": {"x": 0, "y": 0, "z": z}})
+            Mission.from_dict(
+                {"name": "low", "polygon": [list(p) for p in SQUARE], "uav": {"x": 0, "y": 0, "z": z}}
+            )
         assert exc.value.field == "uav.z"
 
 
 @INPUT
-@given(pts=st.lists(st.tuples(st.floats(-2300.0, -50.001), st.floats(-2300.0, 2300.0)), min_size=3, max_size=10))
+@given(
+    pts=st.lists(
+        st.tuples(st.floats(-2300.0, -50.001), st.floats(-2300.0, 2300.0)), min_size=3, max_size=10
+    )
+)
 def test_polygon_behind_the_uav(pts: list[tuple[float, float]]) -> None:
     hull = MultiPoint(pts).convex_hull
     assume(isinstance(hull, Polygon) and hull.area >= 500.0)
