@@ -22,11 +22,12 @@ $(TEST_STAMP): pyproject.toml | $(BIN)/python
 run: $(STAMP)
 	$(BIN)/auslun plan auslun_core/cases/yas.json --baseline
 
-test: $(TEST_STAMP)
+test: lint
 	$(BIN)/python -m pytest
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check auslun_core gcs_server tests
+	$(BIN)/mypy
 
 bench: $(STAMP)
 	$(BIN)/auslun bench plan

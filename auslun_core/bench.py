@@ -13,6 +13,7 @@ import statistics
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 from .coverage import evaluate_plan
@@ -92,11 +93,11 @@ def plan_benchmark(
     for label, mission in missions:
         planner = RingPlanner(strategy)  # type: ignore[arg-type]
         planner.plan(mission)  # warm-up
-        plan_ms = _median_ms(lambda p=planner, m=mission: p.plan(m), repeat)
+        plan_ms = _median_ms(partial(planner.plan, mission), repeat)
         plan = planner.plan(mission)
         fixed = RingPlanner("fixed").plan(mission)
         base = SectorBaseline().plan(mission, fixed)
-        metrics_ms = _median_ms(lambda p=plan: evaluate_plan(p), metrics_repeat)
+        metrics_ms = _median_ms(partial(evaluate_plan, plan), metrics_repeat)
         mp, mb = evaluate_plan(plan), evaluate_plan(base)
         paper = mission.extra.get("paper_result")
         rows.append(PlanBenchRow(

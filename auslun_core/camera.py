@@ -56,9 +56,8 @@ class ZoomModel:
             )
         if list(self.steps_rad) != sorted(set(self.steps_rad)):
             raise ValueError("zoom steps: must be strictly ascending")
-        if self.steps_rad and not (
-            self.hfov_min_rad * (1 - 1e-12) <= self.steps_rad[0] and self.steps_rad[-1] <= self.hfov_max_rad * (1 + 1e-12)
-        ):
+        lo, hi = self.hfov_min_rad * (1 - 1e-12), self.hfov_max_rad * (1 + 1e-12)
+        if self.steps_rad and not (lo <= self.steps_rad[0] and self.steps_rad[-1] <= hi):
             raise ValueError("zoom steps: must lie within the HFOV limits")
 
     @classmethod

@@ -75,7 +75,8 @@ def _plan_table(doc: dict[str, Any], title: str) -> list[str]:
     lines.append(f"scan {doc['scan_time_s']:.1f} s + repositioning {doc['reposition_time_s']:.1f} s "
                  f"= total {doc['total_time_s']:.1f} s")
     lines.append(f"true-footprint coverage {100 * doc['coverage_fraction']:.3f} % "
-                 f"(uncovered {doc['uncovered_area_m2']:.1f} m2), below gamma_w {100 * doc['undetectable_fraction']:.3f} %, "
+                 f"(uncovered {doc['uncovered_area_m2']:.1f} m2), "
+                 f"below gamma_w {100 * doc['undetectable_fraction']:.3f} %, "
                  f"redundant area {doc['redundant_area_m2'] / 1e6:.3f} km2")
     return lines
 

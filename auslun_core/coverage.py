@@ -171,7 +171,8 @@ def _detectability(plan: ScanPlan, seg_unions: list[list[BaseGeometry]], grid_po
             depth = math.cos(seg.pitch_rad) * (dx[idx] * np.cos(yaw) + dy[idx] * np.sin(yaw)) + m.altitude_m * math.sin(
                 seg.pitch_rad
             )
-            frac = np.where(depth > 0, s.target_length_m / (2 * np.maximum(depth, 1e-9) * math.tan(seg.hfov_rad / 2)), 0.0)
+            width = 2 * np.maximum(depth, 1e-9) * math.tan(seg.hfov_rad / 2)
+            frac = np.where(depth > 0, s.target_length_m / width, 0.0)
             best[idx] = np.maximum(best[idx], frac)
             covered[idx] = True
     below = covered & (best < s.min_width_fraction)

@@ -76,8 +76,8 @@ def wrap_angle_rad(angle_rad: float | NDArray[np.float64]) -> float | NDArray[np
     if isinstance(angle_rad, np.ndarray):
         out = (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
         return np.where(out >= math.pi, out - 2.0 * math.pi, out)
-    out = (float(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi
-    return out - 2.0 * math.pi if out >= math.pi else out
+    w = (float(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi
+    return w - 2.0 * math.pi if w >= math.pi else w
 
 
 def wrap_angle_deg(angle_deg: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
@@ -85,5 +85,5 @@ def wrap_angle_deg(angle_deg: float | NDArray[np.float64]) -> float | NDArray[np
     if isinstance(angle_deg, np.ndarray):
         out = (angle_deg + 180.0) % 360.0 - 180.0
         return np.where(out >= 180.0, out - 360.0, out)
-    out = (float(angle_deg) + 180.0) % 360.0 - 180.0
-    return out - 360.0 if out >= 180.0 else out
+    w = (float(angle_deg) + 180.0) % 360.0 - 180.0
+    return w - 360.0 if w >= 180.0 else w

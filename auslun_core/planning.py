@@ -615,7 +615,9 @@ class SectorBaseline:
     admissible sector (pod centre from one sector edge to the other)."""
 
     def plan(self, mission: Mission, reference: ScanPlan | None = None) -> ScanPlan:
-        ref = reference if reference is not None and reference.strategy == "fixed" else RingPlanner("fixed").plan(mission)
+        ref = reference
+        if ref is None or ref.strategy != "fixed":
+            ref = RingPlanner("fixed").plan(mission)
         s = mission.search
         c = s.yaw_center_rad
         half = min(s.yaw_span_rad, 2 * math.pi) / 2
@@ -650,9 +652,10 @@ def check_plan(plan: ScanPlan, *, tol_rad: float = 1e-9) -> list[str]:
                 problems.append(f"ring {i}: pitch {math.degrees(seg.pitch_rad):.3f} deg beyond pitch_max")
             if abs(seg.rate_rad_s - seg.hfov_rad / s.in_view_time_s) > 1e-12:
                 problems.append(f"ring {i}: sweep rate is not HFOV / T_s")
-    for i in range(1, len(plan.rings)):
-        if plan.rings[i].main_segment.pitch_rad < plan.rings[i - 1].main_segment.pitch_rad - 1e-9 and plan.strategy != "zoom":
-            problems.append(f"ring {i}: rings are not ordered far to near")
+    if plan.strategy != "zoom":  # zoom-aware rings vary their pitch along the sweep
+        for i in range(1, len(plan.rings)):
+            if plan.rings[i].main_segment.pitch_rad < plan.rings[i - 1].main_segment.pitch_rad - 1e-9:
+                problems.append(f"ring {i}: rings are not ordered far to near")
     return problems
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,14 +29,14 @@ def _edges_m(plan: ScanPlan, seg: Segment, clip_m: float) -> tuple[float, float,
     return near, far, centre
 
 
-def _annulus(ax, cx: float, cy: float, r0: float, r1: float, a0: float, a1: float, **kw) -> None:
+def _annulus(ax: Any, cx: float, cy: float, r0: float, r1: float, a0: float, a1: float, **kw: Any) -> None:
     t = np.linspace(a0, a1, max(8, int(abs(a1 - a0) / math.radians(0.5))))
     xs = np.concatenate([cx + r1 * np.cos(t), cx + r0 * np.cos(t[::-1])])
     ys = np.concatenate([cy + r1 * np.sin(t), cy + r0 * np.sin(t[::-1])])
     ax.fill(xs, ys, **kw)
 
 
-def _draw(ax, plan: ScanPlan, rings: list[int], clip_m: float, title: str) -> None:
+def _draw(ax: Any, plan: ScanPlan, rings: list[int], clip_m: float, title: str) -> None:
     m = plan.mission
     cx, cy = m.uav_xy_m
     poly = np.asarray(m.polygon_xy_m + (m.polygon_xy_m[0],))

@@ -32,7 +32,8 @@ class PolarProfile:
         center_rad: absolute bearing (CCW from +x) that relative bearing 0 stands for.
         bearings_rad: relative bearings of the rays, ascending, shape (m,).
         starts_m, ends_m: (m, k) range intervals inside the polygon along each ray,
-            NaN-padded, ascending along each row.
+            NaN-padded: first the crossings' intervals in ascending order, then the
+            polygon vertices lying on the ray as point intervals.
     """
 
     center_rad: float
@@ -62,12 +63,24 @@ class PolarProfile:
         vb = vb[np.abs(vb) <= half]
         bearings = np.unique(np.concatenate([grid, vb]))
         starts, ends = _cast(polygon, verts, (ox, oy), bearings + center_rad)
+        # every vertex is a polygon point on its own ray, even where the ray only grazes the
+        # boundary (an edge along the ray, a vertex touching it): add it as a point interval
+        vb_all = _wrap(np.arctan2(verts[:, 1], verts[:, 0]) - center_rad)
+        vr_all = np.hypot(verts[:, 0], verts[:, 1])
+        keep = np.abs(vb_all) <= half
+        if keep.any():
+            idx = np.searchsorted(bearings, vb_all[keep])
+            idx = np.clip(idx, 0, len(bearings) - 1)
+            pts = np.full((len(bearings), int(keep.sum())), np.nan)
+            pts[idx, np.arange(len(idx))] = vr_all[keep]
+            starts = np.concatenate([starts, pts], axis=1)
+            ends = np.concatenate([ends, pts], axis=1)
         return cls(center_rad, bearings, starts, ends)
 
     # ------------------------------------------------------------------ queries
     @property
     def has_polygon(self) -> NDArray[np.bool_]:
-        return np.isfinite(self.starts_m[:, 0]) if self.starts_m.size else np.zeros(len(self.bearings_rad), bool)
+        return np.asarray(np.isfinite(self.starts_m).any(axis=1))
 
     def farthest_below(self, cap_m: FloatArray | float, index: NDArray[np.intp] | None = None) -> FloatArray:
         """Farthest polygon range along each ray (or the rays ``index``) that is <= ``cap_m``

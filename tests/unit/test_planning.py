@@ -80,7 +80,7 @@ def test_rings_far_to_near_with_the_eta_overlap():
     mains = [r.main_segment for r in plan.rings]
     pitches = [s.pitch_rad for s in mains]
     assert pitches == sorted(pitches), "eq. far_to_near_order: pitch grows ring by ring"
-    for a, b in zip(mains, mains[1:]):
+    for a, b in zip(mains, mains[1:], strict=False):
         _, bottom_a, va = edges(a)
         top_b, _, vb = edges(b)
         # eq. overlap_constraint in image angles: overlap >= eta * mean VFOV
@@ -164,7 +164,7 @@ def test_sweep_direction_alternates_ring_to_ring():
     plan = RingPlanner("fixed").plan(load_mission("bay"))
     dirs = [np.sign(r.sweeps[0].yaw_end_rad - r.sweeps[0].yaw_start_rad) for r in plan.rings]
     assert len(dirs) >= 2
-    assert all(a == -b for a, b in zip(dirs, dirs[1:]))
+    assert all(a == -b for a, b in zip(dirs, dirs[1:], strict=False))
 
 
 def test_polygon_partly_outside_the_sector_is_planned_inside_with_a_warning():
@@ -237,7 +237,7 @@ def test_baseline_matches_the_fixed_rings_over_the_whole_sector():
     fixed = RingPlanner("fixed").plan(m)
     base = SectorBaseline().plan(m)
     assert len(base.rings) == len(fixed.rings)
-    for rb, rf in zip(base.rings, fixed.rings):
+    for rb, rf in zip(base.rings, fixed.rings, strict=True):
         sb, sf = rb.segments[0], rf.main_segment
         assert (sb.pitch_rad, sb.hfov_rad) == (sf.pitch_rad, sf.hfov_rad)
         assert math.isclose(sb.span_rad, math.pi, rel_tol=1e-12)
