@@ -25,6 +25,7 @@ from auslun_core.planning import (
     RingPlanner,
     ScanPlan,
     SectorBaseline,
+    Strategy,
     check_plan,
     detection_limit_m,
 )
@@ -90,8 +91,11 @@ def _max_range(m: Mission) -> float:
     return float(np.hypot(v[:, 0], v[:, 1]).max())
 
 
-def _plan(m: Mission, strategy: str = "auto") -> ScanPlan:
-    return RingPlanner(strategy).plan(m)  # type: ignore[arg-type]
+STRATEGIES: tuple[Strategy, ...] = ("auto", "fixed", "zoom")
+
+
+def _plan(m: Mission, strategy: Strategy = "auto") -> ScanPlan:
+    return RingPlanner(strategy).plan(m)
 
 
 # --------------------------------------------------------------------------- (a) no errors
@@ -123,7 +127,7 @@ def test_true_footprint_coverage(gen: st.SearchStrategy[Mission], data: st.DataO
 def test_not_slower_than_sector_baseline(gen: st.SearchStrategy[Mission], data: st.DataObject) -> None:
     m = data.draw(gen)
     baseline = SectorBaseline().plan(m).total_time_s
-    for strategy in ("auto", "fixed", "zoom"):
+    for strategy in STRATEGIES:
         t = _plan(m, strategy).total_time_s
         assert t <= baseline + 1e-9, (strategy, m.polygon_xy_m, t, baseline)
 
@@ -136,7 +140,7 @@ def test_plans_meet_contract_and_stay_in_sector(gen: st.SearchStrategy[Mission],
     m = data.draw(gen)
     s = m.search
     half = s.yaw_span_rad / 2
-    plans = [_plan(m, strategy) for strategy in ("auto", "fixed", "zoom")] + [SectorBaseline().plan(m)]
+    plans = [_plan(m, strategy) for strategy in STRATEGIES] + [SectorBaseline().plan(m)]
     for plan in plans:
         assert check_plan(plan) == [], (plan.strategy, m.polygon_xy_m)
         for seg in plan.segments:
@@ -148,6 +152,18 @@ def test_plans_meet_contract_and_stay_in_sector(gen: st.SearchStrategy[Mission],
 
 
 # --------------------------------------------------------------------------- (e) detectability
+def _assert_all_detectable(m: Mission) -> None:
+    r_det = detection_limit_m(m)
+    assert _max_range(m) < r_det
+    plan = _plan(m)
+    assert not any("undetectable" in w for w in plan.warnings)
+    # every sweep is sized for (at least) the farthest polygon point it has to show
+    assert max(seg.far_range_m for seg in plan.segments) >= _max_range(m) * (1 - 1e-9)
+    metrics = evaluate_plan(plan, grid_points=GRID)
+    assert metrics.undetectable_fraction == 0.0, (m.polygon_xy_m, metrics.undetectable_fraction)
+    assert metrics.min_width_fraction_seen >= m.search.min_width_fraction
+
+
 @family
 @SLOW
 @given(data=st.data())
@@ -155,14 +171,38 @@ def test_no_undetectable_water_within_detection_limit(
     gen: st.SearchStrategy[Mission], data: st.DataObject
 ) -> None:
     m = data.draw(gen)
-    r_det = detection_limit_m(m)
     # the generators keep every vertex within the detection limit (2427 m for the defaults)
-    assert _max_range(m) <= MAX_GROUND_RANGE_M < r_det
-    plan = _plan(m)
-    assert not any("undetectable" in w for w in plan.warnings)
-    metrics = evaluate_plan(plan, grid_points=GRID)
-    assert metrics.undetectable_fraction == 0.0, (m.polygon_xy_m, metrics.undetectable_fraction)
-    assert metrics.min_width_fraction_seen >= m.search.min_width_fraction
+    assert _max_range(m) <= MAX_GROUND_RANGE_M < detection_limit_m(m)
+    _assert_all_detectable(m)
+
+
+# Minimal missions hypothesis found against the committed planner (HEAD b8548f2), where the
+# polar ray cast dropped rays that only graze the polygon, so the farthest point was missed
+# and its sweep's HFOV was sized for a nearer one.  Pinned so the fix stays in.
+GRAZING_RAY_MISSIONS = {
+    # convex family: the edge (80, 0)-(439, 0) lies along the bearing-0 ray, polygon on its
+    # clockwise side; HEAD planned for 394.8 m instead of 439 m, 1.8 % undetectable
+    "edge-along-ray": ((80.0, 0.0), (80.0, -2.8), (439.0, 0.0)),
+    # the same, as hypothesis shrank it (a subnormal y)
+    "edge-along-ray-shrunk": ((79.95126616152766, 2.7919597362000776), (439.0, 1.7048505704711265e-307),
+                              (80.0, 0.0)),
+    # star family: the farthest vertex (1694.25 m) is also the extreme bearing (-0.945 deg), its
+    # ray only touches it; HEAD planned for 1691.98 m, min width fraction 0.09995 < 0.1
+    "tangent-far-vertex": ((1648.0, 0.0), (1648.0, 0.0), (1652.030230586814, 84.14709848078965),
+                           (1499.0007503399554, 14.112000805986721), (1694.0170286650366, -27.941549819892586)),
+}
+
+
+@pytest.mark.parametrize("poly", list(GRAZING_RAY_MISSIONS.values()), ids=list(GRAZING_RAY_MISSIONS))
+def test_no_undetectable_water_where_rays_graze_the_polygon(poly: tuple[tuple[float, float], ...]) -> None:
+    m = Mission(name="grazing", polygon_xy_m=poly)
+    _assert_all_detectable(m)
+    assert evaluate_plan(_plan(m), grid_points=GRID).coverage_fraction >= COVERAGE_MIN
+    baseline = SectorBaseline().plan(m).total_time_s
+    for strategy in STRATEGIES:
+        plan = _plan(m, strategy)
+        assert check_plan(plan) == []
+        assert plan.total_time_s <= baseline + 1e-9
 
 
 # --------------------------------------------------------------------------- (f) far to near
@@ -186,7 +226,7 @@ def test_fixed_rings_flown_far_to_near(gen: st.SearchStrategy[Mission], data: st
 @given(data=st.data())
 def test_planning_is_deterministic(gen: st.SearchStrategy[Mission], data: st.DataObject) -> None:
     m = data.draw(gen)
-    for strategy in ("auto", "fixed", "zoom"):
+    for strategy in STRATEGIES:
         assert _plan(m, strategy).to_dict() == _plan(m, strategy).to_dict()
     assert SectorBaseline().plan(m).to_dict() == SectorBaseline().plan(m).to_dict()
 
@@ -270,7 +310,7 @@ def test_polygon_behind_the_uav(pts: list[tuple[float, float]]) -> None:
     assume(isinstance(hull, Polygon) and hull.area >= 500.0)
     m = _mission("behind", hull)
     assert max(x for x, _ in m.polygon_xy_m) < -50.0
-    for strategy in ("auto", "fixed", "zoom"):
+    for strategy in STRATEGIES:
         with pytest.raises(PlanningError) as exc:
             _plan(m, strategy)
         assert isinstance(exc.value, MissionError)

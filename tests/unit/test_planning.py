@@ -279,3 +279,11 @@ def test_plan_is_deterministic_and_serialisable():
                                                    "sweep_rate_deg_s"}
     kinds = [c["kind"] for c in doc["commands"]]
     assert kinds[0] == "slew" and "sweep" in kinds
+
+
+def test_ring_range_is_the_centre_range_of_its_pitch():
+    # eq. pitch_sequence / range_from_pitch: theta = atan(h / r)  <=>  r = h / tan(theta)
+    doc = RingPlanner("fixed").plan(load_mission("bay")).to_dict()
+    for ring in doc["rings"]:
+        assert math.isclose(ring["range_m"], 7.5 / math.tan(math.radians(ring["pitch_deg"])), rel_tol=1e-12)
+        assert math.isclose(math.degrees(math.atan(7.5 / ring["range_m"])), ring["pitch_deg"], rel_tol=1e-12)
