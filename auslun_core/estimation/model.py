@@ -1,0 +1,144 @@
+"""Bearing-range measurement model of a vessel seen from the pod (eqs. measurements,
+measurement_function, camera_coordinate) and the constant-velocity transition model
+(eqs. state_vector, process_model).
+
+State ``x = [x, y, z, vx, vy, vz]`` in the local ENU frame (m, m/s).  Measurement
+``z = [rho, alpha, epsilon, h]``: range (m), camera azimuth (rad, positive left), camera
+elevation (rad, positive down), and the UAV's height above the vessel (m), which under the
+planar-water assumption is the hover altitude h_u (the water-plane constraint z ~ 0):
+
+    p_C = R_L_C^T (x[:3] - p_u)                         (eq. camera_coordinate)
+    h(x) = [|p_C|, atan2(y_c, x_c), -atan2(z_c, x_c), p_u,z - x[2]]   (eq. measurement_function)
+    R = diag(sigma_rho^2 [+ q^2 / 12], sigma_alpha^2, sigma_epsilon^2, sigma_h^2)
+
+The bearing-only measurement is rows 1..3 of the same model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from numpy.typing import NDArray
+
+from ..frames import wrap_angle_rad
+
+FloatArray = NDArray[np.float64]
+
+#: Which rows of the full measurement a measurement kind uses.
+FULL = (0, 1, 2, 3)
+BEARING_ONLY = (1, 2, 3)
+
+
+@dataclass(frozen=True)
+class NoiseParams:
+    """Measurement and process noise (paper's parameter table).
+
+    Attributes:
+        range_sigma_m: sigma_rho of a range measurement.
+        azimuth_sigma_rad, elevation_sigma_rad: sigma_alpha, sigma_epsilon.
+        altitude_sigma_m: sigma_h of the water-plane pseudo-measurement.
+        accel_sigma_m_s2: sigma_a of the discrete white-noise acceleration.
+        datalink_quantum_m: q_rho_v, quantization step of the datalink range.
+    """
+
+    range_sigma_m: float = 1.0
+    azimuth_sigma_rad: float = math.radians(0.71)
+    elevation_sigma_rad: float = math.radians(0.71)
+    altitude_sigma_m: float = 2.24
+    accel_sigma_m_s2: float = 1.0
+    datalink_quantum_m: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("range_sigma_m", "azimuth_sigma_rad", "elevation_sigma_rad", "altitude_sigma_m",
+                     "accel_sigma_m_s2"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
+        if not (math.isfinite(self.datalink_quantum_m) and self.datalink_quantum_m >= 0):
+            raise ValueError(f"datalink_quantum_m: must be >= 0, got {self.datalink_quantum_m!r}")
+
+    def range_variance_m2(self, quantized: bool) -> float:
+        """sigma_rho^2, plus the uniform quantization variance q^2 / 12 for a quantized range."""
+        v = self.range_sigma_m**2
+        return v + self.datalink_quantum_m**2 / 12.0 if quantized else v
+
+    def R(self, quantized: bool) -> FloatArray:
+        return np.diag([self.range_variance_m2(quantized), self.azimuth_sigma_rad**2,
+                        self.elevation_sigma_rad**2, self.altitude_sigma_m**2])
+
+
+def transition(dt_s: float) -> FloatArray:
+    """Constant-velocity transition F_k (eq. process_model)."""
+    F = np.eye(6)
+    F[0, 3] = F[1, 4] = F[2, 5] = dt_s
+    return F
+
+
+def process_noise(dt_s: float, accel_sigma_m_s2: float) -> FloatArray:
+    """Discrete white-noise acceleration Q (filterpy's ``Q_discrete_white_noise``), state
+    ordered [x, y, z, vx, vy, vz]."""
+    return np.asarray(Q_discrete_white_noise(dim=2, dt=dt_s, var=accel_sigma_m_s2**2, block_size=3,
+                                             order_by_dim=False))
+
+
+def measure(x: FloatArray, p_u: FloatArray, R_L_C: FloatArray) -> FloatArray:
+    """h(x): [rho, alpha, epsilon, h] of state ``x`` seen from the camera at ``p_u``."""
+    pc = R_L_C.T @ (x[:3] - p_u)
+    xc, yc, zc = float(pc[0]), float(pc[1]), float(pc[2])
+    return np.array([math.sqrt(xc * xc + yc * yc + zc * zc), math.atan2(yc, xc), -math.atan2(zc, xc),
+                     float(p_u[2]) - float(x[2])])
+
+
+def jacobian(x: FloatArray, p_u: FloatArray, R_L_C: FloatArray) -> FloatArray:
+    """Analytic H = dh/dx (4 x 6) at ``x``."""
+    pc = R_L_C.T @ (x[:3] - p_u)
+    xc, yc, zc = float(pc[0]), float(pc[1]), float(pc[2])
+    rho = math.sqrt(xc * xc + yc * yc + zc * zc)
+    dxy = xc * xc + yc * yc
+    dxz = xc * xc + zc * zc
+    J_C = np.array([
+        [xc / rho, yc / rho, zc / rho],
+        [-yc / dxy, xc / dxy, 0.0],
+        [zc / dxz, 0.0, -xc / dxz],
+    ])
+    H = np.zeros((4, 6))
+    H[:3, :3] = J_C @ R_L_C.T
+    H[3, 2] = -1.0
+    return H
+
+
+def residual(z: FloatArray, hz: FloatArray, rows: tuple[int, ...]) -> FloatArray:
+    """z - h(x) on ``rows``, angle components wrapped (the one wrap of the project)."""
+    y = z - hz
+    for k, r in enumerate(rows):
+        if r in (1, 2):
+            y[k] = wrap_angle_rad(float(y[k]))
+    return y
+
+
+def bearing_range_to_local(rho_m: float, alpha_rad: float, epsilon_rad: float, p_u: FloatArray,
+                           R_L_C: FloatArray) -> FloatArray:
+    """Direct conversion, eqs. target_camera_position and target_inertial_position."""
+    ta, te = math.tan(alpha_rad), math.tan(epsilon_rad)
+    pc = np.array([1.0, ta, -te]) * (rho_m / math.sqrt(1.0 + ta * ta + te * te))
+    return np.asarray(p_u, dtype=float) + R_L_C @ pc
+
+
+def conversion_jacobian(rho_m: float, alpha_rad: float, epsilon_rad: float, R_L_C: FloatArray) -> FloatArray:
+    """d(local position)/d(rho, alpha, epsilon) of :func:`bearing_range_to_local` (3 x 3)."""
+    ca, sa = math.cos(alpha_rad), math.sin(alpha_rad)
+    ce, se = math.cos(epsilon_rad), math.sin(epsilon_rad)
+    # p_C = rho * u with u = [1, tan a, -tan e] / n ; differentiate numerically-stably via
+    # the spherical form: direction d = [1, tan a, -tan e] / sqrt(1 + tan^2 a + tan^2 e)
+    ta, te = sa / ca, se / ce
+    n = math.sqrt(1.0 + ta * ta + te * te)
+    d = np.array([1.0, ta, -te]) / n
+    dta, dte = 1.0 / (ca * ca), 1.0 / (ce * ce)
+    # d/dta of [1, ta, -te]/n
+    dd_dta = (np.array([0.0, 1.0, 0.0]) - d * (ta / n)) / n
+    dd_dte = (np.array([0.0, 0.0, -1.0]) - d * (te / n)) / n
+    J_C = np.column_stack([d, rho_m * dd_dta * dta, rho_m * dd_dte * dte])
+    return R_L_C @ J_C

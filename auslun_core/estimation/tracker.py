@@ -1,0 +1,314 @@
+"""Track lifecycle: one gated recursive bearing-range estimator per vessel, and the two
+non-recursive baselines of the paper behind the same ``step(obs)`` interface.
+
+The range source is a property of the track (``RangeSource.LASER`` for the
+non-cooperative target, ``RangeSource.DATALINK`` for the cooperative USV).  The schedule
+(``paper``: bearing-range pairs only; ``async``: also bearing-only updates between ranges)
+is separate from the gates.  Options that go beyond the paper, each measurable against
+:meth:`TrackerParams.paper_faithful`: the datalink quantization term in R, the asynchronous
+schedule, the chi-square innovation gate with a re-initialisation after too many consecutive
+rejections.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field, replace
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import model
+from .ekf import CVFilter, ellipse_xy
+from .gating import CHI2_999, FrameCue, GateParams, RangeSource, Reason, bearing_gate, range_gate
+
+FloatArray = NDArray[np.float64]
+Schedule = Literal["paper", "async"]
+
+
+@dataclass(frozen=True)
+class BearingObservation:
+    """One camera frame as the estimator sees it.
+
+    Attributes:
+        t_s: frame time (s).
+        uav_position_m: p_u in L (m).
+        R_L_C: camera-to-local rotation (UAV attitude times pod angles).
+        alpha_rad, epsilon_rad: camera azimuth (left +) and elevation (down +) of the
+            tracking point; NaN without a detection.
+        cue: what the gates need (detection, confidence, image point, settled, range).
+        laser_range_m, datalink_range_m: ranges that arrived with this frame (None: none).
+    """
+
+    t_s: float
+    uav_position_m: FloatArray
+    R_L_C: FloatArray
+    alpha_rad: float
+    epsilon_rad: float
+    detected: bool
+    confidence: float
+    u: float
+    v: float
+    settled: bool = True
+    laser_range_m: float | None = None
+    datalink_range_m: float | None = None
+
+    def range_for(self, source: RangeSource) -> float | None:
+        return self.laser_range_m if source is RangeSource.LASER else self.datalink_range_m
+
+    def cue(self, source: RangeSource) -> FrameCue:
+        return FrameCue(self.detected, self.confidence, self.u, self.v, self.settled, self.range_for(source))
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """Estimator options.
+
+    Attributes:
+        source: range modality of the track.
+        schedule: ``paper`` or ``async``.
+        model_quantization: add q^2/12 to the datalink range variance.
+        innovation_gate: chi-square test (p = 0.999) on the normalised innovation.
+        max_consecutive_rejects: innovation rejections in a row after which the track is
+            re-initialised from the next gated bearing-range frame.
+        init_speed_sigma_m_s: prior velocity sigma at initialisation.
+        noise: measurement and process noise.
+        gates: measurement-condition terms.
+    """
+
+    source: RangeSource = RangeSource.DATALINK
+    schedule: Schedule = "async"
+    model_quantization: bool = True
+    innovation_gate: bool = True
+    max_consecutive_rejects: int = 20
+    init_speed_sigma_m_s: float = 5.0
+    noise: model.NoiseParams = field(default_factory=model.NoiseParams)
+    gates: GateParams = field(default_factory=GateParams)
+
+    def __post_init__(self) -> None:
+        if self.schedule not in ("paper", "async"):
+            raise ValueError(f"schedule: must be 'paper' or 'async', got {self.schedule!r}")
+        if self.max_consecutive_rejects < 1:
+            raise ValueError(f"max_consecutive_rejects: must be >= 1, got {self.max_consecutive_rejects!r}")
+        if not self.init_speed_sigma_m_s > 0:
+            raise ValueError(f"init_speed_sigma_m_s: must be > 0, got {self.init_speed_sigma_m_s!r}")
+
+    def paper_faithful(self) -> TrackerParams:
+        """The paper's estimator: pairs only, the datalink as a sigma_rho sensor, no
+        innovation gate (the measurement gates are kept as configured)."""
+        return replace(self, schedule="paper", model_quantization=False, innovation_gate=False)
+
+    @property
+    def quantized(self) -> bool:
+        return self.source is RangeSource.DATALINK and self.model_quantization
+
+
+@dataclass(frozen=True)
+class TrackEstimate:
+    """The estimate after one frame.
+
+    Attributes:
+        t_s: frame time.
+        x: state (NaN before the first estimate).
+        P: covariance (NaN before the first estimate).
+        updated: this frame changed the estimate.
+        reason: what the frame gave (ACCEPTED / BEARING_ONLY) or why it gave nothing.
+        event: a lifecycle event on this frame (initialised, re-initialised), else None.
+    """
+
+    t_s: float
+    x: FloatArray
+    P: FloatArray
+    updated: bool
+    reason: str
+    event: str | None = None
+
+    @property
+    def valid(self) -> bool:
+        return bool(np.isfinite(self.x[0]))
+
+    @property
+    def position_sigma_m(self) -> float:
+        """Horizontal position sigma sqrt(P_xx + P_yy) (m): the confidence shown to guidance."""
+        return math.sqrt(max(float(self.P[0, 0] + self.P[1, 1]), 0.0)) if self.valid else math.inf
+
+    def ellipse(self, k_sigma: float = 1.0) -> tuple[float, float, float]:
+        return ellipse_xy(self.P, k_sigma)
+
+
+BEARING_ONLY = "bearing_only"
+_NAN6 = np.full(6, np.nan)
+_NAN66 = np.full((6, 6), np.nan)
+
+
+class Estimator(Protocol):
+    """What the recursive estimator and the baselines share."""
+
+    def step(self, obs: BearingObservation) -> TrackEstimate: ...
+
+    @property
+    def counters(self) -> dict[str, int]: ...
+
+
+def _initial_state(obs: BearingObservation, rho: float, p: TrackerParams) -> tuple[FloatArray, FloatArray]:
+    """Position from direct conversion, covariance J R J^T from the measurement noise; zero
+    velocity with the prior speed sigma."""
+    n = p.noise
+    pos = model.bearing_range_to_local(rho, obs.alpha_rad, obs.epsilon_rad, obs.uav_position_m, obs.R_L_C)
+    J = model.conversion_jacobian(rho, obs.alpha_rad, obs.epsilon_rad, obs.R_L_C)
+    Rm = np.diag([n.range_variance_m2(p.quantized), n.azimuth_sigma_rad**2, n.elevation_sigma_rad**2])
+    P = np.zeros((6, 6))
+    P[:3, :3] = J @ Rm @ J.T
+    P[3:, 3:] = np.eye(3) * p.init_speed_sigma_m_s**2
+    x = np.concatenate([pos, np.zeros(3)])
+    return x, P
+
+
+class VesselTracker:
+    """The gated recursive bearing-range estimator of one vessel (the paper's f_t / f_v)."""
+
+    def __init__(self, params: TrackerParams | None = None) -> None:
+        self.params = params or TrackerParams()
+        self.filter: CVFilter | None = None
+        self._counts: Counter[str] = Counter()
+        self._rejects_in_row = 0
+        self._R_full = self.params.noise.R(self.params.quantized)
+
+    @property
+    def counters(self) -> dict[str, int]:
+        c = dict(self._counts)
+        c["frames"] = sum(v for k, v in self._counts.items() if k not in ("reinitialisations", "range_outliers"))
+        return c
+
+    def _estimate(self, t: float, updated: bool, reason: str, event: str | None = None) -> TrackEstimate:
+        f = self.filter
+        if f is None:
+            return TrackEstimate(t, _NAN6, _NAN66, updated, reason, event)
+        return TrackEstimate(t, f.x.copy(), f.P.copy(), updated, reason, event)
+
+    def _initialise(self, obs: BearingObservation, rho: float, event: str) -> TrackEstimate:
+        p = self.params
+        x, P = _initial_state(obs, rho, p)
+        self.filter = CVFilter(x, P, obs.t_s, p.noise.accel_sigma_m_s2)
+        # the conversion did not use the water-plane component: fuse it now
+        z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
+        y, S, PHt, _ = self.filter.innovation(z, (3,), obs.uav_position_m, obs.R_L_C, self._R_full)
+        self.filter.update(y, S, PHt)
+        self._rejects_in_row = 0
+        self._counts[Reason.ACCEPTED.value] += 1
+        if event.startswith("re"):
+            self._counts["reinitialisations"] += 1
+        return self._estimate(obs.t_s, True, Reason.ACCEPTED.value, event)
+
+    def step(self, obs: BearingObservation) -> TrackEstimate:
+        """Process one frame: predict, gate, update (or predict only)."""
+        p = self.params
+        cue = obs.cue(p.source)
+        full = range_gate(cue, p.source, p.gates)
+        rho = obs.range_for(p.source)
+        f = self.filter
+        if f is None:
+            if full is Reason.ACCEPTED and rho is not None:
+                return self._initialise(obs, rho, "initialised from the first gated bearing-range frame")
+            self._counts[full.value] += 1
+            return self._estimate(obs.t_s, False, full.value)
+        f.predict(obs.t_s)
+        if full is Reason.ACCEPTED and rho is not None:
+            if self._rejects_in_row >= p.max_consecutive_rejects:
+                return self._initialise(
+                    obs, rho, f"re-initialised after {self._rejects_in_row} consecutive innovation rejections")
+            z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
+            if self._try_update(obs, z, model.FULL):
+                self._counts[Reason.ACCEPTED.value] += 1
+                return self._estimate(obs.t_s, True, Reason.ACCEPTED.value)
+            # the range (or the whole frame) is an outlier: the bearing may still be good
+            self._counts["range_outliers"] += 1
+            if p.schedule == "async" and self._try_update(obs, z, model.BEARING_ONLY):
+                self._counts[BEARING_ONLY] += 1
+                return self._estimate(obs.t_s, True, BEARING_ONLY)
+            self._counts[Reason.OUTLIER.value] += 1
+            return self._estimate(obs.t_s, False, Reason.OUTLIER.value)
+        if p.schedule == "async" and bearing_gate(cue, p.gates) is Reason.ACCEPTED:
+            z = np.array([np.nan, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
+            if self._try_update(obs, z, model.BEARING_ONLY):
+                self._counts[BEARING_ONLY] += 1
+                return self._estimate(obs.t_s, True, BEARING_ONLY)
+            self._counts[Reason.OUTLIER.value] += 1
+            return self._estimate(obs.t_s, False, Reason.OUTLIER.value)
+        self._counts[full.value] += 1
+        return self._estimate(obs.t_s, False, full.value)
+
+    def _try_update(self, obs: BearingObservation, z: FloatArray, rows: tuple[int, ...]) -> bool:
+        f = self.filter
+        assert f is not None
+        y, S, PHt, nis = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full)
+        if self.params.innovation_gate and nis > CHI2_999[len(rows)]:
+            self._rejects_in_row += 1
+            return False
+        f.update(y, S, PHt)
+        self._rejects_in_row = 0
+        return True
+
+
+# ------------------------------------------------------------------------------ baselines
+class DirectConversion:
+    """Baseline: instantaneous bearing-range conversion of each gated frame (eqs.
+    target_camera_position, target_inertial_position); held between frames."""
+
+    def __init__(self, params: TrackerParams | None = None) -> None:
+        self.params = params or TrackerParams()
+        self._last: TrackEstimate | None = None
+        self._counts: Counter[str] = Counter()
+
+    @property
+    def counters(self) -> dict[str, int]:
+        return {**self._counts, "frames": sum(self._counts.values())}
+
+    def _convert(self, obs: BearingObservation) -> tuple[FloatArray, FloatArray] | None:
+        p = self.params
+        reason = range_gate(obs.cue(p.source), p.source, p.gates)
+        rho = obs.range_for(p.source)
+        if reason is not Reason.ACCEPTED or rho is None:
+            self._counts[reason.value] += 1
+            return None
+        self._counts[Reason.ACCEPTED.value] += 1
+        return _initial_state(obs, rho, p)
+
+    def step(self, obs: BearingObservation) -> TrackEstimate:
+        got = self._convert(obs)
+        if got is None:
+            last = self._last
+            x = last.x if last is not None else _NAN6
+            P = last.P if last is not None else _NAN66
+            return TrackEstimate(obs.t_s, x, P, False, "held")
+        x, P = got
+        x[3:] = np.nan
+        self._last = TrackEstimate(obs.t_s, x, P, True, Reason.ACCEPTED.value)
+        return self._last
+
+
+class MeanFilter(DirectConversion):
+    """Baseline: running mean of the direct estimates (the paper's mean filter)."""
+
+    def __init__(self, params: TrackerParams | None = None) -> None:
+        super().__init__(params)
+        self._sum = np.zeros(3)
+        self._n = 0
+        self._P_sum = np.zeros((3, 3))
+
+    def step(self, obs: BearingObservation) -> TrackEstimate:
+        got = self._convert(obs)
+        if got is not None:
+            x, P = got
+            self._sum += x[:3]
+            self._P_sum += P[:3, :3]
+            self._n += 1
+            mean = np.concatenate([self._sum / self._n, np.full(3, np.nan)])
+            cov = np.full((6, 6), np.nan)
+            cov[:3, :3] = self._P_sum / (self._n * self._n)  # covariance of the mean of independent frames
+            self._last = TrackEstimate(obs.t_s, mean, cov, True, Reason.ACCEPTED.value)
+            return self._last
+        last = self._last
+        return TrackEstimate(obs.t_s, last.x if last else _NAN6, last.P if last else _NAN66, False, "held")

@@ -1,0 +1,220 @@
+"""A seeded simulator of the bearing-range measurement chain: a vessel seen by the pod of a
+fixed-hover UAV, with the paper's noise, datalink quantization, detection dropouts and
+outlier bearings.  It writes logs in the form ``auslun estimate`` reads (one row per camera
+frame, see :mod:`auslun_core.measlog`) plus the truth columns used for evaluation.
+
+Every random draw uses the ``numpy.random.Generator`` passed in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..camera import HFOV_MAX_DEG, HFOV_MIN_DEG, vfov_from_hfov
+from ..estimation.model import NoiseParams
+from ..frames import R_L_C, wrap_angle_rad
+
+FloatArray = NDArray[np.float64]
+Motion = Literal["straight", "curved", "stationary"]
+
+
+@dataclass(frozen=True)
+class ChainParams:
+    """Simulated measurement chain (defaults from the paper's parameter table).
+
+    Attributes:
+        duration_s: length of a run.
+        frame_rate_hz, range_rate_hz: camera and range rates.
+        uav_altitude_m: hover altitude.
+        uav_jitter_m, uav_attitude_jitter_rad: hover motion (the logged pose is the true pose).
+        vessel_length_m: apparent-size reference for the zoom (box width fraction ~0.1).
+        box_width_fraction: the zoom keeps the vessel at this fraction of the image width.
+        pod_lag_s: time constant of the pod following the vessel.
+        pointing_sigma_rad: tracking error of the pod command.
+        detection_prob: per-frame detection probability outside dropouts.
+        low_confidence_prob: a detection with confidence below tau_c.
+        dropout_rate_hz, dropout_duration_s: bursts of missed detections.
+        outlier_rate_hz, outlier_duration_s, outlier_offset_rad: bursts of outlier bearings
+            (wrong object, pod-feedback glitch), offset by 1-2 x outlier_offset_rad.
+        range_gap_prob: probability that a range sample does not arrive.
+        laser_max_range_m: the laser returns only within this range.
+        noise: measurement noise (sigma_alpha, sigma_epsilon, sigma_rho, datalink quantum).
+    """
+
+    duration_s: float = 150.0
+    frame_rate_hz: float = 10.0
+    range_rate_hz: float = 1.0
+    uav_altitude_m: float = 7.5
+    uav_jitter_m: float = 0.05
+    uav_attitude_jitter_rad: float = math.radians(0.2)
+    vessel_length_m: float = 6.0
+    box_width_fraction: float = 0.1
+    pod_lag_s: float = 0.8
+    pointing_sigma_rad: float = math.radians(0.3)
+    detection_prob: float = 0.97
+    low_confidence_prob: float = 0.03
+    dropout_rate_hz: float = 1.0 / 60.0
+    dropout_duration_s: float = 2.0
+    outlier_rate_hz: float = 1.0 / 45.0
+    outlier_duration_s: float = 1.5
+    outlier_offset_rad: float = math.radians(3.0)
+    range_gap_prob: float = 0.05
+    laser_max_range_m: float = 3000.0
+    noise: NoiseParams = field(default_factory=NoiseParams)
+
+
+@dataclass(frozen=True)
+class SimulatedRun:
+    """Log columns (see :mod:`auslun_core.measlog`) and truth.
+
+    Attributes:
+        columns: the log, one array per column, one row per frame.
+        truth_xyz_m, truth_v_m_s: true vessel position and velocity per frame.
+        outlier: frames whose bearing came from the wrong object.
+        motion: trajectory kind; source: "laser" or "datalink".
+    """
+
+    columns: dict[str, FloatArray]
+    truth_xyz_m: FloatArray
+    truth_v_m_s: FloatArray
+    outlier: NDArray[np.bool_]
+    motion: str
+    source: str
+
+
+def _trajectory(rng: np.random.Generator, motion: Motion, n: int, dt: float,
+                r_lo: float, r_hi: float) -> tuple[FloatArray, FloatArray]:
+    """A vessel track whose range from the UAV stays within [r_lo, r_hi]."""
+    for _ in range(1000):
+        r0 = rng.uniform(r_lo + 0.15 * (r_hi - r_lo), r_hi - 0.15 * (r_hi - r_lo))
+        b0 = rng.uniform(math.radians(-60), math.radians(60))
+        p0 = np.array([r0 * math.cos(b0), r0 * math.sin(b0)])
+        if motion == "stationary":
+            xy = np.repeat(p0[None, :], n, axis=0)
+            return np.column_stack([xy, np.zeros(n)]), np.zeros((n, 3))
+        speed = rng.uniform(2.0, 6.0)
+        heading = rng.uniform(-math.pi, math.pi)
+        omega = 0.0 if motion == "straight" else rng.choice([-1, 1]) * math.radians(rng.uniform(0.5, 2.0))
+        t = np.arange(n) * dt
+        hd = heading + omega * t
+        if omega == 0.0:
+            x = p0[0] + speed * math.cos(heading) * t
+            y = p0[1] + speed * math.sin(heading) * t
+        else:
+            x = p0[0] + speed / omega * (np.sin(hd) - math.sin(heading))
+            y = p0[1] - speed / omega * (np.cos(hd) - math.cos(heading))
+        r = np.hypot(x, y)
+        b = np.arctan2(y, x)
+        if r.min() >= r_lo and r.max() <= r_hi and np.all(np.abs(b) < math.radians(80)):
+            v = np.column_stack([speed * np.cos(hd), speed * np.sin(hd), np.zeros(n)])
+            return np.column_stack([x, y, np.zeros(n)]), v
+    raise RuntimeError("could not draw a trajectory within the range band")
+
+
+def _bursts(rng: np.random.Generator, n: int, dt: float, rate_hz: float, duration_s: float) -> NDArray[np.bool_]:
+    mask = np.zeros(n, bool)
+    starts = np.flatnonzero(rng.random(n) < rate_hz * dt)
+    width = max(1, int(round(duration_s / dt)))
+    for s in starts:
+        mask[s : s + width] = True
+    return mask
+
+
+def simulate_run(
+    rng: np.random.Generator,
+    *,
+    motion: Motion = "straight",
+    source: Literal["laser", "datalink"] = "datalink",
+    params: ChainParams | None = None,
+    range_band_m: tuple[float, float] = (200.0, 1500.0),
+) -> SimulatedRun:
+    """One seeded run of the measurement chain."""
+    p = params or ChainParams()
+    dt = 1.0 / p.frame_rate_hz
+    n = int(round(p.duration_s * p.frame_rate_hz)) + 1
+    t = np.arange(n) * dt
+    truth, vel = _trajectory(rng, motion, n, dt, *range_band_m)
+    nz = p.noise
+    uav = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, p.uav_altitude_m)])
+    uav += rng.normal(0.0, p.uav_jitter_m, (n, 3))
+    att = rng.normal(0.0, p.uav_attitude_jitter_rad, (n, 3))  # roll, pitch, yaw
+    # pod: first-order follow of the (noisy) direction to the vessel, relative to the body
+    rel = truth - uav
+    true_yaw = np.arctan2(rel[:, 1], rel[:, 0])
+    true_pitch = np.arctan2(-rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
+    alpha_f = dt / (p.pod_lag_s + dt)
+    pod_yaw = np.empty(n)
+    pod_pitch = np.empty(n)
+    cmd_noise = rng.normal(0.0, p.pointing_sigma_rad, (n, 2))
+    pod_yaw[0], pod_pitch[0] = true_yaw[0] - att[0, 2], true_pitch[0] - att[0, 1]
+    for k in range(1, n):
+        cy = true_yaw[k] - att[k, 2] + cmd_noise[k, 0]
+        cp = true_pitch[k] - att[k, 1] + cmd_noise[k, 1]
+        pod_yaw[k] = pod_yaw[k - 1] + alpha_f * wrap_angle_rad(cy - pod_yaw[k - 1])
+        pod_pitch[k] = pod_pitch[k - 1] + alpha_f * (cp - pod_pitch[k - 1])
+    rate = np.concatenate([[0.0], np.hypot(np.diff(pod_yaw), np.diff(pod_pitch)) / dt])
+    settled = rate < math.radians(0.5)
+    rng_m = np.linalg.norm(rel, axis=1)
+    hfov = 2 * np.arctan(p.vessel_length_m / (2 * p.box_width_fraction * rng_m))
+    hfov = np.clip(hfov, math.radians(HFOV_MIN_DEG), math.radians(HFOV_MAX_DEG))
+    aspect = 16.0 / 9.0
+    vfov = np.array([vfov_from_hfov(h, aspect) for h in hfov])
+    # true camera-frame angles
+    alpha = np.empty(n)
+    eps = np.empty(n)
+    for k in range(n):
+        R = R_L_C(pod_pitch[k], pod_yaw[k], att[k, 0], att[k, 1], att[k, 2])
+        pc = R.T @ rel[k]
+        alpha[k] = math.atan2(pc[1], pc[0])
+        eps[k] = -math.atan2(pc[2], pc[0])
+    # outlier bursts: the bearing is off by several sigma (wrong object or a pod-feedback glitch)
+    outlier = _bursts(rng, n, dt, p.outlier_rate_hz, p.outlier_duration_s)
+    meas_alpha = alpha + rng.normal(0.0, nz.azimuth_sigma_rad, n)
+    meas_eps = eps + rng.normal(0.0, nz.elevation_sigma_rad, n)
+    if outlier.any():
+        mag = rng.uniform(1.0, 2.0, n) * p.outlier_offset_rad
+        ang = rng.uniform(-math.pi, math.pi, n)
+        meas_alpha[outlier] += (mag * np.cos(ang))[outlier]
+        meas_eps[outlier] += (mag * np.sin(ang))[outlier]
+    # detection from the true image position; the reported point from the measured angles
+    u_true = -np.tan(alpha) / np.tan(hfov / 2)
+    v_true = np.tan(eps) / np.tan(vfov / 2)
+    u = np.clip(-np.tan(meas_alpha) / np.tan(hfov / 2), -1.0, 1.0)
+    v = np.clip(np.tan(meas_eps) / np.tan(vfov / 2), -1.0, 1.0)
+    dropout = _bursts(rng, n, dt, p.dropout_rate_hz, p.dropout_duration_s)
+    det = (~dropout) & (rng.random(n) < p.detection_prob) & (np.abs(u_true) <= 1) & (np.abs(v_true) <= 1)
+    conf = np.where(rng.random(n) < p.low_confidence_prob, rng.uniform(0.5, 0.9, n), rng.uniform(0.9, 1.0, n))
+    conf = np.where(det, conf, np.nan)
+    # ranges at range_rate_hz: one frame in frame_rate / range_rate
+    every = max(1, int(round(p.frame_rate_hz / p.range_rate_hz)))
+    range_frame = (np.arange(n) % every == 0) & (rng.random(n) >= p.range_gap_prob)
+    datalink = np.full(n, np.nan)
+    laser = np.full(n, np.nan)
+    if source == "datalink":
+        noisy = rng_m + rng.normal(0.0, nz.range_sigma_m, n)
+        q = nz.datalink_quantum_m
+        datalink = np.where(range_frame, np.round(noisy / q) * q if q > 0 else noisy, np.nan)
+    else:
+        centred = np.hypot(u_true, v_true) <= 0.05
+        ok = range_frame & settled & centred & (rng_m <= p.laser_max_range_m) & ~outlier
+        laser = np.where(ok, rng_m + rng.normal(0.0, nz.range_sigma_m, n), np.nan)
+    deg = np.degrees
+    columns = {
+        "t": t, "frame": np.arange(n, dtype=float),
+        "uav_x": uav[:, 0], "uav_y": uav[:, 1], "uav_z": uav[:, 2],
+        "uav_roll_deg": deg(att[:, 0]), "uav_pitch_deg": deg(att[:, 1]), "uav_yaw_deg": deg(att[:, 2]),
+        "pod_pitch_deg": deg(pod_pitch), "pod_yaw_deg": deg(pod_yaw),
+        "hfov_deg": deg(hfov), "vfov_deg": deg(vfov),
+        "det_valid": det.astype(float), "conf": conf,
+        "u": np.where(det, u, np.nan), "v": np.where(det, v, np.nan),
+        "az_deg": np.where(det, deg(meas_alpha), np.nan), "el_deg": np.where(det, deg(meas_eps), np.nan),
+        "datalink_range_m": datalink, "laser_range_m": laser,
+        "settled": settled.astype(float),
+        "true_x": truth[:, 0], "true_y": truth[:, 1], "true_z": truth[:, 2],
+    }
+    return SimulatedRun(columns, truth, vel, outlier & det, motion, source)
