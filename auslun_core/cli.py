@@ -2,6 +2,8 @@
 
     auslun plan MISSION [--baseline] [--strategy auto|fixed|zoom] [--json] [--plot FILE.png]
     auslun bench plan [MISSION ...] [--repeat N] [--json] [--markdown] [--plot-dir DIR]
+    auslun estimate LOG.csv [-o EST.csv] [--mode paper|async] [--target laser|datalink] [--baseline direct|mean]
+    auslun bench estimate [--runs N] [--seed S] [--json] [--write-logs DIR] [--plot FILE.png]
 
 MISSION is a mission JSON file or the name of a shipped case (yas, corridor, bay).
 Degrees at this edge; exit code 2 on bad input, with a message naming the field.
@@ -18,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .cli_estimate import EstimateInputError
 from .mission import CASE_NAMES, Mission, MissionError, load_mission
 
 log = logging.getLogger("auslun")
@@ -179,7 +182,8 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="auslun",
-        description="AUSLUN ground-control station: pod-search planning for a fixed-hover UAV.",
+        description="AUSLUN ground-control station: pod-search planning and bearing-range estimation "
+                    "for a fixed-hover UAV.",
     )
     ap.add_argument("--version", action="version", version=f"auslun {__version__}")
     ap.add_argument("-v", "--verbose", action="store_true", help="log debug messages to stderr")
@@ -210,6 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--plot-dir", metavar="DIR", help="also write plan_<case>.png figures into DIR")
     bp.add_argument("--no-progress", action="store_true", help="no progress bar")
     bp.set_defaults(func=cmd_bench_plan)
+    from .cli_estimate import add_parsers
+
+    add_parsers(sub, bsub)
     return ap
 
 
@@ -218,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    for name in ("repeat", "metrics_repeat"):
+    for name in ("repeat", "metrics_repeat", "runs"):
         if getattr(args, name, 1) is not None and getattr(args, name, 1) < 1:
             parser.error(f"--{name.replace('_', '-')}: must be >= 1")
     try:
@@ -226,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     except MissionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except CliError as exc:
+    except (CliError, EstimateInputError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

@@ -11,7 +11,8 @@ nose-down, yaw positive left; pod angles are gimbal angles relative to the body;
 camera-frame azimuth (positive left) and elevation (positive down); a range column holds a
 value only on the frame where that range arrived.  An optional ``settled`` column (0/1: pod
 pitch, yaw and zoom at their commands) feeds the settling terms of the gates; without it
-every frame counts as settled.  Extra columns are ignored.
+every frame counts as settled.  Optional ``true_x, true_y, true_z`` (simulated logs) let the
+replay report its error.  Other columns are ignored.
 
 Estimate files: ``t, x, y, z, vx, vy, vz, sigma_x, sigma_y, sigma_z, cov_xy, updated``.
 """
@@ -37,7 +38,7 @@ REQUIRED = (
     "pod_pitch_deg", "pod_yaw_deg", "hfov_deg", "vfov_deg", "det_valid", "conf", "u", "v",
     "az_deg", "el_deg", "datalink_range_m", "laser_range_m",
 )
-OPTIONAL = ("settled",)
+OPTIONAL = ("settled", "true_x", "true_y", "true_z")
 ESTIMATE_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "sigma_x", "sigma_y", "sigma_z", "cov_xy", "updated")
 
 
@@ -130,7 +131,7 @@ def observations(cols: dict[str, FloatArray]) -> Iterator[BearingObservation]:
 
 def write_log(path: str | Path, cols: dict[str, FloatArray], extra: Sequence[str] = ()) -> None:
     """Write a log with the required columns (plus ``settled`` and ``extra`` if present)."""
-    names = list(REQUIRED) + [c for c in (*OPTIONAL, *extra) if c in cols]
+    names = list(REQUIRED) + list(dict.fromkeys(c for c in (*OPTIONAL, *extra) if c in cols))
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)

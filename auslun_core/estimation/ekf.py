@@ -1,8 +1,8 @@
 """The 6-state constant-velocity EKF step (eqs. estimator_prediction, estimator_update).
 
-Small-matrix algebra in closed form on the block structure (the measurement only sees the
-position block), so one predict + update costs a few dozen microseconds.  The chi-square
-innovation test lives here because it needs S.
+Small-matrix algebra: F and Q are cached per frame interval, the measurement only sees the
+position block, S is at most 4 x 4.  The chi-square innovation test lives here because it
+needs S.
 """
 
 from __future__ import annotations
@@ -30,48 +30,52 @@ class CVFilter:
         self.x = np.array(x, dtype=float)
         self.P = np.array(P, dtype=float)
         self.t_s = float(t_s)
-        self.q = accel_sigma_m_s2**2
+        self.accel_sigma_m_s2 = accel_sigma_m_s2
+        self._FQ: dict[float, tuple[FloatArray, FloatArray]] = {}
+        self._Rsub: dict[tuple[int, ...], FloatArray] = {}
+
+    def _transition(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        key = round(dt, 9)
+        fq = self._FQ.get(key)
+        if fq is None:
+            fq = (model.transition(dt), model.process_noise(dt, self.accel_sigma_m_s2))
+            if len(self._FQ) < 64:  # frame intervals repeat: cache a few
+                self._FQ[key] = fq
+        return fq
 
     def predict(self, t_s: float) -> None:
-        """Propagate to ``t_s`` with F and the discrete white-noise acceleration Q
-        (eq. estimator_prediction); block form of F P F^T + Q."""
+        """Propagate to ``t_s``: x = F x, P = F P F^T + Q (eq. estimator_prediction)."""
         dt = float(t_s) - self.t_s
         if dt < 0:
             raise ValueError(f"t: frames must be in time order (dt = {dt:g} s)")
         if dt == 0:
             return
-        x, P = self.x, self.P
-        x[:3] += dt * x[3:]
-        Ppp, Ppv, Pvv = P[:3, :3], P[:3, 3:], P[3:, 3:]
-        new_pv = Ppv + dt * Pvv
-        new_pp = Ppp + dt * (Ppv + Ppv.T) + (dt * dt) * Pvv
-        q = self.q
-        d2, d3, d4 = dt * dt, dt * dt * dt, dt * dt * dt * dt
-        np.fill_diagonal(new_pp, np.diagonal(new_pp) + q * d4 / 4.0)
-        np.fill_diagonal(new_pv, np.diagonal(new_pv) + q * d3 / 2.0)
-        P[:3, :3] = new_pp
-        P[:3, 3:] = new_pv
-        P[3:, :3] = new_pv.T
-        np.fill_diagonal(Pvv, np.diagonal(Pvv) + q * d2)
+        F, Q = self._transition(dt)
+        self.x = F @ self.x
+        self.P = F @ self.P @ F.T + Q
         self.t_s = float(t_s)
 
     def innovation(
         self, z: FloatArray, rows: tuple[int, ...], p_u: FloatArray, R_L_C: FloatArray, R: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
-        """Residual y, S, H rows and the normalised innovation squared y^T S^-1 y."""
-        hz = model.measure(self.x, p_u, R_L_C)
-        H = model.jacobian(self.x, p_u, R_L_C)[list(rows)]
-        y = model.residual(np.asarray(z, dtype=float)[list(rows)], hz[list(rows)], rows)
-        Hp = H[:, :3]
+        """Residual y, S^-1, P H^T and the normalised innovation squared y^T S^-1 y."""
+        idx = list(rows)
+        hz, Hp_full = model.measure_and_jacobian(self.x, p_u, R_L_C)
+        Hp = Hp_full[idx]
+        y = model.residual(np.asarray(z, dtype=float)[idx], hz[idx], rows)
+        Rs = self._Rsub.get(rows)
+        if Rs is None:
+            Rs = self._Rsub[rows] = R[np.ix_(idx, idx)]
         PHt = self.P[:, :3] @ Hp.T  # 6 x m
-        S = Hp @ PHt[:3] + R[np.ix_(rows, rows)]
-        nis = float(y @ np.linalg.solve(S, y))
-        return y, S, PHt, nis
+        S_inv = np.linalg.inv(Hp @ PHt[:3] + Rs)
+        nis = float(y @ S_inv @ y)
+        return y, S_inv, PHt, nis
 
-    def update(self, y: FloatArray, S: FloatArray, PHt: FloatArray) -> None:
-        """Kalman update with a precomputed innovation (eq. estimator_update)."""
-        K = np.linalg.solve(S, PHt.T).T  # P H^T S^-1, 6 x m
-        self.x += K @ y
+    def update(self, y: FloatArray, S_inv: FloatArray, PHt: FloatArray) -> None:
+        """Kalman update with a precomputed innovation (eq. estimator_update):
+        K = P H^T S^-1, x += K y, P -= K H P (symmetrised)."""
+        K = PHt @ S_inv
+        self.x = self.x + K @ y
         P = self.P - K @ PHt.T
         self.P = 0.5 * (P + P.T)
 

@@ -106,6 +106,9 @@ def simulate_runs(seed: int, n_runs: int, chain: ChainParams | None = None,
     """``n_runs`` runs alternating straight and curved, from one seed."""
     rng = np.random.default_rng(seed)
     motions = ("straight", "curved") if source == "datalink" else ("stationary",)
+    if chain is None and source == "laser":
+        # the target is tracked by the alignment loop: the pod settles on it (paper's dwell)
+        chain = ChainParams(pointing_sigma_rad=math.radians(0.01), pod_lag_s=0.5)
     return [simulate_run(rng, motion=motions[i % len(motions)], source=source, params=chain)  # type: ignore[arg-type]
             for i in range(n_runs)]
 
@@ -139,7 +142,7 @@ def evaluate(runs: Sequence[SimulatedRun], configs: Sequence[Config],
             a["updates"] += sum(e.updated for e in ests)
             a["frames"] += len(ests)
             for k, v in est.counters.items():
-                if k not in ("accepted", "bearing_only", "frames", "reinitialisations"):
+                if k not in ("accepted", "bearing_only", "frames", "reinitialisations") and v:
                     a["rejected"][k] = a["rejected"].get(k, 0) + v
             a["reinit"] += est.counters.get("reinitialisations", 0)
             p = c.params

@@ -110,6 +110,26 @@ def jacobian(x: FloatArray, p_u: FloatArray, R_L_C: FloatArray) -> FloatArray:
     return H
 
 
+def measure_and_jacobian(x: FloatArray, p_u: FloatArray, R_L_C: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """h(x) and the position block of H (4 x 3) in one pass (the velocity block is zero)."""
+    Rt = R_L_C.T
+    pc = Rt @ (x[:3] - p_u)
+    xc, yc, zc = float(pc[0]), float(pc[1]), float(pc[2])
+    dxy = xc * xc + yc * yc
+    dxz = xc * xc + zc * zc
+    rho = math.sqrt(dxy + zc * zc)
+    hz = np.array([rho, math.atan2(yc, xc), -math.atan2(zc, xc), float(p_u[2]) - float(x[2])])
+    J_C = np.array([
+        [xc / rho, yc / rho, zc / rho],
+        [-yc / dxy, xc / dxy, 0.0],
+        [zc / dxz, 0.0, -xc / dxz],
+        [0.0, 0.0, 0.0],
+    ])
+    Hp = J_C @ Rt
+    Hp[3, 2] = -1.0
+    return hz, Hp
+
+
 def residual(z: FloatArray, hz: FloatArray, rows: tuple[int, ...]) -> FloatArray:
     """z - h(x) on ``rows``, angle components wrapped (the one wrap of the project)."""
     y = z - hz

@@ -71,8 +71,11 @@ class TrackerParams:
         schedule: ``paper`` or ``async``.
         model_quantization: add q^2/12 to the datalink range variance.
         innovation_gate: chi-square test (p = 0.999) on the normalised innovation.
-        max_consecutive_rejects: innovation rejections in a row after which the track is
-            re-initialised from the next gated bearing-range frame.
+        max_consecutive_rejects: innovation rejections in a row after which a confirmed
+            track is re-initialised from the next gated bearing-range frame.
+        confirm_updates: accepted updates after which a new track is confirmed; until then
+            ``tentative_max_rejects`` rejections in a row re-initialise it (a track started
+            on an outlier frame is replaced within a second instead of locking out the truth).
         init_speed_sigma_m_s: prior velocity sigma at initialisation.
         noise: measurement and process noise.
         gates: measurement-condition terms.
@@ -83,6 +86,8 @@ class TrackerParams:
     model_quantization: bool = True
     innovation_gate: bool = True
     max_consecutive_rejects: int = 20
+    confirm_updates: int = 5
+    tentative_max_rejects: int = 3
     init_speed_sigma_m_s: float = 5.0
     noise: model.NoiseParams = field(default_factory=model.NoiseParams)
     gates: GateParams = field(default_factory=GateParams)
@@ -90,8 +95,11 @@ class TrackerParams:
     def __post_init__(self) -> None:
         if self.schedule not in ("paper", "async"):
             raise ValueError(f"schedule: must be 'paper' or 'async', got {self.schedule!r}")
-        if self.max_consecutive_rejects < 1:
-            raise ValueError(f"max_consecutive_rejects: must be >= 1, got {self.max_consecutive_rejects!r}")
+        for name in ("max_consecutive_rejects", "tentative_max_rejects"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)!r}")
+        if self.confirm_updates < 0:
+            raise ValueError(f"confirm_updates: must be >= 0, got {self.confirm_updates!r}")
         if not self.init_speed_sigma_m_s > 0:
             raise ValueError(f"init_speed_sigma_m_s: must be > 0, got {self.init_speed_sigma_m_s!r}")
 
@@ -172,15 +180,28 @@ class VesselTracker:
     def __init__(self, params: TrackerParams | None = None) -> None:
         self.params = params or TrackerParams()
         self.filter: CVFilter | None = None
-        self._counts: Counter[str] = Counter()
+        self._counts: Counter[str] = Counter()  # one outcome per frame
+        self._extra: Counter[str] = Counter()  # range-level and lifecycle counts
         self._rejects_in_row = 0
+        self._updates_since_init = 0
         self._R_full = self.params.noise.R(self.params.quantized)
 
     @property
+    def confirmed(self) -> bool:
+        """The track has had ``confirm_updates`` accepted updates since its (re-)initialisation."""
+        return self.filter is not None and self._updates_since_init >= self.params.confirm_updates
+
+    def _reject_limit(self) -> int:
+        p = self.params
+        return p.max_consecutive_rejects if self.confirmed else p.tentative_max_rejects
+
+    @property
     def counters(self) -> dict[str, int]:
-        c = dict(self._counts)
-        c["frames"] = sum(v for k, v in self._counts.items() if k not in ("reinitialisations", "range_outliers"))
-        return c
+        """Frames by outcome (``accepted``, ``bearing_only``, or the rejection reason), plus
+        ``frames``, ``reinitialisations``, ``range_outliers`` (ranges refused by the innovation
+        gate) and ``range_<reason>`` for ranges lost to a measurement-gate term on frames
+        whose bearing was still fused."""
+        return {**self._counts, **self._extra, "frames": sum(self._counts.values())}
 
     def _estimate(self, t: float, updated: bool, reason: str, event: str | None = None) -> TrackEstimate:
         f = self.filter
@@ -194,12 +215,13 @@ class VesselTracker:
         self.filter = CVFilter(x, P, obs.t_s, p.noise.accel_sigma_m_s2)
         # the conversion did not use the water-plane component: fuse it now
         z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
-        y, S, PHt, _ = self.filter.innovation(z, (3,), obs.uav_position_m, obs.R_L_C, self._R_full)
-        self.filter.update(y, S, PHt)
+        y, S_inv, PHt, _ = self.filter.innovation(z, (3,), obs.uav_position_m, obs.R_L_C, self._R_full)
+        self.filter.update(y, S_inv, PHt)
         self._rejects_in_row = 0
+        self._updates_since_init = 0
         self._counts[Reason.ACCEPTED.value] += 1
         if event.startswith("re"):
-            self._counts["reinitialisations"] += 1
+            self._extra["reinitialisations"] += 1
         return self._estimate(obs.t_s, True, Reason.ACCEPTED.value, event)
 
     def step(self, obs: BearingObservation) -> TrackEstimate:
@@ -216,21 +238,25 @@ class VesselTracker:
             return self._estimate(obs.t_s, False, full.value)
         f.predict(obs.t_s)
         if full is Reason.ACCEPTED and rho is not None:
-            if self._rejects_in_row >= p.max_consecutive_rejects:
+            if self._rejects_in_row >= self._reject_limit():
+                state = "confirmed" if self.confirmed else "tentative"
                 return self._initialise(
-                    obs, rho, f"re-initialised after {self._rejects_in_row} consecutive innovation rejections")
+                    obs, rho, f"re-initialised after {self._rejects_in_row} consecutive innovation rejections "
+                              f"of the {state} track")
             z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
             if self._try_update(obs, z, model.FULL):
                 self._counts[Reason.ACCEPTED.value] += 1
                 return self._estimate(obs.t_s, True, Reason.ACCEPTED.value)
             # the range (or the whole frame) is an outlier: the bearing may still be good
-            self._counts["range_outliers"] += 1
+            self._extra["range_outliers"] += 1
             if p.schedule == "async" and self._try_update(obs, z, model.BEARING_ONLY):
                 self._counts[BEARING_ONLY] += 1
                 return self._estimate(obs.t_s, True, BEARING_ONLY)
             self._counts[Reason.OUTLIER.value] += 1
             return self._estimate(obs.t_s, False, Reason.OUTLIER.value)
         if p.schedule == "async" and bearing_gate(cue, p.gates) is Reason.ACCEPTED:
+            if rho is not None:
+                self._extra[f"range_{full.value}"] += 1
             z = np.array([np.nan, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
             if self._try_update(obs, z, model.BEARING_ONLY):
                 self._counts[BEARING_ONLY] += 1
@@ -243,12 +269,13 @@ class VesselTracker:
     def _try_update(self, obs: BearingObservation, z: FloatArray, rows: tuple[int, ...]) -> bool:
         f = self.filter
         assert f is not None
-        y, S, PHt, nis = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full)
+        y, S_inv, PHt, nis = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full)
         if self.params.innovation_gate and nis > CHI2_999[len(rows)]:
             self._rejects_in_row += 1
             return False
-        f.update(y, S, PHt)
+        f.update(y, S_inv, PHt)
         self._rejects_in_row = 0
+        self._updates_since_init += 1
         return True
 
 

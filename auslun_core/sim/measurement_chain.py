@@ -36,6 +36,7 @@ class ChainParams:
         box_width_fraction: the zoom keeps the vessel at this fraction of the image width.
         pod_lag_s: time constant of the pod following the vessel.
         pointing_sigma_rad: tracking error of the pod command.
+        pixel_sigma: noise of the normalised tracking point (image units).
         detection_prob: per-frame detection probability outside dropouts.
         low_confidence_prob: a detection with confidence below tau_c.
         dropout_rate_hz, dropout_duration_s: bursts of missed detections.
@@ -43,7 +44,8 @@ class ChainParams:
             (wrong object, pod-feedback glitch), offset by 1-2 x outlier_offset_rad.
         range_gap_prob: probability that a range sample does not arrive.
         laser_max_range_m: the laser returns only within this range.
-        noise: measurement noise (sigma_alpha, sigma_epsilon, sigma_rho, datalink quantum).
+        noise: measurement noise (sigma_alpha, sigma_epsilon in the pod-angle feedback,
+            sigma_rho, datalink quantum).
     """
 
     duration_s: float = 150.0
@@ -51,11 +53,12 @@ class ChainParams:
     range_rate_hz: float = 1.0
     uav_altitude_m: float = 7.5
     uav_jitter_m: float = 0.05
-    uav_attitude_jitter_rad: float = math.radians(0.2)
+    uav_attitude_jitter_rad: float = math.radians(0.05)
     vessel_length_m: float = 6.0
     box_width_fraction: float = 0.1
     pod_lag_s: float = 0.8
     pointing_sigma_rad: float = math.radians(0.3)
+    pixel_sigma: float = 0.003
     detection_prob: float = 0.97
     low_confidence_prob: float = 0.03
     dropout_rate_hz: float = 1.0 / 60.0
@@ -143,21 +146,22 @@ def simulate_run(
     uav = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, p.uav_altitude_m)])
     uav += rng.normal(0.0, p.uav_jitter_m, (n, 3))
     att = rng.normal(0.0, p.uav_attitude_jitter_rad, (n, 3))  # roll, pitch, yaw
-    # pod: first-order follow of the (noisy) direction to the vessel, relative to the body
+    # pod: the line of sight (local frame) follows the noisy direction to the vessel with a
+    # first-order lag; the stabilised gimbal takes out the body attitude
     rel = truth - uav
     true_yaw = np.arctan2(rel[:, 1], rel[:, 0])
     true_pitch = np.arctan2(-rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
     alpha_f = dt / (p.pod_lag_s + dt)
-    pod_yaw = np.empty(n)
-    pod_pitch = np.empty(n)
+    look_yaw = np.empty(n)
+    look_pitch = np.empty(n)
     cmd_noise = rng.normal(0.0, p.pointing_sigma_rad, (n, 2))
-    pod_yaw[0], pod_pitch[0] = true_yaw[0] - att[0, 2], true_pitch[0] - att[0, 1]
+    look_yaw[0], look_pitch[0] = true_yaw[0], true_pitch[0]
     for k in range(1, n):
-        cy = true_yaw[k] - att[k, 2] + cmd_noise[k, 0]
-        cp = true_pitch[k] - att[k, 1] + cmd_noise[k, 1]
-        pod_yaw[k] = pod_yaw[k - 1] + alpha_f * wrap_angle_rad(cy - pod_yaw[k - 1])
-        pod_pitch[k] = pod_pitch[k - 1] + alpha_f * (cp - pod_pitch[k - 1])
-    rate = np.concatenate([[0.0], np.hypot(np.diff(pod_yaw), np.diff(pod_pitch)) / dt])
+        look_yaw[k] = look_yaw[k - 1] + alpha_f * wrap_angle_rad(true_yaw[k] + cmd_noise[k, 0] - look_yaw[k - 1])
+        look_pitch[k] = look_pitch[k - 1] + alpha_f * (true_pitch[k] + cmd_noise[k, 1] - look_pitch[k - 1])
+    pod_yaw = look_yaw - att[:, 2]
+    pod_pitch = look_pitch - att[:, 1]
+    rate = np.concatenate([[0.0], np.hypot(np.diff(look_yaw), np.diff(look_pitch)) / dt])
     settled = rate < math.radians(0.5)
     rng_m = np.linalg.norm(rel, axis=1)
     hfov = 2 * np.arctan(p.vessel_length_m / (2 * p.box_width_fraction * rng_m))
@@ -172,20 +176,23 @@ def simulate_run(
         pc = R.T @ rel[k]
         alpha[k] = math.atan2(pc[1], pc[0])
         eps[k] = -math.atan2(pc[2], pc[0])
-    # outlier bursts: the bearing is off by several sigma (wrong object or a pod-feedback glitch)
+    # The image point is accurate to a few pixels; the bearing error of the paper (sigma_alpha,
+    # sigma_epsilon) is in the pod-angle feedback, so it goes into the logged pod angles.
+    u_true = -np.tan(alpha) / np.tan(hfov / 2)
+    v_true = np.tan(eps) / np.tan(vfov / 2)
+    u = np.clip(u_true + rng.normal(0.0, p.pixel_sigma, n), -1.0, 1.0)
+    v = np.clip(v_true + rng.normal(0.0, p.pixel_sigma, n), -1.0, 1.0)
+    meas_alpha = -np.arctan(u * np.tan(hfov / 2))  # eq. target_pixel_to_angles
+    meas_eps = np.arctan(v * np.tan(vfov / 2))
+    log_yaw = pod_yaw + rng.normal(0.0, nz.azimuth_sigma_rad, n)
+    log_pitch = pod_pitch + rng.normal(0.0, nz.elevation_sigma_rad, n)
+    # outlier bursts: bearings off by several sigma (feedback glitch, wrong object)
     outlier = _bursts(rng, n, dt, p.outlier_rate_hz, p.outlier_duration_s)
-    meas_alpha = alpha + rng.normal(0.0, nz.azimuth_sigma_rad, n)
-    meas_eps = eps + rng.normal(0.0, nz.elevation_sigma_rad, n)
     if outlier.any():
         mag = rng.uniform(1.0, 2.0, n) * p.outlier_offset_rad
         ang = rng.uniform(-math.pi, math.pi, n)
-        meas_alpha[outlier] += (mag * np.cos(ang))[outlier]
-        meas_eps[outlier] += (mag * np.sin(ang))[outlier]
-    # detection from the true image position; the reported point from the measured angles
-    u_true = -np.tan(alpha) / np.tan(hfov / 2)
-    v_true = np.tan(eps) / np.tan(vfov / 2)
-    u = np.clip(-np.tan(meas_alpha) / np.tan(hfov / 2), -1.0, 1.0)
-    v = np.clip(np.tan(meas_eps) / np.tan(vfov / 2), -1.0, 1.0)
+        log_yaw[outlier] += (mag * np.cos(ang))[outlier]
+        log_pitch[outlier] += (mag * np.sin(ang))[outlier]
     dropout = _bursts(rng, n, dt, p.dropout_rate_hz, p.dropout_duration_s)
     det = (~dropout) & (rng.random(n) < p.detection_prob) & (np.abs(u_true) <= 1) & (np.abs(v_true) <= 1)
     conf = np.where(rng.random(n) < p.low_confidence_prob, rng.uniform(0.5, 0.9, n), rng.uniform(0.9, 1.0, n))
@@ -208,7 +215,7 @@ def simulate_run(
         "t": t, "frame": np.arange(n, dtype=float),
         "uav_x": uav[:, 0], "uav_y": uav[:, 1], "uav_z": uav[:, 2],
         "uav_roll_deg": deg(att[:, 0]), "uav_pitch_deg": deg(att[:, 1]), "uav_yaw_deg": deg(att[:, 2]),
-        "pod_pitch_deg": deg(pod_pitch), "pod_yaw_deg": deg(pod_yaw),
+        "pod_pitch_deg": deg(log_pitch), "pod_yaw_deg": deg(log_yaw),
         "hfov_deg": deg(hfov), "vfov_deg": deg(vfov),
         "det_valid": det.astype(float), "conf": conf,
         "u": np.where(det, u, np.nan), "v": np.where(det, v, np.nan),
