@@ -116,7 +116,7 @@ def cmd_bench_estimate(args: argparse.Namespace) -> int:
         out = Path(args.write_logs)
         out.mkdir(parents=True, exist_ok=True)
         for i, run in enumerate(runs):
-            write_log(out / f"run_{args.seed}_{i:03d}_{run.motion}.csv", run.columns, extra=("true_x", "true_y", "true_z"))
+            write_log(out / f"run_{args.seed}_{i:03d}_{run.motion}.csv", run.columns)
     configs = default_configs()
     with tqdm(total=len(runs), desc="bench estimate", unit="run", file=sys.stderr, disable=args.no_progress) as bar:
         results = evaluate(runs, configs, progress=lambda: bar.update(1))

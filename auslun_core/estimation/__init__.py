@@ -11,8 +11,8 @@ from .tracker import (
     BearingObservation,
     DirectConversion,
     MeanFilter,
-    TrackEstimate,
     TrackerParams,
+    TrackEstimate,
     VesselTracker,
 )
 

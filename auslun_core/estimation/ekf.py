@@ -67,7 +67,7 @@ class CVFilter:
         if Rs is None:
             Rs = self._Rsub[rows] = R[np.ix_(idx, idx)]
         PHt = self.P[:, :3] @ Hp.T  # 6 x m
-        S_inv = np.linalg.inv(Hp @ PHt[:3] + Rs)
+        S_inv = np.asarray(np.linalg.inv(Hp @ PHt[:3] + Rs), dtype=np.float64)
         nis = float(y @ S_inv @ y)
         return y, S_inv, PHt, nis
 

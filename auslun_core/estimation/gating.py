@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from enum import Enum
+from enum import StrEnum
 
 
-class Reason(str, Enum):
+class Reason(StrEnum):
     """Why a frame did not give a bearing-range update."""
 
     ACCEPTED = "accepted"
@@ -31,7 +31,7 @@ class Reason(str, Enum):
     OUTLIER = "outlier"  # rejected by the chi-square innovation gate
 
 
-class RangeSource(str, Enum):
+class RangeSource(StrEnum):
     """The range modality of a track: chosen by what the vessel is, not by a flag."""
 
     LASER = "laser"  # non-cooperative target
