@@ -88,15 +88,20 @@ class RecoveryScan:
     def phase(self, t_s: float) -> str:
         return "expand" if t_s - self.t0_s < self.params.expansion_hold_s else "spiral"
 
-    def command(self, t_s: float) -> tuple[float, float, float]:
-        """Pod (pitch, yaw, hfov) at ``t_s`` (call with non-decreasing times)."""
+    def command(self, t_s: float, centre_rad: tuple[float, float] | None = None) -> tuple[float, float, float]:
+        """Pod (pitch, yaw, hfov) at ``t_s`` (call with non-decreasing times).
+
+        ``centre_rad`` moves the spiral's centre (e.g. to the tracker's predicted direction of
+        a moving USV); by default it is the stored last valid direction.
+        """
         p = self.params
+        c_pitch, c_yaw = centre_rad if centre_rad is not None else (self.pitch0_rad, self.yaw0_rad)
         ts = t_s - self.t0_s - p.expansion_hold_s
         if ts <= 0:
-            target = (self.pitch0_rad, self.yaw0_rad)
+            target = (c_pitch, c_yaw)
         else:
             dp, dy = spiral_offsets(ts, p)
-            target = (self.pitch0_rad + dp, self.yaw0_rad + dy)
+            target = (c_pitch + dp, c_yaw + dy)
         max_step = p.rate_limit_rad_s * max(t_s - self._t_last, 0.0)
         out = tuple(a + max(-max_step, min(max_step, b - a)) for a, b in zip(self._last, target, strict=True))
         self._last = (out[0], out[1])

@@ -30,6 +30,7 @@ FloatArray = NDArray[np.float64]
 #: Which rows of the full measurement a measurement kind uses.
 FULL = (0, 1, 2, 3)
 BEARING_ONLY = (1, 2, 3)
+RANGE_ONLY = (0, 3)
 
 
 @dataclass(frozen=True)

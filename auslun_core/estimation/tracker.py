@@ -71,11 +71,14 @@ class TrackerParams:
         schedule: ``paper`` or ``async``.
         model_quantization: add q^2/12 to the datalink range variance.
         innovation_gate: chi-square test (p = 0.999) on the normalised innovation.
-        max_consecutive_rejects: innovation rejections in a row after which a confirmed
+        max_consecutive_rejects: frames in a row with nothing fused after which a confirmed
             track is re-initialised from the next gated bearing-range frame.
-        confirm_updates: accepted updates after which a new track is confirmed; until then
-            ``tentative_max_rejects`` rejections in a row re-initialise it (a track started
-            on an outlier frame is replaced within a second instead of locking out the truth).
+        max_bearing_rejects: frames in a row whose bearing was refused (while ranges still
+            agreed) after which a confirmed track is re-initialised: a bearing-outlier burst
+            shorter than this is ridden out on the ranges.
+        confirm_updates: bearing updates after which a new track is confirmed; until then
+            ``tentative_max_rejects`` bearing rejections in a row re-initialise it (a track
+            started on an outlier frame is replaced within a second).
         init_speed_sigma_m_s: prior velocity sigma at initialisation.
         noise: measurement and process noise.
         gates: measurement-condition terms.
@@ -86,6 +89,7 @@ class TrackerParams:
     model_quantization: bool = True
     innovation_gate: bool = True
     max_consecutive_rejects: int = 20
+    max_bearing_rejects: int = 100
     confirm_updates: int = 5
     tentative_max_rejects: int = 3
     init_speed_sigma_m_s: float = 5.0
@@ -95,7 +99,7 @@ class TrackerParams:
     def __post_init__(self) -> None:
         if self.schedule not in ("paper", "async"):
             raise ValueError(f"schedule: must be 'paper' or 'async', got {self.schedule!r}")
-        for name in ("max_consecutive_rejects", "tentative_max_rejects"):
+        for name in ("max_consecutive_rejects", "max_bearing_rejects", "tentative_max_rejects"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)!r}")
         if self.confirm_updates < 0:
@@ -147,6 +151,7 @@ class TrackEstimate:
 
 
 BEARING_ONLY = "bearing_only"
+RANGE_ONLY = "range_only"
 _NAN6 = np.full(6, np.nan)
 _NAN66 = np.full((6, 6), np.nan)
 
@@ -182,7 +187,8 @@ class VesselTracker:
         self.filter: CVFilter | None = None
         self._counts: Counter[str] = Counter()  # one outcome per frame
         self._extra: Counter[str] = Counter()  # range-level and lifecycle counts
-        self._rejects_in_row = 0
+        self._rejects_in_row = 0  # frames in a row with nothing fused
+        self._bearing_rejects = 0  # frames in a row whose bearing was refused
         self._updates_since_init = 0
         self._R_full = self.params.noise.R(self.params.quantized)
 
@@ -191,16 +197,12 @@ class VesselTracker:
         """The track has had ``confirm_updates`` accepted updates since its (re-)initialisation."""
         return self.filter is not None and self._updates_since_init >= self.params.confirm_updates
 
-    def _reject_limit(self) -> int:
-        p = self.params
-        return p.max_consecutive_rejects if self.confirmed else p.tentative_max_rejects
-
     @property
     def counters(self) -> dict[str, int]:
-        """Frames by outcome (``accepted``, ``bearing_only``, or the rejection reason), plus
-        ``frames``, ``reinitialisations``, ``range_outliers`` (ranges refused by the innovation
-        gate) and ``range_<reason>`` for ranges lost to a measurement-gate term on frames
-        whose bearing was still fused."""
+        """Frames by outcome (``accepted``, ``bearing_only``, ``range_only``, or the rejection
+        reason), plus ``frames``, ``reinitialisations``, ``range_outliers`` / ``bearing_outliers``
+        (the half of a bearing-range frame the innovation gate refused) and ``range_<reason>``
+        for ranges lost to a measurement-gate term on frames whose bearing was still fused."""
         return {**self._counts, **self._extra, "frames": sum(self._counts.values())}
 
     def _estimate(self, t: float, updated: bool, reason: str, event: str | None = None) -> TrackEstimate:
@@ -218,11 +220,24 @@ class VesselTracker:
         y, S_inv, PHt, _ = self.filter.innovation(z, (3,), obs.uav_position_m, obs.R_L_C, self._R_full)
         self.filter.update(y, S_inv, PHt)
         self._rejects_in_row = 0
+        self._bearing_rejects = 0
         self._updates_since_init = 0
         self._counts[Reason.ACCEPTED.value] += 1
         if event.startswith("re"):
             self._extra["reinitialisations"] += 1
         return self._estimate(obs.t_s, True, Reason.ACCEPTED.value, event)
+
+    def _needs_reinit(self) -> str | None:
+        p = self.params
+        if self.confirmed:
+            if self._rejects_in_row >= p.max_consecutive_rejects:
+                return f"{self._rejects_in_row} consecutive frames with nothing fusable"
+            if self._bearing_rejects >= p.max_bearing_rejects:
+                return f"{self._bearing_rejects} consecutive bearing rejections"
+            return None
+        if self._bearing_rejects >= p.tentative_max_rejects:
+            return f"{self._bearing_rejects} consecutive bearing rejections of the tentative track"
+        return None
 
     def step(self, obs: BearingObservation) -> TrackEstimate:
         """Process one frame: predict, gate, update (or predict only)."""
@@ -237,45 +252,55 @@ class VesselTracker:
             self._counts[full.value] += 1
             return self._estimate(obs.t_s, False, full.value)
         f.predict(obs.t_s)
+        asyn = p.schedule == "async"
         if full is Reason.ACCEPTED and rho is not None:
-            if self._rejects_in_row >= self._reject_limit():
-                state = "confirmed" if self.confirmed else "tentative"
-                return self._initialise(
-                    obs, rho, f"re-initialised after {self._rejects_in_row} consecutive innovation rejections "
-                              f"of the {state} track")
+            why = self._needs_reinit()
+            if why is not None:
+                return self._initialise(obs, rho, f"re-initialised after {why}")
             z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
             if self._try_update(obs, z, model.FULL):
-                self._counts[Reason.ACCEPTED.value] += 1
-                return self._estimate(obs.t_s, True, Reason.ACCEPTED.value)
-            # the range (or the whole frame) is an outlier: the bearing may still be good
-            self._extra["range_outliers"] += 1
-            if p.schedule == "async" and self._try_update(obs, z, model.BEARING_ONLY):
-                self._counts[BEARING_ONLY] += 1
-                return self._estimate(obs.t_s, True, BEARING_ONLY)
-            self._counts[Reason.OUTLIER.value] += 1
-            return self._estimate(obs.t_s, False, Reason.OUTLIER.value)
-        if p.schedule == "async" and bearing_gate(cue, p.gates) is Reason.ACCEPTED:
+                return self._fused(obs.t_s, Reason.ACCEPTED.value, bearing=True)
+            # one of the two is an outlier: keep what agrees with the track
+            if asyn and self._try_update(obs, z, model.BEARING_ONLY):
+                self._extra["range_outliers"] += 1
+                return self._fused(obs.t_s, BEARING_ONLY, bearing=True)
+            if asyn and self._try_update(obs, z, model.RANGE_ONLY):
+                self._extra["bearing_outliers"] += 1
+                return self._fused(obs.t_s, RANGE_ONLY, bearing=False)
+            return self._nothing_fused(obs.t_s)
+        if asyn and bearing_gate(cue, p.gates) is Reason.ACCEPTED:
             if rho is not None:
                 self._extra[f"range_{full.value}"] += 1
             z = np.array([np.nan, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
             if self._try_update(obs, z, model.BEARING_ONLY):
-                self._counts[BEARING_ONLY] += 1
-                return self._estimate(obs.t_s, True, BEARING_ONLY)
-            self._counts[Reason.OUTLIER.value] += 1
-            return self._estimate(obs.t_s, False, Reason.OUTLIER.value)
+                return self._fused(obs.t_s, BEARING_ONLY, bearing=True)
+            return self._nothing_fused(obs.t_s)
         self._counts[full.value] += 1
         return self._estimate(obs.t_s, False, full.value)
+
+    def _fused(self, t: float, outcome: str, *, bearing: bool) -> TrackEstimate:
+        self._counts[outcome] += 1
+        self._rejects_in_row = 0
+        if bearing:
+            self._bearing_rejects = 0
+            self._updates_since_init += 1
+        else:
+            self._bearing_rejects += 1
+        return self._estimate(t, True, outcome)
+
+    def _nothing_fused(self, t: float) -> TrackEstimate:
+        self._counts[Reason.OUTLIER.value] += 1
+        self._rejects_in_row += 1
+        self._bearing_rejects += 1
+        return self._estimate(t, False, Reason.OUTLIER.value)
 
     def _try_update(self, obs: BearingObservation, z: FloatArray, rows: tuple[int, ...]) -> bool:
         f = self.filter
         assert f is not None
         y, S_inv, PHt, nis = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full)
         if self.params.innovation_gate and nis > CHI2_999[len(rows)]:
-            self._rejects_in_row += 1
             return False
         f.update(y, S_inv, PHt)
-        self._rejects_in_row = 0
-        self._updates_since_init += 1
         return True
 
 

@@ -1,0 +1,113 @@
+"""Driver protocols: the small interfaces the supervisor's shell talks to.
+
+Each driver stamps what it returns with the time it was observed (seconds, the driver's
+clock: simulated time in the simulator, the link's time on MAVLink).  The core never reads a
+clock.  Units: radians, metres, seconds, local ENU; pod angles relative to the UAV body,
+pitch down / yaw left positive.  Methods may be called once per tick, in any order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..observation import Detection, Observation, PodCommand, PodFeedback, UsvCommand
+
+FloatArray = NDArray[np.float64]
+
+
+class PodDriver(Protocol):
+    """Pitch-yaw-zoom pod."""
+
+    def command(self, cmd: PodCommand) -> None:
+        """Set pitch, yaw, HFOV, the largest rate to get there, and the laser switch."""
+
+    def feedback(self) -> tuple[float, PodFeedback]:
+        """(time, measured angles, HFOV and the chi flags)."""
+        ...
+
+
+class LaserDriver(Protocol):
+    """Laser rangefinder along the optical axis."""
+
+    def latest(self) -> tuple[float, float] | None:
+        """(time, range in m) of a return that arrived since the last call; None if none."""
+        ...
+
+
+class DatalinkDriver(Protocol):
+    """Datalink to the cooperative USV."""
+
+    def range_to_usv(self) -> tuple[float, float] | None:
+        """(time, range in m) of a range report since the last call (quantized); None if none."""
+        ...
+
+    def send_navigation(self, cmd: UsvCommand) -> None:
+        """Send the target-relative vector and heading to the USV."""
+
+    def lidar_acquired(self) -> bool:
+        """The USV reports close-range LiDAR acquisition of the target."""
+        ...
+
+
+class DetectorDriver(Protocol):
+    """Vessel detector on the pod's camera frames."""
+
+    def detections(self) -> tuple[float, tuple[Detection, ...]]:
+        """(frame time, detections of the latest frame)."""
+        ...
+
+
+class PoseDriver(Protocol):
+    """UAV pose from VIO."""
+
+    def pose(self) -> tuple[float, FloatArray, tuple[float, float, float]]:
+        """(time, position in L (m), (roll, pitch, yaw) rad)."""
+        ...
+
+    def link_ok(self) -> bool:
+        """The UAV link is alive (heartbeats within their timeout)."""
+        ...
+
+
+@dataclass
+class DriverSet:
+    """The drivers of one link (simulated or MAVLink)."""
+
+    pod: PodDriver
+    laser: LaserDriver
+    datalink: DatalinkDriver
+    detector: DetectorDriver
+    pose: PoseDriver
+
+    def observe(self) -> Observation:
+        """One observation from the latest driver outputs, stamped with the frame time."""
+        t_frame, dets = self.detector.detections()
+        _, pos, att = self.pose.pose()
+        _, fb = self.pod.feedback()
+        laser = self.laser.latest()
+        dl = self.datalink.range_to_usv()
+        return Observation(
+            t_s=t_frame,
+            uav_position_m=np.asarray(pos, dtype=float),
+            uav_attitude_rad=att,
+            pod=fb,
+            detections=dets,
+            laser_range_m=None if laser is None else laser[1],
+            datalink_range_m=None if dl is None else dl[1],
+            usv_lidar_acquired=self.datalink.lidar_acquired(),
+            link_ok=self.pose.link_ok(),
+        )
+
+    def apply(self, pod: PodCommand, usv: UsvCommand | None) -> None:
+        """Send one tick's commands."""
+        self.pod.command(pod)
+        if usv is not None:
+            self.datalink.send_navigation(usv)
+
+
+__all__ = ["DatalinkDriver", "DetectorDriver", "DriverSet", "LaserDriver", "PodDriver", "PoseDriver",
+           "PodFeedback"]
