@@ -215,8 +215,10 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--no-progress", action="store_true", help="no progress bar")
     bp.set_defaults(func=cmd_bench_plan)
     from .cli_estimate import add_parsers
+    from .cli_mission import add_parsers as add_mission_parsers
 
     add_parsers(sub, bsub)
+    add_mission_parsers(sub, bsub)
     return ap
 
 
@@ -225,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    for name in ("repeat", "metrics_repeat", "runs"):
+    for name in ("repeat", "metrics_repeat", "runs", "workers"):
         if getattr(args, name, 1) is not None and getattr(args, name, 1) < 1:
             parser.error(f"--{name.replace('_', '-')}: must be >= 1")
     try:

@@ -75,6 +75,15 @@ class ScanExecutor:
             c.resume_yaw_rad = min(max(yaw - back, lo), hi)
         c.phase, c.issued, c.phase_t0 = "slew", False, math.nan
 
+    def pointing(self, t_s: float, body_yaw_rad: float) -> tuple[float, float, float] | None:
+        """Where the plan has the pod now (pitch, yaw relative to the body, HFOV) during a
+        sweep (the nominal sweep yaw); None during a slew, when only the feedback knows."""
+        c = self.cursor
+        if self.complete or c.phase != "sweep" or not c.issued:
+            return None
+        seg = self.segments[c.index]
+        return seg.pitch_rad, self._sweep_yaw(seg, t_s) - body_yaw_rad, seg.hfov_rad
+
     def _start_yaw(self, seg: Segment) -> float:
         r = self.cursor.resume_yaw_rad
         return seg.yaw_start_rad if r is None else r

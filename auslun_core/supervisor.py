@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from .camera import pixel_to_angles, vfov_from_hfov
-from .estimation import BearingObservation, RangeSource, TrackerParams, VesselTracker
+from .estimation import BearingObservation, NoiseParams, RangeSource, TrackerParams, VesselTracker
 from .estimation.tracker import TrackEstimate
 from .frames import R_L_C
 from .guidance import navigation_command
@@ -119,8 +119,8 @@ class SupervisorParams:
     target_box_band: tuple[float, float] = (0.10, 0.50)
     usv_box_band: tuple[float, float] = (0.08, 0.12)
     alignment_gain: float = 0.6
-    confirm_updates: int = 5
-    confirm_sigma_m: float = 5.0
+    confirm_updates: int = 10
+    confirm_sigma_m: float = 3.0
     recovery: RecoveryParams = field(default_factory=RecoveryParams)
     recovery_timeout_s: float = 60.0
     handoff_hold_s: float = 2.0
@@ -160,7 +160,9 @@ class Supervisor:
         self.plan = plan
         self.mode = INITIAL_MODE
         self.scan = ScanExecutor(plan, self.params.pod_rate_rad_s)
-        self.target = VesselTracker(target_tracker or TrackerParams(source=RangeSource.LASER))
+        # the non-cooperative target is stationary or at constant velocity: a quiet CV model
+        self.target = VesselTracker(target_tracker or TrackerParams(
+            source=RangeSource.LASER, noise=NoiseParams(accel_sigma_m_s2=0.1)))
         self.usv = VesselTracker(usv_tracker or TrackerParams(source=RangeSource.DATALINK))
         self.target_estimate: TrackEstimate | None = None
         self.usv_estimate: TrackEstimate | None = None
@@ -291,6 +293,10 @@ class Supervisor:
     def _search(self, obs: Observation) -> PodCommand:
         det = self._best(obs, Identity.TARGET)
         if det is not None:
+            # align from where the pod is now, not from the sweep's end-point command
+            here = self.scan.pointing(obs.t_s, obs.uav_attitude_rad[2]) or (
+                obs.pod.pitch_rad, obs.pod.yaw_rad, obs.pod.hfov_rad)
+            self._last_cmd = PodCommand(here[0], here[1], here[2], self.params.pod_rate_rad_s, True)
             self.scan.interrupt(obs.t_s)
             self._last_seen = obs.t_s
             self._go("target_detected", obs.t_s, f"target detected (confidence {det.confidence:.2f}, "

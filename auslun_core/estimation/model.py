@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
 from numpy.typing import NDArray
 
 from ..frames import wrap_angle_rad
@@ -79,10 +78,17 @@ def transition(dt_s: float) -> FloatArray:
 
 
 def process_noise(dt_s: float, accel_sigma_m_s2: float) -> FloatArray:
-    """Discrete white-noise acceleration Q (filterpy's ``Q_discrete_white_noise``), state
-    ordered [x, y, z, vx, vy, vz]."""
-    return np.asarray(Q_discrete_white_noise(dim=2, dt=dt_s, var=accel_sigma_m_s2**2, block_size=3,
-                                             order_by_dim=False))
+    """Discrete white-noise acceleration Q, state ordered [x, y, z, vx, vy, vz]:
+    sigma_a^2 G G^T per axis with G = [dt^2 / 2, dt].
+
+    This is filterpy's ``Q_discrete_white_noise(dim=2, dt, var, block_size=3,
+    order_by_dim=False)`` (a test asserts they agree) in closed form: importing filterpy pulls
+    in scipy.stats, half a second that every simulated mission process would pay.
+    """
+    q = accel_sigma_m_s2**2
+    pp, pv, vv = q * dt_s**4 / 4.0, q * dt_s**3 / 2.0, q * dt_s**2
+    eye = np.eye(3)
+    return np.block([[pp * eye, pv * eye], [pv * eye, vv * eye]])
 
 
 def measure(x: FloatArray, p_u: FloatArray, R_L_C: FloatArray) -> FloatArray:

@@ -766,3 +766,11 @@ def test_pcrlb_without_fused_frames_is_all_nan(default_run):
     truth = np.column_stack([default_run.truth_xyz_m, default_run.truth_v_m_s])[:30]
     B = pcrlb(truth, obs, [model.BEARING_ONLY] * 30, TrackerParams())
     assert np.isnan(B).all()
+
+
+@pytest.mark.parametrize(("dt", "sigma"), [(0.1, 1.0), (1.0, 0.3), (0.37, 2.5)])
+def test_process_noise_is_filterpys_discrete_white_noise(dt, sigma):
+    from filterpy.common import Q_discrete_white_noise
+
+    want = Q_discrete_white_noise(dim=2, dt=dt, var=sigma**2, block_size=3, order_by_dim=False)
+    assert np.allclose(model.process_noise(dt, sigma), want, rtol=1e-12, atol=0)

@@ -1,0 +1,223 @@
+"""``auslun simulate``, ``auslun campaign`` and ``auslun bench mission``: the closed mission
+loop in the simulated world.  Part of the command-line edge (prints, degrees, exit code 2)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+from typing import Any
+
+from .sim.scenario import load_scenario
+
+
+def _modes_table(res: dict[str, Any]) -> list[str]:
+    out = [f"{'t_s':>8}  {'mode':<13} reason"]
+    for m in res["modes"]:
+        out.append(f"{m['t']:>8.1f}  {m['mode']:<13} {m['reason']}")
+    return out
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .sim.mission import run_mission
+
+    scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
+    res = run_mission(scenario, args.seed, trigger_recovery_at_s=args.trigger_recovery_at,
+                      recovery_test_duration_s=args.recovery_duration, keep_history=bool(args.plot))
+    doc = res.to_dict(with_events=False)
+    if args.log:
+        with open(args.log, "w") as fh:
+            for ev in res.events:
+                fh.write(json.dumps(ev, default=float) + "\n")
+    if args.plot:
+        _plot_mission(args.plot, scenario, res)
+    if args.json:
+        print(json.dumps(doc, indent=2, default=float))
+        return 0
+    print(f"{scenario.name} (seed {args.seed}): {res.outcome} after {res.sim_time_s:.1f} s of mission time")
+    print("\n".join(_modes_table(doc)))
+    tth = "-" if res.time_to_handoff_s is None else f"{res.time_to_handoff_s:.1f} s"
+    err = "-" if res.target_error_m is None else f"{res.target_error_m:.2f} m"
+    print(f"time to handoff {tth}; target localization error {err}; "
+          f"minimum USV-to-target distance {res.min_usv_target_distance_m:.1f} m")
+    for r in res.recoveries:
+        dur = "" if r["t_end"] is None else f", {r['t_end'] - r['t_start']:.1f} s"
+        print(f"recovery ({r['kind']}) at {r['t_start']:.1f} s: {'success' if r['success'] else 'failed'}{dur}")
+    for name, c in res.estimator.items():
+        rej = ", ".join(f"{k} {v}" for k, v in sorted(c["rejected"].items())) or "none"
+        print(f"{name} estimator: {c['accepted']} updates accepted ({c['bearing_range']} bearing-range); "
+              f"gated out: {rej}")
+    if args.log:
+        print(f"events written to {args.log}")
+    if args.plot:
+        print(f"figure written to {args.plot}")
+    return 0
+
+
+def _plot_mission(path: str, scenario: Any, res: Any) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from .supervisor import Mode
+
+    h = res.history
+    t = np.asarray(h["t"])
+    mode = np.asarray(h["mode"], dtype=int)
+    names = list(Mode)
+    colours = plt.get_cmap("tab10")
+    fig = plt.figure(figsize=(14, 8))
+    ax_p = fig.add_subplot(2, 2, 1)
+    ax_y = fig.add_subplot(2, 2, 3, sharex=ax_p)
+    ax_v = fig.add_subplot(1, 2, 2)
+    for ax, key, label in ((ax_p, "pitch_deg", "pod pitch (deg, down +)"), (ax_y, "yaw_deg", "pod yaw (deg, left +)")):
+        ax.plot(t, h[key], lw=0.8, color="black")
+        ax.set_ylabel(label)
+        ax2 = ax.twinx() if key == "pitch_deg" else None
+        if ax2 is not None:
+            ax2.plot(t, h["hfov_deg"], lw=0.8, color="#d62728")
+            ax2.set_ylabel("HFOV (deg)", color="#d62728")
+        start = 0
+        for k in range(1, len(t) + 1):
+            if k == len(t) or mode[k] != mode[start]:
+                ax.axvspan(t[start], t[k - 1], color=colours(mode[start] % 10), alpha=0.15, lw=0)
+                start = k
+    handles = [plt.Rectangle((0, 0), 1, 1, color=colours(i % 10), alpha=0.3) for i in sorted(set(mode.tolist()))]
+    ax_p.legend(handles, [names[i].value for i in sorted(set(mode.tolist()))], fontsize=7, loc="upper right")
+    ax_y.set_xlabel("mission time (s)")
+    poly = np.asarray(scenario.mission.polygon_xy_m + (scenario.mission.polygon_xy_m[0],))
+    ax_v.plot(poly[:, 0], poly[:, 1], color="black", lw=1.2, label="search polygon")
+    usv = np.asarray(h.get("usv_xy", []))
+    if len(usv):
+        ax_v.plot(usv[:, 0], usv[:, 1], color="#1f77b4", lw=1.2, label="USV track (truth)")
+    tx, ty = scenario.target_xy_m
+    ax_v.plot([tx], [ty], marker="*", ms=14, color="#d62728", ls="none", label="target (truth)")
+    ux, uy = scenario.mission.uav_xy_m
+    ax_v.plot([ux], [uy], marker="^", ms=10, color="black", ls="none", label="UAV")
+    ax_v.set_aspect("equal")
+    ax_v.set_xlabel("x east (m)")
+    ax_v.set_ylabel("y north (m)")
+    ax_v.legend(fontsize=8)
+    ax_v.set_title(f"{scenario.name}, seed {res.seed}: {res.outcome}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .sim.campaign import run_campaign
+
+    load_scenario(args.scenario)  # validate before starting workers
+    after = None if args.no_recovery_test else args.recovery_test_after
+    with tqdm(total=args.runs, desc=f"campaign {args.scenario}", unit="run", file=sys.stderr,
+              disable=args.no_progress) as bar:
+        summary, results = run_campaign(args.scenario, args.runs, base_seed=args.seed, workers=args.workers,
+                                        recovery_test_after_guide_s=after, progress=lambda: bar.update(1),
+                                        engine=args.engine, scheduler=args.scheduler)
+    if args.results:
+        with open(args.results, "w") as fh:
+            for r in results:
+                fh.write(json.dumps(r, default=float) + "\n")
+    if args.json:
+        print(json.dumps(summary, indent=2, default=float))
+        return 0
+    lo, hi = summary["completion_ci95"]
+    print(f"{args.scenario}: {summary['runs']} runs (seeds {args.seed}..{args.seed + args.runs - 1})")
+    print(f"  mission completion      {100 * summary['completion_rate']:.1f} % (95 % Wilson CI {100 * lo:.1f}"
+          f"-{100 * hi:.1f} %)")
+    if summary["recovery_success_rate"] is not None:
+        rl, rh = summary["recovery_ci95"]
+        print(f"  recovery success        {100 * summary['recovery_success_rate']:.1f} % of "
+              f"{summary['recoveries']} recoveries (95 % CI {100 * rl:.1f}-{100 * rh:.1f} %)")
+    t = summary["time_to_handoff_s"]
+    if t["median"] is not None:
+        print(f"  time to handoff         median {t['median']:.1f} s, p95 {t['p95']:.1f} s")
+    e = summary["target_error_m"]
+    if e["mean"] is not None:
+        print(f"  target localization     mean {e['mean']:.2f} m, p95 {e['p95']:.2f} m")
+    if summary["failures"]:
+        print("  failed runs: " + ", ".join(f"{k}: {v}" for k, v in summary["failures"].items()))
+    return 0
+
+
+def cmd_bench_mission(args: argparse.Namespace) -> int:
+    """Wall time of whole simulated missions in fresh processes (start-up included)."""
+    from .bench import machine_description
+
+    rows = []
+    for scen in args.scenarios:
+        load_scenario(scen)
+        walls, sims = [], []
+        for k in range(args.repeat):
+            t0 = time.perf_counter()
+            out = subprocess.run(
+                [sys.executable, "-m", "auslun_core.cli", "simulate", "--scenario", scen, "--seed", str(args.seed + k),
+                 "--json"], capture_output=True, text=True, check=True, env={**os.environ, "PYTHONHASHSEED": "0"},
+            )
+            walls.append(time.perf_counter() - t0)
+            sims.append(float(json.loads(out.stdout).get("sim_time_s") or 0.0))
+        wall = statistics.median(walls)
+        sim = statistics.median(sims)
+        rows.append({"scenario": scen, "wall_s": wall, "mission_time_s": sim, "speedup": sim / wall if wall else math.nan,
+                     "runs": args.repeat})
+    if args.json:
+        print(json.dumps({"machine": machine_description(), "rows": rows}, indent=2))
+        return 0
+    print(f"{'scenario':<10} {'mission_s':>10} {'wall_s':>8} {'x real time':>12}")
+    for r in rows:
+        print(f"{r['scenario']:<10} {r['mission_time_s']:>10.1f} {r['wall_s']:>8.2f} {r['speedup']:>12.0f}")
+    print(f"medians of {args.repeat} missions per scenario, each in a fresh process (start-up counted); "
+          f"machine: {machine_description()}")
+    return 0
+
+
+def add_parsers(sub: Any, bench_sub: Any) -> None:
+    s = sub.add_parser("simulate", help="one simulated mission, faster than real time",
+                       description="Run one seeded mission in the simulated world: search, localize, guide, "
+                                   "recover, hand off.")
+    s.add_argument("--scenario", default="yas", help="yas, corridor, bay or a scenario JSON file (default yas)")
+    s.add_argument("--seed", type=int, default=1)
+    s.add_argument("--trigger-recovery-at", type=float, metavar="SECONDS",
+                   help="force a USV visual loss (operator recovery test) at this mission time")
+    s.add_argument("--recovery-duration", type=float, default=8.0, help="length of the forced loss (s, default 8)")
+    s.add_argument("--log", metavar="FILE.jsonl", help="write every event as JSON lines")
+    s.add_argument("--plot", metavar="FILE.png", help="pod histories with mode bands, and the plan view")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=cmd_simulate)
+
+    c = sub.add_parser("campaign", help="Monte Carlo campaign of simulated missions",
+                       description="Many seeded missions: completion rate (Wilson CI), recovery success, "
+                                   "time to handoff, target localization error.")
+    c.add_argument("--scenario", default="yas")
+    c.add_argument("--runs", type=int, default=200)
+    c.add_argument("--seed", type=int, default=1, help="first seed (runs use seed, seed+1, ...)")
+    c.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    c.add_argument("--engine", choices=["local", "dask"], default="local")
+    c.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (with --engine dask)")
+    c.add_argument("--recovery-test-after", type=float, default=20.0, metavar="SECONDS",
+                   help="forced USV visual loss this long after GUIDE starts, in every run (default 20)")
+    c.add_argument("--no-recovery-test", action="store_true", help="no forced visual loss")
+    c.add_argument("--results", metavar="FILE.jsonl", help="write every run's result")
+    c.add_argument("--json", action="store_true")
+    c.add_argument("--no-progress", action="store_true")
+    c.set_defaults(func=cmd_campaign)
+
+    b = bench_sub.add_parser("mission", help="speed of whole simulated missions (x real time)",
+                             description="Run missions in fresh processes and report mission time / wall time.")
+    b.add_argument("scenarios", nargs="*", default=["yas"])
+    b.add_argument("--repeat", type=int, default=3)
+    b.add_argument("--seed", type=int, default=1)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=cmd_bench_mission)
+

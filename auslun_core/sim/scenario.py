@@ -1,0 +1,408 @@
+"""Simulation scenarios: the mission plus the world it is flown in (target, USV dock region,
+traffic, fault schedule, duration).
+
+A scenario comes from a shipped mission by name (``yas``, ``corridor``, ``bay``: target,
+USV start and traffic drawn with a seeded generator) or from a JSON file of the form::
+
+    {
+      "name": "yas, drifting target",                 # optional
+      "mission": "yas" | {mission-file object} | "path/to/mission.json",
+      "target": {"x": 900, "y": -100, "vx": 0.3, "vy": 0} | "random",
+      "usv": {"dock": {"x": 52, "y": -30, "radius_m": 15}, "cruise_speed_m_s": 3.0},
+      "traffic": {"count": 3} | [{"x": .., "y": .., "vx": .., "vy": .., "length_m": ..}],
+      "faults": [{"kind": "visual_loss", "t_start_s": 400, "duration_s": 8}],
+      "duration_s": 1800
+    }
+
+Everything but ``mission`` is optional (defaults: random target, the default dock region,
+cruise 3 m/s, no traffic, no faults, 1800 s).  Metres, seconds, local ENU.  Every validation
+error is a :class:`ScenarioError` naming the field in the file's dotted form
+(``faults[0].kind``, ``target.x``, ``usv.dock.radius_m``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+
+from ..mission import CASE_NAMES, Mission, MissionError, load_mission
+
+#: Seed used when a scenario is built by name without a generator (a name alone is deterministic).
+DEFAULT_SCENARIO_SEED = 20240607
+
+#: Default dock region: this far from the UAV ...
+DOCK_DISTANCE_M = 60.0
+#: ... along the sector centre rotated by this angle (outside the polygon, in view of the UAV).
+DOCK_ROTATION_RAD = math.radians(-30.0)
+DOCK_RADIUS_M = 15.0
+#: Distractors of a named scenario.
+NAMED_TRAFFIC_COUNT = 3
+#: Generated distractors: length and speed ranges.
+TRAFFIC_LENGTH_RANGE_M = (8.0, 20.0)
+TRAFFIC_SPEED_RANGE_M_S = (0.2, 1.0)
+
+
+class ScenarioError(MissionError):
+    """Invalid scenario input; ``field`` is the dotted path, ``reason`` what is wrong."""
+
+
+class FaultKind(StrEnum):
+    """Fault modes of the simulated world."""
+
+    VISUAL_LOSS = "visual_loss"  # USV detections suppressed (forced recovery test)
+    DETECTOR_DROPOUT = "detector_dropout"  # all detections suppressed
+    LASER_NO_RETURN = "laser_no_return"  # no laser returns
+    DATALINK_GAP = "datalink_gap"  # no USV ranges, no commands delivered, LiDAR flag stale
+    OUTLIER_BEARING = "outlier_bearing"  # pod-angle feedback offset by several degrees
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One fault interval ``[t_start_s, t_start_s + duration_s)``."""
+
+    kind: FaultKind
+    t_start_s: float
+    duration_s: float
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "kind", FaultKind(self.kind))
+        except ValueError:
+            raise ScenarioError("kind", f"unknown fault kind {self.kind!r}") from None
+        _check(math.isfinite(self.t_start_s) and self.t_start_s >= 0, "t_start_s",
+               f"must be a finite number >= 0, got {self.t_start_s!r}")
+        _check(math.isfinite(self.duration_s) and self.duration_s > 0, "duration_s",
+               f"must be a finite number > 0, got {self.duration_s!r}")
+
+    @property
+    def t_end_s(self) -> float:
+        return self.t_start_s + self.duration_s
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind.value, "t_start_s": self.t_start_s, "duration_s": self.duration_s}
+
+
+@dataclass(frozen=True)
+class VesselSpec:
+    """A vessel moving at constant velocity from ``(x_m, y_m)`` at t = 0."""
+
+    x_m: float
+    y_m: float
+    vx_m_s: float = 0.0
+    vy_m_s: float = 0.0
+    length_m: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("x_m", "y_m", "vx_m_s", "vy_m_s"):
+            _check(math.isfinite(getattr(self, name)), name, f"must be finite, got {getattr(self, name)!r}")
+        _check(math.isfinite(self.length_m) and self.length_m > 0, "length_m",
+               f"must be a finite number > 0, got {self.length_m!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"x": self.x_m, "y": self.y_m, "vx": self.vx_m_s, "vy": self.vy_m_s, "length_m": self.length_m}
+
+
+@dataclass(frozen=True)
+class DockRegion:
+    """Disk where the USV starts (at rest, at a seeded point)."""
+
+    x_m: float
+    y_m: float
+    radius_m: float = DOCK_RADIUS_M
+
+    def __post_init__(self) -> None:
+        _check(math.isfinite(self.x_m), "x_m", f"must be finite, got {self.x_m!r}")
+        _check(math.isfinite(self.y_m), "y_m", f"must be finite, got {self.y_m!r}")
+        _check(math.isfinite(self.radius_m) and self.radius_m >= 0, "radius_m",
+               f"must be a finite number >= 0, got {self.radius_m!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"x": self.x_m, "y": self.y_m, "radius_m": self.radius_m}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A mission and the world it is flown in.
+
+    Attributes:
+        mission: search polygon, hover point, search and pod parameters.
+        target_xy_m: target position at t = 0 (m, local frame).
+        target_velocity_m_s: its constant velocity (zero: stationary).
+        dock: USV start region.
+        usv_cruise_speed_m_s: USV speed once it is guided.
+        traffic: distractor vessels (identity OTHER).
+        faults: scheduled fault intervals.
+        duration_s: longest run.
+        name: label.
+        mission_ref: name of the shipped mission the scenario uses (written by :meth:`to_dict`
+            instead of the mission object); None to embed the mission.
+    """
+
+    mission: Mission
+    target_xy_m: tuple[float, float]
+    dock: DockRegion
+    target_velocity_m_s: tuple[float, float] = (0.0, 0.0)
+    usv_cruise_speed_m_s: float = 3.0
+    traffic: tuple[VesselSpec, ...] = ()
+    faults: tuple[FaultSpec, ...] = ()
+    duration_s: float = 1800.0
+    name: str = "scenario"
+    mission_ref: str | None = None
+
+    def __post_init__(self) -> None:
+        _check(len(self.target_xy_m) == 2 and all(math.isfinite(v) for v in self.target_xy_m), "target_xy_m",
+               f"must be two finite numbers, got {self.target_xy_m!r}")
+        _check(len(self.target_velocity_m_s) == 2 and all(math.isfinite(v) for v in self.target_velocity_m_s),
+               "target_velocity_m_s", f"must be two finite numbers, got {self.target_velocity_m_s!r}")
+        _check(math.isfinite(self.usv_cruise_speed_m_s) and self.usv_cruise_speed_m_s > 0, "usv_cruise_speed_m_s",
+               f"must be a finite number > 0, got {self.usv_cruise_speed_m_s!r}")
+        _check(math.isfinite(self.duration_s) and self.duration_s > 0, "duration_s",
+               f"must be a finite number > 0, got {self.duration_s!r}")
+        _check(self.mission_ref is None or self.mission_ref in CASE_NAMES, "mission_ref",
+               f"unknown shipped mission {self.mission_ref!r} (one of {', '.join(CASE_NAMES)})")
+
+    @property
+    def target_position_m(self) -> tuple[float, float, float]:
+        return (self.target_xy_m[0], self.target_xy_m[1], 0.0)
+
+    @property
+    def dock_xy_m(self) -> tuple[float, float]:
+        """Centre of the USV dock region."""
+        return (self.dock.x_m, self.dock.y_m)
+
+    @property
+    def dock_radius_m(self) -> float:
+        return self.dock.radius_m
+
+    def to_dict(self) -> dict[str, Any]:
+        """The explicit file form; ``scenario_from_dict(s.to_dict()) == s``."""
+        return {
+            "name": self.name,
+            "mission": self.mission_ref if self.mission_ref is not None else self.mission.to_dict(),
+            "target": {"x": self.target_xy_m[0], "y": self.target_xy_m[1],
+                       "vx": self.target_velocity_m_s[0], "vy": self.target_velocity_m_s[1]},
+            "usv": {"dock": self.dock.to_dict(), "cruise_speed_m_s": self.usv_cruise_speed_m_s},
+            "traffic": [v.to_dict() for v in self.traffic],
+            "faults": [f.to_dict() for f in self.faults],
+            "duration_s": self.duration_s,
+        }
+
+
+# --------------------------------------------------------------------------- building
+def default_dock(mission: Mission) -> DockRegion:
+    """Dock region 60 m from the UAV along the sector centre rotated by -30 deg, radius 15 m."""
+    ang = mission.search.yaw_center_rad + DOCK_ROTATION_RAD
+    x, y = mission.uav_xy_m
+    return DockRegion(x + DOCK_DISTANCE_M * math.cos(ang), y + DOCK_DISTANCE_M * math.sin(ang), DOCK_RADIUS_M)
+
+
+def random_point_in_polygon(mission: Mission, rng: np.random.Generator) -> tuple[float, float]:
+    """A uniformly drawn point inside the mission polygon (rejection sampling in its bounds)."""
+    poly = mission.polygon
+    x0, y0, x1, y1 = poly.bounds
+    for _ in range(1000):
+        xs = rng.uniform(x0, x1, 32)
+        ys = rng.uniform(y0, y1, 32)
+        inside = np.flatnonzero(shapely.contains_xy(poly, xs, ys))
+        if inside.size:
+            k = int(inside[0])
+            return float(xs[k]), float(ys[k])
+    raise ScenarioError("mission.polygon", "could not draw a point inside the polygon")
+
+
+def random_traffic(mission: Mission, count: int, rng: np.random.Generator) -> tuple[VesselSpec, ...]:
+    """``count`` distractors at random points of the polygon, slow constant velocity, 8-20 m long."""
+    out = []
+    for _ in range(count):
+        x, y = random_point_in_polygon(mission, rng)
+        speed = rng.uniform(*TRAFFIC_SPEED_RANGE_M_S)
+        course = rng.uniform(-math.pi, math.pi)
+        length = rng.uniform(*TRAFFIC_LENGTH_RANGE_M)
+        out.append(VesselSpec(x, y, speed * math.cos(course), speed * math.sin(course), length))
+    return tuple(out)
+
+
+def named_scenario(name: str, rng: np.random.Generator | None = None) -> Scenario:
+    """Scenario over a shipped mission: seeded target in the polygon, default dock, 3 distractors."""
+    if name not in CASE_NAMES:
+        raise ScenarioError("scenario", f"unknown scenario {name!r} (one of {', '.join(CASE_NAMES)}, or a JSON file)")
+    gen = rng if rng is not None else np.random.default_rng(DEFAULT_SCENARIO_SEED)
+    mission = load_mission(name)
+    target = random_point_in_polygon(mission, gen)
+    traffic = random_traffic(mission, NAMED_TRAFFIC_COUNT, gen)
+    return Scenario(mission=mission, target_xy_m=target, dock=default_dock(mission), traffic=traffic,
+                    name=name, mission_ref=name)
+
+
+def load_scenario(name_or_path: str | Path, rng: np.random.Generator | None = None) -> Scenario:
+    """A scenario by name (``yas``, ``corridor``, ``bay``) or from a JSON file.
+
+    The random parts of a scenario (a ``"random"`` target, generated traffic) use ``rng``; with
+    None a fixed default seed makes a name or a file alone deterministic.  (The USV's start point
+    in its dock region is drawn by the world.)
+
+    Raises:
+        ScenarioError: unknown name, unreadable file, bad JSON or invalid content.
+    """
+    if isinstance(name_or_path, str) and name_or_path in CASE_NAMES:
+        return named_scenario(name_or_path, rng)
+    path = Path(name_or_path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        hint = f" (or one of the named scenarios: {', '.join(CASE_NAMES)})" if not path.suffix else ""
+        raise ScenarioError("file", f"cannot read {str(path)!r}: {exc.strerror or exc}{hint}") from exc
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ScenarioError("file", f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from exc
+    return scenario_from_dict(data, rng, base_dir=path.parent)
+
+
+def scenario_from_dict(data: Any, rng: np.random.Generator | None = None, *,
+                       base_dir: Path | None = None) -> Scenario:
+    """Build from the file form; raises :class:`ScenarioError` naming the field."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError("scenario", "expected a JSON object")
+    unknown = sorted(set(data) - {"name", "note", "mission", "target", "usv", "traffic", "faults", "duration_s"})
+    if unknown:
+        raise ScenarioError(unknown[0], "unknown key")
+    gen = rng if rng is not None else np.random.default_rng(DEFAULT_SCENARIO_SEED)
+    mission, ref = _mission(data.get("mission"), base_dir)
+    name = data.get("name", mission.name)
+    if not isinstance(name, str) or not name.strip():
+        raise ScenarioError("name", "must be a non-empty string")
+    target, velocity = _target(data.get("target", "random"), mission, gen)
+    dock, cruise = _usv(data.get("usv", {}), mission)
+    traffic = _traffic(data.get("traffic", []), mission, gen)
+    faults = _faults(data.get("faults", []))
+    duration = _num(data, "", "duration_s", 1800.0)
+    _check(duration > 0, "duration_s", f"must be > 0, got {duration:g}")
+    return Scenario(mission=mission, target_xy_m=target, dock=dock, target_velocity_m_s=velocity,
+                    usv_cruise_speed_m_s=cruise, traffic=traffic, faults=faults, duration_s=duration,
+                    name=name, mission_ref=ref)
+
+
+# --------------------------------------------------------------------------- file helpers
+def _check(ok: bool, field_name: str, reason: str) -> None:
+    if not ok:
+        raise ScenarioError(field_name, reason)
+
+
+def _num(sec: Mapping[str, Any], where: str, key: str, default: float | None = None) -> float:
+    name = f"{where}.{key}" if where else key
+    if key not in sec and default is None:
+        raise ScenarioError(name, "missing")
+    v = sec.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ScenarioError(name, f"expected a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ScenarioError(name, f"must be finite, got {v}")
+    return v
+
+
+def _keys(sec: Mapping[str, Any], where: str, allowed: set[str]) -> None:
+    unknown = sorted(set(sec) - allowed)
+    if unknown:
+        raise ScenarioError(f"{where}.{unknown[0]}", "unknown key")
+
+
+def _object(raw: Any, where: str) -> Mapping[str, Any]:
+    if not isinstance(raw, Mapping):
+        raise ScenarioError(where, f"expected an object, got {raw!r}")
+    return raw
+
+
+def _mission(raw: Any, base_dir: Path | None) -> tuple[Mission, str | None]:
+    if raw is None:
+        raise ScenarioError("mission", f"missing (one of {', '.join(CASE_NAMES)}, a mission object or a file path)")
+    try:
+        if isinstance(raw, str):
+            if raw in CASE_NAMES:
+                return load_mission(raw), raw
+            path = Path(raw)
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            return load_mission(path), None
+        if isinstance(raw, Mapping):
+            return Mission.from_dict(raw), None
+    except MissionError as exc:
+        raise ScenarioError(f"mission.{exc.field}", exc.reason) from exc
+    raise ScenarioError("mission", f"expected a name, a path or a mission object, got {raw!r}")
+
+
+def _target(raw: Any, mission: Mission, rng: np.random.Generator) -> tuple[tuple[float, float], tuple[float, float]]:
+    if raw == "random":
+        return random_point_in_polygon(mission, rng), (0.0, 0.0)
+    if isinstance(raw, str):
+        raise ScenarioError("target", f"expected an object {{x, y, vx, vy}} or 'random', got {raw!r}")
+    sec = _object(raw, "target")
+    _keys(sec, "target", {"x", "y", "vx", "vy"})
+    xy = (_num(sec, "target", "x"), _num(sec, "target", "y"))
+    v = (_num(sec, "target", "vx", 0.0), _num(sec, "target", "vy", 0.0))
+    return xy, v
+
+
+def _usv(raw: Any, mission: Mission) -> tuple[DockRegion, float]:
+    sec = _object(raw, "usv")
+    _keys(sec, "usv", {"dock", "cruise_speed_m_s"})
+    dock = default_dock(mission)
+    if "dock" in sec:
+        d = _object(sec["dock"], "usv.dock")
+        _keys(d, "usv.dock", {"x", "y", "radius_m"})
+        radius = _num(d, "usv.dock", "radius_m", DOCK_RADIUS_M)
+        _check(radius >= 0, "usv.dock.radius_m", f"must be >= 0, got {radius:g}")
+        dock = DockRegion(_num(d, "usv.dock", "x"), _num(d, "usv.dock", "y"), radius)
+    cruise = _num(sec, "usv", "cruise_speed_m_s", 3.0)
+    _check(cruise > 0, "usv.cruise_speed_m_s", f"must be > 0, got {cruise:g}")
+    return dock, cruise
+
+
+def _traffic(raw: Any, mission: Mission, rng: np.random.Generator) -> tuple[VesselSpec, ...]:
+    if isinstance(raw, Mapping):
+        _keys(raw, "traffic", {"count"})
+        count = raw.get("count")
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            raise ScenarioError("traffic.count", f"must be an integer >= 0, got {count!r}")
+        return random_traffic(mission, count, rng)
+    if not isinstance(raw, list):
+        raise ScenarioError("traffic", f"expected {{\"count\": N}} or a list of vessels, got {raw!r}")
+    out = []
+    for i, item in enumerate(raw):
+        where = f"traffic[{i}]"
+        sec = _object(item, where)
+        _keys(sec, where, {"x", "y", "vx", "vy", "length_m"})
+        length = _num(sec, where, "length_m", 12.0)
+        _check(length > 0, f"{where}.length_m", f"must be > 0, got {length:g}")
+        out.append(VesselSpec(_num(sec, where, "x"), _num(sec, where, "y"), _num(sec, where, "vx", 0.0),
+                              _num(sec, where, "vy", 0.0), length))
+    return tuple(out)
+
+
+def _faults(raw: Any) -> tuple[FaultSpec, ...]:
+    if not isinstance(raw, list):
+        raise ScenarioError("faults", f"expected a list of {{kind, t_start_s, duration_s}}, got {raw!r}")
+    kinds = {k.value for k in FaultKind}
+    out = []
+    for i, item in enumerate(raw):
+        where = f"faults[{i}]"
+        sec = _object(item, where)
+        _keys(sec, where, {"kind", "t_start_s", "duration_s"})
+        kind = sec.get("kind")
+        if kind not in kinds:
+            raise ScenarioError(f"{where}.kind", f"must be one of {', '.join(sorted(kinds))}, got {kind!r}")
+        t0 = _num(sec, where, "t_start_s")
+        _check(t0 >= 0, f"{where}.t_start_s", f"must be >= 0, got {t0:g}")
+        dur = _num(sec, where, "duration_s")
+        _check(dur > 0, f"{where}.duration_s", f"must be > 0, got {dur:g}")
+        out.append(FaultSpec(FaultKind(kind), t0, dur))
+    return tuple(out)

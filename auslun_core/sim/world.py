@@ -1,0 +1,666 @@
+"""The simulated world of a mission: the pod of a fixed-hover UAV, the vessels (the
+non-cooperative target, our USV, traffic), the detector, the laser rangefinder, the datalink
+and the fault modes, advanced tick by tick.
+
+Conventions are those of :mod:`auslun_core.sim.measurement_chain`: the UAV hovers with a small
+jitter and the VIO pose it reports is its true pose; the pod is stabilised, so its line of
+sight follows the commanded angles whatever the body attitude (the gimbal angles relative to
+the body compensate the jitter); the paper's bearing noise sigma_alpha, sigma_epsilon lives in
+the pod-angle feedback, while the image point is accurate to a few pixels.
+
+* Pod: pitch and yaw move toward the command at ``min(command rate, pod_max_rate_rad_s)``
+  per axis (yaw the short way round), zoom at a constant rate in ln(HFOV); the chi flags hold
+  when an axis is within its tolerance of the command.
+* Detector (one frame per :meth:`World.advance`): a vessel whose centre projects into the
+  image is detected with probability ``min(logistic((w - w_50) / s), p_max)`` in its apparent
+  width fraction ``w = L / (2 depth tan(H/2))``; identity confusion, box jitter, false alarms.
+* Laser (1 Hz): on, pod settled, a vessel within the beam and within range: the range of the
+  nearest such vessel + N(0, sigma_rho).  Datalink (1 Hz): UAV-to-USV range + N(0, sigma_rho),
+  quantized, within range; it carries the navigation command and the USV's LiDAR flag.
+
+Every random draw uses the ``numpy.random.Generator`` passed in: the same seed and the same
+commands give the same observation stream.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..estimation.model import NoiseParams
+from ..frames import R_B_C, R_L_B, wrap_angle_rad
+from ..observation import Detection, Identity, PodCommand, PodFeedback, UsvCommand
+from .scenario import FaultKind, FaultSpec, Scenario
+
+FloatArray = NDArray[np.float64]
+
+log = logging.getLogger(__name__)
+
+#: Index of the target and of the USV in the world's vessel arrays (traffic follows).
+TARGET_INDEX = 0
+USV_INDEX = 1
+
+_EPS_T = 1e-6  # tolerance on periodic schedules (accumulated float time)
+
+
+@dataclass(frozen=True)
+class FaultRate:
+    """Random faults of one kind: a Poisson process of ``rate_hz`` starts, each ``duration_s`` long."""
+
+    kind: FaultKind
+    rate_hz: float
+    duration_s: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kind", FaultKind(self.kind))
+        if not (math.isfinite(self.rate_hz) and self.rate_hz >= 0):
+            raise ValueError(f"rate_hz: must be a finite number >= 0, got {self.rate_hz!r}")
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ValueError(f"duration_s: must be a finite number > 0, got {self.duration_s!r}")
+
+
+def _default_fault_rates() -> tuple[FaultRate, ...]:
+    # the measurement-chain simulator's rates: detector dropout bursts and outlier-bearing bursts
+    return (FaultRate(FaultKind.DETECTOR_DROPOUT, 1.0 / 60.0, 2.0),
+            FaultRate(FaultKind.OUTLIER_BEARING, 1.0 / 45.0, 1.5))
+
+
+@dataclass(frozen=True)
+class WorldParams:
+    """Simulated world (defaults from the paper's parameter table where it has one).
+
+    Attributes:
+        pod_max_rate_rad_s: hardware slew limit per axis.
+        zoom_full_range_s: time from the widest to the narrowest HFOV (constant rate in ln HFOV);
+            HFOV limits and aspect ratio come from the mission's pod.
+        pod_pitch_min_rad, pod_pitch_max_rad: pitch limits (down positive).
+        pod_initial_pitch_rad, pod_initial_yaw_rad: pod angles at t = 0 (HFOV: the widest).
+        at_angle_tol_rad: chi_p, chi_y tolerance.
+        at_zoom_tol_fraction: chi_phi tolerance, relative to the commanded HFOV.
+        noise: sigma_alpha, sigma_epsilon (pod-angle feedback), sigma_rho (laser and datalink),
+            datalink quantum.
+        outlier_offset_min_rad, outlier_offset_max_rad: feedback offset of an outlier-bearing
+            fault (one offset per fault interval, random direction).
+        uav_position_jitter_m, uav_attitude_jitter_rad: hover jitter per tick and axis.
+        uav_heading_rad: nominal body yaw (the body x axis, counter-clockwise from +x).
+        target_length_m, usv_length_m: vessel lengths (traffic lengths are in the scenario).
+        usv_heading_tau_s, usv_turn_rate_max_rad_s: first-order heading response, rate limit.
+        usv_speed_tau_s: first-order speed response.
+        usv_command_timeout_s: without a navigation command for longer, the USV slows to a stop.
+        detect_width_mid_fraction: apparent width at which the detection probability is 0.5.
+        detect_width_scale_fraction: logistic scale of the detection probability in w.
+        detect_prob_max: ceiling of the detection probability.
+        confidence_mean, confidence_sigma: N(mean, sigma) confidence of a correct detection.
+        identity_confusion_prob: a detection reports a wrong identity...
+        confused_confidence_min, confused_confidence_max: ... with U(min, max) confidence.
+        box_center_sigma: jitter of the box centre (normalised image units).
+        box_width_sigma_fraction: relative jitter of the box width.
+        false_alarm_prob: a spurious box per frame (identity OTHER or TARGET)...
+        false_alarm_confidence_min, false_alarm_confidence_max: ... with U(min, max) confidence...
+        false_alarm_width_min_fraction, false_alarm_width_max_fraction: ... and U(min, max) width.
+        laser_rate_hz, laser_max_range_m: return rate and maximum range.
+        laser_beam_half_angle_rad: a vessel is in the beam when the angle between the optical
+            axis and its centre is below this...
+        laser_hits_hull: ... plus its angular half-length atan(L / 2 / range) when True.
+        datalink_rate_hz, datalink_max_range_m: range report rate and link range.
+        lidar_range_m: the USV reports LiDAR acquisition once this close (horizontally) to the target.
+        random_faults: seeded random fault processes (on top of the scenario's schedule), drawn
+            over the scenario's duration.
+    """
+
+    pod_max_rate_rad_s: float = math.radians(20.0)
+    zoom_full_range_s: float = 4.0
+    pod_pitch_min_rad: float = math.radians(-30.0)
+    pod_pitch_max_rad: float = math.radians(90.0)
+    pod_initial_pitch_rad: float = math.radians(5.0)
+    pod_initial_yaw_rad: float = 0.0
+    at_angle_tol_rad: float = math.radians(0.02)
+    at_zoom_tol_fraction: float = 0.005
+    noise: NoiseParams = field(default_factory=NoiseParams)
+    outlier_offset_min_rad: float = math.radians(3.0)
+    outlier_offset_max_rad: float = math.radians(6.0)
+    uav_position_jitter_m: float = 0.05
+    uav_attitude_jitter_rad: float = math.radians(0.05)
+    uav_heading_rad: float = 0.0
+    target_length_m: float = 10.0
+    usv_length_m: float = 6.0
+    usv_heading_tau_s: float = 3.0
+    usv_turn_rate_max_rad_s: float = math.radians(10.0)
+    usv_speed_tau_s: float = 5.0
+    usv_command_timeout_s: float = 5.0
+    detect_width_mid_fraction: float = 0.06
+    detect_width_scale_fraction: float = 0.01
+    detect_prob_max: float = 0.98
+    confidence_mean: float = 0.95
+    confidence_sigma: float = 0.03
+    identity_confusion_prob: float = 0.01
+    confused_confidence_min: float = 0.6
+    confused_confidence_max: float = 0.9
+    box_center_sigma: float = 0.003
+    box_width_sigma_fraction: float = 0.05
+    false_alarm_prob: float = 0.002
+    false_alarm_confidence_min: float = 0.5
+    false_alarm_confidence_max: float = 0.9
+    false_alarm_width_min_fraction: float = 0.02
+    false_alarm_width_max_fraction: float = 0.3
+    laser_rate_hz: float = 1.0
+    laser_max_range_m: float = 3000.0
+    laser_beam_half_angle_rad: float = math.radians(0.05)
+    laser_hits_hull: bool = False
+    datalink_rate_hz: float = 1.0
+    datalink_max_range_m: float = 4000.0
+    lidar_range_m: float = 50.0
+    random_faults: tuple[FaultRate, ...] = field(default_factory=_default_fault_rates)
+
+    def __post_init__(self) -> None:
+        positive = ("pod_max_rate_rad_s", "zoom_full_range_s", "at_angle_tol_rad", "at_zoom_tol_fraction",
+                    "usv_length_m", "target_length_m", "usv_heading_tau_s", "usv_turn_rate_max_rad_s",
+                    "usv_speed_tau_s", "usv_command_timeout_s", "detect_width_mid_fraction",
+                    "detect_width_scale_fraction", "laser_rate_hz", "laser_max_range_m", "laser_beam_half_angle_rad",
+                    "datalink_rate_hz", "datalink_max_range_m", "lidar_range_m", "false_alarm_width_max_fraction")
+        non_negative = ("outlier_offset_min_rad", "uav_position_jitter_m", "uav_attitude_jitter_rad",
+                        "confidence_sigma", "box_center_sigma", "box_width_sigma_fraction",
+                        "false_alarm_width_min_fraction")
+        probabilities = ("detect_prob_max", "confidence_mean", "identity_confusion_prob", "confused_confidence_min",
+                         "confused_confidence_max", "false_alarm_prob", "false_alarm_confidence_min",
+                         "false_alarm_confidence_max")
+        finite = ("pod_pitch_min_rad", "pod_pitch_max_rad", "pod_initial_pitch_rad", "pod_initial_yaw_rad",
+                  "outlier_offset_max_rad", "uav_heading_rad")
+        for name in positive:
+            _require(name, getattr(self, name), lambda v: v > 0, "a finite number > 0")
+        for name in non_negative:
+            _require(name, getattr(self, name), lambda v: v >= 0, "a finite number >= 0")
+        for name in probabilities:
+            _require(name, getattr(self, name), lambda v: 0 <= v <= 1, "a number in [0, 1]")
+        for name in finite:
+            _require(name, getattr(self, name), lambda v: True, "a finite number")
+        for lo, hi in (("pod_pitch_min_rad", "pod_initial_pitch_rad"), ("pod_initial_pitch_rad", "pod_pitch_max_rad"),
+                       ("outlier_offset_min_rad", "outlier_offset_max_rad"),
+                       ("confused_confidence_min", "confused_confidence_max"),
+                       ("false_alarm_confidence_min", "false_alarm_confidence_max"),
+                       ("false_alarm_width_min_fraction", "false_alarm_width_max_fraction")):
+            if getattr(self, lo) > getattr(self, hi):
+                raise ValueError(f"{lo}: must not exceed {hi} ({getattr(self, hi)!r}), got {getattr(self, lo)!r}")
+        if not all(isinstance(r, FaultRate) for r in self.random_faults):
+            raise ValueError("random_faults: expected FaultRate items")
+
+
+def _require(name: str, value: float, ok: Callable[[float], bool], what: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or not ok(value):
+        raise ValueError(f"{name}: must be {what}, got {value!r}")
+
+
+class Arrival(NamedTuple):
+    """A range that arrived at ``t_s``; ``seq`` counts arrivals (a driver returns each once)."""
+
+    seq: int
+    t_s: float
+    range_m: float
+
+
+class _FaultTimeline:
+    """Fault intervals of one kind with an O(1) "which one is active" for increasing times."""
+
+    def __init__(self) -> None:
+        self.intervals: list[tuple[float, float]] = []
+        self._lo, self._hi, self._idx = math.inf, -math.inf, -1
+
+    def add(self, t0: float, t1: float) -> None:
+        self.intervals.append((t0, t1))
+        self._lo, self._hi = math.inf, -math.inf  # invalidate the cache
+
+    def active(self, t: float) -> int:
+        """Index of the first interval holding ``t`` (half-open), -1 if none."""
+        if self._lo <= t < self._hi:
+            return self._idx
+        idx, lo, hi = -1, -math.inf, math.inf
+        for k, (a, b) in enumerate(self.intervals):
+            if idx < 0 and a <= t < b:
+                idx = k
+            for edge in (a, b):
+                if edge <= t:
+                    lo = max(lo, edge)
+                else:
+                    hi = min(hi, edge)
+        self._lo, self._hi, self._idx = lo, hi, idx
+        return idx
+
+
+_CONFUSED_AS = {
+    Identity.TARGET: (Identity.USV, Identity.OTHER),
+    Identity.USV: (Identity.TARGET, Identity.OTHER),
+    Identity.OTHER: (Identity.TARGET, Identity.USV),
+}
+
+
+class World:
+    """The simulated world of one run (see the module docstring for the models).
+
+    Args:
+        scenario: mission, target, USV dock region, traffic, fault schedule and duration.
+        params: world parameters (None: defaults).
+        rng: the generator of every random draw (USV start, random faults, per-tick noise).
+
+    ``advance(dt_s)`` moves everything by ``dt_s`` and produces one camera frame; the drivers
+    of :mod:`auslun_core.drivers.sim` read the outputs below.  Commands
+    (:meth:`command_pod`, :meth:`send_navigation`) take effect from the next advance.
+    """
+
+    def __init__(self, scenario: Scenario, params: WorldParams | None, rng: np.random.Generator) -> None:
+        p = params if params is not None else WorldParams()
+        self.scenario = scenario
+        self.params = p
+        self._rng = rng
+        m = scenario.mission
+        self._t = 0.0
+        # pod -------------------------------------------------------------
+        zoom = m.pod.zoom
+        self._hfov_min, self._hfov_max = zoom.hfov_min_rad, zoom.hfov_max_rad
+        self._aspect = m.pod.aspect_ratio
+        self._zoom_rate = max(math.log(self._hfov_max / self._hfov_min), 1e-6) / p.zoom_full_range_s
+        self._pitch = p.pod_initial_pitch_rad
+        self._yaw = float(wrap_angle_rad(p.pod_initial_yaw_rad))
+        self._log_hfov = math.log(self._hfov_max)
+        self._cmd: PodCommand | None = None
+        self._cmd_pitch, self._cmd_yaw, self._cmd_log_hfov = self._pitch, self._yaw, self._log_hfov
+        self._cmd_rate = p.pod_max_rate_rad_s
+        self._chi = (True, True, True)
+        # vessels ---------------------------------------------------------
+        traffic = scenario.traffic
+        n = 2 + len(traffic)
+        self._n = n
+        self._p0 = np.zeros((n, 2))
+        self._vel = np.zeros((n, 2))
+        self._p0[TARGET_INDEX] = scenario.target_xy_m
+        self._vel[TARGET_INDEX] = scenario.target_velocity_m_s
+        for k, v in enumerate(traffic, start=2):
+            self._p0[k] = (v.x_m, v.y_m)
+            self._vel[k] = (v.vx_m_s, v.vy_m_s)
+        self._lengths = np.array([p.target_length_m, p.usv_length_m] + [v.length_m for v in traffic])
+        self._identities = (Identity.TARGET, Identity.USV) + (Identity.OTHER,) * len(traffic)
+        self._pos = np.zeros((n, 3))
+        dock = scenario.dock
+        r = dock.radius_m * math.sqrt(rng.random())
+        b = rng.uniform(-math.pi, math.pi)
+        self._usv_x = dock.x_m + r * math.cos(b)
+        self._usv_y = dock.y_m + r * math.sin(b)
+        self._usv_psi = rng.uniform(-math.pi, math.pi)
+        self._usv_speed = 0.0
+        self._usv_cmd_heading: float | None = None
+        self._usv_cmd_t = -math.inf
+        self._lidar_true = False
+        self._lidar_reported = False
+        # faults ----------------------------------------------------------
+        self._timelines = {k: _FaultTimeline() for k in FaultKind}
+        self._faults: list[FaultSpec] = []
+        for f in scenario.faults:
+            self._add_fault(f)
+        for fr in p.random_faults:
+            if fr.rate_hz <= 0:
+                continue
+            t = 0.0
+            while True:
+                t += rng.exponential(1.0 / fr.rate_hz)
+                if t >= scenario.duration_s:
+                    break
+                self._add_fault(FaultSpec(fr.kind, t, fr.duration_s))
+        self._active: dict[FaultKind, int] = dict.fromkeys(FaultKind, -1)
+        self._outlier_offsets: dict[int, tuple[float, float]] = {}
+        # outputs ---------------------------------------------------------
+        self._uav_base = np.asarray(m.uav_position_m, dtype=float)
+        self._uav_pos = self._uav_base.copy()
+        self._uav_att = (0.0, 0.0, p.uav_heading_rad)
+        self._feedback = PodFeedback(self._pitch, self._yaw, self._hfov_max)
+        self._detections: tuple[Detection, ...] = ()
+        self._laser: Arrival | None = None
+        self._datalink: Arrival | None = None
+        self._laser_period = 1.0 / p.laser_rate_hz
+        self._datalink_period = 1.0 / p.datalink_rate_hz
+        self._next_laser_t = self._laser_period
+        self._next_datalink_t = self._datalink_period
+        self._n_normal = 10 + 4 * n
+        self._n_uniform = 6 + 4 * n
+        self._update_faults()
+        self._sense()
+
+    # ----------------------------------------------------------------------- stepping
+    @property
+    def t_s(self) -> float:
+        """Simulated time (s)."""
+        return self._t
+
+    def advance(self, dt_s: float) -> None:
+        """Move the pod, the vessels and the UAV by ``dt_s`` and take one camera frame."""
+        if not (dt_s > 0 and math.isfinite(dt_s)):
+            raise ValueError(f"dt_s: must be a finite number > 0, got {dt_s!r}")
+        self._t += dt_s
+        self._update_faults()
+        self._step_pod(dt_s)
+        self._step_usv(dt_s)
+        self._sense()
+
+    def command_pod(self, cmd: PodCommand) -> None:
+        """Set the pod's set-point (angles relative to the body), rate limit and laser switch."""
+        for name in ("pitch_rad", "yaw_rad", "hfov_rad", "max_rate_rad_s"):
+            v = getattr(cmd, name)
+            if not math.isfinite(v):
+                raise ValueError(f"PodCommand.{name}: must be finite, got {v!r}")
+        if cmd.hfov_rad <= 0:
+            raise ValueError(f"PodCommand.hfov_rad: must be > 0, got {cmd.hfov_rad!r}")
+        if cmd.max_rate_rad_s < 0:
+            raise ValueError(f"PodCommand.max_rate_rad_s: must be >= 0, got {cmd.max_rate_rad_s!r}")
+        p = self.params
+        self._cmd = cmd
+        self._cmd_pitch = min(max(cmd.pitch_rad, p.pod_pitch_min_rad), p.pod_pitch_max_rad)
+        self._cmd_yaw = float(wrap_angle_rad(cmd.yaw_rad))
+        self._cmd_log_hfov = math.log(min(max(cmd.hfov_rad, self._hfov_min), self._hfov_max))
+        self._cmd_rate = min(cmd.max_rate_rad_s, p.pod_max_rate_rad_s)
+
+    def send_navigation(self, cmd: UsvCommand) -> None:
+        """Datalink uplink: the USV steers to ``cmd.heading_rad`` (lost in a gap or out of range)."""
+        if not math.isfinite(cmd.heading_rad):
+            raise ValueError(f"UsvCommand.heading_rad: must be finite, got {cmd.heading_rad!r}")
+        if not self._link_up():
+            log.debug("t=%.1f s: navigation command not delivered (datalink down)", self._t)
+            return
+        self._usv_cmd_heading = cmd.heading_rad
+        self._usv_cmd_t = self._t
+
+    def force_visual_loss(self, t_start_s: float, duration_s: float) -> None:
+        """Add a visual-loss interval (USV detections suppressed), e.g. from an operator trigger."""
+        self._add_fault(FaultSpec(FaultKind.VISUAL_LOSS, t_start_s, duration_s))
+        self._update_faults()
+
+    # ----------------------------------------------------------------------- outputs
+    @property
+    def pod_feedback(self) -> PodFeedback:
+        """Measured pod angles (relative to the body, with the feedback noise), HFOV, chi flags."""
+        return self._feedback
+
+    @property
+    def detections(self) -> tuple[Detection, ...]:
+        """Detections of the latest frame (taken at :attr:`t_s`)."""
+        return self._detections
+
+    @property
+    def uav_position_m(self) -> FloatArray:
+        """VIO position of the UAV in L (its true position); a fresh array each tick."""
+        return self._uav_pos
+
+    @property
+    def uav_attitude_rad(self) -> tuple[float, float, float]:
+        """VIO (roll, pitch, yaw) of the body (R_L_B = Rz Ry Rx)."""
+        return self._uav_att
+
+    @property
+    def laser_arrival(self) -> Arrival | None:
+        """The latest laser return (None before the first)."""
+        return self._laser
+
+    @property
+    def datalink_arrival(self) -> Arrival | None:
+        """The latest datalink range report (None before the first)."""
+        return self._datalink
+
+    @property
+    def usv_lidar_acquired(self) -> bool:
+        """The USV's LiDAR flag as last received over the datalink."""
+        return self._lidar_reported
+
+    # ----------------------------------------------------------------------- truth
+    @property
+    def target_position_m(self) -> FloatArray:
+        return np.array([*(self._p0[TARGET_INDEX] + self._vel[TARGET_INDEX] * self._t), 0.0])
+
+    @property
+    def usv_position_m(self) -> FloatArray:
+        return np.array([self._usv_x, self._usv_y, 0.0])
+
+    @property
+    def usv_heading_rad(self) -> float:
+        return self._usv_psi
+
+    @property
+    def usv_speed_m_s(self) -> float:
+        return self._usv_speed
+
+    @property
+    def distance_usv_target_m(self) -> float:
+        """Horizontal distance from the USV to the target (m)."""
+        tx, ty = self._p0[TARGET_INDEX] + self._vel[TARGET_INDEX] * self._t
+        return math.hypot(self._usv_x - tx, self._usv_y - ty)
+
+    @property
+    def vessel_positions_m(self) -> FloatArray:
+        """(n, 3) true positions: target, USV, then the traffic of the scenario."""
+        return self._pos.copy()
+
+    @property
+    def vessel_identities(self) -> tuple[Identity, ...]:
+        return self._identities
+
+    @property
+    def pod_true(self) -> tuple[float, float, float]:
+        """True (pitch, yaw, HFOV) of the pod's line of sight relative to the nominal body (rad)."""
+        return self._pitch, self._yaw, math.exp(self._log_hfov)
+
+    @property
+    def pod_pitch_rad(self) -> float:
+        """True pod pitch (down positive), see :attr:`pod_true`."""
+        return self._pitch
+
+    @property
+    def pod_yaw_rad(self) -> float:
+        """True pod yaw (left positive, wrapped), see :attr:`pod_true`."""
+        return self._yaw
+
+    @property
+    def pod_hfov_rad(self) -> float:
+        """True HFOV."""
+        return math.exp(self._log_hfov)
+
+    @property
+    def faults(self) -> tuple[FaultSpec, ...]:
+        """Every fault interval of the run (scheduled, random, forced), by start time."""
+        return tuple(sorted(self._faults, key=lambda f: (f.t_start_s, f.kind.value)))
+
+    def fault_active(self, kind: FaultKind | str) -> bool:
+        """Whether a fault of ``kind`` holds at the current tick."""
+        return self._active[FaultKind(kind)] >= 0
+
+    # ----------------------------------------------------------------------- models
+    def _add_fault(self, f: FaultSpec) -> None:
+        self._faults.append(f)
+        self._timelines[f.kind].add(f.t_start_s, f.t_end_s)
+
+    def _update_faults(self) -> None:
+        t = self._t
+        for kind, tl in self._timelines.items():
+            idx = tl.active(t)
+            if idx != self._active[kind]:
+                log.debug("t=%.1f s: fault %s %s", t, kind.value, "starts" if idx >= 0 else "ends")
+                self._active[kind] = idx
+
+    def _link_up(self) -> bool:
+        if self._active[FaultKind.DATALINK_GAP] >= 0:
+            return False
+        dx, dy, dz = self._usv_x - self._uav_pos[0], self._usv_y - self._uav_pos[1], self._uav_pos[2]
+        return math.sqrt(dx * dx + dy * dy + dz * dz) <= self.params.datalink_max_range_m
+
+    def _step_pod(self, dt: float) -> None:
+        if self._cmd is None:
+            return
+        step = self._cmd_rate * dt
+        dp = self._cmd_pitch - self._pitch
+        self._pitch = self._cmd_pitch if abs(dp) <= step else self._pitch + math.copysign(step, dp)
+        dy = float(wrap_angle_rad(self._cmd_yaw - self._yaw))
+        self._yaw = self._cmd_yaw if abs(dy) <= step else float(wrap_angle_rad(self._yaw + math.copysign(step, dy)))
+        zstep = self._zoom_rate * dt
+        dz = self._cmd_log_hfov - self._log_hfov
+        self._log_hfov = self._cmd_log_hfov if abs(dz) <= zstep else self._log_hfov + math.copysign(zstep, dz)
+        tol = self.params.at_angle_tol_rad
+        at_zoom = abs(math.exp(self._log_hfov - self._cmd_log_hfov) - 1.0) <= self.params.at_zoom_tol_fraction
+        self._chi = (abs(self._cmd_pitch - self._pitch) <= tol,
+                     abs(float(wrap_angle_rad(self._cmd_yaw - self._yaw))) <= tol, at_zoom)
+
+    def _step_usv(self, dt: float) -> None:
+        p = self.params
+        guided = self._usv_cmd_heading is not None and self._t - self._usv_cmd_t <= p.usv_command_timeout_s
+        if guided:
+            assert self._usv_cmd_heading is not None
+            err = float(wrap_angle_rad(self._usv_cmd_heading - self._usv_psi))
+            d = err * -math.expm1(-dt / p.usv_heading_tau_s)
+            lim = p.usv_turn_rate_max_rad_s * dt
+            d = min(max(d, -lim), lim)
+            self._usv_psi = float(wrap_angle_rad(self._usv_psi + d))
+            target_speed = self.scenario.usv_cruise_speed_m_s
+        else:
+            target_speed = 0.0
+        self._usv_speed += (target_speed - self._usv_speed) * -math.expm1(-dt / p.usv_speed_tau_s)
+        self._usv_x += self._usv_speed * math.cos(self._usv_psi) * dt
+        self._usv_y += self._usv_speed * math.sin(self._usv_psi) * dt
+        if not self._lidar_true and self.distance_usv_target_m <= p.lidar_range_m:
+            self._lidar_true = True
+            log.debug("t=%.1f s: USV within LiDAR range of the target", self._t)
+
+    def _sense(self) -> None:
+        """UAV pose, pod feedback, one camera frame, and the 1 Hz laser and datalink reports."""
+        p = self.params
+        rng = self._rng
+        n = self._n
+        z = rng.standard_normal(self._n_normal)
+        un = rng.random(self._n_uniform)
+        t = self._t
+        # UAV hover jitter; VIO reports the true pose
+        uav = self._uav_base + p.uav_position_jitter_m * z[0:3]
+        sa = p.uav_attitude_jitter_rad
+        roll, pitch_b, yaw_b = sa * float(z[3]), sa * float(z[4]), p.uav_heading_rad + sa * float(z[5])
+        self._uav_pos = uav
+        self._uav_att = (roll, pitch_b, yaw_b)
+        # stabilised pod: gimbal angles that keep the commanded line of sight in L
+        R_LB = R_L_B(roll, pitch_b, yaw_b)
+        yaw_l = p.uav_heading_rad + self._yaw
+        cp = math.cos(self._pitch)
+        los_L = np.array([math.cos(yaw_l) * cp, math.sin(yaw_l) * cp, -math.sin(self._pitch)])
+        bx, by, bz = R_LB.T @ los_L
+        horiz = math.hypot(bx, by)
+        pitch_g = math.atan2(-bz, horiz)
+        # within ~0.6 deg of nadir the gimbal yaw is singular: hold it, compensating the body yaw only
+        yaw_g = math.atan2(by, bx) if horiz > 1e-2 else self._yaw - (yaw_b - p.uav_heading_rad)
+        R = R_LB @ R_B_C(pitch_g, yaw_g)  # true R_L_C = R_L_B R_B_C (frames.R_L_C)
+        # feedback: gimbal angles + the paper's bearing noise (+ an outlier-bearing offset)
+        fb_pitch = pitch_g + p.noise.elevation_sigma_rad * float(z[6])
+        fb_yaw = yaw_g + p.noise.azimuth_sigma_rad * float(z[7])
+        oi = self._active[FaultKind.OUTLIER_BEARING]
+        if oi >= 0:
+            dpo, dyo = self._outlier_offset(oi)
+            fb_pitch += dpo
+            fb_yaw += dyo
+        hfov = math.exp(self._log_hfov)
+        at_p, at_y, at_z = self._chi
+        self._feedback = PodFeedback(fb_pitch, float(wrap_angle_rad(fb_yaw)), hfov, at_p, at_y, at_z)
+        # vessels in the camera frame
+        pos = self._pos
+        pos[:, :2] = self._p0 + self._vel * t
+        pos[USV_INDEX, 0] = self._usv_x
+        pos[USV_INDEX, 1] = self._usv_y
+        pc = (pos - uav) @ R  # row i: R^T (p_i - p_uav)
+        self._detections = self._detect(pc, hfov, z[10:].reshape(4, n), un[: 4 * n].reshape(4, n), un[4 * n :])
+        if t >= self._next_laser_t - _EPS_T:
+            self._next_laser_t = max(self._next_laser_t + self._laser_period, t + _EPS_T)
+            self._fire_laser(pc, float(z[8]))
+        if t >= self._next_datalink_t - _EPS_T:
+            self._next_datalink_t = max(self._next_datalink_t + self._datalink_period, t + _EPS_T)
+            self._report_datalink(float(z[9]))
+
+    def _outlier_offset(self, idx: int) -> tuple[float, float]:
+        off = self._outlier_offsets.get(idx)
+        if off is None:
+            p = self.params
+            mag = self._rng.uniform(p.outlier_offset_min_rad, p.outlier_offset_max_rad)
+            ang = self._rng.uniform(-math.pi, math.pi)
+            off = (mag * math.sin(ang), mag * math.cos(ang))
+            self._outlier_offsets[idx] = off
+        return off
+
+    def _detect(self, pc: FloatArray, hfov: float, zn: FloatArray, un: FloatArray,
+                fa: FloatArray) -> tuple[Detection, ...]:
+        """Detector output of one frame; ``zn`` (4, n) normals, ``un`` (4, n) and ``fa`` (6,) uniforms."""
+        if self._active[FaultKind.DETECTOR_DROPOUT] >= 0:
+            return ()
+        p = self.params
+        th = math.tan(0.5 * hfov)
+        tv = th / self._aspect
+        x = pc[:, 0]
+        front = x > 1e-3
+        xs = np.where(front, x, 1.0)
+        u = -pc[:, 1] / (xs * th)
+        v = -pc[:, 2] / (xs * tv)
+        w = self._lengths / (2.0 * xs * th)
+        prob = np.minimum(1.0 / (1.0 + np.exp((p.detect_width_mid_fraction - w) / p.detect_width_scale_fraction)),
+                          p.detect_prob_max)
+        hit = front & (np.abs(u) <= 1.0) & (np.abs(v) <= 1.0) & (un[0] < prob)
+        visual_loss = self._active[FaultKind.VISUAL_LOSS] >= 0
+        if visual_loss:
+            hit[USV_INDEX] = False
+        out: list[Detection] = []
+        for i in np.flatnonzero(hit).tolist():
+            ident = self._identities[i]
+            if un[1, i] < p.identity_confusion_prob:
+                ident = _CONFUSED_AS[ident][0 if un[2, i] < 0.5 else 1]
+                conf = p.confused_confidence_min + (p.confused_confidence_max - p.confused_confidence_min) * un[3, i]
+                if visual_loss and ident is Identity.USV:
+                    continue
+            else:
+                conf = min(max(p.confidence_mean + p.confidence_sigma * zn[0, i], 0.0), 1.0)
+            out.append(Detection(
+                identity=ident, confidence=float(conf),
+                u=min(max(float(u[i] + p.box_center_sigma * zn[1, i]), -1.0), 1.0),
+                v=min(max(float(v[i] + p.box_center_sigma * zn[2, i]), -1.0), 1.0),
+                width=min(max(float(w[i] * (1.0 + p.box_width_sigma_fraction * zn[3, i])), 1e-4), 1.0),
+            ))
+        if fa[0] < p.false_alarm_prob:
+            out.append(Detection(
+                identity=Identity.TARGET if fa[1] < 0.5 else Identity.OTHER,
+                confidence=float(p.false_alarm_confidence_min
+                                 + (p.false_alarm_confidence_max - p.false_alarm_confidence_min) * fa[2]),
+                u=float(2.0 * fa[3] - 1.0), v=float(2.0 * fa[4] - 1.0),
+                width=float(p.false_alarm_width_min_fraction
+                            + (p.false_alarm_width_max_fraction - p.false_alarm_width_min_fraction) * fa[5]),
+            ))
+        return tuple(out)
+
+    def _fire_laser(self, pc: FloatArray, noise: float) -> None:
+        p = self.params
+        if self._cmd is None or not self._cmd.laser_on or not all(self._chi):
+            return
+        if self._active[FaultKind.LASER_NO_RETURN] >= 0:
+            return
+        ranges = np.sqrt(np.einsum("ij,ij->i", pc, pc))
+        off_axis = np.arctan2(np.hypot(pc[:, 1], pc[:, 2]), pc[:, 0])
+        beam = p.laser_beam_half_angle_rad
+        if p.laser_hits_hull:
+            beam = beam + np.arctan2(0.5 * self._lengths, ranges)
+        ok = (off_axis < beam) & (ranges <= p.laser_max_range_m)
+        if ok.any():
+            r = float(ranges[ok].min()) + p.noise.range_sigma_m * noise
+            seq = self._laser.seq + 1 if self._laser is not None else 1
+            self._laser = Arrival(seq, self._t, r)
+
+    def _report_datalink(self, noise: float) -> None:
+        if not self._link_up():
+            return
+        self._lidar_reported = self._lidar_true
+        d = self._pos[USV_INDEX] - self._uav_pos
+        r = math.sqrt(float(d @ d)) + self.params.noise.range_sigma_m * noise
+        q = self.params.noise.datalink_quantum_m
+        if q > 0:
+            r = round(r / q) * q
+        seq = self._datalink.seq + 1 if self._datalink is not None else 1
+        self._datalink = Arrival(seq, self._t, float(r))

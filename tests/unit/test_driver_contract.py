@@ -1,0 +1,177 @@
+"""Driver contract suite: what every DriverSet must do, whatever the link behind it.
+
+Written against :class:`auslun_core.drivers.base.DriverSet` and its Protocols only.  Each
+entry of ``HARNESSES`` builds a driver set plus a ``step`` that lets its clock move on by one
+tick (the simulated world advances; a MAVLink harness will wait for its peer's next messages)
+and a ``close``.  The MAVLink drivers join by adding a factory to the list.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from auslun_core.drivers.base import DriverSet
+from auslun_core.observation import Detection, Identity, Observation, PodCommand, PodFeedback, UsvCommand
+
+DEG = math.pi / 180
+
+
+@dataclass
+class Harness:
+    drivers: DriverSet
+    step: Callable[[], None]
+    close: Callable[[], None]
+    #: ticks within which a 10 deg pod move must be visible in the feedback
+    settle_ticks: int = 100
+
+
+def _sim_harness() -> Harness:
+    from auslun_core.drivers.sim import sim_driver_set
+    from auslun_core.sim.scenario import load_scenario
+    from auslun_core.sim.world import World, WorldParams
+
+    rng = np.random.default_rng(42)
+    world = World(load_scenario("yas", rng), WorldParams(false_alarm_prob=0.05), rng)
+    return Harness(sim_driver_set(world), lambda: world.advance(0.1), lambda: None)
+
+
+HARNESSES: list[Callable[[], Harness]] = [_sim_harness]
+
+
+@pytest.fixture(params=HARNESSES, ids=lambda f: f.__name__.strip("_").removesuffix("_harness"))
+def harness(request) -> Iterator[Harness]:
+    h = request.param()
+    try:
+        yield h
+    finally:
+        h.close()
+
+
+def _is_time(t: object) -> bool:
+    return isinstance(t, float) and math.isfinite(t)
+
+
+def _check_feedback(fb: object) -> None:
+    assert isinstance(fb, PodFeedback)
+    assert all(math.isfinite(v) for v in (fb.pitch_rad, fb.yaw_rad, fb.hfov_rad))
+    assert 0 < fb.hfov_rad < math.pi
+    assert all(isinstance(f, bool) for f in (fb.at_pitch, fb.at_yaw, fb.at_zoom))
+
+
+def _check_detection(d: object) -> None:
+    assert isinstance(d, Detection)
+    assert isinstance(d.identity, Identity)
+    assert 0.0 <= d.confidence <= 1.0
+    assert -1.0 <= d.u <= 1.0 and -1.0 <= d.v <= 1.0
+    assert 0.0 < d.width <= 1.0
+
+
+def _command(pitch: float, yaw: float, laser: bool = False) -> PodCommand:
+    return PodCommand(pitch, yaw, 20 * DEG, 20 * DEG, laser_on=laser)
+
+
+def test_drivers_have_the_protocol_methods(harness):
+    d = harness.drivers
+    for obj, names in ((d.pod, ("command", "feedback")), (d.laser, ("latest",)),
+                       (d.datalink, ("range_to_usv", "send_navigation", "lidar_acquired")),
+                       (d.detector, ("detections",)), (d.pose, ("pose", "link_ok"))):
+        for name in names:
+            assert callable(getattr(obj, name, None)), name
+
+
+def test_every_call_is_time_stamped_and_times_never_decrease(harness):
+    d = harness.drivers
+    last: dict[str, float] = {}
+
+    def stamp(kind: str, t: object) -> None:
+        assert _is_time(t), (kind, t)
+        assert isinstance(t, float)
+        assert t >= last.get(kind, -math.inf), kind
+        last[kind] = t
+
+    d.pod.command(_command(2 * DEG, 0.0, laser=True))
+    for k in range(150):
+        harness.step()
+        t, fb = d.pod.feedback()
+        stamp("pod", t)
+        _check_feedback(fb)
+        t, dets = d.detector.detections()
+        stamp("detector", t)
+        assert isinstance(dets, tuple)
+        for det in dets:
+            _check_detection(det)
+        t, pos, att = d.pose.pose()
+        stamp("pose", t)
+        assert np.asarray(pos).shape == (3,) and np.all(np.isfinite(pos))
+        assert len(att) == 3 and all(math.isfinite(a) for a in att)
+        for kind, reading in (("laser", d.laser.latest()), ("datalink", d.datalink.range_to_usv())):
+            if reading is not None:
+                t, r = reading
+                stamp(kind, t)
+                assert math.isfinite(r) and r >= 0
+        assert isinstance(d.datalink.lidar_acquired(), bool)
+        assert isinstance(d.pose.link_ok(), bool)
+        if k % 10 == 0:
+            d.pod.command(_command(2 * DEG, (k / 10) * DEG, laser=True))
+    assert "datalink" in last  # the USV starts within range of the datalink
+
+
+def test_ranges_are_returned_once_per_arrival(harness):
+    d = harness.drivers
+    seen = 0
+    for _ in range(50):
+        harness.step()
+        r = d.datalink.range_to_usv()
+        if r is not None:
+            seen += 1
+            assert d.datalink.range_to_usv() is None
+        if d.laser.latest() is not None:
+            assert d.laser.latest() is None
+    assert seen >= 1
+
+
+def test_observe_is_stamped_with_the_frame_time(harness):
+    d = harness.drivers
+    prev = -math.inf
+    for _ in range(30):
+        harness.step()
+        t_frame, _ = d.detector.detections()
+        obs = d.observe()
+        assert isinstance(obs, Observation)
+        assert obs.t_s == t_frame and obs.t_s >= prev
+        prev = obs.t_s
+
+
+def test_pod_follows_its_command_and_settles(harness):
+    d = harness.drivers
+    _, fb0 = d.pod.feedback()
+    target_yaw = float(fb0.yaw_rad) + 10 * DEG
+    d.pod.command(PodCommand(3 * DEG, target_yaw, 20 * DEG, 20 * DEG))
+    settled_fb = None
+    for _ in range(harness.settle_ticks):
+        harness.step()
+        _, fb = d.pod.feedback()
+        if fb.settled:
+            settled_fb = fb
+            break
+    assert settled_fb is not None
+    # feedback carries measurement noise (0.71 deg in the simulator): within a few sigma
+    assert abs(math.remainder(settled_fb.yaw_rad - target_yaw, 2 * math.pi)) < 4 * DEG
+    assert abs(settled_fb.pitch_rad - 3 * DEG) < 4 * DEG
+    assert settled_fb.hfov_rad == pytest.approx(20 * DEG, rel=0.01)
+
+
+def test_apply_sends_both_commands(harness):
+    d = harness.drivers
+    cmd = UsvCommand(0.0, np.array([100.0, 0.0, 0.0]), 0.0, 0.01, 100.0)
+    for _ in range(5):
+        d.apply(_command(2 * DEG, 0.0), cmd)
+        harness.step()
+        d.apply(_command(2 * DEG, 0.0), None)
+    _, fb = d.pod.feedback()
+    _check_feedback(fb)
