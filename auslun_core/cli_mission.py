@@ -169,7 +169,8 @@ def cmd_bench_mission(args: argparse.Namespace) -> int:
             sims.append(float(json.loads(out.stdout).get("sim_time_s") or 0.0))
         wall = statistics.median(walls)
         sim = statistics.median(sims)
-        rows.append({"scenario": scen, "wall_s": wall, "mission_time_s": sim, "speedup": sim / wall if wall else math.nan,
+        speedup = sim / wall if wall else math.nan
+        rows.append({"scenario": scen, "wall_s": wall, "mission_time_s": sim, "speedup": speedup,
                      "runs": args.repeat})
     if args.json:
         print(json.dumps({"machine": machine_description(), "rows": rows}, indent=2))

@@ -16,7 +16,8 @@ reason.  Guards, from the paper:
 * GUIDE tracks the USV (datalink range), sends n_{v->t} and psi_n every tick; no confident
   USV detection for T_loss,v -> RECOVER_USV; the USV's LiDAR flag -> HANDOFF.
 * RECOVER_USV expands the FOV and runs the spiral (eqs. fov_expansion, spiral_scan) around
-  the last valid direction, moved with the tracker's prediction of the USV; reacquisition ->
+  the last valid direction, moved with the tracker's prediction of the USV when the track was
+  still fusing bearings up to the loss (otherwise the paper's fixed centre); reacquisition ->
   GUIDE; no reacquisition within ``recovery_timeout_s`` -> ACQUIRE_USV.
 * HANDOFF holds ``handoff_hold_s`` -> DONE.  The operator's abort -> ABORTED from any mode.
 
@@ -174,6 +175,8 @@ class Supervisor:
         self._mode_t0 = 0.0
         self._recovery: RecoveryScan | None = None
         self._mask_usv_until = -math.inf
+        self._last_bearing_fused = -math.inf
+        self._usv_track_healthy = False
         self._link_ok = True
         self._t = 0.0
 
@@ -352,6 +355,8 @@ class Supervisor:
 
     def _update_usv(self, obs: Observation) -> TrackEstimate:
         est = self.usv.step(self._bearing_obs(obs, self._any(obs, Identity.USV)))
+        if est.updated and est.reason in ("accepted", "bearing_only"):
+            self._last_bearing_fused = obs.t_s
         if est.valid:
             self.usv_estimate = est
         tgt = self.target_estimate
@@ -373,6 +378,8 @@ class Supervisor:
                 self._go("usv_lost", obs.t_s, f"no confident USV detection for {p.usv_loss_timeout_s:g} s: "
                                               "local recovery")
                 base = self._last_cmd or self._hold(obs)
+                # follow the track's prediction only if it was fusing bearings until the loss
+                self._usv_track_healthy = obs.t_s - self._last_bearing_fused <= p.usv_loss_timeout_s + 1.0
                 self._recovery = RecoveryScan(obs.t_s, base.pitch_rad, base.yaw_rad, base.hfov_rad, p.hfov_max_rad,
                                               p.recovery)
                 self.recoveries.append(Recovery(obs.t_s, "usv"))
@@ -402,7 +409,7 @@ class Supervisor:
                                                  "at the predicted USV position")
             return self._acquire_usv(obs)
         centre = None
-        if est.valid:
+        if est.valid and self._usv_track_healthy:
             d = est.x[:3] - obs.uav_position_m
             yaw_rel = math.atan2(float(d[1]), float(d[0])) - obs.uav_attitude_rad[2]
             yaw_rel = rec.yaw0_rad + math.remainder(yaw_rel - rec.yaw0_rad, 2 * math.pi)

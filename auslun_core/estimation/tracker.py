@@ -75,7 +75,7 @@ class TrackerParams:
             track is re-initialised from the next gated bearing-range frame.
         max_bearing_rejects: frames in a row whose bearing was refused (while ranges still
             agreed) after which a confirmed track is re-initialised: a bearing-outlier burst
-            shorter than this is ridden out on the ranges.
+            shorter than this (5 s at 10 Hz) is ridden out on the ranges.
         confirm_updates: bearing updates after which a new track is confirmed; until then
             ``tentative_max_rejects`` bearing rejections in a row re-initialise it (a track
             started on an outlier frame is replaced within a second).
@@ -89,7 +89,7 @@ class TrackerParams:
     model_quantization: bool = True
     innovation_gate: bool = True
     max_consecutive_rejects: int = 20
-    max_bearing_rejects: int = 100
+    max_bearing_rejects: int = 50
     confirm_updates: int = 5
     tentative_max_rejects: int = 3
     init_speed_sigma_m_s: float = 5.0

@@ -602,7 +602,7 @@ def test_a_4_s_burst_is_ridden_out_on_the_ranges(seed):
 
 def test_a_burst_longer_than_the_bearing_limit_reinitialises_once_and_recovers():
     b = 300
-    n = 150  # 15 s of +5 deg > max_bearing_rejects (100 frames)
+    n = 150  # 15 s of +5 deg > max_bearing_rejects (50 frames)
     run, tr, ests = burst_run(21, b, n)
     err = h_err(run, ests)
     reinit = [(k, e.event) for k, e in enumerate(ests) if e.event and e.event.startswith("re-initialised")]
@@ -610,7 +610,7 @@ def test_a_burst_longer_than_the_bearing_limit_reinitialises_once_and_recovers()
     assert 1 <= len(reinit) <= 2
     k0, text = reinit[0]
     assert "bearing rejections" in text
-    assert k0 >= b + 100  # not before max_bearing_rejects refused bearings
+    assert k0 >= b + 50  # not before max_bearing_rejects refused bearings
     assert err[-1] < 3 * err[b - 50:b].max()
 
 
