@@ -121,7 +121,11 @@ def _dask_map(specs: Iterable[RunSpec], scheduler: str | None,
     except ImportError as exc:  # pragma: no cover - depends on the optional extra
         raise RuntimeError("the dask engine needs the optional extra: pip install 'auslun[dask]'") from exc
     specs = list(specs)
-    client = Client(scheduler) if scheduler else Client(processes=True, n_workers=2, threads_per_worker=1)
+    if scheduler:
+        client = Client(scheduler)
+    else:  # a local cluster on this machine (loopback only)
+        client = Client(processes=True, n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                        dashboard_address=None)
     try:
         futures = client.map(run_one, specs, pure=False)
         out = []

@@ -120,3 +120,10 @@ def test_bad_scenario_exits_2(capsys, tmp_path):
     err = capsys.readouterr().err
     assert "faults[0].kind" in err
     assert main(["campaign", "--scenario", "nowhere", "--runs", "1"]) == 2
+
+
+def test_dask_engine_matches_the_local_pool():
+    pytest.importorskip("distributed", reason="DASK EXTRA NOT INSTALLED: pip install 'auslun[dask]'")
+    local, _ = run_campaign("corridor", 3, base_seed=21, workers=1)
+    dask, _ = run_campaign("corridor", 3, base_seed=21, engine="dask")  # a LocalCluster on loopback
+    assert dask == local
