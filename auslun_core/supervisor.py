@@ -12,7 +12,8 @@ reason.  Guards, from the paper:
   horizontal position sigma <= ``confirm_sigma_m`` -> ACQUIRE_USV.  No confident target
   detection for T_loss,t in TRACK_TARGET or CONFIRM -> SEARCH, resuming the *remaining* plan.
 * ACQUIRE_USV points the pod at the USV dock region (or, after a failed recovery, at the
-  USV's predicted position); a confident USV detection -> GUIDE.
+  USV's predicted position); if the USV is not there, it sweeps the admissible sector at the
+  range the datalink reports; a confident USV detection -> GUIDE.
 * GUIDE tracks the USV (datalink range), sends n_{v->t} and psi_n every tick; no confident
   USV detection for T_loss,v -> RECOVER_USV; the USV's LiDAR flag -> HANDOFF.
 * RECOVER_USV expands the FOV and runs the spiral (eqs. fov_expansion, spiral_scan) around
@@ -22,7 +23,9 @@ reason.  Guards, from the paper:
 * HANDOFF holds ``handoff_hold_s`` -> DONE.  The operator's abort -> ABORTED from any mode.
 
 Pod alignment integrates the image error on the previous command (theta* = theta_cmd +
-g alpha) rather than on the angle feedback, whose noise would otherwise shake the pod.
+g alpha) while the pod is at that command (its chi flags), rather than on the angle feedback,
+whose noise would otherwise shake the pod; while the pod is still slewing, the feedback is
+the base (integrating on a command the pod has not reached would wind up).
 """
 
 from __future__ import annotations
@@ -107,6 +110,9 @@ class SupervisorParams:
         recovery_timeout_s: local recovery gives up after this long.
         handoff_hold_s: HANDOFF lasts this long before DONE.
         pod_rate_rad_s: pod slew rate.
+        acquire_point_s: ACQUIRE_USV points at the dock / predicted USV for this long, then
+            sweeps the admissible sector (yaw_center_rad +- yaw_span_rad / 2) at the range the
+            datalink reports, at HFOV / in_view_time_s.
         hfov_min_rad, hfov_max_rad, aspect_ratio: camera limits.
     """
 
@@ -126,6 +132,10 @@ class SupervisorParams:
     recovery_timeout_s: float = 60.0
     handoff_hold_s: float = 2.0
     pod_rate_rad_s: float = math.radians(20.0)
+    acquire_point_s: float = 10.0
+    yaw_center_rad: float = 0.0
+    yaw_span_rad: float = math.pi
+    in_view_time_s: float = 4.0
     hfov_min_rad: float = math.radians(2.36)
     hfov_max_rad: float = math.radians(63.49)
     aspect_ratio: float = 16.0 / 9.0
@@ -176,6 +186,7 @@ class Supervisor:
         self._recovery: RecoveryScan | None = None
         self._mask_usv_until = -math.inf
         self._last_bearing_fused = -math.inf
+        self._datalink_range_m: float | None = None
         self._usv_track_healthy = False
         self._link_ok = True
         self._t = 0.0
@@ -196,6 +207,8 @@ class Supervisor:
     def step(self, obs: Observation, commands: tuple[OperatorCommand, ...] = ()) -> Actions:
         t = obs.t_s
         self._t = t
+        if obs.datalink_range_m is not None:
+            self._datalink_range_m = obs.datalink_range_m
         self._events = []
         for c in commands:
             self._operator(c, t)
@@ -265,7 +278,13 @@ class Supervisor:
     def _align(self, obs: Observation, det: Detection, band: tuple[float, float], laser: bool) -> PodCommand:
         """eq. pod_alignment_command on the previous command, zoom by box width band."""
         p = self.params
-        base = self._last_cmd or PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, obs.pod.hfov_rad, p.pod_rate_rad_s)
+        base = self._last_cmd
+        if base is None or not (obs.pod.at_pitch and obs.pod.at_yaw):
+            # the pod is not at its last command (still slewing): the image error is relative
+            # to where it is now, which only the feedback knows (integrating on the command
+            # would wind up while the pod lags)
+            base = PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, base.hfov_rad if base else obs.pod.hfov_rad,
+                              p.pod_rate_rad_s)
         vfov = vfov_from_hfov(obs.pod.hfov_rad, p.aspect_ratio)
         alpha, eps = pixel_to_angles(det.u, det.v, obs.pod.hfov_rad, vfov)
         g = p.alignment_gain
@@ -349,9 +368,30 @@ class Supervisor:
             self._last_seen = obs.t_s
             self._go("usv_detected", obs.t_s, f"USV detected (confidence {det.confidence:.2f})")
             return self._align(obs, det, p.usv_box_band, laser=False)
+        if obs.t_s - self._mode_t0 >= p.acquire_point_s and self._datalink_range_m is not None:
+            return self._ring_sweep(obs, self._datalink_range_m)
         if self.usv_estimate is not None and self.usv_estimate.valid:
             return self._point_at(obs, self.usv_estimate.x[:2], 3 * self.usv_estimate.position_sigma_m + 10)
         return self._point_at(obs, np.asarray(p.dock_xy_m), p.dock_radius_m)
+
+    def _ring_sweep(self, obs: Observation, range_m: float) -> PodCommand:
+        """The USV was not where it was expected: sweep the admissible sector at the range the
+        datalink reports, with an HFOV that still shows the USV at the lower box-width bound."""
+        p = self.params
+        h = float(obs.uav_position_m[2])
+        ground = math.sqrt(max(range_m * range_m - h * h, 1.0))
+        pitch = math.atan2(h, ground)
+        hfov = 2 * math.atan(p.usv_length_m / (2 * p.usv_box_band[0] * ground))
+        hfov = min(max(hfov, p.hfov_min_rad), p.hfov_max_rad)
+        half = 0.5 * p.yaw_span_rad
+        rate = hfov / p.in_view_time_s
+        lo, hi = p.yaw_center_rad - half, p.yaw_center_rad + half
+        span = max(hi - lo, 1e-6)
+        # a triangle wave over the sector, starting from the pod's current yaw
+        phase = (obs.t_s - self._mode_t0 - p.acquire_point_s) * rate
+        k, r = divmod(phase, span)
+        yaw_abs = lo + r if int(k) % 2 == 0 else hi - r
+        return PodCommand(pitch, yaw_abs - obs.uav_attitude_rad[2], hfov, rate, False)
 
     def _update_usv(self, obs: Observation) -> TrackEstimate:
         est = self.usv.step(self._bearing_obs(obs, self._any(obs, Identity.USV)))

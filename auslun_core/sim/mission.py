@@ -80,6 +80,8 @@ def run_mission(
         dock_radius_m=float(scenario.dock_radius_m),
         hfov_min_rad=m.pod.zoom.hfov_min_rad, hfov_max_rad=m.pod.zoom.hfov_max_rad,
         aspect_ratio=m.pod.aspect_ratio, pod_rate_rad_s=m.pod.max_rate_rad_s,
+        yaw_center_rad=m.search.yaw_center_rad, yaw_span_rad=min(m.search.yaw_span_rad, 2 * math.pi),
+        in_view_time_s=m.search.in_view_time_s,
     ))
     dt = 1.0 / frame_rate_hz
     events: list[dict[str, Any]] = []
