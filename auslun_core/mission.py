@@ -223,21 +223,25 @@ def load_mission(source: str | Path) -> Mission:
     Raises:
         MissionError: unreadable file, bad JSON or invalid content (field ``file`` for I/O).
     """
-    text: str
     if isinstance(source, str) and source in CASE_NAMES:
         text = resources.files("auslun_core").joinpath("cases", f"{source}.json").read_text()
-    else:
-        path = Path(source)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            hint = f" (or one of the shipped cases: {', '.join(CASE_NAMES)})" if not path.suffix else ""
-            raise MissionError("file", f"cannot read {str(path)!r}: {exc.strerror or exc}{hint}") from exc
+        return Mission.from_dict(json.loads(text))
+    return Mission.from_dict(read_json_file(source, MissionError, "shipped cases"))
+
+
+def read_json_file(source: str | Path, error: type[MissionError], what: str) -> Any:
+    """The JSON content of a file, or ``error`` with field ``file`` naming what went wrong
+    (with a hint at the names of ``what`` when the path looks like a name)."""
+    path = Path(source)
     try:
-        data = json.loads(text)
+        text = path.read_text()
+    except OSError as exc:
+        hint = f" (or one of the {what}: {', '.join(CASE_NAMES)})" if not path.suffix else ""
+        raise error("file", f"cannot read {str(path)!r}: {exc.strerror or exc}{hint}") from exc
+    try:
+        return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise MissionError("file", f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from exc
-    return Mission.from_dict(data)
+        raise error("file", f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from exc
 
 
 # --------------------------------------------------------------------------- helpers

@@ -22,7 +22,6 @@ error is a :class:`ScenarioError` naming the field in the file's dotted form
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -33,7 +32,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from ..mission import CASE_NAMES, Mission, MissionError, load_mission
+from ..mission import CASE_NAMES, Mission, MissionError, load_mission, read_json_file
 
 #: Seed used when a scenario is built by name without a generator (a name alone is deterministic).
 DEFAULT_SCENARIO_SEED = 20240607
@@ -255,15 +254,7 @@ def load_scenario(name_or_path: str | Path, rng: np.random.Generator | None = No
     if isinstance(name_or_path, str) and name_or_path in CASE_NAMES:
         return named_scenario(name_or_path, rng)
     path = Path(name_or_path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        hint = f" (or one of the named scenarios: {', '.join(CASE_NAMES)})" if not path.suffix else ""
-        raise ScenarioError("file", f"cannot read {str(path)!r}: {exc.strerror or exc}{hint}") from exc
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ScenarioError("file", f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from exc
+    data = read_json_file(path, ScenarioError, "named scenarios")
     return scenario_from_dict(data, rng, base_dir=path.parent)
 
 
