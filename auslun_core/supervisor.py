@@ -7,7 +7,8 @@ reason.  Guards, from the paper:
 
 * SEARCH flies the scan plan; a confident target detection -> TRACK_TARGET.
 * TRACK_TARGET centres and zooms on the target (eq. pod_alignment_command, box width band)
-  with the laser on; the first laser-gated estimator update -> CONFIRM.
+  with the laser on; the first laser-gated estimator update -> CONFIRM.  A laser return is
+  dropped when another vessel's box is on the optical axis too (the return may be its range).
 * CONFIRM: the target is confirmed after ``confirm_updates`` laser-gated updates with a
   horizontal position sigma <= ``confirm_sigma_m`` -> ACQUIRE_USV.  No confident target
   detection for T_loss,t in TRACK_TARGET or CONFIRM -> SEARCH, resuming the *remaining* plan.
@@ -31,7 +32,7 @@ the base (integrating on a command the pod has not reached would wind up).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any
 
@@ -179,6 +180,7 @@ class Supervisor:
         self.usv_estimate: TrackEstimate | None = None
         self.usv_command: UsvCommand | None = None
         self.recoveries: list[Recovery] = []
+        self.laser_ambiguous = 0  # laser returns dropped: another vessel on the optical axis
         self._events: list[Event] = []
         self._last_cmd: PodCommand | None = None
         self._last_seen = -math.inf  # last confident detection of the vessel being tracked
@@ -264,6 +266,10 @@ class Supervisor:
         dets = [d for d in obs.detections if d.identity is identity]
         return max(dets, key=lambda d: d.confidence) if dets else None
 
+    def _laser_ambiguous(self, obs: Observation) -> bool:
+        tol = 2.0 * self.target.params.gates.centre_tolerance
+        return any(d.identity is not Identity.TARGET and math.hypot(d.u, d.v) <= tol for d in obs.detections)
+
     def _bearing_obs(self, obs: Observation, det: Detection | None) -> BearingObservation:
         roll, pitch, yaw = obs.uav_attitude_rad
         R = R_L_C(obs.pod.pitch_rad, obs.pod.yaw_rad, roll, pitch, yaw)
@@ -336,7 +342,12 @@ class Supervisor:
     def _track_target(self, obs: Observation) -> PodCommand:
         p = self.params
         det = self._best(obs, Identity.TARGET)
-        est = self.target.step(self._bearing_obs(obs, self._any(obs, Identity.TARGET)))
+        bobs = self._bearing_obs(obs, self._any(obs, Identity.TARGET))
+        if bobs.laser_range_m is not None and self._laser_ambiguous(obs):
+            # another vessel sits on the optical axis too: the return may be its range
+            self.laser_ambiguous += 1
+            bobs = replace(bobs, laser_range_m=None)
+        est = self.target.step(bobs)
         self.target_estimate = est if est.valid else self.target_estimate
         if det is None:
             if obs.t_s - self._last_seen >= p.target_loss_timeout_s:

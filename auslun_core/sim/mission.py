@@ -133,6 +133,7 @@ def run_mission(
         modes=modes,
         recoveries=[{"t_start": r.t_start, "t_end": r.t_end, "kind": r.kind, "success": r.success}
                     for r in sup.recoveries],
-        estimator={"target": _counters(sup.target.counters), "usv": _counters(sup.usv.counters)},
+        estimator={"target": {**_counters(sup.target.counters), "laser_ambiguous": sup.laser_ambiguous},
+                   "usv": _counters(sup.usv.counters)},
         events=events, sim_time_s=world.t_s, history=hist if keep_history else {},
     )
