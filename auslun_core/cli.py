@@ -216,9 +216,11 @@ def build_parser() -> argparse.ArgumentParser:
     bp.set_defaults(func=cmd_bench_plan)
     from .cli_estimate import add_parsers
     from .cli_mission import add_parsers as add_mission_parsers
+    from .cli_serve import add_parsers as add_serve_parsers
 
     add_parsers(sub, bsub)
     add_mission_parsers(sub, bsub)
+    add_serve_parsers(sub)
     return ap
 
 

@@ -1,0 +1,55 @@
+"""Shared route dependencies: the app's services and the bearer-token check."""
+
+from __future__ import annotations
+
+import hmac
+from typing import Annotated, Any
+
+from fastapi import Depends, HTTPException, Request, status
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from auslun_core.mission import Mission, MissionError
+
+from ..runtime import Runtime
+from ..store import Store
+
+_bearer = HTTPBearer(auto_error=False)
+
+
+def get_store(request: Request) -> Store:
+    store: Store = request.app.state.store
+    return store
+
+
+def get_runtime(request: Request) -> Runtime:
+    runtime: Runtime = request.app.state.runtime
+    return runtime
+
+
+def require_token(request: Request,
+                  cred: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
+    """Control endpoints need ``Authorization: Bearer <token>`` (the token file of the data dir)."""
+    token: str = request.app.state.token
+    if cred is None or not hmac.compare_digest(cred.credentials, token):
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "missing or wrong bearer token (see the token file "
+                            "in the data directory)", headers={"WWW-Authenticate": "Bearer"})
+
+
+StoreDep = Annotated[Store, Depends(get_store)]
+RuntimeDep = Annotated[Runtime, Depends(get_runtime)]
+Auth = Depends(require_token)
+
+
+def unprocessable(field: str, reason: str, where: str = "body") -> HTTPException:
+    """422 in FastAPI's shape, with the field and the reason spelled out."""
+    loc = [where, *[p for p in field.replace("]", "").replace("[", ".").split(".") if p]]
+    return HTTPException(422,
+                         [{"loc": loc, "msg": f"{field}: {reason}", "type": "value_error", "field": field,
+                           "reason": reason}])
+
+
+def validated_mission(body: Any) -> Mission:
+    try:
+        return Mission.from_dict(body)
+    except MissionError as exc:
+        raise unprocessable(exc.field, exc.reason) from exc

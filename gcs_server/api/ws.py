@@ -1,0 +1,74 @@
+"""WS /ws/state: the live state at the configured rate, to every client.
+
+One broadcaster task samples the runtime's state at ``state_rate_hz``; each client has a
+one-slot mailbox that always holds the newest state (older ones are dropped), so a slow
+client only loses its own stale messages and never slows the runtime or the others.  A client
+that connects mid-run gets the current state at once.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Any
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+router = APIRouter(tags=["stream"])
+
+
+class Broadcaster:
+    def __init__(self, get_state: Any, rate_hz: float, after_send: Any = None) -> None:
+        self.get_state = get_state
+        self.period_s = 1.0 / rate_hz
+        self.after_send = after_send
+        self.clients: set[asyncio.Queue[str]] = set()
+        self._task: asyncio.Task[None] | None = None
+
+    def start(self) -> None:
+        self._task = asyncio.get_running_loop().create_task(self._run(), name="broadcaster")
+
+    async def stop(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            try:
+                await self._task
+            except asyncio.CancelledError:
+                pass
+
+    def current(self) -> str:
+        return json.dumps(self.get_state(), default=float)
+
+    async def _run(self) -> None:
+        loop = asyncio.get_running_loop()
+        next_t = loop.time()
+        while True:
+            msg = self.current()
+            if self.after_send is not None:
+                self.after_send()
+            for q in list(self.clients):
+                if q.full():
+                    try:
+                        q.get_nowait()
+                    except asyncio.QueueEmpty:
+                        pass
+                q.put_nowait(msg)
+            next_t += self.period_s
+            await asyncio.sleep(max(0.0, next_t - loop.time()))
+
+
+@router.websocket("/ws/state")
+async def state(ws: WebSocket) -> None:
+    b: Broadcaster = ws.app.state.broadcaster
+    await ws.accept()
+    q: asyncio.Queue[str] = asyncio.Queue(maxsize=1)
+    q.put_nowait(b.current())
+    b.clients.add(q)
+    try:
+        while True:
+            msg = await q.get()
+            await ws.send_text(msg)
+    except (WebSocketDisconnect, RuntimeError):
+        pass
+    finally:
+        b.clients.discard(q)

@@ -1,0 +1,96 @@
+"""The FastAPI application: ``create_app(settings)`` builds everything (no import-time state).
+
+Routes: ``/api/...`` (REST, OpenAPI at ``/docs`` and ``/openapi.json``), ``/ws/state`` (live
+state), ``/`` (the operator console from ``web/``).  Control endpoints need the bearer token
+kept in ``<data dir>/token`` (mode 0600, generated at first start); read-only endpoints and
+the state stream are open, which is why the server binds to loopback by default.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import secrets
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from auslun_core import __version__
+
+from .api import missions, plan, runs, ws
+from .runtime import Runtime
+from .schemas import Health
+from .settings import Settings
+from .store import Store
+
+log = logging.getLogger(__name__)
+
+WEB_DIR = Path(__file__).resolve().parent.parent / "web"
+
+
+def load_or_create_token(data_dir: Path) -> tuple[str, bool]:
+    """The operator token; created (0600) at first start.  Returns (token, created)."""
+    path = data_dir / "token"
+    if path.exists():
+        return path.read_text().strip(), False
+    data_dir.mkdir(parents=True, exist_ok=True)
+    token = secrets.token_urlsafe(24)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(token + "\n")
+    return token, True
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or Settings.from_env()
+    token, created = load_or_create_token(settings.data_dir)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = Store(settings.data_dir)
+        if store.interrupted:
+            log.warning("%d run(s) were active when the server stopped: marked interrupted", store.interrupted)
+        runtime = Runtime(store, settings)
+        broadcaster = ws.Broadcaster(lambda: runtime.state, settings.state_rate_hz, runtime.take_recent_events)
+        app.state.store, app.state.runtime, app.state.broadcaster = store, runtime, broadcaster
+        broadcaster.start()
+        try:
+            yield
+        finally:
+            await broadcaster.stop()
+            await runtime.shutdown()
+            store.close()
+
+    app = FastAPI(title="AUSLUN ground-control station", version=__version__, lifespan=lifespan,
+                  description="Pod-search planning, localization, guidance and recovery for a fixed-hover UAV. "
+                              "Degrees and metres at this edge; control endpoints need the bearer token.")
+    app.state.settings = settings
+    app.state.token = token
+    app.state.token_created = created
+
+    @app.exception_handler(RequestValidationError)
+    async def validation_error(_: Request, exc: RequestValidationError) -> JSONResponse:
+        detail = []
+        for e in exc.errors():
+            loc = [str(p) for p in e.get("loc", ())]
+            field = ".".join(p for p in loc if p not in ("body", "query", "path"))
+            detail.append({"loc": loc, "msg": f"{field or 'body'}: {e.get('msg')}", "type": e.get("type"),
+                           "field": field or "body", "reason": e.get("msg")})
+        return JSONResponse({"detail": detail}, status_code=422)
+
+    @app.get("/api/health", tags=["health"])
+    def health() -> Health:
+        return Health(status="ok", version=__version__)
+
+    app.include_router(plan.router)
+    app.include_router(missions.router)
+    app.include_router(runs.router)
+    app.include_router(ws.router)
+    if WEB_DIR.is_dir():
+        app.mount("/", StaticFiles(directory=WEB_DIR, html=True), name="web")
+    return app

@@ -1,0 +1,168 @@
+"""The mission runner of the server: one active run at a time, ticked in real time (times a
+speed factor) against the selected link, persisted as it goes, and published as live state.
+
+The core decides; this shell only paces the ticks, queues operator commands, writes events
+as they happen and telemetry once per mission second, and keeps the latest state for the
+stream.  Nothing here blocks the event loop for longer than one tick.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from auslun_core.mission import Mission
+from auslun_core.sim.mission import SimulatedMission
+from auslun_core.sim.scenario import scenario_from_dict
+from auslun_core.supervisor import Mode, OperatorCommand
+
+from .settings import Settings
+from .store import Store
+
+log = logging.getLogger(__name__)
+
+
+class RunConflict(Exception):
+    """A second start, or a command that does not fit the run's state (HTTP 409)."""
+
+
+class NoSuchRun(Exception):
+    """Unknown run id (HTTP 404)."""
+
+
+def idle_state() -> dict[str, Any]:
+    return {"type": "state", "status": "idle", "run_id": None, "t_s": None, "wall_time": time.time(),
+            "mode": None, "pod": None, "uav": None, "plan_progress": None, "target": None, "usv": None,
+            "usv_target_distance_m": None, "navigation": None, "events": []}
+
+
+class Runtime:
+    """Owns the active run.
+
+    Args:
+        store: persistence.
+        settings: link, speed.
+        on_state: called with each new state (for the scene); must be quick.
+    """
+
+    def __init__(self, store: Store, settings: Settings, on_state: Callable[[dict[str, Any]], None] | None = None):
+        self.store = store
+        self.settings = settings
+        self.on_state = on_state
+        self.sim: SimulatedMission | None = None
+        self.run_id: str | None = None
+        self.state: dict[str, Any] = idle_state()
+        self._task: asyncio.Task[None] | None = None
+        self._recent: list[dict[str, Any]] = []
+        self.plan_doc: dict[str, Any] | None = None
+
+    @property
+    def active(self) -> bool:
+        return self._task is not None and not self._task.done()
+
+    def start(self, mission_id: str, mission_body: dict[str, Any], seed: int,
+              scenario: dict[str, Any] | None) -> str:
+        if self.active:
+            raise RunConflict(f"a run is already active: {self.run_id}")
+        if self.settings.link != "sim":
+            raise RunConflict("the MAVLink link is not available in this build: start the server with --link sim")
+        spec = dict(scenario or {})
+        spec["mission"] = mission_body
+        spec.setdefault("target", "random")
+        scen = scenario_from_dict(spec, np.random.default_rng([seed, 1]))
+        Mission.from_dict(mission_body)  # validated again: nothing malformed reaches the core
+        sim = SimulatedMission(scen, seed)
+        rid = self.store.create_run(mission_id, seed, scenario)
+        self.sim, self.run_id = sim, rid
+        self.plan_doc = sim.plan.to_dict()
+        self._recent = []
+        self._task = asyncio.get_running_loop().create_task(self._loop(rid, sim), name=f"run-{rid}")
+        return rid
+
+    def _check(self, rid: str) -> SimulatedMission:
+        if self.run_id != rid or self.sim is None:
+            if self.store.get_run(rid) is None:
+                raise NoSuchRun(rid)
+            raise RunConflict(f"run {rid} is not active")
+        if not self.active:
+            raise RunConflict(f"run {rid} has ended")
+        return self.sim
+
+    def abort(self, rid: str) -> None:
+        self._check(rid).command(OperatorCommand("abort"))
+
+    def recovery_test(self, rid: str, duration_s: float) -> None:
+        sim = self._check(rid)
+        mode = sim.supervisor.mode
+        if mode is not Mode.GUIDE:
+            raise RunConflict(f"the recovery test needs the USV under guidance (mode GUIDE); the run is in {mode}")
+        sim.command(OperatorCommand("recovery_test", duration_s))
+
+    async def _loop(self, rid: str, sim: SimulatedMission) -> None:
+        speed = self.settings.speed
+        wall0 = time.monotonic()
+        next_tel = 0.0
+        seq = 0
+        try:
+            while not sim.done:
+                events = sim.tick()
+                if events:
+                    self.store.add_events(rid, seq, [{"t_s": e["t"], "kind": e["kind"], "reason": e["reason"],
+                                                      "data": {k: v for k, v in e.items()
+                                                               if k not in ("t", "kind", "reason")}}
+                                                     for e in events])
+                    seq += len(events)
+                    self._recent.extend({"t_s": e["t"], "kind": e["kind"], "reason": e["reason"]} for e in events)
+                    if any(e["kind"] == "mode" for e in events):
+                        self.store.set_run_mode(rid, sim.supervisor.mode.value)
+                st = self._publish(rid, sim, "running")
+                if sim.t_s >= next_tel - 1e-6:
+                    self.store.add_telemetry(rid, _telemetry_row(st))
+                    next_tel += 1.0
+                delay = wall0 + sim.t_s / speed - time.monotonic()
+                await asyncio.sleep(delay if delay > 0 else 0)
+            status = "aborted" if sim.outcome == "aborted" else "completed"
+            res = sim.result()
+            self.store.add_telemetry(rid, _telemetry_row(self._publish(rid, sim, status)))
+            self.store.finish_run(rid, status, res.outcome, res.to_dict())
+        except asyncio.CancelledError:
+            self.store.finish_run(rid, "interrupted", None, {"reason": "server shutdown"})
+            raise
+        except Exception:  # pragma: no cover - a bug in the loop must not leave the run "running"
+            log.exception("run %s failed", rid)
+            self.store.finish_run(rid, "interrupted", None, {"reason": "internal error"})
+
+    def _publish(self, rid: str, sim: SimulatedMission, status: str) -> dict[str, Any]:
+        st = sim.state()
+        st.update({"type": "state", "status": status, "run_id": rid, "wall_time": time.time(),
+                   "events": self._recent[-20:]})
+        self.state = st
+        if self.on_state is not None:
+            self.on_state(st)
+        return st
+
+    def take_recent_events(self) -> None:
+        """Called by the stream after a state was sent: events go out once."""
+        self._recent = []
+
+    async def shutdown(self) -> None:
+        if self._task is not None and not self._task.done():
+            self._task.cancel()
+            try:
+                await self._task
+            except asyncio.CancelledError:
+                pass
+
+
+def _telemetry_row(st: dict[str, Any]) -> dict[str, Any]:
+    tgt, usv, pod = st.get("target") or {}, st.get("usv") or {}, st.get("pod") or {}
+    return {"t_s": st["t_s"], "mode": st["mode"], "pod_pitch_deg": pod.get("pitch_deg"),
+            "pod_yaw_deg": pod.get("yaw_deg"), "hfov_deg": pod.get("hfov_deg"), "target_x_m": tgt.get("x_m"),
+            "target_y_m": tgt.get("y_m"), "target_sigma_m": tgt.get("sigma_xy_m"), "usv_x_m": usv.get("x_m"),
+            "usv_y_m": usv.get("y_m"), "usv_sigma_m": usv.get("sigma_xy_m"),
+            "usv_target_distance_m": st.get("usv_target_distance_m")}

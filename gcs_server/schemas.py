@@ -1,0 +1,73 @@
+"""Wire schemas of the HTTP API (degrees and metres at this edge), split by direction."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class Origin(BaseModel):
+    """Geodetic origin of the local ENU frame (WGS84, degrees and metres)."""
+
+    model_config = ConfigDict(extra="forbid")
+    lat: float = Field(ge=-90, le=90)
+    lon: float = Field(ge=-180, le=180)
+    alt: float = 0.0
+
+
+class MissionCreate(BaseModel):
+    """A mission: the mission-file object, or a GeoJSON / KML polygon with a geodetic origin."""
+
+    model_config = ConfigDict(extra="forbid")
+    mission: dict[str, Any] | None = None
+    geojson: dict[str, Any] | None = None
+    kml: str | None = None
+    origin: Origin | None = None
+    name: str | None = Field(default=None, min_length=1, max_length=200)
+
+
+class MissionPublic(BaseModel):
+    id: str
+    name: str
+    created_at: float
+    updated_at: float
+    mission: dict[str, Any]
+
+
+class MissionSummary(BaseModel):
+    id: str
+    name: str
+    created_at: float
+    updated_at: float
+
+
+class RunCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    mission_id: str = Field(min_length=1, max_length=64)
+    seed: int = Field(default=1, ge=0, le=2**31 - 1)
+    scenario: dict[str, Any] | None = None
+
+
+class RecoveryTest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    duration_s: float = Field(gt=0, le=300)
+
+
+class RunPublic(BaseModel):
+    id: str
+    mission_id: str
+    status: str
+    outcome: str | None = None
+    mode: str | None = None
+    started_at: float
+    ended_at: float | None = None
+    seed: int | None = None
+    modes: list[dict[str, Any]] = []
+    summary: dict[str, Any] | None = None
+    snapshot: dict[str, Any] | None = None
+
+
+class Health(BaseModel):
+    status: str
+    version: str

@@ -1,0 +1,64 @@
+"""Server settings: environment variables with defaults, overridden by command-line options.
+
+| variable | default |
+|---|---|
+| AUSLUN_HOST | 127.0.0.1 |
+| AUSLUN_PORT | 8000 |
+| AUSLUN_VISER_PORT | 8080 (loopback only; proxied under /viser/) |
+| AUSLUN_DATA_DIR | ./var |
+| AUSLUN_LINK | sim |
+| AUSLUN_SPEED | 1.0 (simulated time per wall second) |
+| AUSLUN_STATE_RATE_HZ | 10 |
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+
+class SettingsError(ValueError):
+    """A setting with a bad value (names the setting)."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    host: str = "127.0.0.1"
+    port: int = 8000
+    viser_port: int = 8080
+    data_dir: Path = Path("./var")
+    link: str = "sim"
+    speed: float = 1.0
+    state_rate_hz: float = 10.0
+    scene: bool = True
+
+    def __post_init__(self) -> None:
+        if self.link not in ("sim", "mavlink"):
+            raise SettingsError(f"link: must be 'sim' or 'mavlink', got {self.link!r}")
+        if not 0 < self.port < 65536:
+            raise SettingsError(f"port: must be 1..65535, got {self.port}")
+        if not 0 <= self.viser_port < 65536:
+            raise SettingsError(f"viser_port: must be 0..65535, got {self.viser_port}")
+        if not self.speed > 0:
+            raise SettingsError(f"speed: must be > 0, got {self.speed}")
+        if not 0 < self.state_rate_hz <= 100:
+            raise SettingsError(f"state_rate_hz: must be in (0, 100], got {self.state_rate_hz}")
+
+    @classmethod
+    def from_env(cls, env: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
+        env = os.environ if env is None else env
+        vals: dict[str, Any] = {}
+        conv = {"AUSLUN_HOST": ("host", str), "AUSLUN_PORT": ("port", int), "AUSLUN_VISER_PORT": ("viser_port", int),
+                "AUSLUN_DATA_DIR": ("data_dir", Path), "AUSLUN_LINK": ("link", str),
+                "AUSLUN_SPEED": ("speed", float), "AUSLUN_STATE_RATE_HZ": ("state_rate_hz", float)}
+        for var, (name, typ) in conv.items():
+            if var in env:
+                try:
+                    vals[name] = typ(env[var])
+                except ValueError as exc:
+                    raise SettingsError(f"{var}: cannot read {env[var]!r} as {typ.__name__}") from exc
+        base = cls(**vals)
+        return replace(base, **{k: v for k, v in overrides.items() if v is not None})

@@ -1,0 +1,142 @@
+"""SQLite persistence (WAL) in the data directory: missions, runs, events, telemetry.
+
+A run that was still ``running`` when the server stopped is marked ``interrupted`` at the
+next start; nothing else is touched.  Every write is its own transaction, so a crash loses at
+most the row being written.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS missions (
+    id TEXT PRIMARY KEY, name TEXT NOT NULL, body TEXT NOT NULL,
+    created_at REAL NOT NULL, updated_at REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS runs (
+    id TEXT PRIMARY KEY, mission_id TEXT NOT NULL, seed INTEGER NOT NULL, scenario TEXT,
+    status TEXT NOT NULL, outcome TEXT, mode TEXT, started_at REAL NOT NULL, ended_at REAL,
+    summary TEXT);
+CREATE TABLE IF NOT EXISTS events (
+    run_id TEXT NOT NULL, seq INTEGER NOT NULL, t_s REAL NOT NULL, kind TEXT NOT NULL,
+    reason TEXT NOT NULL, data TEXT NOT NULL, PRIMARY KEY (run_id, seq));
+CREATE TABLE IF NOT EXISTS telemetry (
+    run_id TEXT NOT NULL, t_s REAL NOT NULL, mode TEXT NOT NULL, pod_pitch_deg REAL, pod_yaw_deg REAL,
+    hfov_deg REAL, target_x_m REAL, target_y_m REAL, target_sigma_m REAL, usv_x_m REAL, usv_y_m REAL,
+    usv_sigma_m REAL, usv_target_distance_m REAL);
+CREATE INDEX IF NOT EXISTS telemetry_run ON telemetry (run_id, t_s);
+"""
+
+TELEMETRY_COLUMNS = ("t_s", "mode", "pod_pitch_deg", "pod_yaw_deg", "hfov_deg", "target_x_m", "target_y_m",
+                     "target_sigma_m", "usv_x_m", "usv_y_m", "usv_sigma_m", "usv_target_distance_m")
+
+
+class Store:
+    """The GCS database.  Thread-safe (one connection, a lock)."""
+
+    def __init__(self, data_dir: Path) -> None:
+        data_dir.mkdir(parents=True, exist_ok=True)
+        self.path = data_dir / "auslun.sqlite3"
+        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+        self._db.row_factory = sqlite3.Row
+        self._lock = threading.Lock()
+        with self._lock:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.executescript(SCHEMA)
+            self.interrupted = self._db.execute(
+                "UPDATE runs SET status='interrupted', ended_at=? WHERE status='running'", (time.time(),)).rowcount
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    def _q(self, sql: str, args: tuple[Any, ...] = ()) -> list[sqlite3.Row]:
+        with self._lock:
+            return list(self._db.execute(sql, args))
+
+    # ------------------------------------------------------------------ missions
+    def create_mission(self, name: str, body: dict[str, Any]) -> dict[str, Any]:
+        mid = uuid.uuid4().hex[:12]
+        now = time.time()
+        self._q("INSERT INTO missions VALUES (?, ?, ?, ?, ?)", (mid, name, json.dumps(body), now, now))
+        return self.get_mission(mid) or {}
+
+    def update_mission(self, mid: str, name: str, body: dict[str, Any]) -> dict[str, Any] | None:
+        with self._lock:
+            n = self._db.execute("UPDATE missions SET name=?, body=?, updated_at=? WHERE id=?",
+                                 (name, json.dumps(body), time.time(), mid)).rowcount
+        return self.get_mission(mid) if n else None
+
+    def delete_mission(self, mid: str) -> bool:
+        with self._lock:
+            return bool(self._db.execute("DELETE FROM missions WHERE id=?", (mid,)).rowcount)
+
+    def get_mission(self, mid: str) -> dict[str, Any] | None:
+        rows = self._q("SELECT * FROM missions WHERE id=?", (mid,))
+        if not rows:
+            return None
+        r = rows[0]
+        return {"id": r["id"], "name": r["name"], "created_at": r["created_at"], "updated_at": r["updated_at"],
+                "mission": json.loads(r["body"])}
+
+    def list_missions(self) -> list[dict[str, Any]]:
+        return [{"id": r["id"], "name": r["name"], "created_at": r["created_at"], "updated_at": r["updated_at"]}
+                for r in self._q("SELECT id, name, created_at, updated_at FROM missions ORDER BY created_at")]
+
+    # ------------------------------------------------------------------ runs
+    def create_run(self, mission_id: str, seed: int, scenario: dict[str, Any] | None) -> str:
+        rid = uuid.uuid4().hex[:12]
+        self._q("INSERT INTO runs (id, mission_id, seed, scenario, status, mode, started_at) VALUES (?,?,?,?,?,?,?)",
+                (rid, mission_id, seed, json.dumps(scenario) if scenario else None, "running", "IDLE", time.time()))
+        return rid
+
+    def finish_run(self, rid: str, status: str, outcome: str | None, summary: dict[str, Any]) -> None:
+        self._q("UPDATE runs SET status=?, outcome=?, ended_at=?, summary=? WHERE id=?",
+                (status, outcome, time.time(), json.dumps(summary, default=float), rid))
+
+    def set_run_mode(self, rid: str, mode: str) -> None:
+        self._q("UPDATE runs SET mode=? WHERE id=?", (mode, rid))
+
+    def get_run(self, rid: str) -> dict[str, Any] | None:
+        rows = self._q("SELECT * FROM runs WHERE id=?", (rid,))
+        if not rows:
+            return None
+        r = rows[0]
+        modes = [{"t": e["t_s"], "mode": json.loads(e["data"]).get("to"), "reason": e["reason"]}
+                 for e in self._q("SELECT t_s, reason, data FROM events WHERE run_id=? AND kind='mode' ORDER BY seq",
+                                  (rid,))]
+        return {"id": r["id"], "mission_id": r["mission_id"], "seed": r["seed"], "status": r["status"],
+                "outcome": r["outcome"], "mode": r["mode"], "started_at": r["started_at"], "ended_at": r["ended_at"],
+                "modes": modes, "summary": json.loads(r["summary"]) if r["summary"] else None}
+
+    def list_runs(self) -> list[dict[str, Any]]:
+        return [{"id": r["id"], "mission_id": r["mission_id"], "status": r["status"], "outcome": r["outcome"],
+                 "mode": r["mode"], "started_at": r["started_at"], "ended_at": r["ended_at"]}
+                for r in self._q("SELECT * FROM runs ORDER BY started_at")]
+
+    # ------------------------------------------------------------------ events and telemetry
+    def add_events(self, rid: str, first_seq: int, events: list[dict[str, Any]]) -> None:
+        rows = [(rid, first_seq + i, float(e["t_s"]), e["kind"], e["reason"], json.dumps(e.get("data", {}),
+                                                                                          default=float))
+                for i, e in enumerate(events)]
+        with self._lock:
+            self._db.executemany("INSERT INTO events VALUES (?,?,?,?,?,?)", rows)
+
+    def events(self, rid: str) -> list[dict[str, Any]]:
+        return [{"t_s": r["t_s"], "kind": r["kind"], "reason": r["reason"], **json.loads(r["data"])}
+                for r in self._q("SELECT * FROM events WHERE run_id=? ORDER BY seq", (rid,))]
+
+    def add_telemetry(self, rid: str, row: dict[str, Any]) -> None:
+        self._q(f"INSERT INTO telemetry (run_id, {', '.join(TELEMETRY_COLUMNS)}) VALUES "
+                f"(?, {', '.join('?' * len(TELEMETRY_COLUMNS))})", (rid, *(row.get(c) for c in TELEMETRY_COLUMNS)))
+
+    def telemetry(self, rid: str) -> list[tuple[Any, ...]]:
+        return [tuple(r) for r in self._q(f"SELECT {', '.join(TELEMETRY_COLUMNS)} FROM telemetry WHERE run_id=? "
+                                          "ORDER BY t_s", (rid,))]

@@ -1,0 +1,214 @@
+"""The GCS HTTP API and state stream with FastAPI's test client over a temporary data dir,
+and a crash test of a real `auslun serve` process."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+from fastapi.testclient import TestClient
+
+from gcs_server.app import create_app
+from gcs_server.settings import Settings
+
+CASES = Path(__file__).resolve().parents[2] / "auslun_core" / "cases"
+
+
+def corridor():
+    return json.loads((CASES / "corridor.json").read_text())
+
+
+@pytest.fixture
+def make_client(tmp_path):
+    def make(speed=50.0):
+        app = create_app(Settings(data_dir=tmp_path / "var", speed=speed, port=8000))
+        return TestClient(app)
+    return make
+
+
+def auth(client):
+    return {"Authorization": f"Bearer {client.app.state.token}"}
+
+
+def wait_for(pred, timeout=20.0, step=0.05):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        v = pred()
+        if v:
+            return v
+        time.sleep(step)
+    raise AssertionError("condition not reached")
+
+
+def test_health_plan_and_validation(make_client):
+    with make_client() as c:
+        assert c.get("/api/health").json()["status"] == "ok"
+        doc = c.post("/api/plan", json=corridor()).json()
+        assert doc["total_time_s"] < doc["baseline"]["total_time_s"] and doc["coverage_fraction"] >= 0.999
+        r = c.post("/api/plan", json={"polygon": [[0, 0], [1, 1]]})
+        assert r.status_code == 422
+        d = r.json()["detail"][0]
+        assert d["field"] == "polygon" and "3 vertices" in d["reason"]
+        r = c.post("/api/plan", json={"polygon": [[100, 0], [200, 0], [200, 100]], "uav": {"x": 0, "y": 0, "z": -1}})
+        assert r.status_code == 422 and r.json()["detail"][0]["field"] == "uav.z"
+        assert c.get("/openapi.json").status_code == 200
+
+
+def test_mission_crud_auth_and_nothing_stored_on_rejection(make_client):
+    with make_client() as c:
+        body = {"mission": corridor()}
+        assert c.post("/api/missions", json=body).status_code == 401
+        assert c.post("/api/missions", json=body, headers={"Authorization": "Bearer nope"}).status_code == 401
+        r = c.post("/api/missions", json=body, headers=auth(c))
+        assert r.status_code == 201
+        mid = r.json()["id"]
+        assert [m["id"] for m in c.get("/api/missions").json()] == [mid]
+        bad = {"mission": {**corridor(), "polygon": [[100, 0], [200, 100], [200, 0], [100, 100]]}}
+        r = c.post("/api/missions", json=bad, headers=auth(c))
+        assert r.status_code == 422 and r.json()["detail"][0]["field"] == "polygon"
+        assert r.json()["detail"][0]["reason"].startswith("not a simple polygon")
+        assert c.put(f"/api/missions/{mid}", json=bad, headers=auth(c)).status_code == 422
+        assert len(c.get("/api/missions").json()) == 1
+        assert c.get(f"/api/missions/{mid}").json()["mission"]["polygon"] == corridor()["polygon"]
+        renamed = {"mission": {**corridor(), "name": "renamed"}}
+        assert c.put(f"/api/missions/{mid}", json=renamed, headers=auth(c)).json()["name"] == "renamed"
+        assert c.get("/api/missions/nope").status_code == 404
+        assert c.delete(f"/api/missions/{mid}").status_code == 401
+        assert c.delete(f"/api/missions/{mid}", headers=auth(c)).status_code == 204
+        assert c.get("/api/missions").json() == []
+
+
+def test_geojson_and_kml_import(make_client):
+    lat0, lon0 = 24.45, 54.60
+    ring = [[lon0 + 0.005, lat0 - 0.003], [lon0 + 0.012, lat0 - 0.003], [lon0 + 0.012, lat0 + 0.003],
+            [lon0 + 0.005, lat0 + 0.003], [lon0 + 0.005, lat0 - 0.003]]
+    gj = {"type": "Feature", "properties": {"name": "bay east"}, "geometry": {"type": "Polygon", "coordinates": [ring]}}
+    with make_client() as c:
+        r = c.post("/api/missions", json={"geojson": gj, "origin": {"lat": lat0, "lon": lon0}}, headers=auth(c))
+        assert r.status_code == 201, r.text
+        poly = r.json()["mission"]["polygon"]
+        assert r.json()["name"] == "bay east" and len(poly) == 4
+        assert 400 < poly[0][0] < 600 and -400 < poly[0][1] < -250  # ~0.005 deg lon east, 0.003 deg lat south
+        assert c.post("/api/missions", json={"geojson": gj}, headers=auth(c)).json()["detail"][0]["field"] == "origin"
+        coords = " ".join(f"{lo},{la},0" for lo, la in ring)
+        kml = (f"<kml xmlns='http://www.opengis.net/kml/2.2'><Placemark><name>k</name><Polygon><outerBoundaryIs>"
+               f"<LinearRing><coordinates>{coords}</coordinates></LinearRing></outerBoundaryIs></Polygon>"
+               f"</Placemark></kml>")
+        r = c.post(f"/api/missions/import?origin_lat={lat0}&origin_lon={lon0}", headers=auth(c),
+                   files={"file": ("area.kml", kml, "application/vnd.google-earth.kml+xml")})
+        assert r.status_code == 201 and r.json()["mission"]["polygon"] == poly
+        r = c.post("/api/missions/import", headers=auth(c),
+                   files={"file": ("m.json", json.dumps(corridor()), "application/json")})
+        assert r.status_code == 201 and r.json()["name"] == "Coastal corridor"
+        r = c.post("/api/missions/import", headers=auth(c), files={"file": ("m.json", "{oops", "application/json")})
+        assert r.status_code == 422 and r.json()["detail"][0]["field"] == "file"
+        assert len(c.get("/api/missions").json()) == 3
+
+
+def test_run_lifecycle_conflicts_and_records(make_client):
+    with make_client(speed=60.0) as c:
+        mid = c.post("/api/missions", json={"mission": corridor()}, headers=auth(c)).json()["id"]
+        assert c.post("/api/runs", json={"mission_id": "nope"}, headers=auth(c)).status_code == 404
+        r = c.post("/api/runs", json={"mission_id": mid, "seed": 3}, headers=auth(c))
+        assert r.status_code == 201
+        rid = r.json()["id"]
+        r = c.post("/api/runs", json={"mission_id": mid}, headers=auth(c))
+        assert r.status_code == 409 and rid in r.json()["detail"]
+        r = c.post(f"/api/runs/{rid}/recovery-test", json={"duration_s": 5}, headers=auth(c))
+        assert r.status_code == 409 and "GUIDE" in r.json()["detail"]
+        assert c.post(f"/api/runs/{rid}/recovery-test", json={"duration_s": -1}, headers=auth(c)).status_code == 422
+        wait_for(lambda: c.get(f"/api/runs/{rid}").json()["mode"] == "GUIDE")
+        r = c.post(f"/api/runs/{rid}/recovery-test", json={"duration_s": 6}, headers=auth(c))
+        assert r.status_code == 200
+        wait_for(lambda: any(m["mode"] == "RECOVER_USV" for m in c.get(f"/api/runs/{rid}").json()["modes"]))
+        assert c.post(f"/api/runs/{rid}/abort").status_code == 401
+        assert c.post(f"/api/runs/{rid}/abort", headers=auth(c)).status_code == 200
+        run = wait_for(lambda: (lambda j: j if j["status"] != "running" else None)(c.get(f"/api/runs/{rid}").json()))
+        assert run["status"] == "aborted" and run["outcome"] == "aborted"
+        assert run["modes"][-1]["mode"] == "ABORTED"
+        tel = c.get(f"/api/runs/{rid}/telemetry.csv").text.splitlines()
+        assert tel[0].startswith("t_s,mode,pod_pitch_deg") and len(tel) > 10
+        ts = [float(line.split(",")[0]) for line in tel[1:]]
+        assert all(b - a <= 1.0 + 1e-6 for a, b in zip(ts, ts[1:], strict=False))  # >= 1 Hz
+        ev = [json.loads(x) for x in c.get(f"/api/runs/{rid}/events.jsonl").text.splitlines()]
+        assert any(e["kind"] == "recovery_test" for e in ev)
+        # a new run may start now
+        assert c.post("/api/runs", json={"mission_id": mid}, headers=auth(c)).status_code == 201
+
+
+def test_state_stream_rate_and_mode_change(make_client):
+    with make_client(speed=30.0) as c:
+        mid = c.post("/api/missions", json={"mission": corridor()}, headers=auth(c)).json()["id"]
+        with c.websocket_connect("/ws/state") as ws:
+            first = json.loads(ws.receive_text())
+            assert first["type"] == "state" and first["status"] == "idle"
+            c.post("/api/runs", json={"mission_id": mid}, headers=auth(c))
+            t0 = time.monotonic()
+            msgs = [json.loads(ws.receive_text()) for _ in range(25)]
+            dt = time.monotonic() - t0
+            assert 1.5 < dt < 5.0  # about 10 Hz
+            modes = {m["mode"] for m in msgs if m["mode"]}
+            assert len(modes) >= 2, modes  # the mission moves on (speed x30)
+            last = msgs[-1]
+            assert last["status"] == "running" and {"pitch_deg", "yaw_deg", "hfov_deg"} <= set(last["pod"])
+
+
+def test_restart_keeps_missions_and_marks_the_active_run_interrupted(tmp_path):
+    data = tmp_path / "var"
+    with TestClient(create_app(Settings(data_dir=data, speed=5.0))) as c:
+        mid = c.post("/api/missions", json={"mission": corridor()}, headers=auth(c)).json()["id"]
+        rid = c.post("/api/runs", json={"mission_id": mid}, headers=auth(c)).json()["id"]
+        time.sleep(0.5)
+    assert oct((data / "token").stat().st_mode & 0o777) == "0o600"
+    with TestClient(create_app(Settings(data_dir=data))) as c:
+        assert [m["id"] for m in c.get("/api/missions").json()] == [mid]
+        assert c.get(f"/api/runs/{rid}").json()["status"] == "interrupted"
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_sigkill_mid_run_loses_nothing(tmp_path):
+    data = tmp_path / "var"
+    port = _free_port()
+    cmd = [sys.executable, "-m", "auslun_core.cli", "serve", "--port", str(port), "--data-dir", str(data),
+           "--speed", "10"]
+    log = open(tmp_path / "serve.log", "w")  # noqa: SIM115
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env={**os.environ})
+    try:
+        base = f"http://127.0.0.1:{port}"
+        wait_for(lambda: _ok(base), timeout=30)
+        tok = {"Authorization": f"Bearer {(data / 'token').read_text().strip()}"}
+        mid = httpx.post(f"{base}/api/missions", json={"mission": corridor()}, headers=tok).json()["id"]
+        rid = httpx.post(f"{base}/api/runs", json={"mission_id": mid}, headers=tok).json()["id"]
+        time.sleep(2.5)  # ~25 s of mission time
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        log.close()
+    with TestClient(create_app(Settings(data_dir=data))) as c:
+        assert c.get(f"/api/missions/{mid}").json()["mission"]["polygon"] == corridor()["polygon"]
+        run = c.get(f"/api/runs/{rid}").json()
+        assert run["status"] == "interrupted"
+        tel = c.get(f"/api/runs/{rid}/telemetry.csv").text.splitlines()[1:]
+        assert len(tel) >= 15  # one row per mission second, up to the kill
+        assert float(tel[-1].split(",")[0]) >= 15.0
+
+
+def _ok(base):
+    try:
+        return httpx.get(f"{base}/api/health", timeout=1).status_code == 200
+    except httpx.HTTPError:
+        return False
