@@ -220,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_parsers(sub, bsub)
     add_mission_parsers(sub, bsub)
-    add_serve_parsers(sub)
+    add_serve_parsers(sub, bsub)
     return ap
 
 

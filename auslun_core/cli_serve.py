@@ -31,7 +31,39 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parsers(sub: Any) -> None:
+def cmd_bench_serve(args: argparse.Namespace) -> int:
+    import json
+
+    from gcs_server.bench import bench_serve
+
+    from .bench import machine_description
+
+    res = bench_serve(args.clients, args.duration, args.rest_requests)
+    res["machine"] = machine_description()
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    print(f"{'clients':>8} {'p50_ms':>8} {'p99_ms':>8} {'msgs/client':>12} {'lost/client':>12}")
+    for r in res["fanout"]:
+        print(f"{r['clients']:>8} {r['latency_p50_ms']:>8.2f} {r['latency_p99_ms']:>8.2f} "
+              f"{r['messages_per_client']:>12.1f} {r['lost_per_client_mean']:>12.1f}")
+    rest = res["rest"]
+    print(f"{rest['route']}: p50 {rest['p50_ms']:.2f} ms, p99 {rest['p99_ms']:.2f} ms over {rest['requests']} requests")
+    print(f"live simulated run at x1, state stream at 10 Hz, {args.duration:g} s per fan-out; loopback; "
+          f"machine: {res['machine']}")
+    return 0
+
+
+def add_parsers(sub: Any, bench_sub: Any | None = None) -> None:
+    if bench_sub is not None:
+        b = bench_sub.add_parser("serve", help="websocket fan-out and REST latency of a live server",
+                                 description="Start a server with a live run; measure state-stream latency to N "
+                                             "clients and REST latency, on loopback.")
+        b.add_argument("--clients", type=int, nargs="+", default=[50, 200])
+        b.add_argument("--duration", type=float, default=10.0, help="seconds per fan-out measurement")
+        b.add_argument("--rest-requests", type=int, default=500)
+        b.add_argument("--json", action="store_true")
+        b.set_defaults(func=cmd_bench_serve)
     s = sub.add_parser("serve", help="start the ground-control station server",
                        description="Start the GCS: REST API, live state stream and operator console.")
     s.add_argument("--host", help="bind address (default 127.0.0.1, AUSLUN_HOST)")

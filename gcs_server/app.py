@@ -57,6 +57,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             log.warning("%d run(s) were active when the server stopped: marked interrupted", store.interrupted)
         runtime = Runtime(store, settings)
         broadcaster = ws.Broadcaster(lambda: runtime.state, settings.state_rate_hz, runtime.take_recent_events)
+        runtime.on_state = lambda _state: broadcaster.notify()
         app.state.store, app.state.runtime, app.state.broadcaster = store, runtime, broadcaster
         broadcaster.start()
         try:

@@ -1,9 +1,10 @@
 """WS /ws/state: the live state at the configured rate, to every client.
 
-One broadcaster task samples the runtime's state at ``state_rate_hz``; each client has a
-one-slot mailbox that always holds the newest state (older ones are dropped), so a slow
-client only loses its own stale messages and never slows the runtime or the others.  A client
-that connects mid-run gets the current state at once.
+One broadcaster task sends the runtime's state when a new one is published (the runtime
+calls :meth:`Broadcaster.notify`), at most ``state_rate_hz`` times a second, and once a
+second while idle; each client has a one-slot mailbox that always holds the newest state
+(older ones are dropped), so a slow client only loses its own stale messages and never slows
+the runtime or the others.  A client that connects mid-run gets the current state at once.
 """
 
 from __future__ import annotations
@@ -24,6 +25,11 @@ class Broadcaster:
         self.after_send = after_send
         self.clients: set[asyncio.Queue[str]] = set()
         self._task: asyncio.Task[None] | None = None
+        self._new = asyncio.Event()
+
+    def notify(self) -> None:
+        """A new state is available (call from the event loop's thread)."""
+        self._new.set()
 
     def start(self) -> None:
         self._task = asyncio.get_running_loop().create_task(self._run(), name="broadcaster")
@@ -41,8 +47,20 @@ class Broadcaster:
 
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
-        next_t = loop.time()
+        next_slot = loop.time()
         while True:
+            try:
+                await asyncio.wait_for(self._new.wait(), timeout=1.0)
+            except TimeoutError:
+                pass  # idle: send the (unchanged) state as a heartbeat
+            self._new.clear()
+            # rate limit on a grid of slots one period apart, a half-period early allowed: a
+            # late send does not delay every later one
+            earliest = next_slot - 0.5 * self.period_s
+            now = loop.time()
+            if now < earliest:
+                await asyncio.sleep(earliest - now)
+            next_slot = max(next_slot + self.period_s, loop.time())
             msg = self.current()
             if self.after_send is not None:
                 self.after_send()
@@ -53,8 +71,6 @@ class Broadcaster:
                     except asyncio.QueueEmpty:
                         pass
                 q.put_nowait(msg)
-            next_t += self.period_s
-            await asyncio.sleep(max(0.0, next_t - loop.time()))
 
 
 @router.websocket("/ws/state")
