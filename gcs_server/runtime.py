@@ -22,7 +22,7 @@ from auslun_core.sim.scenario import scenario_from_dict
 from auslun_core.supervisor import Mode, OperatorCommand
 
 from .settings import Settings
-from .store import Store
+from .store import BackgroundWriter, Store
 
 log = logging.getLogger(__name__)
 
@@ -60,6 +60,7 @@ class Runtime:
         self._task: asyncio.Task[None] | None = None
         self._recent: list[dict[str, Any]] = []
         self.plan_doc: dict[str, Any] | None = None
+        self.writer = BackgroundWriter()
 
     @property
     def active(self) -> bool:
@@ -112,30 +113,30 @@ class Runtime:
             while not sim.done:
                 events = sim.tick()
                 if events:
-                    self.store.add_events(rid, seq, [{"t_s": e["t"], "kind": e["kind"], "reason": e["reason"],
-                                                      "data": {k: v for k, v in e.items()
-                                                               if k not in ("t", "kind", "reason")}}
-                                                     for e in events])
+                    rows = [{"t_s": e["t"], "kind": e["kind"], "reason": e["reason"],
+                             "data": {k: v for k, v in e.items() if k not in ("t", "kind", "reason")}}
+                            for e in events]
+                    self.writer.submit(self.store.add_events, rid, seq, rows)
                     seq += len(events)
                     self._recent.extend({"t_s": e["t"], "kind": e["kind"], "reason": e["reason"]} for e in events)
                     if any(e["kind"] == "mode" for e in events):
-                        self.store.set_run_mode(rid, sim.supervisor.mode.value)
+                        self.writer.submit(self.store.set_run_mode, rid, sim.supervisor.mode.value)
                 st = self._publish(rid, sim, "running")
                 if sim.t_s >= next_tel - 1e-6:
-                    self.store.add_telemetry(rid, _telemetry_row(st))
+                    self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(st))
                     next_tel += 1.0
                 delay = wall0 + sim.t_s / speed - time.monotonic()
                 await asyncio.sleep(delay if delay > 0 else 0)
             status = "aborted" if sim.outcome == "aborted" else "completed"
             res = sim.result()
-            self.store.add_telemetry(rid, _telemetry_row(self._publish(rid, sim, status)))
-            self.store.finish_run(rid, status, res.outcome, res.to_dict())
+            self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(self._publish(rid, sim, status)))
+            self.writer.submit(self.store.finish_run, rid, status, res.outcome, res.to_dict())
         except asyncio.CancelledError:
-            self.store.finish_run(rid, "interrupted", None, {"reason": "server shutdown"})
+            self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "server shutdown"})
             raise
         except Exception:  # pragma: no cover - a bug in the loop must not leave the run "running"
             log.exception("run %s failed", rid)
-            self.store.finish_run(rid, "interrupted", None, {"reason": "internal error"})
+            self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "internal error"})
 
     def _publish(self, rid: str, sim: SimulatedMission, status: str) -> dict[str, Any]:
         st = sim.state()
@@ -157,6 +158,7 @@ class Runtime:
                 await self._task
             except asyncio.CancelledError:
                 pass
+        self.writer.close()
 
 
 def _telemetry_row(st: dict[str, Any]) -> dict[str, Any]:

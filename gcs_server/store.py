@@ -37,6 +37,38 @@ TELEMETRY_COLUMNS = ("t_s", "mode", "pod_pitch_deg", "pod_yaw_deg", "hfov_deg", 
                      "target_sigma_m", "usv_x_m", "usv_y_m", "usv_sigma_m", "usv_target_distance_m")
 
 
+class BackgroundWriter:
+    """Runs store writes on one worker thread, in order, so that the event loop never waits
+    for SQLite.  ``close()`` drains the queue."""
+
+    def __init__(self) -> None:
+        import queue
+
+        self._q: queue.Queue[tuple[Any, tuple[Any, ...]] | None] = queue.Queue()
+        self._thread = threading.Thread(target=self._run, name="store-writer", daemon=True)
+        self._thread.start()
+
+    def submit(self, fn: Any, *args: Any) -> None:
+        self._q.put((fn, args))
+
+    def _run(self) -> None:
+        import logging
+
+        while True:
+            item = self._q.get()
+            if item is None:
+                return
+            fn, args = item
+            try:
+                fn(*args)
+            except Exception:  # pragma: no cover - logged, the stream goes on
+                logging.getLogger(__name__).exception("store write failed")
+
+    def close(self) -> None:
+        self._q.put(None)
+        self._thread.join(timeout=10)
+
+
 class Store:
     """The GCS database.  Thread-safe (one connection, a lock)."""
 
