@@ -2,7 +2,8 @@
 a live simulated run, all on loopback.
 
 Latency of a state message = its arrival time at the client minus the state's own
-``wall_time`` stamp (same machine clock).  Messages lost = the messages the stream would have
+``wall_time`` stamp (same machine clock); the catch-up state a client receives when it
+connects is not counted.  Messages lost = the messages the stream would have
 sent at its rate during the window minus those the client received (coalesced ones count).
 """
 
@@ -34,6 +35,7 @@ def _free_port() -> int:
 
 async def _client(url: str, stop_at: float, lat: list[float], counts: list[int], idx: int) -> None:
     async with websockets.connect(url, max_queue=None) as ws:
+        await ws.recv()  # the catch-up state sent at connection: as old as it is, not a delivery
         while True:
             timeout = stop_at - time.time()
             if timeout <= 0:
