@@ -14,6 +14,7 @@ import secrets
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -22,8 +23,10 @@ from fastapi.staticfiles import StaticFiles
 
 from auslun_core import __version__
 
+from . import viser_proxy
 from .api import missions, plan, runs, ws
 from .runtime import Runtime
+from .scene import MissionScene, follow_runtime, runtime_controls
 from .schemas import Health
 from .settings import Settings
 from .store import Store
@@ -57,14 +60,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             log.warning("%d run(s) were active when the server stopped: marked interrupted", store.interrupted)
         runtime = Runtime(store, settings)
         broadcaster = ws.Broadcaster(lambda: runtime.state, settings.state_rate_hz, runtime.take_recent_events)
-        runtime.on_state = lambda _state: broadcaster.notify()
+        scene: MissionScene | None = None
+        if settings.scene:
+            scene = MissionScene(settings.viser_port, token=token, max_rate_hz=settings.state_rate_hz,
+                                 **runtime_controls(store, runtime))
+            scene.start()
+        follow = follow_runtime(scene, runtime) if scene is not None else None
+
+        def on_state(state: dict[str, Any]) -> None:
+            broadcaster.notify()
+            if follow is not None:
+                follow(state)
+
+        runtime.on_state = on_state
         app.state.store, app.state.runtime, app.state.broadcaster = store, runtime, broadcaster
+        app.state.scene = scene
         broadcaster.start()
         try:
             yield
         finally:
             await broadcaster.stop()
             await runtime.shutdown()
+            if scene is not None:
+                scene.stop()
             store.close()
 
     app = FastAPI(title="AUSLUN ground-control station", version=__version__, lifespan=lifespan,
@@ -92,6 +110,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(missions.router)
     app.include_router(runs.router)
     app.include_router(ws.router)
+    app.include_router(viser_proxy.router)  # before the "/" mount, which would shadow /viser/
     if WEB_DIR.is_dir():
         app.mount("/", StaticFiles(directory=WEB_DIR, html=True), name="web")
     return app

@@ -27,7 +27,7 @@ def corridor():
 @pytest.fixture
 def make_client(tmp_path):
     def make(speed=50.0):
-        app = create_app(Settings(data_dir=tmp_path / "var", speed=speed, port=8000))
+        app = create_app(Settings(data_dir=tmp_path / "var", speed=speed, port=8000, viser_port=0))
         return TestClient(app)
     return make
 
@@ -161,12 +161,12 @@ def test_state_stream_rate_and_mode_change(make_client):
 
 def test_restart_keeps_missions_and_marks_the_active_run_interrupted(tmp_path):
     data = tmp_path / "var"
-    with TestClient(create_app(Settings(data_dir=data, speed=5.0))) as c:
+    with TestClient(create_app(Settings(data_dir=data, speed=5.0, viser_port=0))) as c:
         mid = c.post("/api/missions", json={"mission": corridor()}, headers=auth(c)).json()["id"]
         rid = c.post("/api/runs", json={"mission_id": mid}, headers=auth(c)).json()["id"]
         time.sleep(0.5)
     assert oct((data / "token").stat().st_mode & 0o777) == "0o600"
-    with TestClient(create_app(Settings(data_dir=data))) as c:
+    with TestClient(create_app(Settings(data_dir=data, viser_port=0))) as c:
         assert [m["id"] for m in c.get("/api/missions").json()] == [mid]
         assert c.get(f"/api/runs/{rid}").json()["status"] == "interrupted"
 
@@ -181,7 +181,7 @@ def test_sigkill_mid_run_loses_nothing(tmp_path):
     data = tmp_path / "var"
     port = _free_port()
     cmd = [sys.executable, "-m", "auslun_core.cli", "serve", "--port", str(port), "--data-dir", str(data),
-           "--speed", "10"]
+           "--speed", "10", "--viser-port", "0"]
     log = open(tmp_path / "serve.log", "w")  # noqa: SIM115
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env={**os.environ})
     try:
@@ -198,7 +198,7 @@ def test_sigkill_mid_run_loses_nothing(tmp_path):
             proc.kill()
             proc.wait(timeout=10)
         log.close()
-    with TestClient(create_app(Settings(data_dir=data))) as c:
+    with TestClient(create_app(Settings(data_dir=data, viser_port=0))) as c:
         assert c.get(f"/api/missions/{mid}").json()["mission"]["polygon"] == corridor()["polygon"]
         run = c.get(f"/api/runs/{rid}").json()
         assert run["status"] == "interrupted"

@@ -16,7 +16,7 @@ from gcs_server.store import Store
 
 DATA = Path(tempfile.mkdtemp(prefix="auslun-fuzz-")) / "var"
 atexit.register(shutil.rmtree, DATA.parent, True)
-APP = create_app(Settings(data_dir=DATA, speed=50.0))
+APP = create_app(Settings(data_dir=DATA, speed=50.0, viser_port=0))
 AUTH = {"Authorization": f"Bearer {APP.state.token}"}
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 
