@@ -7,6 +7,8 @@ TEST_STAMP := $(VENV)/.installed-test
 
 .PHONY: run test lint bench clean
 
+include web/web.mk
+
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
@@ -19,10 +21,10 @@ $(TEST_STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@ $(STAMP)
 
-run: $(STAMP)
-	$(BIN)/auslun plan auslun_core/cases/yas.json --baseline
+run: $(STAMP) web-vendor
+	$(BIN)/auslun serve
 
-test: lint
+test: lint web-vendor browser-deps
 	$(BIN)/python -m pytest
 
 lint: $(TEST_STAMP)

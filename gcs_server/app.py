@@ -34,6 +34,20 @@ from .store import Store
 log = logging.getLogger(__name__)
 
 WEB_DIR = Path(__file__).resolve().parent.parent / "web"
+CONSOLE_FILES = frozenset({"", ".", "index.html", "app.js", "style.css"})
+
+
+class ConsoleFiles(StaticFiles):
+    """The console's own files and the vendored libraries; nothing else of ``web/``
+    (node_modules, package files, make rules) is served."""
+
+    async def get_response(self, path: str, scope: Any) -> Any:
+        p = path.strip("/")
+        if p not in CONSOLE_FILES and not p.startswith("vendor/"):
+            from starlette.exceptions import HTTPException as StarletteHTTPException
+
+            raise StarletteHTTPException(status_code=404)
+        return await super().get_response(path, scope)
 
 
 def load_or_create_token(data_dir: Path) -> tuple[str, bool]:
@@ -112,5 +126,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(ws.router)
     app.include_router(viser_proxy.router)  # before the "/" mount, which would shadow /viser/
     if WEB_DIR.is_dir():
-        app.mount("/", StaticFiles(directory=WEB_DIR, html=True), name="web")
+        app.mount("/", ConsoleFiles(directory=WEB_DIR, html=True), name="web")
     return app

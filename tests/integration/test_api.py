@@ -212,3 +212,12 @@ def _ok(base):
         return httpx.get(f"{base}/api/health", timeout=1).status_code == 200
     except httpx.HTTPError:
         return False
+
+
+def test_console_is_served_but_not_the_build_files(make_client):
+    with make_client() as c:
+        r = c.get("/")
+        assert r.status_code == 200 and "<html" in r.text.lower()
+        assert c.get("/app.js").status_code == 200
+        for path in ("/package.json", "/web.mk", "/node_modules/leaflet/package.json", "/README.md"):
+            assert c.get(path).status_code == 404, path

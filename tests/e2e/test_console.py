@@ -1,0 +1,264 @@
+"""The operator console in a real browser against a real ``auslun serve``.
+
+Debian's chromium (``/usr/bin/chromium``, ``make browser-deps``) driven by the ``playwright``
+Python package; never ``playwright install``.  The vendored map libraries come from
+``make web-vendor``.  Missing pieces make the test fail (not skip): ``make test`` installs them.
+
+The walk: open the console, enter the token, set the UAV, draw a polygon by clicking four
+points on the map, see the plan preview, see the API errors shown (401 without the token, 422
+on a bad altitude), save, start a run, see SEARCH, press the recovery test (refused with a
+clear 409 message outside GUIDE; accepted if the run is already guiding), see the second start
+refused, abort, see ABORTED.  A screenshot is kept in ``tests/e2e/artifacts/``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
+CHROMIUM = Path("/usr/bin/chromium")
+VENDOR_FILES = (ROOT / "web/vendor/leaflet/leaflet.js", ROOT / "web/vendor/leaflet-geoman/leaflet-geoman.js")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--no-first-run", "--disable-sync"]
+#: the search polygon, local metres (x east, y north); the UAV hovers at the origin
+POLYGON_M = [(250.0, -300.0), (750.0, -300.0), (750.0, 300.0), (250.0, 300.0)]
+#: a seed whose simulated run reaches GUIDE a few seconds (wall, at 20x) after the start
+SEED = 2
+GUIDE_WAIT_S = 30.0
+
+
+def _require_browser_stack() -> None:
+    """Fail (not skip) with what to do when a piece of the browser test is missing."""
+    problems = []
+    if not (CHROMIUM.is_file() and os.access(CHROMIUM, os.X_OK)):
+        problems.append(f"{CHROMIUM} is missing: run `make browser-deps` (as root: apt-get install -y chromium); "
+                        "never `playwright install`")
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        problems.append(f"the Python package `playwright` is missing from {sys.executable}: "
+                        "`pip install playwright` (part of `make test`)")
+    for f in VENDOR_FILES:
+        if not f.is_file():
+            problems.append(f"{f.relative_to(ROOT)} is missing: run `make web-vendor` (npm ci + copy into web/vendor/)")
+    if problems:
+        pytest.fail("browser end-to-end test cannot run:\n  - " + "\n  - ".join(problems), pytrace=False)
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def _auslun() -> list[str]:
+    script = Path(sys.executable).with_name("auslun")
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-c", "import sys; from auslun_core.cli import main; sys.exit(main())"]
+
+
+def _get_json(url: str) -> Any:
+    with urllib.request.urlopen(url, timeout=2) as resp:  # noqa: S310 - loopback only
+        return json.loads(resp.read())
+
+
+@pytest.fixture
+def browser_stack() -> None:
+    """Checked before the server starts, so a missing browser fails at once."""
+    _require_browser_stack()
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[dict[str, Any]]:
+    """A real ``auslun serve`` on free loopback ports with a fresh data dir, at 20x speed."""
+    port = _free_port()
+    data_dir = tmp_path / "data"
+    log_path = tmp_path / "serve.log"
+    env = dict(os.environ, AUSLUN_VISER_PORT=str(_free_port()))
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen([*_auslun(), "serve", "--host", "127.0.0.1", "--port", str(port),
+                                 "--data-dir", str(data_dir), "--speed", "20"],
+                                stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path, env=env)
+    base = f"http://127.0.0.1:{port}/"
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            if proc.poll() is not None:
+                pytest.fail(f"`auslun serve` exited with {proc.returncode}:\n{log_path.read_text()}", pytrace=False)
+            try:
+                if _get_json(base + "api/health").get("status") == "ok":
+                    break
+            except (OSError, ValueError):
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail(f"`auslun serve` did not answer /api/health in 30 s:\n{log_path.read_text()}",
+                            pytrace=False)
+            time.sleep(0.2)
+        token = (data_dir / "token").read_text().strip()
+        assert token, "empty token file"
+        yield {"url": base, "token": token, "log": log_path, "data_dir": data_dir}
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+def _map_click_points(page: Any, points_m: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Page pixels of local-metre points (x east -> lng, y north -> lat) on the Leaflet map."""
+    box = page.locator("#map").bounding_box()
+    assert box is not None
+    pts = page.evaluate("(pts) => pts.map(([x, y]) => { const p = window.auslun.map.latLngToContainerPoint([y, x]);"
+                        " return [p.x, p.y]; })", [list(p) for p in points_m])
+    out = [(box["x"] + px, box["y"] + py) for px, py in pts]
+    for x, y in out:
+        assert box["x"] < x < box["x"] + box["width"] and box["y"] < y < box["y"] + box["height"], "point off the map"
+    return out
+
+
+def _press_recovery_test(page: Any, expect: Any) -> bool:
+    """Press the button; True if the server accepted it, else the refusal must be a clear 409 naming GUIDE."""
+    page.evaluate("document.getElementById('message').textContent = ''")
+    page.click("#recovery-test")
+    msg = page.locator("#message")
+    expect(msg).to_contain_text(re.compile(r"Recovery test (failed|accepted)"))
+    text = msg.inner_text()
+    if "accepted" in text:
+        return True
+    assert "refused (409)" in text and "GUIDE" in text, f"unclear refusal message: {text!r}"
+    return False
+
+
+def test_console_end_to_end(browser_stack: None, server: dict[str, Any]) -> None:
+    from playwright.sync_api import expect, sync_playwright
+
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page_errors: list[str] = []
+    with sync_playwright() as pw:
+        ctx = pw.chromium.launch_persistent_context(
+            str(server["data_dir"].parent / "chromium-profile"), executable_path=str(CHROMIUM), headless=True,
+            args=CHROMIUM_ARGS, viewport={"width": 1500, "height": 950})
+        page = ctx.new_page()
+        page.on("pageerror", lambda exc: page_errors.append(str(exc)))
+        ok = False
+        try:
+            page.set_default_timeout(15_000)
+            expect.set_options(timeout=15_000)
+            page.goto(server["url"], wait_until="domcontentloaded")
+            page.wait_for_function("window.auslun !== undefined && window.L !== undefined && !!window.L.PM")
+            expect(page.locator("#map")).to_be_visible()
+            expect(page.locator("#server-status")).to_contain_text("ok")
+            expect(page.locator("iframe#viser")).to_be_attached()
+
+            # the UAV and its yaw sector
+            page.fill("#mission-name", "e2e console mission")
+            page.fill("#uav-x", "0")
+            page.fill("#uav-y", "0")
+            page.fill("#uav-z", "7.5")
+            page.fill("#yaw-center", "0")
+            page.fill("#yaw-span", "180")
+
+            # draw the polygon: four clicks, then the first vertex again to finish the shape
+            page.evaluate("window.auslun.map.fitBounds([[-450, -100], [450, 900]])")
+            page.wait_for_timeout(300)
+            clicks = _map_click_points(page, POLYGON_M)
+            page.click("#draw-polygon")
+            for x, y in clicks:
+                page.mouse.click(x, y)
+                page.wait_for_timeout(120)
+            page.mouse.click(*clicks[0])
+            expect(page.locator("#polygon-info")).to_contain_text("4 vertices")
+
+            # live preview: total and baseline times, the sweeps drawn as red arcs
+            number = re.compile(r"^\d+(\.\d+)? s$")
+            expect(page.locator("#preview-total")).to_have_text(number, timeout=20_000)
+            expect(page.locator("#preview-baseline")).to_have_text(number)
+            total = float(page.inner_text("#preview-total").split()[0])
+            baseline = float(page.inner_text("#preview-baseline").split()[0])
+            assert 0 < total <= baseline * 1.001, (total, baseline)
+            assert page.locator('#map path[stroke="#e03131"]').count() > 0, "no sweep arcs drawn"
+
+            # API errors are shown: 422 names the field, 401 without the token
+            page.fill("#uav-z", "0")
+            expect(page.locator("#message")).to_contain_text("422")
+            expect(page.locator("#message")).to_contain_text("uav.z")
+            page.fill("#uav-z", "7.5")
+            expect(page.locator("#preview-total")).to_have_text(number, timeout=20_000)
+            page.fill("#token", "")
+            page.click("#save")
+            expect(page.locator("#message")).to_contain_text("401")
+
+            # the token, kept in localStorage, then save
+            page.fill("#token", server["token"])
+            assert page.evaluate("localStorage.getItem('auslun.token')") == server["token"]
+            page.click("#save")
+            expect(page.locator("#message")).to_contain_text("saved (id")
+            missions = _get_json(server["url"] + "api/missions")
+            assert [m["name"] for m in missions] == ["e2e console mission"]
+            mission = _get_json(server["url"] + f"api/missions/{missions[0]['id']}")["mission"]
+            assert len(mission["polygon"]) == 4
+            for (x, y), (px, py) in zip(sorted(mission["polygon"]), sorted(POLYGON_M), strict=True):
+                assert abs(x - px) < 15 and abs(y - py) < 15, (mission["polygon"], POLYGON_M)
+
+            # start a run and see SEARCH (at 20x it may already have moved on: the timeline keeps it)
+            page.fill("#seed", str(SEED))
+            page.click("#start")
+            expect(page.locator("#message")).to_contain_text("started")
+            expect(page.locator("#timeline-legend")).to_contain_text("SEARCH")
+            expect(page.locator("#mode")).not_to_have_text("IDLE")
+
+            # the recovery test outside GUIDE: refused, with the reason on screen
+            msg = page.locator("#message")
+            triggered = _press_recovery_test(page, expect)
+
+            # a second start is refused while the run is active
+            page.click("#start")
+            expect(msg).to_contain_text("409")
+            expect(msg).to_contain_text("already active")
+
+            # ... and during GUIDE: accepted, and the supervisor goes to RECOVER_USV
+            deadline = time.monotonic() + GUIDE_WAIT_S
+            while not triggered and time.monotonic() < deadline:
+                try:
+                    expect(page.locator("#mode")).to_have_text("GUIDE", timeout=1_000)
+                except AssertionError:
+                    continue
+                triggered = _press_recovery_test(page, expect)
+            assert triggered, (f"the run did not reach GUIDE in {GUIDE_WAIT_S} s (modes seen: "
+                               f"{page.inner_text('#timeline-legend')!r}, mode {page.inner_text('#mode')!r})")
+            expect(page.locator("#timeline-legend")).to_contain_text("RECOVER_USV", timeout=20_000)
+
+            # abort
+            page.click("#abort")
+            expect(msg).to_contain_text("Abort sent")
+            expect(page.locator("#mode")).to_have_text("ABORTED")
+            expect(page.locator("#events")).not_to_be_empty()
+            runs = _get_json(server["url"] + "api/runs")
+            assert runs and runs[-1]["status"] in ("aborted", "running"), runs
+            page.wait_for_timeout(300)
+            ok = True
+        finally:
+            name = "console.png" if ok else "console-failure.png"
+            try:
+                page.screenshot(path=str(ARTIFACTS / name), full_page=True)
+            finally:
+                ctx.close()
+    assert not page_errors, f"JavaScript errors in the console: {page_errors}"
