@@ -489,7 +489,8 @@ class Supervisor:
             a, b, ang = e.ellipse()
             return {"x_m": float(e.x[0]), "y_m": float(e.x[1]), "z_m": float(e.x[2]), "vx_m_s": float(e.x[3]),
                     "vy_m_s": float(e.x[4]), "sigma_xy_m": e.position_sigma_m, "ellipse_m": [a, b],
-                    "ellipse_angle_deg": math.degrees(ang)}
+                    "ellipse_angle_deg": math.degrees(ang),
+                    "cov_xy_m2": [[float(e.P[0, 0]), float(e.P[0, 1])], [float(e.P[1, 0]), float(e.P[1, 1])]]}
         nav = self.usv_command
         return {
             "t_s": self._t, "mode": self.mode.value, "plan_progress": self.scan.progress,
