@@ -22,7 +22,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         return 2
     app = create_app(settings)
     url = f"http://{settings.host}:{settings.port}/"
-    print(f"AUSLUN GCS on {url}  (API docs {url}docs, link {settings.link}, speed x{settings.speed:g})", flush=True)
+    print(f"AUSLUN GCS on {url}  (API docs {url}docs, 3D scene {url}viser/, link {settings.link}, "
+          f"speed x{settings.speed:g})", flush=True)
     if app.state.token_created:
         print(f"operator token (shown once, kept in {settings.data_dir / 'token'}): {app.state.token}", flush=True)
     else:
