@@ -1,0 +1,814 @@
+"""MAVLink 2 drivers (pymavlink): the pod, laser, datalink and pose Protocols over a real link.
+
+One :class:`MavlinkLink` owns the connection (a pymavlink connection string such as
+``udpin:127.0.0.1:14550``) and a receive thread; the drivers read the state it keeps and send
+through it.  Everything NED/FRD <-> ENU/FLU lives in this module (ARCHITECTURE "Frames").
+
+Link behaviour
+  * We are a GCS (sysid 255, MAV_COMP_ID_MISSIONPLANNER, MAV_TYPE_GCS), heartbeat at 1 Hz.
+  * Components are discovered by HEARTBEAT type, never by fixed component ids: the UAV
+    autopilot is the first heartbeat of an aerial vehicle type with a real autopilot; the gimbal
+    (MAV_TYPE_GIMBAL) and camera (MAV_TYPE_CAMERA) are components of the UAV's system; the USV
+    is the system whose autopilot heartbeat says MAV_TYPE_SURFACE_BOAT.
+  * ``link_ok``: a UAV autopilot heartbeat within ``heartbeat_timeout_s`` (wall clock).
+  * Time stamps: one clock, the UAV autopilot's (``time_boot_ms`` of its ATTITUDE /
+    LOCAL_POSITION_NED / GIMBAL_MANAGER_STATUS, ``time_usec`` of its ODOMETRY).  The pose carries
+    its own message time; every other reading (other components and systems have their own boot
+    clocks, RANGEFINDER has none) is stamped with the autopilot clock at reception.  Monotone.
+
+Pod (Gimbal Protocol v2)
+  * Setup, repeated each second until done: MAV_CMD_REQUEST_MESSAGE(GIMBAL_MANAGER_INFORMATION)
+    to the autopilot (the sender of the information is the gimbal manager, whichever component
+    it is), MAV_CMD_SET_MESSAGE_INTERVAL for GIMBAL_MANAGER_STATUS (5 Hz) and
+    GIMBAL_DEVICE_ATTITUDE_STATUS (10 Hz) to the manager and CAMERA_FOV_STATUS (10 Hz) to the
+    camera, then MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE taking primary control (until ACCEPTED).
+  * Angles: GIMBAL_MANAGER_SET_PITCHYAW (streamable, no ack) with
+    GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME, sent on every change and re-sent at 1 Hz.  Pitch is
+    horizon-relative and yaw vehicle-relative, which is what the stabilised pod's command means.
+    ``pitch_rate``/``yaw_rate`` carry ``PodCommand.max_rate_rad_s`` as a magnitude: our simulated
+    vehicle reads it as the slew limit; a third-party gimbal reads rates as a feed-forward, so
+    driver-side ramping would be needed there (not done).
+  * Signs: :func:`pod_to_mavlink_angles` / :func:`mavlink_to_pod_angles` are the only place the
+    sign flip happens (MAVLink pitch up / yaw right = minus our pitch down / yaw left).
+  * Feedback: GIMBAL_DEVICE_ATTITUDE_STATUS quaternion (FRD, roll/pitch relative to the horizon,
+    yaw relative to the vehicle heading unless GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME or the
+    legacy YAW_LOCK flag).  It is rotated into L with the latest UAV heading and then expressed
+    relative to the UAV body with the latest attitude, giving the body-relative pod angles.
+  * Zoom: MAV_CMD_SET_CAMERA_ZOOM(ZOOM_TYPE_HORIZONTAL_FOV, degrees) to the camera, on change and
+    re-sent each second until reached; feedback CAMERA_FOV_STATUS.hfov (degrees).
+  * Laser switch: not in common MAVLink; sent as NAMED_VALUE_INT ``laser_on`` (0/1) on change
+    and at 1 Hz.
+  * chi flags (derived in the driver): an axis is "at" its command when
+    ``|feedback - command| <= angle_tol_rad`` (default 3 deg: the feedback carries the bearing
+    noise, 0.71 deg sigma) and its angular velocity from GIMBAL_DEVICE_ATTITUDE_STATUS is below
+    ``rate_tol_rad_s`` (skipped when NaN); zoom when ``|hfov / command - 1| <= zoom_tol_fraction``.
+    Before any command all flags are True.
+
+Laser
+  DISTANCE_SENSOR (uint16 cm, capped at 655 m; readings at or beyond ``max_distance`` are no
+  return) and ardupilotmega RANGEFINDER (float m).  Whichever arrives: once a RANGEFINDER has
+  been seen, DISTANCE_SENSOR is ignored (it would duplicate the same returns with less range).
+  Each message is one return (a DISTANCE_SENSOR repeating the same ``time_boot_ms`` is dropped).
+  Only DISTANCE_SENSOR with ``orientation == laser_orientation`` (default
+  MAV_SENSOR_ROTATION_CUSTOM: along the pod's optical axis) is taken, so a downward altimeter is
+  not mistaken for the pod's laser.
+
+Pose
+  ODOMETRY (frame MAV_FRAME_LOCAL_NED, child MAV_FRAME_BODY_FRD) when it arrives, else
+  LOCAL_POSITION_NED + ATTITUDE.  Local NED origin = the takeoff point = the origin of L.
+  Position (x_E, y_N, z_U) = (y_NED, x_NED, -z_NED); attitude (roll, pitch_down, yaw_left) =
+  (roll_NED, -pitch_NED, pi/2 - yaw_NED).  ODOMETRY's reset counter and estimator
+  type are kept (:attr:`MavlinkLink.odometry_reset_counter`).
+
+USV datalink (its own MAVLink system, e.g. relayed by the datalink radio)
+  * Range: NAMED_VALUE_FLOAT ``usv_range`` (m, as reported: the datalink quantizes it), chosen
+    because common MAVLink has no "range to another system" message and the radio measures it.
+  * LiDAR acquisition: NAMED_VALUE_INT ``usv_lidar`` (0/1).
+  * Navigation: SET_POSITION_TARGET_LOCAL_NED to the USV in MAV_FRAME_LOCAL_OFFSET_NED:
+    x, y = the USV-to-target vector (NED, metres, relative to the USV's current position), yaw =
+    the commanded heading (NED, rad).  ``type_mask`` = :data:`USV_NAV_TYPE_MASK` = 2556: ignore z
+    (4), vx vy vz (8 16 32), ax ay az (64 128 256) and yaw rate (2048); use x, y and yaw.  Sent
+    on each ``send_navigation`` and repeated at ``nav_rate_hz`` (2 Hz) for ``nav_hold_s`` after it.
+  * ``usv_link_ok``: a USV heartbeat within the timeout.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+os.environ["MAVLINK20"] = "1"  # before pymavlink.mavutil: ids > 255 (GIMBAL_*, CAMERA_*) need MAVLink 2
+
+import numpy as np  # noqa: E402
+from pymavlink import mavutil  # noqa: E402
+
+from ..frames import R_L_B, rot_x, rot_y, rot_z, wrap_angle_rad  # noqa: E402
+from ..observation import Detection, PodCommand, PodFeedback, UsvCommand  # noqa: E402
+from .base import DetectorDriver, DriverSet, FloatArray  # noqa: E402
+
+log = logging.getLogger(__name__)
+
+mavlink: Any = mavutil.mavlink  # the generated dialect module (ardupilotmega, MAVLink 2)
+
+DIALECT = "ardupilotmega"
+GCS_SYSID = 255
+GCS_COMPID = int(mavlink.MAV_COMP_ID_MISSIONPLANNER)
+
+#: SET_POSITION_TARGET_LOCAL_NED mask: use x, y (position offset) and yaw; ignore the rest.
+USV_NAV_TYPE_MASK = (
+    mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+USV_RANGE_NAME = "usv_range"
+USV_LIDAR_NAME = "usv_lidar"
+LASER_ON_NAME = "laser_on"
+
+_NOT_UAV_TYPES = frozenset(int(v) for v in (
+    mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA, mavlink.MAV_TYPE_SURFACE_BOAT,
+    mavlink.MAV_TYPE_GENERIC, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_ANTENNA_TRACKER,
+    mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_GROUND_ROVER, mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_TYPE_CHARGING_STATION,
+))
+
+
+# --------------------------------------------------------------------------- conversions
+def pod_to_mavlink_angles(pitch_down_rad: float, yaw_left_rad: float) -> tuple[float, float]:
+    """Our pod angles (pitch down, yaw left positive) -> MAVLink gimbal (pitch up, yaw right positive)."""
+    return -pitch_down_rad, -yaw_left_rad
+
+
+def mavlink_to_pod_angles(pitch_up_rad: float, yaw_right_rad: float) -> tuple[float, float]:
+    """MAVLink gimbal (pitch up, yaw right positive) -> our pod angles (pitch down, yaw left positive)."""
+    return -pitch_up_rad, -yaw_right_rad
+
+
+def ned_to_enu_position(x_n: float, y_e: float, z_d: float) -> FloatArray:
+    """Local NED position -> local ENU (x east, y north, z up)."""
+    return np.array([y_e, x_n, -z_d], dtype=float)
+
+
+def enu_to_ned_position(p: FloatArray) -> tuple[float, float, float]:
+    """Local ENU position -> (x north, y east, z down)."""
+    return float(p[1]), float(p[0]), -float(p[2])
+
+
+def ned_to_enu_attitude(roll: float, pitch_up: float, yaw_ned: float) -> tuple[float, float, float]:
+    """FRD-in-NED Euler (Z-Y-X) -> FLU-in-ENU (roll, pitch down, yaw counter-clockwise from east)."""
+    return roll, -pitch_up, float(wrap_angle_rad(math.pi / 2 - yaw_ned))
+
+
+def enu_to_ned_attitude(roll: float, pitch_down: float, yaw_enu: float) -> tuple[float, float, float]:
+    """Inverse of :func:`ned_to_enu_attitude`."""
+    return roll, -pitch_down, float(wrap_angle_rad(math.pi / 2 - yaw_enu))
+
+
+def ned_to_enu_heading(yaw_ned: float) -> float:
+    return float(wrap_angle_rad(math.pi / 2 - yaw_ned))
+
+
+def enu_to_ned_heading(yaw_enu: float) -> float:
+    return float(wrap_angle_rad(math.pi / 2 - yaw_enu))
+
+
+def quat_to_euler(q: Any) -> tuple[float, float, float]:
+    """(w, x, y, z) -> Z-Y-X Euler (roll, pitch, yaw), R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    w, x, y, z = (float(v) for v in q)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not n > 0:
+        raise ValueError("zero quaternion")
+    w, x, y, z = w / n, x / n, y / n, z / n
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(min(max(2 * (w * y - z * x), -1.0), 1.0))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """Z-Y-X Euler -> (w, x, y, z)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def _euler_of(R: FloatArray) -> tuple[float, float, float]:
+    """Z-Y-X Euler (roll, pitch, yaw) of a rotation matrix."""
+    pitch = math.asin(min(max(-float(R[2, 0]), -1.0), 1.0))
+    return math.atan2(float(R[2, 1]), float(R[2, 2])), pitch, math.atan2(float(R[1, 0]), float(R[0, 0]))
+
+
+def gimbal_status_to_pod(q: Any, yaw_in_earth_frame: bool,
+                         uav_attitude_enu: tuple[float, float, float]) -> tuple[float, float]:
+    """GIMBAL_DEVICE_ATTITUDE_STATUS quaternion -> body-relative (pitch down, yaw left) pod angles.
+
+    The quaternion's roll and pitch are relative to the horizon; its yaw is relative to the
+    vehicle heading (or to north when ``yaw_in_earth_frame``).
+    """
+    roll_c, pitch_up, yaw_right = quat_to_euler(q)
+    pitch_d, yaw_l = mavlink_to_pod_angles(pitch_up, yaw_right)
+    roll, pitch_b, yaw_b = uav_attitude_enu
+    yaw_L = math.pi / 2 + yaw_l if yaw_in_earth_frame else yaw_b + yaw_l
+    R_L_C = rot_z(yaw_L) @ rot_y(pitch_d) @ rot_x(roll_c)
+    x_B = R_L_B(roll, pitch_b, yaw_b).T @ R_L_C[:, 0]
+    return math.atan2(-float(x_B[2]), math.hypot(float(x_B[0]), float(x_B[1]))), math.atan2(float(x_B[1]),
+                                                                                              float(x_B[0]))
+
+
+def pod_to_gimbal_status(pitch_down: float, yaw_left: float,
+                         uav_attitude_enu: tuple[float, float, float]) -> tuple[float, float, float, float]:
+    """Body-relative pod angles -> the GIMBAL_DEVICE_ATTITUDE_STATUS quaternion (yaw in vehicle frame).
+
+    The inverse of :func:`gimbal_status_to_pod` (the vehicle side of the link uses it).
+    """
+    roll, pitch_b, yaw_b = uav_attitude_enu
+    R_L_C = R_L_B(roll, pitch_b, yaw_b) @ rot_z(yaw_left) @ rot_y(pitch_down)
+    roll_c, pitch_d, yaw_L = _euler_of(R_L_C)
+    pitch_up, yaw_right = pod_to_mavlink_angles(pitch_d, float(wrap_angle_rad(yaw_L - yaw_b)))
+    return euler_to_quat(roll_c, pitch_up, yaw_right)
+
+
+# --------------------------------------------------------------------------- the link
+@dataclass
+class Component:
+    """A discovered MAVLink component."""
+
+    sysid: int
+    compid: int
+    mav_type: int
+    autopilot: int
+    last_heartbeat_wall_s: float
+
+
+@dataclass(frozen=True)
+class LinkParams:
+    """Link timing.
+
+    Attributes:
+        heartbeat_period_s: our GCS heartbeat period (1 Hz).
+        heartbeat_timeout_s: a peer is lost without a heartbeat for this long.
+        setup_retry_s: period of the gimbal setup requests and of command re-sends.
+        nav_rate_hz: repetition rate of the USV navigation command (>= 2 Hz).
+        nav_hold_s: how long the last navigation command is repeated without a new one.
+    """
+
+    heartbeat_period_s: float = 1.0
+    heartbeat_timeout_s: float = 3.0
+    setup_retry_s: float = 1.0
+    nav_rate_hz: float = 2.0
+    nav_hold_s: float = 2.0
+
+
+class MavlinkLink:
+    """A MAVLink 2 connection as a GCS, with discovery, heartbeats and a receive thread.
+
+    Args:
+        device: pymavlink connection string, e.g. ``udpin:127.0.0.1:14550``.
+        params: timing (None: defaults).
+
+    Use :meth:`close` (or the context manager) to stop the thread and close the socket.
+    """
+
+    def __init__(self, device: str, params: LinkParams | None = None) -> None:
+        self.params = params if params is not None else LinkParams()
+        self._conn: Any = mavutil.mavlink_connection(device, source_system=GCS_SYSID, source_component=GCS_COMPID,
+                                                     dialect=DIALECT, autoreconnect=False)
+        self._send_lock = threading.Lock()
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self.components: dict[tuple[int, int], Component] = {}
+        self.uav: Component | None = None
+        self.usv: Component | None = None
+        self._last: dict[str, Any] = {}
+        self._acks: dict[int, int] = {}
+        self._clock = 0.0  # UAV autopilot time (s)
+        self._handlers: list[Callable[[Any], None]] = []
+        self._services: list[Callable[[float], None]] = []
+        self.odometry_reset_counter: int | None = None
+        self.odometry_estimator_type: int | None = None
+        self._thread = threading.Thread(target=self._run, name=f"mavlink-link {device}", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ public
+    @property
+    def local_port(self) -> int:
+        """The bound UDP port (for ``udpin:...:0``)."""
+        return int(self._conn.port.getsockname()[1])
+
+    @property
+    def clock_s(self) -> float:
+        """The UAV autopilot's time as last received (s)."""
+        return self._clock
+
+    def last_message(self, mtype: str) -> Any:
+        """The last received message of a type (raw pymavlink object), None if none."""
+        return self._last.get(mtype)
+
+    def ack(self, command: int) -> int | None:
+        """The last COMMAND_ACK result for a command id."""
+        return self._acks.get(command)
+
+    def component_of_type(self, mav_type: int) -> Component | None:
+        """The first discovered component of the UAV's system with that HEARTBEAT type."""
+        if self.uav is None:
+            return None
+        for c in list(self.components.values()):
+            if c.sysid == self.uav.sysid and c.mav_type == mav_type:
+                return c
+        return None
+
+    def alive(self, comp: Component | None) -> bool:
+        return comp is not None and time.monotonic() - comp.last_heartbeat_wall_s <= self.params.heartbeat_timeout_s
+
+    def wait(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        """Wait until ``predicate()`` holds (re-checked on every received message)."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while not predicate():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(min(left, 0.05))
+        return True
+
+    def send(self, fn: Callable[[Any], None]) -> None:
+        """Call ``fn(mav)`` (a pymavlink encoder) under the send lock; dropped if the socket fails."""
+        with self._send_lock:
+            try:
+                fn(self._conn.mav)
+            except OSError as exc:  # e.g. udpin before any peer: nowhere to send yet
+                log.debug("send failed: %s", exc)
+
+    def command_long(self, target: Component, command: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(lambda m: m.command_long_send(target.sysid, target.compid, command, 0, *p))
+
+    def add_handler(self, fn: Callable[[Any], None]) -> None:
+        """Call ``fn(msg)`` in the receive thread for every message."""
+        self._handlers.append(fn)
+
+    def add_service(self, fn: Callable[[float], None]) -> None:
+        """Call ``fn(wall_now)`` in the receive thread every loop (~20 Hz)."""
+        self._services.append(fn)
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2.0)
+        self._conn.close()
+
+    def __enter__(self) -> MavlinkLink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ thread
+    def _run(self) -> None:
+        next_hb = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now >= next_hb:
+                next_hb = now + self.params.heartbeat_period_s
+                self.send(lambda m: m.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                     mavlink.MAV_STATE_ACTIVE))
+            for svc in self._services:
+                try:
+                    svc(now)
+                except Exception:  # a service must not kill the link
+                    log.exception("mavlink service failed")
+            try:
+                msg = self._conn.recv_match(blocking=True, timeout=0.05)
+            except OSError as exc:
+                if self._stop.is_set():
+                    break
+                log.debug("receive failed: %s", exc)
+                time.sleep(0.05)
+                continue
+            while msg is not None:
+                self._dispatch(msg)
+                try:
+                    msg = self._conn.recv_match(blocking=False)
+                except OSError:
+                    msg = None
+
+    def _dispatch(self, msg: Any) -> None:
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            return
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        with self._cond:
+            self._last[mtype] = msg
+            if mtype == "HEARTBEAT":
+                self._on_heartbeat(msg, src)
+            elif mtype == "COMMAND_ACK":
+                self._acks[int(msg.command)] = int(msg.result)
+            if self.uav is not None and src == (self.uav.sysid, self.uav.compid):
+                t: float | None = None
+                if hasattr(msg, "time_boot_ms"):
+                    t = msg.time_boot_ms / 1e3
+                elif mtype == "ODOMETRY":
+                    t = msg.time_usec / 1e6
+                if t is not None and t > self._clock:
+                    self._clock = t
+            for h in self._handlers:
+                try:
+                    h(msg)
+                except Exception:
+                    log.exception("mavlink handler failed on %s", mtype)
+            self._cond.notify_all()
+
+    def _on_heartbeat(self, msg: Any, src: tuple[int, int]) -> None:
+        if src == (GCS_SYSID, GCS_COMPID):
+            return
+        now = time.monotonic()
+        c = self.components.get(src)
+        if c is None:
+            c = Component(src[0], src[1], int(msg.type), int(msg.autopilot), now)
+            self.components[src] = c
+            log.info("discovered sys %d comp %d type %d", src[0], src[1], c.mav_type)
+        c.mav_type, c.autopilot, c.last_heartbeat_wall_s = int(msg.type), int(msg.autopilot), now
+        is_autopilot = c.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+        if self.uav is None and is_autopilot and c.mav_type not in _NOT_UAV_TYPES:
+            self.uav = c
+        if self.usv is None and c.mav_type == mavlink.MAV_TYPE_SURFACE_BOAT and is_autopilot:
+            self.usv = c
+
+    def from_uav(self, msg: Any) -> bool:
+        return self.uav is not None and msg.get_srcSystem() == self.uav.sysid
+
+    def from_usv(self, msg: Any) -> bool:
+        return self.usv is not None and msg.get_srcSystem() == self.usv.sysid
+
+
+class _Clock:
+    """Monotone stamps on the link clock."""
+
+    def __init__(self, link: MavlinkLink) -> None:
+        self._link = link
+        self._t = 0.0
+
+    def stamp(self, t: float | None = None) -> float:
+        self._t = max(self._t, self._link.clock_s if t is None else t)
+        return float(self._t)
+
+
+# --------------------------------------------------------------------------- pod
+@dataclass(frozen=True)
+class PodParams:
+    """chi tolerances of the MAVLink pod (see the module docstring) and the default HFOV."""
+
+    angle_tol_rad: float = math.radians(3.0)
+    rate_tol_rad_s: float = math.radians(0.005)
+    zoom_tol_fraction: float = 0.005
+    hfov_before_feedback_rad: float = math.radians(60.0)
+    zoom_resend_s: float = 1.0
+    angle_resend_s: float = 1.0
+
+
+class MavlinkPod:
+    """Pitch-yaw-zoom pod over Gimbal Protocol v2 and the camera protocol."""
+
+    def __init__(self, link: MavlinkLink, pose: MavlinkPose, params: PodParams | None = None) -> None:
+        self._link = link
+        self._pose = pose
+        self.params = params if params is not None else PodParams()
+        self._clock = _Clock(link)
+        self._lock = threading.Lock()
+        self._cmd: PodCommand | None = None
+        self._angles_dirty = self._zoom_dirty = self._laser_dirty = False
+        self._last_angles_sent = self._last_zoom_sent = self._last_laser_sent = -math.inf
+        self._manager: Component | None = None
+        self._device_id = 0
+        self._info = False
+        self._configured = False
+        self._intervals_sent = False
+        self._camera_interval_sent = False
+        self._last_setup = -math.inf
+        self._pitch = 0.0
+        self._yaw = 0.0
+        self._rates = (math.nan, math.nan)
+        self._hfov: float | None = None
+        self._have_attitude = False
+        link.add_handler(self._on_msg)
+        link.add_service(self._service)
+
+    @property
+    def configured(self) -> bool:
+        """MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE was accepted (we hold primary control)."""
+        return self._configured
+
+    @property
+    def has_feedback(self) -> bool:
+        return self._have_attitude and self._hfov is not None
+
+    def command(self, cmd: PodCommand) -> None:
+        for name in ("pitch_rad", "yaw_rad", "hfov_rad", "max_rate_rad_s"):
+            if not math.isfinite(getattr(cmd, name)):
+                raise ValueError(f"PodCommand.{name}: must be finite, got {getattr(cmd, name)!r}")
+        if cmd.hfov_rad <= 0:
+            raise ValueError(f"PodCommand.hfov_rad: must be > 0, got {cmd.hfov_rad!r}")
+        with self._lock:
+            old = self._cmd
+            self._cmd = cmd
+            if old is None or (old.pitch_rad, old.yaw_rad, old.max_rate_rad_s) != (cmd.pitch_rad, cmd.yaw_rad,
+                                                                                   cmd.max_rate_rad_s):
+                self._angles_dirty = True
+            if old is None or old.hfov_rad != cmd.hfov_rad:
+                self._zoom_dirty = True
+            if old is None or old.laser_on != cmd.laser_on:
+                self._laser_dirty = True
+        self._service(time.monotonic())
+
+    def feedback(self) -> tuple[float, PodFeedback]:
+        p = self.params
+        with self._lock:
+            cmd, pitch, yaw, (rp, ry), hfov = self._cmd, self._pitch, self._yaw, self._rates, self._hfov
+        if hfov is None:
+            hfov = p.hfov_before_feedback_rad
+        at_p = at_y = at_z = True
+        if cmd is not None:
+            at_p = abs(pitch - cmd.pitch_rad) <= p.angle_tol_rad and not abs(rp) > p.rate_tol_rad_s
+            at_y = (abs(float(wrap_angle_rad(yaw - cmd.yaw_rad))) <= p.angle_tol_rad
+                    and not abs(ry) > p.rate_tol_rad_s)
+            at_z = self._hfov is not None and abs(hfov / cmd.hfov_rad - 1.0) <= p.zoom_tol_fraction
+        return self._clock.stamp(), PodFeedback(pitch, yaw, hfov, at_p, at_y, at_z)
+
+    # ------------------------------------------------------------------ receive thread
+    def _on_msg(self, msg: Any) -> None:
+        link = self._link
+        if not link.from_uav(msg):
+            return
+        mtype = msg.get_type()
+        if mtype == "GIMBAL_MANAGER_INFORMATION":
+            c = link.components.get((msg.get_srcSystem(), msg.get_srcComponent()))
+            if c is not None:
+                self._manager = c
+            self._device_id = int(msg.gimbal_device_id)
+            self._info = True
+            self._last_setup = -math.inf  # go on with the setup at once
+        elif mtype == "GIMBAL_MANAGER_STATUS":
+            self._configured = self._configured or (msg.primary_control_sysid == GCS_SYSID
+                                                    and msg.primary_control_compid == GCS_COMPID)
+        elif mtype == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE:
+            self._configured = msg.result == mavlink.MAV_RESULT_ACCEPTED
+        elif mtype == "GIMBAL_DEVICE_ATTITUDE_STATUS":
+            earth = bool(msg.flags & (mavlink.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
+                                      | mavlink.GIMBAL_DEVICE_FLAGS_YAW_LOCK))
+            if msg.flags & mavlink.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME:
+                earth = False
+            try:
+                pitch, yaw = gimbal_status_to_pod(msg.q, earth, self._pose.attitude_enu())
+            except ValueError:
+                return
+            # FRD angular velocity: y pitch up, z yaw right -> magnitudes only are used
+            with self._lock:
+                self._pitch, self._yaw = pitch, float(wrap_angle_rad(yaw))
+                self._rates = (float(msg.angular_velocity_y), float(msg.angular_velocity_z))
+                self._have_attitude = True
+        elif mtype == "CAMERA_FOV_STATUS":
+            if math.isfinite(msg.hfov) and msg.hfov > 0:
+                with self._lock:
+                    self._hfov = math.radians(msg.hfov)
+
+    def _service(self, now: float) -> None:
+        link = self._link
+        if link.uav is None:
+            return
+        p = self.params
+        manager = self._manager or link.uav
+        camera = link.component_of_type(mavlink.MAV_TYPE_CAMERA)
+        setup_done = self._configured and self._camera_interval_sent
+        if now - self._last_setup >= link.params.setup_retry_s and not setup_done:
+            self._last_setup = now
+            if not self._info:
+                link.command_long(link.uav, mavlink.MAV_CMD_REQUEST_MESSAGE,
+                                  mavlink.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION)
+            else:
+                if not self._intervals_sent:
+                    for mid, period_us in ((mavlink.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS, 200_000),
+                                           (mavlink.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS, 100_000)):
+                        link.command_long(manager, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mid, period_us)
+                    self._intervals_sent = True
+                if not self._configured:
+                    link.command_long(manager, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+                                      GCS_SYSID, GCS_COMPID, -1, -1, 0, 0, self._device_id)
+            if camera is not None and not self._camera_interval_sent:
+                link.command_long(camera, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                  mavlink.MAVLINK_MSG_ID_CAMERA_FOV_STATUS, 100_000)
+                self._camera_interval_sent = True
+        with self._lock:
+            cmd = self._cmd
+            if cmd is None:
+                return
+            send_angles = self._angles_dirty or now - self._last_angles_sent >= p.angle_resend_s
+            zoom_reached = self._hfov is not None and abs(self._hfov / cmd.hfov_rad - 1.0) <= p.zoom_tol_fraction
+            send_zoom = camera is not None and (self._zoom_dirty or (
+                not zoom_reached and now - self._last_zoom_sent >= p.zoom_resend_s))
+            send_laser = self._laser_dirty or now - self._last_laser_sent >= link.params.heartbeat_period_s
+            if send_angles:
+                self._angles_dirty, self._last_angles_sent = False, now
+            if send_zoom:
+                self._zoom_dirty, self._last_zoom_sent = False, now
+            if send_laser:
+                self._laser_dirty, self._last_laser_sent = False, now
+        if send_angles:
+            pitch_up, yaw_right = pod_to_mavlink_angles(cmd.pitch_rad, float(wrap_angle_rad(cmd.yaw_rad)))
+            rate = abs(cmd.max_rate_rad_s)
+            dev = self._device_id
+            link.send(lambda m: m.gimbal_manager_set_pitchyaw_send(
+                manager.sysid, manager.compid, mavlink.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME, dev,
+                pitch_up, yaw_right, rate, rate))
+        if send_zoom and camera is not None:
+            link.command_long(camera, mavlink.MAV_CMD_SET_CAMERA_ZOOM, mavlink.ZOOM_TYPE_HORIZONTAL_FOV,
+                              math.degrees(cmd.hfov_rad))
+        if send_laser:
+            on = int(cmd.laser_on)
+            t_ms = int(1e3 * self._link.clock_s)
+            link.send(lambda m: m.named_value_int_send(t_ms, LASER_ON_NAME.encode(), on))
+
+
+# --------------------------------------------------------------------------- laser
+class MavlinkLaser:
+    """Laser rangefinder from DISTANCE_SENSOR and/or RANGEFINDER (see the module docstring)."""
+
+    def __init__(self, link: MavlinkLink, laser_orientation: int = int(mavlink.MAV_SENSOR_ROTATION_CUSTOM)) -> None:
+        self._link = link
+        self._orientation = laser_orientation
+        self._clock = _Clock(link)
+        self._lock = threading.Lock()
+        self._pending: tuple[float, float] | None = None
+        self._rangefinder_seen = False
+        self._last_ds_time: int | None = None
+        self.source: str | None = None  # "RANGEFINDER" or "DISTANCE_SENSOR": what the last return came in
+        link.add_handler(self._on_msg)
+
+    def latest(self) -> tuple[float, float] | None:
+        with self._lock:
+            out, self._pending = self._pending, None
+        return out
+
+    def _on_msg(self, msg: Any) -> None:
+        if not self._link.from_uav(msg):
+            return
+        mtype = msg.get_type()
+        r: float | None = None
+        if mtype == "RANGEFINDER":
+            self._rangefinder_seen = True
+            r = float(msg.distance)
+        elif mtype == "DISTANCE_SENSOR" and not self._rangefinder_seen and msg.orientation == self._orientation:
+            if msg.time_boot_ms == self._last_ds_time:
+                return
+            self._last_ds_time = msg.time_boot_ms
+            if msg.current_distance >= msg.max_distance or msg.current_distance < msg.min_distance:
+                return  # out of range: no return
+            r = msg.current_distance / 100.0
+        if r is not None and math.isfinite(r) and r >= 0:
+            with self._lock:
+                self._pending = (self._clock.stamp(), r)
+                self.source = mtype
+
+
+# --------------------------------------------------------------------------- datalink
+class MavlinkDatalink:
+    """Datalink to the USV (its own MAVLink system; see the module docstring)."""
+
+    def __init__(self, link: MavlinkLink) -> None:
+        self._link = link
+        self._clock = _Clock(link)
+        self._lock = threading.Lock()
+        self._pending: tuple[float, float] | None = None
+        self._lidar = False
+        self._nav: UsvCommand | None = None
+        self._nav_wall = -math.inf
+        self._nav_last_sent = -math.inf
+        link.add_handler(self._on_msg)
+        link.add_service(self._service)
+
+    def range_to_usv(self) -> tuple[float, float] | None:
+        with self._lock:
+            out, self._pending = self._pending, None
+        return out
+
+    def lidar_acquired(self) -> bool:
+        return self._lidar
+
+    def usv_link_ok(self) -> bool:
+        return self._link.alive(self._link.usv)
+
+    def send_navigation(self, cmd: UsvCommand) -> None:
+        if not math.isfinite(cmd.heading_rad):
+            raise ValueError(f"UsvCommand.heading_rad: must be finite, got {cmd.heading_rad!r}")
+        with self._lock:
+            self._nav, self._nav_wall = cmd, time.monotonic()
+        self._send_nav(cmd, time.monotonic())
+
+    def _send_nav(self, cmd: UsvCommand, now: float) -> None:
+        usv = self._link.usv
+        if usv is None:
+            log.debug("navigation command dropped: no USV discovered")
+            return
+        v = np.asarray(cmd.vector_m, dtype=float)
+        x_n, y_e, _ = enu_to_ned_position(v)
+        yaw = enu_to_ned_heading(cmd.heading_rad)
+        t_ms = int(1e3 * self._link.clock_s) & 0xFFFFFFFF
+        self._nav_last_sent = now
+        self._link.send(lambda m: m.set_position_target_local_ned_send(
+            t_ms, usv.sysid, usv.compid, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, USV_NAV_TYPE_MASK,
+            x_n, y_e, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0))
+
+    def _service(self, now: float) -> None:
+        p = self._link.params
+        with self._lock:
+            cmd, t_cmd = self._nav, self._nav_wall
+        if cmd is not None and now - t_cmd <= p.nav_hold_s and now - self._nav_last_sent >= 1.0 / p.nav_rate_hz:
+            self._send_nav(cmd, now)
+
+    def _on_msg(self, msg: Any) -> None:
+        if not self._link.from_usv(msg):
+            return
+        mtype = msg.get_type()
+        if mtype == "NAMED_VALUE_FLOAT" and _name(msg) == USV_RANGE_NAME:
+            if math.isfinite(msg.value) and msg.value >= 0:
+                with self._lock:
+                    self._pending = (self._clock.stamp(), float(msg.value))
+        elif mtype == "NAMED_VALUE_INT" and _name(msg) == USV_LIDAR_NAME:
+            self._lidar = bool(msg.value)
+
+
+def _name(msg: Any) -> str:
+    n = msg.name
+    if isinstance(n, bytes):
+        n = n.decode("ascii", "replace")
+    return str(n).rstrip("\x00")
+
+
+# --------------------------------------------------------------------------- pose
+class MavlinkPose:
+    """UAV pose from ODOMETRY, else LOCAL_POSITION_NED + ATTITUDE (converted to ENU/FLU)."""
+
+    def __init__(self, link: MavlinkLink) -> None:
+        self._link = link
+        self._clock = _Clock(link)
+        self._lock = threading.Lock()
+        self._t = 0.0
+        self._pos = np.zeros(3)
+        self._att = (0.0, 0.0, 0.0)
+        self._odometry_seen = False
+        self.has_pose = False
+        link.add_handler(self._on_msg)
+
+    def pose(self) -> tuple[float, FloatArray, tuple[float, float, float]]:
+        with self._lock:
+            t, pos, att = self._t, self._pos.copy(), self._att
+        return self._clock.stamp(t), pos, att
+
+    def attitude_enu(self) -> tuple[float, float, float]:
+        return self._att
+
+    def link_ok(self) -> bool:
+        return self._link.alive(self._link.uav)
+
+    def _on_msg(self, msg: Any) -> None:
+        link = self._link
+        if link.uav is None or (msg.get_srcSystem(), msg.get_srcComponent()) != (link.uav.sysid, link.uav.compid):
+            return
+        mtype = msg.get_type()
+        if mtype == "ODOMETRY":
+            if msg.frame_id != mavlink.MAV_FRAME_LOCAL_NED:
+                log.debug("ODOMETRY in frame %d ignored (LOCAL_NED expected)", msg.frame_id)
+                return
+            try:
+                att = ned_to_enu_attitude(*quat_to_euler(msg.q))
+            except ValueError:
+                return
+            self._odometry_seen = True
+            link.odometry_reset_counter = int(msg.reset_counter)
+            link.odometry_estimator_type = int(msg.estimator_type)
+            with self._lock:
+                self._t, self._pos, self._att = msg.time_usec / 1e6, ned_to_enu_position(msg.x, msg.y, msg.z), att
+                self.has_pose = True
+        elif self._odometry_seen:
+            return
+        elif mtype == "LOCAL_POSITION_NED":
+            with self._lock:
+                self._t, self._pos = msg.time_boot_ms / 1e3, ned_to_enu_position(msg.x, msg.y, msg.z)
+                self.has_pose = True
+        elif mtype == "ATTITUDE":
+            with self._lock:
+                self._att = ned_to_enu_attitude(msg.roll, msg.pitch, msg.yaw)
+
+
+# --------------------------------------------------------------------------- the set
+class NoDetector:
+    """A detector that never sees anything (when no vision detector is attached)."""
+
+    def __init__(self, link: MavlinkLink) -> None:
+        self._clock = _Clock(link)
+
+    def detections(self) -> tuple[float, tuple[Detection, ...]]:
+        return self._clock.stamp(), ()
+
+
+def mavlink_driver_set(link: MavlinkLink, detector: DetectorDriver | None = None,
+                       pod_params: PodParams | None = None) -> DriverSet:
+    """The five drivers over one link; detections come from a separate (vision) detector."""
+    pose = MavlinkPose(link)
+    return DriverSet(pod=MavlinkPod(link, pose, pod_params), laser=MavlinkLaser(link), datalink=MavlinkDatalink(link),
+                     detector=detector if detector is not None else NoDetector(link), pose=pose)
+
+
+__all__ = ["USV_NAV_TYPE_MASK", "LinkParams", "MavlinkDatalink", "MavlinkLaser", "MavlinkLink", "MavlinkPod",
+           "MavlinkPose", "NoDetector", "PodParams", "enu_to_ned_attitude", "enu_to_ned_heading",
+           "enu_to_ned_position", "gimbal_status_to_pod", "mavlink_driver_set", "mavlink_to_pod_angles",
+           "ned_to_enu_attitude", "ned_to_enu_heading", "ned_to_enu_position", "pod_to_gimbal_status",
+           "pod_to_mavlink_angles"]

@@ -1,0 +1,341 @@
+"""MAVLink drivers against the simulated MAVLink vehicle over real UDP sockets on 127.0.0.1.
+
+The GCS side (:class:`MavlinkLink`) listens with ``udpin`` on a free port chosen by the OS; the
+vehicle sends to it with ``udpout``.  Every wait is bounded; every socket is closed.  The
+second half runs the driver contract suite of ``tests/unit/test_driver_contract.py`` (its test
+functions, unchanged) against a MAVLink harness.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import math
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from auslun_core.drivers.base import DriverSet
+from auslun_core.drivers.mavlink import (
+    USV_NAV_TYPE_MASK,
+    LinkParams,
+    MavlinkLink,
+    enu_to_ned_attitude,
+    gimbal_status_to_pod,
+    mavlink,
+    mavlink_driver_set,
+    mavlink_to_pod_angles,
+    ned_to_enu_attitude,
+    pod_to_gimbal_status,
+    pod_to_mavlink_angles,
+    quat_to_euler,
+)
+from auslun_core.estimation.model import NoiseParams
+from auslun_core.frames import R_L_B, wrap_angle_rad
+from auslun_core.observation import PodCommand, UsvCommand
+from auslun_core.sim.mavlink_vehicle import SimulatedVehicle
+from auslun_core.sim.scenario import load_scenario
+from auslun_core.sim.world import World, WorldParams
+
+DEG = math.pi / 180
+SPEED = 10.0  # simulated seconds per wall second
+QUIET = NoiseParams(range_sigma_m=1e-9, azimuth_sigma_rad=1e-9, elevation_sigma_rad=1e-9)
+STILL: dict[str, Any] = {"noise": QUIET, "uav_position_jitter_m": 0.0, "uav_attitude_jitter_rad": 0.0,
+                         "random_faults": (), "false_alarm_prob": 0.0}
+
+
+def _world(seed: int = 7, params: WorldParams | None = None, **scenario_changes: object) -> World:
+    rng = np.random.default_rng(seed)
+    sc = load_scenario("yas", rng)
+    if scenario_changes:
+        sc = dataclasses.replace(sc, **scenario_changes)  # type: ignore[arg-type]
+    return World(sc, params if params is not None else WorldParams(), rng)
+
+
+@contextmanager
+def _connected(world: World, link_params: LinkParams | None = None, speed: float = SPEED,
+               **vehicle_kw: object) -> Iterator[tuple[MavlinkLink, SimulatedVehicle, DriverSet]]:
+    link = MavlinkLink("udpin:127.0.0.1:0", link_params)
+    vehicle = None
+    try:
+        vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=speed,
+                                   **vehicle_kw)  # type: ignore[arg-type]
+        vehicle.start()
+        d = mavlink_driver_set(link, vehicle.detector())
+        pod, pose = d.pod, d.pose
+        ready = link.wait(lambda: (pose.has_pose and pod.has_feedback and pod.configured  # type: ignore[attr-defined]
+                                   and link.usv is not None), 5.0)
+        assert ready, f"vehicle not ready: components {sorted(link.components)}"
+        yield link, vehicle, d
+    finally:
+        if vehicle is not None:
+            vehicle.close()
+        link.close()
+
+
+def _until(pred: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return pred()
+
+
+# --------------------------------------------------------------------------- pure conversions
+def test_sign_pair_is_an_involution_and_negates() -> None:
+    assert pod_to_mavlink_angles(0.1, 0.2) == (-0.1, -0.2)
+    assert mavlink_to_pod_angles(*pod_to_mavlink_angles(0.3, -0.4)) == (0.3, -0.4)
+
+
+def test_attitude_conversion_matches_the_rotation_matrices() -> None:
+    T = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # ENU <-> NED
+    F = np.diag([1.0, -1.0, -1.0])  # FLU <-> FRD
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        roll, pitch, yaw = rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-math.pi, math.pi)
+        cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw),
+                                  math.sin(yaw))
+        R_ned_frd = (np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]]) @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+                     @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]]))
+        enu = ned_to_enu_attitude(roll, pitch, yaw)
+        np.testing.assert_allclose(R_L_B(*enu), T @ R_ned_frd @ F, atol=1e-12)
+        np.testing.assert_allclose(enu_to_ned_attitude(*enu), (roll, pitch, yaw), atol=1e-12)
+
+
+def test_gimbal_quaternion_round_trip_with_body_attitude() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(100):
+        att = (rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-math.pi, math.pi))
+        pitch, yaw = rng.uniform(-0.5, 1.4), rng.uniform(-3.0, 3.0)
+        q = pod_to_gimbal_status(pitch, yaw, att)
+        p2, y2 = gimbal_status_to_pod(q, False, att)
+        assert p2 == pytest.approx(pitch, abs=1e-9)
+        assert float(wrap_angle_rad(y2 - yaw)) == pytest.approx(0.0, abs=1e-9)
+    # level body: the quaternion's Euler angles are the MAVLink-signed pod angles
+    _, pitch_up, yaw_right = quat_to_euler(pod_to_gimbal_status(10 * DEG, 20 * DEG, (0.0, 0.0, 0.3)))
+    assert (pitch_up, yaw_right) == pytest.approx((-10 * DEG, -20 * DEG), abs=1e-12)
+
+
+# --------------------------------------------------------------------------- over UDP
+def test_components_are_discovered_by_heartbeat_type_and_control_is_taken() -> None:
+    with _connected(_world()) as (link, vehicle, _):
+        assert link.uav is not None and link.uav.mav_type == mavlink.MAV_TYPE_QUADROTOR
+        assert link.usv is not None and link.usv.mav_type == mavlink.MAV_TYPE_SURFACE_BOAT
+        assert link.usv.sysid != link.uav.sysid
+        gimbal = link.component_of_type(mavlink.MAV_TYPE_GIMBAL)
+        camera = link.component_of_type(mavlink.MAV_TYPE_CAMERA)
+        assert gimbal is not None and camera is not None and gimbal.compid != camera.compid
+        assert link.ack(mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE) == mavlink.MAV_RESULT_ACCEPTED
+        assert vehicle.primary_control == (255, mavlink.MAV_COMP_ID_MISSIONPLANNER)
+        assert link.last_message("GIMBAL_MANAGER_INFORMATION") is not None
+        assert link.odometry_estimator_type == mavlink.MAV_ESTIMATOR_TYPE_VIO
+
+
+def test_pod_command_converges_with_mavlink_signs() -> None:
+    world = _world(params=WorldParams(**STILL))
+    with _connected(world) as (link, vehicle, d):
+        d.pod.command(PodCommand(10 * DEG, 20 * DEG, 20 * DEG, 20 * DEG))
+        assert _until(lambda: d.pod.feedback()[1].settled and abs(d.pod.feedback()[1].yaw_rad - 20 * DEG) < 0.1 * DEG,
+                      5.0)
+        _, fb = d.pod.feedback()
+        assert fb.pitch_rad == pytest.approx(10 * DEG, abs=0.01 * DEG)
+        assert fb.yaw_rad == pytest.approx(20 * DEG, abs=0.01 * DEG)
+        # raw MAVLink: the command the vehicle received and the attitude it reported
+        sp = vehicle.received["GIMBAL_MANAGER_SET_PITCHYAW"]
+        assert math.degrees(sp.pitch) == pytest.approx(-10.0, abs=1e-4)
+        assert math.degrees(sp.yaw) == pytest.approx(-20.0, abs=1e-4)
+        assert sp.flags & mavlink.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME
+        st = link.last_message("GIMBAL_DEVICE_ATTITUDE_STATUS")
+        from pymavlink.quaternion import QuaternionBase  # independent of our quaternion code
+        roll, pitch, yaw = QuaternionBase(list(st.q)).euler
+        assert math.degrees(pitch) == pytest.approx(-10.0, abs=0.01)
+        assert math.degrees(yaw) == pytest.approx(-20.0, abs=0.01)
+        assert st.flags & mavlink.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
+        # the world's pod really went 10 deg down and 20 deg left
+        pitch_true, yaw_true, _ = world.pod_true
+        assert (pitch_true, yaw_true) == pytest.approx((10 * DEG, 20 * DEG), abs=1e-4)
+
+
+def test_zoom_command_and_camera_fov_status() -> None:
+    with _connected(_world(params=WorldParams(**STILL))) as (link, vehicle, d):
+        d.pod.command(PodCommand(5 * DEG, 0.0, 10 * DEG, 20 * DEG))
+        assert _until(lambda: d.pod.feedback()[1].at_zoom, 5.0)
+        zoom = vehicle.received["COMMAND_LONG"]
+        assert zoom.command == mavlink.MAV_CMD_SET_CAMERA_ZOOM
+        assert (zoom.param1, zoom.param2) == (mavlink.ZOOM_TYPE_HORIZONTAL_FOV, pytest.approx(10.0))
+        assert link.ack(mavlink.MAV_CMD_SET_CAMERA_ZOOM) == mavlink.MAV_RESULT_ACCEPTED
+        fov = link.last_message("CAMERA_FOV_STATUS")
+        assert fov.hfov == pytest.approx(10.0, rel=0.005)
+        assert d.pod.feedback()[1].hfov_rad == pytest.approx(10 * DEG, rel=0.005)
+
+
+@pytest.mark.parametrize(("distance_m", "messages", "source"), [
+    (400.0, ("DISTANCE_SENSOR",), "DISTANCE_SENSOR"),
+    (1500.0, ("DISTANCE_SENSOR", "RANGEFINDER"), "RANGEFINDER"),  # beyond the uint16 cm range
+])
+def test_laser_returns_only_when_aligned(distance_m: float, messages: tuple[str, ...], source: str) -> None:
+    bearing = 30 * DEG
+    target = (distance_m * math.cos(bearing), distance_m * math.sin(bearing))
+    world = _world(params=WorldParams(laser_hits_hull=True, **STILL), target_xy_m=target,
+                   traffic=())
+    h = world.scenario.mission.uav_position_m[2]
+    on_target = PodCommand(math.atan2(h, distance_m), bearing, 10 * DEG, 20 * DEG, laser_on=True)
+    with _connected(world, laser_messages=messages) as (link, _, d):
+        d.pod.command(dataclasses.replace(on_target, laser_on=False))  # aligned, laser off
+        t0 = link.clock_s
+        assert link.wait(lambda: link.clock_s > t0 + 3.0, 3.0)
+        assert d.laser.latest() is None
+        d.pod.command(dataclasses.replace(on_target, pitch_rad=-10 * DEG))  # laser on, pointing at the sky
+        assert _until(lambda: d.pod.feedback()[1].settled, 3.0)
+        d.laser.latest()
+        t0 = link.clock_s
+        assert link.wait(lambda: link.clock_s > t0 + 3.0, 3.0)
+        assert d.laser.latest() is None
+        d.pod.command(on_target)  # on the target, laser on
+        got: list[tuple[float, float]] = []
+
+        def collect() -> bool:
+            r = d.laser.latest()
+            if r is not None:
+                got.append(r)
+            return len(got) >= 2
+
+        assert _until(collect, 5.0)
+        slant = math.hypot(distance_m, h)
+        assert all(abs(r - slant) < 1.0 for _, r in got)
+        assert got[0][0] < got[1][0]
+        assert d.laser.source == source  # type: ignore[attr-defined]
+
+
+def test_datalink_range_is_quantized_and_returned_once() -> None:
+    world = _world()
+    with _connected(world) as (_, __, d):
+        got: list[tuple[float, float]] = []
+
+        def collect() -> bool:
+            r = d.datalink.range_to_usv()
+            if r is not None:
+                got.append(r)
+                assert d.datalink.range_to_usv() is None
+            return len(got) >= 3
+
+        assert _until(collect, 5.0)
+        true_range = float(np.linalg.norm(world.usv_position_m - world.uav_position_m))
+        for _, r in got:
+            assert r == pytest.approx(round(r / 10.0) * 10.0, abs=1e-3)
+            assert abs(r - true_range) <= 10.0
+        assert got[0][0] < got[1][0] < got[2][0]
+        assert d.datalink.usv_link_ok()  # type: ignore[attr-defined]
+        assert d.datalink.lidar_acquired() is False
+
+
+def test_pose_is_converted_from_ned_to_enu() -> None:
+    heading = 50 * DEG
+    rng = np.random.default_rng(1)
+    sc = load_scenario("yas", rng)
+    sc = dataclasses.replace(sc, mission=dataclasses.replace(sc.mission, uav_position_m=(30.0, -12.0, 7.5)))
+    world = World(sc, WorldParams(uav_heading_rad=heading, **STILL), rng)
+    with _connected(world) as (link, _, d):
+        t, pos, att = d.pose.pose()
+        np.testing.assert_allclose(pos, (30.0, -12.0, 7.5), atol=1e-4)
+        assert att == pytest.approx((0.0, 0.0, heading), abs=1e-6)
+        assert t > 0
+        odo = link.last_message("ODOMETRY")
+        assert (odo.x, odo.y, odo.z) == pytest.approx((-12.0, 30.0, -7.5), abs=1e-4)  # north, east, down
+        lpn = link.last_message("LOCAL_POSITION_NED")
+        assert (lpn.x, lpn.y, lpn.z) == pytest.approx((-12.0, 30.0, -7.5), abs=1e-4)
+        assert link.last_message("ATTITUDE").yaw == pytest.approx(math.pi / 2 - heading, abs=1e-6)
+        # the pod feedback is body-relative whatever the heading
+        d.pod.command(PodCommand(4 * DEG, -15 * DEG, 30 * DEG, 20 * DEG))
+        assert _until(lambda: d.pod.feedback()[1].settled and abs(d.pod.feedback()[1].yaw_rad + 15 * DEG) < 0.1 * DEG,
+                      5.0)
+        assert d.pod.feedback()[1].pitch_rad == pytest.approx(4 * DEG, abs=0.01 * DEG)
+
+
+def test_navigation_command_reaches_the_usv_with_the_enu_heading() -> None:
+    world = _world()
+    with _connected(world) as (_, vehicle, d):
+        heading = 30 * DEG
+        cmd = UsvCommand(0.0, np.array([100.0, 50.0, 0.0]), heading, 0.02, math.hypot(100, 50))
+        d.datalink.send_navigation(cmd)
+        t0 = time.monotonic()
+        assert _until(lambda: len(vehicle.navigation) >= 3, 2.0)  # one call, then repeated at >= 2 Hz
+        assert time.monotonic() - t0 < 1.5
+        nav = vehicle.navigation[-1]
+        assert nav.coordinate_frame == mavlink.MAV_FRAME_LOCAL_OFFSET_NED
+        assert nav.type_mask == USV_NAV_TYPE_MASK == 2556
+        assert (nav.x_ned, nav.y_ned) == pytest.approx((50.0, 100.0))
+        assert nav.yaw_ned == pytest.approx(60 * DEG, abs=1e-6)
+        assert nav.command.heading_rad == pytest.approx(heading, abs=1e-6)
+        np.testing.assert_allclose(nav.command.vector_m, (100.0, 50.0, 0.0), atol=1e-4)
+        # keep commanding: the simulated USV turns to the commanded ENU heading
+        def turned() -> bool:
+            d.datalink.send_navigation(cmd)
+            return abs(float(wrap_angle_rad(world.usv_heading_rad - heading))) < 2 * DEG
+
+        assert _until(turned, 5.0), math.degrees(world.usv_heading_rad)
+
+
+def test_heartbeat_timeout_is_link_loss() -> None:
+    with _connected(_world(), LinkParams(heartbeat_timeout_s=1.2)) as (_, vehicle, d):
+        assert d.pose.link_ok()
+        vehicle.link_down = True
+        t0 = time.monotonic()
+        assert _until(lambda: not d.pose.link_ok(), 3.0)
+        assert time.monotonic() - t0 >= 0.15  # not at once: on a heartbeat timeout
+        assert not d.datalink.usv_link_ok()  # type: ignore[attr-defined]
+        assert d.observe().link_ok is False
+        vehicle.link_down = False
+        assert _until(d.pose.link_ok, 2.5)
+
+
+# --------------------------------------------------------------------------- contract suite
+def _load_contract() -> Any:
+    path = Path(__file__).resolve().parents[1] / "unit" / "test_driver_contract.py"
+    spec = importlib.util.spec_from_file_location("_driver_contract_for_mavlink", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+_contract = _load_contract()
+
+
+def _mavlink_harness() -> Any:
+    world = _world(42, WorldParams(false_alarm_prob=0.05))
+    cm = _connected(world)
+    link, _, d = cm.__enter__()
+    dt = 0.1
+
+    def step() -> None:
+        t0 = link.clock_s
+        assert link.wait(lambda: link.clock_s >= t0 + dt - 1e-6, 1.0), "vehicle stopped ticking"
+
+    return _contract.Harness(d, step, lambda: cm.__exit__(None, None, None), settle_ticks=200)
+
+
+@pytest.fixture(params=[_mavlink_harness], ids=["mavlink"])
+def harness(request: pytest.FixtureRequest) -> Iterator[Any]:
+    h = request.param()
+    try:
+        yield h
+    finally:
+        h.close()
+
+
+test_drivers_have_the_protocol_methods = _contract.test_drivers_have_the_protocol_methods
+test_every_call_is_time_stamped_and_times_never_decrease = (
+    _contract.test_every_call_is_time_stamped_and_times_never_decrease)
+test_ranges_are_returned_once_per_arrival = _contract.test_ranges_are_returned_once_per_arrival
+test_observe_is_stamped_with_the_frame_time = _contract.test_observe_is_stamped_with_the_frame_time
+test_pod_follows_its_command_and_settles = _contract.test_pod_follows_its_command_and_settles
+test_apply_sends_both_commands = _contract.test_apply_sends_both_commands
