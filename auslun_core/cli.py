@@ -221,6 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_parsers(sub, bsub)
     add_mission_parsers(sub, bsub)
     add_serve_parsers(sub, bsub)
+    from .bench_vision import add_parser as add_vision_parser
+
+    add_vision_parser(bsub)
     return ap
 
 
