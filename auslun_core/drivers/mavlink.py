@@ -38,7 +38,10 @@ Pod (Gimbal Protocol v2)
     re-sent each second until reached; feedback CAMERA_FOV_STATUS.hfov (degrees).
   * Laser switch: not in common MAVLink; sent as NAMED_VALUE_INT ``laser_on`` (0/1) on change
     and at 1 Hz.
-  * chi flags (derived in the driver): an axis is "at" its command when
+  * chi flags: when the pod reports its own at-command flags (NAMED_VALUE_INT ``pod_chi``, bit 0
+    pitch, bit 1 yaw, bit 2 zoom, as the paper's pod controller gives chi_p, chi_y, chi_phi)
+    those are used, as long as they are fresher than the last command sent.  Otherwise they are
+    derived in the driver: an axis is "at" its command when
     ``|feedback - command| <= angle_tol_rad`` (default 3 deg: the feedback carries the bearing
     noise, 0.71 deg sigma) and its angular velocity from GIMBAL_DEVICE_ATTITUDE_STATUS is below
     ``rate_tol_rad_s`` (skipped when NaN); zoom when ``|hfov / command - 1| <= zoom_tol_fraction``.
@@ -112,6 +115,9 @@ USV_NAV_TYPE_MASK = (
 USV_RANGE_NAME = "usv_range"
 USV_LIDAR_NAME = "usv_lidar"
 LASER_ON_NAME = "laser_on"
+#: the pod's own at-command flags (bit 0 pitch, bit 1 yaw, bit 2 zoom), NAMED_VALUE_INT from the gimbal
+POD_CHI_NAME = "pod_chi"
+CHI_LATENCY_S = 0.03  # a reported chi counts for a command sent at least this long before it arrived
 
 _NOT_UAV_TYPES = frozenset(int(v) for v in (
     mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA, mavlink.MAV_TYPE_SURFACE_BOAT,
@@ -465,6 +471,9 @@ class MavlinkPod:
         self._clock = _Clock(link)
         self._lock = threading.Lock()
         self._cmd: PodCommand | None = None
+        self._chi: int | None = None  # the pod's own chi flags, when it reports them
+        self._chi_t = -math.inf
+        self._last_cmd_change = -math.inf
         self._angles_dirty = self._zoom_dirty = self._laser_dirty = False
         self._last_angles_sent = self._last_zoom_sent = self._last_laser_sent = -math.inf
         self._manager: Component | None = None
@@ -503,8 +512,10 @@ class MavlinkPod:
             if old is None or (old.pitch_rad, old.yaw_rad, old.max_rate_rad_s) != (cmd.pitch_rad, cmd.yaw_rad,
                                                                                    cmd.max_rate_rad_s):
                 self._angles_dirty = True
+                self._last_cmd_change = time.monotonic()
             if old is None or old.hfov_rad != cmd.hfov_rad:
                 self._zoom_dirty = True
+                self._last_cmd_change = time.monotonic()
             if old is None or old.laser_on != cmd.laser_on:
                 self._laser_dirty = True
         self._service(time.monotonic())
@@ -516,6 +527,10 @@ class MavlinkPod:
         if hfov is None:
             hfov = p.hfov_before_feedback_rad
         at_p = at_y = at_z = True
+        chi, chi_t = self._chi, self._chi_t
+        # flags sent before the vehicle can have seen the last command change say nothing of it
+        if cmd is not None and chi is not None and chi_t > self._last_cmd_change + CHI_LATENCY_S:
+            return self._clock.stamp(), PodFeedback(pitch, yaw, hfov, bool(chi & 1), bool(chi & 2), bool(chi & 4))
         if cmd is not None:
             at_p = abs(pitch - cmd.pitch_rad) <= p.angle_tol_rad and not abs(rp) > p.rate_tol_rad_s
             at_y = (abs(float(wrap_angle_rad(yaw - cmd.yaw_rad))) <= p.angle_tol_rad
@@ -536,6 +551,8 @@ class MavlinkPod:
             self._device_id = int(msg.gimbal_device_id)
             self._info = True
             self._last_setup = -math.inf  # go on with the setup at once
+        elif mtype == "NAMED_VALUE_INT" and _name(msg) == POD_CHI_NAME:
+            self._chi, self._chi_t = int(msg.value), time.monotonic()
         elif mtype == "GIMBAL_MANAGER_STATUS":
             self._configured = self._configured or (msg.primary_control_sysid == GCS_SYSID
                                                     and msg.primary_control_compid == GCS_COMPID)

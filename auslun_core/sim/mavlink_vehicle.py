@@ -42,6 +42,7 @@ import numpy as np
 from ..drivers.mavlink import (
     DIALECT,
     LASER_ON_NAME,
+    POD_CHI_NAME,
     USV_LIDAR_NAME,
     USV_RANGE_NAME,
     enu_to_ned_attitude,
@@ -250,6 +251,8 @@ class SimulatedVehicle:
         vfov = 2 * math.atan(math.tan(fb.hfov_rad / 2) / w.scenario.mission.pod.aspect_ratio)
         self._send("camera", "camera_fov_status_send", t_ms, 0, 0, 0, 0, 0, 0, gq, math.degrees(fb.hfov_rad),
                    math.degrees(vfov), 0)
+        chi = int(fb.at_pitch) | int(fb.at_yaw) << 1 | int(fb.at_zoom) << 2  # the pod's own at-command flags
+        self._send("gimbal", "named_value_int_send", t_ms, POD_CHI_NAME.encode(), chi)
         # laser return
         la = w.laser_arrival
         if la is not None and la.seq != self._laser_seq:

@@ -339,3 +339,18 @@ test_ranges_are_returned_once_per_arrival = _contract.test_ranges_are_returned_o
 test_observe_is_stamped_with_the_frame_time = _contract.test_observe_is_stamped_with_the_frame_time
 test_pod_follows_its_command_and_settles = _contract.test_pod_follows_its_command_and_settles
 test_apply_sends_both_commands = _contract.test_apply_sends_both_commands
+
+
+def test_the_pods_own_chi_flags_are_used_when_reported() -> None:
+    # with the 0.71 deg feedback noise the driver's own tolerance test cannot tell 0.5 deg from
+    # "there": the vehicle's reported flags (NAMED_VALUE_INT pod_chi) must decide
+    world = _world(params=WorldParams())
+    with _connected(world) as (link, vehicle, d):
+        d.pod.command(PodCommand(5 * DEG, 0.0, 10 * DEG, 20 * DEG))
+        assert _until(lambda: d.pod.feedback()[1].settled, 5.0)
+        d.pod.command(PodCommand(5 * DEG, 2.0 * DEG, 10 * DEG, 0.1 * DEG))  # 20 s of vehicle time to get there
+        time.sleep(0.2)
+        assert not d.pod.feedback()[1].at_yaw  # the world's pod is still moving
+        assert _until(lambda: d.pod.feedback()[1].at_yaw, 20.0)
+        assert world.pod_feedback.at_yaw
+        assert link.last_message("NAMED_VALUE_INT") is not None
