@@ -29,8 +29,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .sim.mission import run_mission
 
     scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
-    res = run_mission(scenario, args.seed, trigger_recovery_at_s=args.trigger_recovery_at,
-                      recovery_test_duration_s=args.recovery_duration, keep_history=bool(args.plot))
+    if args.link == "mavlink":
+        from .sim.mavlink_mission import run_mavlink_mission
+
+        if args.plot or args.trigger_recovery_at is not None:
+            print("error: --plot and --trigger-recovery-at are not available with --link mavlink yet", file=sys.stderr)
+            return 2
+        res = run_mavlink_mission(scenario, args.seed, speed=args.speed)
+    else:
+        res = run_mission(scenario, args.seed, trigger_recovery_at_s=args.trigger_recovery_at,
+                          recovery_test_duration_s=args.recovery_duration, keep_history=bool(args.plot))
     doc = res.to_dict(with_events=False)
     if args.log:
         with open(args.log, "w") as fh:
@@ -194,6 +202,9 @@ def add_parsers(sub: Any, bench_sub: Any) -> None:
     s.add_argument("--recovery-duration", type=float, default=8.0, help="length of the forced loss (s, default 8)")
     s.add_argument("--log", metavar="FILE.jsonl", help="write every event as JSON lines")
     s.add_argument("--plot", metavar="FILE.png", help="pod histories with mode bands, and the plan view")
+    s.add_argument("--link", choices=["sim", "mavlink"], default="sim",
+                   help="sim: in-process world (default); mavlink: the simulated vehicle over MAVLink/UDP on loopback")
+    s.add_argument("--speed", type=float, default=10.0, help="with --link mavlink: simulated s per wall s (default 10)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_simulate)
 

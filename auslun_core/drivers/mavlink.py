@@ -117,7 +117,7 @@ USV_LIDAR_NAME = "usv_lidar"
 LASER_ON_NAME = "laser_on"
 #: the pod's own at-command flags (bit 0 pitch, bit 1 yaw, bit 2 zoom), NAMED_VALUE_INT from the gimbal
 POD_CHI_NAME = "pod_chi"
-CHI_LATENCY_S = 0.03  # a reported chi counts for a command sent at least this long before it arrived
+CHI_LATENCY_S = 0.005  # a reported chi counts for a command sent at least this long (wall) before it arrived
 
 _NOT_UAV_TYPES = frozenset(int(v) for v in (
     mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA, mavlink.MAV_TYPE_SURFACE_BOAT,

@@ -354,3 +354,16 @@ def test_the_pods_own_chi_flags_are_used_when_reported() -> None:
         assert _until(lambda: d.pod.feedback()[1].at_yaw, 20.0)
         assert world.pod_feedback.at_yaw
         assert link.last_message("NAMED_VALUE_INT") is not None
+
+
+def test_a_full_mission_over_mavlink_reaches_handoff() -> None:
+    from auslun_core.sim.mavlink_mission import run_mavlink_mission
+
+    sc = load_scenario("corridor", np.random.default_rng([3, 1]))
+    res = run_mavlink_mission(sc, 3, speed=SPEED, wall_timeout_s=120.0)
+    modes = [m["mode"] for m in res.modes]
+    assert res.outcome == "handoff", modes
+    for mode in ("SEARCH", "TRACK_TARGET", "CONFIRM", "ACQUIRE_USV", "GUIDE", "HANDOFF", "DONE"):
+        assert mode in modes
+    assert res.target_error_m is not None and res.target_error_m < 10.0
+    assert res.estimator["target"]["bearing_range"] >= 10  # laser-gated updates over the link
