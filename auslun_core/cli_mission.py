@@ -225,6 +225,16 @@ def add_parsers(sub: Any, bench_sub: Any) -> None:
     c.add_argument("--no-progress", action="store_true")
     c.set_defaults(func=cmd_campaign)
 
+    v = sub.add_parser("sim-vehicle", help="the simulated world behind a real MAVLink endpoint",
+                       description="Run the simulated vehicle (autopilot, gimbal, camera, rangefinder, USV) on UDP "
+                                   "for a GCS to connect to.")
+    v.add_argument("--scenario", default="yas")
+    v.add_argument("--seed", type=int, default=1)
+    v.add_argument("--udp", default="127.0.0.1:14550", help="HOST:PORT the vehicle sends to (default 127.0.0.1:14550)")
+    v.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
+    v.add_argument("--duration", type=float, help="stop after this many wall seconds (default: until Ctrl-C)")
+    v.set_defaults(func=cmd_sim_vehicle)
+
     b = bench_sub.add_parser("mission", help="speed of whole simulated missions (x real time)",
                              description="Run missions in fresh processes and report mission time / wall time.")
     b.add_argument("scenarios", nargs="*", default=["yas"])
@@ -233,3 +243,34 @@ def add_parsers(sub: Any, bench_sub: Any) -> None:
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=cmd_bench_mission)
 
+
+
+def cmd_sim_vehicle(args: argparse.Namespace) -> int:
+    """The simulated world behind a real MAVLink endpoint, until Ctrl-C or --duration."""
+    import numpy as np
+
+    from .sim.mavlink_vehicle import SimulatedVehicle
+    from .sim.world import World, WorldParams
+
+    host, _, port = args.udp.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        print(f"error: --udp: expected HOST:PORT, got {args.udp!r}", file=sys.stderr)
+        return 2
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        print(f"error: --speed: must be > 0, got {args.speed}", file=sys.stderr)
+        return 2
+    scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
+    world = World(scenario, WorldParams(), np.random.default_rng(args.seed))
+    vehicle = SimulatedVehicle(world, f"udpout:{host}:{port}", speed=args.speed)
+    print(f"simulated MAVLink vehicle ({scenario.name}, seed {args.seed}, x{args.speed:g}) sending to "
+          f"udp {host}:{port}; connect the GCS with udpin:{host}:{port}", flush=True)
+    vehicle.start()
+    t0 = time.monotonic()
+    try:
+        while args.duration is None or time.monotonic() - t0 < args.duration:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        vehicle.close()
+    return 0

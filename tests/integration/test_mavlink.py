@@ -367,3 +367,24 @@ def test_a_full_mission_over_mavlink_reaches_handoff() -> None:
         assert mode in modes
     assert res.target_error_m is not None and res.target_error_m < 10.0
     assert res.estimator["target"]["bearing_range"] >= 10  # laser-gated updates over the link
+
+
+def test_sim_vehicle_command_serves_a_gcs_link() -> None:
+    import subprocess
+    import sys
+
+    link = MavlinkLink("udpin:127.0.0.1:0")
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", "--scenario", "corridor",
+                                 "--udp", f"127.0.0.1:{link.local_port}", "--duration", "8"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            assert link.wait(lambda: link.uav is not None and link.usv is not None, 15.0)
+        finally:
+            proc.terminate()
+            proc.wait(timeout=10)
+    finally:
+        link.close()
+    bad = subprocess.run([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", "--udp", "nowhere"],
+                         capture_output=True, text=True, check=False)
+    assert bad.returncode == 2 and "--udp" in bad.stderr
