@@ -16,10 +16,9 @@ from typing import Any
 import numpy as np
 
 from ..drivers.mavlink import MavlinkLink, mavlink_driver_set
-from ..planning import RingPlanner
-from ..supervisor import TERMINAL_MODES, Mode, OperatorCommand, Supervisor, SupervisorParams
+from ..supervisor import TERMINAL_MODES, Mode, OperatorCommand
 from .mavlink_vehicle import SimulatedVehicle
-from .mission import MissionResult, _counters
+from .mission import MissionResult, _counters, supervisor_for
 from .scenario import Scenario
 from .world import World, WorldParams
 
@@ -31,15 +30,7 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
     world = World(scenario, WorldParams(), np.random.default_rng(seed))
     link = MavlinkLink("udpin:127.0.0.1:0")
     vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=speed)
-    m = scenario.mission
-    sup = Supervisor(RingPlanner("auto").plan(m), SupervisorParams(
-        dock_xy_m=(float(scenario.dock_xy_m[0]), float(scenario.dock_xy_m[1])),
-        dock_radius_m=float(scenario.dock_radius_m),
-        hfov_min_rad=m.pod.zoom.hfov_min_rad, hfov_max_rad=m.pod.zoom.hfov_max_rad,
-        aspect_ratio=m.pod.aspect_ratio, pod_rate_rad_s=m.pod.max_rate_rad_s,
-        yaw_center_rad=m.search.yaw_center_rad, yaw_span_rad=min(m.search.yaw_span_rad, 2 * math.pi),
-        in_view_time_s=m.search.in_view_time_s,
-    ))
+    sup = supervisor_for(scenario)
     events: list[dict[str, Any]] = []
     modes: list[dict[str, Any]] = [{"t": 0.0, "mode": sup.mode.value, "reason": "initial"}]
     handoff_t: float | None = None

@@ -52,6 +52,19 @@ def _counters(c: dict[str, int]) -> dict[str, Any]:
             "range_only": c.get("range_only", 0), "rejected": rejected}
 
 
+def supervisor_for(scenario: Scenario) -> Supervisor:
+    """The supervisor of a scenario's mission: its plan, the dock region, the pod limits."""
+    m = scenario.mission
+    return Supervisor(RingPlanner("auto").plan(m), SupervisorParams(
+        dock_xy_m=(float(scenario.dock_xy_m[0]), float(scenario.dock_xy_m[1])),
+        dock_radius_m=float(scenario.dock_radius_m),
+        hfov_min_rad=m.pod.zoom.hfov_min_rad, hfov_max_rad=m.pod.zoom.hfov_max_rad,
+        aspect_ratio=m.pod.aspect_ratio, pod_rate_rad_s=m.pod.max_rate_rad_s,
+        yaw_center_rad=m.search.yaw_center_rad, yaw_span_rad=min(m.search.yaw_span_rad, 2 * math.pi),
+        in_view_time_s=m.search.in_view_time_s,
+    ))
+
+
 class SimulatedMission:
     """One mission in the simulated world, advanced one frame per :meth:`tick`: the shell the
     batch runner and the server's real-time runtime share.
@@ -70,16 +83,8 @@ class SimulatedMission:
         self.seed = seed
         self.world = World(scenario, world_params or WorldParams(), np.random.default_rng(seed))
         self.drivers = sim_driver_set(self.world)
-        m = scenario.mission
-        self.plan = RingPlanner("auto").plan(m)
-        self.supervisor = Supervisor(self.plan, SupervisorParams(
-            dock_xy_m=(float(scenario.dock_xy_m[0]), float(scenario.dock_xy_m[1])),
-            dock_radius_m=float(scenario.dock_radius_m),
-            hfov_min_rad=m.pod.zoom.hfov_min_rad, hfov_max_rad=m.pod.zoom.hfov_max_rad,
-            aspect_ratio=m.pod.aspect_ratio, pod_rate_rad_s=m.pod.max_rate_rad_s,
-            yaw_center_rad=m.search.yaw_center_rad, yaw_span_rad=min(m.search.yaw_span_rad, 2 * math.pi),
-            in_view_time_s=m.search.in_view_time_s,
-        ))
+        self.supervisor = supervisor_for(scenario)
+        self.plan = self.supervisor.plan
         self.dt_s = 1.0 / frame_rate_hz
         self.events: list[dict[str, Any]] = []
         self.modes: list[dict[str, Any]] = [{"t": 0.0, "mode": self.supervisor.mode.value, "reason": "initial"}]
