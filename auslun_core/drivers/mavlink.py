@@ -73,6 +73,17 @@ USV datalink (its own MAVLink system, e.g. relayed by the datalink radio)
     (4), vx vy vz (8 16 32), ax ay az (64 128 256) and yaw rate (2048); use x, y and yaw.  Sent
     on each ``send_navigation`` and repeated at ``nav_rate_hz`` (2 Hz) for ``nav_hold_s`` after it.
   * ``usv_link_ok``: a USV heartbeat within the timeout.
+
+Onboard detections (when the camera runs its own detector)
+  DEBUG_FLOAT_ARRAY named ``auslun_det`` (:data:`DETECTIONS_NAME`) from the camera component,
+  one per camera frame, also for frames without detections (so the GCS knows the frame time):
+  ``time_usec`` = frame time on the autopilot clock, ``array_id`` = frame counter (mod 65536),
+  ``data[0]`` = count n <= :data:`MAX_DETECTIONS_PER_MESSAGE` (9), then n records of six floats
+  (identity code 0 target / 1 USV / 2 other vessel, confidence 0-1, box centre u right and v
+  down in [-1, 1], box width as a fraction of the image width, reserved 0).  Chosen because
+  common MAVLink has no multi-object detection message (CAMERA_TRACKING_IMAGE_STATUS carries
+  one box, no identity, no confidence, no frame time).  :class:`MavlinkDetector` reads it;
+  :func:`encode_detections` / :func:`decode_detections` are the two halves of the format.
 """
 
 from __future__ import annotations
@@ -87,7 +98,7 @@ from typing import Any
 import numpy as np
 
 from ..frames import wrap_angle_rad
-from ..observation import Detection, PodCommand, PodFeedback, UsvCommand
+from ..observation import Detection, Identity, PodCommand, PodFeedback, UsvCommand
 from .base import DetectorDriver, DriverSet, FloatArray
 from .mavlink_frames import (
     enu_to_ned_attitude,
@@ -481,6 +492,82 @@ class MavlinkPose:
                 self._att = ned_to_enu_attitude(msg.roll, msg.pitch, msg.yaw)
 
 
+# --------------------------------------------------------------------------- detections
+DETECTIONS_NAME = "auslun_det"
+MAX_DETECTIONS_PER_MESSAGE = 9
+_DETECTION_FIELDS = 6
+_IDENTITY_CODES = {Identity.TARGET: 0, Identity.USV: 1, Identity.OTHER: 2}
+_CODE_IDENTITIES = {v: k for k, v in _IDENTITY_CODES.items()}
+
+
+def encode_detections(dets: tuple[Detection, ...] | list[Detection]) -> list[float]:
+    """The 58 floats of a DEBUG_FLOAT_ARRAY ``auslun_det`` (the most confident nine if more)."""
+    keep = sorted(dets, key=lambda d: -d.confidence)[:MAX_DETECTIONS_PER_MESSAGE]
+    data = [float(len(keep))]
+    for d in keep:
+        data += [float(_IDENTITY_CODES[d.identity]), d.confidence, d.u, d.v, d.width, 0.0]
+    return data + [0.0] * (58 - len(data))
+
+
+def decode_detections(data: Any) -> tuple[Detection, ...]:
+    """Detections from a DEBUG_FLOAT_ARRAY ``auslun_det`` payload.
+
+    Raises:
+        ValueError: a count or record that is out of range (the whole message is dropped).
+    """
+    vals = [float(x) for x in data]
+    if not vals or not math.isfinite(vals[0]) or vals[0] != int(vals[0]) \
+            or not 0 <= vals[0] <= MAX_DETECTIONS_PER_MESSAGE:
+        raise ValueError(f"data[0]: detection count must be an integer 0-{MAX_DETECTIONS_PER_MESSAGE}, "
+                         f"got {vals[0] if vals else None!r}")
+    out = []
+    for i in range(int(vals[0])):
+        code, conf, u, v, width, _ = vals[1 + i * _DETECTION_FIELDS:1 + (i + 1) * _DETECTION_FIELDS]
+        if code not in _CODE_IDENTITIES:
+            raise ValueError(f"data[{1 + i * _DETECTION_FIELDS}]: identity code must be 0, 1 or 2, got {code!r}")
+        if not (0.0 <= conf <= 1.0 and math.isfinite(u) and math.isfinite(v) and 0.0 < width <= 4.0):
+            raise ValueError(f"detection {i}: confidence, centre or width out of range")
+        out.append(Detection(_CODE_IDENTITIES[int(code)], conf, u, v, width))
+    return tuple(out)
+
+
+class MavlinkDetector:
+    """The camera's onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, see the module docstring).
+
+    :meth:`detections` returns the latest frame; before the first message, an empty frame at
+    the link clock.  Malformed messages are dropped and counted in :attr:`rejected`.
+    """
+
+    def __init__(self, link: MavlinkLink) -> None:
+        self._link = link
+        self._clock = _Clock(link)
+        self._lock = threading.Lock()
+        self._frame: tuple[float, tuple[Detection, ...]] | None = None
+        self.frames = 0
+        self.rejected = 0
+        link.add_handler(self._on_msg)
+
+    def detections(self) -> tuple[float, tuple[Detection, ...]]:
+        with self._lock:
+            frame = self._frame
+        if frame is None:
+            return self._clock.stamp(), ()
+        return self._clock.stamp(frame[0]), frame[1]
+
+    def _on_msg(self, msg: Any) -> None:
+        if msg.get_type() != "DEBUG_FLOAT_ARRAY" or _name(msg) != DETECTIONS_NAME or not self._link.from_uav(msg):
+            return
+        try:
+            dets = decode_detections(msg.data)
+        except ValueError as exc:
+            self.rejected += 1
+            log.debug("detections dropped: %s", exc)
+            return
+        with self._lock:
+            self._frame = (msg.time_usec / 1e6, dets)
+            self.frames += 1
+
+
 # --------------------------------------------------------------------------- the set
 class NoDetector:
     """A detector that never sees anything (when no vision detector is attached)."""
@@ -494,15 +581,18 @@ class NoDetector:
 
 def mavlink_driver_set(link: MavlinkLink, detector: DetectorDriver | None = None,
                        pod_params: PodParams | None = None) -> DriverSet:
-    """The five drivers over one link; detections come from a separate (vision) detector."""
+    """The five drivers over one link; detections from ``detector`` (e.g. a vision detector on
+    the video stream) or, when None, the camera's onboard detections (:class:`MavlinkDetector`)."""
     pose = MavlinkPose(link)
     return DriverSet(pod=MavlinkPod(link, pose, pod_params), laser=MavlinkLaser(link), datalink=MavlinkDatalink(link),
-                     detector=detector if detector is not None else NoDetector(link), pose=pose)
+                     detector=detector if detector is not None else MavlinkDetector(link), pose=pose)
 
 
 __all__ = [
     "CHI_LATENCY_S",
+    "DETECTIONS_NAME",
     "DIALECT",
+    "MAX_DETECTIONS_PER_MESSAGE",
     "GCS_COMPID",
     "GCS_SYSID",
     "LASER_ON_NAME",
@@ -513,12 +603,15 @@ __all__ = [
     "Component",
     "LinkParams",
     "MavlinkDatalink",
+    "MavlinkDetector",
     "MavlinkLaser",
     "MavlinkLink",
     "MavlinkPod",
     "MavlinkPose",
     "NoDetector",
     "PodParams",
+    "decode_detections",
+    "encode_detections",
     "enu_to_ned_attitude",
     "enu_to_ned_heading",
     "enu_to_ned_position",

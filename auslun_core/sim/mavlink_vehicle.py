@@ -18,9 +18,12 @@ USV                2      1       MAV_TYPE_SURFACE_BOAT; NAMED_VALUE_FLOAT usv_r
 =================  =====  ======  ===============================================================
 
 Time on the wire is the world's simulated time (``time_boot_ms = 1000 t``).  The USV's
-heartbeat stops while the world has a datalink gap.  Detections are not sent over MAVLink (the
-vision detector is separate): :meth:`SimulatedVehicle.detector` gives the world's detections to
-a harness directly.  :attr:`SimulatedVehicle.link_down` silences every component (link loss).
+heartbeat stops while the world has a datalink gap.  The camera sends the world's detections of
+each frame as onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, see
+:mod:`auslun_core.drivers.mavlink`) unless ``onboard_detections=False`` (when the GCS runs its
+own vision detector on the video); :meth:`SimulatedVehicle.detector` gives them to a harness
+directly, and ``on_frame`` is called in the vehicle thread after every tick (e.g. to render
+and stream the frame).  :attr:`SimulatedVehicle.link_down` silences every component (link loss).
 MAV_CMD_SET_MESSAGE_INTERVAL is acknowledged but every stream runs at the tick rate; the gimbal
 manager accepts pitch/yaw from whoever holds primary control (anyone before a CONFIGURE), both as
 GIMBAL_MANAGER_SET_PITCHYAW and MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, and reads the rates as the
@@ -34,17 +37,20 @@ import math
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..drivers.mavlink import (
+    DETECTIONS_NAME,
     DIALECT,
     LASER_ON_NAME,
     POD_CHI_NAME,
     USV_LIDAR_NAME,
     USV_RANGE_NAME,
+    encode_detections,
     enu_to_ned_attitude,
     enu_to_ned_position,
     euler_to_quat,
@@ -104,10 +110,14 @@ class SimulatedVehicle:
         speed: simulated seconds per wall second (> 0).
         laser_messages: which laser messages to send per return ("DISTANCE_SENSOR",
             "RANGEFINDER"); DISTANCE_SENSOR is skipped beyond its 655 m range.
+        onboard_detections: send each frame's detections (DEBUG_FLOAT_ARRAY ``auslun_det``).
+        on_frame: called with the world after every tick, in the vehicle thread; must be quick
+            or the vehicle falls behind real time × speed.
     """
 
     def __init__(self, world: World, device: str, *, dt_s: float = 0.1, speed: float = 1.0,
-                 laser_messages: tuple[str, ...] = ("DISTANCE_SENSOR", "RANGEFINDER")) -> None:
+                 laser_messages: tuple[str, ...] = ("DISTANCE_SENSOR", "RANGEFINDER"),
+                 onboard_detections: bool = True, on_frame: Callable[[World], None] | None = None) -> None:
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise ValueError(f"dt_s: must be a finite number > 0, got {dt_s!r}")
         if not (speed > 0 and math.isfinite(speed)):
@@ -116,6 +126,9 @@ class SimulatedVehicle:
         self.dt_s = dt_s
         self.speed = speed
         self.laser_messages = laser_messages
+        self.onboard_detections = onboard_detections
+        self.on_frame = on_frame
+        self.frames_sent = 0
         self._conn: Any = mavutil.mavlink_connection(device, source_system=UAV_SYSID, source_component=AUTOPILOT_COMPID,
                                                      dialect=DIALECT, autoreconnect=False)
         self._enc = {name: self._encoder(sysid, compid) for name, (sysid, compid) in {
@@ -253,6 +266,10 @@ class SimulatedVehicle:
                    math.degrees(vfov), 0)
         chi = int(fb.at_pitch) | int(fb.at_yaw) << 1 | int(fb.at_zoom) << 2  # the pod's own at-command flags
         self._send("gimbal", "named_value_int_send", t_ms, POD_CHI_NAME.encode(), chi)
+        if self.onboard_detections:
+            self._send("camera", "debug_float_array_send", int(round(w.t_s * 1e6)), DETECTIONS_NAME.encode(),
+                       self.frames_sent & 0xFFFF, encode_detections(w.detections))
+            self.frames_sent += 1
         # laser return
         la = w.laser_arrival
         if la is not None and la.seq != self._laser_seq:
@@ -270,6 +287,11 @@ class SimulatedVehicle:
             self._datalink_seq = da.seq
             self._send("usv", "named_value_float_send", t_ms, USV_RANGE_NAME.encode(), da.range_m)
             self._send("usv", "named_value_int_send", t_ms, USV_LIDAR_NAME.encode(), int(w.usv_lidar_acquired))
+        if self.on_frame is not None:
+            try:
+                self.on_frame(w)
+            except Exception:
+                log.exception("on_frame failed")
 
     # ------------------------------------------------------------------ receive
     def _ack(self, who: str, msg: Any, result: int) -> None:
