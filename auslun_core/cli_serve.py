@@ -16,13 +16,17 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     try:
         settings = Settings.from_env(host=args.host, port=args.port, data_dir=Path(args.data_dir) if args.data_dir
-                                     else None, link=args.link, speed=args.speed, viser_port=args.viser_port)
+                                     else None, link=args.link, speed=args.speed, viser_port=args.viser_port,
+                                     mavlink=args.mavlink, video=args.video)
     except SettingsError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     app = create_app(settings)
     url = f"http://{settings.host}:{settings.port}/"
-    print(f"AUSLUN GCS on {url}  (API docs {url}docs, 3D scene {url}viser/, link {settings.link}, "
+    link = settings.link if settings.link == "sim" else f"mavlink {settings.mavlink}"
+    if settings.link == "mavlink" and settings.video:
+        link += f", video {settings.video}"
+    print(f"AUSLUN GCS on {url}  (API docs {url}docs, 3D scene {url}viser/, link {link}, "
           f"speed x{settings.speed:g})", flush=True)
     if app.state.token_created:
         print(f"operator token (shown once, kept in {settings.data_dir / 'token'}): {app.state.token}", flush=True)
@@ -72,5 +76,11 @@ def add_parsers(sub: Any, bench_sub: Any | None = None) -> None:
     s.add_argument("--viser-port", type=int, help="viser scene port on loopback (default 8080, AUSLUN_VISER_PORT)")
     s.add_argument("--data-dir", help="data directory (default ./var, AUSLUN_DATA_DIR)")
     s.add_argument("--link", choices=["sim", "mavlink"], help="vehicle link (default sim, AUSLUN_LINK)")
-    s.add_argument("--speed", type=float, help="simulated time per wall second (default 1)")
+    s.add_argument("--mavlink", metavar="CONNECTION",
+                   help="with --link mavlink: pymavlink connection string (default udpin:127.0.0.1:14550, "
+                        "AUSLUN_MAVLINK); e.g. udpin:127.0.0.1:14550 to listen for `auslun sim-vehicle`")
+    s.add_argument("--video", metavar="tcp:HOST:PORT",
+                   help="with --link mavlink: run the template detector on this video stream (AUSLUN_VIDEO); "
+                        "without it the camera's onboard detections are used")
+    s.add_argument("--speed", type=float, help="with --link sim: simulated time per wall second (default 1)")
     s.set_defaults(func=cmd_serve)

@@ -20,6 +20,15 @@ from .observation import Observation
 from .supervisor import TERMINAL_MODES, Mode, OperatorCommand, Supervisor
 
 
+def counters(c: dict[str, int]) -> dict[str, Any]:
+    """A tracker's frame counters as the run summary reports them (fused updates by kind, rejections)."""
+    fused = ("accepted", "bearing_only", "range_only")
+    accepted = sum(c.get(k, 0) for k in fused)
+    rejected = {k: v for k, v in c.items() if k not in (*fused, "frames") and v}
+    return {"accepted": accepted, "bearing_range": c.get("accepted", 0), "bearing_only": c.get("bearing_only", 0),
+            "range_only": c.get("range_only", 0), "rejected": rejected}
+
+
 class LinkMission:
     """One mission over ``drivers`` with ``supervisor`` (see the module docstring).
 
@@ -92,6 +101,18 @@ class LinkMission:
         mode = self.supervisor.mode
         return "handoff" if mode is Mode.DONE else "aborted" if mode is Mode.ABORTED else "timeout"
 
+    def summary(self) -> dict[str, Any]:
+        """The run summary the server stores; the keys of
+        :meth:`auslun_core.sim.mission.MissionResult.to_dict` where a real link can fill them
+        (no truth: ``target_error_m`` and ``min_usv_target_distance_m`` are None)."""
+        sup = self.supervisor
+        return {"scenario": None, "seed": None, "outcome": self.outcome, "time_to_handoff_s": self.handoff_t,
+                "target_error_m": None, "min_usv_target_distance_m": None, "modes": self.modes,
+                "recoveries": [{"t_start": r.t_start, "t_end": r.t_end, "kind": r.kind, "success": r.success}
+                               for r in sup.recoveries],
+                "estimator": {"target": counters(sup.target.counters), "usv": counters(sup.usv.counters)},
+                "sim_time_s": self.t_s, "frames": self.frames}
+
     def state(self) -> dict[str, Any]:
         """The live state (degrees at this edge): what the drivers report and the supervisor
         estimates; ``truth`` is None (a real link has none)."""
@@ -114,4 +135,4 @@ class LinkMission:
                 "link": {"ok": None if obs is None else bool(obs.link_ok), "frames": self.frames}}
 
 
-__all__ = ["LinkMission"]
+__all__ = ["LinkMission", "counters"]

@@ -30,6 +30,7 @@ from .scene import MissionScene, follow_runtime, runtime_controls
 from .schemas import Health
 from .settings import Settings
 from .store import Store
+from .vehicle import VehicleLink
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +73,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         store = Store(settings.data_dir)
         if store.interrupted:
             log.warning("%d run(s) were active when the server stopped: marked interrupted", store.interrupted)
-        runtime = Runtime(store, settings)
+        vehicle = VehicleLink(settings.mavlink) if settings.link == "mavlink" else None
+        runtime = Runtime(store, settings, vehicle=vehicle)
         broadcaster = ws.Broadcaster(lambda: runtime.state, settings.state_rate_hz, runtime.take_recent_events)
         scene: MissionScene | None = None
         if settings.scene:
@@ -89,6 +91,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         runtime.on_state = on_state
         app.state.store, app.state.runtime, app.state.broadcaster = store, runtime, broadcaster
         app.state.scene = scene
+        app.state.vehicle = vehicle
         broadcaster.start()
         try:
             yield
@@ -97,6 +100,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             await runtime.shutdown()
             if scene is not None:
                 scene.stop()
+            if vehicle is not None:
+                vehicle.close()
             store.close()
 
     app = FastAPI(title="AUSLUN ground-control station", version=__version__, lifespan=lifespan,
@@ -117,8 +122,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return JSONResponse({"detail": detail}, status_code=422)
 
     @app.get("/api/health", tags=["health"])
-    def health() -> Health:
-        return Health(status="ok", version=__version__)
+    def health(request: Request) -> Health:
+        """Server status, the link, and on a MAVLink link what has been heard from the vehicle."""
+        vehicle = getattr(request.app.state, "vehicle", None)
+        return Health(status="ok", version=__version__, link=settings.link,
+                      vehicle=vehicle.status() if vehicle is not None else None)
 
     app.include_router(plan.router)
     app.include_router(missions.router)

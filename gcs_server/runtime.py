@@ -1,5 +1,12 @@
-"""The mission runner of the server: one active run at a time, ticked in real time (times a
-speed factor) against the selected link, persisted as it goes, and published as live state.
+"""The mission runner of the server: one active run at a time, against the selected link,
+persisted as it goes, and published as live state.
+
+* ``--link sim``: a :class:`~auslun_core.sim.mission.SimulatedMission`, ticked in real time
+  times the speed factor.
+* ``--link mavlink``: a :class:`~auslun_core.link_mission.LinkMission` over the server's
+  :class:`~gcs_server.vehicle.VehicleLink`; the vehicle keeps its own clock, and the supervisor
+  steps on each new camera frame (polled every ``MAVLINK_POLL_S`` while none has come).  The world is the vehicle's:
+  of a run's scenario only ``usv.dock`` (where the USV is searched for) and ``duration_s`` apply.
 
 The core decides; this shell only paces the ticks, queues operator commands, writes events
 as they happen and telemetry once per mission second, and keeps the latest state for the
@@ -10,21 +17,27 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from auslun_core.link_mission import LinkMission
 from auslun_core.mission import Mission
-from auslun_core.sim.mission import SimulatedMission
+from auslun_core.sim.mission import SimulatedMission, supervisor_for
 from auslun_core.sim.scenario import scenario_from_dict
 from auslun_core.supervisor import Mode, OperatorCommand
 
 from .settings import Settings
 from .store import BackgroundWriter, Store
+from .vehicle import VehicleLink
 
 log = logging.getLogger(__name__)
+
+MAVLINK_POLL_S = 0.005  # wall time between polls of the MAVLink drivers while no new frame has come
+AnyMission = SimulatedMission | LinkMission
 
 
 class RunConflict(Exception):
@@ -48,18 +61,22 @@ class Runtime:
         store: persistence.
         settings: link, speed.
         on_state: called with each new state (for the scene); must be quick.
+        vehicle: the MAVLink vehicle link (needed with ``settings.link == "mavlink"``).
     """
 
-    def __init__(self, store: Store, settings: Settings, on_state: Callable[[dict[str, Any]], None] | None = None):
+    def __init__(self, store: Store, settings: Settings, on_state: Callable[[dict[str, Any]], None] | None = None,
+                 vehicle: VehicleLink | None = None):
         self.store = store
         self.settings = settings
         self.on_state = on_state
-        self.sim: SimulatedMission | None = None
+        self.vehicle = vehicle
+        self.sim: AnyMission | None = None
         self.run_id: str | None = None
         self.state: dict[str, Any] = idle_state()
         self._task: asyncio.Task[None] | None = None
         self._recent: list[dict[str, Any]] = []
         self.plan_doc: dict[str, Any] | None = None
+        self.mission_doc: dict[str, Any] | None = None
         self.writer = BackgroundWriter()
 
     @property
@@ -70,22 +87,30 @@ class Runtime:
               scenario: dict[str, Any] | None) -> str:
         if self.active:
             raise RunConflict(f"a run is already active: {self.run_id}")
-        if self.settings.link != "sim":
-            raise RunConflict("the MAVLink link is not available in this build: start the server with --link sim")
         spec = dict(scenario or {})
         spec["mission"] = mission_body
         spec.setdefault("target", "random")
         scen = scenario_from_dict(spec, np.random.default_rng([seed, 1]))
-        Mission.from_dict(mission_body)  # validated again: nothing malformed reaches the core
-        sim = SimulatedMission(scen, seed)
+        mission_doc = Mission.from_dict(mission_body).to_dict()  # validated again: nothing malformed reaches the core
+        sim: AnyMission
+        if self.settings.link == "mavlink":
+            if self.vehicle is None:
+                raise RunConflict("the server has no vehicle link")
+            missing = self.vehicle.missing()
+            if missing:
+                raise RunConflict(f"the vehicle on {self.vehicle.device} is not ready: {'; '.join(missing)}")
+            sim = LinkMission(self.vehicle.drivers, supervisor_for(scen), duration_s=scen.duration_s)
+        else:
+            sim = SimulatedMission(scen, seed)
         rid = self.store.create_run(mission_id, seed, scenario)
         self.sim, self.run_id = sim, rid
         self.plan_doc = sim.plan.to_dict()
+        self.mission_doc = mission_doc
         self._recent = []
         self._task = asyncio.get_running_loop().create_task(self._loop(rid, sim), name=f"run-{rid}")
         return rid
 
-    def _check(self, rid: str) -> SimulatedMission:
+    def _check(self, rid: str) -> AnyMission:
         if self.run_id != rid or self.sim is None:
             if self.store.get_run(rid) is None:
                 raise NoSuchRun(rid)
@@ -104,14 +129,21 @@ class Runtime:
             raise RunConflict(f"the recovery test needs the USV under guidance (mode GUIDE); the run is in {mode}")
         sim.command(OperatorCommand("recovery_test", duration_s))
 
-    async def _loop(self, rid: str, sim: SimulatedMission) -> None:
+    async def _loop(self, rid: str, sim: AnyMission) -> None:
         speed = self.settings.speed
         wall0 = time.monotonic()
-        next_tel = 0.0
+        next_tel = -1.0
         seq = 0
         try:
             while not sim.done:
-                events = sim.tick()
+                if isinstance(sim, LinkMission):
+                    polled = sim.poll()
+                    if polled is None:  # no new frame from the vehicle yet
+                        await asyncio.sleep(MAVLINK_POLL_S)
+                        continue
+                    events = polled
+                else:
+                    events = sim.tick()
                 if events:
                     rows = [{"t_s": e["t"], "kind": e["kind"], "reason": e["reason"],
                              "data": {k: v for k, v in e.items() if k not in ("t", "kind", "reason")}}
@@ -124,13 +156,16 @@ class Runtime:
                 st = self._publish(rid, sim, "running")
                 if sim.t_s >= next_tel - 1e-6:
                     self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(st))
-                    next_tel += 1.0
+                    next_tel = (next_tel + 1.0) if next_tel >= 0 else math.floor(sim.t_s) + 1.0
+                if isinstance(sim, LinkMission):
+                    await asyncio.sleep(0)  # the vehicle paces the frames
+                    continue
                 delay = wall0 + sim.t_s / speed - time.monotonic()
                 await asyncio.sleep(delay if delay > 0 else 0)
             status = "aborted" if sim.outcome == "aborted" else "completed"
-            res = sim.result()
+            summary = sim.summary()
             self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(self._publish(rid, sim, status)))
-            self.writer.submit(self.store.finish_run, rid, status, res.outcome, res.to_dict())
+            self.writer.submit(self.store.finish_run, rid, status, summary["outcome"], summary)
         except asyncio.CancelledError:
             self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "server shutdown"})
             raise
@@ -138,7 +173,7 @@ class Runtime:
             log.exception("run %s failed", rid)
             self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "internal error"})
 
-    def _publish(self, rid: str, sim: SimulatedMission, status: str) -> dict[str, Any]:
+    def _publish(self, rid: str, sim: AnyMission, status: str) -> dict[str, Any]:
         st = sim.state()
         st.update({"type": "state", "status": status, "run_id": rid, "wall_time": time.time(),
                    "events": self._recent[-20:]})

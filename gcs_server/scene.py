@@ -511,8 +511,8 @@ def follow_runtime(scene: MissionScene, runtime: Runtime) -> Callable[[dict[str,
     """The runtime's ``on_state`` callback: draws a run's mission when it starts, then updates."""
     def on_state(state: dict[str, Any]) -> None:
         try:
-            if state.get("run_id") != scene.run_id and runtime.sim is not None:
-                scene.set_mission(runtime.sim.scenario.mission.to_dict(), runtime.plan_doc)
+            if state.get("run_id") != scene.run_id and runtime.mission_doc is not None:
+                scene.set_mission(runtime.mission_doc, runtime.plan_doc)
             scene.update(state)
         except Exception:  # the scene must never break a run
             log.exception("scene update failed")

@@ -71,3 +71,5 @@ class RunPublic(BaseModel):
 class Health(BaseModel):
     status: str
     version: str
+    link: str = "sim"
+    vehicle: dict[str, Any] | None = None

@@ -6,7 +6,9 @@
 | AUSLUN_PORT | 8000 |
 | AUSLUN_VISER_PORT | 8080 (loopback only; proxied under /viser/) |
 | AUSLUN_DATA_DIR | ./var |
-| AUSLUN_LINK | sim |
+| AUSLUN_LINK | sim (or mavlink) |
+| AUSLUN_MAVLINK | udpin:127.0.0.1:14550 (pymavlink connection string; with link mavlink) |
+| AUSLUN_VIDEO | none (e.g. tcp:127.0.0.1:5600: run the template detector on this video stream) |
 | AUSLUN_SPEED | 1.0 (simulated time per wall second) |
 | AUSLUN_STATE_RATE_HZ | 10 |
 """
@@ -31,6 +33,8 @@ class Settings:
     viser_port: int = 8080
     data_dir: Path = Path("./var")
     link: str = "sim"
+    mavlink: str = "udpin:127.0.0.1:14550"
+    video: str | None = None
     speed: float = 1.0
     state_rate_hz: float = 10.0
     scene: bool = True
@@ -38,6 +42,11 @@ class Settings:
     def __post_init__(self) -> None:
         if self.link not in ("sim", "mavlink"):
             raise SettingsError(f"link: must be 'sim' or 'mavlink', got {self.link!r}")
+        if not self.mavlink.strip() or ":" not in self.mavlink:
+            raise SettingsError(f"mavlink: expected a pymavlink connection string like udpin:127.0.0.1:14550, "
+                                f"got {self.mavlink!r}")
+        if self.video is not None and not self.video.startswith("tcp:"):
+            raise SettingsError(f"video: expected tcp:HOST:PORT, got {self.video!r}")
         if not 0 < self.port < 65536:
             raise SettingsError(f"port: must be 1..65535, got {self.port}")
         if not 0 <= self.viser_port < 65536:
@@ -53,6 +62,7 @@ class Settings:
         vals: dict[str, Any] = {}
         conv = {"AUSLUN_HOST": ("host", str), "AUSLUN_PORT": ("port", int), "AUSLUN_VISER_PORT": ("viser_port", int),
                 "AUSLUN_DATA_DIR": ("data_dir", Path), "AUSLUN_LINK": ("link", str),
+                "AUSLUN_MAVLINK": ("mavlink", str), "AUSLUN_VIDEO": ("video", str),
                 "AUSLUN_SPEED": ("speed", float), "AUSLUN_STATE_RATE_HZ": ("state_rate_hz", float)}
         for var, (name, typ) in conv.items():
             if var in env:

@@ -16,9 +16,9 @@ import time
 import numpy as np
 
 from ..drivers.mavlink import MavlinkLink, mavlink_driver_set
-from ..link_mission import LinkMission
+from ..link_mission import LinkMission, counters
 from .mavlink_vehicle import SimulatedVehicle
-from .mission import MissionResult, _counters, supervisor_for
+from .mission import MissionResult, supervisor_for
 from .scenario import Scenario
 from .world import World, WorldParams
 
@@ -60,6 +60,6 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
         min_usv_target_distance_m=float(min_dist), modes=mission.modes,
         recoveries=[{"t_start": r.t_start, "t_end": r.t_end, "kind": r.kind, "success": r.success}
                     for r in sup.recoveries],
-        estimator={"target": _counters(sup.target.counters), "usv": _counters(sup.usv.counters)},
+        estimator={"target": counters(sup.target.counters), "usv": counters(sup.usv.counters)},
         events=mission.events, sim_time_s=world.t_s,
     )

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..drivers.sim import sim_driver_set
+from ..link_mission import counters
 from ..planning import RingPlanner
 from ..supervisor import TERMINAL_MODES, Mode, OperatorCommand, Supervisor, SupervisorParams
 from .scenario import Scenario
@@ -42,14 +43,6 @@ class MissionResult:
         if with_events:
             d["events"] = self.events
         return d
-
-
-def _counters(c: dict[str, int]) -> dict[str, Any]:
-    fused = ("accepted", "bearing_only", "range_only")
-    accepted = sum(c.get(k, 0) for k in fused)
-    rejected = {k: v for k, v in c.items() if k not in (*fused, "frames") and v}
-    return {"accepted": accepted, "bearing_range": c.get("accepted", 0), "bearing_only": c.get("bearing_only", 0),
-            "range_only": c.get("range_only", 0), "rejected": rejected}
 
 
 def supervisor_for(scenario: Scenario) -> Supervisor:
@@ -156,10 +149,14 @@ class SimulatedMission:
             modes=self.modes,
             recoveries=[{"t_start": r.t_start, "t_end": r.t_end, "kind": r.kind, "success": r.success}
                         for r in sup.recoveries],
-            estimator={"target": {**_counters(sup.target.counters), "laser_ambiguous": sup.laser_ambiguous},
-                       "usv": _counters(sup.usv.counters)},
+            estimator={"target": {**counters(sup.target.counters), "laser_ambiguous": sup.laser_ambiguous},
+                       "usv": counters(sup.usv.counters)},
             events=self.events, sim_time_s=self.world.t_s, history=self.history if self.keep_history else {},
         )
+
+    def summary(self) -> dict[str, Any]:
+        """The run summary the server stores (:meth:`result` as a dict, without events)."""
+        return self.result().to_dict()
 
     def state(self) -> dict[str, Any]:
         """The live state (degrees at this edge) for the server's stream and the scene."""

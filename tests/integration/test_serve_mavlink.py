@@ -1,0 +1,124 @@
+"""The server on a MAVLink link (``--link mavlink``) against a real ``auslun sim-vehicle`` process
+over UDP on 127.0.0.1: refused while no vehicle is heard, then a whole run to HANDOFF, with the
+detections, pose, pod and datalink all coming over the wire (the vehicle at x10)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from gcs_server.app import create_app
+from gcs_server.settings import Settings, SettingsError
+
+CASES = Path(__file__).resolve().parents[2] / "auslun_core" / "cases"
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _wait(pred: Any, timeout_s: float, step_s: float = 0.1) -> Any:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        v = pred()
+        if v:
+            return v
+        time.sleep(step_s)
+    raise AssertionError(f"condition not reached in {timeout_s} s")
+
+
+def test_settings_reject_a_bad_connection_string() -> None:
+    with pytest.raises(SettingsError, match="mavlink"):
+        Settings(link="mavlink", mavlink="nonsense")
+    with pytest.raises(SettingsError, match="video"):
+        Settings(link="mavlink", video="udp:1.2.3.4")
+
+
+def test_serve_over_mavlink_reaches_handoff(tmp_path: Path) -> None:
+    port = _free_udp_port()
+    settings = Settings(data_dir=tmp_path / "var", link="mavlink", mavlink=f"udpin:127.0.0.1:{port}", viser_port=0)
+    with TestClient(create_app(settings)) as c:
+        hdr = {"Authorization": f"Bearer {c.app.state.token}"}
+        mission = json.loads((CASES / "corridor.json").read_text())
+        mid = c.post("/api/missions", json={"mission": mission}, headers=hdr).json()["id"]
+        h = c.get("/api/health").json()
+        assert h["link"] == "mavlink" and h["vehicle"]["ready"] is False
+        assert "no UAV autopilot heartbeat" in h["vehicle"]["missing"]
+        r = c.post("/api/runs", json={"mission_id": mid}, headers=hdr)
+        assert r.status_code == 409 and "not ready" in r.json()["detail"]
+        assert c.get("/api/runs").json() == []  # nothing stored from the refused start
+
+        proc = subprocess.Popen([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", "--scenario", "corridor",
+                                 "--seed", "3", "--udp", f"127.0.0.1:{port}", "--speed", "10", "--duration", "150"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            h = _wait(lambda: (lambda v: v if v["vehicle"]["ready"] else None)(c.get("/api/health").json()), 30.0)
+            types = {comp["type"] for comp in h["vehicle"]["components"]}
+            assert {"quadrotor", "gimbal", "camera", "surface boat"} <= types
+            r = c.post("/api/runs", json={"mission_id": mid}, headers=hdr)
+            assert r.status_code == 201, r.text
+            rid = r.json()["id"]
+            with c.websocket_connect("/ws/state") as ws:
+                st = ws.receive_json()
+                assert st["run_id"] == rid and st["truth"] is None and st["link"]["frames"] >= 1
+            run = _wait(lambda: (lambda j: j if j["status"] != "running" else None)(c.get(f"/api/runs/{rid}").json()),
+                        120.0, 0.5)
+        finally:
+            proc.terminate()
+            _, err = proc.communicate(timeout=10)
+        assert run["status"] == "completed" and run["outcome"] == "handoff", (run["modes"], err[-2000:])
+        seen = [m["mode"] for m in run["modes"]]
+        for mode in ("SEARCH", "TRACK_TARGET", "CONFIRM", "ACQUIRE_USV", "GUIDE", "HANDOFF", "DONE"):
+            assert mode in seen
+        summary = run["summary"]
+        assert summary["estimator"]["target"]["bearing_range"] >= 10  # laser-gated, over the link
+        assert summary["frames"] > 100
+        tel = c.get(f"/api/runs/{rid}/telemetry.csv").text.splitlines()
+        assert len(tel) > 20 and tel[0].startswith("t_s,mode")
+        times = [float(line.split(",")[0]) for line in tel[1:]]
+        assert all(b >= a for a, b in zip(times, times[1:], strict=False)), times  # vehicle clock, no step back
+        assert 0.8 * (times[-1] - times[0]) <= len(times) <= 1.2 * (times[-1] - times[0]) + 2  # about once a second
+        events = [json.loads(line) for line in c.get(f"/api/runs/{rid}/events.jsonl").text.splitlines()]
+        assert any(e["kind"] == "mode" and e.get("to") == "HANDOFF" for e in events)
+
+
+def _free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_serve_command_on_a_mavlink_link(tmp_path: Path) -> None:
+    import httpx
+
+    bad = subprocess.run([sys.executable, "-m", "auslun_core.cli", "serve", "--link", "mavlink", "--mavlink", "x",
+                          "--data-dir", str(tmp_path / "v")], capture_output=True, text=True, check=False, timeout=60)
+    assert bad.returncode == 2 and "mavlink" in bad.stderr
+    http_port, udp_port = _free_tcp_port(), _free_udp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "auslun_core.cli", "serve", "--link", "mavlink", "--mavlink",
+                             f"udpin:127.0.0.1:{udp_port}", "--port", str(http_port), "--viser-port", "0",
+                             "--data-dir", str(tmp_path / "var")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    try:
+        def health() -> Any:
+            try:
+                return httpx.get(f"http://127.0.0.1:{http_port}/api/health", timeout=2.0).json()
+            except httpx.HTTPError:
+                return None
+        h = _wait(health, 30.0, 0.2)
+        assert h["link"] == "mavlink" and h["vehicle"]["device"] == f"udpin:127.0.0.1:{udp_port}"
+        assert h["vehicle"]["ready"] is False
+    finally:
+        proc.terminate()
+        out, _ = proc.communicate(timeout=15)
+    assert f"link mavlink udpin:127.0.0.1:{udp_port}" in out
