@@ -24,7 +24,7 @@ from fastapi.staticfiles import StaticFiles
 from auslun_core import __version__
 
 from . import viser_proxy
-from .api import missions, plan, runs, ws
+from .api import missions, plan, runs, templates, ws
 from .runtime import Runtime
 from .scene import MissionScene, follow_runtime, runtime_controls
 from .schemas import Health
@@ -130,6 +130,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app.include_router(plan.router)
     app.include_router(missions.router)
+    app.include_router(templates.router)
     app.include_router(runs.router)
     app.include_router(ws.router)
     app.include_router(viser_proxy.router)  # before the "/" mount, which would shadow /viser/

@@ -1,4 +1,5 @@
-"""SQLite persistence (WAL) in the data directory: missions, runs, events, telemetry.
+"""SQLite persistence (WAL) in the data directory: missions, their detector templates, runs,
+events, telemetry.
 
 A run that was still ``running`` when the server stopped is marked ``interrupted`` at the
 next start; nothing else is touched.  Every write is its own transaction, so a crash loses at
@@ -31,6 +32,10 @@ CREATE TABLE IF NOT EXISTS telemetry (
     hfov_deg REAL, target_x_m REAL, target_y_m REAL, target_sigma_m REAL, usv_x_m REAL, usv_y_m REAL,
     usv_sigma_m REAL, usv_target_distance_m REAL);
 CREATE INDEX IF NOT EXISTS telemetry_run ON telemetry (run_id, t_s);
+CREATE TABLE IF NOT EXISTS templates (
+    mission_id TEXT NOT NULL, identity TEXT NOT NULL, png BLOB NOT NULL, width_px INTEGER NOT NULL,
+    height_px INTEGER NOT NULL, sha256 TEXT NOT NULL, filename TEXT, updated_at REAL NOT NULL,
+    PRIMARY KEY (mission_id, identity));
 """
 
 TELEMETRY_COLUMNS = ("t_s", "mode", "pod_pitch_deg", "pod_yaw_deg", "hfov_deg", "target_x_m", "target_y_m",
@@ -108,7 +113,15 @@ class Store:
 
     def delete_mission(self, mid: str) -> bool:
         with self._lock:
-            return bool(self._db.execute("DELETE FROM missions WHERE id=?", (mid,)).rowcount)
+            self._db.execute("BEGIN")
+            try:
+                n = self._db.execute("DELETE FROM missions WHERE id=?", (mid,)).rowcount
+                self._db.execute("DELETE FROM templates WHERE mission_id=?", (mid,))
+                self._db.execute("COMMIT")
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+            return bool(n)
 
     def get_mission(self, mid: str) -> dict[str, Any] | None:
         rows = self._q("SELECT * FROM missions WHERE id=?", (mid,))
@@ -121,6 +134,38 @@ class Store:
     def list_missions(self) -> list[dict[str, Any]]:
         return [{"id": r["id"], "name": r["name"], "created_at": r["created_at"], "updated_at": r["updated_at"]}
                 for r in self._q("SELECT id, name, created_at, updated_at FROM missions ORDER BY created_at")]
+
+    # ------------------------------------------------------------------ detector templates
+    def put_template(self, mid: str, identity: str, png: bytes, width_px: int, height_px: int,
+                     filename: str | None) -> dict[str, Any] | None:
+        """Store (or replace) a mission's template image; None if the mission does not exist."""
+        import hashlib
+
+        digest = hashlib.sha256(png).hexdigest()
+        with self._lock:
+            if not self._db.execute("SELECT 1 FROM missions WHERE id=?", (mid,)).fetchone():
+                return None
+            self._db.execute("INSERT OR REPLACE INTO templates VALUES (?,?,?,?,?,?,?,?)",
+                             (mid, identity, png, width_px, height_px, digest, filename, time.time()))
+        return self.template_info(mid, identity)
+
+    def template_info(self, mid: str, identity: str) -> dict[str, Any] | None:
+        rows = self._q("SELECT mission_id, identity, width_px, height_px, sha256, filename, updated_at FROM templates "
+                       "WHERE mission_id=? AND identity=?", (mid, identity))
+        return dict(rows[0]) if rows else None
+
+    def list_templates(self, mid: str) -> list[dict[str, Any]]:
+        return [dict(r) for r in self._q("SELECT mission_id, identity, width_px, height_px, sha256, filename, "
+                                         "updated_at FROM templates WHERE mission_id=? ORDER BY identity", (mid,))]
+
+    def template_png(self, mid: str, identity: str) -> bytes | None:
+        rows = self._q("SELECT png FROM templates WHERE mission_id=? AND identity=?", (mid, identity))
+        return bytes(rows[0]["png"]) if rows else None
+
+    def delete_template(self, mid: str, identity: str) -> bool:
+        with self._lock:
+            return bool(self._db.execute("DELETE FROM templates WHERE mission_id=? AND identity=?",
+                                         (mid, identity)).rowcount)
 
     # ------------------------------------------------------------------ runs
     def create_run(self, mission_id: str, seed: int, scenario: dict[str, Any] | None) -> str:

@@ -174,6 +174,7 @@
   const state = {
     base: JSON.parse(JSON.stringify(DEFAULT_MISSION)), // last loaded mission (keeps unknown keys)
     missionId: null,
+    templatesFor: undefined,
     dirty: false,
     polygonLayer: null,
     previewSeq: 0,
@@ -510,6 +511,7 @@
 
   function updateMissionLabel() {
     const el = $('mission-id');
+    refreshTemplates(false);
     if (!state.missionId) el.textContent = 'not saved';
     else el.textContent = `id ${state.missionId}${state.dirty ? ' · unsaved changes' : ''}`;
     const sel = $('missions');
@@ -752,6 +754,67 @@
       ev.target.value = '';
     }
   });
+
+  // ------------------------------------------------------------------ detector templates
+  async function refreshTemplates(force) {
+    const id = state.missionId;
+    if (!force && id === state.templatesFor) return;
+    state.templatesFor = id; // the mission the template panel shows
+    let list = [];
+    if (id) {
+      try {
+        list = await api('GET', `api/missions/${encodeURIComponent(id)}/templates`, { what: 'Reading the templates' });
+      } catch (err) {
+        reportError(err);
+      }
+    }
+    for (const ident of ['target', 'usv']) {
+      const t = (list || []).find((x) => x.identity === ident);
+      const img = $(`tpl-${ident}-img`);
+      const info = $(`tpl-${ident}-info`);
+      $(`tpl-${ident}-file`).disabled = !id;
+      $(`tpl-${ident}-delete`).disabled = !t;
+      if (t) {
+        img.src = `api/missions/${encodeURIComponent(id)}/templates/${ident}?v=${t.sha256.slice(0, 12)}`;
+        img.hidden = false;
+        info.textContent = `${t.width_px}×${t.height_px} px${t.filename ? ' · ' + t.filename : ''}`;
+      } else {
+        img.removeAttribute('src');
+        img.hidden = true;
+        info.textContent = id ? 'none' : 'save the mission first';
+      }
+    }
+  }
+
+  for (const ident of ['target', 'usv']) {
+    $(`tpl-${ident}-file`).addEventListener('change', async (ev) => {
+      const file = ev.target.files && ev.target.files[0];
+      if (!file || !state.missionId) return;
+      const form = new FormData();
+      form.append('file', file, file.name);
+      try {
+        const t = await api('PUT', `api/missions/${encodeURIComponent(state.missionId)}/templates/${ident}`,
+          { form, auth: true, what: `Uploading the ${ident} template` });
+        showMessage(`The ${ident} template ${file.name} (${t.width_px}×${t.height_px} px) is stored with mission ${state.missionId}.`, 'ok');
+      } catch (err) {
+        reportError(err);
+      } finally {
+        ev.target.value = '';
+        await refreshTemplates(true);
+      }
+    });
+    $(`tpl-${ident}-delete`).addEventListener('click', async () => {
+      if (!state.missionId) return;
+      try {
+        await api('DELETE', `api/missions/${encodeURIComponent(state.missionId)}/templates/${ident}`,
+          { auth: true, what: `Removing the ${ident} template` });
+        showMessage(`The ${ident} template was removed.`, 'ok');
+      } catch (err) {
+        reportError(err);
+      }
+      await refreshTemplates(true);
+    });
+  }
 
   // ------------------------------------------------------------------ runs
   function activeRunId() {
@@ -1178,7 +1241,12 @@
   async function checkHealth() {
     try {
       const h = await api('GET', 'api/health', { what: 'Health check' });
-      setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}`, h.status === 'ok');
+      const v = h.vehicle;
+      const link = h.link === 'mavlink' && v
+        ? ` · MAVLink ${v.device}: ${v.ready ? 'vehicle ready' : 'waiting (' + v.missing.join('; ') + ')'}`
+        : (h.link ? ` · link ${h.link}` : '');
+      setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${link}`,
+        h.status === 'ok' && (!v || v.ready));
       return true;
     } catch (err) {
       setPill('server-status', 'server: unreachable', false);

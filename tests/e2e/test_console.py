@@ -218,6 +218,25 @@ def test_console_end_to_end(browser_stack: None, server: dict[str, Any]) -> None
             for (x, y), (px, py) in zip(sorted(mission["polygon"]), sorted(POLYGON_M), strict=True):
                 assert abs(x - px) < 15 and abs(y - py) < 15, (mission["polygon"], POLYGON_M)
 
+            # the target template: a good image is stored and shown, a flat one refused with the reason
+            import cv2
+            import numpy as np
+
+            tpl = np.random.default_rng(3).integers(0, 255, (30, 80, 3), dtype=np.uint8)
+            page.set_input_files("#tpl-target-file", files=[{"name": "target.png", "mimeType": "image/png",
+                                                              "buffer": cv2.imencode(".png", tpl)[1].tobytes()}])
+            expect(page.locator("#message")).to_contain_text("target template target.png (80×30 px) is stored")
+            expect(page.locator("#tpl-target-img")).to_be_visible()
+            expect(page.locator("#tpl-target-info")).to_contain_text("80×30 px")
+            flat = cv2.imencode(".png", np.full((30, 80, 3), 90, np.uint8))[1].tobytes()
+            page.set_input_files("#tpl-usv-file", files=[{"name": "flat.png", "mimeType": "image/png",
+                                                           "buffer": flat}])
+            expect(page.locator("#message")).to_contain_text("422")
+            expect(page.locator("#message")).to_contain_text("flat image")
+            expect(page.locator("#tpl-usv-info")).to_have_text("none")
+            stored = _get_json(server["url"] + f"api/missions/{missions[0]['id']}/templates")
+            assert [t["identity"] for t in stored] == ["target"]
+
             # start a run and see SEARCH (at 20x it may already have moved on: the timeline keeps it)
             page.fill("#seed", str(SEED))
             page.click("#start")

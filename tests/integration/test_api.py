@@ -221,3 +221,51 @@ def test_console_is_served_but_not_the_build_files(make_client):
         assert c.get("/app.js").status_code == 200
         for path in ("/package.json", "/web.mk", "/node_modules/leaflet/package.json", "/README.md"):
             assert c.get(path).status_code == 404, path
+
+
+def _png(img):
+    import cv2
+    ok, buf = cv2.imencode(".png", img)
+    assert ok
+    return buf.tobytes()
+
+
+def test_templates_upload_read_replace_delete_and_refusals(make_client):
+    import cv2
+    import numpy as np
+
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 255, (40, 90, 3), dtype=np.uint8)
+    with make_client() as c:
+        mid = c.post("/api/missions", json={"mission": corridor()}, headers=auth(c)).json()["id"]
+        url = f"/api/missions/{mid}/templates/target"
+        files = {"file": ("target.png", _png(img), "image/png")}
+        assert c.put(url, files=files).status_code == 401
+        r = c.put(url, files=files, headers=auth(c))
+        assert r.status_code == 200, r.text
+        info = r.json()
+        assert (info["identity"], info["width_px"], info["height_px"], info["filename"]) == ("target", 90, 40,
+                                                                                              "target.png")
+        back = cv2.imdecode(np.frombuffer(c.get(url).content, np.uint8), cv2.IMREAD_COLOR)
+        assert np.array_equal(back, img)  # lossless round trip
+        # refusals name the field and the reason, and leave the stored template alone
+        for payload, reason in ((b"not an image", "decode"), (_png(np.full((40, 40, 3), 128, np.uint8)), "flat"),
+                                (_png(img[:8, :8]), "16-2048 px")):
+            r = c.put(url, files={"file": ("x.png", payload, "image/png")}, headers=auth(c))
+            assert r.status_code == 422 and r.json()["detail"][0]["field"] == "file"
+            assert reason in r.json()["detail"][0]["reason"]
+        assert c.get(f"/api/missions/{mid}/templates").json()[0]["sha256"] == info["sha256"]
+        r = c.put(f"/api/missions/{mid}/templates/somebody", files=files, headers=auth(c))
+        assert r.status_code == 422
+        assert c.put("/api/missions/nope/templates/target", files=files, headers=auth(c)).status_code == 404
+        jpg = cv2.imencode(".jpg", img)[1].tobytes()
+        r = c.put(f"/api/missions/{mid}/templates/usv", files={"file": ("usv.jpg", jpg, "image/jpeg")},
+                  headers=auth(c))
+        assert r.status_code == 200 and c.get(f"/api/missions/{mid}/templates/usv").headers["content-type"] == \
+            "image/png"
+        assert [t["identity"] for t in c.get(f"/api/missions/{mid}/templates").json()] == ["target", "usv"]
+        assert c.delete(f"/api/missions/{mid}/templates/usv", headers=auth(c)).status_code == 204
+        assert c.get(f"/api/missions/{mid}/templates/usv").status_code == 404
+        assert c.delete(f"/api/missions/{mid}", headers=auth(c)).status_code == 204
+        assert c.get(url).status_code == 404
+        assert c.app.state.store.list_templates(mid) == []  # deleted with the mission
