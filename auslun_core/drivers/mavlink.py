@@ -7,7 +7,9 @@ through it.  Everything NED/FRD <-> ENU/FLU lives in this module (ARCHITECTURE "
 Link behaviour
   * We are a GCS (sysid 255, MAV_COMP_ID_MISSIONPLANNER, MAV_TYPE_GCS), heartbeat at 1 Hz.
   * Components are discovered by HEARTBEAT type, never by fixed component ids: the UAV
-    autopilot is the first heartbeat of an aerial vehicle type with a real autopilot; the gimbal
+    autopilot is the first heartbeat of an aerial vehicle type with a real autopilot
+    (MAV_TYPE_GENERIC, "generic micro air vehicle", counts only from MAV_COMP_ID_AUTOPILOT1: it
+    is what MAVSDK's autopilot role sends, and peripherals use it too); the gimbal
     (MAV_TYPE_GIMBAL) and camera (MAV_TYPE_CAMERA) are components of the UAV's system; the USV
     is the system whose autopilot heartbeat says MAV_TYPE_SURFACE_BOAT.
   * ``link_ok``: a UAV autopilot heartbeat within ``heartbeat_timeout_s`` (wall clock).
@@ -35,7 +37,12 @@ Pod (Gimbal Protocol v2)
     legacy YAW_LOCK flag).  It is rotated into L with the latest UAV heading and then expressed
     relative to the UAV body with the latest attitude, giving the body-relative pod angles.
   * Zoom: MAV_CMD_SET_CAMERA_ZOOM(ZOOM_TYPE_HORIZONTAL_FOV, degrees) to the camera, on change and
-    re-sent each second until reached; feedback CAMERA_FOV_STATUS.hfov (degrees).
+    re-sent each second until reached; feedback CAMERA_FOV_STATUS.hfov (degrees).  A camera that
+    does not stream CAMERA_FOV_STATUS after the SET_MESSAGE_INTERVAL (MAVSDK's CameraServer acks
+    it but only answers MAV_CMD_REQUEST_MESSAGE) is polled: MAV_CMD_REQUEST_MESSAGE every
+    ``fov_request_s`` while none has arrived for that long.  A camera that refuses the
+    HORIZONTAL_FOV zoom type (MAVSDK's CameraServer takes only continuous and range zoom) is not
+    zoomed: the range <-> HFOV map of a third-party lens is unknown here, so there is no fallback.
   * Laser switch: not in common MAVLink; sent as NAMED_VALUE_INT ``laser_on`` (0/1) on change
     and at 1 Hz.
   * chi flags: when the pod reports its own at-command flags (NAMED_VALUE_INT ``pod_chi``, bit 0
@@ -138,7 +145,8 @@ log = logging.getLogger(__name__)
 # --------------------------------------------------------------------------- pod
 @dataclass(frozen=True)
 class PodParams:
-    """chi tolerances of the MAVLink pod (see the module docstring) and the default HFOV."""
+    """chi tolerances of the MAVLink pod (see the module docstring), the default HFOV, the re-send
+    periods and the CAMERA_FOV_STATUS poll period (all periods wall seconds)."""
 
     angle_tol_rad: float = math.radians(3.0)
     rate_tol_rad_s: float = math.radians(0.005)
@@ -146,6 +154,7 @@ class PodParams:
     hfov_before_feedback_rad: float = math.radians(60.0)
     zoom_resend_s: float = 1.0
     angle_resend_s: float = 1.0
+    fov_request_s: float = 0.5
 
 
 class MavlinkPod:
@@ -174,6 +183,8 @@ class MavlinkPod:
         self._yaw = 0.0
         self._rates = (math.nan, math.nan)
         self._hfov: float | None = None
+        self._fov_wall = -math.inf  # wall time of the last CAMERA_FOV_STATUS
+        self._fov_requested = -math.inf
         self._have_attitude = False
         link.add_handler(self._on_msg)
         link.add_service(self._service)
@@ -263,6 +274,7 @@ class MavlinkPod:
             if math.isfinite(msg.hfov) and msg.hfov > 0:
                 with self._lock:
                     self._hfov = math.radians(msg.hfov)
+                    self._fov_wall = time.monotonic()
 
     def _service(self, now: float) -> None:
         link = self._link
@@ -290,6 +302,10 @@ class MavlinkPod:
                 link.command_long(camera, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
                                   mavlink.MAVLINK_MSG_ID_CAMERA_FOV_STATUS, 100_000)
                 self._camera_interval_sent = True
+        if (camera is not None and self._camera_interval_sent and now - self._fov_wall >= p.fov_request_s
+                and now - self._fov_requested >= p.fov_request_s):  # no stream: poll
+            self._fov_requested = now
+            link.command_long(camera, mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_CAMERA_FOV_STATUS)
         with self._lock:
             cmd = self._cmd
             if cmd is None:
@@ -525,7 +541,7 @@ def decode_detections(data: Any) -> tuple[Detection, ...]:
         code, conf, u, v, width, _ = vals[1 + i * _DETECTION_FIELDS:1 + (i + 1) * _DETECTION_FIELDS]
         if code not in _CODE_IDENTITIES:
             raise ValueError(f"data[{1 + i * _DETECTION_FIELDS}]: identity code must be 0, 1 or 2, got {code!r}")
-        if not (0.0 <= conf <= 1.0 and math.isfinite(u) and math.isfinite(v) and 0.0 < width <= 4.0):
+        if not (0.0 <= conf <= 1.0 and math.isfinite(u) and math.isfinite(v) and 0.0 < width <= 1.0):
             raise ValueError(f"detection {i}: confidence, centre or width out of range")
         out.append(Detection(_CODE_IDENTITIES[int(code)], conf, u, v, width))
     return tuple(out)

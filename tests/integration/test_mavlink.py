@@ -67,7 +67,7 @@ def _connected(world: World, link_params: LinkParams | None = None, speed: float
         vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=speed,
                                    **vehicle_kw)  # type: ignore[arg-type]
         vehicle.start()
-        d = mavlink_driver_set(link, vehicle.detector())
+        d = mavlink_driver_set(link)  # detections too over the wire (the camera's onboard detections)
         pod, pose = d.pod, d.pose
         ready = link.wait(lambda: (pose.has_pose and pod.has_feedback and pod.configured  # type: ignore[attr-defined]
                                    and link.usv is not None), 5.0)
@@ -311,7 +311,7 @@ _contract = _load_contract()
 
 
 def _mavlink_harness() -> Any:
-    world = _world(42, WorldParams(false_alarm_prob=0.05))
+    world = _world(42, _contract.contract_world_params())
     cm = _connected(world)
     link, _, d = cm.__enter__()
     dt = 0.1
@@ -320,7 +320,7 @@ def _mavlink_harness() -> Any:
         t0 = link.clock_s
         assert link.wait(lambda: link.clock_s >= t0 + dt - 1e-6, 1.0), "vehicle stopped ticking"
 
-    return _contract.Harness(d, step, lambda: cm.__exit__(None, None, None), settle_ticks=200)
+    return _contract.Harness(d, step, lambda: cm.__exit__(None, None, None), settle_ticks=200, world=world)
 
 
 @pytest.fixture(params=[_mavlink_harness], ids=["mavlink"])
@@ -339,6 +339,8 @@ test_ranges_are_returned_once_per_arrival = _contract.test_ranges_are_returned_o
 test_observe_is_stamped_with_the_frame_time = _contract.test_observe_is_stamped_with_the_frame_time
 test_pod_follows_its_command_and_settles = _contract.test_pod_follows_its_command_and_settles
 test_apply_sends_both_commands = _contract.test_apply_sends_both_commands
+test_laser_ranges_only_when_aligned_and_settled = _contract.test_laser_ranges_only_when_aligned_and_settled
+test_datalink_ranges_are_quantized = _contract.test_datalink_ranges_are_quantized
 
 
 def test_the_pods_own_chi_flags_are_used_when_reported() -> None:
@@ -388,3 +390,54 @@ def test_sim_vehicle_command_serves_a_gcs_link() -> None:
     bad = subprocess.run([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", "--udp", "nowhere"],
                          capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and "--udp" in bad.stderr
+
+
+# --------------------------------------------------------------------------- onboard detections
+def test_detection_payload_round_trip_truncation_and_refusals() -> None:
+    from auslun_core.drivers.mavlink import MAX_DETECTIONS_PER_MESSAGE, decode_detections, encode_detections
+    from auslun_core.observation import Detection, Identity
+
+    dets = [Detection(Identity.TARGET, 0.9, 0.25, -0.5, 0.1), Detection(Identity.USV, 0.6, -0.75, 0.125, 0.05),
+            Detection(Identity.OTHER, 0.7, 0.0, 0.0, 0.2)]
+    data = encode_detections(dets)
+    assert len(data) == 58 and data[0] == 3
+    back = decode_detections(np.asarray(data, dtype=np.float32))  # floats on the wire
+    assert [b.identity for b in back] == [Identity.TARGET, Identity.OTHER, Identity.USV]  # most confident first
+    for b in back:
+        orig = next(d for d in dets if d.identity == b.identity)
+        assert (b.confidence, b.u, b.v, b.width) == pytest.approx((orig.confidence, orig.u, orig.v, orig.width),
+                                                                   abs=1e-6)
+    many = [Detection(Identity.OTHER, i / 20, 0.0, 0.0, 0.1) for i in range(12)]
+    kept = decode_detections(encode_detections(many))
+    assert len(kept) == MAX_DETECTIONS_PER_MESSAGE and min(k.confidence for k in kept) == pytest.approx(0.15)
+    assert decode_detections(encode_detections([])) == ()
+    with pytest.raises(ValueError, match=r"data\[0\]"):
+        decode_detections([10.0] + [0.0] * 57)
+    with pytest.raises(ValueError, match=r"data\[1\]"):
+        decode_detections([1.0, 7.0, 0.5, 0.0, 0.0, 0.1, 0.0] + [0.0] * 51)
+    with pytest.raises(ValueError, match="out of range"):
+        decode_detections([1.0, 0.0, 1.5, 0.0, 0.0, 0.1, 0.0] + [0.0] * 51)
+
+
+def test_onboard_detections_arrive_with_the_frame_time_and_bad_ones_are_dropped() -> None:
+    from auslun_core.drivers.mavlink import DETECTIONS_NAME, MavlinkDetector
+
+    world = _world(params=WorldParams(false_alarm_prob=1.0))  # a false alarm on every frame
+    with _connected(world) as (link, vehicle, d):
+        det = d.detector
+        assert isinstance(det, MavlinkDetector)
+        assert _until(lambda: det.frames >= 20, 5.0)
+        t, dets = det.detections()
+        assert abs(t - link.clock_s) <= 0.3  # the frame's own time, on the vehicle clock
+        assert _until(lambda: len(det.detections()[1]) > 0, 5.0)
+        before = det.rejected
+        vehicle._send("camera", "debug_float_array_send", 0, DETECTIONS_NAME.encode(), 0, [99.0] + [0.0] * 57)
+        assert _until(lambda: det.rejected == before + 1, 2.0)
+        # the same name from the USV's system is not the camera's: ignored, not counted
+        vehicle._send("usv", "debug_float_array_send", 0, DETECTIONS_NAME.encode(), 0, [99.0] + [0.0] * 57)
+        time.sleep(0.3)
+        assert det.rejected == before + 1
+    silent = _world()
+    with _connected(silent, onboard_detections=False) as (link, vehicle, d):
+        time.sleep(0.5)
+        assert d.detector.frames == 0 and d.detector.detections()[1] == ()  # type: ignore[attr-defined]

@@ -3,7 +3,9 @@
 Written against :class:`auslun_core.drivers.base.DriverSet` and its Protocols only.  Each
 entry of ``HARNESSES`` builds a driver set plus a ``step`` that lets its clock move on by one
 tick (the simulated world advances; a MAVLink harness will wait for its peer's next messages)
-and a ``close``.  The MAVLink drivers join by adding a factory to the list.
+and a ``close``; ``world`` is the simulated truth behind the drivers (both harnesses have one),
+read only to aim the pod at the USV.  ``tests/integration/test_mavlink.py`` runs these same
+test functions against its MAVLink harness (the simulated vehicle over UDP).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pytest
@@ -28,16 +31,25 @@ class Harness:
     close: Callable[[], None]
     #: ticks within which a 10 deg pod move must be visible in the feedback
     settle_ticks: int = 100
+    #: the simulated world behind the drivers (truth, to aim at the USV)
+    world: Any = None
 
 
 def _sim_harness() -> Harness:
     from auslun_core.drivers.sim import sim_driver_set
     from auslun_core.sim.scenario import load_scenario
-    from auslun_core.sim.world import World, WorldParams
+    from auslun_core.sim.world import World
 
     rng = np.random.default_rng(42)
-    world = World(load_scenario("yas", rng), WorldParams(false_alarm_prob=0.05), rng)
-    return Harness(sim_driver_set(world), lambda: world.advance(0.1), lambda: None)
+    world = World(load_scenario("yas", rng), contract_world_params(), rng)
+    return Harness(sim_driver_set(world), lambda: world.advance(0.1), lambda: None, world=world)
+
+
+def contract_world_params() -> Any:
+    """World parameters of every harness: some false alarms, a laser that ranges a hull it hits."""
+    from auslun_core.sim.world import WorldParams
+
+    return WorldParams(false_alarm_prob=0.05, laser_hits_hull=True)
 
 
 HARNESSES: list[Callable[[], Harness]] = [_sim_harness]
@@ -175,3 +187,56 @@ def test_apply_sends_both_commands(harness):
         d.apply(_command(2 * DEG, 0.0), None)
     _, fb = d.pod.feedback()
     _check_feedback(fb)
+
+
+def _aim_at_usv(world: Any, offset_yaw_rad: float = 0.0) -> PodCommand:
+    """Pod angles (body frame, pitch down / yaw left) toward the USV's true position."""
+    from auslun_core.frames import R_L_B
+
+    d_B = R_L_B(*world.uav_attitude_rad).T @ (np.asarray(world.usv_position_m) - np.asarray(world.uav_position_m))
+    yaw = math.atan2(d_B[1], d_B[0]) + offset_yaw_rad
+    pitch = math.atan2(-d_B[2], math.hypot(d_B[0], d_B[1]))
+    return PodCommand(pitch, yaw, 3 * DEG, 30 * DEG, laser_on=True)
+
+
+def test_laser_ranges_only_when_aligned_and_settled(harness):
+    d, world = harness.drivers, harness.world
+    assert world is not None
+    # pointed 25 deg away from the USV, with the laser on: nothing to range on open water
+    d.pod.command(_aim_at_usv(world, 25 * DEG))
+    for _ in range(harness.settle_ticks):
+        harness.step()
+        if d.pod.feedback()[1].settled:
+            break
+    for _ in range(15):
+        harness.step()
+        assert d.laser.latest() is None
+    # a 25 deg slew onto the USV at 30 deg/s: no return while moving, returns once settled on it
+    d.pod.command(_aim_at_usv(world))
+    returns: list[float] = []
+    for _ in range(harness.settle_ticks + 40):
+        harness.step()
+        fb = d.pod.feedback()[1]
+        r = d.laser.latest()
+        if r is not None:
+            assert fb.settled, "a laser return while the pod reports itself off its command"
+            returns.append(r[1])
+        if len(returns) >= 2:
+            break
+    assert len(returns) >= 2, "no laser return with the pod settled on the USV"
+    true_range = float(np.linalg.norm(np.asarray(world.usv_position_m) - np.asarray(world.uav_position_m)))
+    assert all(abs(r - true_range) < 15.0 for r in returns), (returns, true_range)
+
+
+def test_datalink_ranges_are_quantized(harness):
+    d, world = harness.drivers, harness.world
+    q = world.params.noise.datalink_quantum_m
+    got: list[float] = []
+    for _ in range(60):
+        harness.step()
+        r = d.datalink.range_to_usv()
+        if r is not None:
+            got.append(r[1])
+    assert len(got) >= 3
+    assert all(abs(r / q - round(r / q)) < 1e-6 for r in got), (got, q)
+    assert len({round(r / q) for r in got}) <= 3  # a docked USV: the same few bins

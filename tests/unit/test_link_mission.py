@@ -1,0 +1,54 @@
+"""LinkMission: the supervisor steps once per new frame of a driver set whose clock is not ours."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from auslun_core.drivers.sim import sim_driver_set
+from auslun_core.link_mission import LinkMission
+from auslun_core.sim.mission import supervisor_for
+from auslun_core.sim.scenario import load_scenario
+from auslun_core.sim.world import World, WorldParams
+from auslun_core.supervisor import OperatorCommand
+
+
+def _mission(duration_s: float = 1e9) -> tuple[World, LinkMission]:
+    rng = np.random.default_rng(4)
+    sc = load_scenario("corridor", rng)
+    world = World(sc, WorldParams(), rng)
+    return world, LinkMission(sim_driver_set(world), supervisor_for(sc), duration_s=duration_s)
+
+
+def test_steps_only_on_a_new_frame_and_starts_the_search() -> None:
+    world, m = _mission()
+    world.advance(0.1)
+    first = m.poll()
+    assert first is not None and any(e["kind"] == "mode" and e["to"] == "SEARCH" for e in first)
+    assert m.poll() is None and m.frames == 1  # same frame: nothing to do
+    for _ in range(20):
+        world.advance(0.1)
+        assert m.poll() is not None
+    assert m.frames == 21 and m.t_s == pytest.approx(world.t_s)
+    st = m.state()
+    assert st["mode"] == "SEARCH" and st["truth"] is None and st["pod"]["hfov_deg"] > 0
+    assert st["link"] == {"ok": True, "frames": 21}
+
+
+def test_operator_abort_and_the_time_limit() -> None:
+    world, m = _mission()
+    world.advance(0.1)
+    m.poll()
+    m.command(OperatorCommand("abort"))
+    world.advance(0.1)
+    m.poll()
+    assert m.done and m.outcome == "aborted"
+    s = m.summary()
+    assert s["outcome"] == "aborted" and s["target_error_m"] is None and s["modes"][-1]["mode"] == "ABORTED"
+    world, m = _mission(duration_s=2.0)
+    while not m.done:
+        world.advance(0.1)
+        m.poll()
+    assert m.outcome == "timeout" and 1.9 <= world.t_s <= 2.3
+    with pytest.raises(ValueError, match="duration_s"):
+        LinkMission(m.drivers, m.supervisor, duration_s=0.0)
