@@ -41,7 +41,7 @@ CHI_LATENCY_S = 0.005  # a reported chi counts for a command sent at least this 
 
 _NOT_UAV_TYPES = frozenset(int(v) for v in (
     mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA, mavlink.MAV_TYPE_SURFACE_BOAT,
-    mavlink.MAV_TYPE_GENERIC, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_ANTENNA_TRACKER,
+    mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_ANTENNA_TRACKER,
     mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_GROUND_ROVER, mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_TYPE_CHARGING_STATION,
 ))
 
@@ -246,7 +246,10 @@ class MavlinkLink:
             log.info("discovered sys %d comp %d type %d", src[0], src[1], c.mav_type)
         c.mav_type, c.autopilot, c.last_heartbeat_wall_s = int(msg.type), int(msg.autopilot), now
         is_autopilot = c.autopilot != mavlink.MAV_AUTOPILOT_INVALID
-        if self.uav is None and is_autopilot and c.mav_type not in _NOT_UAV_TYPES:
+        # MAV_TYPE_GENERIC is "generic micro air vehicle" (e.g. MAVSDK's autopilot role sends it), but
+        # peripherals use it too: taken only from the autopilot component id with a real autopilot
+        generic_ok = c.mav_type != mavlink.MAV_TYPE_GENERIC or src[1] == mavlink.MAV_COMP_ID_AUTOPILOT1
+        if self.uav is None and is_autopilot and generic_ok and c.mav_type not in _NOT_UAV_TYPES:
             self.uav = c
         if self.usv is None and c.mav_type == mavlink.MAV_TYPE_SURFACE_BOAT and is_autopilot:
             self.usv = c

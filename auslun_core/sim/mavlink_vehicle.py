@@ -8,10 +8,13 @@ own ids and HEARTBEAT (1 Hz, wall clock):
 =================  =====  ======  ===============================================================
 component          sysid  compid  HEARTBEAT type / role
 =================  =====  ======  ===============================================================
-autopilot          1      1       MAV_TYPE_QUADROTOR; ODOMETRY, LOCAL_POSITION_NED, ATTITUDE; it is
-                                  the gimbal manager (GIMBAL_MANAGER_INFORMATION / _STATUS)
-gimbal device      1      154     MAV_TYPE_GIMBAL; GIMBAL_DEVICE_ATTITUDE_STATUS
-camera             1      100     MAV_TYPE_CAMERA; CAMERA_FOV_STATUS, MAV_CMD_SET_CAMERA_ZOOM
+autopilot          1      1       MAV_TYPE_QUADROTOR; ODOMETRY, LOCAL_POSITION_NED, ATTITUDE,
+                                  ATTITUDE_QUATERNION; it is the gimbal manager
+                                  (GIMBAL_MANAGER_INFORMATION / _STATUS)
+gimbal device      1      154     MAV_TYPE_GIMBAL; GIMBAL_DEVICE_ATTITUDE_STATUS (gimbal_device_id 0:
+                                  a separate component), GIMBAL_DEVICE_INFORMATION on request
+camera             1      100     MAV_TYPE_CAMERA; CAMERA_FOV_STATUS, MAV_CMD_SET_CAMERA_ZOOM,
+                                  CAMERA_INFORMATION on request
 rangefinder        1      158     MAV_TYPE_GENERIC; DISTANCE_SENSOR and/or RANGEFINDER per return
 USV                2      1       MAV_TYPE_SURFACE_BOAT; NAMED_VALUE_FLOAT usv_range,
                                   NAMED_VALUE_INT usv_lidar; takes SET_POSITION_TARGET_LOCAL_NED
@@ -23,11 +26,24 @@ each frame as onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, see
 :mod:`auslun_core.drivers.mavlink`) unless ``onboard_detections=False`` (when the GCS runs its
 own vision detector on the video); :meth:`SimulatedVehicle.detector` gives them to a harness
 directly, and ``on_frame`` is called in the vehicle thread after every tick (e.g. to render
-and stream the frame).  :attr:`SimulatedVehicle.link_down` silences every component (link loss).
+and stream the frame).  With ``video`` set, the camera answers MAV_CMD_REQUEST_MESSAGE for
+VIDEO_STREAM_INFORMATION (269) with the stream's URI (``tcp:HOST:PORT``, the JPEG-over-TCP
+transport of :mod:`auslun_core.drivers.video`; type VIDEO_STREAM_TYPE_TCP_MPEG, the nearest
+MAVLink has, and the name says which); without it the request is UNSUPPORTED.
+:attr:`SimulatedVehicle.link_down` silences every component (link loss).
 MAV_CMD_SET_MESSAGE_INTERVAL is acknowledged but every stream runs at the tick rate; the gimbal
-manager accepts pitch/yaw from whoever holds primary control (anyone before a CONFIGURE), both as
-GIMBAL_MANAGER_SET_PITCHYAW and MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, and reads the rates as the
-slew limit.  The laser switch arrives as NAMED_VALUE_INT ``laser_on``.
+manager accepts pitch/yaw from whoever holds primary control (anyone before a CONFIGURE), as
+GIMBAL_MANAGER_SET_PITCHYAW, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW and GIMBAL_MANAGER_SET_ATTITUDE
+(the pitch and yaw of its quaternion), and reads the rates as the slew limit.  Yaw is relative to
+the vehicle heading unless the flags say GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME (or the legacy
+YAW_LOCK without YAW_IN_VEHICLE_FRAME): then it is from north and the current heading is
+subtracted.  The camera's zoom takes ZOOM_TYPE_HORIZONTAL_FOV (degrees) and ZOOM_TYPE_RANGE
+(0-100 %, log-linear in HFOV from the pod's widest at 0 % to its narrowest at 100 %:
+``hfov = hfov_max * (hfov_min / hfov_max) ** (range / 100)``).  Every command addressed to one
+of the components is acknowledged by it (MAV_RESULT_UNSUPPORTED when it does not know it), so a
+GCS probing the components (MAVSDK asks each for AUTOPILOT_VERSION, CAMERA_INFORMATION, ...) is
+not left waiting for timeouts; broadcasts are answered by the autopilot only.  The laser switch
+arrives as NAMED_VALUE_INT ``laser_on``.
 """
 
 from __future__ import annotations
@@ -60,7 +76,10 @@ from ..drivers.mavlink import (
     ned_to_enu_heading,
     ned_to_enu_position,
     pod_to_gimbal_status,
+    quat_to_euler,
 )
+from ..drivers.video import VideoStreamInfo
+from ..frames import wrap_angle_rad
 from ..observation import Detection, PodCommand, UsvCommand
 from .scenario import FaultKind
 from .world import World
@@ -113,11 +132,13 @@ class SimulatedVehicle:
         onboard_detections: send each frame's detections (DEBUG_FLOAT_ARRAY ``auslun_det``).
         on_frame: called with the world after every tick, in the vehicle thread; must be quick
             or the vehicle falls behind real time × speed.
+        video: the camera's video stream to advertise (VIDEO_STREAM_INFORMATION), None: none.
     """
 
     def __init__(self, world: World, device: str, *, dt_s: float = 0.1, speed: float = 1.0,
                  laser_messages: tuple[str, ...] = ("DISTANCE_SENSOR", "RANGEFINDER"),
-                 onboard_detections: bool = True, on_frame: Callable[[World], None] | None = None) -> None:
+                 onboard_detections: bool = True, on_frame: Callable[[World], None] | None = None,
+                 video: VideoStreamInfo | None = None) -> None:
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise ValueError(f"dt_s: must be a finite number > 0, got {dt_s!r}")
         if not (speed > 0 and math.isfinite(speed)):
@@ -128,6 +149,7 @@ class SimulatedVehicle:
         self.laser_messages = laser_messages
         self.onboard_detections = onboard_detections
         self.on_frame = on_frame
+        self.video = video
         self.frames_sent = 0
         self._conn: Any = mavutil.mavlink_connection(device, source_system=UAV_SYSID, source_component=AUTOPILOT_COMPID,
                                                      dialect=DIALECT, autoreconnect=False)
@@ -254,13 +276,14 @@ class SimulatedVehicle:
                    x, y, z, q, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, nan21, nan21, 0, m.MAV_ESTIMATOR_TYPE_VIO, 100)
         self._send("autopilot", "local_position_ned_send", t_ms, x, y, z, 0.0, 0.0, 0.0)
         self._send("autopilot", "attitude_send", t_ms, roll, pitch_up, yaw_ned, 0.0, 0.0, 0.0)
+        self._send("autopilot", "attitude_quaternion_send", t_ms, *q, 0.0, 0.0, 0.0)
         self._send("autopilot", "gimbal_manager_status_send", t_ms, 0, GIMBAL_COMPID, *self.primary_control, 0, 0)
         # gimbal device: body-relative feedback -> horizon pitch, vehicle-frame yaw quaternion
         fb = w.pod_feedback
         gq = pod_to_gimbal_status(fb.pitch_rad, fb.yaw_rad, att_enu)
         self._send("gimbal", "gimbal_device_attitude_status_send", 0, 0, t_ms,
                    m.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, gq, 0.0, -self._rates[0], -self._rates[1], 0, 0.0, 0.0,
-                   GIMBAL_COMPID)
+                   0)  # gimbal_device_id: 0 for a gimbal device with its own component id
         vfov = 2 * math.atan(math.tan(fb.hfov_rad / 2) / w.scenario.mission.pod.aspect_ratio)
         self._send("camera", "camera_fov_status_send", t_ms, 0, 0, 0, 0, 0, 0, gq, math.degrees(fb.hfov_rad),
                    math.degrees(vfov), 0)
@@ -308,7 +331,13 @@ class SimulatedVehicle:
             if msg.target_system == UAV_SYSID and msg.target_component in (0, AUTOPILOT_COMPID):
                 if self._in_control(msg):
                     rates = [abs(r) for r in (msg.pitch_rate, msg.yaw_rate) if math.isfinite(r)]
-                    self._set_angles(msg.pitch, msg.yaw, max(rates) if rates else math.inf)
+                    self._set_angles(msg.pitch, msg.yaw, max(rates) if rates else math.inf, int(msg.flags))
+        elif mtype == "GIMBAL_MANAGER_SET_ATTITUDE":
+            if msg.target_system == UAV_SYSID and msg.target_component in (0, AUTOPILOT_COMPID):
+                if self._in_control(msg) and all(math.isfinite(v) for v in msg.q) and any(msg.q):
+                    _, pitch_up, yaw_right = quat_to_euler(msg.q)
+                    rates = [abs(r) for r in (msg.angular_velocity_y, msg.angular_velocity_z) if math.isfinite(r)]
+                    self._set_angles(pitch_up, yaw_right, max(rates) if rates else math.inf, int(msg.flags))
         elif mtype == "NAMED_VALUE_INT" and _name(msg) == LASER_ON_NAME:
             self._laser_on = bool(msg.value)
             self._apply()
@@ -323,17 +352,39 @@ class SimulatedVehicle:
         m = mavlink
         tgt = (msg.target_system, msg.target_component)
         c = msg.command
+        requested = int(msg.param1) if c == m.MAV_CMD_REQUEST_MESSAGE and math.isfinite(msg.param1) else None
+        if tgt == (USV_SYSID, USV_COMPID):
+            self._ack("usv", msg, m.MAV_RESULT_UNSUPPORTED)
         if tgt[0] != UAV_SYSID:
             return
         if c == m.MAV_CMD_SET_CAMERA_ZOOM and tgt[1] in (0, CAMERA_COMPID):
-            if int(msg.param1) == m.ZOOM_TYPE_HORIZONTAL_FOV and math.isfinite(msg.param2) and msg.param2 > 0:
-                self._hfov_cmd = math.radians(msg.param2)
+            hfov = self._zoom_hfov_rad(int(msg.param1) if math.isfinite(msg.param1) else -1, msg.param2)
+            if hfov is not None:
+                self._hfov_cmd = hfov
                 self._apply()
+            self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED if hfov is None else m.MAV_RESULT_ACCEPTED)
+        elif c == m.MAV_CMD_SET_MESSAGE_INTERVAL and tgt[1] in (AUTOPILOT_COMPID, CAMERA_COMPID):
+            self._ack("autopilot" if tgt[1] == AUTOPILOT_COMPID else "camera", msg, m.MAV_RESULT_ACCEPTED)
+        elif (c == m.MAV_CMD_REQUEST_MESSAGE and math.isfinite(msg.param1)
+              and int(msg.param1) == m.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION
+              and (tgt[1] == CAMERA_COMPID or (tgt[1] == 0 and self.video is not None))):
+            self._video_stream_information(msg)
+        elif tgt[1] == CAMERA_COMPID:
+            if requested == m.MAVLINK_MSG_ID_CAMERA_INFORMATION or c == m.MAV_CMD_REQUEST_CAMERA_INFORMATION:
+                self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
+                self._camera_information()
+            elif requested == m.MAVLINK_MSG_ID_CAMERA_FOV_STATUS:  # streamed every tick anyway
                 self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
             else:
                 self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED)
-        elif c == m.MAV_CMD_SET_MESSAGE_INTERVAL and tgt[1] in (AUTOPILOT_COMPID, CAMERA_COMPID):
-            self._ack("autopilot" if tgt[1] == AUTOPILOT_COMPID else "camera", msg, m.MAV_RESULT_ACCEPTED)
+        elif tgt[1] == GIMBAL_COMPID:
+            if requested == m.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION:
+                self._ack("gimbal", msg, m.MAV_RESULT_ACCEPTED)
+                self._gimbal_device_information()
+            else:
+                self._ack("gimbal", msg, m.MAV_RESULT_UNSUPPORTED)
+        elif tgt[1] == RANGEFINDER_COMPID:
+            self._ack("rangefinder", msg, m.MAV_RESULT_UNSUPPORTED)
         elif tgt[1] not in (0, AUTOPILOT_COMPID):
             return
         elif c == m.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) == m.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION:
@@ -350,23 +401,70 @@ class SimulatedVehicle:
                 sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
             if sysid >= 0:
                 self.primary_control = (sysid, compid)
+            elif sysid == -3 and self._in_control(msg):  # release control
+                self.primary_control = (0, 0)
             self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
         elif c == m.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW:
             if not self._in_control(msg):
                 self._ack("autopilot", msg, m.MAV_RESULT_DENIED)
                 return
             rates = [abs(math.radians(r)) for r in (msg.param3, msg.param4) if math.isfinite(r)]
-            self._set_angles(math.radians(msg.param1), math.radians(msg.param2), max(rates) if rates else math.inf)
+            flags = int(msg.param5) if math.isfinite(msg.param5) else 0
+            self._set_angles(math.radians(msg.param1), math.radians(msg.param2), max(rates) if rates else math.inf,
+                             flags)
             self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
         else:
             self._ack("autopilot", msg, m.MAV_RESULT_UNSUPPORTED)
 
-    def _set_angles(self, pitch_up: float, yaw_right: float, rate: float) -> None:
+    def _video_stream_information(self, msg: Any) -> None:
+        m = mavlink
+        v = self.video
+        if v is None:
+            self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED)
+            return
+        hfov_deg = int(round(math.degrees(self.world.pod_hfov_rad))) if v.hfov_deg <= 0 else int(round(v.hfov_deg))
+        self._send("camera", "video_stream_information_send", 1, 1, m.VIDEO_STREAM_TYPE_TCP_MPEG,
+                   m.VIDEO_STREAM_STATUS_FLAGS_RUNNING, float(v.frame_rate_hz), int(v.width_px), int(v.height_px), 0, 0,
+                   hfov_deg, v.name.encode()[:32], v.uri.encode()[:160])
+        self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
+
+    def _set_angles(self, pitch_up: float, yaw_right: float, rate: float, flags: int = 0) -> None:
         if not (math.isfinite(pitch_up) and math.isfinite(yaw_right)):
             return
+        m = mavlink
+        in_vehicle = bool(flags & m.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME)
+        if not in_vehicle and flags & (m.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME | m.GIMBAL_MANAGER_FLAGS_YAW_LOCK):
+            yaw_ned = enu_to_ned_attitude(*self.world.uav_attitude_rad)[2]  # from north -> from the heading
+            yaw_right = float(wrap_angle_rad(yaw_right - yaw_ned))
         pitch_d, yaw_l = mavlink_to_pod_angles(pitch_up, yaw_right)
         self._pitch_cmd = (pitch_d, yaw_l, rate)
         self._apply()
+
+    def _zoom_hfov_rad(self, zoom_type: int, value: float) -> float | None:
+        """The HFOV a MAV_CMD_SET_CAMERA_ZOOM asks for (None: a type or value we do not take)."""
+        if not math.isfinite(value):
+            return None
+        if zoom_type == mavlink.ZOOM_TYPE_HORIZONTAL_FOV and value > 0:
+            return math.radians(value)
+        if zoom_type == mavlink.ZOOM_TYPE_RANGE and 0.0 <= value <= 100.0:
+            zoom = self.world.scenario.mission.pod.zoom
+            return float(zoom.hfov_max_rad * (zoom.hfov_min_rad / zoom.hfov_max_rad) ** (value / 100.0))
+        return None
+
+    def _camera_information(self) -> None:
+        """CAMERA_INFORMATION: no definition file, basic zoom; optics unknown (NaN / 0)."""
+        m = mavlink
+        self._send("camera", "camera_information_send", self._t_ms(), list(b"auslun".ljust(32, b"\0")),
+                   list(b"simulated pod".ljust(32, b"\0")), 0, math.nan, math.nan, math.nan, 0, 0, 0,
+                   m.CAMERA_CAP_FLAGS_HAS_BASIC_ZOOM, 0, b"", GIMBAL_COMPID)
+
+    def _gimbal_device_information(self) -> None:
+        """GIMBAL_DEVICE_INFORMATION: pitch/yaw axes, limits in MAVLink signs."""
+        m, p = mavlink, self.world.params
+        cap = (m.GIMBAL_DEVICE_CAP_FLAGS_HAS_PITCH_AXIS | m.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_AXIS
+               | m.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_FOLLOW)
+        self._send("gimbal", "gimbal_device_information_send", self._t_ms(), b"auslun", b"simulated pod", b"", 0, 0,
+                   0, cap, 0, 0.0, 0.0, -p.pod_pitch_max_rad, -p.pod_pitch_min_rad, -math.pi, math.pi, 0)
 
     def _apply(self) -> None:
         w = self.world
