@@ -11,6 +11,7 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from .sim.scenario import load_scenario
@@ -233,6 +234,16 @@ def add_parsers(sub: Any, bench_sub: Any) -> None:
     v.add_argument("--udp", default="127.0.0.1:14550", help="HOST:PORT the vehicle sends to (default 127.0.0.1:14550)")
     v.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
     v.add_argument("--duration", type=float, help="stop after this many wall seconds (default: until Ctrl-C)")
+    v.add_argument("--video", metavar="tcp:HOST:PORT",
+                   help="also render the camera and serve the frames there (JPEG over TCP); the camera advertises "
+                        "the stream as VIDEO_STREAM_INFORMATION")
+    v.add_argument("--video-rate", type=float, default=5.0, metavar="HZ",
+                   help="with --video: frames per simulated second (default 5)")
+    v.add_argument("--onboard-detections", choices=["on", "off"],
+                   help="send the simulated detector's output over MAVLink (default: on without --video, off with it)")
+    v.add_argument("--write-templates", metavar="DIR",
+                   help="write the renderer's vessel templates (target.png, usv.png, other.png, other_b.png) for "
+                        "this --seed into DIR before starting; the operator uploads target.png")
     v.set_defaults(func=cmd_sim_vehicle)
 
     b = bench_sub.add_parser("mission", help="speed of whole simulated missions (x real time)",
@@ -259,11 +270,59 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.speed) and args.speed > 0):
         print(f"error: --speed: must be > 0, got {args.speed}", file=sys.stderr)
         return 2
+    if not (math.isfinite(args.video_rate) and args.video_rate > 0):
+        print(f"error: --video-rate: must be > 0, got {args.video_rate}", file=sys.stderr)
+        return 2
+    if args.video is not None:
+        from .drivers.video import parse_address
+
+        try:
+            parse_address(args.video, allow_any_port=True)
+        except ValueError as exc:
+            print(f"error: --video: {exc}", file=sys.stderr)
+            return 2
     scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
+    renderer = None
+    if args.video is not None or args.write_templates is not None:
+        from .sim.render import FrameRenderer, RenderParams
+
+        aspect = scenario.mission.pod.aspect_ratio
+        renderer = FrameRenderer(RenderParams(width_px=1280, height_px=max(64, round(1280 / aspect))),
+                                 rng=np.random.default_rng([args.seed, 2]))
+    if args.write_templates is not None:
+        assert renderer is not None
+        err = _write_templates(renderer, args.write_templates)
+        if err:
+            print(f"error: --write-templates: {err}", file=sys.stderr)
+            return 2
+        print(f"templates written to {args.write_templates}: {', '.join(sorted(renderer.sprites))} (.png)",
+              flush=True)
+    onboard = args.video is None if args.onboard_detections is None else args.onboard_detections == "on"
     world = World(scenario, WorldParams(), np.random.default_rng(args.seed))
-    vehicle = SimulatedVehicle(world, f"udpout:{host}:{port}", speed=args.speed)
+    server = publisher = None
+    video_info = None
+    if args.video is not None:
+        from .drivers.video import FrameStreamServer, VideoStreamInfo
+        from .sim.video_source import VideoPublisher
+
+        assert renderer is not None
+        try:
+            server = FrameStreamServer(args.video).start()
+        except OSError as exc:
+            print(f"error: --video: cannot listen on {args.video}: {exc}", file=sys.stderr)
+            return 2
+        publisher = VideoPublisher(server.publish, renderer, np.random.default_rng([args.seed, 3]),
+                                   frame_rate_hz=args.video_rate)
+        video_info = VideoStreamInfo(server.address, args.video_rate, renderer.params.width_px,
+                                     renderer.params.height_px)
+    vehicle = SimulatedVehicle(world, f"udpout:{host}:{port}", speed=args.speed, onboard_detections=onboard,
+                               on_frame=publisher, video=video_info)
     print(f"simulated MAVLink vehicle ({scenario.name}, seed {args.seed}, x{args.speed:g}) sending to "
           f"udp {host}:{port}; connect the GCS with udpin:{host}:{port}", flush=True)
+    if server is not None and video_info is not None:
+        print(f"camera video at {server.address} ({args.video_rate:g} frames per simulated s, "
+              f"{video_info.width_px}x{video_info.height_px} JPEG); onboard detections "
+              f"{'on' if onboard else 'off'}", flush=True)
     vehicle.start()
     t0 = time.monotonic()
     try:
@@ -273,4 +332,26 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
         pass
     finally:
         vehicle.close()
+        if publisher is not None:
+            publisher.close()
+        if server is not None:
+            server.close()
     return 0
+
+
+def _write_templates(renderer: Any, directory: str) -> str | None:
+    """Write one PNG per sprite into ``directory`` (created if missing); an error message or None."""
+    import cv2
+
+    path = Path(directory)
+    if path.exists() and not path.is_dir():
+        return f"{directory} exists and is not a directory"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        for name in sorted(renderer.sprites):
+            out = path / f"{name}.png"
+            if not cv2.imwrite(str(out), renderer.template(name)):
+                return f"cannot write {out}"
+    except OSError as exc:
+        return f"cannot write into {directory}: {exc.strerror or exc}"
+    return None

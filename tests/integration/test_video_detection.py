@@ -1,0 +1,240 @@
+"""Rendered video of the simulated world -> TCP stream -> the GCS's template detector.
+
+A World whose pod looks at the target (zoomed so the target spans 15 % of the image width)
+is rendered with the frame renderer, streamed over 127.0.0.1, and the VisionDetector with the
+renderer's templates is scored against the renderer's projected truth.  The last test runs the
+whole chain with the SimulatedVehicle over MAVLink/UDP and the video over TCP.  Every wait is
+bounded; every socket and thread is closed.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auslun_core.bench_vision import centre_error_fraction
+from auslun_core.drivers.mavlink import MavlinkLink, mavlink, mavlink_driver_set
+from auslun_core.drivers.video import (
+    STREAM_NAME,
+    FrameStreamClient,
+    FrameStreamServer,
+    TrackingParams,
+    VideoStreamInfo,
+    VisionDetector,
+    request_video_stream,
+)
+from auslun_core.estimation.model import NoiseParams
+from auslun_core.observation import Detection, Identity, PodCommand
+from auslun_core.sim.mavlink_vehicle import SimulatedVehicle
+from auslun_core.sim.render import FrameRenderer, RenderParams
+from auslun_core.sim.scenario import load_scenario
+from auslun_core.sim.video_source import VideoPublisher, world_scene
+from auslun_core.sim.world import World, WorldParams
+from auslun_core.supervisor import SupervisorParams
+
+TAU_C = SupervisorParams().confidence_min
+QUIET = NoiseParams(range_sigma_m=1e-9, azimuth_sigma_rad=1e-9, elevation_sigma_rad=1e-9)
+
+
+def _until(pred: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return pred()
+
+
+def _pointed_world(seed: int = 7, target_width: float = 0.15) -> World:
+    """A yas world whose pod has slewed and zoomed onto the target (no noise, no faults)."""
+    params = WorldParams(noise=QUIET, random_faults=(), false_alarm_prob=0.0, box_center_sigma=0.0,
+                         box_width_sigma_fraction=0.0, identity_confusion_prob=0.0)
+    rng = np.random.default_rng(seed)
+    world = World(load_scenario("yas", rng), params, rng)
+    d = world.target_position_m - world.uav_position_m
+    dist = math.hypot(d[0], d[1])
+    pitch = math.atan2(-d[2], dist)
+    yaw = math.atan2(d[1], d[0]) - params.uav_heading_rad
+    hfov = 2.0 * math.atan(params.target_length_m / (2.0 * dist * target_width))
+    world.command_pod(PodCommand(pitch, yaw, hfov, 1.0))
+    for _ in range(60):
+        world.advance(0.1)
+    assert world.pod_true == pytest.approx((pitch, yaw, hfov), abs=1e-6)
+    return world
+
+
+def _targets(dets: tuple[Detection, ...]) -> list[Detection]:
+    return [d for d in dets if d.identity is Identity.TARGET]
+
+
+@pytest.fixture(scope="module")
+def renderer() -> FrameRenderer:
+    return FrameRenderer(RenderParams(), rng=np.random.default_rng(11))
+
+
+def test_rendered_scene_agrees_with_the_worlds_own_projection(renderer: FrameRenderer) -> None:
+    world = _pointed_world()
+    scene = world_scene(world)
+    truth = renderer.project(scene.pose, scene.vessels)
+    (det,) = world.detections  # the statistical detector without noise: the exact projection
+    assert det.identity is Identity.TARGET and truth[0].identity is Identity.TARGET
+    assert (truth[0].u, truth[0].v, truth[0].width) == pytest.approx((det.u, det.v, det.width), abs=1e-9)
+    assert truth[0].fully_in_image and truth[0].width == pytest.approx(0.15, rel=1e-3)
+    assert [v.sprite for v in scene.vessels] == ["target", "usv", "other", "other_b", "other"]
+
+
+def test_streamed_frames_give_the_target_within_two_percent_and_none_without_it(renderer: FrameRenderer) -> None:
+    world = _pointed_world()
+    scene = world_scene(world)
+    truth = renderer.project(scene.pose, scene.vessels)[0]
+    aspect = renderer.params.aspect_ratio
+    rng = np.random.default_rng(5)
+    with FrameStreamServer("tcp:127.0.0.1:0") as server, \
+            FrameStreamClient(server.address, reconnect_s=0.05).start() as client, \
+            VisionDetector(client, renderer.templates()).start() as vd:
+        assert vd.detections() == (0.0, ())  # nothing received yet
+        assert _until(lambda: server.clients == 1, 5.0)
+        results: list[tuple[float, tuple[Detection, ...]]] = []
+        for k, with_target in enumerate([True, True, False, False, False]):
+            vessels = scene.vessels if with_target else scene.vessels[1:]
+            t_s = world.t_s + 0.2 * k
+            server.publish(t_s, renderer.render(scene.pose, vessels, rng))
+            assert _until(lambda n=k + 1: vd.frames_processed == n, 10.0), k
+            results.append(vd.detections())
+            assert results[-1][0] == pytest.approx(t_s, abs=1e-6)  # the frame's own time
+        stats = vd.stats()
+    for t_frame, dets in results[:2]:
+        assert _targets(dets), (t_frame, dets, stats)
+        best = _targets(dets)[0]
+        assert best.confidence >= TAU_C
+        assert centre_error_fraction(best, truth, aspect) <= 0.02
+        assert best.width == pytest.approx(truth.width, rel=0.1)
+    for _, dets in results[2:]:  # ROI searches, then the full-frame search after the loss
+        assert all(d.confidence < TAU_C for d in _targets(dets)), dets
+    assert stats.frames_processed == 5 and stats.full_searches == 2 and stats.roi_searches == 3
+    assert stats.full_ms_mean > stats.roi_ms_mean > 0.0
+    assert client.decode_errors == 0 and client.header_errors == 0
+
+
+def test_a_wrong_target_template_stays_below_tau_c_and_can_be_swapped_at_run_time(renderer: FrameRenderer) -> None:
+    world = _pointed_world()
+    scene = world_scene(world)
+    frame = renderer.render(scene.pose, scene.vessels, np.random.default_rng(6))
+    vd = VisionDetector(None, renderer.templates(), tracking=TrackingParams(full_search_every_n_frames=1))
+    assert _targets(vd.process(1.0, frame))[0].confidence >= TAU_C
+    wrong = renderer.template("other_b")  # the fishing boat's picture uploaded as the target's
+    vd.set_templates({Identity.TARGET: [wrong], Identity.USV: [renderer.template("usv")],
+                      Identity.OTHER: [renderer.template("other")]})
+    dets = vd.process(2.0, frame)
+    assert all(d.confidence < TAU_C for d in _targets(dets)), dets
+    vd.set_target_template(renderer.template("target"))  # the operator uploads the right one
+    assert _targets(vd.process(3.0, frame))[0].confidence >= TAU_C
+    assert vd.detections()[0] == 3.0
+    with pytest.raises(ValueError, match="templates"):
+        vd.set_templates({Identity.USV: [renderer.template("usv")]})  # no target: refused, old ones kept
+    assert _targets(vd.process(4.0, frame))[0].confidence >= TAU_C
+
+
+def test_vehicle_video_reaches_the_gcs_detector_with_the_vehicles_frame_time() -> None:
+    world = _pointed_world()
+    small = FrameRenderer(RenderParams(width_px=640, height_px=360), rng=np.random.default_rng(12))
+    published: list[float] = []
+    lock = threading.Lock()
+    link = MavlinkLink("udpin:127.0.0.1:0")
+    server = FrameStreamServer("tcp:127.0.0.1:0").start()
+
+    def publish(t_s: float, frame: np.ndarray) -> None:
+        with lock:
+            published.append(t_s)
+        server.publish(t_s, frame)
+
+    publisher = VideoPublisher(publish, small, np.random.default_rng(13), frame_rate_hz=5.0)
+    info = VideoStreamInfo(server.address, 5.0, 640, 360)
+    vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=2.0, onboard_detections=False,
+                               on_frame=publisher, video=info)
+    client: FrameStreamClient | None = None
+    vd: VisionDetector | None = None
+    try:
+        vehicle.start()
+        assert link.wait(lambda: link.uav is not None, 5.0)
+        got = request_video_stream(link, timeout_s=5.0)
+        assert got is not None and got.uri == server.address and got.name == STREAM_NAME
+        assert (got.frame_rate_hz, got.width_px, got.height_px) == (5.0, 640, 360)
+        assert link.wait(lambda: link.ack(mavlink.MAV_CMD_REQUEST_MESSAGE) == mavlink.MAV_RESULT_ACCEPTED, 2.0)
+        client = FrameStreamClient(got.uri, reconnect_s=0.1).start()
+        vd = VisionDetector(client, small.templates()).start()
+        drivers = mavlink_driver_set(link, vd)
+        seen: list[tuple[float, Detection]] = []
+
+        def target_seen() -> bool:
+            obs = drivers.observe()
+            confident = [d for d in _targets(obs.detections) if d.confidence >= TAU_C]
+            if confident and (not seen or obs.t_s > seen[-1][0]):  # each new frame once
+                seen.append((obs.t_s, confident[0]))
+            return len(seen) >= 3
+
+        assert _until(target_seen, 15.0), f"frames {client.frames}, detector {vd.stats()}"
+        with lock:
+            times = list(published)
+        for t_s, det in seen:
+            assert any(abs(t_s - t) < 1e-5 for t in times), (t_s, times[-5:])  # the vehicle's frame time
+            assert abs(det.u) < 0.1 and abs(det.v) < 0.1  # the pod looks at the target
+        assert seen[-1][0] > seen[0][0] >= 6.0
+        assert seen[-1][0] <= link.clock_s + 1e-6  # not ahead of the autopilot's clock
+        assert link.last_message("DEBUG_FLOAT_ARRAY") is None  # onboard detections off: all from the video
+        stats = vd.stats()
+        assert stats.frames_processed >= 3 and stats.roi_searches >= 1 and client.decode_errors == 0
+    finally:
+        if vd is not None:
+            vd.close()
+        if client is not None:
+            client.close()
+        vehicle.close()
+        publisher.close()
+        server.close()
+        link.close()
+
+
+def test_sim_vehicle_command_serves_video_and_writes_templates(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    import cv2
+
+    out = tmp_path / "templates"
+    link = MavlinkLink("udpin:127.0.0.1:0")
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", "--udp",
+                                 f"127.0.0.1:{link.local_port}", "--video", "tcp:127.0.0.1:0", "--write-templates",
+                                 str(out), "--duration", "20"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                text=True)
+        try:
+            assert link.wait(lambda: link.uav is not None, 15.0)
+            info = request_video_stream(link, timeout_s=5.0)
+            assert info is not None and info.uri.startswith("tcp:127.0.0.1:") and info.width_px == 1280
+            with FrameStreamClient(info.uri, reconnect_s=0.1).start() as client:
+                assert _until(lambda: client.frames >= 2, 10.0)
+                frame = client.latest()
+                assert frame is not None and frame[1].shape == (720, 1280, 3)
+            assert link.last_message("DEBUG_FLOAT_ARRAY") is None  # off by default with --video
+        finally:
+            proc.terminate()
+            stdout, _ = proc.communicate(timeout=10)
+    finally:
+        link.close()
+    assert "camera video at tcp:127.0.0.1:" in stdout and "onboard detections off" in stdout
+    for name in ("target", "usv", "other", "other_b"):
+        img = cv2.imread(str(out / f"{name}.png"))
+        assert img is not None and img.shape[1] == 256
+    (tmp_path / "a_file").write_text("x")
+    for args, flag in [(["--write-templates", str(tmp_path / "a_file")], "--write-templates"),
+                       (["--video", "udp:127.0.0.1:5600"], "--video")]:
+        bad = subprocess.run([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", *args, "--duration", "0"],
+                             capture_output=True, text=True, check=False, timeout=30)
+        assert bad.returncode == 2 and flag in bad.stderr, bad.stderr
