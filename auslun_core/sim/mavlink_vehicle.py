@@ -26,7 +26,11 @@ each frame as onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, see
 :mod:`auslun_core.drivers.mavlink`) unless ``onboard_detections=False`` (when the GCS runs its
 own vision detector on the video); :meth:`SimulatedVehicle.detector` gives them to a harness
 directly, and ``on_frame`` is called in the vehicle thread after every tick (e.g. to render
-and stream the frame).  :attr:`SimulatedVehicle.link_down` silences every component (link loss).
+and stream the frame).  With ``video`` set, the camera answers MAV_CMD_REQUEST_MESSAGE for
+VIDEO_STREAM_INFORMATION (269) with the stream's URI (``tcp:HOST:PORT``, the JPEG-over-TCP
+transport of :mod:`auslun_core.drivers.video`; type VIDEO_STREAM_TYPE_TCP_MPEG, the nearest
+MAVLink has, and the name says which); without it the request is UNSUPPORTED.
+:attr:`SimulatedVehicle.link_down` silences every component (link loss).
 MAV_CMD_SET_MESSAGE_INTERVAL is acknowledged but every stream runs at the tick rate; the gimbal
 manager accepts pitch/yaw from whoever holds primary control (anyone before a CONFIGURE), as
 GIMBAL_MANAGER_SET_PITCHYAW, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW and GIMBAL_MANAGER_SET_ATTITUDE
@@ -74,6 +78,7 @@ from ..drivers.mavlink import (
     pod_to_gimbal_status,
     quat_to_euler,
 )
+from ..drivers.video import VideoStreamInfo
 from ..frames import wrap_angle_rad
 from ..observation import Detection, PodCommand, UsvCommand
 from .scenario import FaultKind
@@ -127,11 +132,13 @@ class SimulatedVehicle:
         onboard_detections: send each frame's detections (DEBUG_FLOAT_ARRAY ``auslun_det``).
         on_frame: called with the world after every tick, in the vehicle thread; must be quick
             or the vehicle falls behind real time × speed.
+        video: the camera's video stream to advertise (VIDEO_STREAM_INFORMATION), None: none.
     """
 
     def __init__(self, world: World, device: str, *, dt_s: float = 0.1, speed: float = 1.0,
                  laser_messages: tuple[str, ...] = ("DISTANCE_SENSOR", "RANGEFINDER"),
-                 onboard_detections: bool = True, on_frame: Callable[[World], None] | None = None) -> None:
+                 onboard_detections: bool = True, on_frame: Callable[[World], None] | None = None,
+                 video: VideoStreamInfo | None = None) -> None:
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise ValueError(f"dt_s: must be a finite number > 0, got {dt_s!r}")
         if not (speed > 0 and math.isfinite(speed)):
@@ -142,6 +149,7 @@ class SimulatedVehicle:
         self.laser_messages = laser_messages
         self.onboard_detections = onboard_detections
         self.on_frame = on_frame
+        self.video = video
         self.frames_sent = 0
         self._conn: Any = mavutil.mavlink_connection(device, source_system=UAV_SYSID, source_component=AUTOPILOT_COMPID,
                                                      dialect=DIALECT, autoreconnect=False)
@@ -357,6 +365,10 @@ class SimulatedVehicle:
             self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED if hfov is None else m.MAV_RESULT_ACCEPTED)
         elif c == m.MAV_CMD_SET_MESSAGE_INTERVAL and tgt[1] in (AUTOPILOT_COMPID, CAMERA_COMPID):
             self._ack("autopilot" if tgt[1] == AUTOPILOT_COMPID else "camera", msg, m.MAV_RESULT_ACCEPTED)
+        elif (c == m.MAV_CMD_REQUEST_MESSAGE and math.isfinite(msg.param1)
+              and int(msg.param1) == m.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION
+              and (tgt[1] == CAMERA_COMPID or (tgt[1] == 0 and self.video is not None))):
+            self._video_stream_information(msg)
         elif tgt[1] == CAMERA_COMPID:
             if requested == m.MAVLINK_MSG_ID_CAMERA_INFORMATION or c == m.MAV_CMD_REQUEST_CAMERA_INFORMATION:
                 self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
@@ -403,6 +415,18 @@ class SimulatedVehicle:
             self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
         else:
             self._ack("autopilot", msg, m.MAV_RESULT_UNSUPPORTED)
+
+    def _video_stream_information(self, msg: Any) -> None:
+        m = mavlink
+        v = self.video
+        if v is None:
+            self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED)
+            return
+        hfov_deg = int(round(math.degrees(self.world.pod_hfov_rad))) if v.hfov_deg <= 0 else int(round(v.hfov_deg))
+        self._send("camera", "video_stream_information_send", 1, 1, m.VIDEO_STREAM_TYPE_TCP_MPEG,
+                   m.VIDEO_STREAM_STATUS_FLAGS_RUNNING, float(v.frame_rate_hz), int(v.width_px), int(v.height_px), 0, 0,
+                   hfov_deg, v.name.encode()[:32], v.uri.encode()[:160])
+        self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
 
     def _set_angles(self, pitch_up: float, yaw_right: float, rate: float, flags: int = 0) -> None:
         if not (math.isfinite(pitch_up) and math.isfinite(yaw_right)):
