@@ -12,6 +12,9 @@ reason.  Guards, from the paper:
 * CONFIRM: the target is confirmed after ``confirm_updates`` laser-gated updates with a
   horizontal position sigma <= ``confirm_sigma_m`` -> ACQUIRE_USV.  No confident target
   detection for T_loss,t in TRACK_TARGET or CONFIRM -> SEARCH, resuming the *remaining* plan.
+  TRACK_TARGET for ``target_range_timeout_s`` without one laser-gated update -> SEARCH too: the
+  laser finds nothing where the detector sees a target (a false target); its direction is
+  excluded from target detections until the search pass ends.
 * ACQUIRE_USV points the pod at the USV dock region (or, after a failed recovery, at the
   USV's predicted position); if the USV is not there, it sweeps the admissible sector at the
   range the datalink reports; a confident USV detection -> GUIDE.
@@ -38,12 +41,12 @@ from typing import Any
 
 import numpy as np
 
-from .camera import pixel_to_angles, vfov_from_hfov
+from .camera import bearing_range_to_camera, pixel_to_angles, vfov_from_hfov
 from .estimation import BearingObservation, NoiseParams, RangeSource, TrackerParams, VesselTracker
 from .estimation.tracker import TrackEstimate
 from .frames import R_L_C
 from .guidance import navigation_command
-from .observation import Actions, Detection, Event, Identity, Observation, PodCommand, UsvCommand
+from .observation import Actions, Detection, Event, FloatArray, Identity, Observation, PodCommand, UsvCommand
 from .planning import ScanPlan
 from .recovery import RecoveryParams, RecoveryScan
 from .scan import ScanExecutor
@@ -104,6 +107,12 @@ class SupervisorParams:
         usv_length_m, target_length_m: nominal lengths (zoom when pointing at the dock).
         confidence_min: tau_c.
         target_loss_timeout_s, usv_loss_timeout_s: T_loss,t and T_loss,v.
+        target_range_timeout_s: TRACK_TARGET without a single laser-gated update for this long
+            means the laser finds nothing where the detector sees the target: a false target
+            (glint, a look-alike).  Its line of sight is excluded from target detections for the
+            rest of the search pass and the remaining plan resumes.
+        false_target_radius_rad: smallest angular radius of such an exclusion (it is at least
+            half the HFOV of the tracking view).
         target_box_band, usv_box_band: box width fractions the zoom keeps.
         alignment_gain: g of theta* = theta_cmd + g alpha per tick.
         confirm_updates, confirm_sigma_m: what confirms the target.
@@ -123,6 +132,8 @@ class SupervisorParams:
     target_length_m: float = 10.0
     confidence_min: float = 0.9
     target_loss_timeout_s: float = 20.0
+    target_range_timeout_s: float = 30.0
+    false_target_radius_rad: float = math.radians(1.0)
     usv_loss_timeout_s: float = 5.0
     target_box_band: tuple[float, float] = (0.10, 0.50)
     usv_box_band: tuple[float, float] = (0.08, 0.12)
@@ -142,7 +153,8 @@ class SupervisorParams:
     aspect_ratio: float = 16.0 / 9.0
 
     def __post_init__(self) -> None:
-        for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s", "confirm_sigma_m"):
+        for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s", "confirm_sigma_m",
+                     "target_range_timeout_s", "false_target_radius_rad"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         if not 0 < self.alignment_gain <= 1:
@@ -192,6 +204,8 @@ class Supervisor:
         self._usv_track_healthy = False
         self._link_ok = True
         self._t = 0.0
+        #: lines of sight (unit vectors in L) and angular radii excluded as false targets this pass
+        self.false_targets: list[tuple[FloatArray, float]] = []
 
     # ------------------------------------------------------------------ transitions
     def _go(self, trigger: str, t: float, reason: str) -> None:
@@ -251,8 +265,24 @@ class Supervisor:
         return PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, obs.pod.hfov_rad, self.params.pod_rate_rad_s, False)
 
     # ------------------------------------------------------------------ helpers
+    def _line_of_sight(self, obs: Observation, det: Detection) -> FloatArray:
+        """Unit vector in L toward a detection's box centre."""
+        roll, pitch, yaw = obs.uav_attitude_rad
+        vfov = vfov_from_hfov(obs.pod.hfov_rad, self.params.aspect_ratio)
+        alpha, eps = pixel_to_angles(det.u, det.v, obs.pod.hfov_rad, vfov)
+        d = R_L_C(obs.pod.pitch_rad, obs.pod.yaw_rad, roll, pitch, yaw) @ bearing_range_to_camera(1.0, alpha, eps)
+        return np.asarray(d / np.linalg.norm(d), dtype=float)
+
+    def _excluded(self, obs: Observation, det: Detection) -> bool:
+        if not self.false_targets:
+            return False
+        los = self._line_of_sight(obs, det)
+        return any(float(np.dot(los, u)) >= math.cos(r) for u, r in self.false_targets)
+
     def _best(self, obs: Observation, identity: Identity) -> Detection | None:
         dets = [d for d in obs.detections if d.identity is identity and d.confidence >= self.params.confidence_min]
+        if identity is Identity.TARGET and self.mode is Mode.SEARCH:
+            dets = [d for d in dets if not self._excluded(obs, d)]
         if identity is Identity.USV and obs.t_s < self._mask_usv_until:
             return None
         if not dets:
@@ -335,6 +365,7 @@ class Supervisor:
             self._go("plan_complete", obs.t_s, f"search plan complete (pass {self.scan.passes + 1}) "
                                                "without a target: flying it again")
             self.scan.restart()
+            self.false_targets.clear()  # a new pass looks again everywhere
             cmd = self.scan.command(obs.t_s, obs.pod, obs.uav_attitude_rad[2])
             assert cmd is not None
         return cmd
@@ -357,6 +388,14 @@ class Supervisor:
             return self._hold(obs) if self._last_cmd is None else PodCommand(
                 self._last_cmd.pitch_rad, self._last_cmd.yaw_rad, self._last_cmd.hfov_rad, p.pod_rate_rad_s, True)
         self._last_seen = obs.t_s
+        if self.mode is Mode.TRACK_TARGET and obs.t_s - self._mode_t0 >= p.target_range_timeout_s:
+            radius = max(p.false_target_radius_rad, 0.5 * obs.pod.hfov_rad)
+            self.false_targets.append((self._line_of_sight(obs, det), radius))
+            self._go("target_lost", obs.t_s, f"no laser return on the target detection in "
+                                             f"{p.target_range_timeout_s:g} s: a false target, its direction "
+                                             f"(radius {math.degrees(radius):.1f} deg) excluded this pass; "
+                                             "resuming the remaining search plan")
+            return self._search(obs)
         laser_updates = self.target.counters.get("accepted", 0)
         if self.mode is Mode.TRACK_TARGET and est.updated and est.reason == "accepted":
             self._go("target_ranged", obs.t_s, "first laser-gated bearing-range update")

@@ -75,6 +75,7 @@ class ScriptedWorld:
         self.hide_usv = False
         self.lidar = False
         self.link_ok = True
+        self.laser_dead = False  # a detected "target" the laser never finds (a false target)
 
     def _detect(self, p, identity, length):
         hfov = self.cmd.hfov_rad
@@ -101,8 +102,8 @@ class ScriptedWorld:
                 dets.append(d)
         on_range_tick = abs(self.t - round(self.t)) < 1e-6
         laser = None
-        if self.cmd.laser_on and on_range_tick and dets and any(d.identity is Identity.TARGET and math.hypot(d.u, d.v)
-                                                                < 0.05 for d in dets):
+        centred = any(d.identity is Identity.TARGET and math.hypot(d.u, d.v) < 0.05 for d in dets)
+        if self.cmd.laser_on and not self.laser_dead and on_range_tick and centred:
             laser = float(np.linalg.norm(self.target - self.uav))
         dl = float(np.round(np.linalg.norm(self.usv - self.uav) / 10) * 10) if on_range_tick else None
         fb = PodFeedback(self.cmd.pitch_rad, self.cmd.yaw_rad, self.cmd.hfov_rad)
@@ -171,6 +172,28 @@ def test_target_loss_resumes_the_remaining_plan_where_it_stopped():
         assert math.isclose(a.pod.yaw_rad, resume, abs_tol=1e-9)
         lo, hi = sorted((seg.yaw_start_rad, seg.yaw_end_rad))
         assert lo <= resume <= hi
+
+
+def test_a_target_the_laser_never_ranges_is_excluded_and_the_search_goes_on():
+    sup, w = make()
+    w.laser_dead = True
+    run_until(sup, w, lambda s, a: s.mode is Mode.TRACK_TARGET, commands=(OperatorCommand("start"),))
+    t0 = w.t
+    events, _ = run_until(sup, w, lambda s, a: s.mode is Mode.SEARCH, limit_s=w.t + 40)
+    assert 29.9 <= w.t - t0 <= 30.3  # target_range_timeout_s, although the detection never stopped
+    assert "false target" in events[-1].reason and len(sup.false_targets) == 1
+    # pointed straight back at it, the pod is not taken again this pass
+    look = w.target - w.uav
+    w.cmd = PodCommand(math.atan2(-look[2], math.hypot(look[0], look[1])), math.atan2(look[1], look[0]), 5 * DEG,
+                       20 * DEG)
+    obs = w.observe()
+    assert any(d.identity is Identity.TARGET and abs(d.u) < 0.1 for d in obs.detections)
+    a = sup.step(obs)
+    assert sup.mode is Mode.SEARCH and not [e for e in a.events if e.kind == "mode"]
+    # ... and the next pass looks everywhere again
+    events, _ = run_until(sup, w, lambda s, a: any("plan complete" in e.reason for e in a.events), limit_s=w.t + 300)
+    assert sup.false_targets == []
+    assert not [e for e in events if e.kind == "mode" and e.data["to"] == "TRACK_TARGET"]
 
 
 def test_usv_loss_recovers_and_returns_to_guide():
