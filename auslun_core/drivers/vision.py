@@ -8,6 +8,9 @@ apparent widths chosen from the expected width range (fraction of the image widt
    an image pyramid level (``cv2.pyrDown``) at which the template is ``coarse_template_px`` to
    twice that wide, so every width costs about the same small correlation.  Local maxima above
    ``coarse_score_min`` become candidates; greedy non-maximum suppression keeps the best few.
+   Suppression here is over the union, so that a partial match at a smaller width does not
+   hide the candidate at the vessel's full width, and per identity (``candidates_per_identity``
+   each), so that many other vessels cannot crowd out the target's candidates.
 2. **Refinement.**  Around each candidate a window of the full-resolution frame is resampled so
    the template is about ``refine_template_px`` wide; every template (every identity) is matched
    there at finely spaced widths.  The best score gives the identity; the peak is located to
@@ -52,6 +55,8 @@ class DetectorParams:
         coarse_template_px: smallest template width in the coarse search image (px).
         coarse_score_min: NCC a coarse peak needs to become a candidate.
         max_candidates: candidates refined per frame.
+        candidates_per_identity: of those, at most this many per identity (the best coarse peaks
+            of each identity's templates).
         refine_template_px: template width in the refinement window (px; never upsampled).
         refine_scale_step, refine_scale_span: width ratio between refinement steps, and the
             largest ratio searched either side of the candidate width.
@@ -66,7 +71,8 @@ class DetectorParams:
     scale_step: float = 1.18
     coarse_template_px: int = 24
     coarse_score_min: float = 0.4
-    max_candidates: int = 5
+    max_candidates: int = 9
+    candidates_per_identity: int = 3
     refine_template_px: int = 72
     refine_scale_step: float = 1.03
     refine_scale_span: float = 1.15
@@ -150,19 +156,23 @@ def _gray(img: NDArray[np.generic]) -> ImageF32:
     return np.asarray(img, dtype=np.float32)
 
 
-def _overlap(a: _Hit, b: _Hit) -> float:
+def _overlap(a: _Hit, b: _Hit, union: bool = False) -> float:
+    """Intersection over the smaller box's area (a box inside another is suppressed), or over
+    the union (``union``: boxes of very different sizes both survive)."""
     ix = min(a.cx + a.w / 2, b.cx + b.w / 2) - max(a.cx - a.w / 2, b.cx - b.w / 2)
     iy = min(a.cy + a.h / 2, b.cy + b.h / 2) - max(a.cy - a.h / 2, b.cy - b.h / 2)
     if ix <= 0.0 or iy <= 0.0:
         return 0.0
     inter = ix * iy
-    return inter / min(a.w * a.h, b.w * b.h)  # over the smaller box: a box inside another is suppressed
+    if union:
+        return inter / (a.w * a.h + b.w * b.h - inter)
+    return inter / min(a.w * a.h, b.w * b.h)
 
 
-def _nms(hits: Sequence[_Hit], overlap: float, keep: int) -> list[_Hit]:
+def _nms(hits: Sequence[_Hit], overlap: float, keep: int, union: bool = False) -> list[_Hit]:
     out: list[_Hit] = []
     for h in sorted(hits, key=lambda x: -x.score):
-        if all(_overlap(h, k) <= overlap for k in out):
+        if all(_overlap(h, k, union) <= overlap for k in out):
             out.append(h)
             if len(out) >= keep:
                 break
@@ -285,7 +295,14 @@ class TemplateDetector:
                     continue
                 res = cv2.matchTemplate(img, tpl, cv2.TM_CCOEFF_NORMED)
                 hits.extend(self._peaks(res, tw, th, s, k))
-        return _nms(hits, p.nms_overlap, p.max_candidates)
+        # over the union: a strong partial match at a smaller width (a vessel's detail) must
+        # not suppress the candidate at the vessel's own width, which refinement then prefers;
+        # per identity: a scene full of other vessels must not crowd the target's candidates out
+        out: list[_Hit] = []
+        for ident in dict.fromkeys(t.identity for t in self._templates):
+            mine = [h for h in hits if self._templates[h.template].identity is ident]
+            out += _nms(mine, p.nms_overlap, p.candidates_per_identity, union=True)
+        return sorted(out, key=lambda h: -h.score)[:p.max_candidates]
 
     def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int, keep: int = 3) -> list[_Hit]:
         """Up to ``keep`` peaks of ``res`` above ``coarse_score_min``, each blanking a box-sized area."""
