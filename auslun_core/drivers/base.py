@@ -29,6 +29,10 @@ class PodDriver(Protocol):
         """(time, measured angles, HFOV and the chi flags)."""
         ...
 
+    # Optional: ``feedback_at(t_s) -> (time, PodFeedback)`` with the angles and HFOV at the
+    # driver-clock time ``t_s``.  :meth:`DriverSet.observe` uses it, when a pod has it, to pair a
+    # camera frame that arrives late (video) with the pod's pointing when it was taken.
+
 
 class LaserDriver(Protocol):
     """Laser rangefinder along the optical axis."""
@@ -87,7 +91,8 @@ class DriverSet:
         """One observation from the latest driver outputs, stamped with the frame time."""
         t_frame, dets = self.detector.detections()
         _, pos, att = self.pose.pose()
-        _, fb = self.pod.feedback()
+        at = getattr(self.pod, "feedback_at", None)  # a pod that keeps history: the angles at the frame time
+        _, fb = at(t_frame) if callable(at) else self.pod.feedback()
         laser = self.laser.latest()
         dl = self.datalink.range_to_usv()
         return Observation(

@@ -95,10 +95,12 @@ Onboard detections (when the camera runs its own detector)
 
 from __future__ import annotations
 
+import bisect
 import logging
 import math
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -143,6 +145,25 @@ log = logging.getLogger(__name__)
 
 
 # --------------------------------------------------------------------------- pod
+FEEDBACK_HISTORY_LEN = 100  # status messages kept for feedback_at (10 s at the 10 Hz the vehicle streams)
+
+
+def _interpolate(samples: list[tuple[float, float]], t_s: float, *, wrap: bool = False) -> float:
+    """Linear interpolation in time-ordered (t, value) samples, held at the ends; ``wrap``:
+    angles, interpolated along the shorter way round."""
+    if t_s <= samples[0][0]:
+        return samples[0][1]
+    if t_s >= samples[-1][0]:
+        return samples[-1][1]
+    i = bisect.bisect_right([t for t, _ in samples], t_s)
+    (t0, v0), (t1, v1) = samples[i - 1], samples[i]
+    f = (t_s - t0) / (t1 - t0) if t1 > t0 else 1.0
+    dv = float(wrap_angle_rad(v1 - v0)) if wrap else v1 - v0
+    v = v0 + f * dv
+    return float(wrap_angle_rad(v)) if wrap else v
+
+
+# --------------------------------------------------------------------------- pod
 @dataclass(frozen=True)
 class PodParams:
     """chi tolerances of the MAVLink pod (see the module docstring), the default HFOV, the re-send
@@ -184,6 +205,9 @@ class MavlinkPod:
         self._rates = (math.nan, math.nan)
         self._hfov: float | None = None
         self._fov_wall = -math.inf  # wall time of the last CAMERA_FOV_STATUS
+        # (vehicle time, pitch, yaw) and (vehicle time, hfov): to pair a video frame with the pod at its time
+        self._angle_history: deque[tuple[float, float, float]] = deque(maxlen=FEEDBACK_HISTORY_LEN)
+        self._hfov_history: deque[tuple[float, float]] = deque(maxlen=FEEDBACK_HISTORY_LEN)
         self._fov_requested = -math.inf
         self._have_attitude = False
         link.add_handler(self._on_msg)
@@ -236,6 +260,21 @@ class MavlinkPod:
             at_z = self._hfov is not None and abs(hfov / cmd.hfov_rad - 1.0) <= p.zoom_tol_fraction
         return self._clock.stamp(), PodFeedback(pitch, yaw, hfov, at_p, at_y, at_z)
 
+    def feedback_at(self, t_s: float) -> tuple[float, PodFeedback]:
+        """The feedback with the angles and HFOV interpolated at vehicle time ``t_s`` (e.g. a
+        video frame's time) from the last :data:`FEEDBACK_HISTORY_LEN` status messages; held at
+        the ends of that history; the chi flags are the current ones."""
+        stamp, fb = self.feedback()
+        with self._lock:
+            angles, hfovs = list(self._angle_history), list(self._hfov_history)
+        pitch, yaw, hfov = fb.pitch_rad, fb.yaw_rad, fb.hfov_rad
+        if angles:
+            pitch = _interpolate([(t, a) for t, a, _ in angles], t_s)
+            yaw = _interpolate([(t, y) for t, _, y in angles], t_s, wrap=True)
+        if hfovs:
+            hfov = _interpolate(hfovs, t_s)
+        return stamp, PodFeedback(pitch, yaw, hfov, fb.at_pitch, fb.at_yaw, fb.at_zoom)
+
     # ------------------------------------------------------------------ receive thread
     def _on_msg(self, msg: Any) -> None:
         link = self._link
@@ -270,11 +309,13 @@ class MavlinkPod:
                 self._pitch, self._yaw = pitch, float(wrap_angle_rad(yaw))
                 self._rates = (float(msg.angular_velocity_y), float(msg.angular_velocity_z))
                 self._have_attitude = True
+                self._angle_history.append((msg.time_boot_ms / 1e3, self._pitch, self._yaw))
         elif mtype == "CAMERA_FOV_STATUS":
             if math.isfinite(msg.hfov) and msg.hfov > 0:
                 with self._lock:
                     self._hfov = math.radians(msg.hfov)
                     self._fov_wall = time.monotonic()
+                    self._hfov_history.append((msg.time_boot_ms / 1e3, self._hfov))
 
     def _service(self, now: float) -> None:
         link = self._link

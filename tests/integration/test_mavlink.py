@@ -441,3 +441,36 @@ def test_onboard_detections_arrive_with_the_frame_time_and_bad_ones_are_dropped(
     with _connected(silent, onboard_detections=False) as (link, vehicle, d):
         time.sleep(0.5)
         assert d.detector.frames == 0 and d.detector.detections()[1] == ()  # type: ignore[attr-defined]
+
+
+def test_feedback_at_gives_the_pod_angles_of_an_earlier_frame_time() -> None:
+    from auslun_core.drivers.mavlink import MavlinkPod, _interpolate
+
+    assert _interpolate([(0.0, 1.0), (1.0, 3.0)], 0.25) == pytest.approx(1.5)
+    assert _interpolate([(0.0, 1.0), (1.0, 3.0)], -5.0) == 1.0 and _interpolate([(0.0, 1.0), (1.0, 3.0)], 9.0) == 3.0
+    # across +-pi the shorter way round
+    assert abs(_interpolate([(0.0, math.pi - 0.1), (1.0, -math.pi + 0.1)], 0.5, wrap=True)) == pytest.approx(math.pi)
+    world = _world(params=WorldParams(noise=QUIET))
+    with _connected(world) as (link, vehicle, d):
+        pod = d.pod
+        assert isinstance(pod, MavlinkPod)
+        pod.command(PodCommand(5 * DEG, 0.0, 10 * DEG, 20 * DEG))
+        assert _until(lambda: pod.feedback()[1].settled, 5.0)
+        pod.command(PodCommand(5 * DEG, 60 * DEG, 10 * DEG, 20 * DEG))  # a 3 s slew of vehicle time
+        seen: list[tuple[float, float]] = []
+        t_end = time.monotonic() + 3.0 / SPEED
+        while time.monotonic() < t_end:
+            msg = link.last_message("GIMBAL_DEVICE_ATTITUDE_STATUS")
+            if msg is not None:
+                seen.append((msg.time_boot_ms / 1e3, pod.feedback()[1].yaw_rad))
+            time.sleep(0.01)
+        assert _until(lambda: pod.feedback()[1].settled, 5.0)
+        now_yaw = pod.feedback()[1].yaw_rad
+        moving = [(t, y) for t, y in seen if 5 * DEG < y < 55 * DEG]
+        assert len(moving) >= 3
+        for t, y in moving:
+            assert pod.feedback_at(t)[1].yaw_rad == pytest.approx(y, abs=0.6 * DEG)  # one status period of slew
+            assert abs(pod.feedback_at(t)[1].yaw_rad - now_yaw) > 4 * DEG  # not the latest angle
+        # observe() pairs the frame with the pod at the frame time
+        t_frame = d.detector.detections()[0]
+        assert d.observe().pod.yaw_rad == pytest.approx(pod.feedback_at(t_frame)[1].yaw_rad)
