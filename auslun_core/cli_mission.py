@@ -239,6 +239,8 @@ def add_parsers(sub: Any, bench_sub: Any) -> None:
                         "the stream as VIDEO_STREAM_INFORMATION")
     v.add_argument("--video-rate", type=float, default=5.0, metavar="HZ",
                    help="with --video: frames per simulated second (default 5)")
+    v.add_argument("--video-width", type=int, default=1280, metavar="PX",
+                   help="with --video: frame width in pixels, the height from the pod's aspect ratio (default 1280)")
     v.add_argument("--onboard-detections", choices=["on", "off"],
                    help="send the simulated detector's output over MAVLink (default: on without --video, off with it)")
     v.add_argument("--write-templates", metavar="DIR",
@@ -273,6 +275,9 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.video_rate) and args.video_rate > 0):
         print(f"error: --video-rate: must be > 0, got {args.video_rate}", file=sys.stderr)
         return 2
+    if not 128 <= args.video_width <= 4096:
+        print(f"error: --video-width: must be 128-4096 px, got {args.video_width}", file=sys.stderr)
+        return 2
     if args.video is not None:
         from .drivers.video import parse_address
 
@@ -287,7 +292,8 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
         from .sim.render import FrameRenderer, RenderParams
 
         aspect = scenario.mission.pod.aspect_ratio
-        renderer = FrameRenderer(RenderParams(width_px=1280, height_px=max(64, round(1280 / aspect))),
+        w_px = args.video_width
+        renderer = FrameRenderer(RenderParams(width_px=w_px, height_px=max(64, round(w_px / aspect))),
                                  rng=np.random.default_rng([args.seed, 2]))
     if args.write_templates is not None:
         assert renderer is not None

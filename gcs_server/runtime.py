@@ -7,6 +7,8 @@ persisted as it goes, and published as live state.
   :class:`~gcs_server.vehicle.VehicleLink`; the vehicle keeps its own clock, and the supervisor
   steps on each new camera frame (polled every ``MAVLINK_POLL_S`` while none has come).  The world is the vehicle's:
   of a run's scenario only ``usv.dock`` (where the USV is searched for) and ``duration_s`` apply.
+  With a video stream, the run's mission must have its target and USV templates (409 otherwise);
+  they are loaded into the detector at the start.
 
 The core decides; this shell only paces the ticks, queues operator commands, writes events
 as they happen and telemetry once per mission second, and keeps the latest state for the
@@ -22,10 +24,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from auslun_core.link_mission import LinkMission
 from auslun_core.mission import Mission
+from auslun_core.observation import Identity
 from auslun_core.sim.mission import SimulatedMission, supervisor_for
 from auslun_core.sim.scenario import scenario_from_dict
 from auslun_core.supervisor import Mode, OperatorCommand
@@ -99,6 +104,8 @@ class Runtime:
             missing = self.vehicle.missing()
             if missing:
                 raise RunConflict(f"the vehicle on {self.vehicle.device} is not ready: {'; '.join(missing)}")
+            if self.vehicle.needs_templates:
+                self.vehicle.load_templates(self._templates(mission_id))
             sim = LinkMission(self.vehicle.drivers, supervisor_for(scen), duration_s=scen.duration_s)
         else:
             sim = SimulatedMission(scen, seed)
@@ -109,6 +116,22 @@ class Runtime:
         self._recent = []
         self._task = asyncio.get_running_loop().create_task(self._loop(rid, sim), name=f"run-{rid}")
         return rid
+
+    def _templates(self, mission_id: str) -> dict[Identity, list[NDArray[np.uint8]]]:
+        """The mission's target and USV templates (and other-vessel one if any), decoded."""
+        stored = {t["identity"] for t in self.store.list_templates(mission_id)}
+        lacking = [k for k in ("target", "usv") if k not in stored]
+        if lacking:
+            raise RunConflict(f"mission {mission_id} has no {' and no '.join(lacking)} template: the detector on the "
+                              f"video needs them (PUT /api/missions/{mission_id}/templates/{lacking[0]})")
+        out: dict[Identity, list[NDArray[np.uint8]]] = {}
+        for ident in sorted(stored):
+            png = self.store.template_png(mission_id, ident)
+            img = None if png is None else cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+            if img is None:
+                raise RunConflict(f"mission {mission_id}: the stored {ident} template cannot be read")
+            out[Identity(ident)] = [np.asarray(img, dtype=np.uint8)]
+        return out
 
     def _check(self, rid: str) -> AnyMission:
         if self.run_id != rid or self.sim is None:
