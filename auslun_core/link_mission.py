@@ -3,7 +3,9 @@ stepped once per new camera frame the drivers report.
 
 The in-process simulator advances its world and then observes (:class:`~auslun_core.sim.mission.SimulatedMission`);
 here the vehicle keeps its own time and :meth:`LinkMission.poll` only acts when the detector's
-frame time has moved on.  Both are driven by the same supervisor, and both give the same live
+frame time has moved on (it looks at the frame time before observing, because an observation
+consumes the laser and datalink reports that arrived since the last one: polled between frames
+they would be lost).  Both are driven by the same supervisor, and both give the same live
 state (degrees at this edge) for the server's stream and the scene, except that a real link has
 no ground truth.
 """
@@ -71,8 +73,11 @@ class LinkMission:
     def poll(self) -> list[dict[str, Any]] | None:
         """Observe; if a new frame arrived, step the supervisor, send its commands and return
         this frame's events (possibly none); None when there was no new frame."""
+        t_frame, _ = self.drivers.detector.detections()  # peek: observing consumes the laser and datalink
+        if t_frame <= self._last_t:
+            return None
         obs = self.drivers.observe()
-        if obs.t_s <= self._last_t:
+        if obs.t_s <= self._last_t:  # pragma: no cover - the frame cannot go back between the two calls
             return None
         self._last_t = obs.t_s
         if self.t0_s is None:

@@ -52,3 +52,37 @@ def test_operator_abort_and_the_time_limit() -> None:
     assert m.outcome == "timeout" and 1.9 <= world.t_s <= 2.3
     with pytest.raises(ValueError, match="duration_s"):
         LinkMission(m.drivers, m.supervisor, duration_s=0.0)
+
+
+def test_reports_between_frames_are_not_lost() -> None:
+    """A laser return that arrives while the frame has not changed waits for the next frame
+    (polling between frames must not consume it)."""
+    world, m = _mission()
+    real = m.drivers.detector
+    frozen: list[tuple[float, tuple]] = []
+
+    class Late:
+        def detections(self):  # the video frame lags: hold it while ``frozen`` is set
+            return frozen[0] if frozen else real.detections()
+
+    m.drivers.detector = Late()
+    world.advance(0.1)
+    assert m.poll() is not None
+    frozen.append(real.detections())
+    got = 0
+    for _ in range(30):  # 3 s of datalink reports (1 Hz) while the frame stays the same
+        world.advance(0.1)
+        assert m.poll() is None
+    frozen.clear()
+    world.advance(0.1)
+    seen_ranges = []
+    orig = m.supervisor.step
+
+    def spy(obs, cmds=()):
+        seen_ranges.append(obs.datalink_range_m)
+        return orig(obs, cmds)
+
+    m.supervisor.step = spy  # type: ignore[method-assign]
+    assert m.poll() is not None
+    got = sum(r is not None for r in seen_ranges)
+    assert got == 1  # the latest report that arrived meanwhile reaches the supervisor
