@@ -79,6 +79,9 @@ class Observation:
         datalink_range_m: a datalink range to the USV that arrived at this tick.
         usv_lidar_acquired: the USV reports close-range LiDAR acquisition of the target.
         link_ok: the UAV link is alive (heartbeats); False means the rest is stale.
+        clock_s: the driver clock when the observation was put together (>= t_s): a frame that
+            reaches the GCS late (video over a network) has ``clock_s - t_s`` of latency.
+            None: the same as ``t_s`` (the simulator, onboard detections).
     """
 
     t_s: float
@@ -90,6 +93,7 @@ class Observation:
     datalink_range_m: float | None = None
     usv_lidar_acquired: bool = False
     link_ok: bool = True
+    clock_s: float | None = None
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ the base (integrating on a command the pod has not reached would wind up).
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Any
@@ -195,6 +196,8 @@ class Supervisor:
         self.laser_ambiguous = 0  # laser returns dropped: another vessel on the optical axis
         self._events: list[Event] = []
         self._last_cmd: PodCommand | None = None
+        # (driver clock when issued, command): the command a late frame was taken under
+        self._cmd_history: deque[tuple[float, PodCommand]] = deque(maxlen=100)
         self._last_seen = -math.inf  # last confident detection of the vessel being tracked
         self._mode_t0 = 0.0
         self._recovery: RecoveryScan | None = None
@@ -241,6 +244,7 @@ class Supervisor:
         }[self.mode]
         cmd = handler(obs)
         self._last_cmd = cmd
+        self._cmd_history.append((obs.t_s if obs.clock_s is None else obs.clock_s, cmd))
         usv_cmd = self.usv_command if self.mode in (Mode.GUIDE, Mode.RECOVER_USV) else None
         return Actions(cmd, usv_cmd, tuple(self._events))
 
@@ -311,10 +315,21 @@ class Supervisor:
         return BearingObservation(obs.t_s, obs.uav_position_m, R, alpha, eps, True, det.confidence, det.u, det.v,
                                   obs.pod.settled, obs.laser_range_m, obs.datalink_range_m)
 
+    def _command_at(self, t_s: float) -> PodCommand | None:
+        """The last command issued at or before driver time ``t_s`` (the one a frame taken at
+        ``t_s`` was taken under); the last command if none is that old."""
+        for t_issued, cmd in reversed(self._cmd_history):
+            if t_issued <= t_s:
+                return cmd
+        return self._last_cmd
+
     def _align(self, obs: Observation, det: Detection, band: tuple[float, float], laser: bool) -> PodCommand:
-        """eq. pod_alignment_command on the previous command, zoom by box width band."""
+        """eq. pod_alignment_command on the command the frame was taken under (the previous
+        one unless the frame arrived late), zoom by box width band.  Correcting the command of
+        the frame's own time keeps the loop stable whatever the video latency: corrections
+        measured on frames in flight are not added up."""
         p = self.params
-        base = self._last_cmd
+        base = self._command_at(obs.t_s)
         if base is None or not (obs.pod.at_pitch and obs.pod.at_yaw):
             # the pod is not at its last command (still slewing): the image error is relative
             # to where it is now, which only the feedback knows (integrating on the command

@@ -92,7 +92,7 @@ class DriverSet:
         t_frame, dets = self.detector.detections()
         _, pos, att = self.pose.pose()
         at = getattr(self.pod, "feedback_at", None)  # a pod that keeps history: the angles at the frame time
-        _, fb = at(t_frame) if callable(at) else self.pod.feedback()
+        t_pod, fb = at(t_frame) if callable(at) else self.pod.feedback()
         laser = self.laser.latest()
         dl = self.datalink.range_to_usv()
         return Observation(
@@ -105,6 +105,7 @@ class DriverSet:
             datalink_range_m=None if dl is None else dl[1],
             usv_lidar_acquired=self.datalink.lidar_acquired(),
             link_ok=self.pose.link_ok(),
+            clock_s=max(t_frame, t_pod),
         )
 
     def apply(self, pod: PodCommand, usv: UsvCommand | None) -> None:
