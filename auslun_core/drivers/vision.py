@@ -51,6 +51,8 @@ class DetectorParams:
     Attributes:
         width_min_fraction, width_max_fraction: range of apparent widths searched (fraction of
             the image width).
+        min_width_px: smallest apparent width searched in pixels, whatever the fraction says (a
+            template narrower than this matches sea glint and whitecaps).
         scale_step: ratio of neighbouring widths on the coarse ladder.
         coarse_template_px: smallest template width in the coarse search image (px).
         coarse_score_min: NCC a coarse peak needs to become a candidate.
@@ -67,6 +69,7 @@ class DetectorParams:
     """
 
     width_min_fraction: float = 0.04
+    min_width_px: int = 40
     width_max_fraction: float = 0.6
     scale_step: float = 1.18
     coarse_template_px: int = 24
@@ -77,7 +80,7 @@ class DetectorParams:
     refine_scale_step: float = 1.03
     refine_scale_span: float = 1.15
     score_zero: float = 0.35
-    score_full: float = 0.80
+    score_full: float = 0.87
     identity_margin: float = 0.10
     nms_overlap: float = 0.3
 
@@ -243,6 +246,9 @@ class TemplateDetector:
                 return ()
             gray = gray[y0:y1, x0:x1]
             x_off, y_off = x0, y0
+        w_lo = max(w_lo, p.min_width_px / W)  # fewer pixels than this cannot tell a vessel from glint
+        if w_lo >= w_hi:
+            return ()
         candidates = self._coarse(gray, W, w_lo, w_hi)
         hits = [h for h in (self._refine(gray, c) for c in candidates) if h is not None]
         hits = _nms(hits, p.nms_overlap, p.max_candidates)
