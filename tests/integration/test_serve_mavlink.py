@@ -122,3 +122,51 @@ def test_serve_command_on_a_mavlink_link(tmp_path: Path) -> None:
         proc.terminate()
         out, _ = proc.communicate(timeout=15)
     assert f"link mavlink udpin:127.0.0.1:{udp_port}" in out
+
+
+VIDEO_SCENARIO = Path(__file__).resolve().parent / "data" / "video_corridor.json"
+
+
+def _free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_serve_with_video_finds_the_target_with_the_uploaded_template(tmp_path: Path) -> None:
+    """The whole chain on real pixels: the vehicle renders its camera at 1280x720 and streams
+    it; the server runs the template detector with the templates the operator uploaded; the
+    mission reaches HANDOFF (the vehicle at x2, five frames per simulated second)."""
+    udp, tcp = _free_port(socket.SOCK_DGRAM), _free_port(socket.SOCK_STREAM)
+    tpl = tmp_path / "templates"
+    proc = subprocess.Popen([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", "--scenario", str(VIDEO_SCENARIO),
+                             "--seed", "3", "--udp", f"127.0.0.1:{udp}", "--speed", "2", "--video",
+                             f"tcp:127.0.0.1:{tcp}", "--write-templates", str(tpl), "--duration", "400"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    settings = Settings(data_dir=tmp_path / "var", link="mavlink", mavlink=f"udpin:127.0.0.1:{udp}",
+                        video=f"tcp:127.0.0.1:{tcp}", viser_port=0, scene=False)
+    try:
+        with TestClient(create_app(settings)) as c:
+            hdr = {"Authorization": f"Bearer {c.app.state.token}"}
+            mission = json.loads((CASES / "corridor.json").read_text())
+            mid = c.post("/api/missions", json={"mission": mission}, headers=hdr).json()["id"]
+            _wait(lambda: c.get("/api/health").json()["vehicle"]["ready"], 60.0, 0.2)
+            r = c.post("/api/runs", json={"mission_id": mid}, headers=hdr)
+            assert r.status_code == 409 and "no target and no usv template" in r.json()["detail"]
+            for ident in ("target", "usv"):  # what `sim-vehicle --write-templates` wrote: the operator's images
+                files = {"file": (f"{ident}.png", (tpl / f"{ident}.png").read_bytes(), "image/png")}
+                assert c.put(f"/api/missions/{mid}/templates/{ident}", files=files, headers=hdr).status_code == 200
+            r = c.post("/api/runs", json={"mission_id": mid, "scenario": {"duration_s": 900}}, headers=hdr)
+            assert r.status_code == 201, r.text
+            rid = r.json()["id"]
+            run = _wait(lambda: (lambda j: j if j["status"] != "running" else None)(c.get(f"/api/runs/{rid}").json()),
+                        300.0, 1.0)
+            video = c.get("/api/health").json()["vehicle"]["video"]
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=15)
+    assert run["outcome"] == "handoff", (run["modes"], err[-2000:])
+    assert video["frames"] > 100 and video["decode_errors"] == 0
+    assert video["detector"]["frames_processed"] > 100
+    est = run["summary"]["estimator"]["target"]
+    assert est["bearing_range"] >= 10  # confirmed on laser ranges of what the template detector found
