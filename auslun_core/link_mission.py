@@ -13,12 +13,14 @@ no ground truth.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
 from .drivers.base import DriverSet
-from .observation import Observation
+from .observation import Event, Observation
 from .supervisor import TERMINAL_MODES, Mode, OperatorCommand, Supervisor
 
 
@@ -29,6 +31,22 @@ def counters(c: dict[str, int]) -> dict[str, Any]:
     rejected = {k: v for k, v in c.items() if k not in (*fused, "frames") and v}
     return {"accepted": accepted, "bearing_range": c.get("accepted", 0), "bearing_only": c.get("bearing_only", 0),
             "range_only": c.get("range_only", 0), "rejected": rejected}
+
+
+def record_events(events: Sequence[Event], modes: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One tick's events as the run's records (``t``, ``kind``, ``reason`` and the event's data);
+    mode changes are also appended to ``modes`` (``t``, ``mode``, ``reason``)."""
+    out = []
+    for ev in events:
+        out.append({"t": ev.t_s, "kind": ev.kind, "reason": ev.reason, **ev.data})
+        if ev.kind == "mode":
+            modes.append({"t": ev.t_s, "mode": ev.data["to"], "reason": ev.reason})
+    return out
+
+
+def handoff_time(records: Sequence[dict[str, Any]]) -> float | None:
+    """The time of the first change to HANDOFF among event records, None if there is none."""
+    return next((float(r["t"]) for r in records if r["kind"] == "mode" and r.get("to") == Mode.HANDOFF.value), None)
 
 
 class LinkMission:
@@ -88,14 +106,9 @@ class LinkMission:
         self._pending.clear()
         actions = self.supervisor.step(obs, cmds)
         self.drivers.apply(actions.pod, actions.usv)
-        new = []
-        for ev in actions.events:
-            rec = {"t": ev.t_s, "kind": ev.kind, "reason": ev.reason, **ev.data}
-            new.append(rec)
-            if ev.kind == "mode":
-                self.modes.append({"t": ev.t_s, "mode": ev.data["to"], "reason": ev.reason})
-                if ev.data["to"] == Mode.HANDOFF.value and self.handoff_t is None:
-                    self.handoff_t = ev.t_s
+        new = record_events(actions.events, self.modes)
+        if self.handoff_t is None:
+            self.handoff_t = handoff_time(new)
         self.events.extend(new)
         if obs.t_s - self.t0_s >= self.duration_s and self.supervisor.mode not in TERMINAL_MODES:
             self._timed_out = True
@@ -113,8 +126,7 @@ class LinkMission:
         sup = self.supervisor
         return {"scenario": None, "seed": None, "outcome": self.outcome, "time_to_handoff_s": self.handoff_t,
                 "target_error_m": None, "min_usv_target_distance_m": None, "modes": self.modes,
-                "recoveries": [{"t_start": r.t_start, "t_end": r.t_end, "kind": r.kind, "success": r.success}
-                               for r in sup.recoveries],
+                "recoveries": [asdict(r) for r in sup.recoveries],
                 "estimator": {"target": counters(sup.target.counters), "usv": counters(sup.usv.counters)},
                 "sim_time_s": self.t_s, "frames": self.frames}
 
@@ -140,4 +152,4 @@ class LinkMission:
                 "link": {"ok": None if obs is None else bool(obs.link_ok), "frames": self.frames}}
 
 
-__all__ = ["LinkMission", "counters"]
+__all__ = ["LinkMission", "counters", "handoff_time", "record_events"]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import asdict
 
 import numpy as np
 
@@ -58,8 +59,7 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
     return MissionResult(
         scenario=scenario.name, seed=seed, outcome=outcome, time_to_handoff_s=mission.handoff_t, target_error_m=err,
         min_usv_target_distance_m=float(min_dist), modes=mission.modes,
-        recoveries=[{"t_start": r.t_start, "t_end": r.t_end, "kind": r.kind, "success": r.success}
-                    for r in sup.recoveries],
+        recoveries=[asdict(r) for r in sup.recoveries],
         estimator={"target": counters(sup.target.counters), "usv": counters(sup.usv.counters)},
         events=mission.events, sim_time_s=world.t_s,
     )

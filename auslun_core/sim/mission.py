@@ -8,13 +8,13 @@ observe through the drivers, step the supervisor, apply its actions.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..drivers.sim import sim_driver_set
-from ..link_mission import counters
+from ..link_mission import counters, handoff_time, record_events
 from ..planning import RingPlanner
 from ..supervisor import TERMINAL_MODES, Mode, OperatorCommand, Supervisor, SupervisorParams
 from .scenario import Scenario
@@ -110,14 +110,9 @@ class SimulatedMission:
         self._pending.clear()
         actions = sup.step(obs, cmds)
         self.drivers.apply(actions.pod, actions.usv)
-        new = []
-        for ev in actions.events:
-            rec = {"t": ev.t_s, "kind": ev.kind, "reason": ev.reason, **ev.data}
-            new.append(rec)
-            if ev.kind == "mode":
-                self.modes.append({"t": ev.t_s, "mode": ev.data["to"], "reason": ev.reason})
-                if ev.data["to"] == Mode.HANDOFF.value and self.handoff_t is None:
-                    self.handoff_t = ev.t_s
+        new = record_events(actions.events, self.modes)
+        if self.handoff_t is None:
+            self.handoff_t = handoff_time(new)
         self.events.extend(new)
         self.min_distance_m = min(self.min_distance_m, world.distance_usv_target_m)
         if self.keep_history:
@@ -147,8 +142,7 @@ class SimulatedMission:
             scenario=self.scenario.name, seed=self.seed, outcome=self.outcome, time_to_handoff_s=self.handoff_t,
             target_error_m=self.target_error_m(), min_usv_target_distance_m=float(self.min_distance_m),
             modes=self.modes,
-            recoveries=[{"t_start": r.t_start, "t_end": r.t_end, "kind": r.kind, "success": r.success}
-                        for r in sup.recoveries],
+            recoveries=[asdict(r) for r in sup.recoveries],
             estimator={"target": {**counters(sup.target.counters), "laser_ambiguous": sup.laser_ambiguous},
                        "usv": counters(sup.usv.counters)},
             events=self.events, sim_time_s=self.world.t_s, history=self.history if self.keep_history else {},
