@@ -1185,6 +1185,11 @@
     $('live-nav').textContent = s.navigation
       ? `heading ${fmt(s.navigation.heading_deg, 1)}° ± ${fmt(s.navigation.heading_sigma_deg, 1)}°, ${fmt(s.navigation.distance_m, 1)} m`
       : '–';
+    // a MAVLink run says whether the UAV link is alive and how many frames it has stepped on
+    $('live-link').textContent = s.link
+      ? `MAVLink ${s.link.ok === false ? 'LOST (pod held, estimates stale)' : 'alive'} · ${s.link.frames} frames`
+      : (s.run_id ? 'embedded simulator' : '–');
+    $('live-link').classList.toggle('invalid', Boolean(s.link && s.link.ok === false));
     if (sameRun || !s.run_id) addEvents(s.events);
     drawLive(s);
     updateRunInfo(s.status === 'running' ? 'running' : undefined);

@@ -5,6 +5,7 @@ detections, pose, pod and datalink all coming over the wire (the vehicle at x10)
 from __future__ import annotations
 
 import json
+import logging
 import socket
 import subprocess
 import sys
@@ -44,7 +45,7 @@ def test_settings_reject_a_bad_connection_string() -> None:
         Settings(link="mavlink", video="udp:1.2.3.4")
 
 
-def test_serve_over_mavlink_reaches_handoff(tmp_path: Path) -> None:
+def test_serve_over_mavlink_reaches_handoff(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     port = _free_udp_port()
     settings = Settings(data_dir=tmp_path / "var", link="mavlink", mavlink=f"udpin:127.0.0.1:{port}", viser_port=0)
     with TestClient(create_app(settings)) as c:
@@ -90,6 +91,8 @@ def test_serve_over_mavlink_reaches_handoff(tmp_path: Path) -> None:
         assert 0.8 * (times[-1] - times[0]) <= len(times) <= 1.2 * (times[-1] - times[0]) + 2  # about once a second
         events = [json.loads(line) for line in c.get(f"/api/runs/{rid}/events.jsonl").text.splitlines()]
         assert any(e["kind"] == "mode" and e.get("to") == "HANDOFF" for e in events)
+    errors = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
+    assert not errors, errors  # the run loop, the 3D scene and the drivers logged no error
 
 
 def _free_tcp_port() -> int:
