@@ -279,7 +279,7 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
         print(f"error: --video-width: must be 128-4096 px, got {args.video_width}", file=sys.stderr)
         return 2
     if args.video is not None:
-        from .drivers.video import parse_address
+        from .drivers.video_stream import parse_address
 
         try:
             parse_address(args.video, allow_any_port=True)
@@ -308,7 +308,8 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
     server = publisher = None
     video_info = None
     if args.video is not None:
-        from .drivers.video import FrameStreamServer, VideoStreamInfo
+        from .drivers.video import VideoStreamInfo
+        from .drivers.video_stream import FrameStreamServer
         from .sim.video_source import VideoPublisher
 
         assert renderer is not None

@@ -28,7 +28,7 @@ own vision detector on the video); :meth:`SimulatedVehicle.detector` gives them 
 directly, and ``on_frame`` is called in the vehicle thread after every tick (e.g. to render
 and stream the frame).  With ``video`` set, the camera answers MAV_CMD_REQUEST_MESSAGE for
 VIDEO_STREAM_INFORMATION (269) with the stream's URI (``tcp:HOST:PORT``, the JPEG-over-TCP
-transport of :mod:`auslun_core.drivers.video`; type VIDEO_STREAM_TYPE_TCP_MPEG, the nearest
+transport of :mod:`auslun_core.drivers.video_stream`; type VIDEO_STREAM_TYPE_TCP_MPEG, the nearest
 MAVLink has, and the name says which); without it the request is UNSUPPORTED.
 :attr:`SimulatedVehicle.link_down` silences every component (link loss).
 MAV_CMD_SET_MESSAGE_INTERVAL is acknowledged but every stream runs at the tick rate; the gimbal

@@ -20,15 +20,8 @@ import pytest
 
 from auslun_core.bench_vision import centre_error_fraction
 from auslun_core.drivers.mavlink import MavlinkLink, mavlink, mavlink_driver_set
-from auslun_core.drivers.video import (
-    STREAM_NAME,
-    FrameStreamClient,
-    FrameStreamServer,
-    TrackingParams,
-    VideoStreamInfo,
-    VisionDetector,
-    request_video_stream,
-)
+from auslun_core.drivers.video import TrackingParams, VideoStreamInfo, VisionDetector, request_video_stream
+from auslun_core.drivers.video_stream import STREAM_NAME, FrameStreamClient, FrameStreamServer
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.observation import Detection, Identity, PodCommand
 from auslun_core.sim.mavlink_vehicle import SimulatedVehicle

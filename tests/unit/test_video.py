@@ -1,4 +1,4 @@
-"""The JPEG-over-TCP video transport of ``auslun_core.drivers.video`` on 127.0.0.1.
+"""The JPEG-over-TCP video transport of ``auslun_core.drivers.video_stream`` on 127.0.0.1.
 
 Every wait is bounded, every socket and thread is closed.  Servers bind port 0 (a free port).
 """
@@ -15,7 +15,7 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
-from auslun_core.drivers.video import (
+from auslun_core.drivers.video_stream import (
     HEADER,
     HEADER_BYTES,
     MAGIC,
