@@ -89,13 +89,13 @@ Onboard detections (when the camera runs its own detector)
   (identity code 0 target / 1 USV / 2 other vessel, confidence 0-1, box centre u right and v
   down in [-1, 1], box width as a fraction of the image width, reserved 0).  Chosen because
   common MAVLink has no multi-object detection message (CAMERA_TRACKING_IMAGE_STATUS carries
-  one box, no identity, no confidence, no frame time).  :class:`MavlinkDetector` reads it;
-  :func:`encode_detections` / :func:`decode_detections` are the two halves of the format.
+  one box, no identity, no confidence, no frame time).  :mod:`auslun_core.drivers.mavlink_detections`
+  holds the format (:func:`encode_detections` / :func:`decode_detections`) and the reader
+  (:class:`MavlinkDetector`).
 """
 
 from __future__ import annotations
 
-import bisect
 import logging
 import math
 import threading
@@ -107,14 +107,16 @@ from typing import Any
 import numpy as np
 
 from ..frames import wrap_angle_rad
-from ..observation import Detection, Identity, PodCommand, PodFeedback, UsvCommand
+from ..observation import Detection, PodCommand, PodFeedback, UsvCommand
 from .base import DetectorDriver, DriverSet, FloatArray
+from .mavlink_detections import MavlinkDetector
 from .mavlink_frames import (
     enu_to_ned_attitude,
     enu_to_ned_heading,
     enu_to_ned_position,
     euler_to_quat,
     gimbal_status_to_pod,
+    interpolate_samples,
     mavlink_to_pod_angles,
     ned_to_enu_attitude,
     ned_to_enu_heading,
@@ -139,6 +141,7 @@ from .mavlink_link import (
     _Clock,
     mavlink,
     mavutil,
+    message_name,
 )
 
 log = logging.getLogger(__name__)
@@ -146,21 +149,6 @@ log = logging.getLogger(__name__)
 
 # --------------------------------------------------------------------------- pod
 FEEDBACK_HISTORY_LEN = 100  # status messages kept for feedback_at (10 s at the 10 Hz the vehicle streams)
-
-
-def _interpolate(samples: list[tuple[float, float]], t_s: float, *, wrap: bool = False) -> float:
-    """Linear interpolation in time-ordered (t, value) samples, held at the ends; ``wrap``:
-    angles, interpolated along the shorter way round."""
-    if t_s <= samples[0][0]:
-        return samples[0][1]
-    if t_s >= samples[-1][0]:
-        return samples[-1][1]
-    i = bisect.bisect_right([t for t, _ in samples], t_s)
-    (t0, v0), (t1, v1) = samples[i - 1], samples[i]
-    f = (t_s - t0) / (t1 - t0) if t1 > t0 else 1.0
-    dv = float(wrap_angle_rad(v1 - v0)) if wrap else v1 - v0
-    v = v0 + f * dv
-    return float(wrap_angle_rad(v)) if wrap else v
 
 
 # --------------------------------------------------------------------------- pod
@@ -269,10 +257,10 @@ class MavlinkPod:
             angles, hfovs = list(self._angle_history), list(self._hfov_history)
         pitch, yaw, hfov = fb.pitch_rad, fb.yaw_rad, fb.hfov_rad
         if angles:
-            pitch = _interpolate([(t, a) for t, a, _ in angles], t_s)
-            yaw = _interpolate([(t, y) for t, _, y in angles], t_s, wrap=True)
+            pitch = interpolate_samples([(t, a) for t, a, _ in angles], t_s)
+            yaw = interpolate_samples([(t, y) for t, _, y in angles], t_s, wrap=True)
         if hfovs:
-            hfov = _interpolate(hfovs, t_s)
+            hfov = interpolate_samples(hfovs, t_s)
         return stamp, PodFeedback(pitch, yaw, hfov, fb.at_pitch, fb.at_yaw, fb.at_zoom)
 
     # ------------------------------------------------------------------ receive thread
@@ -288,7 +276,7 @@ class MavlinkPod:
             self._device_id = int(msg.gimbal_device_id)
             self._info = True
             self._last_setup = -math.inf  # go on with the setup at once
-        elif mtype == "NAMED_VALUE_INT" and _name(msg) == POD_CHI_NAME:
+        elif mtype == "NAMED_VALUE_INT" and message_name(msg) == POD_CHI_NAME:
             self._chi, self._chi_t = int(msg.value), time.monotonic()
         elif mtype == "GIMBAL_MANAGER_STATUS":
             self._configured = self._configured or (msg.primary_control_sysid == GCS_SYSID
@@ -478,19 +466,12 @@ class MavlinkDatalink:
         if not self._link.from_usv(msg):
             return
         mtype = msg.get_type()
-        if mtype == "NAMED_VALUE_FLOAT" and _name(msg) == USV_RANGE_NAME:
+        if mtype == "NAMED_VALUE_FLOAT" and message_name(msg) == USV_RANGE_NAME:
             if math.isfinite(msg.value) and msg.value >= 0:
                 with self._lock:
                     self._pending = (self._clock.stamp(), float(msg.value))
-        elif mtype == "NAMED_VALUE_INT" and _name(msg) == USV_LIDAR_NAME:
+        elif mtype == "NAMED_VALUE_INT" and message_name(msg) == USV_LIDAR_NAME:
             self._lidar = bool(msg.value)
-
-
-def _name(msg: Any) -> str:
-    n = msg.name
-    if isinstance(n, bytes):
-        n = n.decode("ascii", "replace")
-    return str(n).rstrip("\x00")
 
 
 # --------------------------------------------------------------------------- pose
@@ -549,82 +530,6 @@ class MavlinkPose:
                 self._att = ned_to_enu_attitude(msg.roll, msg.pitch, msg.yaw)
 
 
-# --------------------------------------------------------------------------- detections
-DETECTIONS_NAME = "auslun_det"
-MAX_DETECTIONS_PER_MESSAGE = 9
-_DETECTION_FIELDS = 6
-_IDENTITY_CODES = {Identity.TARGET: 0, Identity.USV: 1, Identity.OTHER: 2}
-_CODE_IDENTITIES = {v: k for k, v in _IDENTITY_CODES.items()}
-
-
-def encode_detections(dets: tuple[Detection, ...] | list[Detection]) -> list[float]:
-    """The 58 floats of a DEBUG_FLOAT_ARRAY ``auslun_det`` (the most confident nine if more)."""
-    keep = sorted(dets, key=lambda d: -d.confidence)[:MAX_DETECTIONS_PER_MESSAGE]
-    data = [float(len(keep))]
-    for d in keep:
-        data += [float(_IDENTITY_CODES[d.identity]), d.confidence, d.u, d.v, d.width, 0.0]
-    return data + [0.0] * (58 - len(data))
-
-
-def decode_detections(data: Any) -> tuple[Detection, ...]:
-    """Detections from a DEBUG_FLOAT_ARRAY ``auslun_det`` payload.
-
-    Raises:
-        ValueError: a count or record that is out of range (the whole message is dropped).
-    """
-    vals = [float(x) for x in data]
-    if not vals or not math.isfinite(vals[0]) or vals[0] != int(vals[0]) \
-            or not 0 <= vals[0] <= MAX_DETECTIONS_PER_MESSAGE:
-        raise ValueError(f"data[0]: detection count must be an integer 0-{MAX_DETECTIONS_PER_MESSAGE}, "
-                         f"got {vals[0] if vals else None!r}")
-    out = []
-    for i in range(int(vals[0])):
-        code, conf, u, v, width, _ = vals[1 + i * _DETECTION_FIELDS:1 + (i + 1) * _DETECTION_FIELDS]
-        if code not in _CODE_IDENTITIES:
-            raise ValueError(f"data[{1 + i * _DETECTION_FIELDS}]: identity code must be 0, 1 or 2, got {code!r}")
-        if not (0.0 <= conf <= 1.0 and math.isfinite(u) and math.isfinite(v) and 0.0 < width <= 1.0):
-            raise ValueError(f"detection {i}: confidence, centre or width out of range")
-        out.append(Detection(_CODE_IDENTITIES[int(code)], conf, u, v, width))
-    return tuple(out)
-
-
-class MavlinkDetector:
-    """The camera's onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, see the module docstring).
-
-    :meth:`detections` returns the latest frame; before the first message, an empty frame at
-    the link clock.  Malformed messages are dropped and counted in :attr:`rejected`.
-    """
-
-    def __init__(self, link: MavlinkLink) -> None:
-        self._link = link
-        self._clock = _Clock(link)
-        self._lock = threading.Lock()
-        self._frame: tuple[float, tuple[Detection, ...]] | None = None
-        self.frames = 0
-        self.rejected = 0
-        link.add_handler(self._on_msg)
-
-    def detections(self) -> tuple[float, tuple[Detection, ...]]:
-        with self._lock:
-            frame = self._frame
-        if frame is None:
-            return self._clock.stamp(), ()
-        return self._clock.stamp(frame[0]), frame[1]
-
-    def _on_msg(self, msg: Any) -> None:
-        if msg.get_type() != "DEBUG_FLOAT_ARRAY" or _name(msg) != DETECTIONS_NAME or not self._link.from_uav(msg):
-            return
-        try:
-            dets = decode_detections(msg.data)
-        except ValueError as exc:
-            self.rejected += 1
-            log.debug("detections dropped: %s", exc)
-            return
-        with self._lock:
-            self._frame = (msg.time_usec / 1e6, dets)
-            self.frames += 1
-
-
 # --------------------------------------------------------------------------- the set
 class NoDetector:
     """A detector that never sees anything (when no vision detector is attached)."""
@@ -647,9 +552,7 @@ def mavlink_driver_set(link: MavlinkLink, detector: DetectorDriver | None = None
 
 __all__ = [
     "CHI_LATENCY_S",
-    "DETECTIONS_NAME",
     "DIALECT",
-    "MAX_DETECTIONS_PER_MESSAGE",
     "GCS_COMPID",
     "GCS_SYSID",
     "LASER_ON_NAME",
@@ -660,15 +563,12 @@ __all__ = [
     "Component",
     "LinkParams",
     "MavlinkDatalink",
-    "MavlinkDetector",
     "MavlinkLaser",
     "MavlinkLink",
     "MavlinkPod",
     "MavlinkPose",
     "NoDetector",
     "PodParams",
-    "decode_detections",
-    "encode_detections",
     "enu_to_ned_attitude",
     "enu_to_ned_heading",
     "enu_to_ned_position",

@@ -4,6 +4,7 @@ MAVLink gimbal pitch is positive up and yaw positive right, the negatives of our
 
 from __future__ import annotations
 
+import bisect
 import math
 from typing import Any
 
@@ -107,3 +108,18 @@ def pod_to_gimbal_status(pitch_down: float, yaw_left: float,
     roll_c, pitch_d, yaw_L = _euler_of(R_L_C)
     pitch_up, yaw_right = pod_to_mavlink_angles(pitch_d, float(wrap_angle_rad(yaw_L - yaw_b)))
     return euler_to_quat(roll_c, pitch_up, yaw_right)
+
+
+def interpolate_samples(samples: list[tuple[float, float]], t_s: float, *, wrap: bool = False) -> float:
+    """Linear interpolation in time-ordered (t, value) samples, held at the ends; ``wrap``:
+    angles, interpolated along the shorter way round."""
+    if t_s <= samples[0][0]:
+        return samples[0][1]
+    if t_s >= samples[-1][0]:
+        return samples[-1][1]
+    i = bisect.bisect_right([t for t, _ in samples], t_s)
+    (t0, v0), (t1, v1) = samples[i - 1], samples[i]
+    f = (t_s - t0) / (t1 - t0) if t1 > t0 else 1.0
+    dv = float(wrap_angle_rad(v1 - v0)) if wrap else v1 - v0
+    v = v0 + f * dv
+    return float(wrap_angle_rad(v)) if wrap else v

@@ -261,6 +261,14 @@ class MavlinkLink:
         return self.usv is not None and msg.get_srcSystem() == self.usv.sysid
 
 
+def message_name(msg: Any) -> str:
+    """The ``name`` field of a NAMED_VALUE_* or DEBUG_FLOAT_ARRAY message as text (no padding)."""
+    n = msg.name
+    if isinstance(n, bytes):
+        n = n.decode("ascii", "replace")
+    return str(n).rstrip("\x00")
+
+
 class _Clock:
     """Monotone stamps on the link clock."""
 

@@ -60,13 +60,11 @@ from typing import Any
 import numpy as np
 
 from ..drivers.mavlink import (
-    DETECTIONS_NAME,
     DIALECT,
     LASER_ON_NAME,
     POD_CHI_NAME,
     USV_LIDAR_NAME,
     USV_RANGE_NAME,
-    encode_detections,
     enu_to_ned_attitude,
     enu_to_ned_position,
     euler_to_quat,
@@ -78,6 +76,8 @@ from ..drivers.mavlink import (
     pod_to_gimbal_status,
     quat_to_euler,
 )
+from ..drivers.mavlink_detections import DETECTIONS_NAME, encode_detections
+from ..drivers.mavlink_link import message_name
 from ..drivers.video import VideoStreamInfo
 from ..frames import wrap_angle_rad
 from ..observation import Detection, PodCommand, UsvCommand
@@ -338,7 +338,7 @@ class SimulatedVehicle:
                     _, pitch_up, yaw_right = quat_to_euler(msg.q)
                     rates = [abs(r) for r in (msg.angular_velocity_y, msg.angular_velocity_z) if math.isfinite(r)]
                     self._set_angles(pitch_up, yaw_right, max(rates) if rates else math.inf, int(msg.flags))
-        elif mtype == "NAMED_VALUE_INT" and _name(msg) == LASER_ON_NAME:
+        elif mtype == "NAMED_VALUE_INT" and message_name(msg) == LASER_ON_NAME:
             self._laser_on = bool(msg.value)
             self._apply()
         elif mtype == "SET_POSITION_TARGET_LOCAL_NED":
@@ -489,13 +489,6 @@ class SimulatedVehicle:
         self.world.send_navigation(cmd)
         self.navigation.append(ReceivedNavigation(self.world.t_s, int(msg.coordinate_frame), int(msg.type_mask),
                                                   float(msg.x), float(msg.y), float(msg.yaw), cmd))
-
-
-def _name(msg: Any) -> str:
-    n = msg.name
-    if isinstance(n, bytes):
-        n = n.decode("ascii", "replace")
-    return str(n).rstrip("\x00")
 
 
 __all__ = ["ReceivedNavigation", "SimulatedVehicle"]

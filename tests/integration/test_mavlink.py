@@ -394,7 +394,7 @@ def test_sim_vehicle_command_serves_a_gcs_link() -> None:
 
 # --------------------------------------------------------------------------- onboard detections
 def test_detection_payload_round_trip_truncation_and_refusals() -> None:
-    from auslun_core.drivers.mavlink import MAX_DETECTIONS_PER_MESSAGE, decode_detections, encode_detections
+    from auslun_core.drivers.mavlink_detections import MAX_DETECTIONS_PER_MESSAGE, decode_detections, encode_detections
     from auslun_core.observation import Detection, Identity
 
     dets = [Detection(Identity.TARGET, 0.9, 0.25, -0.5, 0.1), Detection(Identity.USV, 0.6, -0.75, 0.125, 0.05),
@@ -420,7 +420,7 @@ def test_detection_payload_round_trip_truncation_and_refusals() -> None:
 
 
 def test_onboard_detections_arrive_with_the_frame_time_and_bad_ones_are_dropped() -> None:
-    from auslun_core.drivers.mavlink import DETECTIONS_NAME, MavlinkDetector
+    from auslun_core.drivers.mavlink_detections import DETECTIONS_NAME, MavlinkDetector
 
     world = _world(params=WorldParams(false_alarm_prob=1.0))  # a false alarm on every frame
     with _connected(world) as (link, vehicle, d):
@@ -444,7 +444,8 @@ def test_onboard_detections_arrive_with_the_frame_time_and_bad_ones_are_dropped(
 
 
 def test_feedback_at_gives_the_pod_angles_of_an_earlier_frame_time() -> None:
-    from auslun_core.drivers.mavlink import MavlinkPod, _interpolate
+    from auslun_core.drivers.mavlink import MavlinkPod
+    from auslun_core.drivers.mavlink_frames import interpolate_samples as _interpolate
 
     assert _interpolate([(0.0, 1.0), (1.0, 3.0)], 0.25) == pytest.approx(1.5)
     assert _interpolate([(0.0, 1.0), (1.0, 3.0)], -5.0) == 1.0 and _interpolate([(0.0, 1.0), (1.0, 3.0)], 9.0) == 3.0
