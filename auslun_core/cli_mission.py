@@ -248,6 +248,19 @@ def add_parsers(sub: Any, bench_sub: Any) -> None:
                         "this --seed into DIR before starting; the operator uploads target.png")
     v.set_defaults(func=cmd_sim_vehicle)
 
+    lk = bench_sub.add_parser("link", help="whole missions over MAVLink: onboard detections and on rendered video",
+                              description="Fly a mission over MAVLink/UDP on loopback against the simulated "
+                                          "vehicle twice: on the camera's onboard detections, and on rendered "
+                                          "1280 px video with the GCS's template detector. Prints the outcome, "
+                                          "time to handoff, target error, wall time and the detector's rate.")
+    lk.add_argument("--scenario", default="corridor", help="scenario name or file (default corridor)")
+    lk.add_argument("--seed", type=int, default=3)
+    lk.add_argument("--speed", type=float, default=10.0, help="vehicle speed with onboard detections (default 10)")
+    lk.add_argument("--video-speed", type=float, default=2.0, help="vehicle speed on video (default 2)")
+    lk.add_argument("--no-video", action="store_true", help="only the onboard-detection mission")
+    lk.add_argument("--json", action="store_true")
+    lk.set_defaults(func=cmd_bench_link)
+
     b = bench_sub.add_parser("mission", help="speed of whole simulated missions (x real time)",
                              description="Run missions in fresh processes and report mission time / wall time.")
     b.add_argument("scenarios", nargs="*", default=["yas"])
@@ -256,6 +269,51 @@ def add_parsers(sub: Any, bench_sub: Any) -> None:
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=cmd_bench_mission)
 
+
+
+def cmd_bench_link(args: argparse.Namespace) -> int:
+    """Whole missions over MAVLink/UDP on loopback: onboard detections, then the GCS's template
+    detector on rendered video."""
+    import numpy as np
+
+    from .bench import machine_description
+    from .sim.mavlink_mission import run_mavlink_mission
+
+    for name, v in (("--speed", args.speed), ("--video-speed", args.video_speed)):
+        if not (math.isfinite(v) and v > 0):
+            print(f"error: {name}: must be > 0, got {v}", file=sys.stderr)
+            return 2
+    scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
+    runs = [("onboard", False, args.speed)] + ([] if args.no_video else [("video", True, args.video_speed)])
+    rows = []
+    for label, video, speed in runs:
+        if not args.json:
+            print(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {label} detections ...",
+                  file=sys.stderr, flush=True)
+        res = run_mavlink_mission(scenario, args.seed, speed=speed, video=video)
+        rows.append({"detections": label, "speed": speed, "outcome": res.outcome,
+                     "time_to_handoff_s": res.time_to_handoff_s, "target_error_m": res.target_error_m,
+                     "laser_updates": res.estimator["target"]["bearing_range"], **res.link})
+    if args.json:
+        print(json.dumps({"scenario": scenario.name, "seed": args.seed, "machine": machine_description(),
+                          "rows": rows}, indent=2, default=float))
+        return 0
+    print(f"{'detections':<11} {'speed':>6} {'outcome':<8} {'handoff_s':>9} {'target_err_m':>12} {'wall_s':>7} "
+          f"{'frames':>7} {'det_fps':>8} {'dropped':>8}")
+    for r in rows:
+        hand = "-" if r["time_to_handoff_s"] is None else f"{r['time_to_handoff_s']:.1f}"
+        err = "-" if r["target_error_m"] is None else f"{r['target_error_m']:.2f}"
+        fps = f"{r['detector_fps']:.1f}" if "detector_fps" in r else "-"
+        drop = str(r["dropped_frames"]) if "dropped_frames" in r else "-"
+        print(f"{r['detections']:<11} {r['speed']:>6g} {r['outcome']:<8} {hand:>9} {err:>12} {r['wall_s']:>7.1f} "
+              f"{r['frames']:>7} {fps:>8} {drop:>8}")
+    vid = next((r for r in rows if r["detections"] == "video"), None)
+    if vid is not None:
+        print(f"video: 1280 px JPEG over TCP at 5 frames per simulated s; render {vid['render_ms_mean']:.0f} ms, "
+              f"detector full frame {vid['full_ms_mean']:.0f} ms ({vid['full_searches']}), ROI "
+              f"{vid['roi_ms_mean']:.0f} ms ({vid['roi_searches']})")
+    print(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; machine: {machine_description()}")
+    return 0
 
 
 def cmd_sim_vehicle(args: argparse.Namespace) -> int:

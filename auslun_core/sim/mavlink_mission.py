@@ -5,38 +5,67 @@ mavlink``).
 The GCS side is a :class:`~auslun_core.link_mission.LinkMission`: the supervisor steps on every
 new frame time the drivers report (the vehicle's clock), so the same supervisor runs here as in
 the in-process simulator and the server.  Detections are the camera's onboard detections, sent
-over MAVLink like everything else.
+over MAVLink like everything else, or with ``video=True`` the GCS's own: the vehicle renders its
+camera (1280 px wide by default) and streams it over TCP on loopback, and a
+:class:`~auslun_core.drivers.video.VisionDetector` with the renderer's target and USV templates
+(what an operator would upload; no other-vessel templates) detects on it.  The result's
+``link`` dict holds the wall time and, with video, the detector's figures.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from contextlib import ExitStack
 from dataclasses import asdict
+from typing import Any
 
 import numpy as np
 
 from ..drivers.mavlink import MavlinkLink, mavlink_driver_set
+from ..drivers.video import VideoStreamInfo, VisionDetector
+from ..drivers.video_stream import FrameStreamClient, FrameStreamServer
 from ..link_mission import LinkMission, counters
+from ..observation import Identity
 from .mavlink_vehicle import SimulatedVehicle
 from .mission import MissionResult, supervisor_for
+from .render import FrameRenderer, RenderParams
 from .scenario import Scenario
+from .video_source import VideoPublisher
 from .world import World, WorldParams
 
 
 def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, frame_rate_hz: float = 10.0,
-                        wall_timeout_s: float | None = None) -> MissionResult:
+                        wall_timeout_s: float | None = None, video: bool = False, video_rate_hz: float = 5.0,
+                        video_width_px: int = 1280) -> MissionResult:
     """Fly ``scenario`` over MAVLink/UDP on 127.0.0.1 until HANDOFF completes, an abort, the
-    scenario's time limit, or ``wall_timeout_s`` of wall time."""
+    scenario's time limit, or ``wall_timeout_s`` of wall time (module docstring for ``video``)."""
     world = World(scenario, WorldParams(), np.random.default_rng(seed))
     link = MavlinkLink("udpin:127.0.0.1:0")
-    vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=speed)
+    stack = ExitStack()
+    detector: VisionDetector | None = None
+    publisher: VideoPublisher | None = None
+    on_frame = info = None
+    if video:
+        renderer = FrameRenderer(RenderParams(width_px=video_width_px, height_px=max(
+            64, round(video_width_px / scenario.mission.pod.aspect_ratio))), rng=np.random.default_rng([seed, 2]))
+        server = stack.enter_context(FrameStreamServer("tcp:127.0.0.1:0").start())
+        publisher = stack.enter_context(VideoPublisher(server.publish, renderer, np.random.default_rng([seed, 3]),
+                                                       frame_rate_hz=video_rate_hz))
+        on_frame, info = publisher, VideoStreamInfo(server.address, video_rate_hz, renderer.params.width_px,
+                                                    renderer.params.height_px)
+        client = stack.enter_context(FrameStreamClient(server.address).start())
+        templates: dict[Identity, Any] = {k: v for k, v in renderer.templates().items() if k is not Identity.OTHER}
+        detector = stack.enter_context(VisionDetector(client, templates).start())
+    vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=speed, onboard_detections=not video,
+                               on_frame=on_frame, video=info)
     min_dist = math.inf
     limit = wall_timeout_s if wall_timeout_s is not None else 2.0 * scenario.duration_s / speed + 30.0
     poll_s = 0.25 / (frame_rate_hz * speed)
     try:
         vehicle.start()
-        drivers = mavlink_driver_set(link)  # detections: the camera's onboard detections, over the wire
+        wall0 = time.monotonic()
+        drivers = mavlink_driver_set(link, detector)  # None: the camera's onboard detections, over the wire
         pose, pod = drivers.pose, drivers.pod
         if not link.wait(lambda: pose.has_pose and pod.has_feedback and pod.configured  # type: ignore[attr-defined]
                          and link.usv is not None, 10.0):
@@ -47,9 +76,11 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
             time.sleep(poll_s)
             if mission.poll() is not None:
                 min_dist = min(min_dist, world.distance_usv_target_m)
+        wall_s = time.monotonic() - wall0
     finally:
         vehicle.close()
         link.close()
+        stack.close()
     sup = mission.supervisor
     outcome = mission.outcome
     tgt = sup.target_estimate
@@ -61,5 +92,18 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
         min_usv_target_distance_m=float(min_dist), modes=mission.modes,
         recoveries=[asdict(r) for r in sup.recoveries],
         estimator={"target": counters(sup.target.counters), "usv": counters(sup.usv.counters)},
-        events=mission.events, sim_time_s=world.t_s,
+        events=mission.events, sim_time_s=world.t_s, link=_link_figures(wall_s, mission, detector, publisher),
     )
+
+
+def _link_figures(wall_s: float, mission: LinkMission, detector: VisionDetector | None,
+                  publisher: VideoPublisher | None) -> dict[str, Any]:
+    out: dict[str, Any] = {"wall_s": wall_s, "frames": mission.frames, "detections": "video" if detector else "onboard"}
+    if detector is not None:
+        st = detector.stats()
+        out.update(detector_fps=st.fps, frames_processed=st.frames_processed, dropped_frames=st.dropped_frames,
+                   full_ms_mean=st.full_ms_mean, roi_ms_mean=st.roi_ms_mean, full_searches=st.full_searches,
+                   roi_searches=st.roi_searches)
+    if publisher is not None:
+        out.update(render_ms_mean=publisher.render_ms_mean, frames_skipped_by_renderer=publisher.frames_skipped)
+    return out

@@ -37,6 +37,7 @@ class MissionResult:
     events: list[dict[str, Any]] = field(default_factory=list)
     sim_time_s: float = 0.0
     history: dict[str, list[Any]] = field(default_factory=dict)
+    link: dict[str, Any] = field(default_factory=dict)  # a mission over MAVLink: wall time, detector figures
 
     def to_dict(self, with_events: bool = False) -> dict[str, Any]:
         d = {k: v for k, v in self.__dict__.items() if k not in ("events", "history")}

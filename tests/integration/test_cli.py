@@ -105,3 +105,13 @@ def test_console_script_help_and_usage_errors():
     assert r.returncode == 2 and "mission" in r.stderr
     r = subprocess.run([*exe, "bench", "plan", "--repeat", "0"], capture_output=True, text=True, check=False)
     assert r.returncode == 2 and "--repeat" in r.stderr
+
+
+def test_bench_link_refuses_a_bad_speed_and_has_help(capsys):
+    code, out, err = run(capsys, "bench", "link", "--speed", "0")
+    assert code == 2 and "--speed" in err
+    code, out, err = run(capsys, "bench", "link", "--video-speed", "-1")
+    assert code == 2 and "--video-speed" in err
+    with pytest.raises(SystemExit) as exc:
+        main(["bench", "link", "--help"])
+    assert exc.value.code == 0 and "rendered" in capsys.readouterr().out
