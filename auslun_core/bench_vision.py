@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 
 from .camera import vfov_from_hfov
+from .cli import emit
 from .drivers.vision import DetectorParams, Roi, TemplateDetector
 from .observation import Detection, Identity
 from .sim.render import FrameRenderer, PodPose, ProjectedVessel, RenderParams, RenderVessel
@@ -232,7 +233,7 @@ def format_table(result: dict[str, Any]) -> str:
 
 def cmd_bench_vision(args: argparse.Namespace) -> int:
     result = vision_benchmark(np.random.default_rng(args.seed), frames_per_width=args.frames)
-    print(json.dumps(result, indent=2) if args.json else format_table(result))  # noqa: T201 (CLI output)
+    emit(json.dumps(result, indent=2) if args.json else format_table(result))
     return 0
 
 

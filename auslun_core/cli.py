@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .cli_estimate import EstimateInputError
 from .mission import CASE_NAMES, Mission, MissionError, load_mission
 
 log = logging.getLogger("auslun")
@@ -30,6 +29,12 @@ EXIT_BAD_INPUT = 2
 
 class CliError(Exception):
     """A user error the CLI reports with exit code 2."""
+
+
+def emit(*parts: object, err: bool = False, end: str = "\n", flush: bool = False) -> None:
+    """What the command prints: to stdout, or stderr with ``err`` (messages, progress notes).
+    The one place the command line writes output; everything else logs."""
+    print(*parts, file=sys.stderr if err else sys.stdout, end=end, flush=flush)
 
 
 # ----------------------------------------------------------------------------- plan
@@ -96,21 +101,21 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
         plot_plan(plan, args.plot, baseline=base)
     if args.json:
-        print(json.dumps(_jsonable(doc), indent=2))
+        emit(json.dumps(_jsonable(doc), indent=2))
         return 0
-    print("\n".join(_plan_table(doc, f"{mission.name} — {doc['strategy']} plan, "
+    emit("\n".join(_plan_table(doc, f"{mission.name} — {doc['strategy']} plan, "
                                      f"UAV at ({', '.join(f'{v:g}' for v in mission.uav_position_m)}) m")))
     if base is not None:
         b, c = doc["baseline"], doc["comparison"]
-        print()
-        print("\n".join(_plan_table(b, "fixed-sector baseline (same rings, pitches and HFOVs as the fixed-HFOV plan, "
+        emit()
+        emit("\n".join(_plan_table(b, "fixed-sector baseline (same rings, pitches and HFOVs as the fixed-HFOV plan, "
                                        "each ring over the whole sector)")))
-        print(f"\nAUSLUN vs baseline: total time -{c['time_reduction_pct']:.1f} %, "
+        emit(f"\nAUSLUN vs baseline: total time -{c['time_reduction_pct']:.1f} %, "
               f"redundant area -{c['redundant_area_reduction_pct']:.1f} %")
     for w in doc["warnings"]:
-        print(f"warning: {w}")
+        emit(f"warning: {w}")
     if args.plot:
-        print(f"figure written to {args.plot}")
+        emit(f"figure written to {args.plot}")
     return 0
 
 
@@ -147,34 +152,34 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
             plot_plan(plan, out / f"plan_{label}.png", baseline=SectorBaseline().plan(m))
     machine = machine_description()
     if args.json:
-        print(json.dumps(_jsonable({"machine": machine, "rows": [r.to_dict() for r in rows]}), indent=2))
+        emit(json.dumps(_jsonable({"machine": machine, "rows": [r.to_dict() for r in rows]}), indent=2))
         return 0
     if args.markdown:
-        print("| Case | Area (km²) | Rings (ours / paper) | Total time, ours (s) | Fixed-HFOV rings (s) "
+        emit("| Case | Area (km²) | Rings (ours / paper) | Total time, ours (s) | Fixed-HFOV rings (s) "
               "| Baseline (s) | Paper A / base (s) | Time red. ours / paper (%) | Redundant-area red. ours / paper (%) "
               "| Coverage (%) |")
-        print("|---|---|---|---|---|---|---|---|---|---|")
+        emit("|---|---|---|---|---|---|---|---|---|---|")
         for r in rows:
             p = r.paper or {}
-            print(f"| {r.name} | {r.area_km2:.2f} | {r.rings} / {p.get('rings', '–')} | {r.total_time_s:.1f} "
+            emit(f"| {r.name} | {r.area_km2:.2f} | {r.rings} / {p.get('rings', '–')} | {r.total_time_s:.1f} "
                   f"| {r.fixed_total_time_s:.1f} | {r.baseline_total_time_s:.1f} "
                   f"| {p.get('scan_time_s', '–')} / {p.get('baseline_scan_time_s', '–')} "
                   f"| {r.time_reduction_pct:.1f} / {p.get('time_reduction_pct', '–')} "
                   f"| {r.area_reduction_pct:.1f} / {p.get('area_reduction_pct', '–')} "
                   f"| {100 * r.coverage_fraction:.2f} |")
-        print(f"\nMachine: {machine}. Plan {', '.join(f'{r.case} {r.plan_ms:.1f} ms' for r in rows)}; "
+        emit(f"\nMachine: {machine}. Plan {', '.join(f'{r.case} {r.plan_ms:.1f} ms' for r in rows)}; "
               f"metrics {', '.join(f'{r.case} {r.metrics_ms:.0f} ms' for r in rows)} (medians).")
         return 0
-    print(f"{'case':<10} {'rings':>5} {'total_s':>8} {'fixed_s':>8} {'base_s':>8} {'paper_s':>8} "
+    emit(f"{'case':<10} {'rings':>5} {'total_s':>8} {'fixed_s':>8} {'base_s':>8} {'paper_s':>8} "
           f"{'time_red%':>9} {'area_red%':>9} {'cover%':>8} {'below_g%':>8} {'plan_ms':>8} {'metrics_ms':>10}")
     for r in rows:
         p = r.paper or {}
         paper_s = f"{p['scan_time_s']:.1f}" if "scan_time_s" in p else "-"
-        print(f"{r.case:<10} {r.rings:>5} {r.total_time_s:>8.1f} {r.fixed_total_time_s:>8.1f} "
+        emit(f"{r.case:<10} {r.rings:>5} {r.total_time_s:>8.1f} {r.fixed_total_time_s:>8.1f} "
               f"{r.baseline_total_time_s:>8.1f} {paper_s:>8} {r.time_reduction_pct:>9.1f} {r.area_reduction_pct:>9.1f} "
               f"{100 * r.coverage_fraction:>8.3f} {100 * r.undetectable_fraction:>8.3f} {r.plan_ms:>8.2f} "
               f"{r.metrics_ms:>10.1f}")
-    print(f"machine: {machine}; medians of {args.repeat} plans and {args.metrics_repeat} metric evaluations")
+    emit(f"machine: {machine}; medians of {args.repeat} plans and {args.metrics_repeat} metric evaluations")
     return 0
 
 
@@ -238,12 +243,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except MissionError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        emit(f"error: {exc}", err=True)
         return EXIT_BAD_INPUT
-    except (CliError, EstimateInputError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except CliError as exc:
+        emit(f"error: {exc}", err=True)
         return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # run the imported module's main, so that the command modules and this one share CliError
+    from auslun_core.cli import main as _main
+
+    sys.exit(_main())

@@ -13,13 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from .cli import CliError, emit
 from .estimation import DirectConversion, MeanFilter, RangeSource, TrackerParams, VesselTracker
 from .estimation.tracker import Estimator, TrackEstimate
 from .measlog import LogError, observations, read_log, write_estimates, write_log
-
-
-class EstimateInputError(ValueError):
-    """Bad replay input (exit code 2)."""
 
 
 def _params(args: argparse.Namespace) -> TrackerParams:
@@ -34,7 +31,7 @@ def _params(args: argparse.Namespace) -> TrackerParams:
         p = replace(p, gates=p.gates.paper_literal())
     if args.accel_sigma is not None:
         if not (math.isfinite(args.accel_sigma) and args.accel_sigma > 0):
-            raise EstimateInputError(f"--accel-sigma: must be a number > 0, got {args.accel_sigma}")
+            raise CliError(f"--accel-sigma: must be a number > 0, got {args.accel_sigma}")
         p = replace(p, noise=replace(p.noise, accel_sigma_m_s2=args.accel_sigma))
     return p
 
@@ -51,7 +48,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     try:
         cols = read_log(args.log)
     except LogError as exc:
-        raise EstimateInputError(str(exc)) from exc
+        raise CliError(str(exc)) from exc
     p = _params(args)
     est = _estimator(args, p)
     estimates: list[TrackEstimate] = [est.step(o) for o in observations(cols)]
@@ -83,24 +80,24 @@ def cmd_estimate(args: argparse.Namespace) -> int:
             summary["error_vs_truth_m"] = {"mean": float(a.mean()), "p95": float(np.percentile(a, 95)),
                                            "rmse": float(math.sqrt(np.mean(a**2)))}
     if args.json:
-        print(json.dumps(summary, indent=2))
+        emit(json.dumps(summary, indent=2))
         return 0
-    print(f"{summary['estimator']}, {p.source.value} range: {summary['frames']} frames, "
+    emit(f"{summary['estimator']}, {p.source.value} range: {summary['frames']} frames, "
           f"{summary['accepted']} bearing-range updates, {summary['bearing_only']} bearing-only updates")
     for k, v in sorted(summary["rejected"].items()):
-        print(f"  {k:<16} {v}")
-    print(f"  re-initialisations {summary['reinitialisations']}")
+        emit(f"  {k:<16} {v}")
+    emit(f"  re-initialisations {summary['reinitialisations']}")
     for ev in events:
-        print(f"  t = {ev['t']:.1f} s: {ev['event']}")
+        emit(f"  t = {ev['t']:.1f} s: {ev['event']}")
     if "final" in summary:
         f = summary["final"]
-        print(f"final estimate at t = {f['t']:.1f} s: ({f['x']:.1f}, {f['y']:.1f}, {f['z']:.1f}) m, "
+        emit(f"final estimate at t = {f['t']:.1f} s: ({f['x']:.1f}, {f['y']:.1f}, {f['z']:.1f}) m, "
               f"horizontal sigma {f['sigma_xy_m']:.1f} m")
     if "error_vs_truth_m" in summary:
         e = summary["error_vs_truth_m"]
-        print(f"error vs truth columns: mean {e['mean']:.2f} m, p95 {e['p95']:.2f} m, RMSE {e['rmse']:.2f} m")
+        emit(f"error vs truth columns: mean {e['mean']:.2f} m, p95 {e['p95']:.2f} m, RMSE {e['rmse']:.2f} m")
     if args.output:
-        print(f"estimates written to {args.output}")
+        emit(f"estimates written to {args.output}")
     return 0
 
 
@@ -126,25 +123,25 @@ def cmd_bench_estimate(args: argparse.Namespace) -> int:
     if args.plot:
         _plot(args.plot, runs, configs)
     if args.json:
-        print(json.dumps({"machine": machine, "seed": args.seed, "runs": len(runs), "ekf_updates_per_s": rate,
+        emit(json.dumps({"machine": machine, "seed": args.seed, "runs": len(runs), "ekf_updates_per_s": rate,
                           "results": [r.to_dict() for r in results]}, indent=2, default=float))
         return 0
     head = ("| Estimator | Mean (m) | p95 (m) | RMSE (m) | PCRLB (m) | RMSE/PCRLB | worst run | vs direct (mean) "
             "| NEES x / y | > 3 sigma |")
-    print(head)
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    emit(head)
+    emit("|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         red = 100 * (1 - r.mean_m / direct.mean_m)
-        print(f"| {r.name} | {r.mean_m:.2f} | {r.p95_m:.2f} | {r.rmse_m:.2f} | {r.pcrlb_rmse_m:.2f} | {r.ratio:.2f} "
+        emit(f"| {r.name} | {r.mean_m:.2f} | {r.p95_m:.2f} | {r.rmse_m:.2f} | {r.pcrlb_rmse_m:.2f} | {r.ratio:.2f} "
               f"| {r.worst_run_ratio:.2f} | {red:+.1f} % | {_fmt_nees(r.nees_x)} / {_fmt_nees(r.nees_y)} "
               f"| {100 * r.beyond_3sigma:.1f} % |")
-    print(f"\n{len(runs)} seeded runs (seed {args.seed}), straight and curved, 0.2-1.5 km from a 7.5 m hover; "
+    emit(f"\n{len(runs)} seeded runs (seed {args.seed}), straight and curved, 0.2-1.5 km from a 7.5 m hover; "
           f"EKF {rate:,.0f} updates/s on one core. Machine: {machine}.")
     ours = results[0]
-    print("async frame accounting: " + ", ".join(f"{k} {v}" for k, v in sorted(ours.rejected.items()))
+    emit("async frame accounting: " + ", ".join(f"{k} {v}" for k, v in sorted(ours.rejected.items()))
           + f"; re-initialisations {ours.reinitialisations}")
     if args.plot:
-        print(f"figure written to {args.plot}")
+        emit(f"figure written to {args.plot}")
     return 0
 
 

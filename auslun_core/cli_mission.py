@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .cli import emit
 from .sim.scenario import load_scenario
 
 
@@ -34,7 +35,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from .sim.mavlink_mission import run_mavlink_mission
 
         if args.plot or args.trigger_recovery_at is not None:
-            print("error: --plot and --trigger-recovery-at are not available with --link mavlink yet", file=sys.stderr)
+            emit("error: --plot and --trigger-recovery-at are not available with --link mavlink yet", err=True)
             return 2
         res = run_mavlink_mission(scenario, args.seed, speed=args.speed)
     else:
@@ -48,25 +49,25 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.plot:
         _plot_mission(args.plot, scenario, res)
     if args.json:
-        print(json.dumps(doc, indent=2, default=float))
+        emit(json.dumps(doc, indent=2, default=float))
         return 0
-    print(f"{scenario.name} (seed {args.seed}): {res.outcome} after {res.sim_time_s:.1f} s of mission time")
-    print("\n".join(_modes_table(doc)))
+    emit(f"{scenario.name} (seed {args.seed}): {res.outcome} after {res.sim_time_s:.1f} s of mission time")
+    emit("\n".join(_modes_table(doc)))
     tth = "-" if res.time_to_handoff_s is None else f"{res.time_to_handoff_s:.1f} s"
     err = "-" if res.target_error_m is None else f"{res.target_error_m:.2f} m"
-    print(f"time to handoff {tth}; target localization error {err}; "
+    emit(f"time to handoff {tth}; target localization error {err}; "
           f"minimum USV-to-target distance {res.min_usv_target_distance_m:.1f} m")
     for r in res.recoveries:
         dur = "" if r["t_end"] is None else f", {r['t_end'] - r['t_start']:.1f} s"
-        print(f"recovery ({r['kind']}) at {r['t_start']:.1f} s: {'success' if r['success'] else 'failed'}{dur}")
+        emit(f"recovery ({r['kind']}) at {r['t_start']:.1f} s: {'success' if r['success'] else 'failed'}{dur}")
     for name, c in res.estimator.items():
         rej = ", ".join(f"{k} {v}" for k, v in sorted(c["rejected"].items())) or "none"
-        print(f"{name} estimator: {c['accepted']} updates accepted ({c['bearing_range']} bearing-range); "
+        emit(f"{name} estimator: {c['accepted']} updates accepted ({c['bearing_range']} bearing-range); "
               f"gated out: {rej}")
     if args.log:
-        print(f"events written to {args.log}")
+        emit(f"events written to {args.log}")
     if args.plot:
-        print(f"figure written to {args.plot}")
+        emit(f"figure written to {args.plot}")
     return 0
 
 
@@ -139,24 +140,24 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             for r in results:
                 fh.write(json.dumps(r, default=float) + "\n")
     if args.json:
-        print(json.dumps(summary, indent=2, default=float))
+        emit(json.dumps(summary, indent=2, default=float))
         return 0
     lo, hi = summary["completion_ci95"]
-    print(f"{args.scenario}: {summary['runs']} runs (seeds {args.seed}..{args.seed + args.runs - 1})")
-    print(f"  mission completion      {100 * summary['completion_rate']:.1f} % (95 % Wilson CI {100 * lo:.1f}"
+    emit(f"{args.scenario}: {summary['runs']} runs (seeds {args.seed}..{args.seed + args.runs - 1})")
+    emit(f"  mission completion      {100 * summary['completion_rate']:.1f} % (95 % Wilson CI {100 * lo:.1f}"
           f"-{100 * hi:.1f} %)")
     if summary["recovery_success_rate"] is not None:
         rl, rh = summary["recovery_ci95"]
-        print(f"  recovery success        {100 * summary['recovery_success_rate']:.1f} % of "
+        emit(f"  recovery success        {100 * summary['recovery_success_rate']:.1f} % of "
               f"{summary['recoveries']} recoveries (95 % CI {100 * rl:.1f}-{100 * rh:.1f} %)")
     t = summary["time_to_handoff_s"]
     if t["median"] is not None:
-        print(f"  time to handoff         median {t['median']:.1f} s, p95 {t['p95']:.1f} s")
+        emit(f"  time to handoff         median {t['median']:.1f} s, p95 {t['p95']:.1f} s")
     e = summary["target_error_m"]
     if e["mean"] is not None:
-        print(f"  target localization     mean {e['mean']:.2f} m, p95 {e['p95']:.2f} m")
+        emit(f"  target localization     mean {e['mean']:.2f} m, p95 {e['p95']:.2f} m")
     if summary["failures"]:
-        print("  failed runs: " + ", ".join(f"{k}: {v}" for k, v in summary["failures"].items()))
+        emit("  failed runs: " + ", ".join(f"{k}: {v}" for k, v in summary["failures"].items()))
     return 0
 
 
@@ -182,12 +183,12 @@ def cmd_bench_mission(args: argparse.Namespace) -> int:
         rows.append({"scenario": scen, "wall_s": wall, "mission_time_s": sim, "speedup": speedup,
                      "runs": args.repeat})
     if args.json:
-        print(json.dumps({"machine": machine_description(), "rows": rows}, indent=2))
+        emit(json.dumps({"machine": machine_description(), "rows": rows}, indent=2))
         return 0
-    print(f"{'scenario':<10} {'mission_s':>10} {'wall_s':>8} {'x real time':>12}")
+    emit(f"{'scenario':<10} {'mission_s':>10} {'wall_s':>8} {'x real time':>12}")
     for r in rows:
-        print(f"{r['scenario']:<10} {r['mission_time_s']:>10.1f} {r['wall_s']:>8.2f} {r['speedup']:>12.0f}")
-    print(f"medians of {args.repeat} missions per scenario, each in a fresh process (start-up counted); "
+        emit(f"{r['scenario']:<10} {r['mission_time_s']:>10.1f} {r['wall_s']:>8.2f} {r['speedup']:>12.0f}")
+    emit(f"medians of {args.repeat} missions per scenario, each in a fresh process (start-up counted); "
           f"machine: {machine_description()}")
     return 0
 
@@ -281,38 +282,38 @@ def cmd_bench_link(args: argparse.Namespace) -> int:
 
     for name, v in (("--speed", args.speed), ("--video-speed", args.video_speed)):
         if not (math.isfinite(v) and v > 0):
-            print(f"error: {name}: must be > 0, got {v}", file=sys.stderr)
+            emit(f"error: {name}: must be > 0, got {v}", err=True)
             return 2
     scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
     runs = [("onboard", False, args.speed)] + ([] if args.no_video else [("video", True, args.video_speed)])
     rows = []
     for label, video, speed in runs:
         if not args.json:
-            print(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {label} detections ...",
-                  file=sys.stderr, flush=True)
+            emit(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {label} detections ...",
+                  err=True, flush=True)
         res = run_mavlink_mission(scenario, args.seed, speed=speed, video=video)
         rows.append({"detections": label, "speed": speed, "outcome": res.outcome,
                      "time_to_handoff_s": res.time_to_handoff_s, "target_error_m": res.target_error_m,
                      "laser_updates": res.estimator["target"]["bearing_range"], **res.link})
     if args.json:
-        print(json.dumps({"scenario": scenario.name, "seed": args.seed, "machine": machine_description(),
+        emit(json.dumps({"scenario": scenario.name, "seed": args.seed, "machine": machine_description(),
                           "rows": rows}, indent=2, default=float))
         return 0
-    print(f"{'detections':<11} {'speed':>6} {'outcome':<8} {'handoff_s':>9} {'target_err_m':>12} {'wall_s':>7} "
+    emit(f"{'detections':<11} {'speed':>6} {'outcome':<8} {'handoff_s':>9} {'target_err_m':>12} {'wall_s':>7} "
           f"{'frames':>7} {'det_fps':>8} {'dropped':>8}")
     for r in rows:
         hand = "-" if r["time_to_handoff_s"] is None else f"{r['time_to_handoff_s']:.1f}"
         err = "-" if r["target_error_m"] is None else f"{r['target_error_m']:.2f}"
         fps = f"{r['detector_fps']:.1f}" if "detector_fps" in r else "-"
         drop = str(r["dropped_frames"]) if "dropped_frames" in r else "-"
-        print(f"{r['detections']:<11} {r['speed']:>6g} {r['outcome']:<8} {hand:>9} {err:>12} {r['wall_s']:>7.1f} "
+        emit(f"{r['detections']:<11} {r['speed']:>6g} {r['outcome']:<8} {hand:>9} {err:>12} {r['wall_s']:>7.1f} "
               f"{r['frames']:>7} {fps:>8} {drop:>8}")
     vid = next((r for r in rows if r["detections"] == "video"), None)
     if vid is not None:
-        print(f"video: 1280 px JPEG over TCP at 5 frames per simulated s; render {vid['render_ms_mean']:.0f} ms, "
+        emit(f"video: 1280 px JPEG over TCP at 5 frames per simulated s; render {vid['render_ms_mean']:.0f} ms, "
               f"detector full frame {vid['full_ms_mean']:.0f} ms ({vid['full_searches']}), ROI "
               f"{vid['roi_ms_mean']:.0f} ms ({vid['roi_searches']})")
-    print(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; machine: {machine_description()}")
+    emit(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; machine: {machine_description()}")
     return 0
 
 
@@ -325,16 +326,16 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
 
     host, _, port = args.udp.rpartition(":")
     if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        print(f"error: --udp: expected HOST:PORT, got {args.udp!r}", file=sys.stderr)
+        emit(f"error: --udp: expected HOST:PORT, got {args.udp!r}", err=True)
         return 2
     if not (math.isfinite(args.speed) and args.speed > 0):
-        print(f"error: --speed: must be > 0, got {args.speed}", file=sys.stderr)
+        emit(f"error: --speed: must be > 0, got {args.speed}", err=True)
         return 2
     if not (math.isfinite(args.video_rate) and args.video_rate > 0):
-        print(f"error: --video-rate: must be > 0, got {args.video_rate}", file=sys.stderr)
+        emit(f"error: --video-rate: must be > 0, got {args.video_rate}", err=True)
         return 2
     if not 128 <= args.video_width <= 4096:
-        print(f"error: --video-width: must be 128-4096 px, got {args.video_width}", file=sys.stderr)
+        emit(f"error: --video-width: must be 128-4096 px, got {args.video_width}", err=True)
         return 2
     if args.video is not None:
         from .drivers.video_stream import parse_address
@@ -342,7 +343,7 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
         try:
             parse_address(args.video, allow_any_port=True)
         except ValueError as exc:
-            print(f"error: --video: {exc}", file=sys.stderr)
+            emit(f"error: --video: {exc}", err=True)
             return 2
     scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
     renderer = None
@@ -357,9 +358,9 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
         assert renderer is not None
         err = _write_templates(renderer, args.write_templates)
         if err:
-            print(f"error: --write-templates: {err}", file=sys.stderr)
+            emit(f"error: --write-templates: {err}", err=True)
             return 2
-        print(f"templates written to {args.write_templates}: {', '.join(sorted(renderer.sprites))} (.png)",
+        emit(f"templates written to {args.write_templates}: {', '.join(sorted(renderer.sprites))} (.png)",
               flush=True)
     onboard = args.video is None if args.onboard_detections is None else args.onboard_detections == "on"
     world = World(scenario, WorldParams(), np.random.default_rng(args.seed))
@@ -374,7 +375,7 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
         try:
             server = FrameStreamServer(args.video).start()
         except OSError as exc:
-            print(f"error: --video: cannot listen on {args.video}: {exc}", file=sys.stderr)
+            emit(f"error: --video: cannot listen on {args.video}: {exc}", err=True)
             return 2
         publisher = VideoPublisher(server.publish, renderer, np.random.default_rng([args.seed, 3]),
                                    frame_rate_hz=args.video_rate)
@@ -382,10 +383,10 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
                                      renderer.params.height_px)
     vehicle = SimulatedVehicle(world, f"udpout:{host}:{port}", speed=args.speed, onboard_detections=onboard,
                                on_frame=publisher, video=video_info)
-    print(f"simulated MAVLink vehicle ({scenario.name}, seed {args.seed}, x{args.speed:g}) sending to "
+    emit(f"simulated MAVLink vehicle ({scenario.name}, seed {args.seed}, x{args.speed:g}) sending to "
           f"udp {host}:{port}; connect the GCS with udpin:{host}:{port}", flush=True)
     if server is not None and video_info is not None:
-        print(f"camera video at {server.address} ({args.video_rate:g} frames per simulated s, "
+        emit(f"camera video at {server.address} ({args.video_rate:g} frames per simulated s, "
               f"{video_info.width_px}x{video_info.height_px} JPEG); onboard detections "
               f"{'on' if onboard else 'off'}", flush=True)
     vehicle.start()

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
+
+from .cli import emit
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
@@ -19,19 +20,19 @@ def cmd_serve(args: argparse.Namespace) -> int:
                                      else None, link=args.link, speed=args.speed, viser_port=args.viser_port,
                                      mavlink=args.mavlink, video=args.video)
     except SettingsError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        emit(f"error: {exc}", err=True)
         return 2
     app = create_app(settings)
     url = f"http://{settings.host}:{settings.port}/"
     link = settings.link if settings.link == "sim" else f"mavlink {settings.mavlink}"
     if settings.link == "mavlink" and settings.video:
         link += f", video {settings.video}"
-    print(f"AUSLUN GCS on {url}  (API docs {url}docs, 3D scene {url}viser/, link {link}, "
+    emit(f"AUSLUN GCS on {url}  (API docs {url}docs, 3D scene {url}viser/, link {link}, "
           f"speed x{settings.speed:g})", flush=True)
     if app.state.token_created:
-        print(f"operator token (shown once, kept in {settings.data_dir / 'token'}): {app.state.token}", flush=True)
+        emit(f"operator token (shown once, kept in {settings.data_dir / 'token'}): {app.state.token}", flush=True)
     else:
-        print(f"operator token: in {settings.data_dir / 'token'}", flush=True)
+        emit(f"operator token: in {settings.data_dir / 'token'}", flush=True)
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
     return 0
 
@@ -46,15 +47,15 @@ def cmd_bench_serve(args: argparse.Namespace) -> int:
     res = bench_serve(args.clients, args.duration, args.rest_requests)
     res["machine"] = machine_description()
     if args.json:
-        print(json.dumps(res, indent=2))
+        emit(json.dumps(res, indent=2))
         return 0
-    print(f"{'clients':>8} {'p50_ms':>8} {'p99_ms':>8} {'msgs/client':>12} {'lost/client':>12}")
+    emit(f"{'clients':>8} {'p50_ms':>8} {'p99_ms':>8} {'msgs/client':>12} {'lost/client':>12}")
     for r in res["fanout"]:
-        print(f"{r['clients']:>8} {r['latency_p50_ms']:>8.2f} {r['latency_p99_ms']:>8.2f} "
+        emit(f"{r['clients']:>8} {r['latency_p50_ms']:>8.2f} {r['latency_p99_ms']:>8.2f} "
               f"{r['messages_per_client']:>12.1f} {r['lost_per_client_mean']:>12.1f}")
     rest = res["rest"]
-    print(f"{rest['route']}: p50 {rest['p50_ms']:.2f} ms, p99 {rest['p99_ms']:.2f} ms over {rest['requests']} requests")
-    print(f"live simulated run at x1, state stream at 10 Hz, {args.duration:g} s per fan-out; loopback; "
+    emit(f"{rest['route']}: p50 {rest['p50_ms']:.2f} ms, p99 {rest['p99_ms']:.2f} ms over {rest['requests']} requests")
+    emit(f"live simulated run at x1, state stream at 10 Hz, {args.duration:g} s per fan-out; loopback; "
           f"machine: {res['machine']}")
     return 0
 
