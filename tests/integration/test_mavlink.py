@@ -13,13 +13,14 @@ import importlib.util
 import math
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from support import until as _until
 
 from auslun_core.drivers.base import DriverSet
 from auslun_core.drivers.mavlink import (
@@ -77,15 +78,6 @@ def _connected(world: World, link_params: LinkParams | None = None, speed: float
         if vehicle is not None:
             vehicle.close()
         link.close()
-
-
-def _until(pred: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
 
 
 # --------------------------------------------------------------------------- pure conversions

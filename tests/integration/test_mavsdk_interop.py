@@ -72,6 +72,7 @@ from mavsdk.plugins.telemetry_server import (
     VelocityNed,
 )
 from pymavlink.quaternion import QuaternionBase  # independent of our quaternion code
+from support import until as _until
 
 from auslun_core.drivers.mavlink import MavlinkLink, mavlink, mavlink_driver_set
 from auslun_core.estimation.model import NoiseParams
@@ -116,15 +117,6 @@ def mavsdk_log() -> Iterator[_MavsdkLog]:
         yield log
     finally:
         log_unsubscribe()
-
-
-def _until(pred: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return pred()
 
 
 def _free_udp_port() -> int:

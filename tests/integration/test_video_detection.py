@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import math
 import threading
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support import until as _until
 
 from auslun_core.bench_vision import centre_error_fraction
 from auslun_core.drivers.mavlink import MavlinkLink, mavlink, mavlink_driver_set
@@ -33,15 +32,6 @@ from auslun_core.supervisor import SupervisorParams
 
 TAU_C = SupervisorParams().confidence_min
 QUIET = NoiseParams(range_sigma_m=1e-9, azimuth_sigma_rad=1e-9, elevation_sigma_rad=1e-9)
-
-
-def _until(pred: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
 
 
 def _pointed_world(seed: int = 7, target_width: float = 0.15) -> World:

@@ -9,11 +9,12 @@ import socket
 import struct
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 
 import numpy as np
 import pytest
+from support import until as _until
 
 from auslun_core.drivers.video_stream import (
     HEADER,
@@ -25,15 +26,6 @@ from auslun_core.drivers.video_stream import (
     encode_frame,
     parse_address,
 )
-
-
-def _until(pred: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
 
 
 def _frame(rng: np.random.Generator, w: int = 160, h: int = 90) -> np.ndarray:
