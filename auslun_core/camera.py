@@ -16,7 +16,7 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import Point, Polygon
 
-from .frames import R_L_C, Mat3, Vec3
+from auslun_core.frames import R_L_C, Mat3, Vec3
 
 #: Pod HFOV limits of the paper's pod (deg).
 HFOV_MIN_DEG = 2.36

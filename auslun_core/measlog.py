@@ -26,12 +26,10 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
-from .estimation.tracker import BearingObservation, TrackEstimate
-from .frames import R_L_C
-
-FloatArray = NDArray[np.float64]
+from auslun_core.estimation.tracker import BearingObservation, TrackEstimate
+from auslun_core.frames import R_L_C
+from auslun_core.types import FloatArray
 
 REQUIRED = (
     "t", "frame", "uav_x", "uav_y", "uav_z", "uav_roll_deg", "uav_pitch_deg", "uav_yaw_deg",

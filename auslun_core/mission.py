@@ -18,7 +18,7 @@ from typing import Any
 import shapely
 from shapely.geometry import Polygon
 
-from .camera import HFOV_MAX_DEG, HFOV_MIN_DEG, ZoomModel
+from auslun_core.camera import HFOV_MAX_DEG, HFOV_MIN_DEG, ZoomModel
 
 #: Mission files shipped with the package (the three planning cases of the paper's table).
 CASE_NAMES = ("yas", "corridor", "bay")

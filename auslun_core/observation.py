@@ -11,10 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import StrEnum
 
-import numpy as np
-from numpy.typing import NDArray
-
-FloatArray = NDArray[np.float64]
+from auslun_core.types import FloatArray
 
 
 class Identity(StrEnum):

@@ -22,15 +22,14 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from auslun_core import __version__
-
-from . import viser_proxy
-from .api import missions, plan, runs, templates, ws
-from .runtime import Runtime
-from .scene import MissionScene, follow_runtime, runtime_controls
-from .schemas import Health
-from .settings import Settings
-from .store import Store
-from .vehicle import VehicleLink
+from gcs_server import viser_proxy
+from gcs_server.api import missions, plan, runs, templates, ws
+from gcs_server.runtime import Runtime
+from gcs_server.scene import MissionScene, follow_runtime, runtime_controls
+from gcs_server.schemas import Health
+from gcs_server.settings import Settings
+from gcs_server.store import Store
+from gcs_server.vehicle import VehicleLink
 
 log = logging.getLogger(__name__)
 

@@ -1,9 +1,9 @@
 """The mission runner of the server: one active run at a time, against the selected link,
 persisted as it goes, and published as live state.
 
-* ``--link sim``: a :class:`~auslun_core.sim.mission.SimulatedMission`, ticked in real time
+* ``--link sim``: a :class:`~auslun_core.sim.runner.SimulatedMission`, ticked in real time
   times the speed factor.
-* ``--link mavlink``: a :class:`~auslun_core.link_mission.LinkMission` over the server's
+* ``--link mavlink``: a :class:`~auslun_core.supervision.run.LinkMission` over the server's
   :class:`~gcs_server.vehicle.VehicleLink`; the vehicle keeps its own clock, and the supervisor
   steps on each new camera frame (polled every ``MAVLINK_POLL_S`` while none has come).  The world is the vehicle's:
   of a run's scenario only ``usv.dock`` (where the USV is searched for) and ``duration_s`` apply.
@@ -28,16 +28,15 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from auslun_core.link_mission import LinkMission
 from auslun_core.mission import Mission
 from auslun_core.observation import Identity
-from auslun_core.sim.mission import SimulatedMission, supervisor_for
+from auslun_core.sim.runner import SimulatedMission, supervisor_for
 from auslun_core.sim.scenario import scenario_from_dict
-from auslun_core.supervisor import Mode, OperatorCommand
-
-from .settings import Settings
-from .store import BackgroundWriter, Store
-from .vehicle import VehicleLink
+from auslun_core.supervision.run import LinkMission
+from auslun_core.supervision.supervisor import Mode, OperatorCommand
+from gcs_server.settings import Settings
+from gcs_server.store import BackgroundWriter, Store
+from gcs_server.vehicle import VehicleLink
 
 log = logging.getLogger(__name__)
 

@@ -36,14 +36,14 @@ from viser.transforms import SO3
 
 from auslun_core.camera import footprint_xy, vfov_from_hfov
 from auslun_core.frames import R_L_C, rot_z
+from auslun_core.types import FloatArray
 
 if TYPE_CHECKING:
-    from .runtime import Runtime
-    from .store import Store
+    from gcs_server.runtime import Runtime
+    from gcs_server.store import Store
 
 log = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
 Wxyz = tuple[float, float, float, float]
 
 DEFAULT_ASPECT = 16.0 / 9.0
@@ -480,7 +480,7 @@ def runtime_controls(store: Store, runtime: Runtime) -> dict[str, Any]:
     """The panel's callbacks on the runtime: start the mission of the latest run (else the newest
     stored mission), abort or trigger the recovery test of the active run.  Errors (RunConflict...)
     propagate to the panel."""
-    from .runtime import RunConflict
+    from gcs_server.runtime import RunConflict
 
     async def on_start(seed: int) -> None:
         runs = store.list_runs()

@@ -12,11 +12,9 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import NDArray
 
-from ..observation import Detection, Observation, PodCommand, PodFeedback, UsvCommand
-
-FloatArray = NDArray[np.float64]
+from auslun_core.observation import Detection, Observation, PodCommand, PodFeedback, UsvCommand
+from auslun_core.types import FloatArray
 
 
 class PodDriver(Protocol):

@@ -5,9 +5,9 @@ Split along the math: :mod:`.model` (transition and measurement models, direct c
 filter step), :mod:`.tracker` (track lifecycle and the baselines), :mod:`.pcrlb` (the bound).
 """
 
-from .gating import GateParams, RangeSource, Reason
-from .model import NoiseParams
-from .tracker import (
+from auslun_core.estimation.gating import GateParams, RangeSource, Reason
+from auslun_core.estimation.model import NoiseParams
+from auslun_core.estimation.tracker import (
     BearingObservation,
     DirectConversion,
     MeanFilter,

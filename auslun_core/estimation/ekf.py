@@ -10,11 +10,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
-from . import model
-
-FloatArray = NDArray[np.float64]
+from auslun_core.estimation import model
+from auslun_core.types import FloatArray
 
 
 class CVFilter:

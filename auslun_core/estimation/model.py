@@ -20,11 +20,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-from ..frames import wrap_angle_rad
-
-FloatArray = NDArray[np.float64]
+from auslun_core.frames import wrap_angle_rad
+from auslun_core.types import FloatArray
 
 #: Which rows of the full measurement a measurement kind uses.
 FULL = (0, 1, 2, 3)

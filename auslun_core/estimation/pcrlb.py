@@ -18,12 +18,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
-from . import model
-from .tracker import BearingObservation, TrackerParams, _initial_state
-
-FloatArray = NDArray[np.float64]
+from auslun_core.estimation import model
+from auslun_core.estimation.tracker import BearingObservation, TrackerParams, _initial_state
+from auslun_core.types import FloatArray
 
 
 def pcrlb(

@@ -18,13 +18,12 @@ from dataclasses import dataclass, field, replace
 from typing import Literal, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
 
-from . import model
-from .ekf import CVFilter, ellipse_xy
-from .gating import CHI2_999, FrameCue, GateParams, RangeSource, Reason, bearing_gate, range_gate
+from auslun_core.estimation import model
+from auslun_core.estimation.ekf import CVFilter, ellipse_xy
+from auslun_core.estimation.gating import CHI2_999, FrameCue, GateParams, RangeSource, Reason, bearing_gate, range_gate
+from auslun_core.types import FloatArray
 
-FloatArray = NDArray[np.float64]
 Schedule = Literal["paper", "async"]
 
 

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .mission import run_mission
-from .scenario import load_scenario
+from auslun_core.sim.runner import run_mission
+from auslun_core.sim.scenario import load_scenario
 
 
 @dataclass(frozen=True)

@@ -15,11 +15,11 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import HFOV_MAX_DEG, HFOV_MIN_DEG, vfov_from_hfov
-from ..estimation.model import NoiseParams
-from ..frames import R_L_C, wrap_angle_rad
+from auslun_core.camera import HFOV_MAX_DEG, HFOV_MIN_DEG, vfov_from_hfov
+from auslun_core.estimation.model import NoiseParams
+from auslun_core.frames import R_L_C, wrap_angle_rad
+from auslun_core.types import FloatArray
 
-FloatArray = NDArray[np.float64]
 Motion = Literal["straight", "curved", "stationary"]
 
 

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from ..mission import CASE_NAMES, Mission, MissionError, load_mission, read_json_file
+from auslun_core.mission import CASE_NAMES, Mission, MissionError, load_mission, read_json_file
 
 #: Seed used when a scenario is built by name without a generator (a name alone is deterministic).
 DEFAULT_SCENARIO_SEED = 20240607

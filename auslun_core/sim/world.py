@@ -29,16 +29,15 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
-from ..frames import R_B_C, R_L_B, wrap_angle_rad
-from ..observation import Detection, Identity, PodCommand, PodFeedback, UsvCommand
-from .scenario import FaultKind, FaultSpec, Scenario
-from .world_params import FaultRate, WorldParams
+from auslun_core.frames import R_B_C, R_L_B, wrap_angle_rad
+from auslun_core.observation import Detection, Identity, PodCommand, PodFeedback, UsvCommand
+from auslun_core.sim.scenario import FaultKind, FaultSpec, Scenario
+from auslun_core.sim.world_params import FaultRate, WorldParams
+from auslun_core.types import FloatArray
 
 __all__ = ["Arrival", "FaultRate", "World", "WorldParams"]
 
-FloatArray = NDArray[np.float64]
 
 log = logging.getLogger(__name__)
 
@@ -101,7 +100,7 @@ class World:
         rng: the generator of every random draw (USV start, random faults, per-tick noise).
 
     ``advance(dt_s)`` moves everything by ``dt_s`` and produces one camera frame; the drivers
-    of :mod:`auslun_core.drivers.sim` read the outputs below.  Commands
+    of :mod:`auslun_core.sim.drivers` read the outputs below.  Commands
     (:meth:`command_pod`, :meth:`send_navigation`) take effect from the next advance.
     """
 

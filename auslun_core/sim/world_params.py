@@ -7,8 +7,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from ..estimation.model import NoiseParams
-from .scenario import FaultKind
+from auslun_core.estimation.model import NoiseParams
+from auslun_core.sim.scenario import FaultKind
 
 
 @dataclass(frozen=True)

@@ -9,9 +9,8 @@ from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from auslun_core.mission import Mission, MissionError
-
-from ..runtime import Runtime
-from ..store import Store
+from gcs_server.runtime import Runtime
+from gcs_server.store import Store
 
 _bearer = HTTPBearer(auto_error=False)
 

@@ -8,10 +8,9 @@ from typing import Annotated, Any
 from fastapi import APIRouter, File, HTTPException, Query, UploadFile, status
 
 from auslun_core.mission import MissionError
-
-from ..geo import mission_from_geo
-from ..schemas import MissionCreate, MissionPublic, MissionSummary
-from .deps import Auth, StoreDep, unprocessable, validated_mission
+from gcs_server.api.deps import Auth, StoreDep, unprocessable, validated_mission
+from gcs_server.geo import mission_from_geo
+from gcs_server.schemas import MissionCreate, MissionPublic, MissionSummary
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
 

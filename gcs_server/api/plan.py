@@ -7,8 +7,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body
 
 from auslun_core.mission import MissionError
-
-from .deps import unprocessable, validated_mission
+from gcs_server.api.deps import unprocessable, validated_mission
 
 router = APIRouter(prefix="/api", tags=["plan"])
 

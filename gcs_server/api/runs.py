@@ -10,11 +10,10 @@ from fastapi import APIRouter, HTTPException, status
 from fastapi.responses import PlainTextResponse
 
 from auslun_core.mission import MissionError
-
-from ..runtime import NoSuchRun, RunConflict
-from ..schemas import RecoveryTest, RunCreate, RunPublic
-from ..store import TELEMETRY_COLUMNS
-from .deps import Auth, RuntimeDep, StoreDep, unprocessable
+from gcs_server.api.deps import Auth, RuntimeDep, StoreDep, unprocessable
+from gcs_server.runtime import NoSuchRun, RunConflict
+from gcs_server.schemas import RecoveryTest, RunCreate, RunPublic
+from gcs_server.store import TELEMETRY_COLUMNS
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 

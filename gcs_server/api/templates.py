@@ -20,7 +20,7 @@ import numpy as np
 from fastapi import APIRouter, File, HTTPException, Response, UploadFile, status
 from pydantic import BaseModel
 
-from .deps import Auth, StoreDep, unprocessable
+from gcs_server.api.deps import Auth, StoreDep, unprocessable
 
 router = APIRouter(prefix="/api/missions", tags=["templates"])
 

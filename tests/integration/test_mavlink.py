@@ -23,7 +23,7 @@ import pytest
 from support import until as _until
 
 from auslun_core.drivers.base import DriverSet
-from auslun_core.drivers.mavlink import (
+from auslun_core.drivers.mavlink.pod import (
     USV_NAV_TYPE_MASK,
     LinkParams,
     MavlinkLink,
@@ -37,10 +37,10 @@ from auslun_core.drivers.mavlink import (
     pod_to_mavlink_angles,
     quat_to_euler,
 )
+from auslun_core.drivers.vehicle_sim.mavlink_vehicle import SimulatedVehicle
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.frames import R_L_B, wrap_angle_rad
 from auslun_core.observation import PodCommand, UsvCommand
-from auslun_core.sim.mavlink_vehicle import SimulatedVehicle
 from auslun_core.sim.scenario import load_scenario
 from auslun_core.sim.world import World, WorldParams
 
@@ -351,7 +351,7 @@ def test_the_pods_own_chi_flags_are_used_when_reported() -> None:
 
 
 def test_a_full_mission_over_mavlink_reaches_handoff() -> None:
-    from auslun_core.sim.mavlink_mission import run_mavlink_mission
+    from auslun_core.drivers.vehicle_sim.loopback import run_mavlink_mission
 
     sc = load_scenario("corridor", np.random.default_rng([3, 1]))
     res = run_mavlink_mission(sc, 3, speed=SPEED, wall_timeout_s=120.0)
@@ -386,7 +386,7 @@ def test_sim_vehicle_command_serves_a_gcs_link() -> None:
 
 # --------------------------------------------------------------------------- onboard detections
 def test_detection_payload_round_trip_truncation_and_refusals() -> None:
-    from auslun_core.drivers.mavlink_detections import MAX_DETECTIONS_PER_MESSAGE, decode_detections, encode_detections
+    from auslun_core.drivers.mavlink.detections import MAX_DETECTIONS_PER_MESSAGE, decode_detections, encode_detections
     from auslun_core.observation import Detection, Identity
 
     dets = [Detection(Identity.TARGET, 0.9, 0.25, -0.5, 0.1), Detection(Identity.USV, 0.6, -0.75, 0.125, 0.05),
@@ -412,7 +412,7 @@ def test_detection_payload_round_trip_truncation_and_refusals() -> None:
 
 
 def test_onboard_detections_arrive_with_the_frame_time_and_bad_ones_are_dropped() -> None:
-    from auslun_core.drivers.mavlink_detections import DETECTIONS_NAME, MavlinkDetector
+    from auslun_core.drivers.mavlink.detections import DETECTIONS_NAME, MavlinkDetector
 
     world = _world(params=WorldParams(false_alarm_prob=1.0))  # a false alarm on every frame
     with _connected(world) as (link, vehicle, d):
@@ -436,8 +436,8 @@ def test_onboard_detections_arrive_with_the_frame_time_and_bad_ones_are_dropped(
 
 
 def test_feedback_at_gives_the_pod_angles_of_an_earlier_frame_time() -> None:
-    from auslun_core.drivers.mavlink import MavlinkPod
-    from auslun_core.drivers.mavlink_frames import interpolate_samples as _interpolate
+    from auslun_core.drivers.mavlink.frames import interpolate_samples as _interpolate
+    from auslun_core.drivers.mavlink.pod import MavlinkPod
 
     assert _interpolate([(0.0, 1.0), (1.0, 3.0)], 0.25) == pytest.approx(1.5)
     assert _interpolate([(0.0, 1.0), (1.0, 3.0)], -5.0) == 1.0 and _interpolate([(0.0, 1.0), (1.0, 3.0)], 9.0) == 3.0

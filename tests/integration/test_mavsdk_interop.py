@@ -7,7 +7,7 @@ Part a, MAVSDK as the ground station against our :class:`SimulatedVehicle` (the 
 ``udpout`` to MAVSDK's ``udpin://127.0.0.1:PORT``):
 
 * telemetry plugin: LOCAL_POSITION_NED, ATTITUDE, ATTITUDE_QUATERNION and ODOMETRY (NED/FRD) match
-  the world's ENU/FLU truth after the conversion of :mod:`auslun_core.drivers.mavlink_frames`;
+  the world's ENU/FLU truth after the conversion of :mod:`auslun_core.drivers.mavlink.frames`;
 * gimbal plugin: discovery (GIMBAL_MANAGER_INFORMATION from each component, then
   GIMBAL_DEVICE_INFORMATION), primary control, pitch/yaw once (MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
   yaw relative to the vehicle) and streamed (GIMBAL_MANAGER_SET_ATTITUDE with YAW_LOCK, yaw from
@@ -74,11 +74,11 @@ from mavsdk.plugins.telemetry_server import (
 from pymavlink.quaternion import QuaternionBase  # independent of our quaternion code
 from support import until as _until
 
-from auslun_core.drivers.mavlink import MavlinkLink, mavlink, mavlink_driver_set
+from auslun_core.drivers.mavlink.pod import MavlinkLink, mavlink, mavlink_driver_set
+from auslun_core.drivers.vehicle_sim.mavlink_vehicle import CAMERA_COMPID, GIMBAL_COMPID, SimulatedVehicle
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.frames import wrap_angle_rad
 from auslun_core.observation import PodCommand
-from auslun_core.sim.mavlink_vehicle import CAMERA_COMPID, GIMBAL_COMPID, SimulatedVehicle
 from auslun_core.sim.scenario import load_scenario
 from auslun_core.sim.world import World, WorldParams
 

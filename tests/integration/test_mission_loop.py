@@ -9,7 +9,7 @@ import pytest
 
 from auslun_core.cli import main
 from auslun_core.sim.campaign import run_campaign, summarise, wilson_interval
-from auslun_core.sim.mission import run_mission
+from auslun_core.sim.runner import run_mission
 from auslun_core.sim.scenario import load_scenario
 
 

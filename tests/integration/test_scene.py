@@ -26,7 +26,7 @@ from websockets.typing import Subprotocol
 
 from auslun_core.camera import image_ray_ground_hits, vfov_from_hfov
 from auslun_core.mission import load_mission
-from auslun_core.planning import RingPlanner
+from auslun_core.planning.rings import RingPlanner
 from gcs_server import viser_proxy
 from gcs_server.runtime import RunConflict, Runtime
 from gcs_server.scene import MissionScene, follow_runtime, frustum_pose, runtime_controls

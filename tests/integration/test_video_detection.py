@@ -17,18 +17,18 @@ import numpy as np
 import pytest
 from support import until as _until
 
-from auslun_core.bench_vision import centre_error_fraction
-from auslun_core.drivers.mavlink import MavlinkLink, mavlink, mavlink_driver_set
-from auslun_core.drivers.video import TrackingParams, VideoStreamInfo, VisionDetector, request_video_stream
-from auslun_core.drivers.video_stream import STREAM_NAME, FrameStreamClient, FrameStreamServer
+from auslun_core.cli.bench.vision import centre_error_fraction
+from auslun_core.drivers.mavlink.pod import MavlinkLink, mavlink, mavlink_driver_set
+from auslun_core.drivers.vehicle_sim.mavlink_vehicle import SimulatedVehicle
+from auslun_core.drivers.vehicle_sim.render import FrameRenderer, RenderParams
+from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher, world_scene
+from auslun_core.drivers.video.detector import TrackingParams, VideoStreamInfo, VisionDetector, request_video_stream
+from auslun_core.drivers.video.transport import STREAM_NAME, FrameStreamClient, FrameStreamServer
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.observation import Detection, Identity, PodCommand
-from auslun_core.sim.mavlink_vehicle import SimulatedVehicle
-from auslun_core.sim.render import FrameRenderer, RenderParams
 from auslun_core.sim.scenario import load_scenario
-from auslun_core.sim.video_source import VideoPublisher, world_scene
 from auslun_core.sim.world import World, WorldParams
-from auslun_core.supervisor import SupervisorParams
+from auslun_core.supervision.supervisor import SupervisorParams
 
 TAU_C = SupervisorParams().confidence_min
 QUIET = NoiseParams(range_sigma_m=1e-9, azimuth_sigma_rad=1e-9, elevation_sigma_rad=1e-9)

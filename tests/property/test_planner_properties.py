@@ -1,5 +1,5 @@
-"""Property tests of the ring planner (auslun_core.planning) against the true-footprint
-metrics (auslun_core.coverage), on random convex and concave (star-shaped) search polygons
+"""Property tests of the ring planner (auslun_core.planning.rings) against the true-footprint
+metrics (auslun_core.planning.coverage), on random convex and concave (star-shaped) search polygons
 in front of the hover point, plus the input-validation contract.
 
 Conventions: local ENU frame, UAV at (0, 0, 7.5) m, yaw counter-clockwise from +x,
@@ -18,9 +18,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import MultiPoint, Polygon
 
-from auslun_core.coverage import evaluate_plan
 from auslun_core.mission import Mission, MissionError
-from auslun_core.planning import (
+from auslun_core.planning.coverage import evaluate_plan
+from auslun_core.planning.rings import (
     PlanningError,
     RingPlanner,
     ScanPlan,

@@ -1,4 +1,4 @@
-"""Unit tests of auslun_core.coverage (plan metrics from true footprints) against values
+"""Unit tests of auslun_core.planning.coverage (plan metrics from true footprints) against values
 computed by hand.
 
 Plans are built by hand from the planning dataclasses where a known footprint is needed:
@@ -14,9 +14,9 @@ import shapely
 from shapely.geometry import Polygon, box
 
 from auslun_core.camera import vfov_from_hfov
-from auslun_core.coverage import evaluate_plan, segment_coverage
 from auslun_core.mission import CASE_NAMES, Mission, load_mission
-from auslun_core.planning import Ring, RingPlanner, ScanPlan, Segment, Sweep
+from auslun_core.planning.coverage import evaluate_plan, segment_coverage
+from auslun_core.planning.rings import Ring, RingPlanner, ScanPlan, Segment, Sweep
 
 D = math.radians
 T_S = 4.0  # default in-view time: sweep rate = HFOV / T_s

@@ -36,7 +36,7 @@ class Harness:
 
 
 def _sim_harness() -> Harness:
-    from auslun_core.drivers.sim import sim_driver_set
+    from auslun_core.sim.drivers import sim_driver_set
     from auslun_core.sim.scenario import load_scenario
     from auslun_core.sim.world import World
 

@@ -16,6 +16,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from auslun_core.cli.bench.estimation import fused_rows, simulate_runs
 from auslun_core.estimation import (
     DirectConversion,
     GateParams,
@@ -28,7 +29,6 @@ from auslun_core.estimation import (
     model,
 )
 from auslun_core.estimation.ekf import CVFilter
-from auslun_core.estimation.evaluation import fused_rows, simulate_runs
 from auslun_core.estimation.gating import FrameCue, bearing_gate, range_gate
 from auslun_core.estimation.pcrlb import pcrlb
 from auslun_core.estimation.tracker import BearingObservation, _initial_state

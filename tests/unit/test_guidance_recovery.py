@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from auslun_core.guidance import navigation_command
-from auslun_core.recovery import RecoveryParams, RecoveryScan, expanded_hfov, spiral_offsets
+from auslun_core.supervision.guidance import navigation_command
+from auslun_core.supervision.recovery import RecoveryParams, RecoveryScan, expanded_hfov, spiral_offsets
 
 DEG = math.pi / 180
 

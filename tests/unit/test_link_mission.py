@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auslun_core.drivers.sim import sim_driver_set
-from auslun_core.link_mission import LinkMission
-from auslun_core.sim.mission import supervisor_for
+from auslun_core.sim.drivers import sim_driver_set
+from auslun_core.sim.runner import supervisor_for
 from auslun_core.sim.scenario import load_scenario
 from auslun_core.sim.world import World, WorldParams
-from auslun_core.supervisor import OperatorCommand
+from auslun_core.supervision.run import LinkMission
+from auslun_core.supervision.supervisor import OperatorCommand
 
 
 def _mission(duration_s: float = 1e9) -> tuple[World, LinkMission]:

@@ -7,9 +7,9 @@ import pytest
 from shapely.geometry import Polygon
 
 from auslun_core.camera import vfov_from_hfov
-from auslun_core.coverage import evaluate_plan
 from auslun_core.mission import Mission, load_mission
-from auslun_core.planning import (
+from auslun_core.planning.coverage import evaluate_plan
+from auslun_core.planning.rings import (
     PlanningError,
     RingPlanner,
     SectorBaseline,

@@ -5,7 +5,7 @@ import math
 import numpy as np
 from shapely.geometry import Polygon
 
-from auslun_core.polar import PolarProfile
+from auslun_core.planning.polar import PolarProfile
 
 
 def _profile(pts, center_deg=0.0, span_deg=180.0, origin=(0.0, 0.0)):

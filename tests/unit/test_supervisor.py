@@ -11,8 +11,8 @@ from auslun_core.camera import vfov_from_hfov
 from auslun_core.frames import R_L_C
 from auslun_core.mission import Mission
 from auslun_core.observation import Detection, Identity, Observation, PodCommand, PodFeedback
-from auslun_core.planning import RingPlanner
-from auslun_core.supervisor import (
+from auslun_core.planning.rings import RingPlanner
+from auslun_core.supervision.supervisor import (
     INITIAL_MODE,
     TERMINAL_MODES,
     TRANSITIONS,

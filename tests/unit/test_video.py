@@ -1,4 +1,4 @@
-"""The JPEG-over-TCP video transport of ``auslun_core.drivers.video_stream`` on 127.0.0.1.
+"""The JPEG-over-TCP video transport of ``auslun_core.drivers.video.transport`` on 127.0.0.1.
 
 Every wait is bounded, every socket and thread is closed.  Servers bind port 0 (a free port).
 """
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from support import until as _until
 
-from auslun_core.drivers.video_stream import (
+from auslun_core.drivers.video.transport import (
     HEADER,
     HEADER_BYTES,
     MAGIC,

@@ -1,4 +1,4 @@
-"""The template detector (auslun_core.drivers.vision) on frames of the renderer (auslun_core.sim.render):
+"""The template detector (drivers.video.matching) on frames of the renderer (drivers.vehicle_sim.render):
 finds the target among distractors at the projected truth, rejects a scene without it, a wrong
 template stays below tau_c, the ROI (tracking) mode finds it faster."""
 
@@ -10,10 +10,10 @@ import time
 import numpy as np
 import pytest
 
-from auslun_core.bench_vision import TAU_C, centre_error_fraction, random_scene
-from auslun_core.drivers.vision import DetectorParams, Roi, TemplateDetector
+from auslun_core.cli.bench.vision import TAU_C, centre_error_fraction, random_scene
+from auslun_core.drivers.vehicle_sim.render import FrameRenderer, PodPose, RenderParams, RenderVessel, make_sprite
+from auslun_core.drivers.video.matching import DetectorParams, Roi, TemplateDetector
 from auslun_core.observation import Detection, Identity
-from auslun_core.sim.render import FrameRenderer, PodPose, RenderParams, RenderVessel, make_sprite
 
 ASPECT = 1280 / 720
 

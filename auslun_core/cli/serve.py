@@ -1,0 +1,86 @@
+"""``auslun serve``: the GCS server (uvicorn) on the embedded simulator or MAVLink."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from auslun_core.cli.common import emit
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from gcs_server.app import create_app
+    from gcs_server.settings import Settings, SettingsError
+
+    try:
+        settings = Settings.from_env(host=args.host, port=args.port, data_dir=Path(args.data_dir) if args.data_dir
+                                     else None, link=args.link, speed=args.speed, viser_port=args.viser_port,
+                                     mavlink=args.mavlink, video=args.video)
+    except SettingsError as exc:
+        emit(f"error: {exc}", err=True)
+        return 2
+    app = create_app(settings)
+    url = f"http://{settings.host}:{settings.port}/"
+    link = settings.link if settings.link == "sim" else f"mavlink {settings.mavlink}"
+    if settings.link == "mavlink" and settings.video:
+        link += f", video {settings.video}"
+    emit(f"AUSLUN GCS on {url}  (API docs {url}docs, 3D scene {url}viser/, link {link}, "
+          f"speed x{settings.speed:g})", flush=True)
+    if app.state.token_created:
+        emit(f"operator token (shown once, kept in {settings.data_dir / 'token'}): {app.state.token}", flush=True)
+    else:
+        emit(f"operator token: in {settings.data_dir / 'token'}", flush=True)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    return 0
+
+
+def cmd_bench_serve(args: argparse.Namespace) -> int:
+    import json
+
+    from auslun_core.cli.common import machine_description
+    from gcs_server.bench import bench_serve
+
+    res = bench_serve(args.clients, args.duration, args.rest_requests)
+    res["machine"] = machine_description()
+    if args.json:
+        emit(json.dumps(res, indent=2))
+        return 0
+    emit(f"{'clients':>8} {'p50_ms':>8} {'p99_ms':>8} {'msgs/client':>12} {'lost/client':>12}")
+    for r in res["fanout"]:
+        emit(f"{r['clients']:>8} {r['latency_p50_ms']:>8.2f} {r['latency_p99_ms']:>8.2f} "
+              f"{r['messages_per_client']:>12.1f} {r['lost_per_client_mean']:>12.1f}")
+    rest = res["rest"]
+    emit(f"{rest['route']}: p50 {rest['p50_ms']:.2f} ms, p99 {rest['p99_ms']:.2f} ms over {rest['requests']} requests")
+    emit(f"live simulated run at x1, state stream at 10 Hz, {args.duration:g} s per fan-out; loopback; "
+          f"machine: {res['machine']}")
+    return 0
+
+
+def add_parsers(sub: Any, bench_sub: Any | None = None) -> None:
+    if bench_sub is not None:
+        b = bench_sub.add_parser("serve", help="websocket fan-out and REST latency of a live server",
+                                 description="Start a server with a live run; measure state-stream latency to N "
+                                             "clients and REST latency, on loopback.")
+        b.add_argument("--clients", type=int, nargs="+", default=[50, 200])
+        b.add_argument("--duration", type=float, default=10.0, help="seconds per fan-out measurement")
+        b.add_argument("--rest-requests", type=int, default=500)
+        b.add_argument("--json", action="store_true")
+        b.set_defaults(func=cmd_bench_serve)
+    s = sub.add_parser("serve", help="start the ground-control station server",
+                       description="Start the GCS: REST API, live state stream and operator console.")
+    s.add_argument("--host", help="bind address (default 127.0.0.1, AUSLUN_HOST)")
+    s.add_argument("--port", type=int, help="HTTP port (default 8000, AUSLUN_PORT)")
+    s.add_argument("--viser-port", type=int, help="viser scene port on loopback (default 8080, AUSLUN_VISER_PORT)")
+    s.add_argument("--data-dir", help="data directory (default ./var, AUSLUN_DATA_DIR)")
+    s.add_argument("--link", choices=["sim", "mavlink"], help="vehicle link (default sim, AUSLUN_LINK)")
+    s.add_argument("--mavlink", metavar="CONNECTION",
+                   help="with --link mavlink: pymavlink connection string (default udpin:127.0.0.1:14550, "
+                        "AUSLUN_MAVLINK); e.g. udpin:127.0.0.1:14550 to listen for `auslun sim-vehicle`")
+    s.add_argument("--video", metavar="tcp:HOST:PORT",
+                   help="with --link mavlink: run the template detector on this video stream (AUSLUN_VIDEO); "
+                        "without it the camera's onboard detections are used")
+    s.add_argument("--speed", type=float, help="with --link sim: simulated time per wall second (default 1)")
+    s.set_defaults(func=cmd_serve)

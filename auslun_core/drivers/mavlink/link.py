@@ -1,0 +1,281 @@
+"""The MAVLink 2 connection of the GCS: heartbeats, component discovery, the receive thread,
+the autopilot's clock.  Drivers (:mod:`auslun_core.drivers.mavlink.pod`) sit on top of it."""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+os.environ["MAVLINK20"] = "1"  # before pymavlink.mavutil: ids > 255 (GIMBAL_*, CAMERA_*) need MAVLink 2
+
+from pymavlink import mavutil  # noqa: E402
+
+log = logging.getLogger(__name__)
+
+mavlink: Any = mavutil.mavlink  # the generated dialect module (ardupilotmega, MAVLink 2)
+
+DIALECT = "ardupilotmega"
+GCS_SYSID = 255
+GCS_COMPID = int(mavlink.MAV_COMP_ID_MISSIONPLANNER)
+
+#: SET_POSITION_TARGET_LOCAL_NED mask: use x, y (position offset) and yaw; ignore the rest.
+USV_NAV_TYPE_MASK = (
+    mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+USV_RANGE_NAME = "usv_range"
+USV_LIDAR_NAME = "usv_lidar"
+LASER_ON_NAME = "laser_on"
+#: the pod's own at-command flags (bit 0 pitch, bit 1 yaw, bit 2 zoom), NAMED_VALUE_INT from the gimbal
+POD_CHI_NAME = "pod_chi"
+CHI_LATENCY_S = 0.005  # a reported chi counts for a command sent at least this long (wall) before it arrived
+
+_NOT_UAV_TYPES = frozenset(int(v) for v in (
+    mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA, mavlink.MAV_TYPE_SURFACE_BOAT,
+    mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_ANTENNA_TRACKER,
+    mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_GROUND_ROVER, mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_TYPE_CHARGING_STATION,
+))
+
+
+@dataclass
+class Component:
+    """A discovered MAVLink component."""
+
+    sysid: int
+    compid: int
+    mav_type: int
+    autopilot: int
+    last_heartbeat_wall_s: float
+
+
+@dataclass(frozen=True)
+class LinkParams:
+    """Link timing.
+
+    Attributes:
+        heartbeat_period_s: our GCS heartbeat period (1 Hz).
+        heartbeat_timeout_s: a peer is lost without a heartbeat for this long.
+        setup_retry_s: period of the gimbal setup requests and of command re-sends.
+        nav_rate_hz: repetition rate of the USV navigation command (>= 2 Hz).
+        nav_hold_s: how long the last navigation command is repeated without a new one.
+    """
+
+    heartbeat_period_s: float = 1.0
+    heartbeat_timeout_s: float = 3.0
+    setup_retry_s: float = 1.0
+    nav_rate_hz: float = 2.0
+    nav_hold_s: float = 2.0
+
+
+class MavlinkLink:
+    """A MAVLink 2 connection as a GCS, with discovery, heartbeats and a receive thread.
+
+    Args:
+        device: pymavlink connection string, e.g. ``udpin:127.0.0.1:14550``.
+        params: timing (None: defaults).
+
+    Use :meth:`close` (or the context manager) to stop the thread and close the socket.
+    """
+
+    def __init__(self, device: str, params: LinkParams | None = None) -> None:
+        self.params = params if params is not None else LinkParams()
+        self._conn: Any = mavutil.mavlink_connection(device, source_system=GCS_SYSID, source_component=GCS_COMPID,
+                                                     dialect=DIALECT, autoreconnect=False)
+        self._send_lock = threading.Lock()
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self.components: dict[tuple[int, int], Component] = {}
+        self.uav: Component | None = None
+        self.usv: Component | None = None
+        self._last: dict[str, Any] = {}
+        self._acks: dict[int, int] = {}
+        self._clock = 0.0  # UAV autopilot time (s)
+        self._handlers: list[Callable[[Any], None]] = []
+        self._services: list[Callable[[float], None]] = []
+        self.odometry_reset_counter: int | None = None
+        self.odometry_estimator_type: int | None = None
+        self._thread = threading.Thread(target=self._run, name=f"mavlink-link {device}", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ public
+    @property
+    def local_port(self) -> int:
+        """The bound UDP port (for ``udpin:...:0``)."""
+        return int(self._conn.port.getsockname()[1])
+
+    @property
+    def clock_s(self) -> float:
+        """The UAV autopilot's time as last received (s)."""
+        return self._clock
+
+    def last_message(self, mtype: str) -> Any:
+        """The last received message of a type (raw pymavlink object), None if none."""
+        return self._last.get(mtype)
+
+    def ack(self, command: int) -> int | None:
+        """The last COMMAND_ACK result for a command id."""
+        return self._acks.get(command)
+
+    def component_of_type(self, mav_type: int) -> Component | None:
+        """The first discovered component of the UAV's system with that HEARTBEAT type."""
+        if self.uav is None:
+            return None
+        for c in list(self.components.values()):
+            if c.sysid == self.uav.sysid and c.mav_type == mav_type:
+                return c
+        return None
+
+    def alive(self, comp: Component | None) -> bool:
+        return comp is not None and time.monotonic() - comp.last_heartbeat_wall_s <= self.params.heartbeat_timeout_s
+
+    def wait(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        """Wait until ``predicate()`` holds (re-checked on every received message)."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while not predicate():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(min(left, 0.05))
+        return True
+
+    def send(self, fn: Callable[[Any], None]) -> None:
+        """Call ``fn(mav)`` (a pymavlink encoder) under the send lock; dropped if the socket fails."""
+        with self._send_lock:
+            try:
+                fn(self._conn.mav)
+            except OSError as exc:  # e.g. udpin before any peer: nowhere to send yet
+                log.debug("send failed: %s", exc)
+
+    def command_long(self, target: Component, command: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(lambda m: m.command_long_send(target.sysid, target.compid, command, 0, *p))
+
+    def add_handler(self, fn: Callable[[Any], None]) -> None:
+        """Call ``fn(msg)`` in the receive thread for every message."""
+        self._handlers.append(fn)
+
+    def add_service(self, fn: Callable[[float], None]) -> None:
+        """Call ``fn(wall_now)`` in the receive thread every loop (~20 Hz)."""
+        self._services.append(fn)
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2.0)
+        self._conn.close()
+
+    def __enter__(self) -> MavlinkLink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ thread
+    def _run(self) -> None:
+        next_hb = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now >= next_hb:
+                next_hb = now + self.params.heartbeat_period_s
+                self.send(lambda m: m.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                     mavlink.MAV_STATE_ACTIVE))
+            for svc in self._services:
+                try:
+                    svc(now)
+                except Exception:  # a service must not kill the link
+                    log.exception("mavlink service failed")
+            try:
+                msg = self._conn.recv_match(blocking=True, timeout=0.05)
+            except OSError as exc:
+                if self._stop.is_set():
+                    break
+                log.debug("receive failed: %s", exc)
+                time.sleep(0.05)
+                continue
+            while msg is not None:
+                self._dispatch(msg)
+                try:
+                    msg = self._conn.recv_match(blocking=False)
+                except OSError:
+                    msg = None
+
+    def _dispatch(self, msg: Any) -> None:
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            return
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        with self._cond:
+            self._last[mtype] = msg
+            if mtype == "HEARTBEAT":
+                self._on_heartbeat(msg, src)
+            elif mtype == "COMMAND_ACK":
+                self._acks[int(msg.command)] = int(msg.result)
+            if self.uav is not None and src == (self.uav.sysid, self.uav.compid):
+                t: float | None = None
+                if hasattr(msg, "time_boot_ms"):
+                    t = msg.time_boot_ms / 1e3
+                elif mtype == "ODOMETRY":
+                    t = msg.time_usec / 1e6
+                if t is not None and t > self._clock:
+                    self._clock = t
+            for h in self._handlers:
+                try:
+                    h(msg)
+                except Exception:
+                    log.exception("mavlink handler failed on %s", mtype)
+            self._cond.notify_all()
+
+    def _on_heartbeat(self, msg: Any, src: tuple[int, int]) -> None:
+        if src == (GCS_SYSID, GCS_COMPID):
+            return
+        now = time.monotonic()
+        c = self.components.get(src)
+        if c is None:
+            c = Component(src[0], src[1], int(msg.type), int(msg.autopilot), now)
+            self.components[src] = c
+            log.info("discovered sys %d comp %d type %d", src[0], src[1], c.mav_type)
+        c.mav_type, c.autopilot, c.last_heartbeat_wall_s = int(msg.type), int(msg.autopilot), now
+        is_autopilot = c.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+        # MAV_TYPE_GENERIC is "generic micro air vehicle" (e.g. MAVSDK's autopilot role sends it), but
+        # peripherals use it too: taken only from the autopilot component id with a real autopilot
+        generic_ok = c.mav_type != mavlink.MAV_TYPE_GENERIC or src[1] == mavlink.MAV_COMP_ID_AUTOPILOT1
+        if self.uav is None and is_autopilot and generic_ok and c.mav_type not in _NOT_UAV_TYPES:
+            self.uav = c
+        if self.usv is None and c.mav_type == mavlink.MAV_TYPE_SURFACE_BOAT and is_autopilot:
+            self.usv = c
+
+    def from_uav(self, msg: Any) -> bool:
+        return self.uav is not None and msg.get_srcSystem() == self.uav.sysid
+
+    def from_usv(self, msg: Any) -> bool:
+        return self.usv is not None and msg.get_srcSystem() == self.usv.sysid
+
+
+def message_name(msg: Any) -> str:
+    """The ``name`` field of a NAMED_VALUE_* or DEBUG_FLOAT_ARRAY message as text (no padding)."""
+    n = msg.name
+    if isinstance(n, bytes):
+        n = n.decode("ascii", "replace")
+    return str(n).rstrip("\x00")
+
+
+class _Clock:
+    """Monotone stamps on the link clock."""
+
+    def __init__(self, link: MavlinkLink) -> None:
+        self._link = link
+        self._t = 0.0
+
+    def stamp(self, t: float | None = None) -> float:
+        self._t = max(self._t, self._link.clock_s if t is None else t)
+        return float(self._t)

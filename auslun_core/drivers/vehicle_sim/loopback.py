@@ -1,0 +1,109 @@
+"""A mission flown over real MAVLink: the simulated vehicle on one UDP endpoint, the MAVLink
+driver set and the supervisor on the other, both on loopback (``auslun simulate --link
+mavlink``).
+
+The GCS side is a :class:`~auslun_core.supervision.run.LinkMission`: the supervisor steps on every
+new frame time the drivers report (the vehicle's clock), so the same supervisor runs here as in
+the in-process simulator and the server.  Detections are the camera's onboard detections, sent
+over MAVLink like everything else, or with ``video=True`` the GCS's own: the vehicle renders its
+camera (1280 px wide by default) and streams it over TCP on loopback, and a
+:class:`~auslun_core.drivers.video.detector.VisionDetector` with the renderer's target and USV templates
+(what an operator would upload; no other-vessel templates) detects on it.  The result's
+``link`` dict holds the wall time and, with video, the detector's figures.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from contextlib import ExitStack
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from auslun_core.drivers.mavlink.pod import MavlinkLink, mavlink_driver_set
+from auslun_core.drivers.vehicle_sim.mavlink_vehicle import SimulatedVehicle
+from auslun_core.drivers.vehicle_sim.render import FrameRenderer, RenderParams
+from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher
+from auslun_core.drivers.video.detector import VideoStreamInfo, VisionDetector
+from auslun_core.drivers.video.transport import FrameStreamClient, FrameStreamServer
+from auslun_core.observation import Identity
+from auslun_core.sim.runner import MissionResult, supervisor_for
+from auslun_core.sim.scenario import Scenario
+from auslun_core.sim.world import World, WorldParams
+from auslun_core.supervision.run import LinkMission, counters
+
+
+def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, frame_rate_hz: float = 10.0,
+                        wall_timeout_s: float | None = None, video: bool = False, video_rate_hz: float = 5.0,
+                        video_width_px: int = 1280) -> MissionResult:
+    """Fly ``scenario`` over MAVLink/UDP on 127.0.0.1 until HANDOFF completes, an abort, the
+    scenario's time limit, or ``wall_timeout_s`` of wall time (module docstring for ``video``)."""
+    world = World(scenario, WorldParams(), np.random.default_rng(seed))
+    link = MavlinkLink("udpin:127.0.0.1:0")
+    stack = ExitStack()
+    detector: VisionDetector | None = None
+    publisher: VideoPublisher | None = None
+    on_frame = info = None
+    if video:
+        renderer = FrameRenderer(RenderParams(width_px=video_width_px, height_px=max(
+            64, round(video_width_px / scenario.mission.pod.aspect_ratio))), rng=np.random.default_rng([seed, 2]))
+        server = stack.enter_context(FrameStreamServer("tcp:127.0.0.1:0").start())
+        publisher = stack.enter_context(VideoPublisher(server.publish, renderer, np.random.default_rng([seed, 3]),
+                                                       frame_rate_hz=video_rate_hz))
+        on_frame, info = publisher, VideoStreamInfo(server.address, video_rate_hz, renderer.params.width_px,
+                                                    renderer.params.height_px)
+        client = stack.enter_context(FrameStreamClient(server.address).start())
+        templates: dict[Identity, Any] = {k: v for k, v in renderer.templates().items() if k is not Identity.OTHER}
+        detector = stack.enter_context(VisionDetector(client, templates).start())
+    vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=speed, onboard_detections=not video,
+                               on_frame=on_frame, video=info)
+    min_dist = math.inf
+    limit = wall_timeout_s if wall_timeout_s is not None else 2.0 * scenario.duration_s / speed + 30.0
+    poll_s = 0.25 / (frame_rate_hz * speed)
+    try:
+        vehicle.start()
+        wall0 = time.monotonic()
+        drivers = mavlink_driver_set(link, detector)  # None: the camera's onboard detections, over the wire
+        pose, pod = drivers.pose, drivers.pod
+        if not link.wait(lambda: pose.has_pose and pod.has_feedback and pod.configured  # type: ignore[attr-defined]
+                         and link.usv is not None, 10.0):
+            raise RuntimeError("the simulated MAVLink vehicle did not come up")
+        mission = LinkMission(drivers, supervisor_for(scenario), duration_s=scenario.duration_s)
+        wall0 = time.monotonic()
+        while time.monotonic() - wall0 < limit and not mission.done:
+            time.sleep(poll_s)
+            if mission.poll() is not None:
+                min_dist = min(min_dist, world.distance_usv_target_m)
+        wall_s = time.monotonic() - wall0
+    finally:
+        vehicle.close()
+        link.close()
+        stack.close()
+    sup = mission.supervisor
+    outcome = mission.outcome
+    tgt = sup.target_estimate
+    err = None
+    if tgt is not None and tgt.valid:
+        err = float(np.hypot(*(tgt.x[:2] - np.asarray(world.target_position_m)[:2])))
+    return MissionResult(
+        scenario=scenario.name, seed=seed, outcome=outcome, time_to_handoff_s=mission.handoff_t, target_error_m=err,
+        min_usv_target_distance_m=float(min_dist), modes=mission.modes,
+        recoveries=[asdict(r) for r in sup.recoveries],
+        estimator={"target": counters(sup.target.counters), "usv": counters(sup.usv.counters)},
+        events=mission.events, sim_time_s=world.t_s, link=_link_figures(wall_s, mission, detector, publisher),
+    )
+
+
+def _link_figures(wall_s: float, mission: LinkMission, detector: VisionDetector | None,
+                  publisher: VideoPublisher | None) -> dict[str, Any]:
+    out: dict[str, Any] = {"wall_s": wall_s, "frames": mission.frames, "detections": "video" if detector else "onboard"}
+    if detector is not None:
+        st = detector.stats()
+        out.update(detector_fps=st.fps, frames_processed=st.frames_processed, dropped_frames=st.dropped_frames,
+                   full_ms_mean=st.full_ms_mean, roi_ms_mean=st.roi_ms_mean, full_searches=st.full_searches,
+                   roi_searches=st.roi_searches)
+    if publisher is not None:
+        out.update(render_ms_mean=publisher.render_ms_mean, frames_skipped_by_renderer=publisher.frames_skipped)
+    return out

@@ -1,0 +1,1 @@
+"""auslun_core.drivers.video."""
