@@ -282,7 +282,8 @@ def test_heartbeat_timeout_is_link_loss() -> None:
         t0 = time.monotonic()
         assert _until(lambda: not d.pose.link_ok(), 3.0)
         assert time.monotonic() - t0 >= 0.15  # not at once: on a heartbeat timeout
-        assert not d.datalink.usv_link_ok()  # type: ignore[attr-defined]
+        # the USV's own heartbeat times out on its own clock: wait for it too (not in the same instant)
+        assert _until(lambda: not d.datalink.usv_link_ok(), 3.0)  # type: ignore[attr-defined]
         assert d.observe().link_ok is False
         vehicle.link_down = False
         assert _until(d.pose.link_ok, 2.5)
