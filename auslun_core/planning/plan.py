@@ -140,7 +140,7 @@ class ScanPlan:
             rings.append({
                 "pitch_deg": math.degrees(main.pitch_rad),
                 "hfov_deg": math.degrees(main.hfov_rad),
-                "range_m": _range_of_pitch(h, main.pitch_rad),
+                "range_m": ground_range_m(h, main.pitch_rad),
                 "sweep_rate_deg_s": math.degrees(main.rate_rad_s),
                 "time_s": ring.time_s,
                 "sweeps": [
@@ -170,11 +170,11 @@ class ScanPlan:
         }
 
 
-# ------------------------------------------------------------------------------ helpers
-
-# ------------------------------------------------------------------------------ helpers
-def _range_of_pitch(h_m: float, depression_rad: float) -> float:
-    """Ground range seen at a depression angle, eq. range_from_pitch (inf at/above horizon)."""
+# ------------------------------------------------------------------------------ geometry
+def ground_range_m(h_m: float, depression_rad: float) -> float:
+    """Ground range of the water point seen at ``depression_rad`` below the horizon from height
+    ``h_m`` (eq. range_from_pitch: rho = h / tan(theta_p)); inf at or above the horizon, 0 at
+    the nadir.  The one definition of this relation: planner, plots and scene use it."""
     if depression_rad <= 0.0:
         return math.inf
     if depression_rad >= math.pi / 2:

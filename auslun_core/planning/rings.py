@@ -43,7 +43,7 @@ from shapely.geometry import Point
 
 from auslun_core.camera import vfov_from_hfov
 from auslun_core.mission import Mission, MissionError
-from auslun_core.planning.plan import Ring, ScanPlan, Segment, Sweep, _range_of_pitch
+from auslun_core.planning.plan import Ring, ScanPlan, Segment, Sweep, ground_range_m
 from auslun_core.planning.polar import PolarProfile
 from auslun_core.types import FloatArray
 
@@ -194,7 +194,7 @@ class _Context:
         pc.pitch = min(pc.top + pc.vfov / 2.0, s.pitch_max_rad)
         pc.top = pc.pitch - pc.vfov / 2.0
         pc.bottom = pc.pitch + pc.vfov / 2.0
-        rho_b = _range_of_pitch(self.h, pc.bottom)
+        rho_b = ground_range_m(self.h, pc.bottom)
         far = self.state.far_m[pc.lo : pc.hi + 1]
         pc.swept = (far > 0) & (far >= rho_b * (1 - 1e-12))
         pc.far_m = float(far.max()) if len(far) else 0.0
@@ -282,7 +282,7 @@ class RingPlanner:
                 swept = np.arange(pc.lo, pc.hi + 1)[pc.swept]
                 if len(swept) == 0:
                     continue
-                new_far = profile.farthest_below(_range_of_pitch(ctx.h, pc.bottom), swept)
+                new_far = profile.farthest_below(ground_range_m(ctx.h, pc.bottom), swept)
                 progressed |= bool(np.any(new_far < state.far_m[swept]))
                 state.far_m[swept] = new_far
                 state.bottom_prev[swept] = pc.bottom
