@@ -1,1 +1,24 @@
-"""auslun_core.supervision."""
+"""Supervision: the mission's decisions, pure and synchronous.
+
+``modes`` (Mode, Trigger, the transition table, operator commands), ``supervisor`` (the state
+machine of the paper's Algorithm 1), ``executor`` (flies a scan plan), ``guidance`` (the USV's
+navigation command), ``recovery`` (FOV expansion and spiral), ``run`` (the one mission run:
+loop step, result and live state in SI units).
+
+May import the core (observation, camera, frames, params, types, planning, estimation); never
+sim/, drivers/, cli/, gcs_server, nor threads, sockets, clocks or I/O.
+"""
+
+from auslun_core.supervision.modes import (
+    INITIAL_MODE,
+    MODE_COLOURS,
+    TERMINAL_MODES,
+    TRANSITIONS,
+    Mode,
+    OperatorCommand,
+    OperatorKind,
+    Trigger,
+)
+
+__all__ = ["INITIAL_MODE", "MODE_COLOURS", "TERMINAL_MODES", "TRANSITIONS", "Mode", "OperatorCommand", "OperatorKind",
+           "Trigger"]

@@ -37,7 +37,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field, replace
-from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -50,53 +49,17 @@ from auslun_core.observation import Actions, Detection, Event, Identity, Observa
 from auslun_core.planning.rings import ScanPlan
 from auslun_core.supervision.executor import ScanExecutor
 from auslun_core.supervision.guidance import navigation_command
+from auslun_core.supervision.modes import (
+    INITIAL_MODE,
+    TERMINAL_MODES,
+    TRANSITIONS,
+    Mode,
+    OperatorCommand,
+    OperatorKind,
+    Trigger,
+)
 from auslun_core.supervision.recovery import RecoveryParams, RecoveryScan
 from auslun_core.types import FloatArray
-
-
-class Mode(StrEnum):
-    IDLE = "IDLE"
-    SEARCH = "SEARCH"
-    TRACK_TARGET = "TRACK_TARGET"
-    CONFIRM = "CONFIRM"
-    ACQUIRE_USV = "ACQUIRE_USV"
-    GUIDE = "GUIDE"
-    RECOVER_USV = "RECOVER_USV"
-    HANDOFF = "HANDOFF"
-    DONE = "DONE"
-    ABORTED = "ABORTED"
-
-
-#: mode -> trigger -> next mode.  The one initial mode is IDLE; DONE and ABORTED are terminal.
-TRANSITIONS: dict[Mode, dict[str, Mode]] = {
-    Mode.IDLE: {"start": Mode.SEARCH, "abort": Mode.ABORTED},
-    Mode.SEARCH: {"target_detected": Mode.TRACK_TARGET, "plan_complete": Mode.SEARCH, "abort": Mode.ABORTED},
-    Mode.TRACK_TARGET: {"target_ranged": Mode.CONFIRM, "target_lost": Mode.SEARCH, "abort": Mode.ABORTED},
-    Mode.CONFIRM: {"target_confirmed": Mode.ACQUIRE_USV, "target_lost": Mode.SEARCH, "abort": Mode.ABORTED},
-    Mode.ACQUIRE_USV: {"usv_detected": Mode.GUIDE, "abort": Mode.ABORTED},
-    Mode.GUIDE: {"usv_lost": Mode.RECOVER_USV, "lidar_acquired": Mode.HANDOFF, "abort": Mode.ABORTED},
-    Mode.RECOVER_USV: {"usv_reacquired": Mode.GUIDE, "recovery_failed": Mode.ACQUIRE_USV,
-                       "lidar_acquired": Mode.HANDOFF, "abort": Mode.ABORTED},
-    Mode.HANDOFF: {"handoff_complete": Mode.DONE, "abort": Mode.ABORTED},
-    Mode.DONE: {},
-    Mode.ABORTED: {},
-}
-INITIAL_MODE = Mode.IDLE
-TERMINAL_MODES = frozenset({Mode.DONE, Mode.ABORTED})
-
-
-@dataclass(frozen=True)
-class OperatorCommand:
-    """An operator input: ``start``, ``abort`` or ``recovery_test`` (with ``duration_s``)."""
-
-    kind: str
-    duration_s: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.kind not in ("start", "abort", "recovery_test"):
-            raise ValueError(f"kind: must be start, abort or recovery_test, got {self.kind!r}")
-        if self.kind == "recovery_test" and not (math.isfinite(self.duration_s) and self.duration_s > 0):
-            raise ValueError(f"duration_s: must be > 0 for a recovery test, got {self.duration_s!r}")
 
 
 @dataclass(frozen=True)
@@ -212,11 +175,12 @@ class Supervisor:
         self.false_targets: list[tuple[FloatArray, float]] = []
 
     # ------------------------------------------------------------------ transitions
-    def _go(self, trigger: str, t: float, reason: str) -> None:
+    def _go(self, trigger: Trigger, t: float, reason: str) -> None:
         nxt = TRANSITIONS[self.mode].get(trigger)
         if nxt is None:
             raise RuntimeError(f"no transition {self.mode} --{trigger}-->")
-        self._events.append(Event(t, "mode", reason, {"from": self.mode.value, "to": nxt.value, "trigger": trigger}))
+        data = {"from": self.mode.value, "to": nxt.value, "trigger": trigger.value}
+        self._events.append(Event(t, "mode", reason, data))
         self.mode = nxt
         self._mode_t0 = t
 
@@ -250,12 +214,12 @@ class Supervisor:
         return Actions(cmd, usv_cmd, tuple(self._events))
 
     def _operator(self, c: OperatorCommand, t: float) -> None:
-        if c.kind == "abort":
+        if c.kind is OperatorKind.ABORT:
             if self.mode not in TERMINAL_MODES:
-                self._go("abort", t, "operator abort")
-        elif c.kind == "start":
+                self._go(Trigger.ABORT, t, "operator abort")
+        elif c.kind is OperatorKind.START:
             if self.mode is Mode.IDLE:
-                self._go("start", t, "operator start")
+                self._go(Trigger.START, t, "operator start")
             else:
                 self._event(t, "operator", f"start ignored in {self.mode}")
         else:
@@ -373,12 +337,12 @@ class Supervisor:
             self._last_cmd = PodCommand(here[0], here[1], here[2], self.params.pod_rate_rad_s, True)
             self.scan.interrupt(obs.t_s)
             self._last_seen = obs.t_s
-            self._go("target_detected", obs.t_s, f"target detected (confidence {det.confidence:.2f}, "
+            self._go(Trigger.TARGET_DETECTED, obs.t_s, f"target detected (confidence {det.confidence:.2f}, "
                                                  f"plan {100 * self.scan.progress:.0f} % flown)")
             return self._track_target(obs)
         cmd = self.scan.command(obs.t_s, obs.pod, obs.uav_attitude_rad[2])
         if cmd is None:
-            self._go("plan_complete", obs.t_s, f"search plan complete (pass {self.scan.passes + 1}) "
+            self._go(Trigger.PLAN_COMPLETE, obs.t_s, f"search plan complete (pass {self.scan.passes + 1}) "
                                                "without a target: flying it again")
             self.scan.restart()
             self.false_targets.clear()  # a new pass looks again everywhere
@@ -398,8 +362,8 @@ class Supervisor:
         self.target_estimate = est if est.valid else self.target_estimate
         if det is None:
             if obs.t_s - self._last_seen >= p.target_loss_timeout_s:
-                self._go("target_lost", obs.t_s, f"no confident target detection for {p.target_loss_timeout_s:g} s: "
-                                                 "resuming the remaining search plan")
+                self._go(Trigger.TARGET_LOST, obs.t_s, f"no confident target detection for "
+                                                       f"{p.target_loss_timeout_s:g} s: resuming the remaining search plan")
                 return self._search(obs)
             return self._hold(obs) if self._last_cmd is None else PodCommand(
                 self._last_cmd.pitch_rad, self._last_cmd.yaw_rad, self._last_cmd.hfov_rad, p.pod_rate_rad_s, True)
@@ -407,17 +371,17 @@ class Supervisor:
         if self.mode is Mode.TRACK_TARGET and obs.t_s - self._mode_t0 >= p.target_range_timeout_s:
             radius = max(p.false_target_radius_rad, 0.5 * obs.pod.hfov_rad)
             self.false_targets.append((self._line_of_sight(obs, det), radius))
-            self._go("target_lost", obs.t_s, f"no laser return on the target detection in "
+            self._go(Trigger.TARGET_LOST, obs.t_s, f"no laser return on the target detection in "
                                              f"{p.target_range_timeout_s:g} s: a false target, its direction "
                                              f"(radius {math.degrees(radius):.1f} deg) excluded this pass; "
                                              "resuming the remaining search plan")
             return self._search(obs)
         laser_updates = self.target.counters.get("accepted", 0)
         if self.mode is Mode.TRACK_TARGET and est.updated and est.reason == "accepted":
-            self._go("target_ranged", obs.t_s, "first laser-gated bearing-range update")
+            self._go(Trigger.TARGET_RANGED, obs.t_s, "first laser-gated bearing-range update")
         elif (self.mode is Mode.CONFIRM and laser_updates >= p.confirm_updates and est.valid
               and est.position_sigma_m <= p.confirm_sigma_m):
-            self._go("target_confirmed", obs.t_s, f"target confirmed: {laser_updates} laser-gated updates, "
+            self._go(Trigger.TARGET_CONFIRMED, obs.t_s, f"target confirmed: {laser_updates} laser-gated updates, "
                                                   f"sigma {est.position_sigma_m:.1f} m")
             self._event(obs.t_s, "target", "target localised", x=float(est.x[0]), y=float(est.x[1]),
                         sigma_m=est.position_sigma_m)
@@ -432,7 +396,7 @@ class Supervisor:
             self.usv_estimate = est
         if det is not None:
             self._last_seen = obs.t_s
-            self._go("usv_detected", obs.t_s, f"USV detected (confidence {det.confidence:.2f})")
+            self._go(Trigger.USV_DETECTED, obs.t_s, f"USV detected (confidence {det.confidence:.2f})")
             return self._align(obs, det, p.usv_box_band, laser=False)
         if obs.t_s - self._mode_t0 >= p.acquire_point_s and self._datalink_range_m is not None:
             return self._ring_sweep(obs, self._datalink_range_m)
@@ -476,12 +440,12 @@ class Supervisor:
         p = self.params
         self._update_usv(obs)
         if obs.usv_lidar_acquired:
-            self._go("lidar_acquired", obs.t_s, "USV reports LiDAR acquisition: handing off")
+            self._go(Trigger.LIDAR_ACQUIRED, obs.t_s, "USV reports LiDAR acquisition: handing off")
             return self._hold(obs)
         det = self._best(obs, Identity.USV)
         if det is None:
             if obs.t_s - self._last_seen >= p.usv_loss_timeout_s:
-                self._go("usv_lost", obs.t_s, f"no confident USV detection for {p.usv_loss_timeout_s:g} s: "
+                self._go(Trigger.USV_LOST, obs.t_s, f"no confident USV detection for {p.usv_loss_timeout_s:g} s: "
                                               "local recovery")
                 base = self._last_cmd or self._hold(obs)
                 # follow the track's prediction only if it was fusing bearings until the loss
@@ -501,17 +465,17 @@ class Supervisor:
         assert rec is not None
         if obs.usv_lidar_acquired:
             self._close_recovery(obs.t_s, True)
-            self._go("lidar_acquired", obs.t_s, "USV reports LiDAR acquisition during recovery: handing off")
+            self._go(Trigger.LIDAR_ACQUIRED, obs.t_s, "USV reports LiDAR acquisition during recovery: handing off")
             return self._hold(obs)
         det = self._best(obs, Identity.USV)
         if det is not None:
             self._last_seen = obs.t_s
             self._close_recovery(obs.t_s, True)
-            self._go("usv_reacquired", obs.t_s, f"USV reacquired after {obs.t_s - rec.t0_s:.1f} s of recovery")
+            self._go(Trigger.USV_REACQUIRED, obs.t_s, f"USV reacquired after {obs.t_s - rec.t0_s:.1f} s of recovery")
             return self._align(obs, det, p.usv_box_band, laser=False)
         if obs.t_s - rec.t0_s >= p.recovery_timeout_s:
             self._close_recovery(obs.t_s, False)
-            self._go("recovery_failed", obs.t_s, f"no reacquisition within {p.recovery_timeout_s:g} s: pointing "
+            self._go(Trigger.RECOVERY_FAILED, obs.t_s, f"no reacquisition within {p.recovery_timeout_s:g} s: pointing "
                                                  "at the predicted USV position")
             return self._acquire_usv(obs)
         centre = None
@@ -531,7 +495,7 @@ class Supervisor:
 
     def _handoff(self, obs: Observation) -> PodCommand:
         if obs.t_s - self._mode_t0 >= self.params.handoff_hold_s:
-            self._go("handoff_complete", obs.t_s, "USV has taken over the final approach")
+            self._go(Trigger.HANDOFF_COMPLETE, obs.t_s, "USV has taken over the final approach")
         return self._hold(obs)
 
     # ------------------------------------------------------------------ for the shells

@@ -1,0 +1,102 @@
+"""The supervisor's modes, its triggers and the transition table between them (the paper's
+Algorithm 1 as data), the operator's commands, and the mode colours every view uses.
+
+A test walks the table: one initial mode, every mode reachable, no trap mode, ABORTED
+reachable from every non-terminal mode.  Pure: imports nothing but the standard library.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+
+class Mode(StrEnum):
+    """A mode of the supervisor; the value is the name the events, the API and the UI carry."""
+
+    IDLE = "IDLE"
+    SEARCH = "SEARCH"
+    TRACK_TARGET = "TRACK_TARGET"
+    CONFIRM = "CONFIRM"
+    ACQUIRE_USV = "ACQUIRE_USV"
+    GUIDE = "GUIDE"
+    RECOVER_USV = "RECOVER_USV"
+    HANDOFF = "HANDOFF"
+    DONE = "DONE"
+    ABORTED = "ABORTED"
+
+
+class Trigger(StrEnum):
+    """What moves the supervisor from one mode to another (the ``trigger`` of a mode event)."""
+
+    START = "start"
+    ABORT = "abort"
+    TARGET_DETECTED = "target_detected"
+    PLAN_COMPLETE = "plan_complete"
+    TARGET_RANGED = "target_ranged"
+    TARGET_LOST = "target_lost"
+    TARGET_CONFIRMED = "target_confirmed"
+    USV_DETECTED = "usv_detected"
+    USV_LOST = "usv_lost"
+    USV_REACQUIRED = "usv_reacquired"
+    RECOVERY_FAILED = "recovery_failed"
+    LIDAR_ACQUIRED = "lidar_acquired"
+    HANDOFF_COMPLETE = "handoff_complete"
+
+
+_T = Trigger
+#: mode -> trigger -> next mode.  The one initial mode is IDLE; DONE and ABORTED are terminal.
+TRANSITIONS: dict[Mode, dict[Trigger, Mode]] = {
+    Mode.IDLE: {_T.START: Mode.SEARCH, _T.ABORT: Mode.ABORTED},
+    Mode.SEARCH: {_T.TARGET_DETECTED: Mode.TRACK_TARGET, _T.PLAN_COMPLETE: Mode.SEARCH, _T.ABORT: Mode.ABORTED},
+    Mode.TRACK_TARGET: {_T.TARGET_RANGED: Mode.CONFIRM, _T.TARGET_LOST: Mode.SEARCH, _T.ABORT: Mode.ABORTED},
+    Mode.CONFIRM: {_T.TARGET_CONFIRMED: Mode.ACQUIRE_USV, _T.TARGET_LOST: Mode.SEARCH, _T.ABORT: Mode.ABORTED},
+    Mode.ACQUIRE_USV: {_T.USV_DETECTED: Mode.GUIDE, _T.ABORT: Mode.ABORTED},
+    Mode.GUIDE: {_T.USV_LOST: Mode.RECOVER_USV, _T.LIDAR_ACQUIRED: Mode.HANDOFF, _T.ABORT: Mode.ABORTED},
+    Mode.RECOVER_USV: {_T.USV_REACQUIRED: Mode.GUIDE, _T.RECOVERY_FAILED: Mode.ACQUIRE_USV,
+                       _T.LIDAR_ACQUIRED: Mode.HANDOFF, _T.ABORT: Mode.ABORTED},
+    Mode.HANDOFF: {_T.HANDOFF_COMPLETE: Mode.DONE, _T.ABORT: Mode.ABORTED},
+    Mode.DONE: {},
+    Mode.ABORTED: {},
+}
+INITIAL_MODE = Mode.IDLE
+TERMINAL_MODES = frozenset({Mode.DONE, Mode.ABORTED})
+
+#: one colour per mode (CSS hex), for the console's mode badge and timeline and the plots
+MODE_COLOURS: dict[Mode, str] = {
+    Mode.IDLE: "#5b6775", Mode.SEARCH: "#1f6feb", Mode.TRACK_TARGET: "#8250df", Mode.CONFIRM: "#6f42c1",
+    Mode.ACQUIRE_USV: "#bf8700", Mode.GUIDE: "#2e7d32", Mode.RECOVER_USV: "#d9480f", Mode.HANDOFF: "#00838f",
+    Mode.DONE: "#1b5e20", Mode.ABORTED: "#b71c1c",
+}
+
+
+class OperatorKind(StrEnum):
+    """What the operator can ask of a run."""
+
+    START = "start"
+    ABORT = "abort"
+    RECOVERY_TEST = "recovery_test"
+
+
+@dataclass(frozen=True)
+class OperatorCommand:
+    """An operator input: ``start``, ``abort`` or ``recovery_test`` (with ``duration_s``, s).
+
+    ``kind`` may be given as an :class:`OperatorKind` or its string value.
+    """
+
+    kind: OperatorKind
+    duration_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "kind", OperatorKind(self.kind))
+        except ValueError:
+            raise ValueError(f"kind: must be start, abort or recovery_test, got {self.kind!r}") from None
+        if self.kind is OperatorKind.RECOVERY_TEST and not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ValueError(f"duration_s: must be > 0 for a recovery test, got {self.duration_s!r}")
+
+
+__all__ = ["INITIAL_MODE", "MODE_COLOURS", "TERMINAL_MODES", "TRANSITIONS", "Mode", "OperatorCommand", "OperatorKind",
+           "Trigger"]
