@@ -73,3 +73,60 @@ class Health(BaseModel):
     version: str
     link: str = "sim"
     vehicle: dict[str, Any] | None = None
+
+
+class ModeInfo(BaseModel):
+    """One supervisor mode as the console shows it."""
+
+    name: str = Field(description="the mode's name, as events, runs and the state stream carry it")
+    colour: str = Field(description="CSS hex colour of the mode badge, timeline and legend")
+    terminal: bool = Field(description="a run ends in this mode (DONE, ABORTED)")
+
+
+class UavDefaults(BaseModel):
+    """Default hover point of a new mission (local ENU frame, metres)."""
+
+    x: float
+    y: float
+    z: float = Field(description="hover altitude above the water, m")
+
+
+class SearchDefaults(BaseModel):
+    """Defaults of the mission file's ``search`` section (degrees, metres, seconds)."""
+
+    yaw_center_deg: float
+    yaw_span_deg: float
+    target_length_m: float
+    min_width_fraction: float
+    ring_overlap: float
+    in_view_time_s: float
+    pointing_margin_deg: float
+    pitch_max_deg: float
+
+
+class PodDefaults(BaseModel):
+    """Defaults of the mission file's ``pod`` section (degrees, seconds)."""
+
+    hfov_min_deg: float
+    hfov_max_deg: float
+    aspect_ratio: float = Field(description="image width / height")
+    max_rate_deg_s: float
+    zoom_full_range_s: float
+
+
+class MissionDefaults(BaseModel):
+    """What the server assumes for a mission field that is left out (the paper's table)."""
+
+    uav: UavDefaults
+    search: SearchDefaults
+    pod: PodDefaults
+
+
+class ConsoleConfig(BaseModel):
+    """What the console needs from the server at start-up (degrees at this edge)."""
+
+    version: str
+    link: str = Field(description="the server's link: 'sim' or 'mavlink'")
+    modes: list[ModeInfo] = Field(description="the supervisor's modes, in the order of the mode machine")
+    confidence_min: float = Field(description="tau_c, the visual-confidence threshold of a detection")
+    defaults: MissionDefaults
