@@ -1,18 +1,24 @@
 """The mission runner of the server: one active run at a time, against the selected link,
 persisted as it goes, and published as live state.
 
-* ``--link sim``: a :class:`~auslun_core.sim.runner.SimulatedMission`, ticked in real time
-  times the speed factor.
-* ``--link mavlink``: a :class:`~auslun_core.supervision.run.LinkMission` over the server's
-  :class:`~gcs_server.vehicle.VehicleLink`; the vehicle keeps its own clock, and the supervisor
-  steps on each new camera frame (polled every ``MAVLINK_POLL_S`` while none has come).  The world is the vehicle's:
+The server drives the one :class:`~auslun_core.supervision.run.MissionRun`; only the drivers
+and the clock differ by link:
+
+* ``--link sim``: the simulator clock (:class:`~auslun_core.sim.runner.SimulatedMission`:
+  advance the world one frame, step the run), paced in real time times the speed factor.
+* ``--link mavlink``: the drivers of the server's :class:`~gcs_server.vehicle.VehicleLink` and
+  their frame clock (:meth:`~auslun_core.supervision.run.MissionRun.poll`): the vehicle keeps its
+  own time, and the run steps on each new camera frame (polled every ``MAVLINK_POLL_S`` while
+  none has come).  The world is the vehicle's:
   of a run's scenario only ``usv.dock`` (where the USV is searched for) and ``duration_s`` apply.
   With a video stream, the run's mission must have its target and USV templates (409 otherwise);
   they are loaded into the detector at the start.
 
-The core decides; this shell only paces the ticks, queues operator commands, writes events
+The core decides; this shell only paces the steps, queues operator commands, writes events
 as they happen and telemetry once per mission second, and keeps the latest state for the
-stream.  Nothing here blocks the event loop for longer than one tick.
+stream: a :class:`~gcs_server.schemas.StateMessage` (degrees) made from the run's
+:class:`~auslun_core.supervision.run.RunState` (SI units), kept as its JSON-ready dict.
+Nothing here blocks the event loop for longer than one tick.
 """
 
 from __future__ import annotations
@@ -32,8 +38,9 @@ from auslun_core.mission import Mission
 from auslun_core.observation import Identity
 from auslun_core.sim.runner import SimulatedMission, supervisor_for
 from auslun_core.sim.scenario import scenario_from_dict
-from auslun_core.supervision.run import LinkMission
-from auslun_core.supervision.supervisor import Mode, OperatorCommand
+from auslun_core.supervision.modes import Mode, OperatorCommand, OperatorKind
+from auslun_core.supervision.run import MissionRun
+from gcs_server.schemas import StateMessage
 from gcs_server.settings import Settings
 from gcs_server.store import BackgroundWriter, Store
 from gcs_server.vehicle import VehicleLink
@@ -41,7 +48,6 @@ from gcs_server.vehicle import VehicleLink
 log = logging.getLogger(__name__)
 
 MAVLINK_POLL_S = 0.005  # wall time between polls of the MAVLink drivers while no new frame has come
-AnyMission = SimulatedMission | LinkMission
 
 
 class RunConflict(Exception):
@@ -53,9 +59,17 @@ class NoSuchRun(Exception):
 
 
 def idle_state() -> dict[str, Any]:
-    return {"type": "state", "status": "idle", "run_id": None, "t_s": None, "wall_time": time.time(),
-            "mode": None, "pod": None, "uav": None, "plan_progress": None, "target": None, "usv": None,
-            "usv_target_distance_m": None, "navigation": None, "events": []}
+    """The state message while no run is active."""
+    return StateMessage.idle(time.time()).model_dump()
+
+
+class _Active:
+    """The active run and its clock: ``advance()`` steps it once if it can (its events, or None
+    when the link has no new frame yet); ``paced``: the server paces it in real time (the
+    simulator), else the vehicle does."""
+
+    def __init__(self, run: MissionRun, advance: Callable[[], list[dict[str, Any]] | None], paced: bool) -> None:
+        self.run, self.advance, self.paced = run, advance, paced
 
 
 class Runtime:
@@ -74,7 +88,7 @@ class Runtime:
         self.settings = settings
         self.on_state = on_state
         self.vehicle = vehicle
-        self.sim: AnyMission | None = None
+        self.active_run: _Active | None = None
         self.run_id: str | None = None
         self.state: dict[str, Any] = idle_state()
         self._task: asyncio.Task[None] | None = None
@@ -96,7 +110,6 @@ class Runtime:
         spec.setdefault("target", "random")
         scen = scenario_from_dict(spec, np.random.default_rng([seed, 1]))
         mission_doc = Mission.from_dict(mission_body).to_dict()  # validated again: nothing malformed reaches the core
-        sim: AnyMission
         if self.settings.link == "mavlink":
             if self.vehicle is None:
                 raise RunConflict("the server has no vehicle link")
@@ -105,15 +118,17 @@ class Runtime:
                 raise RunConflict(f"the vehicle on {self.vehicle.device} is not ready: {'; '.join(missing)}")
             if self.vehicle.needs_templates:
                 self.vehicle.load_templates(self._templates(mission_id))
-            sim = LinkMission(self.vehicle.drivers, supervisor_for(scen), duration_s=scen.duration_s)
+            run = MissionRun(self.vehicle.drivers, supervisor_for(scen), duration_s=scen.duration_s, real_link=True)
+            active = _Active(run, run.poll, paced=False)
         else:
             sim = SimulatedMission(scen, seed)
+            active = _Active(sim.run, sim.tick, paced=True)
         rid = self.store.create_run(mission_id, seed, scenario)
-        self.sim, self.run_id = sim, rid
-        self.plan_doc = sim.plan.to_dict()
+        self.active_run, self.run_id = active, rid
+        self.plan_doc = active.run.plan.to_dict()
         self.mission_doc = mission_doc
         self._recent = []
-        self._task = asyncio.get_running_loop().create_task(self._loop(rid, sim), name=f"run-{rid}")
+        self._task = asyncio.get_running_loop().create_task(self._loop(rid, active), name=f"run-{rid}")
         return rid
 
     def _templates(self, mission_id: str) -> dict[Identity, list[NDArray[np.uint8]]]:
@@ -132,40 +147,37 @@ class Runtime:
             out[Identity(ident)] = [np.asarray(img, dtype=np.uint8)]
         return out
 
-    def _check(self, rid: str) -> AnyMission:
-        if self.run_id != rid or self.sim is None:
+    def _check(self, rid: str) -> MissionRun:
+        if self.run_id != rid or self.active_run is None:
             if self.store.get_run(rid) is None:
                 raise NoSuchRun(rid)
             raise RunConflict(f"run {rid} is not active")
         if not self.active:
             raise RunConflict(f"run {rid} has ended")
-        return self.sim
+        return self.active_run.run
 
     def abort(self, rid: str) -> None:
-        self._check(rid).command(OperatorCommand("abort"))
+        self._check(rid).command(OperatorCommand(OperatorKind.ABORT))
 
     def recovery_test(self, rid: str, duration_s: float) -> None:
-        sim = self._check(rid)
-        mode = sim.supervisor.mode
+        run = self._check(rid)
+        mode = run.supervisor.mode
         if mode is not Mode.GUIDE:
             raise RunConflict(f"the recovery test needs the USV under guidance (mode GUIDE); the run is in {mode}")
-        sim.command(OperatorCommand("recovery_test", duration_s))
+        run.command(OperatorCommand(OperatorKind.RECOVERY_TEST, duration_s))
 
-    async def _loop(self, rid: str, sim: AnyMission) -> None:
+    async def _loop(self, rid: str, active: _Active) -> None:
         speed = self.settings.speed
         wall0 = time.monotonic()
         next_tel = -1.0
         seq = 0
+        run = active.run
         try:
-            while not sim.done:
-                if isinstance(sim, LinkMission):
-                    polled = sim.poll()
-                    if polled is None:  # no new frame from the vehicle yet
-                        await asyncio.sleep(MAVLINK_POLL_S)
-                        continue
-                    events = polled
-                else:
-                    events = sim.tick()
+            while not run.done:
+                events = active.advance()
+                if events is None:  # no new frame from the vehicle yet
+                    await asyncio.sleep(MAVLINK_POLL_S)
+                    continue
                 if events:
                     rows = [{"t_s": e["t"], "kind": e["kind"], "reason": e["reason"],
                              "data": {k: v for k, v in e.items() if k not in ("t", "kind", "reason")}}
@@ -174,19 +186,19 @@ class Runtime:
                     seq += len(events)
                     self._recent.extend({"t_s": e["t"], "kind": e["kind"], "reason": e["reason"]} for e in events)
                     if any(e["kind"] == "mode" for e in events):
-                        self.writer.submit(self.store.set_run_mode, rid, sim.supervisor.mode.value)
-                st = self._publish(rid, sim, "running")
-                if sim.t_s >= next_tel - 1e-6:
+                        self.writer.submit(self.store.set_run_mode, rid, run.supervisor.mode.value)
+                st = self._publish(rid, run, "running")
+                if run.t_s >= next_tel - 1e-6:
                     self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(st))
-                    next_tel = (next_tel + 1.0) if next_tel >= 0 else math.floor(sim.t_s) + 1.0
-                if isinstance(sim, LinkMission):
+                    next_tel = (next_tel + 1.0) if next_tel >= 0 else math.floor(run.t_s) + 1.0
+                if not active.paced:
                     await asyncio.sleep(0)  # the vehicle paces the frames
                     continue
-                delay = wall0 + sim.t_s / speed - time.monotonic()
+                delay = wall0 + run.t_s / speed - time.monotonic()
                 await asyncio.sleep(delay if delay > 0 else 0)
-            status = "aborted" if sim.outcome == "aborted" else "completed"
-            summary = sim.summary()
-            self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(self._publish(rid, sim, status)))
+            status = "aborted" if run.outcome == "aborted" else "completed"
+            summary = run.summary()
+            self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(self._publish(rid, run, status)))
             self.writer.submit(self.store.finish_run, rid, status, summary["outcome"], summary)
         except asyncio.CancelledError:
             self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "server shutdown"})
@@ -195,10 +207,9 @@ class Runtime:
             log.exception("run %s failed", rid)
             self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "internal error"})
 
-    def _publish(self, rid: str, sim: AnyMission, status: str) -> dict[str, Any]:
-        st = sim.state()
-        st.update({"type": "state", "status": status, "run_id": rid, "wall_time": time.time(),
-                   "events": self._recent[-20:]})
+    def _publish(self, rid: str, run: MissionRun, status: str) -> dict[str, Any]:
+        st = StateMessage.of_run(run.state(), status=status, run_id=rid, wall_time=time.time(),
+                                 events=self._recent[-20:]).model_dump()
         self.state = st
         if self.on_state is not None:
             self.on_state(st)

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
+
+from auslun_core.supervision.modes import Mode
+from auslun_core.supervision.run import RunState, TrackState
 
 
 class Origin(BaseModel):
@@ -130,3 +134,126 @@ class ConsoleConfig(BaseModel):
     modes: list[ModeInfo] = Field(description="the supervisor's modes, in the order of the mode machine")
     confidence_min: float = Field(description="tau_c, the visual-confidence threshold of a detection")
     defaults: MissionDefaults
+
+
+# ------------------------------------------------------------------------------ the live state
+class PodOut(BaseModel):
+    """Pod feedback: pitch positive down, yaw positive left of the UAV's nose, HFOV (degrees)."""
+
+    pitch_deg: float
+    yaw_deg: float
+    hfov_deg: float
+
+
+class PositionOut(BaseModel):
+    """A position in the local ENU frame (metres)."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+
+
+class TrackOut(BaseModel):
+    """A track estimate in the local ENU frame: position (m), velocity (m/s), the horizontal
+    sigma (m), the 1-sigma ellipse (semi-axes in m, orientation in degrees counter-clockwise
+    from +x) and the horizontal covariance (m^2)."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    vx_m_s: float
+    vy_m_s: float
+    sigma_xy_m: float
+    ellipse_m: list[float] = Field(min_length=2, max_length=2)
+    ellipse_angle_deg: float
+    cov_xy_m2: list[list[float]]
+
+
+class NavigationOut(BaseModel):
+    """The command sent to the USV: heading (degrees counter-clockwise from +x, i.e. east) with
+    its sigma, and the estimated USV-to-target distance (m)."""
+
+    heading_deg: float
+    heading_sigma_deg: float
+    distance_m: float
+
+
+class TruthOut(BaseModel):
+    """Ground truth of a simulated run (horizontal positions in the local ENU frame, m)."""
+
+    target_xy_m: list[float] = Field(min_length=2, max_length=2)
+    usv_xy_m: list[float] = Field(min_length=2, max_length=2)
+
+
+class LinkOut(BaseModel):
+    """A MAVLink run's link health: the UAV link alive (None before the first frame) and the
+    camera frames the supervisor has stepped on."""
+
+    ok: bool | None
+    frames: int
+
+
+class RecentEvent(BaseModel):
+    """An event of the run since the previous state message (mission time in s)."""
+
+    t_s: float
+    kind: str
+    reason: str
+
+
+class StateMessage(BaseModel):
+    """The live state the server streams on ``/ws/state`` and serves at ``GET /api/state``:
+    one message type, built from the core's :class:`auslun_core.supervision.run.RunState` (SI
+    units, radians) at this edge (degrees, metres, seconds)."""
+
+    type: Literal["state"] = "state"
+    status: Literal["idle", "running", "completed", "aborted"] = Field(
+        description="idle: no run; running; completed or aborted: the run's last state")
+    run_id: str | None = None
+    t_s: float | None = Field(default=None, description="mission time on the drivers' clock, s")
+    wall_time: float = Field(description="server time of the message, Unix s")
+    mode: Mode | None = None
+    plan_progress: float | None = Field(default=None, ge=0, le=1, description="fraction of the scan plan flown")
+    pod: PodOut | None = None
+    uav: PositionOut | None = None
+    target: TrackOut | None = None
+    usv: TrackOut | None = None
+    usv_target_distance_m: float | None = None
+    navigation: NavigationOut | None = None
+    truth: TruthOut | None = Field(default=None, description="simulated runs only")
+    link: LinkOut | None = Field(default=None, description="MAVLink runs only")
+    events: list[RecentEvent] = []
+
+    @classmethod
+    def idle(cls, wall_time: float) -> StateMessage:
+        """The state while no run is active."""
+        return cls(status="idle", wall_time=wall_time)
+
+    @classmethod
+    def of_run(cls, st: RunState, *, status: str, run_id: str, wall_time: float,
+               events: list[dict[str, Any]]) -> StateMessage:
+        """The wire message of a run's state (radians -> degrees here, and only here)."""
+        pod = None if st.pod is None else PodOut(pitch_deg=math.degrees(st.pod.pitch_rad),
+                                                 yaw_deg=math.degrees(st.pod.yaw_rad),
+                                                 hfov_deg=math.degrees(st.pod.hfov_rad))
+        uav = None if st.uav_position_m is None else PositionOut(
+            x_m=st.uav_position_m[0], y_m=st.uav_position_m[1], z_m=st.uav_position_m[2])
+        nav = None if st.navigation is None else NavigationOut(
+            heading_deg=math.degrees(st.navigation.heading_rad),
+            heading_sigma_deg=math.degrees(st.navigation.heading_sigma_rad), distance_m=st.navigation.distance_m)
+        truth = None if st.truth is None else TruthOut(target_xy_m=list(st.truth.target_xy_m),
+                                                       usv_xy_m=list(st.truth.usv_xy_m))
+        link = None if st.link is None else LinkOut(ok=st.link.ok, frames=st.link.frames)
+        return cls(status=status, run_id=run_id, t_s=st.t_s, wall_time=wall_time,  # type: ignore[arg-type]
+                   mode=st.mode, plan_progress=st.plan_progress, pod=pod, uav=uav, target=_track(st.target),
+                   usv=_track(st.usv), usv_target_distance_m=st.usv_target_distance_m, navigation=nav,
+                   truth=truth, link=link, events=[RecentEvent(**e) for e in events])
+
+
+def _track(t: TrackState | None) -> TrackOut | None:
+    if t is None:
+        return None
+    return TrackOut(x_m=t.position_m[0], y_m=t.position_m[1], z_m=t.position_m[2], vx_m_s=t.velocity_m_s[0],
+                    vy_m_s=t.velocity_m_s[1], sigma_xy_m=t.sigma_xy_m, ellipse_m=list(t.ellipse_axes_m),
+                    ellipse_angle_deg=math.degrees(t.ellipse_angle_rad),
+                    cov_xy_m2=[list(row) for row in t.cov_xy_m2])

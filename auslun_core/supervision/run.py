@@ -1,27 +1,173 @@
-"""A mission flown through any driver set whose clock is not ours (MAVLink): the supervisor is
-stepped once per new camera frame the drivers report.
+"""The one mission run: the supervisor stepped on observations, the run's record and its live
+state, whatever clock drives it.
 
-The in-process simulator advances its world and then observes (:class:`~auslun_core.sim.runner.SimulatedMission`);
-here the vehicle keeps its own time and :meth:`LinkMission.poll` only acts when the detector's
-frame time has moved on (it looks at the frame time before observing, because an observation
-consumes the laser and datalink reports that arrived since the last one: polled between frames
-they would be lost).  Both are driven by the same supervisor, and both give the same live
-state (degrees at this edge) for the server's stream and the scene, except that a real link has
-no ground truth.
+Three shells drive a :class:`MissionRun`, and each supplies only drivers and a clock:
+
+* the simulator (:class:`auslun_core.sim.runner.SimulatedMission`) advances its world one frame,
+  then calls :meth:`MissionRun.step` on the drivers' observation;
+* a real link (MAVLink, video) keeps its own time: :meth:`MissionRun.poll` steps only when the
+  detector's frame time has moved on.  It looks at the frame time *before* observing, because
+  an observation consumes the laser and datalink reports that arrived since the last one:
+  polled between frames they would be lost;
+* the server (:class:`gcs_server.runtime.Runtime`) calls either of the two, paced in real time.
+
+The live state is :class:`RunState`, a typed snapshot in SI units and radians; the server turns
+it into its wire message (degrees) at the API edge.  Ground truth, where a simulated world
+provides it (:class:`GroundTruth`), is kept apart from what the GCS knows.
+
+Pure: no threads, sockets, clocks or I/O; time arrives in the observations.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict
-from typing import Any
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 
 from auslun_core.drivers.base import DriverSet
+from auslun_core.estimation.tracker import TrackEstimate
 from auslun_core.observation import Event, Observation
-from auslun_core.supervision.supervisor import TERMINAL_MODES, Mode, OperatorCommand, Supervisor
+from auslun_core.supervision.modes import TERMINAL_MODES, Mode, OperatorCommand, OperatorKind
+from auslun_core.supervision.supervisor import Supervisor
+from auslun_core.types import FloatArray
+
+
+class GroundTruth(Protocol):
+    """What a simulated world knows and a real link does not (positions in L, m; time in s)."""
+
+    @property
+    def t_s(self) -> float: ...
+
+    @property
+    def target_position_m(self) -> FloatArray: ...
+
+    @property
+    def usv_position_m(self) -> FloatArray: ...
+
+    @property
+    def distance_usv_target_m(self) -> float: ...
+
+
+# ------------------------------------------------------------------------------ the live state
+@dataclass(frozen=True)
+class PodState:
+    """Pod feedback: pitch (positive down) and yaw (positive left) relative to the body, HFOV (rad)."""
+
+    pitch_rad: float
+    yaw_rad: float
+    hfov_rad: float
+
+
+@dataclass(frozen=True)
+class TrackState:
+    """A valid track estimate in L: position (m), horizontal velocity (m/s), the horizontal
+    position sigma (m), the 1-sigma ellipse (semi-axes in m, orientation in rad from +x) and the
+    horizontal covariance (m^2)."""
+
+    position_m: tuple[float, float, float]
+    velocity_m_s: tuple[float, float]
+    sigma_xy_m: float
+    ellipse_axes_m: tuple[float, float]
+    ellipse_angle_rad: float
+    cov_xy_m2: tuple[tuple[float, float], tuple[float, float]]
+
+    @classmethod
+    def of(cls, e: TrackEstimate | None) -> TrackState | None:
+        """The state of an estimate; None if there is none or it is not valid."""
+        if e is None or not e.valid:
+            return None
+        a, b, ang = e.ellipse()
+        P = e.P
+        return cls(position_m=(float(e.x[0]), float(e.x[1]), float(e.x[2])),
+                   velocity_m_s=(float(e.x[3]), float(e.x[4])), sigma_xy_m=e.position_sigma_m,
+                   ellipse_axes_m=(a, b), ellipse_angle_rad=ang,
+                   cov_xy_m2=((float(P[0, 0]), float(P[0, 1])), (float(P[1, 0]), float(P[1, 1]))))
+
+
+@dataclass(frozen=True)
+class NavigationState:
+    """The command sent to the USV: heading (rad, counter-clockwise from +x) with its sigma, and
+    the estimated USV-to-target distance (m)."""
+
+    heading_rad: float
+    heading_sigma_rad: float
+    distance_m: float
+
+
+@dataclass(frozen=True)
+class TruthState:
+    """Ground truth of a simulated run (horizontal positions in L, m)."""
+
+    target_xy_m: tuple[float, float]
+    usv_xy_m: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class LinkState:
+    """A real link's health: the UAV link alive (None before the first frame), frames stepped on."""
+
+    ok: bool | None
+    frames: int
+
+
+@dataclass(frozen=True)
+class RunState:
+    """The live state of a run, in SI units and radians.
+
+    Attributes:
+        t_s: time of the latest observation on the drivers' clock (0 before the first).
+        mode: the supervisor's mode.
+        plan_progress: fraction of the scan plan flown, in [0, 1].
+        pod: pod feedback of the latest observation (None before the first).
+        uav_position_m: the UAV's position in L from the latest observation.
+        target, usv: the track estimates (None until valid).
+        usv_target_distance_m: horizontal distance between the two estimates.
+        navigation: the latest command sent to the USV.
+        truth: ground truth (simulated runs only).
+        link: the link's health (real links only).
+    """
+
+    t_s: float
+    mode: Mode
+    plan_progress: float
+    pod: PodState | None
+    uav_position_m: tuple[float, float, float] | None
+    target: TrackState | None
+    usv: TrackState | None
+    usv_target_distance_m: float | None
+    navigation: NavigationState | None
+    truth: TruthState | None
+    link: LinkState | None
+
+
+# ------------------------------------------------------------------------------ the record
+@dataclass
+class MissionResult:
+    """What one run produced (times in s, distances in m); ``scenario`` and ``seed`` are None on
+    a real link, and so are the figures that need ground truth."""
+
+    scenario: str | None
+    seed: int | None
+    outcome: str  # "handoff" | "timeout" | "aborted"
+    time_to_handoff_s: float | None
+    target_error_m: float | None
+    min_usv_target_distance_m: float | None
+    modes: list[dict[str, Any]]
+    recoveries: list[dict[str, Any]]
+    estimator: dict[str, Any]
+    events: list[dict[str, Any]] = field(default_factory=list)
+    sim_time_s: float = 0.0
+    history: dict[str, list[Any]] = field(default_factory=dict)
+    link: dict[str, Any] = field(default_factory=dict)  # a mission over MAVLink: wall time, detector figures
+
+    def to_dict(self, with_events: bool = False) -> dict[str, Any]:
+        d = {k: v for k, v in self.__dict__.items() if k not in ("events", "history")}
+        if with_events:
+            d["events"] = self.events
+        return d
 
 
 def counters(c: dict[str, int]) -> dict[str, Any]:
@@ -34,7 +180,7 @@ def counters(c: dict[str, int]) -> dict[str, Any]:
 
 
 def record_events(events: Sequence[Event], modes: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One tick's events as the run's records (``t``, ``kind``, ``reason`` and the event's data);
+    """One step's events as the run's records (``t``, ``kind``, ``reason`` and the event's data);
     mode changes are also appended to ``modes`` (``t``, ``mode``, ``reason``)."""
     out = []
     for ev in events:
@@ -49,35 +195,49 @@ def handoff_time(records: Sequence[dict[str, Any]]) -> float | None:
     return next((float(r["t"]) for r in records if r["kind"] == "mode" and r.get("to") == Mode.HANDOFF.value), None)
 
 
-class LinkMission:
-    """One mission over ``drivers`` with ``supervisor`` (see the module docstring).
+# ------------------------------------------------------------------------------ the run
+class MissionRun:
+    """One mission: ``supervisor`` stepped on the observations of ``drivers`` (module docstring).
 
     Args:
-        drivers: the link's drivers (their time stamps are the vehicle's clock, s).
+        drivers: the drivers (their time stamps are the run's clock, s).
         supervisor: a fresh supervisor for the mission (its plan is the mission's plan).
-        duration_s: mission time limit, counted from the first frame seen (s).
+        duration_s: mission time limit (s), counted from ``t0_s``.
+        t0_s: the clock's time at the start of the mission; None: the first observation's time
+            (a real link, whose clock started before the mission).
+        truth: ground truth, where a simulated world is behind the drivers.
+        real_link: the drivers are a real link: the live state reports its health and the
+            summary the number of frames stepped on.
+        scenario, seed: what the record names the run after (None on a real link).
     """
 
-    def __init__(self, drivers: DriverSet, supervisor: Supervisor, *, duration_s: float = math.inf) -> None:
+    def __init__(self, drivers: DriverSet, supervisor: Supervisor, *, duration_s: float = math.inf,
+                 t0_s: float | None = None, truth: GroundTruth | None = None, real_link: bool = False,
+                 scenario: str | None = None, seed: int | None = None) -> None:
         if not duration_s > 0:
             raise ValueError(f"duration_s: must be > 0, got {duration_s!r}")
         self.drivers = drivers
         self.supervisor = supervisor
         self.plan = supervisor.plan
         self.duration_s = duration_s
+        self.t0_s = t0_s
+        self.truth = truth
+        self.real_link = real_link
+        self.scenario, self.seed = scenario, seed
         self.events: list[dict[str, Any]] = []
         self.modes: list[dict[str, Any]] = [{"t": 0.0, "mode": supervisor.mode.value, "reason": "initial"}]
         self.handoff_t: float | None = None
+        self.min_distance_m = math.inf
         self.frames = 0
-        self.t0_s: float | None = None  # vehicle time of the first frame
         self._last_t = -math.inf
         self._obs: Observation | None = None
-        self._pending: list[OperatorCommand] = [OperatorCommand("start")]
+        self._pending: list[OperatorCommand] = [OperatorCommand(OperatorKind.START)]
         self._timed_out = False
 
+    # -------------------------------------------------------------------- driving it
     @property
     def t_s(self) -> float:
-        """Time of the latest frame on the vehicle's clock, as in the events (0 before it)."""
+        """Time of the latest observation on the drivers' clock, as in the events (0 before it)."""
         return 0.0 if self._obs is None else float(self._obs.t_s)
 
     @property
@@ -85,18 +245,12 @@ class LinkMission:
         return self.supervisor.mode in TERMINAL_MODES or self._timed_out
 
     def command(self, cmd: OperatorCommand) -> None:
-        """Queue an operator command for the next frame."""
+        """Queue an operator command for the next step."""
         self._pending.append(cmd)
 
-    def poll(self) -> list[dict[str, Any]] | None:
-        """Observe; if a new frame arrived, step the supervisor, send its commands and return
-        this frame's events (possibly none); None when there was no new frame."""
-        t_frame, _ = self.drivers.detector.detections()  # peek: observing consumes the laser and datalink
-        if t_frame <= self._last_t:
-            return None
-        obs = self.drivers.observe()
-        if obs.t_s <= self._last_t:  # pragma: no cover - the frame cannot go back between the two calls
-            return None
+    def step(self, obs: Observation) -> list[dict[str, Any]]:
+        """Step the supervisor on ``obs`` with the queued operator commands, send its commands to
+        the drivers and return this step's event records (possibly none)."""
         self._last_t = obs.t_s
         if self.t0_s is None:
             self.t0_s = obs.t_s
@@ -110,46 +264,83 @@ class LinkMission:
         if self.handoff_t is None:
             self.handoff_t = handoff_time(new)
         self.events.extend(new)
+        if self.truth is not None:
+            self.min_distance_m = min(self.min_distance_m, self.truth.distance_usv_target_m)
         if obs.t_s - self.t0_s >= self.duration_s and self.supervisor.mode not in TERMINAL_MODES:
             self._timed_out = True
         return new
 
+    def poll(self) -> list[dict[str, Any]] | None:
+        """The frame clock: if the drivers have a new camera frame, observe and :meth:`step` on
+        it (its events, possibly none); None when no new frame has come."""
+        t_frame, _ = self.drivers.detector.detections()  # peek: observing consumes the laser and datalink
+        if t_frame <= self._last_t:
+            return None
+        obs = self.drivers.observe()
+        if obs.t_s <= self._last_t:  # pragma: no cover - the frame cannot go back between the two calls
+            return None
+        return self.step(obs)
+
+    # -------------------------------------------------------------------- what it produced
     @property
     def outcome(self) -> str:
         mode = self.supervisor.mode
         return "handoff" if mode is Mode.DONE else "aborted" if mode is Mode.ABORTED else "timeout"
 
-    def summary(self) -> dict[str, Any]:
-        """The run summary the server stores; the keys of
-        :meth:`auslun_core.sim.runner.MissionResult.to_dict` where a real link can fill them
-        (no truth: ``target_error_m`` and ``min_usv_target_distance_m`` are None)."""
-        sup = self.supervisor
-        return {"scenario": None, "seed": None, "outcome": self.outcome, "time_to_handoff_s": self.handoff_t,
-                "target_error_m": None, "min_usv_target_distance_m": None, "modes": self.modes,
-                "recoveries": [asdict(r) for r in sup.recoveries],
-                "estimator": {"target": counters(sup.target.counters), "usv": counters(sup.usv.counters)},
-                "sim_time_s": self.t_s, "frames": self.frames}
+    def target_error_m(self) -> float | None:
+        """Horizontal error of the target estimate against the truth (None without either)."""
+        tgt = self.supervisor.target_estimate
+        if self.truth is None or tgt is None or not tgt.valid:
+            return None
+        return float(np.hypot(*(tgt.x[:2] - np.asarray(self.truth.target_position_m)[:2])))
 
-    def state(self) -> dict[str, Any]:
-        """The live state (degrees at this edge): what the drivers report and the supervisor
-        estimates; ``truth`` is None (a real link has none)."""
-        snap = self.supervisor.snapshot()
-        tgt, usv = snap["target"], snap["usv"]
+    def result(self) -> MissionResult:
+        """The run's record so far (complete once :attr:`done`)."""
+        sup = self.supervisor
+        truth = self.truth
+        return MissionResult(
+            scenario=self.scenario, seed=self.seed, outcome=self.outcome, time_to_handoff_s=self.handoff_t,
+            target_error_m=self.target_error_m(),
+            min_usv_target_distance_m=None if truth is None else float(self.min_distance_m),
+            modes=self.modes, recoveries=[asdict(r) for r in sup.recoveries],
+            estimator={"target": {**counters(sup.target.counters), "laser_ambiguous": sup.laser_ambiguous},
+                       "usv": counters(sup.usv.counters)},
+            events=self.events, sim_time_s=self.t_s if truth is None else truth.t_s,
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """The run summary the server stores: :meth:`result` as a dict without events, plus the
+        frames stepped on for a real link."""
+        d = self.result().to_dict()
+        if self.real_link:
+            d["frames"] = self.frames
+        return d
+
+    def state(self) -> RunState:
+        """The live state (SI units, radians)."""
+        sup = self.supervisor
+        tgt, usv = TrackState.of(sup.target_estimate), TrackState.of(sup.usv_estimate)
         dist = None
         if tgt is not None and usv is not None:
-            dist = math.hypot(tgt["x_m"] - usv["x_m"], tgt["y_m"] - usv["y_m"])
+            dist = math.hypot(tgt.position_m[0] - usv.position_m[0], tgt.position_m[1] - usv.position_m[1])
         obs = self._obs
         pod = uav = None
         if obs is not None:
-            fb = obs.pod
-            pod = {"pitch_deg": math.degrees(fb.pitch_rad), "yaw_deg": math.degrees(fb.yaw_rad),
-                   "hfov_deg": math.degrees(fb.hfov_rad)}
+            pod = PodState(obs.pod.pitch_rad, obs.pod.yaw_rad, obs.pod.hfov_rad)
             p = np.asarray(obs.uav_position_m, dtype=float)
-            uav = {"x_m": float(p[0]), "y_m": float(p[1]), "z_m": float(p[2])}
-        return {"t_s": self.t_s, "mode": snap["mode"], "plan_progress": snap["plan_progress"], "pod": pod,
-                "uav": uav, "target": tgt, "usv": usv, "usv_target_distance_m": dist,
-                "navigation": snap["navigation"], "truth": None,
-                "link": {"ok": None if obs is None else bool(obs.link_ok), "frames": self.frames}}
+            uav = (float(p[0]), float(p[1]), float(p[2]))
+        nav = sup.usv_command
+        truth = None
+        if self.truth is not None:
+            t, u = np.asarray(self.truth.target_position_m), np.asarray(self.truth.usv_position_m)
+            truth = TruthState((float(t[0]), float(t[1])), (float(u[0]), float(u[1])))
+        link = LinkState(None if obs is None else bool(obs.link_ok), self.frames) if self.real_link else None
+        return RunState(
+            t_s=self.t_s, mode=sup.mode, plan_progress=sup.scan.progress, pod=pod, uav_position_m=uav,
+            target=tgt, usv=usv, usv_target_distance_m=dist,
+            navigation=None if nav is None else NavigationState(nav.heading_rad, nav.heading_sigma_rad, nav.distance_m),
+            truth=truth, link=link)
 
 
-__all__ = ["LinkMission", "counters", "handoff_time", "record_events"]
+__all__ = ["GroundTruth", "LinkState", "MissionResult", "MissionRun", "NavigationState", "PodState", "RunState",
+           "TrackState", "TruthState", "counters", "handoff_time", "record_events"]

@@ -179,7 +179,7 @@ class Supervisor:
         nxt = TRANSITIONS[self.mode].get(trigger)
         if nxt is None:
             raise RuntimeError(f"no transition {self.mode} --{trigger}-->")
-        data = {"from": self.mode.value, "to": nxt.value, "trigger": trigger.value}
+        data: dict[str, object] = {"from": self.mode.value, "to": nxt.value, "trigger": trigger.value}
         self._events.append(Event(t, "mode", reason, data))
         self.mode = nxt
         self._mode_t0 = t
@@ -363,7 +363,8 @@ class Supervisor:
         if det is None:
             if obs.t_s - self._last_seen >= p.target_loss_timeout_s:
                 self._go(Trigger.TARGET_LOST, obs.t_s, f"no confident target detection for "
-                                                       f"{p.target_loss_timeout_s:g} s: resuming the remaining search plan")
+                                                       f"{p.target_loss_timeout_s:g} s: "
+                                                       "resuming the remaining search plan")
                 return self._search(obs)
             return self._hold(obs) if self._last_cmd is None else PodCommand(
                 self._last_cmd.pitch_rad, self._last_cmd.yaw_rad, self._last_cmd.hfov_rad, p.pod_rate_rad_s, True)
@@ -497,24 +498,3 @@ class Supervisor:
         if obs.t_s - self._mode_t0 >= self.params.handoff_hold_s:
             self._go(Trigger.HANDOFF_COMPLETE, obs.t_s, "USV has taken over the final approach")
         return self._hold(obs)
-
-    # ------------------------------------------------------------------ for the shells
-    def snapshot(self) -> dict[str, Any]:
-        """Mode, plan progress, estimates with covariance and the navigation command (degrees
-        where angles leave the core)."""
-        def est(e: TrackEstimate | None) -> dict[str, Any] | None:
-            if e is None or not e.valid:
-                return None
-            a, b, ang = e.ellipse()
-            return {"x_m": float(e.x[0]), "y_m": float(e.x[1]), "z_m": float(e.x[2]), "vx_m_s": float(e.x[3]),
-                    "vy_m_s": float(e.x[4]), "sigma_xy_m": e.position_sigma_m, "ellipse_m": [a, b],
-                    "ellipse_angle_deg": math.degrees(ang),
-                    "cov_xy_m2": [[float(e.P[0, 0]), float(e.P[0, 1])], [float(e.P[1, 0]), float(e.P[1, 1])]]}
-        nav = self.usv_command
-        return {
-            "t_s": self._t, "mode": self.mode.value, "plan_progress": self.scan.progress,
-            "target": est(self.target_estimate), "usv": est(self.usv_estimate),
-            "navigation": None if nav is None else {"heading_deg": math.degrees(nav.heading_rad),
-                                                    "heading_sigma_deg": math.degrees(nav.heading_sigma_rad),
-                                                    "distance_m": nav.distance_m},
-        }

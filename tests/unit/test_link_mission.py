@@ -1,4 +1,5 @@
-"""LinkMission: the supervisor steps once per new frame of a driver set whose clock is not ours."""
+"""MissionRun on the frame clock (poll): the supervisor steps once per new frame of a driver set whose
+clock is not ours."""
 
 from __future__ import annotations
 
@@ -9,15 +10,15 @@ from auslun_core.sim.drivers import sim_driver_set
 from auslun_core.sim.runner import supervisor_for
 from auslun_core.sim.scenario import load_scenario
 from auslun_core.sim.world import World, WorldParams
-from auslun_core.supervision.run import LinkMission
-from auslun_core.supervision.supervisor import OperatorCommand
+from auslun_core.supervision.modes import Mode, OperatorCommand
+from auslun_core.supervision.run import MissionRun
 
 
-def _mission(duration_s: float = 1e9) -> tuple[World, LinkMission]:
+def _mission(duration_s: float = 1e9) -> tuple[World, MissionRun]:
     rng = np.random.default_rng(4)
     sc = load_scenario("corridor", rng)
     world = World(sc, WorldParams(), rng)
-    return world, LinkMission(sim_driver_set(world), supervisor_for(sc), duration_s=duration_s)
+    return world, MissionRun(sim_driver_set(world), supervisor_for(sc), duration_s=duration_s, real_link=True)
 
 
 def test_steps_only_on_a_new_frame_and_starts_the_search() -> None:
@@ -31,8 +32,8 @@ def test_steps_only_on_a_new_frame_and_starts_the_search() -> None:
         assert m.poll() is not None
     assert m.frames == 21 and m.t_s == pytest.approx(world.t_s)
     st = m.state()
-    assert st["mode"] == "SEARCH" and st["truth"] is None and st["pod"]["hfov_deg"] > 0
-    assert st["link"] == {"ok": True, "frames": 21}
+    assert st.mode is Mode.SEARCH and st.truth is None and st.pod is not None and st.pod.hfov_rad > 0
+    assert st.link is not None and (st.link.ok, st.link.frames) == (True, 21)
 
 
 def test_operator_abort_and_the_time_limit() -> None:
@@ -51,7 +52,7 @@ def test_operator_abort_and_the_time_limit() -> None:
         m.poll()
     assert m.outcome == "timeout" and 1.9 <= world.t_s <= 2.3
     with pytest.raises(ValueError, match="duration_s"):
-        LinkMission(m.drivers, m.supervisor, duration_s=0.0)
+        MissionRun(m.drivers, m.supervisor, duration_s=0.0)
 
 
 def test_reports_between_frames_are_not_lost() -> None:

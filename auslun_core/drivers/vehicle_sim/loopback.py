@@ -2,9 +2,11 @@
 driver set and the supervisor on the other, both on loopback (``auslun simulate --link
 mavlink``).
 
-The GCS side is a :class:`~auslun_core.supervision.run.LinkMission`: the supervisor steps on every
-new frame time the drivers report (the vehicle's clock), so the same supervisor runs here as in
-the in-process simulator and the server.  Detections are the camera's onboard detections, sent
+The GCS side is the one :class:`~auslun_core.supervision.run.MissionRun` on the frame clock
+(:meth:`~auslun_core.supervision.run.MissionRun.poll`): the supervisor steps on every new frame
+time the drivers report (the vehicle's clock), so the same run loop flies here as in the
+in-process simulator and the server.  The world is in this process, so the record has its
+ground truth.  Detections are the camera's onboard detections, sent
 over MAVLink like everything else, or with ``video=True`` the GCS's own: the vehicle renders its
 camera (1280 px wide by default) and streams it over TCP on loopback, and a
 :class:`~auslun_core.drivers.video.detector.VisionDetector` with the renderer's target and USV templates
@@ -14,10 +16,8 @@ camera (1280 px wide by default) and streams it over TCP on loopback, and a
 
 from __future__ import annotations
 
-import math
 import time
 from contextlib import ExitStack
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -29,10 +29,10 @@ from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher
 from auslun_core.drivers.video.detector import VideoStreamInfo, VisionDetector
 from auslun_core.drivers.video.transport import FrameStreamClient, FrameStreamServer
 from auslun_core.observation import Identity
-from auslun_core.sim.runner import MissionResult, supervisor_for
+from auslun_core.sim.runner import supervisor_for
 from auslun_core.sim.scenario import Scenario
 from auslun_core.sim.world import World, WorldParams
-from auslun_core.supervision.run import LinkMission, counters
+from auslun_core.supervision.run import MissionResult, MissionRun
 
 
 def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, frame_rate_hz: float = 10.0,
@@ -59,7 +59,6 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
         detector = stack.enter_context(VisionDetector(client, templates).start())
     vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=speed, onboard_detections=not video,
                                on_frame=on_frame, video=info)
-    min_dist = math.inf
     limit = wall_timeout_s if wall_timeout_s is not None else 2.0 * scenario.duration_s / speed + 30.0
     poll_s = 0.25 / (frame_rate_hz * speed)
     try:
@@ -70,33 +69,23 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
         if not link.wait(lambda: pose.has_pose and pod.has_feedback and pod.configured  # type: ignore[attr-defined]
                          and link.usv is not None, 10.0):
             raise RuntimeError("the simulated MAVLink vehicle did not come up")
-        mission = LinkMission(drivers, supervisor_for(scenario), duration_s=scenario.duration_s)
+        mission = MissionRun(drivers, supervisor_for(scenario), duration_s=scenario.duration_s, truth=world,
+                             real_link=True, scenario=scenario.name, seed=seed)
         wall0 = time.monotonic()
         while time.monotonic() - wall0 < limit and not mission.done:
             time.sleep(poll_s)
-            if mission.poll() is not None:
-                min_dist = min(min_dist, world.distance_usv_target_m)
+            mission.poll()
         wall_s = time.monotonic() - wall0
     finally:
         vehicle.close()
         link.close()
         stack.close()
-    sup = mission.supervisor
-    outcome = mission.outcome
-    tgt = sup.target_estimate
-    err = None
-    if tgt is not None and tgt.valid:
-        err = float(np.hypot(*(tgt.x[:2] - np.asarray(world.target_position_m)[:2])))
-    return MissionResult(
-        scenario=scenario.name, seed=seed, outcome=outcome, time_to_handoff_s=mission.handoff_t, target_error_m=err,
-        min_usv_target_distance_m=float(min_dist), modes=mission.modes,
-        recoveries=[asdict(r) for r in sup.recoveries],
-        estimator={"target": counters(sup.target.counters), "usv": counters(sup.usv.counters)},
-        events=mission.events, sim_time_s=world.t_s, link=_link_figures(wall_s, mission, detector, publisher),
-    )
+    res = mission.result()
+    res.link = _link_figures(wall_s, mission, detector, publisher)
+    return res
 
 
-def _link_figures(wall_s: float, mission: LinkMission, detector: VisionDetector | None,
+def _link_figures(wall_s: float, mission: MissionRun, detector: VisionDetector | None,
                   publisher: VideoPublisher | None) -> dict[str, Any]:
     out: dict[str, Any] = {"wall_s": wall_s, "frames": mission.frames, "detections": "video" if detector else "onboard"}
     if detector is not None:
