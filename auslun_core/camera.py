@@ -17,10 +17,7 @@ from numpy.typing import NDArray
 from shapely.geometry import Point, Polygon
 
 from auslun_core.frames import R_L_C, Mat3, Vec3
-
-#: Pod HFOV limits of the paper's pod (deg).
-HFOV_MIN_DEG = 2.36
-HFOV_MAX_DEG = 63.49
+from auslun_core.params import HFOV_MAX_RAD, HFOV_MIN_RAD
 
 
 def vfov_from_hfov(hfov_rad: float, aspect_ratio: float) -> float:
@@ -35,7 +32,7 @@ def hfov_from_vfov(vfov_rad: float, aspect_ratio: float) -> float:
 
 @dataclass(frozen=True)
 class ZoomModel:
-    """How the pod's HFOV can be set.
+    """How the pod's HFOV can be set (defaults: the paper's pod, :mod:`auslun_core.params`).
 
     Attributes:
         hfov_min_rad: narrowest HFOV (rad).
@@ -44,8 +41,8 @@ class ZoomModel:
             continuous zoom.
     """
 
-    hfov_min_rad: float = math.radians(HFOV_MIN_DEG)
-    hfov_max_rad: float = math.radians(HFOV_MAX_DEG)
+    hfov_min_rad: float = HFOV_MIN_RAD
+    hfov_max_rad: float = HFOV_MAX_RAD
     steps_rad: tuple[float, ...] = field(default=())
 
     def __post_init__(self) -> None:

@@ -1,8 +1,9 @@
 """Mission description: search polygon, fixed hover point, search and pod parameters.
 
-Defaults are the paper's parameter table (tab:simulation_parameters).  Files and the API
-speak degrees (``*_deg``); the dataclasses hold radians.  Every validation error names the
-field (in the file's own dotted form, e.g. ``search.ring_overlap``) and the reason.
+Defaults are the paper's parameter table (tab:simulation_parameters, held by
+:mod:`auslun_core.params`).  Files and the API speak degrees (``*_deg``); the dataclasses hold
+radians.  Every validation error names the field (in the file's own dotted form, e.g.
+``search.ring_overlap``) and the reason.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from typing import Any
 import shapely
 from shapely.geometry import Polygon
 
-from auslun_core.camera import HFOV_MAX_DEG, HFOV_MIN_DEG, ZoomModel
+from auslun_core import params
+from auslun_core.camera import ZoomModel
 
 #: Mission files shipped with the package (the three planning cases of the paper's table).
 CASE_NAMES = ("yas", "corridor", "bay")
@@ -55,11 +57,11 @@ class SearchParams:
     """
 
     yaw_center_rad: float = 0.0
-    yaw_span_rad: float = math.pi
-    target_length_m: float = 10.0
-    min_width_fraction: float = 0.1
-    ring_overlap: float = 0.1
-    in_view_time_s: float = 4.0
+    yaw_span_rad: float = params.YAW_SPAN_RAD
+    target_length_m: float = params.TARGET_LENGTH_M
+    min_width_fraction: float = params.MIN_WIDTH_FRACTION
+    ring_overlap: float = params.RING_OVERLAP
+    in_view_time_s: float = params.IN_VIEW_TIME_S
     pointing_margin_rad: float = math.radians(0.25)
     pitch_max_rad: float = math.pi / 2
 
@@ -90,7 +92,7 @@ class PodParams:
     """
 
     zoom: ZoomModel = field(default_factory=ZoomModel)
-    aspect_ratio: float = 16.0 / 9.0
+    aspect_ratio: float = params.ASPECT_RATIO
     max_rate_rad_s: float = math.radians(20.0)
     zoom_full_range_s: float = 4.0
 
@@ -121,7 +123,7 @@ class Mission:
 
     name: str
     polygon_xy_m: tuple[tuple[float, float], ...]
-    uav_position_m: tuple[float, float, float] = (0.0, 0.0, 7.5)
+    uav_position_m: tuple[float, float, float] = params.UAV_POSITION_M
     search: SearchParams = field(default_factory=SearchParams)
     pod: PodParams = field(default_factory=PodParams)
     extra: Mapping[str, Any] = field(default_factory=dict)
@@ -159,22 +161,22 @@ class Mission:
         if not isinstance(data, Mapping):
             raise MissionError("mission", "expected a JSON object")
         polygon = _polygon(data.get("polygon"))
-        uav = _uav(data.get("uav", {"x": 0.0, "y": 0.0, "z": 7.5}))
+        uav = _uav(data.get("uav", {}))
         s = _section(data, "search")
         p = _section(data, "pod")
         search = SearchParams(
             yaw_center_rad=math.radians(_num(s, "search", "yaw_center_deg", 0.0)),
-            yaw_span_rad=math.radians(_num(s, "search", "yaw_span_deg", 180.0)),
-            target_length_m=_num(s, "search", "target_length_m", 10.0),
-            min_width_fraction=_num(s, "search", "min_width_fraction", 0.1),
-            ring_overlap=_num(s, "search", "ring_overlap", 0.1),
-            in_view_time_s=_num(s, "search", "in_view_time_s", 4.0),
+            yaw_span_rad=math.radians(_num(s, "search", "yaw_span_deg", params.YAW_SPAN_DEG)),
+            target_length_m=_num(s, "search", "target_length_m", params.TARGET_LENGTH_M),
+            min_width_fraction=_num(s, "search", "min_width_fraction", params.MIN_WIDTH_FRACTION),
+            ring_overlap=_num(s, "search", "ring_overlap", params.RING_OVERLAP),
+            in_view_time_s=_num(s, "search", "in_view_time_s", params.IN_VIEW_TIME_S),
             pointing_margin_rad=math.radians(_num(s, "search", "pointing_margin_deg", 0.25)),
             pitch_max_rad=math.radians(_num(s, "search", "pitch_max_deg", 90.0)),
         )
         pod = PodParams(
             zoom=_zoom(p),
-            aspect_ratio=_aspect(p.get("aspect_ratio", 16.0 / 9.0)),
+            aspect_ratio=_aspect(p.get("aspect_ratio", params.ASPECT_RATIO)),
             max_rate_rad_s=math.radians(_num(p, "pod", "max_rate_deg_s", 20.0)),
             zoom_full_range_s=_num(p, "pod", "zoom_full_range_s", 4.0),
         )
@@ -291,7 +293,8 @@ def _polygon(raw: Any) -> tuple[tuple[float, float], ...]:
 
 def _uav(raw: Any) -> tuple[float, float, float]:
     if isinstance(raw, Mapping):
-        return (_num(raw, "uav", "x", 0.0), _num(raw, "uav", "y", 0.0), _num(raw, "uav", "z", 7.5))
+        x0, y0, z0 = params.UAV_POSITION_M
+        return (_num(raw, "uav", "x", x0), _num(raw, "uav", "y", y0), _num(raw, "uav", "z", z0))
     raise MissionError("uav", f"expected an object {{x, y, z}} in metres, got {raw!r}")
 
 
@@ -315,8 +318,8 @@ def _aspect(raw: Any) -> float:
 
 
 def _zoom(p: Mapping[str, Any]) -> ZoomModel:
-    lo = _num(p, "pod", "hfov_min_deg", HFOV_MIN_DEG)
-    hi = _num(p, "pod", "hfov_max_deg", HFOV_MAX_DEG)
+    lo = _num(p, "pod", "hfov_min_deg", params.HFOV_MIN_DEG)
+    hi = _num(p, "pod", "hfov_max_deg", params.HFOV_MAX_DEG)
     if not 0 < lo < 180:
         raise MissionError("pod.hfov_min_deg", f"must be in (0, 180), got {lo:g}")
     if not 0 < hi < 180:

@@ -18,6 +18,8 @@ import math
 from dataclasses import dataclass, replace
 from enum import StrEnum
 
+from auslun_core import params
+
 
 class Reason(StrEnum):
     """Why a frame did not give a bearing-range update."""
@@ -40,7 +42,7 @@ class RangeSource(StrEnum):
 
 @dataclass(frozen=True)
 class GateParams:
-    """Each term of the measurement condition is a parameter.
+    """Each term of the measurement condition is a parameter (thresholds: :mod:`auslun_core.params`).
 
     Attributes:
         confidence_min: tau_c.
@@ -50,8 +52,8 @@ class GateParams:
         settled_for_bearing: require the pod settled for a bearing-only update.
     """
 
-    confidence_min: float = 0.9
-    centre_tolerance: float = 0.05
+    confidence_min: float = params.CONFIDENCE_MIN
+    centre_tolerance: float = params.CENTRE_TOLERANCE
     centring_for_laser: bool = True
     centring_for_datalink: bool = False
     settled_for_laser: bool = True

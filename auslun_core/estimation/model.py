@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auslun_core import params
 from auslun_core.frames import wrap_angle_rad
 from auslun_core.types import FloatArray
 
@@ -32,7 +33,7 @@ RANGE_ONLY = (0, 3)
 
 @dataclass(frozen=True)
 class NoiseParams:
-    """Measurement and process noise (paper's parameter table).
+    """Measurement and process noise (paper's parameter table, :mod:`auslun_core.params`).
 
     Attributes:
         range_sigma_m: sigma_rho of a range measurement.
@@ -42,12 +43,12 @@ class NoiseParams:
         datalink_quantum_m: q_rho_v, quantization step of the datalink range.
     """
 
-    range_sigma_m: float = 1.0
-    azimuth_sigma_rad: float = math.radians(0.71)
-    elevation_sigma_rad: float = math.radians(0.71)
-    altitude_sigma_m: float = 2.24
-    accel_sigma_m_s2: float = 1.0
-    datalink_quantum_m: float = 10.0
+    range_sigma_m: float = params.RANGE_SIGMA_M
+    azimuth_sigma_rad: float = params.AZIMUTH_SIGMA_RAD
+    elevation_sigma_rad: float = params.ELEVATION_SIGMA_RAD
+    altitude_sigma_m: float = params.ALTITUDE_SIGMA_M
+    accel_sigma_m_s2: float = params.ACCEL_SIGMA_M_S2
+    datalink_quantum_m: float = params.DATALINK_QUANTIZATION_M
 
     def __post_init__(self) -> None:
         for name in ("range_sigma_m", "azimuth_sigma_rad", "elevation_sigma_rad", "altitude_sigma_m",

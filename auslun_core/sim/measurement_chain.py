@@ -15,9 +15,18 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from auslun_core.camera import HFOV_MAX_DEG, HFOV_MIN_DEG, vfov_from_hfov
+from auslun_core.camera import vfov_from_hfov
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.frames import R_L_C, wrap_angle_rad
+from auslun_core.params import (
+    ASPECT_RATIO,
+    CENTRE_TOLERANCE,
+    CONFIDENCE_MIN,
+    HFOV_MAX_RAD,
+    HFOV_MIN_RAD,
+    RANGE_RATE_HZ,
+    UAV_POSITION_M,
+)
 from auslun_core.types import FloatArray
 
 Motion = Literal["straight", "curved", "stationary"]
@@ -25,7 +34,8 @@ Motion = Literal["straight", "curved", "stationary"]
 
 @dataclass(frozen=True)
 class ChainParams:
-    """Simulated measurement chain (defaults from the paper's parameter table).
+    """Simulated measurement chain (defaults from the paper's parameter table, :mod:`auslun_core.params`,
+    where it has one).
 
     Attributes:
         duration_s: length of a run.
@@ -50,8 +60,8 @@ class ChainParams:
 
     duration_s: float = 150.0
     frame_rate_hz: float = 10.0
-    range_rate_hz: float = 1.0
-    uav_altitude_m: float = 7.5
+    range_rate_hz: float = RANGE_RATE_HZ
+    uav_altitude_m: float = UAV_POSITION_M[2]
     uav_jitter_m: float = 0.05
     uav_attitude_jitter_rad: float = math.radians(0.05)
     vessel_length_m: float = 6.0
@@ -165,9 +175,8 @@ def simulate_run(
     settled = rate < math.radians(0.5)
     rng_m = np.linalg.norm(rel, axis=1)
     hfov = 2 * np.arctan(p.vessel_length_m / (2 * p.box_width_fraction * rng_m))
-    hfov = np.clip(hfov, math.radians(HFOV_MIN_DEG), math.radians(HFOV_MAX_DEG))
-    aspect = 16.0 / 9.0
-    vfov = np.array([vfov_from_hfov(h, aspect) for h in hfov])
+    hfov = np.clip(hfov, HFOV_MIN_RAD, HFOV_MAX_RAD)
+    vfov = np.array([vfov_from_hfov(h, ASPECT_RATIO) for h in hfov])
     # true camera-frame angles
     alpha = np.empty(n)
     eps = np.empty(n)
@@ -195,7 +204,8 @@ def simulate_run(
         log_pitch[outlier] += (mag * np.sin(ang))[outlier]
     dropout = _bursts(rng, n, dt, p.dropout_rate_hz, p.dropout_duration_s)
     det = (~dropout) & (rng.random(n) < p.detection_prob) & (np.abs(u_true) <= 1) & (np.abs(v_true) <= 1)
-    conf = np.where(rng.random(n) < p.low_confidence_prob, rng.uniform(0.5, 0.9, n), rng.uniform(0.9, 1.0, n))
+    conf = np.where(rng.random(n) < p.low_confidence_prob, rng.uniform(0.5, CONFIDENCE_MIN, n),
+                    rng.uniform(CONFIDENCE_MIN, 1.0, n))
     conf = np.where(det, conf, np.nan)
     # ranges at range_rate_hz: one frame in frame_rate / range_rate
     every = max(1, int(round(p.frame_rate_hz / p.range_rate_hz)))
@@ -207,7 +217,7 @@ def simulate_run(
         q = nz.datalink_quantum_m
         datalink = np.where(range_frame, np.round(noisy / q) * q if q > 0 else noisy, np.nan)
     else:
-        centred = np.hypot(u_true, v_true) <= 0.05
+        centred = np.hypot(u_true, v_true) <= CENTRE_TOLERANCE
         ok = range_frame & settled & centred & (rng_m <= p.laser_max_range_m) & ~outlier
         laser = np.where(ok, rng_m + rng.normal(0.0, nz.range_sigma_m, n), np.nan)
     deg = np.degrees

@@ -1,5 +1,6 @@
 """Parameters of the simulated world (:mod:`auslun_core.sim.world`): pod, UAV, vessels,
-detector, laser, datalink and random fault rates, with defaults from the paper's table."""
+detector, laser, datalink and random fault rates, with defaults from the paper's table
+(:mod:`auslun_core.params`) where it has one."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from auslun_core.estimation.model import NoiseParams
+from auslun_core.params import DATALINK_RANGE_M, RANGE_RATE_HZ, TARGET_LENGTH_M
 from auslun_core.sim.scenario import FaultKind
 
 
@@ -90,7 +92,7 @@ class WorldParams:
     uav_position_jitter_m: float = 0.05
     uav_attitude_jitter_rad: float = math.radians(0.05)
     uav_heading_rad: float = 0.0
-    target_length_m: float = 10.0
+    target_length_m: float = TARGET_LENGTH_M
     usv_length_m: float = 6.0
     usv_heading_tau_s: float = 3.0
     usv_turn_rate_max_rad_s: float = math.radians(10.0)
@@ -111,12 +113,12 @@ class WorldParams:
     false_alarm_confidence_max: float = 0.9
     false_alarm_width_min_fraction: float = 0.02
     false_alarm_width_max_fraction: float = 0.3
-    laser_rate_hz: float = 1.0
+    laser_rate_hz: float = RANGE_RATE_HZ
     laser_max_range_m: float = 3000.0
     laser_beam_half_angle_rad: float = math.radians(0.05)
     laser_hits_hull: bool = False
-    datalink_rate_hz: float = 1.0
-    datalink_max_range_m: float = 4000.0
+    datalink_rate_hz: float = RANGE_RATE_HZ
+    datalink_max_range_m: float = DATALINK_RANGE_M
     lidar_range_m: float = 50.0
     random_faults: tuple[FaultRate, ...] = field(default_factory=_default_fault_rates)
 

@@ -16,25 +16,33 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from auslun_core.params import (
+    FOV_EXPANSION,
+    PITCH_ENVELOPE_RATE_RAD_S,
+    RECOVERY_RATE_LIMIT_RAD_S,
+    RECOVERY_SCAN_PERIOD_S,
+    YAW_ENVELOPE_RATE_RAD_S,
+)
+
 
 @dataclass(frozen=True)
 class RecoveryParams:
-    """Recovery parameters (paper's parameter table; radians and seconds).
+    """Recovery parameters (paper's parameter table, :mod:`auslun_core.params`; radians and seconds).
 
     Attributes:
         fov_expansion: kappa.
         scan_period_s: T_scan.
-        pitch_envelope_rate_rad_s: A_p (0.01 deg/s).
-        yaw_envelope_rate_rad_s: A_y (0.033 deg/s).
-        rate_limit_rad_s: largest pod angle change per second (10 deg/s).
+        pitch_envelope_rate_rad_s: A_p, growth rate of the pitch envelope.
+        yaw_envelope_rate_rad_s: A_y, growth rate of the yaw envelope.
+        rate_limit_rad_s: theta dot max, the largest pod angle change per second.
         expansion_hold_s: time at the expanded FOV before the spiral starts.
     """
 
-    fov_expansion: float = 1.5
-    scan_period_s: float = 15.0
-    pitch_envelope_rate_rad_s: float = math.radians(0.01)
-    yaw_envelope_rate_rad_s: float = math.radians(0.033)
-    rate_limit_rad_s: float = math.radians(10.0)
+    fov_expansion: float = FOV_EXPANSION
+    scan_period_s: float = RECOVERY_SCAN_PERIOD_S
+    pitch_envelope_rate_rad_s: float = PITCH_ENVELOPE_RATE_RAD_S
+    yaw_envelope_rate_rad_s: float = YAW_ENVELOPE_RATE_RAD_S
+    rate_limit_rad_s: float = RECOVERY_RATE_LIMIT_RAD_S
     expansion_hold_s: float = 2.0
 
     def __post_init__(self) -> None:

@@ -14,8 +14,6 @@ from shapely import affinity
 from shapely.geometry import LineString, Polygon
 
 from auslun_core.camera import (
-    HFOV_MAX_DEG,
-    HFOV_MIN_DEG,
     ZoomModel,
     angles_to_pixel,
     bearing_range_to_camera,
@@ -31,6 +29,7 @@ from auslun_core.camera import (
     vfov_from_hfov,
 )
 from auslun_core.frames import R_L_B, R_L_C, rot_y
+from auslun_core.params import HFOV_MAX_DEG, HFOV_MIN_DEG
 
 D = math.radians
 HYP = settings(database=None, deadline=None, max_examples=200)

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from auslun_core.camera import HFOV_MAX_DEG, HFOV_MIN_DEG
 from auslun_core.frames import wrap_angle_rad
 from auslun_core.mission import load_mission
 from auslun_core.observation import Identity, Observation, PodCommand, UsvCommand
+from auslun_core.params import HFOV_MAX_DEG, HFOV_MIN_DEG
 from auslun_core.sim.drivers import sim_driver_set
 from auslun_core.sim.scenario import DockRegion, FaultKind, FaultSpec, Scenario, VesselSpec
 from auslun_core.sim.world import FaultRate, World, WorldParams
