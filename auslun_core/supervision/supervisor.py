@@ -35,16 +35,13 @@ the base (integrating on a command the pod has not reached would wind up).
 from __future__ import annotations
 
 import math
-from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from auslun_core.camera import bearing_range_to_camera, pixel_to_angles, vfov_from_hfov
 from auslun_core.estimation import BearingObservation, NoiseParams, RangeSource, TrackerParams, VesselTracker
 from auslun_core.estimation.tracker import TrackEstimate
-from auslun_core.frames import R_L_C
 from auslun_core.observation import Actions, Detection, Event, Identity, Observation, PodCommand, UsvCommand
 from auslun_core.planning.rings import ScanPlan
 from auslun_core.supervision.executor import ScanExecutor
@@ -58,76 +55,18 @@ from auslun_core.supervision.modes import (
     OperatorKind,
     Trigger,
 )
-from auslun_core.supervision.recovery import RecoveryParams, RecoveryScan
+from auslun_core.supervision.pointing import (
+    CommandHistory,
+    SupervisorParams,
+    align_command,
+    bearing_observation,
+    hold_command,
+    line_of_sight_L,
+    point_at_command,
+    ring_sweep_command,
+)
+from auslun_core.supervision.recovery import RecoveryScan
 from auslun_core.types import FloatArray
-
-
-@dataclass(frozen=True)
-class SupervisorParams:
-    """Supervisor parameters (paper's table where it has them; radians, metres, seconds).
-
-    Attributes:
-        dock_xy_m: centre of the USV dock region in L.
-        dock_radius_m: its radius.
-        usv_length_m, target_length_m: nominal lengths (zoom when pointing at the dock).
-        confidence_min: tau_c.
-        target_loss_timeout_s, usv_loss_timeout_s: T_loss,t and T_loss,v.
-        target_range_timeout_s: TRACK_TARGET without a single laser-gated update for this long
-            means the laser finds nothing where the detector sees the target: a false target
-            (glint, a look-alike).  Its line of sight is excluded from target detections for the
-            rest of the search pass and the remaining plan resumes.
-        false_target_radius_rad: smallest angular radius of such an exclusion (it is at least
-            half the HFOV of the tracking view).
-        target_box_band, usv_box_band: box width fractions the zoom keeps.
-        alignment_gain: g of theta* = theta_cmd + g alpha per tick.
-        confirm_updates, confirm_sigma_m: what confirms the target.
-        recovery: FOV expansion and spiral parameters.
-        recovery_timeout_s: local recovery gives up after this long.
-        handoff_hold_s: HANDOFF lasts this long before DONE.
-        pod_rate_rad_s: pod slew rate.
-        acquire_point_s: ACQUIRE_USV points at the dock / predicted USV for this long, then
-            sweeps the admissible sector (yaw_center_rad +- yaw_span_rad / 2) at the range the
-            datalink reports, at HFOV / in_view_time_s.
-        hfov_min_rad, hfov_max_rad, aspect_ratio: camera limits.
-    """
-
-    dock_xy_m: tuple[float, float] = (60.0, -30.0)
-    dock_radius_m: float = 15.0
-    usv_length_m: float = 6.0
-    target_length_m: float = 10.0
-    confidence_min: float = 0.9
-    target_loss_timeout_s: float = 20.0
-    target_range_timeout_s: float = 30.0
-    false_target_radius_rad: float = math.radians(1.0)
-    usv_loss_timeout_s: float = 5.0
-    target_box_band: tuple[float, float] = (0.10, 0.50)
-    usv_box_band: tuple[float, float] = (0.08, 0.12)
-    alignment_gain: float = 0.6
-    confirm_updates: int = 10
-    confirm_sigma_m: float = 3.0
-    recovery: RecoveryParams = field(default_factory=RecoveryParams)
-    recovery_timeout_s: float = 60.0
-    handoff_hold_s: float = 2.0
-    pod_rate_rad_s: float = math.radians(20.0)
-    acquire_point_s: float = 10.0
-    yaw_center_rad: float = 0.0
-    yaw_span_rad: float = math.pi
-    in_view_time_s: float = 4.0
-    hfov_min_rad: float = math.radians(2.36)
-    hfov_max_rad: float = math.radians(63.49)
-    aspect_ratio: float = 16.0 / 9.0
-
-    def __post_init__(self) -> None:
-        for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s", "confirm_sigma_m",
-                     "target_range_timeout_s", "false_target_radius_rad"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
-        if not 0 < self.alignment_gain <= 1:
-            raise ValueError(f"alignment_gain: must be in (0, 1], got {self.alignment_gain!r}")
-        for name in ("target_box_band", "usv_box_band"):
-            lo, hi = getattr(self, name)
-            if not 0 < lo < hi <= 1:
-                raise ValueError(f"{name}: need 0 < low < high <= 1, got {(lo, hi)!r}")
 
 
 @dataclass
@@ -161,7 +100,7 @@ class Supervisor:
         self._events: list[Event] = []
         self._last_cmd: PodCommand | None = None
         # (driver clock when issued, command): the command a late frame was taken under
-        self._cmd_history: deque[tuple[float, PodCommand]] = deque(maxlen=100)
+        self._cmd_history = CommandHistory(maxlen=100)
         self._last_seen = -math.inf  # last confident detection of the vessel being tracked
         self._mode_t0 = 0.0
         self._recovery: RecoveryScan | None = None
@@ -209,7 +148,7 @@ class Supervisor:
         }[self.mode]
         cmd = handler(obs)
         self._last_cmd = cmd
-        self._cmd_history.append((obs.t_s if obs.clock_s is None else obs.clock_s, cmd))
+        self._cmd_history.append(obs.t_s if obs.clock_s is None else obs.clock_s, cmd)
         usv_cmd = self.usv_command if self.mode in (Mode.GUIDE, Mode.RECOVER_USV) else None
         return Actions(cmd, usv_cmd, tuple(self._events))
 
@@ -228,24 +167,13 @@ class Supervisor:
                         duration_s=c.duration_s)
 
     def _hold(self, obs: Observation) -> PodCommand:
-        if self._last_cmd is not None:
-            return PodCommand(self._last_cmd.pitch_rad, self._last_cmd.yaw_rad, self._last_cmd.hfov_rad,
-                              self.params.pod_rate_rad_s, False)
-        return PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, obs.pod.hfov_rad, self.params.pod_rate_rad_s, False)
+        return hold_command(self._last_cmd, obs, self.params.pod_rate_rad_s)
 
     # ------------------------------------------------------------------ helpers
-    def _line_of_sight(self, obs: Observation, det: Detection) -> FloatArray:
-        """Unit vector in L toward a detection's box centre."""
-        roll, pitch, yaw = obs.uav_attitude_rad
-        vfov = vfov_from_hfov(obs.pod.hfov_rad, self.params.aspect_ratio)
-        alpha, eps = pixel_to_angles(det.u, det.v, obs.pod.hfov_rad, vfov)
-        d = R_L_C(obs.pod.pitch_rad, obs.pod.yaw_rad, roll, pitch, yaw) @ bearing_range_to_camera(1.0, alpha, eps)
-        return np.asarray(d / np.linalg.norm(d), dtype=float)
-
     def _excluded(self, obs: Observation, det: Detection) -> bool:
         if not self.false_targets:
             return False
-        los = self._line_of_sight(obs, det)
+        los = line_of_sight_L(obs, det, self.params.aspect_ratio)
         return any(float(np.dot(los, u)) >= math.cos(r) for u, r in self.false_targets)
 
     def _best(self, obs: Observation, identity: Identity) -> Detection | None:
@@ -265,67 +193,19 @@ class Supervisor:
         dets = [d for d in obs.detections if d.identity is identity]
         return max(dets, key=lambda d: d.confidence) if dets else None
 
+    def _bearing(self, obs: Observation, det: Detection | None) -> BearingObservation:
+        return bearing_observation(obs, det, self.params.aspect_ratio)
+
+    def _align(self, obs: Observation, det: Detection, band: tuple[float, float], laser: bool) -> PodCommand:
+        base = self._cmd_history.at(obs.t_s) or self._last_cmd
+        return align_command(obs, det, base, band, laser, self.params)
+
+    def _point_at(self, obs: Observation, xy: FloatArray, radius_m: float) -> PodCommand:
+        return point_at_command(obs, xy, radius_m, self._last_cmd, self.params)
+
     def _laser_ambiguous(self, obs: Observation) -> bool:
         tol = 2.0 * self.target.params.gates.centre_tolerance
         return any(d.identity is not Identity.TARGET and math.hypot(d.u, d.v) <= tol for d in obs.detections)
-
-    def _bearing_obs(self, obs: Observation, det: Detection | None) -> BearingObservation:
-        roll, pitch, yaw = obs.uav_attitude_rad
-        R = R_L_C(obs.pod.pitch_rad, obs.pod.yaw_rad, roll, pitch, yaw)
-        if det is None:
-            return BearingObservation(obs.t_s, obs.uav_position_m, R, math.nan, math.nan, False, 0.0, math.nan,
-                                      math.nan, obs.pod.settled, obs.laser_range_m, obs.datalink_range_m)
-        vfov = vfov_from_hfov(obs.pod.hfov_rad, self.params.aspect_ratio)
-        alpha, eps = pixel_to_angles(det.u, det.v, obs.pod.hfov_rad, vfov)
-        return BearingObservation(obs.t_s, obs.uav_position_m, R, alpha, eps, True, det.confidence, det.u, det.v,
-                                  obs.pod.settled, obs.laser_range_m, obs.datalink_range_m)
-
-    def _command_at(self, t_s: float) -> PodCommand | None:
-        """The last command issued at or before driver time ``t_s`` (the one a frame taken at
-        ``t_s`` was taken under); the last command if none is that old."""
-        for t_issued, cmd in reversed(self._cmd_history):
-            if t_issued <= t_s:
-                return cmd
-        return self._last_cmd
-
-    def _align(self, obs: Observation, det: Detection, band: tuple[float, float], laser: bool) -> PodCommand:
-        """eq. pod_alignment_command on the command the frame was taken under (the previous
-        one unless the frame arrived late), zoom by box width band.  Correcting the command of
-        the frame's own time keeps the loop stable whatever the video latency: corrections
-        measured on frames in flight are not added up."""
-        p = self.params
-        base = self._command_at(obs.t_s)
-        if base is None or not (obs.pod.at_pitch and obs.pod.at_yaw):
-            # the pod is not at its last command (still slewing): the image error is relative
-            # to where it is now, which only the feedback knows (integrating on the command
-            # would wind up while the pod lags)
-            base = PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, base.hfov_rad if base else obs.pod.hfov_rad,
-                              p.pod_rate_rad_s)
-        vfov = vfov_from_hfov(obs.pod.hfov_rad, p.aspect_ratio)
-        alpha, eps = pixel_to_angles(det.u, det.v, obs.pod.hfov_rad, vfov)
-        g = p.alignment_gain
-        hfov = base.hfov_rad
-        lo, hi = band
-        if det.width > 0 and math.hypot(det.u, det.v) < 0.3 and obs.pod.at_zoom and not lo <= det.width <= hi:
-            aim = 0.5 * (lo + hi)
-            hfov = 2 * math.atan(math.tan(obs.pod.hfov_rad / 2) * det.width / aim)
-            hfov = min(max(hfov, p.hfov_min_rad), p.hfov_max_rad)
-        return PodCommand(base.pitch_rad + g * eps, base.yaw_rad + g * alpha, hfov, p.pod_rate_rad_s, laser)
-
-    def _point_at(self, obs: Observation, xy: np.ndarray, radius_m: float, laser: bool = False) -> PodCommand:
-        p = self.params
-        d = np.asarray(xy, dtype=float)[:2] - obs.uav_position_m[:2]
-        rng = max(float(np.hypot(*d)), 1.0)
-        yaw_abs = math.atan2(float(d[1]), float(d[0]))
-        pitch = math.atan2(float(obs.uav_position_m[2]), rng)
-        hfov_region = 2 * math.atan((radius_m + 10.0) / rng)
-        hfov_box = 2 * math.atan(p.usv_length_m / (2 * p.usv_box_band[0] * rng))
-        hfov = min(max(max(hfov_region, min(hfov_box, hfov_region * 3)), p.hfov_min_rad), p.hfov_max_rad)
-        yaw_rel = yaw_abs - obs.uav_attitude_rad[2]
-        base = self._last_cmd
-        if base is not None:  # keep the command continuous (no 360 deg turn)
-            yaw_rel = base.yaw_rad + math.remainder(yaw_rel - base.yaw_rad, 2 * math.pi)
-        return PodCommand(pitch, yaw_rel, hfov, p.pod_rate_rad_s, laser)
 
     # ------------------------------------------------------------------ modes
     def _search(self, obs: Observation) -> PodCommand:
@@ -353,7 +233,7 @@ class Supervisor:
     def _track_target(self, obs: Observation) -> PodCommand:
         p = self.params
         det = self._best(obs, Identity.TARGET)
-        bobs = self._bearing_obs(obs, self._any(obs, Identity.TARGET))
+        bobs = self._bearing(obs, self._any(obs, Identity.TARGET))
         if bobs.laser_range_m is not None and self._laser_ambiguous(obs):
             # another vessel sits on the optical axis too: the return may be its range
             self.laser_ambiguous += 1
@@ -371,7 +251,7 @@ class Supervisor:
         self._last_seen = obs.t_s
         if self.mode is Mode.TRACK_TARGET and obs.t_s - self._mode_t0 >= p.target_range_timeout_s:
             radius = max(p.false_target_radius_rad, 0.5 * obs.pod.hfov_rad)
-            self.false_targets.append((self._line_of_sight(obs, det), radius))
+            self.false_targets.append((line_of_sight_L(obs, det, self.params.aspect_ratio), radius))
             self._go(Trigger.TARGET_LOST, obs.t_s, f"no laser return on the target detection in "
                                              f"{p.target_range_timeout_s:g} s: a false target, its direction "
                                              f"(radius {math.degrees(radius):.1f} deg) excluded this pass; "
@@ -392,7 +272,7 @@ class Supervisor:
     def _acquire_usv(self, obs: Observation) -> PodCommand:
         p = self.params
         det = self._best(obs, Identity.USV)
-        est = self.usv.step(self._bearing_obs(obs, self._any(obs, Identity.USV)))
+        est = self.usv.step(self._bearing(obs, self._any(obs, Identity.USV)))
         if est.valid:
             self.usv_estimate = est
         if det is not None:
@@ -400,32 +280,13 @@ class Supervisor:
             self._go(Trigger.USV_DETECTED, obs.t_s, f"USV detected (confidence {det.confidence:.2f})")
             return self._align(obs, det, p.usv_box_band, laser=False)
         if obs.t_s - self._mode_t0 >= p.acquire_point_s and self._datalink_range_m is not None:
-            return self._ring_sweep(obs, self._datalink_range_m)
+            return ring_sweep_command(obs, self._datalink_range_m, obs.t_s - self._mode_t0 - p.acquire_point_s, p)
         if self.usv_estimate is not None and self.usv_estimate.valid:
             return self._point_at(obs, self.usv_estimate.x[:2], 3 * self.usv_estimate.position_sigma_m + 10)
         return self._point_at(obs, np.asarray(p.dock_xy_m), p.dock_radius_m)
 
-    def _ring_sweep(self, obs: Observation, range_m: float) -> PodCommand:
-        """The USV was not where it was expected: sweep the admissible sector at the range the
-        datalink reports, with an HFOV that still shows the USV at the lower box-width bound."""
-        p = self.params
-        h = float(obs.uav_position_m[2])
-        ground = math.sqrt(max(range_m * range_m - h * h, 1.0))
-        pitch = math.atan2(h, ground)
-        hfov = 2 * math.atan(p.usv_length_m / (2 * p.usv_box_band[0] * ground))
-        hfov = min(max(hfov, p.hfov_min_rad), p.hfov_max_rad)
-        half = 0.5 * p.yaw_span_rad
-        rate = hfov / p.in_view_time_s
-        lo, hi = p.yaw_center_rad - half, p.yaw_center_rad + half
-        span = max(hi - lo, 1e-6)
-        # a triangle wave over the sector, starting from the pod's current yaw
-        phase = (obs.t_s - self._mode_t0 - p.acquire_point_s) * rate
-        k, r = divmod(phase, span)
-        yaw_abs = lo + r if int(k) % 2 == 0 else hi - r
-        return PodCommand(pitch, yaw_abs - obs.uav_attitude_rad[2], hfov, rate, False)
-
     def _update_usv(self, obs: Observation) -> TrackEstimate:
-        est = self.usv.step(self._bearing_obs(obs, self._any(obs, Identity.USV)))
+        est = self.usv.step(self._bearing(obs, self._any(obs, Identity.USV)))
         if est.updated and est.reason in ("accepted", "bearing_only"):
             self._last_bearing_fused = obs.t_s
         if est.valid:

@@ -1,0 +1,212 @@
+"""How the supervisor points the pod: its parameters, the line of sight and bearing of a
+detection, image-centre alignment (eq. pod_alignment_command) with zoom by box width, pointing
+at a region, the datalink-range ring sweep, and the history of issued commands.
+
+Pure functions of an observation and the parameters; radians, metres, seconds.  Pod angles:
+pitch positive down, yaw positive left, relative to the body; yaw of the world counter-clockwise
+from +x (ENU).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from auslun_core import params as P
+from auslun_core.camera import bearing_range_to_camera, pixel_to_angles, vfov_from_hfov
+from auslun_core.estimation import BearingObservation
+from auslun_core.frames import R_L_C
+from auslun_core.observation import Detection, Observation, PodCommand
+from auslun_core.supervision.recovery import RecoveryParams
+from auslun_core.types import FloatArray
+
+
+@dataclass(frozen=True)
+class SupervisorParams:
+    """Supervisor parameters (paper's table where it has them; radians, metres, seconds).
+
+    Attributes:
+        dock_xy_m: centre of the USV dock region in L.
+        dock_radius_m: its radius.
+        usv_length_m, target_length_m: nominal lengths (zoom when pointing at the dock).
+        confidence_min: tau_c.
+        target_loss_timeout_s, usv_loss_timeout_s: T_loss,t and T_loss,v.
+        target_range_timeout_s: TRACK_TARGET without a single laser-gated update for this long
+            means the laser finds nothing where the detector sees the target: a false target
+            (glint, a look-alike).  Its line of sight is excluded from target detections for the
+            rest of the search pass and the remaining plan resumes.
+        false_target_radius_rad: smallest angular radius of such an exclusion (it is at least
+            half the HFOV of the tracking view).
+        target_box_band, usv_box_band: box width fractions the zoom keeps.
+        alignment_gain: g of theta* = theta_cmd + g alpha per tick.
+        confirm_updates, confirm_sigma_m: what confirms the target.
+        recovery: FOV expansion and spiral parameters.
+        recovery_timeout_s: local recovery gives up after this long.
+        handoff_hold_s: HANDOFF lasts this long before DONE.
+        pod_rate_rad_s: pod slew rate.
+        acquire_point_s: ACQUIRE_USV points at the dock / predicted USV for this long, then
+            sweeps the admissible sector (yaw_center_rad +- yaw_span_rad / 2) at the range the
+            datalink reports, at HFOV / in_view_time_s.
+        hfov_min_rad, hfov_max_rad, aspect_ratio: camera limits.
+    """
+
+    dock_xy_m: tuple[float, float] = (60.0, -30.0)
+    dock_radius_m: float = 15.0
+    usv_length_m: float = 6.0
+    target_length_m: float = P.TARGET_LENGTH_M
+    confidence_min: float = P.CONFIDENCE_MIN
+    target_loss_timeout_s: float = P.TARGET_LOSS_TIMEOUT_S
+    target_range_timeout_s: float = 30.0
+    false_target_radius_rad: float = math.radians(1.0)
+    usv_loss_timeout_s: float = P.USV_LOSS_TIMEOUT_S
+    target_box_band: tuple[float, float] = P.TARGET_BOX_BAND
+    usv_box_band: tuple[float, float] = P.USV_BOX_BAND
+    alignment_gain: float = 0.6
+    confirm_updates: int = 10
+    confirm_sigma_m: float = 3.0
+    recovery: RecoveryParams = field(default_factory=RecoveryParams)
+    recovery_timeout_s: float = 60.0
+    handoff_hold_s: float = 2.0
+    pod_rate_rad_s: float = math.radians(20.0)
+    acquire_point_s: float = 10.0
+    yaw_center_rad: float = 0.0
+    yaw_span_rad: float = P.YAW_SPAN_RAD
+    in_view_time_s: float = P.IN_VIEW_TIME_S
+    hfov_min_rad: float = P.HFOV_MIN_RAD
+    hfov_max_rad: float = P.HFOV_MAX_RAD
+    aspect_ratio: float = P.ASPECT_RATIO
+
+    def __post_init__(self) -> None:
+        for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s", "confirm_sigma_m",
+                     "target_range_timeout_s", "false_target_radius_rad"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        if not 0 < self.alignment_gain <= 1:
+            raise ValueError(f"alignment_gain: must be in (0, 1], got {self.alignment_gain!r}")
+        for name in ("target_box_band", "usv_box_band"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo < hi <= 1:
+                raise ValueError(f"{name}: need 0 < low < high <= 1, got {(lo, hi)!r}")
+
+
+def line_of_sight_L(obs: Observation, det: Detection, aspect_ratio: float) -> FloatArray:
+    """Unit vector in L toward a detection's box centre (eqs. target_pixel_to_angles, R_L_C)."""
+    roll, pitch, yaw = obs.uav_attitude_rad
+    vfov = vfov_from_hfov(obs.pod.hfov_rad, aspect_ratio)
+    alpha, eps = pixel_to_angles(det.u, det.v, obs.pod.hfov_rad, vfov)
+    d = R_L_C(obs.pod.pitch_rad, obs.pod.yaw_rad, roll, pitch, yaw) @ bearing_range_to_camera(1.0, alpha, eps)
+    return np.asarray(d / np.linalg.norm(d), dtype=float)
+
+
+def bearing_observation(obs: Observation, det: Detection | None, aspect_ratio: float) -> BearingObservation:
+    """The estimator's input for one frame: the camera rotation R_L_C, the detection's angles
+    (NaN without one), the pod's settled flag and the ranges that arrived with the frame."""
+    roll, pitch, yaw = obs.uav_attitude_rad
+    R = R_L_C(obs.pod.pitch_rad, obs.pod.yaw_rad, roll, pitch, yaw)
+    if det is None:
+        return BearingObservation(obs.t_s, obs.uav_position_m, R, math.nan, math.nan, False, 0.0, math.nan,
+                                  math.nan, obs.pod.settled, obs.laser_range_m, obs.datalink_range_m)
+    vfov = vfov_from_hfov(obs.pod.hfov_rad, aspect_ratio)
+    alpha, eps = pixel_to_angles(det.u, det.v, obs.pod.hfov_rad, vfov)
+    return BearingObservation(obs.t_s, obs.uav_position_m, R, alpha, eps, True, det.confidence, det.u, det.v,
+                              obs.pod.settled, obs.laser_range_m, obs.datalink_range_m)
+
+
+
+def align_command(obs: Observation, det: Detection, base: PodCommand | None, band: tuple[float, float],
+                  laser: bool, p: SupervisorParams) -> PodCommand:
+    """eq. pod_alignment_command on the command the frame was taken under (the previous
+    one unless the frame arrived late), zoom by box width band.  Correcting the command of
+    the frame's own time keeps the loop stable whatever the video latency: corrections
+    measured on frames in flight are not added up.  ``base`` is the command the frame was
+    taken under (:meth:`CommandHistory.at`)."""
+    if base is None or not (obs.pod.at_pitch and obs.pod.at_yaw):
+        # the pod is not at its last command (still slewing): the image error is relative
+        # to where it is now, which only the feedback knows (integrating on the command
+        # would wind up while the pod lags)
+        base = PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, base.hfov_rad if base else obs.pod.hfov_rad,
+                          p.pod_rate_rad_s)
+    vfov = vfov_from_hfov(obs.pod.hfov_rad, p.aspect_ratio)
+    alpha, eps = pixel_to_angles(det.u, det.v, obs.pod.hfov_rad, vfov)
+    g = p.alignment_gain
+    hfov = base.hfov_rad
+    lo, hi = band
+    if det.width > 0 and math.hypot(det.u, det.v) < 0.3 and obs.pod.at_zoom and not lo <= det.width <= hi:
+        aim = 0.5 * (lo + hi)
+        hfov = 2 * math.atan(math.tan(obs.pod.hfov_rad / 2) * det.width / aim)
+        hfov = min(max(hfov, p.hfov_min_rad), p.hfov_max_rad)
+    return PodCommand(base.pitch_rad + g * eps, base.yaw_rad + g * alpha, hfov, p.pod_rate_rad_s, laser)
+
+
+def point_at_command(obs: Observation, xy: FloatArray, radius_m: float, last: PodCommand | None,
+                     p: SupervisorParams, laser: bool = False) -> PodCommand:
+    """Point at a region of ``radius_m`` around ``xy`` (L, m) on the water, zoomed so that the
+    region (or the USV at the lower box-width bound) fills the view; the yaw stays continuous
+    with the ``last`` command (no 360 deg turn)."""
+    d = np.asarray(xy, dtype=float)[:2] - obs.uav_position_m[:2]
+    rng = max(float(np.hypot(*d)), 1.0)
+    yaw_abs = math.atan2(float(d[1]), float(d[0]))
+    pitch = math.atan2(float(obs.uav_position_m[2]), rng)
+    hfov_region = 2 * math.atan((radius_m + 10.0) / rng)
+    hfov_box = 2 * math.atan(p.usv_length_m / (2 * p.usv_box_band[0] * rng))
+    hfov = min(max(max(hfov_region, min(hfov_box, hfov_region * 3)), p.hfov_min_rad), p.hfov_max_rad)
+    yaw_rel = yaw_abs - obs.uav_attitude_rad[2]
+    base = last
+    if base is not None:  # keep the command continuous (no 360 deg turn)
+        yaw_rel = base.yaw_rad + math.remainder(yaw_rel - base.yaw_rad, 2 * math.pi)
+    return PodCommand(pitch, yaw_rel, hfov, p.pod_rate_rad_s, laser)
+
+
+def ring_sweep_command(obs: Observation, range_m: float, elapsed_s: float, p: SupervisorParams) -> PodCommand:
+    """The USV was not where it was expected: sweep the admissible sector at the range the
+    datalink reports, with an HFOV that still shows the USV at the lower box-width bound;
+    ``elapsed_s`` is the time since the sweep started."""
+    h = float(obs.uav_position_m[2])
+    ground = math.sqrt(max(range_m * range_m - h * h, 1.0))
+    pitch = math.atan2(h, ground)
+    hfov = 2 * math.atan(p.usv_length_m / (2 * p.usv_box_band[0] * ground))
+    hfov = min(max(hfov, p.hfov_min_rad), p.hfov_max_rad)
+    half = 0.5 * p.yaw_span_rad
+    rate = hfov / p.in_view_time_s
+    lo, hi = p.yaw_center_rad - half, p.yaw_center_rad + half
+    span = max(hi - lo, 1e-6)
+    # a triangle wave over the sector, starting from the pod's current yaw
+    phase = elapsed_s * rate
+    k, r = divmod(phase, span)
+    yaw_abs = lo + r if int(k) % 2 == 0 else hi - r
+    return PodCommand(pitch, yaw_abs - obs.uav_attitude_rad[2], hfov, rate, False)
+
+
+class CommandHistory:
+    """Pod commands with the driver clock when each was issued: a late frame is corrected on the
+    command it was taken under, not on the latest one (alignment stays stable whatever the
+    video latency)."""
+
+    def __init__(self, maxlen: int = 100) -> None:
+        self._items: deque[tuple[float, PodCommand]] = deque(maxlen=maxlen)
+
+    def append(self, clock_s: float, cmd: PodCommand) -> None:
+        """Record ``cmd`` as issued at driver time ``clock_s``."""
+        self._items.append((clock_s, cmd))
+
+    def at(self, t_s: float) -> PodCommand | None:
+        """The last command issued at or before driver time ``t_s`` (the one a frame taken at
+        ``t_s`` was taken under); None if none is that old."""
+        for t_issued, cmd in reversed(self._items):
+            if t_issued <= t_s:
+                return cmd
+        return None
+
+
+def hold_command(last: PodCommand | None, obs: Observation, rate_rad_s: float) -> PodCommand:
+    """Hold the last command (laser off), or the pod where it is if there was none."""
+    if last is not None:
+        return PodCommand(last.pitch_rad, last.yaw_rad, last.hfov_rad, rate_rad_s, False)
+    return PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, obs.pod.hfov_rad, rate_rad_s, False)
+
+
+__all__ = ["CommandHistory", "SupervisorParams", "align_command", "bearing_observation", "hold_command",
+           "line_of_sight_L", "point_at_command", "ring_sweep_command"]
