@@ -1,1 +1,78 @@
-"""auslun_core.drivers.mavlink."""
+"""MAVLink 2 drivers (pymavlink): the pod, laser, datalink, detector and pose Protocols over a real link.
+
+A shell: one :class:`MavlinkLink` owns the socket and a receive thread and keeps the UAV
+autopilot's clock; the drivers read the state it keeps and send through it.  The wire contract
+(messages, ids, units, signs, what is requested) is ``docs/mavlink.md``.
+
+=================  =========================================================================
+module             role
+=================  =========================================================================
+``link``           the connection: GCS heartbeats, discovery by HEARTBEAT type, the clock,
+                   the names and masks AUSLUN adds to common MAVLink
+``frames``         NED/FRD <-> ENU/FLU and the gimbal signs: the only module with NED
+``pod``            :class:`MavlinkPod` (Gimbal Protocol v2, camera zoom, laser switch)
+``sensors``        :class:`MavlinkLaser`, :class:`MavlinkDatalink` (the USV), :class:`MavlinkPose`
+``detections``     the onboard-detection message and :class:`MavlinkDetector`
+``driverset``      :func:`mavlink_driver_set`: the five drivers over one link
+=================  =========================================================================
+
+May import the core (``auslun_core`` outside ``cli``), :mod:`auslun_core.drivers.base`,
+pymavlink, threading and the clock; never ``gcs_server`` or ``auslun_core.cli``.  The frame
+conversions are imported from :mod:`auslun_core.drivers.mavlink.frames` by name.
+"""
+
+from auslun_core.drivers.mavlink.detections import (
+    DETECTIONS_NAME,
+    MAX_DETECTIONS_PER_MESSAGE,
+    MavlinkDetector,
+    decode_detections,
+    encode_detections,
+)
+from auslun_core.drivers.mavlink.driverset import NoDetector, mavlink_driver_set
+from auslun_core.drivers.mavlink.link import (
+    DIALECT,
+    GCS_COMPID,
+    GCS_SYSID,
+    LASER_ON_NAME,
+    POD_CHI_NAME,
+    USV_LIDAR_NAME,
+    USV_NAV_TYPE_MASK,
+    USV_RANGE_NAME,
+    Component,
+    LinkParams,
+    MavlinkLink,
+    mavlink,
+    mavutil,
+    message_name,
+)
+from auslun_core.drivers.mavlink.pod import MavlinkPod, PodParams
+from auslun_core.drivers.mavlink.sensors import MavlinkDatalink, MavlinkLaser, MavlinkPose
+
+__all__ = [
+    "DETECTIONS_NAME",
+    "DIALECT",
+    "GCS_COMPID",
+    "GCS_SYSID",
+    "LASER_ON_NAME",
+    "MAX_DETECTIONS_PER_MESSAGE",
+    "POD_CHI_NAME",
+    "USV_LIDAR_NAME",
+    "USV_NAV_TYPE_MASK",
+    "USV_RANGE_NAME",
+    "Component",
+    "LinkParams",
+    "MavlinkDatalink",
+    "MavlinkDetector",
+    "MavlinkLaser",
+    "MavlinkLink",
+    "MavlinkPod",
+    "MavlinkPose",
+    "NoDetector",
+    "PodParams",
+    "decode_detections",
+    "encode_detections",
+    "mavlink",
+    "mavlink_driver_set",
+    "mavutil",
+    "message_name",
+]

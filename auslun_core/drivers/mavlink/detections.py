@@ -1,6 +1,6 @@
 """Onboard detections over MAVLink: the camera's own detector output as DEBUG_FLOAT_ARRAY
-``auslun_det`` (format in :mod:`auslun_core.drivers.mavlink.pod`, section "Onboard detections"),
-its encoder for the vehicle side and :class:`MavlinkDetector`, the GCS-side DetectorDriver."""
+``auslun_det`` (format in ``docs/mavlink.md``, section "Onboard detections"), its encoder for
+the vehicle side and :class:`MavlinkDetector`, the GCS-side DetectorDriver."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import math
 import threading
 from typing import Any
 
-from auslun_core.drivers.mavlink.link import MavlinkLink, _Clock, message_name
+from auslun_core.drivers.mavlink.link import LinkClock, MavlinkLink, message_name
 from auslun_core.observation import Detection, Identity
 
 log = logging.getLogger(__name__)
@@ -54,7 +54,7 @@ def decode_detections(data: Any) -> tuple[Detection, ...]:
 
 
 class MavlinkDetector:
-    """The camera's onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, see the module docstring).
+    """The camera's onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, see ``docs/mavlink.md``).
 
     :meth:`detections` returns the latest frame; before the first message, an empty frame at
     the link clock.  Malformed messages are dropped and counted in :attr:`rejected`.
@@ -62,7 +62,7 @@ class MavlinkDetector:
 
     def __init__(self, link: MavlinkLink) -> None:
         self._link = link
-        self._clock = _Clock(link)
+        self._clock = LinkClock(link)
         self._lock = threading.Lock()
         self._frame: tuple[float, tuple[Detection, ...]] | None = None
         self.frames = 0

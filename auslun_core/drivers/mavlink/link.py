@@ -1,5 +1,12 @@
 """The MAVLink 2 connection of the GCS: heartbeats, component discovery, the receive thread,
-the autopilot's clock.  Drivers (:mod:`auslun_core.drivers.mavlink.pod`) sit on top of it."""
+the autopilot's clock, and the names and masks of the messages AUSLUN adds to common MAVLink.
+
+The drivers (:mod:`~auslun_core.drivers.mavlink.pod`, :mod:`~auslun_core.drivers.mavlink.sensors`,
+:mod:`~auslun_core.drivers.mavlink.detections`) sit on top of one :class:`MavlinkLink`; the
+rules it follows (our ids, discovery by HEARTBEAT type, link loss, time stamps) are in
+``docs/mavlink.md``, section "Link".  Importing this module sets ``MAVLINK20=1`` before
+pymavlink is loaded: take ``mavlink`` and ``mavutil`` from here.
+"""
 
 from __future__ import annotations
 
@@ -37,7 +44,6 @@ USV_LIDAR_NAME = "usv_lidar"
 LASER_ON_NAME = "laser_on"
 #: the pod's own at-command flags (bit 0 pitch, bit 1 yaw, bit 2 zoom), NAMED_VALUE_INT from the gimbal
 POD_CHI_NAME = "pod_chi"
-CHI_LATENCY_S = 0.005  # a reported chi counts for a command sent at least this long (wall) before it arrived
 
 _NOT_UAV_TYPES = frozenset(int(v) for v in (
     mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_CAMERA, mavlink.MAV_TYPE_SURFACE_BOAT,
@@ -269,8 +275,8 @@ def message_name(msg: Any) -> str:
     return str(n).rstrip("\x00")
 
 
-class _Clock:
-    """Monotone stamps on the link clock."""
+class LinkClock:
+    """Monotone stamps on the link clock (the UAV autopilot's time, s): one per driver."""
 
     def __init__(self, link: MavlinkLink) -> None:
         self._link = link
@@ -279,3 +285,22 @@ class _Clock:
     def stamp(self, t: float | None = None) -> float:
         self._t = max(self._t, self._link.clock_s if t is None else t)
         return float(self._t)
+
+
+__all__ = [
+    "DIALECT",
+    "GCS_COMPID",
+    "GCS_SYSID",
+    "LASER_ON_NAME",
+    "POD_CHI_NAME",
+    "USV_LIDAR_NAME",
+    "USV_NAV_TYPE_MASK",
+    "USV_RANGE_NAME",
+    "Component",
+    "LinkClock",
+    "LinkParams",
+    "MavlinkLink",
+    "mavlink",
+    "mavutil",
+    "message_name",
+]
