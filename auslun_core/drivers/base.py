@@ -1,9 +1,14 @@
-"""Driver protocols: the small interfaces the supervisor's shell talks to.
+"""Driver protocols: the small interfaces the supervisor's shell talks to, and :class:`DriverSet`.
 
 Each driver stamps what it returns with the time it was observed (seconds, the driver's
-clock: simulated time in the simulator, the link's time on MAVLink).  The core never reads a
-clock.  Units: radians, metres, seconds, local ENU; pod angles relative to the UAV body,
-pitch down / yaw left positive.  Methods may be called once per tick, in any order.
+clock: simulated time in the simulator, the UAV autopilot's time on MAVLink; monotone).  The
+core never reads a clock.  Units: radians, metres, seconds, local ENU; pod angles relative to
+the UAV body, pitch down / yaw left positive.  Methods may be called once per tick, in any
+order.  Implementations: :mod:`auslun_core.sim.drivers` (the simulated world) and
+:mod:`auslun_core.drivers.mavlink` (a MAVLink 2 link); ``tests/unit/test_driver_contract.py`` is
+the contract both pass.
+
+Pure: imports only the core (``observation``, ``types``) and numpy.
 """
 
 from __future__ import annotations
@@ -21,10 +26,14 @@ class PodDriver(Protocol):
     """Pitch-yaw-zoom pod."""
 
     def command(self, cmd: PodCommand) -> None:
-        """Set pitch, yaw, HFOV, the largest rate to get there, and the laser switch."""
+        """Set pitch, yaw, HFOV (rad), the largest rate to get there (rad/s) and the laser switch.
+
+        Raises:
+            ValueError: a command field that is not finite, or an HFOV that is not > 0.
+        """
 
     def feedback(self) -> tuple[float, PodFeedback]:
-        """(time, measured angles, HFOV and the chi flags)."""
+        """(time, measured body-relative angles, HFOV and the chi flags)."""
         ...
 
     # Optional: ``feedback_at(t_s) -> (time, PodFeedback)`` with the angles and HFOV at the
@@ -77,7 +86,13 @@ class PoseDriver(Protocol):
 
 @dataclass
 class DriverSet:
-    """The drivers of one link (simulated or MAVLink)."""
+    """The five drivers of one link (simulated or MAVLink), and one tick's exchange with them.
+
+    :meth:`observe` builds one :class:`~auslun_core.observation.Observation` stamped with the
+    detector's frame time (the pod read at that time when it can, see :class:`PodDriver`);
+    :meth:`apply` sends one tick's commands.  Built by :func:`auslun_core.sim.drivers.sim_driver_set`
+    and :func:`auslun_core.drivers.mavlink.mavlink_driver_set`.
+    """
 
     pod: PodDriver
     laser: LaserDriver
@@ -86,7 +101,8 @@ class DriverSet:
     pose: PoseDriver
 
     def observe(self) -> Observation:
-        """One observation from the latest driver outputs, stamped with the frame time."""
+        """One observation from the latest driver outputs, stamped with the frame time;
+        ``clock_s`` is the later of the frame time and the pod feedback's time."""
         t_frame, dets = self.detector.detections()
         _, pos, att = self.pose.pose()
         at = getattr(self.pod, "feedback_at", None)  # a pod that keeps history: the angles at the frame time
@@ -107,7 +123,7 @@ class DriverSet:
         )
 
     def apply(self, pod: PodCommand, usv: UsvCommand | None) -> None:
-        """Send one tick's commands."""
+        """Send one tick's commands: the pod command, and the USV command when there is one."""
         self.pod.command(pod)
         if usv is not None:
             self.datalink.send_navigation(usv)

@@ -23,21 +23,17 @@ import pytest
 from support import until as _until
 
 from auslun_core.drivers.base import DriverSet
-from auslun_core.drivers.mavlink.pod import (
-    USV_NAV_TYPE_MASK,
-    LinkParams,
-    MavlinkLink,
+from auslun_core.drivers.mavlink import USV_NAV_TYPE_MASK, LinkParams, MavlinkLink, mavlink, mavlink_driver_set
+from auslun_core.drivers.mavlink.frames import (
     enu_to_ned_attitude,
     gimbal_status_to_pod,
-    mavlink,
-    mavlink_driver_set,
     mavlink_to_pod_angles,
     ned_to_enu_attitude,
     pod_to_gimbal_status,
     pod_to_mavlink_angles,
     quat_to_euler,
 )
-from auslun_core.drivers.vehicle_sim.mavlink_vehicle import SimulatedVehicle
+from auslun_core.drivers.vehicle_sim import SimulatedVehicle
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.frames import R_L_B, wrap_angle_rad
 from auslun_core.observation import PodCommand, UsvCommand
@@ -387,7 +383,7 @@ def test_sim_vehicle_command_serves_a_gcs_link() -> None:
 
 # --------------------------------------------------------------------------- onboard detections
 def test_detection_payload_round_trip_truncation_and_refusals() -> None:
-    from auslun_core.drivers.mavlink.detections import MAX_DETECTIONS_PER_MESSAGE, decode_detections, encode_detections
+    from auslun_core.drivers.mavlink import MAX_DETECTIONS_PER_MESSAGE, decode_detections, encode_detections
     from auslun_core.observation import Detection, Identity
 
     dets = [Detection(Identity.TARGET, 0.9, 0.25, -0.5, 0.1), Detection(Identity.USV, 0.6, -0.75, 0.125, 0.05),
@@ -413,7 +409,7 @@ def test_detection_payload_round_trip_truncation_and_refusals() -> None:
 
 
 def test_onboard_detections_arrive_with_the_frame_time_and_bad_ones_are_dropped() -> None:
-    from auslun_core.drivers.mavlink.detections import DETECTIONS_NAME, MavlinkDetector
+    from auslun_core.drivers.mavlink import DETECTIONS_NAME, MavlinkDetector
 
     world = _world(params=WorldParams(false_alarm_prob=1.0))  # a false alarm on every frame
     with _connected(world) as (link, vehicle, d):
@@ -437,8 +433,8 @@ def test_onboard_detections_arrive_with_the_frame_time_and_bad_ones_are_dropped(
 
 
 def test_feedback_at_gives_the_pod_angles_of_an_earlier_frame_time() -> None:
+    from auslun_core.drivers.mavlink import MavlinkPod
     from auslun_core.drivers.mavlink.frames import interpolate_samples as _interpolate
-    from auslun_core.drivers.mavlink.pod import MavlinkPod
 
     assert _interpolate([(0.0, 1.0), (1.0, 3.0)], 0.25) == pytest.approx(1.5)
     assert _interpolate([(0.0, 1.0), (1.0, 3.0)], -5.0) == 1.0 and _interpolate([(0.0, 1.0), (1.0, 3.0)], 9.0) == 3.0

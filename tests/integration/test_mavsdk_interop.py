@@ -74,8 +74,8 @@ from mavsdk.plugins.telemetry_server import (
 from pymavlink.quaternion import QuaternionBase  # independent of our quaternion code
 from support import until as _until
 
-from auslun_core.drivers.mavlink.pod import MavlinkLink, mavlink, mavlink_driver_set
-from auslun_core.drivers.vehicle_sim.mavlink_vehicle import CAMERA_COMPID, GIMBAL_COMPID, SimulatedVehicle
+from auslun_core.drivers.mavlink import MavlinkLink, mavlink, mavlink_driver_set
+from auslun_core.drivers.vehicle_sim import CAMERA_COMPID, GIMBAL_COMPID, SimulatedVehicle
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.frames import wrap_angle_rad
 from auslun_core.observation import PodCommand

@@ -18,12 +18,17 @@ import pytest
 from support import until as _until
 
 from auslun_core.cli.bench.vision import centre_error_fraction
-from auslun_core.drivers.mavlink.pod import MavlinkLink, mavlink, mavlink_driver_set
-from auslun_core.drivers.vehicle_sim.mavlink_vehicle import SimulatedVehicle
-from auslun_core.drivers.vehicle_sim.render import FrameRenderer, RenderParams
-from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher, world_scene
-from auslun_core.drivers.video.detector import TrackingParams, VideoStreamInfo, VisionDetector, request_video_stream
-from auslun_core.drivers.video.transport import STREAM_NAME, FrameStreamClient, FrameStreamServer
+from auslun_core.drivers.mavlink import MavlinkLink, mavlink, mavlink_driver_set
+from auslun_core.drivers.vehicle_sim import FrameRenderer, RenderParams, SimulatedVehicle, VideoPublisher, world_scene
+from auslun_core.drivers.video import (
+    STREAM_NAME,
+    FrameStreamClient,
+    FrameStreamServer,
+    TrackingParams,
+    VideoStreamInfo,
+    VisionDetector,
+    request_video_stream,
+)
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.observation import Detection, Identity, PodCommand
 from auslun_core.sim.scenario import load_scenario

@@ -1,4 +1,4 @@
-"""The JPEG-over-TCP video transport of ``auslun_core.drivers.video.transport`` on 127.0.0.1.
+"""The JPEG-over-TCP video transport of ``auslun_core.drivers.video`` (wire format, server, client) on 127.0.0.1.
 
 Every wait is bounded, every socket and thread is closed.  Servers bind port 0 (a free port).
 """
@@ -16,16 +16,8 @@ import numpy as np
 import pytest
 from support import until as _until
 
-from auslun_core.drivers.video.transport import (
-    HEADER,
-    HEADER_BYTES,
-    MAGIC,
-    FrameHeader,
-    FrameStreamClient,
-    FrameStreamServer,
-    encode_frame,
-    parse_address,
-)
+from auslun_core.drivers.video import FrameHeader, FrameStreamClient, FrameStreamServer, encode_frame, parse_address
+from auslun_core.drivers.video.wire import HEADER, HEADER_BYTES, MAGIC
 
 
 def _frame(rng: np.random.Generator, w: int = 160, h: int = 90) -> np.ndarray:

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from auslun_core.cli.bench.vision import TAU_C, centre_error_fraction, random_scene
-from auslun_core.drivers.vehicle_sim.render import FrameRenderer, PodPose, RenderParams, RenderVessel, make_sprite
-from auslun_core.drivers.video.matching import DetectorParams, Roi, TemplateDetector
+from auslun_core.drivers.vehicle_sim import FrameRenderer, PodPose, RenderParams, RenderVessel, make_sprite
+from auslun_core.drivers.video import DetectorParams, Roi, TemplateDetector
 from auslun_core.observation import Detection, Identity
 
 ASPECT = 1280 / 720

@@ -1,4 +1,4 @@
-"""The simulated world behind a real MAVLink 2 endpoint (the vehicle side of :mod:`auslun_core.drivers.mavlink.pod`).
+"""The simulated world behind a real MAVLink 2 endpoint: the vehicle side of :mod:`auslun_core.drivers.mavlink`.
 
 :class:`SimulatedVehicle` advances a :class:`~auslun_core.sim.world.World` by ``dt_s`` every
 ``dt_s / speed`` wall seconds in its own thread and speaks MAVLink over one pymavlink connection
@@ -22,28 +22,13 @@ USV                2      1       MAV_TYPE_SURFACE_BOAT; NAMED_VALUE_FLOAT usv_r
 
 Time on the wire is the world's simulated time (``time_boot_ms = 1000 t``).  The USV's
 heartbeat stops while the world has a datalink gap.  The camera sends the world's detections of
-each frame as onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, see
-:mod:`auslun_core.drivers.mavlink.pod`) unless ``onboard_detections=False`` (when the GCS runs its
-own vision detector on the video); :meth:`SimulatedVehicle.detector` gives them to a harness
-directly, and ``on_frame`` is called in the vehicle thread after every tick (e.g. to render
-and stream the frame).  With ``video`` set, the camera answers MAV_CMD_REQUEST_MESSAGE for
-VIDEO_STREAM_INFORMATION (269) with the stream's URI (``tcp:HOST:PORT``, the JPEG-over-TCP
-transport of :mod:`auslun_core.drivers.video.transport`; type VIDEO_STREAM_TYPE_TCP_MPEG, the nearest
-MAVLink has, and the name says which); without it the request is UNSUPPORTED.
-:attr:`SimulatedVehicle.link_down` silences every component (link loss).
-MAV_CMD_SET_MESSAGE_INTERVAL is acknowledged but every stream runs at the tick rate; the gimbal
-manager accepts pitch/yaw from whoever holds primary control (anyone before a CONFIGURE), as
-GIMBAL_MANAGER_SET_PITCHYAW, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW and GIMBAL_MANAGER_SET_ATTITUDE
-(the pitch and yaw of its quaternion), and reads the rates as the slew limit.  Yaw is relative to
-the vehicle heading unless the flags say GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME (or the legacy
-YAW_LOCK without YAW_IN_VEHICLE_FRAME): then it is from north and the current heading is
-subtracted.  The camera's zoom takes ZOOM_TYPE_HORIZONTAL_FOV (degrees) and ZOOM_TYPE_RANGE
-(0-100 %, log-linear in HFOV from the pod's widest at 0 % to its narrowest at 100 %:
-``hfov = hfov_max * (hfov_min / hfov_max) ** (range / 100)``).  Every command addressed to one
-of the components is acknowledged by it (MAV_RESULT_UNSUPPORTED when it does not know it), so a
-GCS probing the components (MAVSDK asks each for AUTOPILOT_VERSION, CAMERA_INFORMATION, ...) is
-not left waiting for timeouts; broadcasts are answered by the autopilot only.  The laser switch
-arrives as NAMED_VALUE_INT ``laser_on``.
+each frame as onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, ``docs/mavlink.md``)
+unless ``onboard_detections=False`` (when the GCS runs its own vision detector on the video);
+:meth:`SimulatedVehicle.detector` gives them to a harness directly, and ``on_frame`` is called
+in the vehicle thread after every tick (e.g. to render and stream the frame).  With ``video``
+set, the camera advertises that stream (VIDEO_STREAM_INFORMATION).
+:attr:`SimulatedVehicle.link_down` silences every component (link loss).  What the components
+do with the messages they receive is :mod:`auslun_core.drivers.vehicle_sim.vehicle_commands`.
 """
 
 from __future__ import annotations
@@ -54,59 +39,41 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from auslun_core.drivers.mavlink.detections import DETECTIONS_NAME, encode_detections
-from auslun_core.drivers.mavlink.link import message_name
-from auslun_core.drivers.mavlink.pod import (
+from auslun_core.drivers.mavlink import (
+    DETECTIONS_NAME,
     DIALECT,
-    LASER_ON_NAME,
     POD_CHI_NAME,
     USV_LIDAR_NAME,
     USV_RANGE_NAME,
+    encode_detections,
+    mavlink,
+    mavutil,
+)
+from auslun_core.drivers.mavlink.frames import (
     enu_to_ned_attitude,
     enu_to_ned_position,
     euler_to_quat,
-    mavlink,
-    mavlink_to_pod_angles,
-    mavutil,
-    ned_to_enu_heading,
-    ned_to_enu_position,
     pod_to_gimbal_status,
-    quat_to_euler,
 )
-from auslun_core.drivers.video.detector import VideoStreamInfo
-from auslun_core.frames import wrap_angle_rad
-from auslun_core.observation import Detection, PodCommand, UsvCommand
+from auslun_core.drivers.vehicle_sim.vehicle_commands import (
+    AUTOPILOT_COMPID,
+    COMPONENT_IDS,
+    GIMBAL_COMPID,
+    UAV_SYSID,
+    ReceivedNavigation,
+    VehicleCommands,
+    world_time_ms,
+)
+from auslun_core.drivers.video import VideoStreamInfo
+from auslun_core.observation import Detection
 from auslun_core.sim.scenario import FaultKind
 from auslun_core.sim.world import World
 
 log = logging.getLogger(__name__)
 
-UAV_SYSID = 1
-USV_SYSID = 2
-AUTOPILOT_COMPID = int(mavlink.MAV_COMP_ID_AUTOPILOT1)
-GIMBAL_COMPID = int(mavlink.MAV_COMP_ID_GIMBAL)
-CAMERA_COMPID = int(mavlink.MAV_COMP_ID_CAMERA)
-RANGEFINDER_COMPID = int(mavlink.MAV_COMP_ID_PERIPHERAL)
-USV_COMPID = int(mavlink.MAV_COMP_ID_AUTOPILOT1)
 DISTANCE_SENSOR_MAX_CM = 65534  # uint16; 65535 is "unknown"
-
-
-@dataclass(frozen=True)
-class ReceivedNavigation:
-    """A SET_POSITION_TARGET_LOCAL_NED the USV received: raw fields and the decoded ENU command."""
-
-    t_s: float
-    coordinate_frame: int
-    type_mask: int
-    x_ned: float
-    y_ned: float
-    yaw_ned: float
-    command: UsvCommand
 
 
 class _SimDetector:
@@ -149,22 +116,13 @@ class SimulatedVehicle:
         self.laser_messages = laser_messages
         self.onboard_detections = onboard_detections
         self.on_frame = on_frame
-        self.video = video
         self.frames_sent = 0
         self._conn: Any = mavutil.mavlink_connection(device, source_system=UAV_SYSID, source_component=AUTOPILOT_COMPID,
                                                      dialect=DIALECT, autoreconnect=False)
-        self._enc = {name: self._encoder(sysid, compid) for name, (sysid, compid) in {
-            "autopilot": (UAV_SYSID, AUTOPILOT_COMPID), "gimbal": (UAV_SYSID, GIMBAL_COMPID),
-            "camera": (UAV_SYSID, CAMERA_COMPID), "rangefinder": (UAV_SYSID, RANGEFINDER_COMPID),
-            "usv": (USV_SYSID, USV_COMPID)}.items()}
+        self._enc = {name: self._encoder(sysid, compid) for name, (sysid, compid) in COMPONENT_IDS.items()}
         self.link_down = False
-        self.primary_control: tuple[int, int] = (0, 0)
-        self.received: dict[str, Any] = {}
-        self.navigation: deque[ReceivedNavigation] = deque(maxlen=1000)
+        self.commands = VehicleCommands(world, self._send, video)
         self.frame: tuple[float, tuple[Detection, ...]] = (world.t_s, world.detections)
-        self._pitch_cmd: tuple[float, float, float] | None = None  # pitch down, yaw left, rate (rad, rad/s)
-        self._hfov_cmd: float | None = None
-        self._laser_on = False
         self._laser_seq = 0
         self._datalink_seq = 0
         self._prev_pod = world.pod_true
@@ -178,6 +136,30 @@ class SimulatedVehicle:
         return enc
 
     # ------------------------------------------------------------------ public
+    @property
+    def video(self) -> VideoStreamInfo | None:
+        """The video stream the camera advertises (None: none)."""
+        return self.commands.video
+
+    @video.setter
+    def video(self, info: VideoStreamInfo | None) -> None:
+        self.commands.video = info
+
+    @property
+    def primary_control(self) -> tuple[int, int]:
+        """(sysid, compid) holding the gimbal manager, (0, 0) for nobody."""
+        return self.commands.primary_control
+
+    @property
+    def received(self) -> dict[str, Any]:
+        """The last received message of each type."""
+        return self.commands.received
+
+    @property
+    def navigation(self) -> deque[ReceivedNavigation]:
+        """The navigation commands the USV received (the last 1000)."""
+        return self.commands.navigation
+
     @property
     def local_port(self) -> int:
         return int(self._conn.port.getsockname()[1])
@@ -227,7 +209,8 @@ class SimulatedVehicle:
                 continue
             while msg is not None:
                 try:
-                    self._handle(msg)
+                    if not self.link_down:
+                        self.commands.handle(msg)
                 except Exception:
                     log.exception("sim vehicle failed on %s", msg.get_type())
                 try:
@@ -244,7 +227,7 @@ class SimulatedVehicle:
             log.debug("send failed: %s", exc)
 
     def _t_ms(self) -> int:
-        return int(round(self.world.t_s * 1e3)) & 0xFFFFFFFF
+        return world_time_ms(self.world)
 
     def _heartbeats(self) -> None:
         m = mavlink
@@ -316,179 +299,5 @@ class SimulatedVehicle:
             except Exception:
                 log.exception("on_frame failed")
 
-    # ------------------------------------------------------------------ receive
-    def _ack(self, who: str, msg: Any, result: int) -> None:
-        self._send(who, "command_ack_send", msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
 
-    def _handle(self, msg: Any) -> None:
-        mtype = msg.get_type()
-        if mtype == "BAD_DATA" or self.link_down:
-            return
-        self.received[mtype] = msg
-        if mtype == "COMMAND_LONG":
-            self._command_long(msg)
-        elif mtype == "GIMBAL_MANAGER_SET_PITCHYAW":
-            if msg.target_system == UAV_SYSID and msg.target_component in (0, AUTOPILOT_COMPID):
-                if self._in_control(msg):
-                    rates = [abs(r) for r in (msg.pitch_rate, msg.yaw_rate) if math.isfinite(r)]
-                    self._set_angles(msg.pitch, msg.yaw, max(rates) if rates else math.inf, int(msg.flags))
-        elif mtype == "GIMBAL_MANAGER_SET_ATTITUDE":
-            if msg.target_system == UAV_SYSID and msg.target_component in (0, AUTOPILOT_COMPID):
-                if self._in_control(msg) and all(math.isfinite(v) for v in msg.q) and any(msg.q):
-                    _, pitch_up, yaw_right = quat_to_euler(msg.q)
-                    rates = [abs(r) for r in (msg.angular_velocity_y, msg.angular_velocity_z) if math.isfinite(r)]
-                    self._set_angles(pitch_up, yaw_right, max(rates) if rates else math.inf, int(msg.flags))
-        elif mtype == "NAMED_VALUE_INT" and message_name(msg) == LASER_ON_NAME:
-            self._laser_on = bool(msg.value)
-            self._apply()
-        elif mtype == "SET_POSITION_TARGET_LOCAL_NED":
-            if msg.target_system == USV_SYSID and msg.target_component in (0, USV_COMPID):
-                self._navigation(msg)
-
-    def _in_control(self, msg: Any) -> bool:
-        return self.primary_control in ((0, 0), (msg.get_srcSystem(), msg.get_srcComponent()))
-
-    def _command_long(self, msg: Any) -> None:
-        m = mavlink
-        tgt = (msg.target_system, msg.target_component)
-        c = msg.command
-        requested = int(msg.param1) if c == m.MAV_CMD_REQUEST_MESSAGE and math.isfinite(msg.param1) else None
-        if tgt == (USV_SYSID, USV_COMPID):
-            self._ack("usv", msg, m.MAV_RESULT_UNSUPPORTED)
-        if tgt[0] != UAV_SYSID:
-            return
-        if c == m.MAV_CMD_SET_CAMERA_ZOOM and tgt[1] in (0, CAMERA_COMPID):
-            hfov = self._zoom_hfov_rad(int(msg.param1) if math.isfinite(msg.param1) else -1, msg.param2)
-            if hfov is not None:
-                self._hfov_cmd = hfov
-                self._apply()
-            self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED if hfov is None else m.MAV_RESULT_ACCEPTED)
-        elif c == m.MAV_CMD_SET_MESSAGE_INTERVAL and tgt[1] in (AUTOPILOT_COMPID, CAMERA_COMPID):
-            self._ack("autopilot" if tgt[1] == AUTOPILOT_COMPID else "camera", msg, m.MAV_RESULT_ACCEPTED)
-        elif (c == m.MAV_CMD_REQUEST_MESSAGE and math.isfinite(msg.param1)
-              and int(msg.param1) == m.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION
-              and (tgt[1] == CAMERA_COMPID or (tgt[1] == 0 and self.video is not None))):
-            self._video_stream_information(msg)
-        elif tgt[1] == CAMERA_COMPID:
-            if requested == m.MAVLINK_MSG_ID_CAMERA_INFORMATION or c == m.MAV_CMD_REQUEST_CAMERA_INFORMATION:
-                self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
-                self._camera_information()
-            elif requested == m.MAVLINK_MSG_ID_CAMERA_FOV_STATUS:  # streamed every tick anyway
-                self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
-            else:
-                self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED)
-        elif tgt[1] == GIMBAL_COMPID:
-            if requested == m.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION:
-                self._ack("gimbal", msg, m.MAV_RESULT_ACCEPTED)
-                self._gimbal_device_information()
-            else:
-                self._ack("gimbal", msg, m.MAV_RESULT_UNSUPPORTED)
-        elif tgt[1] == RANGEFINDER_COMPID:
-            self._ack("rangefinder", msg, m.MAV_RESULT_UNSUPPORTED)
-        elif tgt[1] not in (0, AUTOPILOT_COMPID):
-            return
-        elif c == m.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) == m.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION:
-            p = self.world.params
-            cap = (m.GIMBAL_MANAGER_CAP_FLAGS_HAS_PITCH_AXIS | m.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_AXIS
-                   | m.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_FOLLOW)
-            # limits in MAVLink signs: pitch up = -pitch down
-            self._send("autopilot", "gimbal_manager_information_send", self._t_ms(), cap, GIMBAL_COMPID, 0.0, 0.0,
-                       -p.pod_pitch_max_rad, -p.pod_pitch_min_rad, -math.pi, math.pi)
-            self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
-        elif c == m.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE:
-            sysid, compid = int(msg.param1), int(msg.param2)
-            if sysid == -2:
-                sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
-            if sysid >= 0:
-                self.primary_control = (sysid, compid)
-            elif sysid == -3 and self._in_control(msg):  # release control
-                self.primary_control = (0, 0)
-            self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
-        elif c == m.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW:
-            if not self._in_control(msg):
-                self._ack("autopilot", msg, m.MAV_RESULT_DENIED)
-                return
-            rates = [abs(math.radians(r)) for r in (msg.param3, msg.param4) if math.isfinite(r)]
-            flags = int(msg.param5) if math.isfinite(msg.param5) else 0
-            self._set_angles(math.radians(msg.param1), math.radians(msg.param2), max(rates) if rates else math.inf,
-                             flags)
-            self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
-        else:
-            self._ack("autopilot", msg, m.MAV_RESULT_UNSUPPORTED)
-
-    def _video_stream_information(self, msg: Any) -> None:
-        m = mavlink
-        v = self.video
-        if v is None:
-            self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED)
-            return
-        hfov_deg = int(round(math.degrees(self.world.pod_hfov_rad))) if v.hfov_deg <= 0 else int(round(v.hfov_deg))
-        self._send("camera", "video_stream_information_send", 1, 1, m.VIDEO_STREAM_TYPE_TCP_MPEG,
-                   m.VIDEO_STREAM_STATUS_FLAGS_RUNNING, float(v.frame_rate_hz), int(v.width_px), int(v.height_px), 0, 0,
-                   hfov_deg, v.name.encode()[:32], v.uri.encode()[:160])
-        self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
-
-    def _set_angles(self, pitch_up: float, yaw_right: float, rate: float, flags: int = 0) -> None:
-        if not (math.isfinite(pitch_up) and math.isfinite(yaw_right)):
-            return
-        m = mavlink
-        in_vehicle = bool(flags & m.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME)
-        if not in_vehicle and flags & (m.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME | m.GIMBAL_MANAGER_FLAGS_YAW_LOCK):
-            yaw_ned = enu_to_ned_attitude(*self.world.uav_attitude_rad)[2]  # from north -> from the heading
-            yaw_right = float(wrap_angle_rad(yaw_right - yaw_ned))
-        pitch_d, yaw_l = mavlink_to_pod_angles(pitch_up, yaw_right)
-        self._pitch_cmd = (pitch_d, yaw_l, rate)
-        self._apply()
-
-    def _zoom_hfov_rad(self, zoom_type: int, value: float) -> float | None:
-        """The HFOV a MAV_CMD_SET_CAMERA_ZOOM asks for (None: a type or value we do not take)."""
-        if not math.isfinite(value):
-            return None
-        if zoom_type == mavlink.ZOOM_TYPE_HORIZONTAL_FOV and value > 0:
-            return math.radians(value)
-        if zoom_type == mavlink.ZOOM_TYPE_RANGE and 0.0 <= value <= 100.0:
-            zoom = self.world.scenario.mission.pod.zoom
-            return float(zoom.hfov_max_rad * (zoom.hfov_min_rad / zoom.hfov_max_rad) ** (value / 100.0))
-        return None
-
-    def _camera_information(self) -> None:
-        """CAMERA_INFORMATION: no definition file, basic zoom; optics unknown (NaN / 0)."""
-        m = mavlink
-        self._send("camera", "camera_information_send", self._t_ms(), list(b"auslun".ljust(32, b"\0")),
-                   list(b"simulated pod".ljust(32, b"\0")), 0, math.nan, math.nan, math.nan, 0, 0, 0,
-                   m.CAMERA_CAP_FLAGS_HAS_BASIC_ZOOM, 0, b"", GIMBAL_COMPID)
-
-    def _gimbal_device_information(self) -> None:
-        """GIMBAL_DEVICE_INFORMATION: pitch/yaw axes, limits in MAVLink signs."""
-        m, p = mavlink, self.world.params
-        cap = (m.GIMBAL_DEVICE_CAP_FLAGS_HAS_PITCH_AXIS | m.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_AXIS
-               | m.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_FOLLOW)
-        self._send("gimbal", "gimbal_device_information_send", self._t_ms(), b"auslun", b"simulated pod", b"", 0, 0,
-                   0, cap, 0, 0.0, 0.0, -p.pod_pitch_max_rad, -p.pod_pitch_min_rad, -math.pi, math.pi, 0)
-
-    def _apply(self) -> None:
-        w = self.world
-        pitch, yaw, hfov = w.pod_true
-        rate = w.params.pod_max_rate_rad_s
-        if self._pitch_cmd is not None:
-            pitch, yaw, r = self._pitch_cmd
-            rate = min(rate, r) if r > 0 else rate
-        if self._hfov_cmd is not None:
-            hfov = self._hfov_cmd
-        w.command_pod(PodCommand(pitch, yaw, hfov, rate, laser_on=self._laser_on))
-
-    def _navigation(self, msg: Any) -> None:
-        if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_OFFSET_NED or not math.isfinite(msg.yaw):
-            log.debug("navigation in frame %d ignored", msg.coordinate_frame)
-            return
-        m = mavlink
-        ignore_pos = msg.type_mask & (m.POSITION_TARGET_TYPEMASK_X_IGNORE | m.POSITION_TARGET_TYPEMASK_Y_IGNORE)
-        vec = np.zeros(3) if ignore_pos else ned_to_enu_position(msg.x, msg.y, 0.0)
-        heading = ned_to_enu_heading(msg.yaw)
-        cmd = UsvCommand(self.world.t_s, vec, heading, 0.0, float(math.hypot(vec[0], vec[1])))
-        self.world.send_navigation(cmd)
-        self.navigation.append(ReceivedNavigation(self.world.t_s, int(msg.coordinate_frame), int(msg.type_mask),
-                                                  float(msg.x), float(msg.y), float(msg.yaw), cmd))
-
-
-__all__ = ["ReceivedNavigation", "SimulatedVehicle"]
+__all__ = ["DISTANCE_SENSOR_MAX_CM", "ReceivedNavigation", "SimulatedVehicle"]

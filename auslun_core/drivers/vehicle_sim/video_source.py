@@ -9,7 +9,7 @@ alternately as ``other`` and ``other_b``).
 
 :class:`VideoPublisher` is a callable for ``SimulatedVehicle(on_frame=...)``: at ``frame_rate_hz``
 of simulated time it takes the scene (cheap, in the vehicle thread) and renders it and publishes
-it to a :class:`~auslun_core.drivers.video.transport.FrameStreamServer` stamped with the world time.
+it to a :class:`~auslun_core.drivers.video.server.FrameStreamServer` stamped with the world time.
 Rendering a 1280x720 frame takes tens of milliseconds, so by default it happens in the
 publisher's own thread (``background=True``): a scene taken while the previous one is still
 being drawn replaces any scene not yet drawn (``frames_skipped``), and the vehicle keeps its

@@ -1,15 +1,16 @@
-"""The GCS-side vision detector on the camera video (:mod:`auslun_core.drivers.video.transport` carries it).
+"""The GCS-side vision detector on the camera video (:mod:`auslun_core.drivers.video.client` brings it).
 
-Vision detector
-  :class:`VisionDetector` is a :class:`~auslun_core.drivers.base.DetectorDriver`: a worker
-  thread runs the operator's :class:`~auslun_core.drivers.video.matching.TemplateDetector` on the
-  newest frame of a :class:`FrameSource` (a :class:`FrameStreamClient`): a full-frame search
-  when nothing is tracked, otherwise a region-of-interest search (:meth:`Roi.around`) around the
-  last confirmed detection of each tracked identity (the target and the USV), falling back to
-  a full-frame search every ``full_search_every_n_frames`` frames and on the frame after a
-  track is lost (``lost_after_frames`` ROI searches without a confirmed detection).  Frames
-  that arrive while a frame is processed are skipped (``dropped_frames``).  The target template
-  can be replaced at run time (:meth:`VisionDetector.set_target_template`).
+:class:`VisionDetector` is a :class:`~auslun_core.drivers.base.DetectorDriver`: a worker thread
+runs the operator's :class:`~auslun_core.drivers.video.matching.TemplateDetector` on the newest
+frame of a :class:`FrameSource` (a :class:`~auslun_core.drivers.video.client.FrameStreamClient`):
+a full-frame search when nothing is tracked, otherwise a region-of-interest search
+(:meth:`Roi.around`) around the last confirmed detection of each tracked identity (the target
+and the USV), falling back to a full-frame search every ``full_search_every_n_frames`` frames
+and on the frame after a track is lost (``lost_after_frames`` ROI searches without a confirmed
+detection).  A detection is confirmed at the supervisor's visual-confidence threshold tau_c
+(:data:`auslun_core.params.CONFIDENCE_MIN`) by default.  Frames that arrive while a frame is
+processed are skipped (``dropped_frames``).  The target template can be replaced at run time
+(:meth:`VisionDetector.set_target_template`).
 """
 
 from __future__ import annotations
@@ -21,71 +22,21 @@ import time
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from auslun_core.drivers.video.matching import DetectorParams, Roi, TemplateDetector
-from auslun_core.drivers.video.transport import STREAM_NAME, Image
+from auslun_core.drivers.video.wire import Image
 from auslun_core.observation import Detection, Identity
-
-if TYPE_CHECKING:
-    from auslun_core.drivers.mavlink.link import MavlinkLink
+from auslun_core.params import CONFIDENCE_MIN
 
 log = logging.getLogger(__name__)
 
 
-# --------------------------------------------------------------------------- MAVLink advert
-@dataclass(frozen=True)
-class VideoStreamInfo:
-    """What the camera says about its stream (VIDEO_STREAM_INFORMATION).
-
-    Attributes:
-        uri: the connection string, ``tcp:HOST:PORT``.
-        frame_rate_hz: frames per second of vehicle time (0: unknown).
-        width_px, height_px: image size (0: unknown).
-        hfov_deg: horizontal field of view when advertised (0: unknown).
-        name: the stream name (:data:`STREAM_NAME` for this transport).
-    """
-
-    uri: str
-    frame_rate_hz: float = 0.0
-    width_px: int = 0
-    height_px: int = 0
-    hfov_deg: float = 0.0
-    name: str = STREAM_NAME
-
-
-def request_video_stream(link: MavlinkLink, timeout_s: float = 3.0) -> VideoStreamInfo | None:
-    """Ask the UAV's camera for VIDEO_STREAM_INFORMATION (MAV_CMD_REQUEST_MESSAGE 269), repeated
-    each second, and wait up to ``timeout_s``; None without a camera or an answer."""
-    from auslun_core.drivers.mavlink.link import mavlink
-
-    deadline = time.monotonic() + timeout_s
-    msg: Any = None
-    while msg is None and time.monotonic() < deadline:
-        camera = link.component_of_type(int(mavlink.MAV_TYPE_CAMERA))
-        if camera is not None:
-            link.command_long(camera, int(mavlink.MAV_CMD_REQUEST_MESSAGE),
-                              float(mavlink.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION), 0, 0, 0, 0, 0, 0)
-        link.wait(lambda: link.last_message("VIDEO_STREAM_INFORMATION") is not None,
-                  max(0.0, min(1.0, deadline - time.monotonic())))
-        msg = link.last_message("VIDEO_STREAM_INFORMATION")
-    if msg is None:
-        return None
-
-    def text(v: Any) -> str:
-        s = v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
-        return s.rstrip("\x00")
-
-    return VideoStreamInfo(uri=text(msg.uri), frame_rate_hz=float(msg.framerate), width_px=int(msg.resolution_h),
-                           height_px=int(msg.resolution_v), hfov_deg=float(msg.hfov), name=text(msg.name))
-
-
-
-# --------------------------------------------------------------------------- vision detector
 class FrameSource(Protocol):
-    """Where the vision detector takes frames from (a :class:`FrameStreamClient`)."""
+    """Where the vision detector takes frames from (a
+    :class:`~auslun_core.drivers.video.client.FrameStreamClient`)."""
 
     def latest(self) -> tuple[float, Image, int] | None:
         """(frame time s, BGR frame, counter) of the newest frame; None before the first."""
@@ -111,7 +62,7 @@ class TrackingParams:
         roi_grow, roi_width_ratio: :meth:`Roi.around` settings.
     """
 
-    confirm_confidence: float = 0.9
+    confirm_confidence: float = CONFIDENCE_MIN
     tracked: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
     full_search_every_n_frames: int = 10
     lost_after_frames: int = 2
@@ -368,11 +319,6 @@ class VisionDetector:
                 self._latency_s = time.perf_counter() - t_got
 
 
-__all__ = [
-    "FrameSource",
-    "VideoStreamInfo",
-    "request_video_stream",
-    "TrackingParams",
-    "VisionDetector",
-    "VisionStats",
-]
+from auslun_core.drivers.video.advert import VideoStreamInfo, request_video_stream  # noqa: E402, F401  (temporary)
+
+__all__ = ["FrameSource", "TemplateImages", "TrackingParams", "VisionDetector", "VisionStats"]

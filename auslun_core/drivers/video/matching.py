@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auslun_core.observation import Detection, Identity
+from auslun_core.params import ASPECT_RATIO
 
 log = logging.getLogger(__name__)
 
@@ -122,7 +123,7 @@ class Roi:
             raise ValueError(f"roi: need 0 < width_min <= width_max, got {self.width_min!r}, {self.width_max!r}")
 
     @classmethod
-    def around(cls, det: Detection, *, aspect_ratio: float = 16.0 / 9.0, grow: float = 1.0,
+    def around(cls, det: Detection, *, aspect_ratio: float = ASPECT_RATIO, grow: float = 1.0,
                width_ratio: float = 1.3) -> Roi:
         """Window around a previous detection for tracking: the box plus ``grow`` box widths on
         each side (horizontally; the same pixel margin vertically), widths within ``width_ratio``."""

@@ -1,0 +1,293 @@
+"""What the simulated vehicle's components do with the messages they receive (the GCS's commands).
+
+:class:`VehicleCommands` is the receive side of
+:class:`~auslun_core.drivers.vehicle_sim.mavlink_vehicle.SimulatedVehicle`: it turns the
+messages addressed to the vehicle's components (the table of :data:`COMPONENT_IDS`) into pod
+and USV commands of the :class:`~auslun_core.sim.world.World` and answers through the vehicle's
+``send(component, encoder method, *args)``.
+
+MAV_CMD_SET_MESSAGE_INTERVAL is acknowledged but every stream runs at the tick rate; the gimbal
+manager accepts pitch/yaw from whoever holds primary control (anyone before a CONFIGURE), as
+GIMBAL_MANAGER_SET_PITCHYAW, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW and GIMBAL_MANAGER_SET_ATTITUDE
+(the pitch and yaw of its quaternion), and reads the rates as the slew limit.  Yaw is relative to
+the vehicle heading unless the flags say GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME (or the legacy
+YAW_LOCK without YAW_IN_VEHICLE_FRAME): then it is from north and the current heading is
+subtracted.  The camera's zoom takes ZOOM_TYPE_HORIZONTAL_FOV (degrees) and ZOOM_TYPE_RANGE
+(0-100 %, log-linear in HFOV from the pod's widest at 0 % to its narrowest at 100 %:
+``hfov = hfov_max * (hfov_min / hfov_max) ** (range / 100)``).  With a video stream to advertise
+(``video``), the camera answers MAV_CMD_REQUEST_MESSAGE for VIDEO_STREAM_INFORMATION (269) with
+the stream's URI (``tcp:HOST:PORT``, the JPEG-over-TCP transport of
+:mod:`auslun_core.drivers.video`; type VIDEO_STREAM_TYPE_TCP_MPEG, the nearest MAVLink has, and
+the name says which); without it the request is UNSUPPORTED.  Every command addressed to one of
+the components is acknowledged by it (MAV_RESULT_UNSUPPORTED when it does not know it), so a
+GCS probing the components (MAVSDK asks each for AUTOPILOT_VERSION, CAMERA_INFORMATION, ...) is
+not left waiting for timeouts; broadcasts are answered by the autopilot only.  The laser switch
+arrives as NAMED_VALUE_INT ``laser_on``; the USV takes SET_POSITION_TARGET_LOCAL_NED in
+MAV_FRAME_LOCAL_OFFSET_NED (``docs/mavlink.md``, "USV datalink").
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from auslun_core.drivers.mavlink import LASER_ON_NAME, mavlink, message_name
+from auslun_core.drivers.mavlink.frames import (
+    enu_to_ned_attitude,
+    mavlink_to_pod_angles,
+    ned_to_enu_heading,
+    ned_to_enu_position,
+    quat_to_euler,
+)
+from auslun_core.drivers.video import VideoStreamInfo
+from auslun_core.frames import wrap_angle_rad
+from auslun_core.observation import PodCommand, UsvCommand
+from auslun_core.sim.world import World
+
+log = logging.getLogger(__name__)
+
+UAV_SYSID = 1
+USV_SYSID = 2
+AUTOPILOT_COMPID = int(mavlink.MAV_COMP_ID_AUTOPILOT1)
+GIMBAL_COMPID = int(mavlink.MAV_COMP_ID_GIMBAL)
+CAMERA_COMPID = int(mavlink.MAV_COMP_ID_CAMERA)
+RANGEFINDER_COMPID = int(mavlink.MAV_COMP_ID_PERIPHERAL)
+USV_COMPID = int(mavlink.MAV_COMP_ID_AUTOPILOT1)
+#: (sysid, compid) of each component of the simulated vehicle, by the name ``send`` takes.
+COMPONENT_IDS: dict[str, tuple[int, int]] = {
+    "autopilot": (UAV_SYSID, AUTOPILOT_COMPID), "gimbal": (UAV_SYSID, GIMBAL_COMPID),
+    "camera": (UAV_SYSID, CAMERA_COMPID), "rangefinder": (UAV_SYSID, RANGEFINDER_COMPID),
+    "usv": (USV_SYSID, USV_COMPID)}
+
+#: ``send(component, encoder method, *args)``: a message from one of :data:`COMPONENT_IDS`.
+Send = Callable[..., None]
+
+
+def world_time_ms(world: World) -> int:
+    """The world's simulated time as MAVLink's ``time_boot_ms`` (uint32 wraps)."""
+    return int(round(world.t_s * 1e3)) & 0xFFFFFFFF
+
+
+@dataclass(frozen=True)
+class ReceivedNavigation:
+    """A SET_POSITION_TARGET_LOCAL_NED the USV received: raw fields and the decoded ENU command."""
+
+    t_s: float
+    coordinate_frame: int
+    type_mask: int
+    x_ned: float
+    y_ned: float
+    yaw_ned: float
+    command: UsvCommand
+
+
+class VehicleCommands:
+    """The vehicle's components acting on received messages (see the module docstring).
+
+    Args:
+        world: the simulated world the commands go to.
+        send: ``send(component, encoder method, *args)`` (dropped while the link is down).
+        video: the camera's video stream to advertise, None: none.
+
+    Attributes:
+        primary_control: (sysid, compid) holding the gimbal manager, (0, 0) for nobody.
+        received: the last message of each type.
+        navigation: the navigation commands the USV received (the last 1000).
+    """
+
+    def __init__(self, world: World, send: Send, video: VideoStreamInfo | None = None) -> None:
+        self.world = world
+        self._send = send
+        self.video = video
+        self.primary_control: tuple[int, int] = (0, 0)
+        self.received: dict[str, Any] = {}
+        self.navigation: deque[ReceivedNavigation] = deque(maxlen=1000)
+        self._pitch_cmd: tuple[float, float, float] | None = None  # pitch down, yaw left, rate (rad, rad/s)
+        self._hfov_cmd: float | None = None
+        self._laser_on = False
+
+    def _t_ms(self) -> int:
+        return world_time_ms(self.world)
+
+    def _ack(self, who: str, msg: Any, result: int) -> None:
+        self._send(who, "command_ack_send", msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+
+    def handle(self, msg: Any) -> None:
+        """Act on one received message (in the vehicle thread)."""
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            return
+        self.received[mtype] = msg
+        if mtype == "COMMAND_LONG":
+            self._command_long(msg)
+        elif mtype == "GIMBAL_MANAGER_SET_PITCHYAW":
+            if msg.target_system == UAV_SYSID and msg.target_component in (0, AUTOPILOT_COMPID):
+                if self._in_control(msg):
+                    rates = [abs(r) for r in (msg.pitch_rate, msg.yaw_rate) if math.isfinite(r)]
+                    self._set_angles(msg.pitch, msg.yaw, max(rates) if rates else math.inf, int(msg.flags))
+        elif mtype == "GIMBAL_MANAGER_SET_ATTITUDE":
+            if msg.target_system == UAV_SYSID and msg.target_component in (0, AUTOPILOT_COMPID):
+                if self._in_control(msg) and all(math.isfinite(v) for v in msg.q) and any(msg.q):
+                    _, pitch_up, yaw_right = quat_to_euler(msg.q)
+                    rates = [abs(r) for r in (msg.angular_velocity_y, msg.angular_velocity_z) if math.isfinite(r)]
+                    self._set_angles(pitch_up, yaw_right, max(rates) if rates else math.inf, int(msg.flags))
+        elif mtype == "NAMED_VALUE_INT" and message_name(msg) == LASER_ON_NAME:
+            self._laser_on = bool(msg.value)
+            self._apply()
+        elif mtype == "SET_POSITION_TARGET_LOCAL_NED":
+            if msg.target_system == USV_SYSID and msg.target_component in (0, USV_COMPID):
+                self._navigation(msg)
+
+    def _in_control(self, msg: Any) -> bool:
+        return self.primary_control in ((0, 0), (msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _command_long(self, msg: Any) -> None:
+        m = mavlink
+        tgt = (msg.target_system, msg.target_component)
+        c = msg.command
+        requested = int(msg.param1) if c == m.MAV_CMD_REQUEST_MESSAGE and math.isfinite(msg.param1) else None
+        if tgt == (USV_SYSID, USV_COMPID):
+            self._ack("usv", msg, m.MAV_RESULT_UNSUPPORTED)
+        if tgt[0] != UAV_SYSID:
+            return
+        if c == m.MAV_CMD_SET_CAMERA_ZOOM and tgt[1] in (0, CAMERA_COMPID):
+            hfov = self._zoom_hfov_rad(int(msg.param1) if math.isfinite(msg.param1) else -1, msg.param2)
+            if hfov is not None:
+                self._hfov_cmd = hfov
+                self._apply()
+            self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED if hfov is None else m.MAV_RESULT_ACCEPTED)
+        elif c == m.MAV_CMD_SET_MESSAGE_INTERVAL and tgt[1] in (AUTOPILOT_COMPID, CAMERA_COMPID):
+            self._ack("autopilot" if tgt[1] == AUTOPILOT_COMPID else "camera", msg, m.MAV_RESULT_ACCEPTED)
+        elif (c == m.MAV_CMD_REQUEST_MESSAGE and math.isfinite(msg.param1)
+              and int(msg.param1) == m.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION
+              and (tgt[1] == CAMERA_COMPID or (tgt[1] == 0 and self.video is not None))):
+            self._video_stream_information(msg)
+        elif tgt[1] == CAMERA_COMPID:
+            if requested == m.MAVLINK_MSG_ID_CAMERA_INFORMATION or c == m.MAV_CMD_REQUEST_CAMERA_INFORMATION:
+                self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
+                self._camera_information()
+            elif requested == m.MAVLINK_MSG_ID_CAMERA_FOV_STATUS:  # streamed every tick anyway
+                self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
+            else:
+                self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED)
+        elif tgt[1] == GIMBAL_COMPID:
+            if requested == m.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION:
+                self._ack("gimbal", msg, m.MAV_RESULT_ACCEPTED)
+                self._gimbal_device_information()
+            else:
+                self._ack("gimbal", msg, m.MAV_RESULT_UNSUPPORTED)
+        elif tgt[1] == RANGEFINDER_COMPID:
+            self._ack("rangefinder", msg, m.MAV_RESULT_UNSUPPORTED)
+        elif tgt[1] not in (0, AUTOPILOT_COMPID):
+            return
+        elif c == m.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) == m.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION:
+            p = self.world.params
+            cap = (m.GIMBAL_MANAGER_CAP_FLAGS_HAS_PITCH_AXIS | m.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_AXIS
+                   | m.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_FOLLOW)
+            # limits in MAVLink signs: pitch up = -pitch down
+            self._send("autopilot", "gimbal_manager_information_send", self._t_ms(), cap, GIMBAL_COMPID, 0.0, 0.0,
+                       -p.pod_pitch_max_rad, -p.pod_pitch_min_rad, -math.pi, math.pi)
+            self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
+        elif c == m.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE:
+            sysid, compid = int(msg.param1), int(msg.param2)
+            if sysid == -2:
+                sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
+            if sysid >= 0:
+                self.primary_control = (sysid, compid)
+            elif sysid == -3 and self._in_control(msg):  # release control
+                self.primary_control = (0, 0)
+            self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
+        elif c == m.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW:
+            if not self._in_control(msg):
+                self._ack("autopilot", msg, m.MAV_RESULT_DENIED)
+                return
+            rates = [abs(math.radians(r)) for r in (msg.param3, msg.param4) if math.isfinite(r)]
+            flags = int(msg.param5) if math.isfinite(msg.param5) else 0
+            self._set_angles(math.radians(msg.param1), math.radians(msg.param2), max(rates) if rates else math.inf,
+                             flags)
+            self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
+        else:
+            self._ack("autopilot", msg, m.MAV_RESULT_UNSUPPORTED)
+
+    def _video_stream_information(self, msg: Any) -> None:
+        m = mavlink
+        v = self.video
+        if v is None:
+            self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED)
+            return
+        hfov_deg = int(round(math.degrees(self.world.pod_hfov_rad))) if v.hfov_deg <= 0 else int(round(v.hfov_deg))
+        self._send("camera", "video_stream_information_send", 1, 1, m.VIDEO_STREAM_TYPE_TCP_MPEG,
+                   m.VIDEO_STREAM_STATUS_FLAGS_RUNNING, float(v.frame_rate_hz), int(v.width_px), int(v.height_px), 0, 0,
+                   hfov_deg, v.name.encode()[:32], v.uri.encode()[:160])
+        self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
+
+    def _set_angles(self, pitch_up: float, yaw_right: float, rate: float, flags: int = 0) -> None:
+        if not (math.isfinite(pitch_up) and math.isfinite(yaw_right)):
+            return
+        m = mavlink
+        in_vehicle = bool(flags & m.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME)
+        if not in_vehicle and flags & (m.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME | m.GIMBAL_MANAGER_FLAGS_YAW_LOCK):
+            yaw_ned = enu_to_ned_attitude(*self.world.uav_attitude_rad)[2]  # from north -> from the heading
+            yaw_right = float(wrap_angle_rad(yaw_right - yaw_ned))
+        pitch_d, yaw_l = mavlink_to_pod_angles(pitch_up, yaw_right)
+        self._pitch_cmd = (pitch_d, yaw_l, rate)
+        self._apply()
+
+    def _zoom_hfov_rad(self, zoom_type: int, value: float) -> float | None:
+        """The HFOV a MAV_CMD_SET_CAMERA_ZOOM asks for (None: a type or value we do not take)."""
+        if not math.isfinite(value):
+            return None
+        if zoom_type == mavlink.ZOOM_TYPE_HORIZONTAL_FOV and value > 0:
+            return math.radians(value)
+        if zoom_type == mavlink.ZOOM_TYPE_RANGE and 0.0 <= value <= 100.0:
+            zoom = self.world.scenario.mission.pod.zoom
+            return float(zoom.hfov_max_rad * (zoom.hfov_min_rad / zoom.hfov_max_rad) ** (value / 100.0))
+        return None
+
+    def _camera_information(self) -> None:
+        """CAMERA_INFORMATION: no definition file, basic zoom; optics unknown (NaN / 0)."""
+        m = mavlink
+        self._send("camera", "camera_information_send", self._t_ms(), list(b"auslun".ljust(32, b"\0")),
+                   list(b"simulated pod".ljust(32, b"\0")), 0, math.nan, math.nan, math.nan, 0, 0, 0,
+                   m.CAMERA_CAP_FLAGS_HAS_BASIC_ZOOM, 0, b"", GIMBAL_COMPID)
+
+    def _gimbal_device_information(self) -> None:
+        """GIMBAL_DEVICE_INFORMATION: pitch/yaw axes, limits in MAVLink signs."""
+        m, p = mavlink, self.world.params
+        cap = (m.GIMBAL_DEVICE_CAP_FLAGS_HAS_PITCH_AXIS | m.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_AXIS
+               | m.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_FOLLOW)
+        self._send("gimbal", "gimbal_device_information_send", self._t_ms(), b"auslun", b"simulated pod", b"", 0, 0,
+                   0, cap, 0, 0.0, 0.0, -p.pod_pitch_max_rad, -p.pod_pitch_min_rad, -math.pi, math.pi, 0)
+
+    def _apply(self) -> None:
+        w = self.world
+        pitch, yaw, hfov = w.pod_true
+        rate = w.params.pod_max_rate_rad_s
+        if self._pitch_cmd is not None:
+            pitch, yaw, r = self._pitch_cmd
+            rate = min(rate, r) if r > 0 else rate
+        if self._hfov_cmd is not None:
+            hfov = self._hfov_cmd
+        w.command_pod(PodCommand(pitch, yaw, hfov, rate, laser_on=self._laser_on))
+
+    def _navigation(self, msg: Any) -> None:
+        if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_OFFSET_NED or not math.isfinite(msg.yaw):
+            log.debug("navigation in frame %d ignored", msg.coordinate_frame)
+            return
+        m = mavlink
+        ignore_pos = msg.type_mask & (m.POSITION_TARGET_TYPEMASK_X_IGNORE | m.POSITION_TARGET_TYPEMASK_Y_IGNORE)
+        vec = np.zeros(3) if ignore_pos else ned_to_enu_position(msg.x, msg.y, 0.0)
+        heading = ned_to_enu_heading(msg.yaw)
+        cmd = UsvCommand(self.world.t_s, vec, heading, 0.0, float(math.hypot(vec[0], vec[1])))
+        self.world.send_navigation(cmd)
+        self.navigation.append(ReceivedNavigation(self.world.t_s, int(msg.coordinate_frame), int(msg.type_mask),
+                                                  float(msg.x), float(msg.y), float(msg.yaw), cmd))
+
+
+__all__ = ["COMPONENT_IDS", "ReceivedNavigation", "VehicleCommands", "world_time_ms"]
