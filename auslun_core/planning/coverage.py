@@ -24,7 +24,7 @@ from shapely.geometry import Point
 from shapely.geometry.base import BaseGeometry
 
 from auslun_core.camera import footprint_xy
-from auslun_core.planning.rings import ScanPlan, Segment
+from auslun_core.planning.plan import ScanPlan, Segment
 
 
 @dataclass(frozen=True)

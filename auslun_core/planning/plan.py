@@ -1,7 +1,10 @@
-"""The pod command sequence of a search plan: segments, sweeps, rings, and their times.
+"""The pod command sequence of a search plan: segments, sweeps, rings, their times, and the
+contract every plan meets (:func:`check_plan`); the range-from-pitch relation
+(:func:`ground_range_m`).
 
-Produced by :mod:`auslun_core.planning.rings`, executed by :mod:`auslun_core.supervision.executor`, measured by
-:mod:`auslun_core.planning.coverage`.  Radians inside; :meth:`ScanPlan.to_dict` gives degrees.
+Produced by :mod:`auslun_core.planning.rings` and :mod:`auslun_core.planning.baseline`, executed
+by :mod:`auslun_core.supervision.executor`, measured by :mod:`auslun_core.planning.coverage`.
+Radians inside; :meth:`ScanPlan.to_dict` gives degrees.
 """
 
 from __future__ import annotations
@@ -10,7 +13,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from auslun_core.mission import Mission
+from auslun_core.types import FloatArray
 
 
 @dataclass(frozen=True)
@@ -180,6 +186,42 @@ def ground_range_m(h_m: float, depression_rad: float) -> float:
     if depression_rad >= math.pi / 2:
         return 0.0
     return h_m / math.tan(depression_rad)
+
+
+def ground_ranges_m(h_m: float, depression_rad: FloatArray) -> FloatArray:
+    """:func:`ground_range_m` of an array of depressions (elementwise, with numpy's tangent)."""
+    with np.errstate(divide="ignore"):
+        r = np.where(depression_rad <= 0, np.inf, h_m / np.tan(np.minimum(depression_rad, math.pi / 2)))
+    return np.where(depression_rad >= math.pi / 2, 0.0, r)
+
+
+# ------------------------------------------------------------------------------ contract
+def check_plan(plan: ScanPlan, *, tol_rad: float = 1e-9) -> list[str]:
+    """Contract every plan (planner or baseline) must meet; returns the violations."""
+    m = plan.mission
+    s = m.search
+    zoom = m.pod.zoom
+    problems: list[str] = []
+    half = min(s.yaw_span_rad, 2 * math.pi) / 2
+    for i, ring in enumerate(plan.rings):
+        if not ring.sweeps:
+            problems.append(f"ring {i}: no sweeps")
+        for seg in ring.segments:
+            for yaw in (seg.yaw_start_rad, seg.yaw_end_rad):
+                rel = yaw - s.yaw_center_rad
+                if s.yaw_span_rad < 2 * math.pi - 1e-9 and abs(rel) > half + tol_rad:
+                    problems.append(f"ring {i}: yaw {math.degrees(yaw):.3f} deg outside the admissible sector")
+            if not zoom.hfov_min_rad - tol_rad <= seg.hfov_rad <= zoom.hfov_max_rad + tol_rad:
+                problems.append(f"ring {i}: hfov {math.degrees(seg.hfov_rad):.3f} deg outside the pod limits")
+            if seg.pitch_rad > s.pitch_max_rad + tol_rad:
+                problems.append(f"ring {i}: pitch {math.degrees(seg.pitch_rad):.3f} deg beyond pitch_max")
+            if abs(seg.rate_rad_s - seg.hfov_rad / s.in_view_time_s) > 1e-12:
+                problems.append(f"ring {i}: sweep rate is not HFOV / T_s")
+    if plan.strategy != "zoom":  # zoom-aware rings vary their pitch along the sweep
+        for i in range(1, len(plan.rings)):
+            if plan.rings[i].main_segment.pitch_rad < plan.rings[i - 1].main_segment.pitch_rad - 1e-9:
+                problems.append(f"ring {i}: rings are not ordered far to near")
+    return problems
 
 
 def _continues(a: Segment, b: Segment) -> bool:

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -41,14 +40,22 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import Point
 
-from auslun_core.camera import vfov_from_hfov
 from auslun_core.mission import Mission, MissionError
 from auslun_core.planning.plan import Ring, ScanPlan, Segment, Sweep, ground_range_m
 from auslun_core.planning.polar import PolarProfile
+from auslun_core.planning.rays import (
+    Piece,
+    RayState,
+    RingContext,
+    detection_limit_m,
+    index_runs,
+    max_hfov_for_range_rad,
+    quantize_hfov,
+    window_min,
+)
 from auslun_core.types import FloatArray
 
-__all__ = ["STRATEGIES", "PlanningError", "Ring", "RingPlanner", "ScanPlan", "SectorBaseline", "Segment", "Sweep",
-           "check_plan", "detection_limit_m", "max_hfov_for_range_rad", "plan_search"]
+__all__ = ["STRATEGIES", "PlanningError", "RingPlanner", "Strategy", "plan_search"]
 
 log = logging.getLogger(__name__)
 
@@ -61,144 +68,6 @@ _LADDER_RATIO = 1.02  # initial zoom-aware pieces: HFOV levels 2 % apart, then m
 
 class PlanningError(MissionError):
     """The mission cannot be planned (names the field and the reason)."""
-
-
-def _ranges_of_depression(h_m: float, dep: FloatArray) -> FloatArray:
-    with np.errstate(divide="ignore"):
-        r = np.where(dep <= 0, np.inf, h_m / np.tan(np.minimum(dep, math.pi / 2)))
-    return np.where(dep >= math.pi / 2, 0.0, r)
-
-
-def max_hfov_for_range_rad(mission: Mission, range_m: FloatArray | float) -> FloatArray:
-    """Widest HFOV showing the nominal target at >= gamma_w of the width at ground range
-    ``range_m`` (eq. detection_constraint, slant range as the depth bound), unquantised."""
-    s = mission.search
-    slant = np.hypot(np.asarray(range_m, dtype=float), mission.altitude_m)
-    return 2.0 * np.arctan(s.target_length_m / (2.0 * s.min_width_fraction * slant))
-
-
-def detection_limit_m(mission: Mission) -> float:
-    """Farthest ground range where even the narrowest HFOV meets gamma_w."""
-    s = mission.search
-    hmin = mission.pod.zoom.steps_rad[0] if mission.pod.zoom.steps_rad else mission.pod.zoom.hfov_min_rad
-    slant = s.target_length_m / (2.0 * s.min_width_fraction * math.tan(hmin / 2.0))
-    h = mission.altitude_m
-    return math.sqrt(slant * slant - h * h) * (1.0 - 1e-9) if slant > h else 0.0
-
-
-def _quantize(mission: Mission, hfov: FloatArray) -> FloatArray:
-    zoom = mission.pod.zoom
-    hfov = np.minimum(hfov, zoom.hfov_max_rad)
-    if zoom.continuous:
-        return hfov
-    steps = np.asarray(zoom.steps_rad)
-    idx = np.searchsorted(steps, hfov * (1 + 1e-12), side="right") - 1
-    return np.where(idx >= 0, steps[np.maximum(idx, 0)], np.nan)
-
-
-def _window_min(bearings: FloatArray, values: FloatArray, half_width: float) -> FloatArray:
-    """Minimum of ``values`` over bearings within +-half_width of each sample."""
-    lo = np.searchsorted(bearings, bearings - half_width, side="left")
-    hi = np.searchsorted(bearings, bearings + half_width, side="right")
-    out = values.copy()
-    width = int((hi - lo).max()) if len(bearings) else 0
-    idx = np.arange(len(bearings))
-    for k in range(1, width + 1):
-        for j in (idx - k, idx + k):
-            ok = (j >= lo) & (j < hi) & (j >= 0) & (j < len(bearings))
-            out[ok] = np.minimum(out[ok], values[j[ok]])
-    return out
-
-
-def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
-    """Inclusive index runs where ``mask`` is true."""
-    if not mask.any():
-        return []
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1) - 1
-    return list(zip(starts.tolist(), ends.tolist(), strict=True))
-
-
-@dataclass
-class _RayState:
-    """Per-ray bookkeeping of the far-to-near construction."""
-
-    far_m: FloatArray  # farthest polygon range still to cover (-inf: done / no water)
-    bottom_prev: FloatArray  # depression of the previous ring's bottom edge (NaN: none)
-    vfov_prev: FloatArray
-
-
-@dataclass
-class _Piece:
-    """A bearing run of rays flown with one pitch and one HFOV."""
-
-    lo: int
-    hi: int  # inclusive ray indices
-    hfov: float
-    vfov: float = 0.0
-    top: float = 0.0  # depression of the image's top edge
-    pitch: float = 0.0
-    bottom: float = 0.0
-    far_m: float = 0.0
-    swept: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
-
-
-@dataclass
-class _Context:
-    mission: Mission
-    profile: PolarProfile
-    state: _RayState
-    step_rad: float
-    req_cont: FloatArray = field(default_factory=lambda: np.zeros(0))
-    req_fresh: FloatArray = field(default_factory=lambda: np.zeros(0))
-
-    @property
-    def h(self) -> float:
-        return self.mission.altitude_m
-
-    def span(self, p: _Piece) -> float:
-        b = self.profile.bearings_rad
-        return float(b[p.hi] - b[p.lo]) + self.step_rad
-
-    def begin_ring(self) -> None:
-        """Per-ray requirements on the next ring's image top edge (depression, rad).
-
-        A ray whose remaining water continues from the previous ring's bottom edge needs the
-        overlap of eq. overlap_constraint: top <= bottom_prev - eta (V_prev + V) / 2, i.e.
-        ``cont - eta V / 2``; a ray whose water starts afresh needs the top to clear its
-        farthest point by the pointing margin: top <= ``fresh``.
-        """
-        s = self.mission.search
-        st = self.state
-        act = st.far_m > 0
-        bprev = st.bottom_prev
-        rho_prev = _ranges_of_depression(self.h, np.nan_to_num(bprev, nan=-1.0))
-        continuing = act & np.isfinite(bprev) & np.isclose(st.far_m, rho_prev, rtol=1e-9, atol=1e-9)
-        self.req_cont = np.where(continuing, bprev - s.ring_overlap * st.vfov_prev / 2.0, np.inf)
-        dep_far = np.arctan2(self.h, np.where(act, st.far_m, 1.0))
-        self.req_fresh = np.where(act & ~continuing, dep_far - s.pointing_margin_rad, np.inf)
-
-    def shape(self, pc: _Piece) -> _Piece:
-        """Pitch and band of a piece: its image top clears every ray's requirement."""
-        pc.vfov = vfov_from_hfov(pc.hfov, self.mission.pod.aspect_ratio)
-        sl = slice(pc.lo, pc.hi + 1)
-        top_cont = float(self.req_cont[sl].min()) - self.mission.search.ring_overlap * pc.vfov / 2.0
-        pc.top = min(top_cont, float(self.req_fresh[sl].min()))
-        return self.place(pc)
-
-    def place(self, pc: _Piece) -> _Piece:
-        """Pitch from the top edge (capped at pitch_max), bottom edge, and which rays the
-        band reaches (eq. pitch_sequence: the pitch is the depression of the ring's centre)."""
-        s = self.mission.search
-        pc.pitch = min(pc.top + pc.vfov / 2.0, s.pitch_max_rad)
-        pc.top = pc.pitch - pc.vfov / 2.0
-        pc.bottom = pc.pitch + pc.vfov / 2.0
-        rho_b = ground_range_m(self.h, pc.bottom)
-        far = self.state.far_m[pc.lo : pc.hi + 1]
-        pc.swept = (far > 0) & (far >= rho_b * (1 - 1e-12))
-        pc.far_m = float(far.max()) if len(far) else 0.0
-        return pc
 
 
 # ------------------------------------------------------------------------------ planner
@@ -267,8 +136,8 @@ class RingPlanner:
         self, mission: Mission, profile: PolarProfile, strategy: str, r_det: float, warnings: list[str]
     ) -> ScanPlan:
         n = len(profile.bearings_rad)
-        state = _RayState(profile.farthest_below(r_det), np.full(n, np.nan), np.full(n, np.nan))
-        ctx = _Context(mission, profile, state, self.bearing_step_rad)
+        state = RayState(profile.farthest_below(r_det), np.full(n, np.nan), np.full(n, np.nan))
+        ctx = RingContext(mission, profile, state, self.bearing_step_rad)
         warn = list(warnings)
         rings: list[Ring] = []
         for _ in range(_MAX_RINGS):
@@ -302,31 +171,31 @@ class RingPlanner:
             raise PlanningError("polygon", "no part of the polygon can be planned")
         return ScanPlan(mission, tuple(rings), strategy, tuple(warn))
 
-    def _ring_pieces(self, ctx: _Context, active: NDArray[np.bool_], strategy: str) -> list[_Piece]:
+    def _ring_pieces(self, ctx: RingContext, active: NDArray[np.bool_], strategy: str) -> list[Piece]:
         mission, state = ctx.mission, ctx.state
         bear = ctx.profile.bearings_rad
         hfov_ray = np.full(len(bear), np.inf)
-        hfov_ray[active] = _quantize(mission, max_hfov_for_range_rad(mission, state.far_m[active]))
+        hfov_ray[active] = quantize_hfov(mission, max_hfov_for_range_rad(mission, state.far_m[active]))
         if np.isnan(hfov_ray[active]).any():
             raise PlanningError("pod.zoom_steps_deg", "no zoom step is narrow enough for the detection constraint")
-        runs = _runs(active)
+        runs = index_runs(active)
         if strategy == "fixed":
             hfov = float(hfov_ray[active].min())
-            pieces = [ctx.shape(_Piece(lo, hi, hfov)) for lo, hi in runs]
+            pieces = [ctx.shape(Piece(lo, hi, hfov)) for lo, hi in runs]
             top = min(pc.top for pc in pieces)  # one pitch for the whole ring
             for pc in pieces:
                 pc.top = top
                 ctx.place(pc)
             return self._split_unswept(pieces)
         window = mission.search.pointing_margin_rad + self.bearing_step_rad
-        hwin = _window_min(bear, np.where(active, hfov_ray, np.inf), window)
+        hwin = window_min(bear, np.where(active, hfov_ray, np.inf), window)
         pieces = []
         for lo, hi in runs:
             pieces.extend(self._zoom_pieces(ctx, lo, hi, hwin))
         return pieces
 
     @staticmethod
-    def _zoom_pieces(ctx: _Context, lo: int, hi: int, hwin: FloatArray) -> list[_Piece]:
+    def _zoom_pieces(ctx: RingContext, lo: int, hi: int, hwin: FloatArray) -> list[Piece]:
         """Split one run of rays into constant-HFOV pieces, then merge neighbours wherever a
         change of zoom and pitch costs more time than the wider HFOV saves."""
         mission = ctx.mission
@@ -335,21 +204,21 @@ class RingPlanner:
         cuts = np.flatnonzero(np.diff(level) != 0) + 1
         bounds = np.concatenate([[0], cuts, [len(vals)]])
         pieces = [
-            ctx.shape(_Piece(lo + int(b0), lo + int(b1) - 1, float(vals[b0:b1].min())))
+            ctx.shape(Piece(lo + int(b0), lo + int(b1) - 1, float(vals[b0:b1].min())))
             for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True)
         ]
         T = mission.search.in_view_time_s
 
-        def cost(p: _Piece) -> float:
+        def cost(p: Piece) -> float:
             return ctx.span(p) * T / p.hfov
 
-        def switch(p: _Piece, q: _Piece) -> float:
+        def switch(p: Piece, q: Piece) -> float:
             zoom = abs(math.log(p.hfov / q.hfov)) / mission.pod.zoom_log_rate_per_s
             return max(zoom, abs(p.pitch - q.pitch) / mission.pod.max_rate_rad_s)
 
-        def gain(k: int) -> tuple[float, _Piece | None]:
+        def gain(k: int) -> tuple[float, Piece | None]:
             p, q = pieces[k], pieces[k + 1]
-            merged = ctx.shape(_Piece(p.lo, q.hi, min(p.hfov, q.hfov)))
+            merged = ctx.shape(Piece(p.lo, q.hi, min(p.hfov, q.hfov)))
             g = cost(p) + cost(q) + switch(p, q) - cost(merged)
             if k > 0:
                 g += switch(pieces[k - 1], p) - switch(pieces[k - 1], merged)
@@ -371,18 +240,18 @@ class RingPlanner:
         return pieces
 
     @staticmethod
-    def _split_unswept(pieces: list[_Piece]) -> list[_Piece]:
+    def _split_unswept(pieces: list[Piece]) -> list[Piece]:
         """Cut pieces at rays the ring does not need to sweep (fixed strategy)."""
-        out: list[_Piece] = []
+        out: list[Piece] = []
         for pc in pieces:
-            for lo, hi in _runs(pc.swept):
-                q = _Piece(pc.lo + lo, pc.lo + hi, pc.hfov, pc.vfov, pc.top, pc.pitch, pc.bottom, pc.far_m)
+            for lo, hi in index_runs(pc.swept):
+                q = Piece(pc.lo + lo, pc.lo + hi, pc.hfov, pc.vfov, pc.top, pc.pitch, pc.bottom, pc.far_m)
                 q.swept = pc.swept[lo : hi + 1]
                 out.append(q)
         return out
 
     @staticmethod
-    def _ring_from_pieces(ctx: _Context, pieces: list[_Piece], ring_index: int) -> Ring:
+    def _ring_from_pieces(ctx: RingContext, pieces: list[Piece], ring_index: int) -> Ring:
         """Chains of contiguous pieces become sweeps over their bearings (out to the
         neighbouring empty rays, plus the pointing margin, within the sector), flown in
         alternating direction ring to ring."""
@@ -391,13 +260,13 @@ class RingPlanner:
         half = min(s.yaw_span_rad, 2 * math.pi) / 2
         m = s.pointing_margin_rad
         T = s.in_view_time_s
-        chains: list[list[_Piece]] = []
+        chains: list[list[Piece]] = []
         for pc in sorted(pieces, key=lambda p: p.lo):
             if chains and chains[-1][-1].hi + 1 == pc.lo:
                 chains[-1].append(pc)
             else:
                 chains.append([pc])
-        spans: list[list[tuple[float, float, _Piece]]] = []
+        spans: list[list[tuple[float, float, Piece]]] = []
         for chain in chains:
             lo_b = max(bear[max(chain[0].lo - 1, 0)] - m, -half)
             hi_b = min(bear[min(chain[-1].hi + 1, len(bear) - 1)] + m, half)
@@ -432,57 +301,6 @@ class RingPlanner:
 def plan_search(mission: Mission, strategy: Strategy = "auto") -> ScanPlan:
     """Plan ``mission`` with :class:`RingPlanner`."""
     return RingPlanner(strategy).plan(mission)
-
-
-# ------------------------------------------------------------------------------ baseline
-class SectorBaseline:
-    """The fixed-sector angular raster of the paper's comparison: the rings, pitches, HFOVs,
-    overlap and in-view time of the one-HFOV-per-ring plan, each ring swept over the whole
-    admissible sector (pod centre from one sector edge to the other)."""
-
-    def plan(self, mission: Mission, reference: ScanPlan | None = None) -> ScanPlan:
-        ref = reference
-        if ref is None or ref.strategy != "fixed":
-            ref = RingPlanner("fixed").plan(mission)
-        s = mission.search
-        c = s.yaw_center_rad
-        half = min(s.yaw_span_rad, 2 * math.pi) / 2
-        rings = []
-        for k, ring in enumerate(ref.rings):
-            main = ring.main_segment
-            a, b = (c - half, c + half) if k % 2 == 0 else (c + half, c - half)
-            seg = Segment(a, b, main.pitch_rad, main.hfov_rad, main.rate_rad_s, main.far_range_m)
-            rings.append(Ring((Sweep((seg,)),)))
-        return ScanPlan(mission, tuple(rings), "baseline", ref.warnings)
-
-
-# ------------------------------------------------------------------------------ checker
-def check_plan(plan: ScanPlan, *, tol_rad: float = 1e-9) -> list[str]:
-    """Contract every plan (planner or baseline) must meet; returns the violations."""
-    m = plan.mission
-    s = m.search
-    zoom = m.pod.zoom
-    problems: list[str] = []
-    half = min(s.yaw_span_rad, 2 * math.pi) / 2
-    for i, ring in enumerate(plan.rings):
-        if not ring.sweeps:
-            problems.append(f"ring {i}: no sweeps")
-        for seg in ring.segments:
-            for yaw in (seg.yaw_start_rad, seg.yaw_end_rad):
-                rel = yaw - s.yaw_center_rad
-                if s.yaw_span_rad < 2 * math.pi - 1e-9 and abs(rel) > half + tol_rad:
-                    problems.append(f"ring {i}: yaw {math.degrees(yaw):.3f} deg outside the admissible sector")
-            if not zoom.hfov_min_rad - tol_rad <= seg.hfov_rad <= zoom.hfov_max_rad + tol_rad:
-                problems.append(f"ring {i}: hfov {math.degrees(seg.hfov_rad):.3f} deg outside the pod limits")
-            if seg.pitch_rad > s.pitch_max_rad + tol_rad:
-                problems.append(f"ring {i}: pitch {math.degrees(seg.pitch_rad):.3f} deg beyond pitch_max")
-            if abs(seg.rate_rad_s - seg.hfov_rad / s.in_view_time_s) > 1e-12:
-                problems.append(f"ring {i}: sweep rate is not HFOV / T_s")
-    if plan.strategy != "zoom":  # zoom-aware rings vary their pitch along the sweep
-        for i in range(1, len(plan.rings)):
-            if plan.rings[i].main_segment.pitch_rad < plan.rings[i - 1].main_segment.pitch_rad - 1e-9:
-                problems.append(f"ring {i}: rings are not ordered far to near")
-    return problems
 
 
 def _far_radius(mission: Mission) -> float:

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from auslun_core.mission import load_mission
-from auslun_core.planning.rings import RingPlanner, SectorBaseline
+from auslun_core.planning import RingPlanner, SectorBaseline
 
 ROOT = Path(__file__).resolve().parents[2]
 VERIFIER = ROOT.parent / "shared" / "tools" / "verify_plan.py"

@@ -19,8 +19,7 @@ from hypothesis import strategies as st
 from shapely.geometry import MultiPoint, Polygon
 
 from auslun_core.mission import Mission, MissionError
-from auslun_core.planning.coverage import evaluate_plan
-from auslun_core.planning.rings import (
+from auslun_core.planning import (
     PlanningError,
     RingPlanner,
     ScanPlan,
@@ -28,6 +27,7 @@ from auslun_core.planning.rings import (
     Strategy,
     check_plan,
     detection_limit_m,
+    evaluate_plan,
 )
 
 #: cheap properties (planning only, ~10 ms per plan)

@@ -15,8 +15,7 @@ from shapely.geometry import Polygon, box
 
 from auslun_core.camera import vfov_from_hfov
 from auslun_core.mission import CASE_NAMES, Mission, load_mission
-from auslun_core.planning.coverage import evaluate_plan, segment_coverage
-from auslun_core.planning.rings import Ring, RingPlanner, ScanPlan, Segment, Sweep
+from auslun_core.planning import Ring, RingPlanner, ScanPlan, Segment, Sweep, evaluate_plan, segment_coverage
 
 D = math.radians
 T_S = 4.0  # default in-view time: sweep rate = HFOV / T_s

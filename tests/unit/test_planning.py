@@ -8,13 +8,13 @@ from shapely.geometry import Polygon
 
 from auslun_core.camera import vfov_from_hfov
 from auslun_core.mission import Mission, load_mission
-from auslun_core.planning.coverage import evaluate_plan
-from auslun_core.planning.rings import (
+from auslun_core.planning import (
     PlanningError,
     RingPlanner,
     SectorBaseline,
     check_plan,
     detection_limit_m,
+    evaluate_plan,
     max_hfov_for_range_rad,
 )
 
