@@ -162,7 +162,7 @@ def test_scene_throttles_but_passes_mode_changes() -> None:
         s.update(moving_state(7))  # same mode, too soon: skipped
         assert pod.fov == fov0
         s.update(moving_state(507))  # mode change: applied at once
-        assert pod.fov != fov0 and "GUIDE" in s._panel_text
+        assert pod.fov != fov0 and "GUIDE" in s.panel.mode_text
     finally:
         s.stop()
 
@@ -192,7 +192,7 @@ def test_panel_callbacks_run_in_the_app_loop_and_show_errors() -> None:
             assert "refused" in await click("abort", "wrong") and not calls
             msg = await click("start", "s3cret")
             assert msg == "Start failed: a run is already active: abc" and s.status_text == msg
-            assert s._gui["status"].content == msg
+            assert s.panel.gui["status"].content == msg
             assert await click("abort", "s3cret") == "Abort: done"
             assert "not available" in await click("recovery", "s3cret")
         finally:
