@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from auslun_core.estimation import model
-from auslun_core.estimation.tracker import BearingObservation, TrackerParams, _initial_state
+from auslun_core.estimation.tracker import BearingObservation, TrackerParams, initial_state
 from auslun_core.types import FloatArray
 
 
@@ -53,7 +53,7 @@ def pcrlb(
             z = model.measure(x, obs.uav_position_m, obs.R_L_C)
             ideal = BearingObservation(obs.t_s, obs.uav_position_m, obs.R_L_C, float(z[1]), float(z[2]), True, 1.0,
                                        0.0, 0.0)
-            _, P = _initial_state(ideal, float(z[0]), params)
+            _, P = initial_state(ideal, float(z[0]), params)
             P = _fuse(P, x, obs, (3,), R)
             out[k] = P
             t_prev = obs.t_s

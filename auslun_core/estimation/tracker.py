@@ -164,7 +164,7 @@ class Estimator(Protocol):
     def counters(self) -> dict[str, int]: ...
 
 
-def _initial_state(obs: BearingObservation, rho: float, p: TrackerParams) -> tuple[FloatArray, FloatArray]:
+def initial_state(obs: BearingObservation, rho: float, p: TrackerParams) -> tuple[FloatArray, FloatArray]:
     """Position from direct conversion, covariance J R J^T from the measurement noise; zero
     velocity with the prior speed sigma."""
     n = p.noise
@@ -212,7 +212,7 @@ class VesselTracker:
 
     def _initialise(self, obs: BearingObservation, rho: float, event: str) -> TrackEstimate:
         p = self.params
-        x, P = _initial_state(obs, rho, p)
+        x, P = initial_state(obs, rho, p)
         self.filter = CVFilter(x, P, obs.t_s, p.noise.accel_sigma_m_s2)
         # the conversion did not use the water-plane component: fuse it now
         z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
@@ -325,7 +325,7 @@ class DirectConversion:
             self._counts[reason.value] += 1
             return None
         self._counts[Reason.ACCEPTED.value] += 1
-        return _initial_state(obs, rho, p)
+        return initial_state(obs, rho, p)
 
     def step(self, obs: BearingObservation) -> TrackEstimate:
         got = self._convert(obs)

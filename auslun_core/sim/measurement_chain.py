@@ -138,6 +138,99 @@ def _bursts(rng: np.random.Generator, n: int, dt: float, rate_hz: float, duratio
     return mask
 
 
+def _pod_pointing(rng: np.random.Generator, p: ChainParams, rel: FloatArray, att: FloatArray,
+                  dt: float) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """True pod (pitch, yaw) relative to the body and the settled flag per frame.
+
+    The line of sight (local frame) follows the noisy direction to the vessel with a
+    first-order lag; the stabilised gimbal takes out the body attitude."""
+    n = len(rel)
+    true_yaw = np.arctan2(rel[:, 1], rel[:, 0])
+    true_pitch = np.arctan2(-rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
+    alpha_f = dt / (p.pod_lag_s + dt)
+    look_yaw = np.empty(n)
+    look_pitch = np.empty(n)
+    cmd_noise = rng.normal(0.0, p.pointing_sigma_rad, (n, 2))
+    look_yaw[0], look_pitch[0] = true_yaw[0], true_pitch[0]
+    for k in range(1, n):
+        look_yaw[k] = look_yaw[k - 1] + alpha_f * wrap_angle_rad(true_yaw[k] + cmd_noise[k, 0] - look_yaw[k - 1])
+        look_pitch[k] = look_pitch[k - 1] + alpha_f * (true_pitch[k] + cmd_noise[k, 1] - look_pitch[k - 1])
+    pod_yaw = look_yaw - att[:, 2]
+    pod_pitch = look_pitch - att[:, 1]
+    rate = np.concatenate([[0.0], np.hypot(np.diff(look_yaw), np.diff(look_pitch)) / dt])
+    return pod_pitch, pod_yaw, rate < math.radians(0.5)
+
+
+def _zoom(p: ChainParams, rng_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(HFOV, VFOV) per frame: the vessel at ``box_width_fraction`` of the width, within the pod's limits."""
+    hfov = 2 * np.arctan(p.vessel_length_m / (2 * p.box_width_fraction * rng_m))
+    hfov = np.clip(hfov, HFOV_MIN_RAD, HFOV_MAX_RAD)
+    vfov = np.array([vfov_from_hfov(h, ASPECT_RATIO) for h in hfov])
+    return hfov, vfov
+
+
+def _camera_angles(rel: FloatArray, pod_pitch: FloatArray, pod_yaw: FloatArray,
+                   att: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """True camera-frame (azimuth, elevation) of the vessel per frame."""
+    n = len(rel)
+    alpha = np.empty(n)
+    eps = np.empty(n)
+    for k in range(n):
+        R = R_L_C(pod_pitch[k], pod_yaw[k], att[k, 0], att[k, 1], att[k, 2])
+        pc = R.T @ rel[k]
+        alpha[k] = math.atan2(pc[1], pc[0])
+        eps[k] = -math.atan2(pc[2], pc[0])
+    return alpha, eps
+
+
+def _pod_feedback(rng: np.random.Generator, p: ChainParams, pod_pitch: FloatArray, pod_yaw: FloatArray,
+                  dt: float) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Logged pod (pitch, yaw) with the paper's bearing noise, and the outlier-burst frames
+    (bearings off by several sigma: feedback glitch, wrong object)."""
+    n = len(pod_pitch)
+    nz = p.noise
+    log_yaw = pod_yaw + rng.normal(0.0, nz.azimuth_sigma_rad, n)
+    log_pitch = pod_pitch + rng.normal(0.0, nz.elevation_sigma_rad, n)
+    outlier = _bursts(rng, n, dt, p.outlier_rate_hz, p.outlier_duration_s)
+    if outlier.any():
+        mag = rng.uniform(1.0, 2.0, n) * p.outlier_offset_rad
+        ang = rng.uniform(-math.pi, math.pi, n)
+        log_yaw[outlier] += (mag * np.cos(ang))[outlier]
+        log_pitch[outlier] += (mag * np.sin(ang))[outlier]
+    return log_pitch, log_yaw, outlier
+
+
+def _detections(rng: np.random.Generator, p: ChainParams, u_true: FloatArray, v_true: FloatArray,
+                dt: float) -> tuple[NDArray[np.bool_], FloatArray]:
+    """Detected frames (outside dropout bursts, in the image) and their confidence (NaN: none)."""
+    n = len(u_true)
+    dropout = _bursts(rng, n, dt, p.dropout_rate_hz, p.dropout_duration_s)
+    det = (~dropout) & (rng.random(n) < p.detection_prob) & (np.abs(u_true) <= 1) & (np.abs(v_true) <= 1)
+    conf = np.where(rng.random(n) < p.low_confidence_prob, rng.uniform(0.5, CONFIDENCE_MIN, n),
+                    rng.uniform(CONFIDENCE_MIN, 1.0, n))
+    return det, np.where(det, conf, np.nan)
+
+
+def _ranges(rng: np.random.Generator, p: ChainParams, source: str, rng_m: FloatArray,
+            ok_for_laser: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
+    """(datalink, laser) range per frame at ``range_rate_hz`` (NaN: none): the datalink's noisy
+    and quantized, the laser's noisy, on the frames ``ok_for_laser`` only and within its range."""
+    n = len(rng_m)
+    nz = p.noise
+    every = max(1, int(round(p.frame_rate_hz / p.range_rate_hz)))  # one frame in frame_rate / range_rate
+    range_frame = (np.arange(n) % every == 0) & (rng.random(n) >= p.range_gap_prob)
+    datalink = np.full(n, np.nan)
+    laser = np.full(n, np.nan)
+    if source == "datalink":
+        noisy = rng_m + rng.normal(0.0, nz.range_sigma_m, n)
+        q = nz.datalink_quantum_m
+        datalink = np.where(range_frame, np.round(noisy / q) * q if q > 0 else noisy, np.nan)
+    else:
+        ok = range_frame & ok_for_laser & (rng_m <= p.laser_max_range_m)
+        laser = np.where(ok, rng_m + rng.normal(0.0, nz.range_sigma_m, n), np.nan)
+    return datalink, laser
+
+
 def simulate_run(
     rng: np.random.Generator,
     *,
@@ -152,39 +245,14 @@ def simulate_run(
     n = int(round(p.duration_s * p.frame_rate_hz)) + 1
     t = np.arange(n) * dt
     truth, vel = _trajectory(rng, motion, n, dt, *range_band_m)
-    nz = p.noise
     uav = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, p.uav_altitude_m)])
     uav += rng.normal(0.0, p.uav_jitter_m, (n, 3))
     att = rng.normal(0.0, p.uav_attitude_jitter_rad, (n, 3))  # roll, pitch, yaw
-    # pod: the line of sight (local frame) follows the noisy direction to the vessel with a
-    # first-order lag; the stabilised gimbal takes out the body attitude
     rel = truth - uav
-    true_yaw = np.arctan2(rel[:, 1], rel[:, 0])
-    true_pitch = np.arctan2(-rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
-    alpha_f = dt / (p.pod_lag_s + dt)
-    look_yaw = np.empty(n)
-    look_pitch = np.empty(n)
-    cmd_noise = rng.normal(0.0, p.pointing_sigma_rad, (n, 2))
-    look_yaw[0], look_pitch[0] = true_yaw[0], true_pitch[0]
-    for k in range(1, n):
-        look_yaw[k] = look_yaw[k - 1] + alpha_f * wrap_angle_rad(true_yaw[k] + cmd_noise[k, 0] - look_yaw[k - 1])
-        look_pitch[k] = look_pitch[k - 1] + alpha_f * (true_pitch[k] + cmd_noise[k, 1] - look_pitch[k - 1])
-    pod_yaw = look_yaw - att[:, 2]
-    pod_pitch = look_pitch - att[:, 1]
-    rate = np.concatenate([[0.0], np.hypot(np.diff(look_yaw), np.diff(look_pitch)) / dt])
-    settled = rate < math.radians(0.5)
+    pod_pitch, pod_yaw, settled = _pod_pointing(rng, p, rel, att, dt)
     rng_m = np.linalg.norm(rel, axis=1)
-    hfov = 2 * np.arctan(p.vessel_length_m / (2 * p.box_width_fraction * rng_m))
-    hfov = np.clip(hfov, HFOV_MIN_RAD, HFOV_MAX_RAD)
-    vfov = np.array([vfov_from_hfov(h, ASPECT_RATIO) for h in hfov])
-    # true camera-frame angles
-    alpha = np.empty(n)
-    eps = np.empty(n)
-    for k in range(n):
-        R = R_L_C(pod_pitch[k], pod_yaw[k], att[k, 0], att[k, 1], att[k, 2])
-        pc = R.T @ rel[k]
-        alpha[k] = math.atan2(pc[1], pc[0])
-        eps[k] = -math.atan2(pc[2], pc[0])
+    hfov, vfov = _zoom(p, rng_m)
+    alpha, eps = _camera_angles(rel, pod_pitch, pod_yaw, att)
     # The image point is accurate to a few pixels; the bearing error of the paper (sigma_alpha,
     # sigma_epsilon) is in the pod-angle feedback, so it goes into the logged pod angles.
     u_true = -np.tan(alpha) / np.tan(hfov / 2)
@@ -193,33 +261,10 @@ def simulate_run(
     v = np.clip(v_true + rng.normal(0.0, p.pixel_sigma, n), -1.0, 1.0)
     meas_alpha = -np.arctan(u * np.tan(hfov / 2))  # eq. target_pixel_to_angles
     meas_eps = np.arctan(v * np.tan(vfov / 2))
-    log_yaw = pod_yaw + rng.normal(0.0, nz.azimuth_sigma_rad, n)
-    log_pitch = pod_pitch + rng.normal(0.0, nz.elevation_sigma_rad, n)
-    # outlier bursts: bearings off by several sigma (feedback glitch, wrong object)
-    outlier = _bursts(rng, n, dt, p.outlier_rate_hz, p.outlier_duration_s)
-    if outlier.any():
-        mag = rng.uniform(1.0, 2.0, n) * p.outlier_offset_rad
-        ang = rng.uniform(-math.pi, math.pi, n)
-        log_yaw[outlier] += (mag * np.cos(ang))[outlier]
-        log_pitch[outlier] += (mag * np.sin(ang))[outlier]
-    dropout = _bursts(rng, n, dt, p.dropout_rate_hz, p.dropout_duration_s)
-    det = (~dropout) & (rng.random(n) < p.detection_prob) & (np.abs(u_true) <= 1) & (np.abs(v_true) <= 1)
-    conf = np.where(rng.random(n) < p.low_confidence_prob, rng.uniform(0.5, CONFIDENCE_MIN, n),
-                    rng.uniform(CONFIDENCE_MIN, 1.0, n))
-    conf = np.where(det, conf, np.nan)
-    # ranges at range_rate_hz: one frame in frame_rate / range_rate
-    every = max(1, int(round(p.frame_rate_hz / p.range_rate_hz)))
-    range_frame = (np.arange(n) % every == 0) & (rng.random(n) >= p.range_gap_prob)
-    datalink = np.full(n, np.nan)
-    laser = np.full(n, np.nan)
-    if source == "datalink":
-        noisy = rng_m + rng.normal(0.0, nz.range_sigma_m, n)
-        q = nz.datalink_quantum_m
-        datalink = np.where(range_frame, np.round(noisy / q) * q if q > 0 else noisy, np.nan)
-    else:
-        centred = np.hypot(u_true, v_true) <= CENTRE_TOLERANCE
-        ok = range_frame & settled & centred & (rng_m <= p.laser_max_range_m) & ~outlier
-        laser = np.where(ok, rng_m + rng.normal(0.0, nz.range_sigma_m, n), np.nan)
+    log_pitch, log_yaw, outlier = _pod_feedback(rng, p, pod_pitch, pod_yaw, dt)
+    det, conf = _detections(rng, p, u_true, v_true, dt)
+    centred = np.hypot(u_true, v_true) <= CENTRE_TOLERANCE
+    datalink, laser = _ranges(rng, p, source, rng_m, settled & centred & ~outlier)
     deg = np.degrees
     columns = {
         "t": t, "frame": np.arange(n, dtype=float),

@@ -13,7 +13,8 @@ the pod-angle feedback, while the image point is accurate to a few pixels.
   when an axis is within its tolerance of the command.
 * Detector (one frame per :meth:`World.advance`): a vessel whose centre projects into the
   image is detected with probability ``min(logistic((w - w_50) / s), p_max)`` in its apparent
-  width fraction ``w = L / (2 depth tan(H/2))``; identity confusion, box jitter, false alarms.
+  width fraction ``w = L / (2 depth tan(H/2))``; identity confusion, box jitter, false alarms
+  (the sensor models are in :mod:`auslun_core.sim.sensing`).
 * Laser (1 Hz): on, pod settled, a vessel within the beam and within range: the range of the
   nearest such vessel + N(0, sigma_rho).  Datalink (1 Hz): UAV-to-USV range + N(0, sigma_rho),
   quantized, within range; it carries the navigation command and the USV's LiDAR flag.
@@ -30,10 +31,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from auslun_core.frames import R_B_C, R_L_B, wrap_angle_rad
+from auslun_core.frames import wrap_angle_rad
 from auslun_core.observation import Detection, Identity, PodCommand, PodFeedback, UsvCommand
+from auslun_core.sim.faults import FaultRate, FaultTimeline, draw_random_faults
 from auslun_core.sim.scenario import FaultKind, FaultSpec, Scenario
-from auslun_core.sim.world_params import FaultRate, WorldParams
+from auslun_core.sim.sensing import detect_frame, laser_true_range_m, stabilised_gimbal
+from auslun_core.sim.world_params import WorldParams
 from auslun_core.types import FloatArray
 
 __all__ = ["Arrival", "FaultRate", "World", "WorldParams"]
@@ -54,41 +57,6 @@ class Arrival(NamedTuple):
     seq: int
     t_s: float
     range_m: float
-
-
-class _FaultTimeline:
-    """Fault intervals of one kind with an O(1) "which one is active" for increasing times."""
-
-    def __init__(self) -> None:
-        self.intervals: list[tuple[float, float]] = []
-        self._lo, self._hi, self._idx = math.inf, -math.inf, -1
-
-    def add(self, t0: float, t1: float) -> None:
-        self.intervals.append((t0, t1))
-        self._lo, self._hi = math.inf, -math.inf  # invalidate the cache
-
-    def active(self, t: float) -> int:
-        """Index of the first interval holding ``t`` (half-open), -1 if none."""
-        if self._lo <= t < self._hi:
-            return self._idx
-        idx, lo, hi = -1, -math.inf, math.inf
-        for k, (a, b) in enumerate(self.intervals):
-            if idx < 0 and a <= t < b:
-                idx = k
-            for edge in (a, b):
-                if edge <= t:
-                    lo = max(lo, edge)
-                else:
-                    hi = min(hi, edge)
-        self._lo, self._hi, self._idx = lo, hi, idx
-        return idx
-
-
-_CONFUSED_AS = {
-    Identity.TARGET: (Identity.USV, Identity.OTHER),
-    Identity.USV: (Identity.TARGET, Identity.OTHER),
-    Identity.OTHER: (Identity.TARGET, Identity.USV),
-}
 
 
 class World:
@@ -149,19 +117,10 @@ class World:
         self._lidar_true = False
         self._lidar_reported = False
         # faults ----------------------------------------------------------
-        self._timelines = {k: _FaultTimeline() for k in FaultKind}
+        self._timelines = {k: FaultTimeline() for k in FaultKind}
         self._faults: list[FaultSpec] = []
-        for f in scenario.faults:
+        for f in (*scenario.faults, *draw_random_faults(p.random_faults, scenario.duration_s, rng)):
             self._add_fault(f)
-        for fr in p.random_faults:
-            if fr.rate_hz <= 0:
-                continue
-            t = 0.0
-            while True:
-                t += rng.exponential(1.0 / fr.rate_hz)
-                if t >= scenario.duration_s:
-                    break
-                self._add_fault(FaultSpec(fr.kind, t, fr.duration_s))
         self._active: dict[FaultKind, int] = dict.fromkeys(FaultKind, -1)
         self._outlier_offsets: dict[int, tuple[float, float]] = {}
         # outputs ---------------------------------------------------------
@@ -396,16 +355,7 @@ class World:
         self._uav_pos = uav
         self._uav_att = (roll, pitch_b, yaw_b)
         # stabilised pod: gimbal angles that keep the commanded line of sight in L
-        R_LB = R_L_B(roll, pitch_b, yaw_b)
-        yaw_l = p.uav_heading_rad + self._yaw
-        cp = math.cos(self._pitch)
-        los_L = np.array([math.cos(yaw_l) * cp, math.sin(yaw_l) * cp, -math.sin(self._pitch)])
-        bx, by, bz = R_LB.T @ los_L
-        horiz = math.hypot(bx, by)
-        pitch_g = math.atan2(-bz, horiz)
-        # within ~0.6 deg of nadir the gimbal yaw is singular: hold it, compensating the body yaw only
-        yaw_g = math.atan2(by, bx) if horiz > 1e-2 else self._yaw - (yaw_b - p.uav_heading_rad)
-        R = R_LB @ R_B_C(pitch_g, yaw_g)  # true R_L_C = R_L_B R_B_C (frames.R_L_C)
+        pitch_g, yaw_g, R = stabilised_gimbal((roll, pitch_b, yaw_b), p.uav_heading_rad, self._pitch, self._yaw)
         # feedback: gimbal angles + the paper's bearing noise (+ an outlier-bearing offset)
         fb_pitch = pitch_g + p.noise.elevation_sigma_rad * float(z[6])
         fb_yaw = yaw_g + p.noise.azimuth_sigma_rad * float(z[7])
@@ -446,47 +396,8 @@ class World:
         """Detector output of one frame; ``zn`` (4, n) normals, ``un`` (4, n) and ``fa`` (6,) uniforms."""
         if self._active[FaultKind.DETECTOR_DROPOUT] >= 0:
             return ()
-        p = self.params
-        th = math.tan(0.5 * hfov)
-        tv = th / self._aspect
-        x = pc[:, 0]
-        front = x > 1e-3
-        xs = np.where(front, x, 1.0)
-        u = -pc[:, 1] / (xs * th)
-        v = -pc[:, 2] / (xs * tv)
-        w = self._lengths / (2.0 * xs * th)
-        prob = np.minimum(1.0 / (1.0 + np.exp((p.detect_width_mid_fraction - w) / p.detect_width_scale_fraction)),
-                          p.detect_prob_max)
-        hit = front & (np.abs(u) <= 1.0) & (np.abs(v) <= 1.0) & (un[0] < prob)
-        visual_loss = self._active[FaultKind.VISUAL_LOSS] >= 0
-        if visual_loss:
-            hit[USV_INDEX] = False
-        out: list[Detection] = []
-        for i in np.flatnonzero(hit).tolist():
-            ident = self._identities[i]
-            if un[1, i] < p.identity_confusion_prob:
-                ident = _CONFUSED_AS[ident][0 if un[2, i] < 0.5 else 1]
-                conf = p.confused_confidence_min + (p.confused_confidence_max - p.confused_confidence_min) * un[3, i]
-                if visual_loss and ident is Identity.USV:
-                    continue
-            else:
-                conf = min(max(p.confidence_mean + p.confidence_sigma * zn[0, i], 0.0), 1.0)
-            out.append(Detection(
-                identity=ident, confidence=float(conf),
-                u=min(max(float(u[i] + p.box_center_sigma * zn[1, i]), -1.0), 1.0),
-                v=min(max(float(v[i] + p.box_center_sigma * zn[2, i]), -1.0), 1.0),
-                width=min(max(float(w[i] * (1.0 + p.box_width_sigma_fraction * zn[3, i])), 1e-4), 1.0),
-            ))
-        if fa[0] < p.false_alarm_prob:
-            out.append(Detection(
-                identity=Identity.TARGET if fa[1] < 0.5 else Identity.OTHER,
-                confidence=float(p.false_alarm_confidence_min
-                                 + (p.false_alarm_confidence_max - p.false_alarm_confidence_min) * fa[2]),
-                u=float(2.0 * fa[3] - 1.0), v=float(2.0 * fa[4] - 1.0),
-                width=float(p.false_alarm_width_min_fraction
-                            + (p.false_alarm_width_max_fraction - p.false_alarm_width_min_fraction) * fa[5]),
-            ))
-        return tuple(out)
+        hidden = USV_INDEX if self._active[FaultKind.VISUAL_LOSS] >= 0 else None
+        return detect_frame(pc, hfov, self._aspect, self._lengths, self._identities, self.params, zn, un, fa, hidden)
 
     def _fire_laser(self, pc: FloatArray, noise: float) -> None:
         p = self.params
@@ -494,14 +405,9 @@ class World:
             return
         if self._active[FaultKind.LASER_NO_RETURN] >= 0:
             return
-        ranges = np.sqrt(np.einsum("ij,ij->i", pc, pc))
-        off_axis = np.arctan2(np.hypot(pc[:, 1], pc[:, 2]), pc[:, 0])
-        beam = p.laser_beam_half_angle_rad
-        if p.laser_hits_hull:
-            beam = beam + np.arctan2(0.5 * self._lengths, ranges)
-        ok = (off_axis < beam) & (ranges <= p.laser_max_range_m)
-        if ok.any():
-            r = float(ranges[ok].min()) + p.noise.range_sigma_m * noise
+        true_m = laser_true_range_m(pc, self._lengths, p)
+        if true_m is not None:
+            r = true_m + p.noise.range_sigma_m * noise
             seq = self._laser.seq + 1 if self._laser is not None else 1
             self._laser = Arrival(seq, self._t, r)
 

@@ -10,29 +10,7 @@ from dataclasses import dataclass, field
 
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.params import DATALINK_RANGE_M, RANGE_RATE_HZ, TARGET_LENGTH_M
-from auslun_core.sim.scenario import FaultKind
-
-
-@dataclass(frozen=True)
-class FaultRate:
-    """Random faults of one kind: a Poisson process of ``rate_hz`` starts, each ``duration_s`` long."""
-
-    kind: FaultKind
-    rate_hz: float
-    duration_s: float
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "kind", FaultKind(self.kind))
-        if not (math.isfinite(self.rate_hz) and self.rate_hz >= 0):
-            raise ValueError(f"rate_hz: must be a finite number >= 0, got {self.rate_hz!r}")
-        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
-            raise ValueError(f"duration_s: must be a finite number > 0, got {self.duration_s!r}")
-
-
-def _default_fault_rates() -> tuple[FaultRate, ...]:
-    # the measurement-chain simulator's rates: detector dropout bursts and outlier-bearing bursts
-    return (FaultRate(FaultKind.DETECTOR_DROPOUT, 1.0 / 60.0, 2.0),
-            FaultRate(FaultKind.OUTLIER_BEARING, 1.0 / 45.0, 1.5))
+from auslun_core.sim.faults import FaultRate, default_fault_rates
 
 
 @dataclass(frozen=True)
@@ -120,7 +98,7 @@ class WorldParams:
     datalink_rate_hz: float = RANGE_RATE_HZ
     datalink_max_range_m: float = DATALINK_RANGE_M
     lidar_range_m: float = 50.0
-    random_faults: tuple[FaultRate, ...] = field(default_factory=_default_fault_rates)
+    random_faults: tuple[FaultRate, ...] = field(default_factory=default_fault_rates)
 
     def __post_init__(self) -> None:
         positive = ("pod_max_rate_rad_s", "zoom_full_range_s", "at_angle_tol_rad", "at_zoom_tol_fraction",

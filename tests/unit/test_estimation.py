@@ -31,7 +31,7 @@ from auslun_core.estimation import (
 from auslun_core.estimation.ekf import CVFilter
 from auslun_core.estimation.gating import FrameCue, bearing_gate, range_gate
 from auslun_core.estimation.pcrlb import pcrlb
-from auslun_core.estimation.tracker import BearingObservation, _initial_state
+from auslun_core.estimation.tracker import BearingObservation, initial_state
 from auslun_core.frames import R_L_C, wrap_angle_rad
 from auslun_core.measlog import observations
 from auslun_core.sim.measurement_chain import ChainParams, simulate_run
@@ -430,14 +430,14 @@ def test_first_gated_bearing_range_frame_initialises():
 def test_initial_covariance_hand_example():
     # level camera along +x at 7.5 m, alpha = eps = 0, rho = 500: J = diag(1, rho, -rho)
     p = TrackerParams()
-    x, P = _initial_state(obs_at(0.0), 500.0, p)
+    x, P = initial_state(obs_at(0.0), 500.0, p)
     np.testing.assert_allclose(x, [500.0, 0.0, 7.5, 0.0, 0.0, 0.0], atol=1e-12)
     expected = np.zeros((6, 6))
     expected[:3, :3] = np.diag([1 + 100 / 12, 500.0**2 * SIG**2, 500.0**2 * SIG**2])
     expected[3:, 3:] = 25.0 * np.eye(3)
     np.testing.assert_allclose(P, expected, rtol=1e-12, atol=1e-12)
     # laser: no quantization term
-    _, P = _initial_state(obs_at(0.0), 500.0, replace(p, source=RangeSource.LASER, init_speed_sigma_m_s=2.0))
+    _, P = initial_state(obs_at(0.0), 500.0, replace(p, source=RangeSource.LASER, init_speed_sigma_m_s=2.0))
     assert P[0, 0] == pytest.approx(1.0)
     np.testing.assert_allclose(P[3:, 3:], 4.0 * np.eye(3))
 
@@ -450,7 +450,7 @@ def test_initial_covariance_is_J_R_Jt_of_the_conversion():
         p_u, R = random_pose(rng)
         rho, a, e = rng.uniform(100, 1500), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)
         o = BearingObservation(0.0, p_u, R, a, e, True, 0.95, 0.0, 0.0, True, None, rho)
-        x, P = _initial_state(o, rho, p)
+        x, P = initial_state(o, rho, p)
         J = np.zeros((3, 3))  # finite differences of the conversion, independent of conversion_jacobian
         for j, h in enumerate((1e-4, 1e-7, 1e-7)):
             du = np.zeros(3)
@@ -755,7 +755,7 @@ def test_pcrlb_is_spd_nan_before_first_fused_frame_and_async_is_tighter(default_
     o = obs[first]
     z = model.measure(truth[first], o.uav_position_m, o.R_L_C)
     ideal = BearingObservation(o.t_s, o.uav_position_m, o.R_L_C, float(z[1]), float(z[2]), True, 1.0, 0.0, 0.0)
-    _, P0 = _initial_state(ideal, float(z[0]), pa)
+    _, P0 = initial_state(ideal, float(z[0]), pa)
     H = model.jacobian(truth[first], o.uav_position_m, o.R_L_C)[3:4]
     np.testing.assert_allclose(bounds["async"][first], np.linalg.inv(np.linalg.inv(P0) + H.T @ H / SIG_H**2),
                                rtol=1e-7, atol=1e-9)
