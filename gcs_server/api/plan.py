@@ -7,22 +7,21 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body
 
 from auslun_core.mission import MissionError
+from auslun_core.planning.report import jsonable, plan_document
 from gcs_server.api.deps import unprocessable, validated_mission
 
 router = APIRouter(prefix="/api", tags=["plan"])
 
 
-def plan_document(body: Any) -> dict[str, Any]:
-    from auslun_core.cli import _jsonable, _plan_document
-
+def plan_response(body: Any) -> dict[str, Any]:
+    """The plan document of ``auslun plan --json --baseline`` for a mission-file object; 422
+    naming the field when the body is not a valid mission."""
     mission = validated_mission(body)
     try:
-        doc = _plan_document(mission, "auto", True)
+        doc = plan_document(mission, "auto", with_baseline=True)
     except MissionError as exc:
         raise unprocessable(exc.field, exc.reason) from exc
-    doc.pop("_plan", None)
-    doc.pop("_baseline_plan", None)
-    out: dict[str, Any] = _jsonable(doc)
+    out: dict[str, Any] = jsonable(doc)
     return out
 
 
@@ -31,4 +30,4 @@ def plan(
     body: Annotated[dict[str, Any], Body(description="a mission-file object (degrees, metres)")],
 ) -> dict[str, Any]:
     """The output of `auslun plan --json --baseline` for this mission."""
-    return plan_document(body)
+    return plan_response(body)
