@@ -1,0 +1,128 @@
+"""The simulated vehicle with its rendered camera video, wired once: the world, the camera
+renderer, the video server and publisher, and the MAVLink vehicle.
+
+Used by ``auslun sim-vehicle`` (a vehicle for a GCS to connect to) and by the loopback
+mission (:mod:`auslun_core.drivers.vehicle_sim.loopback`).  Built in three steps, so that
+each can fail on its own input::
+
+    stack = VehicleStack(scenario, seed)                  # the world (generator seed)
+    info = stack.serve_video("tcp:127.0.0.1:0")           # optional: renderer, server, publisher
+    vehicle = stack.connect("udpout:127.0.0.1:14550")     # the SimulatedVehicle (not started)
+    stack.start()
+    ...
+    stack.close()                                         # vehicle, publisher, server
+
+Seeds: the world draws from ``default_rng(seed)``, the renderer from ``[seed, 2]`` and the
+rendering noise of the published frames from ``[seed, 3]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auslun_core.drivers.vehicle_sim.mavlink_vehicle import SimulatedVehicle
+from auslun_core.drivers.vehicle_sim.render import FrameRenderer, RenderParams
+from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher
+from auslun_core.drivers.video import FrameStreamServer, VideoStreamInfo
+from auslun_core.sim.scenario import Scenario
+from auslun_core.sim.world import World, WorldParams
+
+#: The camera's default frame width (px) and frame rate (frames per simulated s).
+DEFAULT_VIDEO_WIDTH_PX = 1280
+DEFAULT_VIDEO_RATE_HZ = 5.0
+
+
+def camera_renderer(scenario: Scenario, seed: int, width_px: int = DEFAULT_VIDEO_WIDTH_PX) -> FrameRenderer:
+    """The renderer of the vehicle's camera in a seeded run: ``width_px`` wide, the height from
+    the pod's aspect ratio (at least 64 px); its sprites are the templates an operator uploads."""
+    height_px = max(64, round(width_px / scenario.mission.pod.aspect_ratio))
+    return FrameRenderer(RenderParams(width_px=width_px, height_px=height_px), rng=np.random.default_rng([seed, 2]))
+
+
+class VehicleStack:
+    """A simulated vehicle and, optionally, its camera video (see the module docstring).
+
+    Args:
+        scenario: the scenario the world is built from.
+        seed: the run's seed.
+        renderer: the camera renderer, if already made (e.g. to write its templates first);
+            :meth:`serve_video` makes one with :func:`camera_renderer` otherwise.
+
+    Attributes: ``world``, ``renderer``, ``server``, ``publisher``, ``video_info`` and
+    ``vehicle``, None until the step that makes them (and still set after :meth:`close`).
+    """
+
+    def __init__(self, scenario: Scenario, seed: int, *, renderer: FrameRenderer | None = None) -> None:
+        self.scenario = scenario
+        self.seed = seed
+        self.world = World(scenario, WorldParams(), np.random.default_rng(seed))
+        self.renderer = renderer
+        self.server: FrameStreamServer | None = None
+        self.publisher: VideoPublisher | None = None
+        self.video_info: VideoStreamInfo | None = None
+        self.vehicle: SimulatedVehicle | None = None
+        self._vehicle_closed = self._video_closed = False
+
+    def serve_video(self, address: str = "tcp:127.0.0.1:0", *, rate_hz: float = DEFAULT_VIDEO_RATE_HZ,
+                    width_px: int = DEFAULT_VIDEO_WIDTH_PX) -> VideoStreamInfo:
+        """Render the camera at ``rate_hz`` frames per simulated second and serve the frames
+        (JPEG over TCP) on ``address``; returns what the camera advertises.  ``width_px`` is
+        used only when no renderer was given.  :class:`OSError` if the address cannot be
+        listened on (nothing is left open)."""
+        if self.server is not None:
+            raise RuntimeError("serve_video: the video is already served")
+        if self.renderer is None:
+            self.renderer = camera_renderer(self.scenario, self.seed, width_px)
+        server = FrameStreamServer(address).start()
+        try:
+            publisher = VideoPublisher(server.publish, self.renderer, np.random.default_rng([self.seed, 3]),
+                                       frame_rate_hz=rate_hz)
+        except BaseException:
+            server.close()
+            raise
+        self.server, self.publisher = server, publisher
+        params = self.renderer.params
+        self.video_info = VideoStreamInfo(server.address, rate_hz, params.width_px, params.height_px)
+        return self.video_info
+
+    def connect(self, device: str, *, speed: float = 1.0, onboard_detections: bool | None = None) -> SimulatedVehicle:
+        """The vehicle on the MAVLink connection string ``device`` (not started), feeding the
+        video publisher if there is one.  ``onboard_detections`` (the simulated detector's
+        output over MAVLink) defaults to on without video and off with it."""
+        if self.vehicle is not None:
+            raise RuntimeError("connect: the vehicle is already connected")
+        onboard = self.video_info is None if onboard_detections is None else onboard_detections
+        self.vehicle = SimulatedVehicle(self.world, device, speed=speed, onboard_detections=onboard,
+                                        on_frame=self.publisher, video=self.video_info)
+        return self.vehicle
+
+    def start(self) -> VehicleStack:
+        """Start the vehicle's thread (after :meth:`connect`)."""
+        if self.vehicle is None:
+            raise RuntimeError("start: connect the vehicle first")
+        self.vehicle.start()
+        return self
+
+    def close_vehicle(self) -> None:
+        """Stop and close the vehicle only (the video keeps serving until :meth:`close`)."""
+        if self.vehicle is not None and not self._vehicle_closed:
+            self._vehicle_closed = True
+            self.vehicle.close()
+
+    def close(self) -> None:
+        """Close the vehicle, then the publisher, then the video server; safe to call twice.
+        The attributes stay set (their figures can be read after closing)."""
+        self.close_vehicle()
+        if self._video_closed:
+            return
+        self._video_closed = True
+        if self.publisher is not None:
+            self.publisher.close()
+        if self.server is not None:
+            self.server.close()
+
+    def __enter__(self) -> VehicleStack:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
