@@ -1,7 +1,8 @@
 """The FastAPI application: ``create_app(settings)`` builds everything (no import-time state).
 
 Routes: ``/api/...`` (REST, OpenAPI at ``/docs`` and ``/openapi.json``), ``/ws/state`` (live
-state), ``/`` (the operator console from ``web/``).  Control endpoints need the bearer token
+state), ``/viser/`` (the 3D scene), ``/`` (the operator console from ``web/``: ``index.html``,
+``style.css``, the entry module ``app.js`` and its ES modules under ``js/``).  Control endpoints need the bearer token
 kept in ``<data dir>/token`` (mode 0600, generated at first start); read-only endpoints and
 the state stream are open, which is why the server binds to loopback by default.
 """
@@ -20,13 +21,13 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from auslun_core import __version__
 from gcs_server import viser_proxy
-from gcs_server.api import missions, plan, runs, templates, ws
+from gcs_server.api import config, health, missions, plan, runs, templates, ws
 from gcs_server.runtime import Runtime
 from gcs_server.scene import MissionScene, follow_runtime, runtime_controls
-from gcs_server.schemas import Health
 from gcs_server.settings import Settings
 from gcs_server.store import Store
 from gcs_server.vehicle import VehicleLink
@@ -35,19 +36,28 @@ log = logging.getLogger(__name__)
 
 WEB_DIR = Path(__file__).resolve().parent.parent / "web"
 CONSOLE_FILES = frozenset({"", ".", "index.html", "app.js", "style.css"})
+JS_MEDIA_TYPE = "text/javascript; charset=utf-8"
+
+
+def is_console_file(path: str) -> bool:
+    """The console's own files (the page, its style, its ES modules) and the vendored libraries."""
+    p = path.strip("/")
+    is_module = p.startswith("js/") and p.endswith(".js") and "/" not in p[3:]
+    return p in CONSOLE_FILES or is_module or p.startswith("vendor/")
 
 
 class ConsoleFiles(StaticFiles):
     """The console's own files and the vendored libraries; nothing else of ``web/``
-    (node_modules, package files, make rules) is served."""
+    (node_modules, package files, make rules) is served.  Scripts go out as JavaScript whatever
+    the host's MIME table says (browsers refuse an ES module of another type)."""
 
     async def get_response(self, path: str, scope: Any) -> Any:
-        p = path.strip("/")
-        if p not in CONSOLE_FILES and not p.startswith("vendor/"):
-            from starlette.exceptions import HTTPException as StarletteHTTPException
-
+        if not is_console_file(path):
             raise StarletteHTTPException(status_code=404)
-        return await super().get_response(path, scope)
+        response = await super().get_response(path, scope)
+        if path.endswith(".js") and response.status_code == 200:
+            response.headers["content-type"] = JS_MEDIA_TYPE
+        return response
 
 
 def load_or_create_token(data_dir: Path) -> tuple[str, bool]:
@@ -63,75 +73,73 @@ def load_or_create_token(data_dir: Path) -> tuple[str, bool]:
     return token, True
 
 
+@asynccontextmanager
+async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+    """The services of a running server (store, runtime, state stream, scene, vehicle link),
+    started with the app and closed in reverse order when it stops."""
+    settings: Settings = app.state.settings
+    store = Store(settings.data_dir)
+    if store.interrupted:
+        log.warning("%d run(s) were active when the server stopped: marked interrupted", store.interrupted)
+    vehicle = VehicleLink(settings.mavlink, settings.video) if settings.link == "mavlink" else None
+    runtime = Runtime(store, settings, vehicle=vehicle)
+    broadcaster = ws.Broadcaster(lambda: runtime.state, settings.state_rate_hz, runtime.take_recent_events)
+    scene: MissionScene | None = None
+    if settings.scene:
+        scene = MissionScene(settings.viser_port, token=app.state.token, max_rate_hz=settings.state_rate_hz,
+                             **runtime_controls(store, runtime))
+        scene.start()
+    follow = follow_runtime(scene, runtime) if scene is not None else None
+
+    def on_state(state: dict[str, Any]) -> None:
+        broadcaster.notify()
+        if follow is not None:
+            follow(state)
+
+    runtime.on_state = on_state
+    app.state.store, app.state.runtime, app.state.broadcaster = store, runtime, broadcaster
+    app.state.scene = scene
+    app.state.vehicle = vehicle
+    broadcaster.start()
+    try:
+        yield
+    finally:
+        await broadcaster.stop()
+        await runtime.shutdown()
+        if scene is not None:
+            scene.stop()
+        if vehicle is not None:
+            vehicle.close()
+        store.close()
+
+
+async def validation_error(_: Request, exc: Exception) -> JSONResponse:
+    """422 with each field and reason spelled out (the console shows them)."""
+    assert isinstance(exc, RequestValidationError)
+    detail = []
+    for e in exc.errors():
+        loc = [str(p) for p in e.get("loc", ())]
+        field = ".".join(p for p in loc if p not in ("body", "query", "path"))
+        detail.append({"loc": loc, "msg": f"{field or 'body'}: {e.get('msg')}", "type": e.get("type"),
+                       "field": field or "body", "reason": e.get("msg")})
+    return JSONResponse({"detail": detail}, status_code=422)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
+    """The application for ``settings`` (default: from the environment); the services start
+    with its lifespan."""
     settings = settings or Settings.from_env()
     token, created = load_or_create_token(settings.data_dir)
-
-    @asynccontextmanager
-    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = Store(settings.data_dir)
-        if store.interrupted:
-            log.warning("%d run(s) were active when the server stopped: marked interrupted", store.interrupted)
-        vehicle = VehicleLink(settings.mavlink, settings.video) if settings.link == "mavlink" else None
-        runtime = Runtime(store, settings, vehicle=vehicle)
-        broadcaster = ws.Broadcaster(lambda: runtime.state, settings.state_rate_hz, runtime.take_recent_events)
-        scene: MissionScene | None = None
-        if settings.scene:
-            scene = MissionScene(settings.viser_port, token=token, max_rate_hz=settings.state_rate_hz,
-                                 **runtime_controls(store, runtime))
-            scene.start()
-        follow = follow_runtime(scene, runtime) if scene is not None else None
-
-        def on_state(state: dict[str, Any]) -> None:
-            broadcaster.notify()
-            if follow is not None:
-                follow(state)
-
-        runtime.on_state = on_state
-        app.state.store, app.state.runtime, app.state.broadcaster = store, runtime, broadcaster
-        app.state.scene = scene
-        app.state.vehicle = vehicle
-        broadcaster.start()
-        try:
-            yield
-        finally:
-            await broadcaster.stop()
-            await runtime.shutdown()
-            if scene is not None:
-                scene.stop()
-            if vehicle is not None:
-                vehicle.close()
-            store.close()
-
     app = FastAPI(title="AUSLUN ground-control station", version=__version__, lifespan=lifespan,
                   description="Pod-search planning, localization, guidance and recovery for a fixed-hover UAV. "
                               "Degrees and metres at this edge; control endpoints need the bearer token.")
     app.state.settings = settings
     app.state.token = token
     app.state.token_created = created
-
-    @app.exception_handler(RequestValidationError)
-    async def validation_error(_: Request, exc: RequestValidationError) -> JSONResponse:
-        detail = []
-        for e in exc.errors():
-            loc = [str(p) for p in e.get("loc", ())]
-            field = ".".join(p for p in loc if p not in ("body", "query", "path"))
-            detail.append({"loc": loc, "msg": f"{field or 'body'}: {e.get('msg')}", "type": e.get("type"),
-                           "field": field or "body", "reason": e.get("msg")})
-        return JSONResponse({"detail": detail}, status_code=422)
-
-    @app.get("/api/health", tags=["health"])
-    def health(request: Request) -> Health:
-        """Server status, the link, and on a MAVLink link what has been heard from the vehicle."""
-        vehicle = getattr(request.app.state, "vehicle", None)
-        return Health(status="ok", version=__version__, link=settings.link,
-                      vehicle=vehicle.status() if vehicle is not None else None)
-
-    app.include_router(plan.router)
-    app.include_router(missions.router)
-    app.include_router(templates.router)
-    app.include_router(runs.router)
-    app.include_router(ws.router)
+    app.add_exception_handler(RequestValidationError, validation_error)
+    for router in (health.router, config.router, plan.router, missions.router, templates.router, runs.router,
+                   ws.router):
+        app.include_router(router)
     app.include_router(viser_proxy.router)  # before the "/" mount, which would shadow /viser/
     if WEB_DIR.is_dir():
         app.mount("/", ConsoleFiles(directory=WEB_DIR, html=True), name="web")

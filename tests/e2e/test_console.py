@@ -8,7 +8,9 @@ The walk: open the console, enter the token, set the UAV, draw a polygon by clic
 points on the map, see the plan preview, see the API errors shown (401 without the token, 422
 on a bad altitude), save, start a run, see SEARCH, press the recovery test (refused with a
 clear 409 message outside GUIDE; accepted if the run is already guiding), see the second start
-refused, abort, see ABORTED.  A screenshot is kept in ``tests/e2e/artifacts/``.
+refused, abort, see ABORTED.  A screenshot is kept in ``tests/e2e/artifacts/``.  A second,
+short test checks that the mode colours and the form's defaults are the ones served by
+``GET /api/config`` (the console copies none of them).
 """
 
 from __future__ import annotations
@@ -134,6 +136,22 @@ def _map_click_points(page: Any, points_m: list[tuple[float, float]]) -> list[tu
     return out
 
 
+def _rgb(hex_colour: str) -> str:
+    """A CSS hex colour as the browser's computed style spells it."""
+    h = hex_colour.lstrip("#")
+    return "rgb({}, {}, {})".format(*(int(h[i:i + 2], 16) for i in (0, 2, 4)))
+
+
+def _mode_colours(page: Any) -> tuple[tuple[str, str], list[tuple[str, str]]]:
+    """(mode badge text, its background) and each legend entry's (mode, swatch background)."""
+    badge, legend = page.evaluate(
+        "() => { const m = document.getElementById('mode');"
+        " return [[m.textContent, getComputedStyle(m).backgroundColor],"
+        " [...document.querySelectorAll('#timeline-legend span')].map((s) =>"
+        " [s.textContent, getComputedStyle(s.querySelector('i')).backgroundColor])]; }")
+    return (badge[0], badge[1]), [(m, c) for m, c in legend]
+
+
 def _press_recovery_test(page: Any, expect: Any) -> bool:
     """Press the button; True if the server accepted it, else the refusal must be a clear 409 naming GUIDE."""
     page.evaluate("document.getElementById('message').textContent = ''")
@@ -243,6 +261,11 @@ def test_console_end_to_end(browser_stack: None, server: dict[str, Any]) -> None
             expect(page.locator("#message")).to_contain_text("started")
             expect(page.locator("#timeline-legend")).to_contain_text("SEARCH")
             expect(page.locator("#mode")).not_to_have_text("IDLE")
+            # the badge and the legend take their colours from the served mode list
+            colours = {m["name"]: _rgb(m["colour"]) for m in _get_json(server["url"] + "api/config")["modes"]}
+            (badge_mode, badge_colour), legend = _mode_colours(page)
+            assert badge_colour == colours[badge_mode], (badge_mode, badge_colour)
+            assert legend and all(colours[m] == c for m, c in legend), legend
 
             # the recovery test outside GUIDE: refused, with the reason on screen
             msg = page.locator("#message")
@@ -280,4 +303,42 @@ def test_console_end_to_end(browser_stack: None, server: dict[str, Any]) -> None
                 page.screenshot(path=str(ARTIFACTS / name), full_page=True)
             finally:
                 ctx.close()
+    assert not page_errors, f"JavaScript errors in the console: {page_errors}"
+
+
+def test_console_takes_modes_and_defaults_from_the_server(browser_stack: None, server: dict[str, Any]) -> None:
+    """The console shows what GET /api/config serves: here a served colour and two defaults are
+    changed on the way to the browser, and the console follows them."""
+    from playwright.sync_api import expect, sync_playwright
+
+    served = _get_json(server["url"] + "api/config")
+    assert [m["name"] for m in served["modes"]][:2] == ["IDLE", "SEARCH"]
+    altered = json.loads(json.dumps(served))
+    altered["modes"][0]["colour"] = "#123456"  # IDLE
+    altered["defaults"]["uav"]["z"] = 9.25
+    altered["defaults"]["pod"]["hfov_max_deg"] = 55.5
+    page_errors: list[str] = []
+    with sync_playwright() as pw:
+        ctx = pw.chromium.launch_persistent_context(
+            str(server["data_dir"].parent / "chromium-profile-config"), executable_path=str(CHROMIUM),
+            headless=True, args=CHROMIUM_ARGS, viewport={"width": 1500, "height": 950})
+        try:
+            page = ctx.new_page()
+            page.on("pageerror", lambda exc: page_errors.append(str(exc)))
+            page.set_default_timeout(15_000)
+            expect.set_options(timeout=15_000)
+            page.route("**/api/config", lambda route: route.fulfill(json=altered))
+            page.goto(server["url"], wait_until="domcontentloaded")
+            page.wait_for_function("window.auslun !== undefined && window.auslun.config.modes.length > 0")
+            expect(page.locator("#mode")).to_have_text("IDLE")
+            assert _mode_colours(page)[0] == ("IDLE", _rgb("#123456"))
+            expect(page.locator("#uav-z")).to_have_value("9.25")
+            expect(page.locator("#yaw-span")).to_have_value(f"{served['defaults']['search']['yaw_span_deg']:g}")
+            expect(page.locator("#adv-pod-hfov_max_deg")).to_have_attribute("placeholder", "55.5")
+            expect(page.locator("#adv-pod-hfov_min_deg")).to_have_attribute(
+                "placeholder", f"{served['defaults']['pod']['hfov_min_deg']:g}")
+            expect(page.locator("#adv-search-ring_overlap")).to_have_attribute(
+                "placeholder", f"{served['defaults']['search']['ring_overlap']:g}")
+        finally:
+            ctx.close()
     assert not page_errors, f"JavaScript errors in the console: {page_errors}"

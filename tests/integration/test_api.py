@@ -269,3 +269,57 @@ def test_templates_upload_read_replace_delete_and_refusals(make_client):
         assert c.delete(f"/api/missions/{mid}", headers=auth(c)).status_code == 204
         assert c.get(url).status_code == 404
         assert c.app.state.store.list_templates(mid) == []  # deleted with the mission
+
+
+def test_console_config_is_served_from_the_core(make_client):
+    """GET /api/config: the modes in the order of the Mode enum with their colours, the mission
+    defaults of the paper's table, the link; open (no token) and in the OpenAPI schema."""
+    import math
+
+    from auslun_core import params
+    from auslun_core.mission import PodParams, SearchParams
+    from auslun_core.supervision import MODE_COLOURS, TERMINAL_MODES, Mode
+
+    with make_client() as c:
+        r = c.get("/api/config")
+        assert r.status_code == 200
+        cfg = r.json()
+        assert [m["name"] for m in cfg["modes"]] == [m.value for m in Mode]
+        assert {m["name"]: m["colour"] for m in cfg["modes"]} == {m.value: MODE_COLOURS[m] for m in Mode}
+        assert {m["name"] for m in cfg["modes"] if m["terminal"]} == {m.value for m in TERMINAL_MODES}
+        assert cfg["link"] == "sim" and cfg["link"] == c.get("/api/health").json()["link"]
+        assert cfg["confidence_min"] == params.CONFIDENCE_MIN
+        d = cfg["defaults"]
+        assert [d["uav"][k] for k in "xyz"] == list(params.UAV_POSITION_M)
+        assert d["search"] == {
+            "yaw_center_deg": 0.0, "yaw_span_deg": params.YAW_SPAN_DEG, "target_length_m": params.TARGET_LENGTH_M,
+            "min_width_fraction": params.MIN_WIDTH_FRACTION, "ring_overlap": params.RING_OVERLAP,
+            "in_view_time_s": params.IN_VIEW_TIME_S, "pointing_margin_deg": 0.25, "pitch_max_deg": 90.0}
+        assert d["pod"] == {"hfov_min_deg": params.HFOV_MIN_DEG, "hfov_max_deg": params.HFOV_MAX_DEG,
+                            "aspect_ratio": params.ASPECT_RATIO, "max_rate_deg_s": 20.0, "zoom_full_range_s": 4.0}
+        # the defaults are the ones the server applies to a mission that leaves the fields out
+        search, pod = SearchParams(), PodParams()
+        for key, rad in (("yaw_center_deg", search.yaw_center_rad), ("yaw_span_deg", search.yaw_span_rad),
+                         ("pointing_margin_deg", search.pointing_margin_rad), ("pitch_max_deg", search.pitch_max_rad)):
+            assert d["search"][key] == pytest.approx(math.degrees(rad), abs=1e-9), key
+        assert d["pod"]["hfov_max_deg"] == pytest.approx(math.degrees(pod.zoom.hfov_max_rad), abs=1e-9)
+        assert d["pod"]["max_rate_deg_s"] == pytest.approx(math.degrees(pod.max_rate_rad_s), abs=1e-9)
+        assert d["pod"]["aspect_ratio"] == pod.aspect_ratio
+        assert (search.target_length_m, search.ring_overlap, pod.zoom_full_range_s) == (
+            d["search"]["target_length_m"], d["search"]["ring_overlap"], d["pod"]["zoom_full_range_s"])
+        schema = c.get("/openapi.json").json()
+        assert "/api/config" in schema["paths"] and "ConsoleConfig" in schema["components"]["schemas"]
+        assert "security" not in schema["paths"]["/api/config"]["get"]
+
+
+def test_console_modules_are_served_as_javascript(make_client):
+    """The console's ES modules under /js/ go out with a JavaScript type (browsers refuse a
+    module of another type); other files of web/ stay hidden."""
+    with make_client() as c:
+        index = c.get("/").text
+        assert '<script type="module" src="app.js">' in index
+        for path in ("/app.js", "/js/api.js", "/js/config.js", "/js/runs.js"):
+            r = c.get(path)
+            assert r.status_code == 200 and r.headers["content-type"].startswith("text/javascript"), path
+        assert c.get("/js/no-such-module.js").status_code == 404
+        assert c.get("/js/README.md").status_code == 404

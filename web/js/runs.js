@@ -1,0 +1,235 @@
+// The followed run: start, abort, recovery test; its record and event history from the REST
+// API; the live state from the stream (mode, timeline, values, map); polling while the stream
+// is down.
+import { $, fmt } from './util.js';
+import { state } from './state.js';
+import { api } from './api.js';
+import { markFields, reportError, showMessage } from './messages.js';
+import { saveMission } from './missions.js';
+import { addEvents, clearEvents, drawTimeline, requestTimeline, setMode, showLiveValues } from './live_panel.js';
+import { drawLive, resetLiveMap } from './live_map.js';
+
+function activeRunId() {
+  if (state.live && state.live.run_id && state.live.status === 'running') return state.live.run_id;
+  if (state.followId && !state.finalRun) return state.followId;
+  return state.followId || (state.live && state.live.run_id) || null;
+}
+
+function resetRunView() {
+  state.modes = [];
+  state.tNow = 0;
+  state.finalRun = null;
+  state.seenEvents = new Set();
+  state.track = [];
+  clearEvents();
+  resetLiveMap();
+  drawTimeline();
+}
+
+export function followRun(id) {
+  if (!id || id === state.followId) return;
+  state.followId = id;
+  resetRunView();
+  $('dl-telemetry').href = `api/runs/${encodeURIComponent(id)}/telemetry.csv`;
+  $('dl-events').href = `api/runs/${encodeURIComponent(id)}/events.jsonl`;
+  fetchRun(id);
+  fetchEventHistory(id);
+}
+
+// A console opened mid-run (or after it) gets the events it missed from the run's log.
+async function fetchEventHistory(id) {
+  try {
+    const text = await api('GET', `api/runs/${encodeURIComponent(id)}/events.jsonl`, { what: 'Reading the event log' });
+    if (id !== state.followId || typeof text !== 'string') return;
+    const events = [];
+    for (const line of text.split('\n')) {
+      if (!line.trim()) continue;
+      try { events.push(JSON.parse(line)); } catch (_) { /* a partial last line */ }
+    }
+    const known = [...state.seenEvents];
+    state.seenEvents = new Set();
+    clearEvents();
+    addEvents(events.slice(-400));
+    // events the stream delivered meanwhile stay in the set (and on top of the list)
+    const more = known.filter((k) => !state.seenEvents.has(k)).map((k) => {
+      const [t, kind, ...reason] = k.split('|');
+      return { t_s: Number(t), kind, reason: reason.join('|') };
+    });
+    addEvents(more);
+  } catch (err) { reportError(err); }
+}
+
+async function fetchRun(id) {
+  try {
+    const run = await api('GET', `api/runs/${encodeURIComponent(id)}`, { what: 'Reading the run' });
+    if (id !== state.followId) return run;
+    applyRunRecord(run);
+    return run;
+  } catch (err) { reportError(err); return null; }
+}
+
+function applyRunRecord(run) {
+  if (Array.isArray(run.modes) && run.modes.length) {
+    const modes = run.modes.filter((m) => m && m.mode).map((m) => ({ t: Number(m.t) || 0, mode: m.mode }));
+    if (!modes.length || modes[0].t > 0) modes.unshift({ t: 0, mode: 'IDLE' });
+    // keep what the stream added after the record's last transition
+    const lastT = modes[modes.length - 1].t;
+    for (const m of state.modes) if (m.t > lastT && m.mode !== modes[modes.length - 1].mode) modes.push(m);
+    state.modes = modes;
+  }
+  if (run.snapshot && typeof run.snapshot.t_s === 'number') state.tNow = Math.max(state.tNow, run.snapshot.t_s);
+  if (run.status && run.status !== 'running') {
+    state.finalRun = run;
+    setMode(run.mode || 'UNKNOWN');
+  } else if (run.mode && !state.wsOpen) {
+    setMode(run.mode);
+  }
+  updateRunInfo(run.status);
+  drawTimeline();
+}
+
+function updateRunInfo(status) {
+  const id = state.followId;
+  const st = status || (state.finalRun && state.finalRun.status) || (state.live && state.live.status) || '';
+  const outcome = state.finalRun && state.finalRun.outcome ? ` · outcome ${state.finalRun.outcome}` : '';
+  $('run-info').textContent = id ? `run ${id} · ${st}${outcome} · t = ${fmt(state.tNow, 1, ' s')}` : 'no run';
+}
+
+// The mode label: the live mode while running; afterwards the run's final mode.
+function followMode(s) {
+  if (s.status === 'running' && s.mode) {
+    state.finalRun = null;
+    setMode(s.mode);
+    const last = state.modes[state.modes.length - 1];
+    if (!last) state.modes.push({ t: 0, mode: 'IDLE' });
+    if (!last || last.mode !== s.mode) state.modes.push({ t: s.t_s || 0, mode: s.mode });
+  } else if (s.mode && s.mode !== 'IDLE') {
+    setMode(s.mode);
+  } else if (state.finalRun) {
+    setMode(state.finalRun.mode);
+  } else if (!state.followId) {
+    setMode(s.mode || 'IDLE');
+  }
+}
+
+// One message of the state stream.
+export function applyState(s) {
+  const prev = state.live;
+  state.live = s;
+  if (s.run_id && s.run_id !== state.followId) followRun(s.run_id);
+  const sameRun = s.run_id && s.run_id === state.followId;
+  if (sameRun && typeof s.t_s === 'number') state.tNow = Math.max(s.t_s, sameRun ? state.tNow : 0);
+  followMode(s);
+  if (s.status !== 'running' && state.followId && !state.finalRun) {
+    // the run ended (or the stream no longer carries it): read its final record, at most once a second
+    const now = Date.now();
+    if (!state.lastFinalFetch || now - state.lastFinalFetch > 1000 || (prev && prev.status === 'running')) {
+      state.lastFinalFetch = now;
+      fetchRun(state.followId);
+    }
+  }
+  showLiveValues(s);
+  if (sameRun || !s.run_id) addEvents(s.events);
+  drawLive(s);
+  updateRunInfo(s.status === 'running' ? 'running' : undefined);
+  requestTimeline();
+}
+
+// ------------------------------------------------------------------ controls
+function readScenario() {
+  const scRaw = $('scenario').value.trim();
+  if (!scRaw) return { scenario: undefined };
+  let scenario;
+  try { scenario = JSON.parse(scRaw); } catch (e) {
+    return { error: `Not started: scenario: not valid JSON (${e.message})` };
+  }
+  if (!scenario || typeof scenario !== 'object' || Array.isArray(scenario)) {
+    return { error: 'Not started: scenario: expected a JSON object' };
+  }
+  return { scenario };
+}
+
+async function startRun() {
+  const seedRaw = $('seed').value.trim();
+  const seed = seedRaw === '' ? 1 : Number(seedRaw);
+  if (!Number.isInteger(seed)) {
+    markFields(['seed']);
+    showMessage(`Not started: seed: expected an integer, got ${seedRaw}`, 'error');
+    return;
+  }
+  const { scenario, error } = readScenario();
+  if (error) {
+    $('scenario').classList.add('invalid');
+    showMessage(error, 'error');
+    return;
+  }
+  if (!state.missionId || state.dirty) {
+    showMessage(state.missionId ? 'Saving the changed mission before the start…' : 'Saving the mission before the start…', 'info');
+    if (!(await saveMission())) return; // saveMission has shown why
+  }
+  const body = { mission_id: state.missionId, seed };
+  if (scenario) body.scenario = scenario;
+  try {
+    const run = await api('POST', 'api/runs', { body, auth: true, what: 'Starting the run' });
+    state.followId = null;
+    followRun(run.id);
+    setMode(run.mode || 'IDLE');
+    showMessage(`Run ${run.id} started (mission ${state.missionId}, seed ${seed}).`, 'ok');
+  } catch (err) {
+    reportError(err);
+    if (err.status === 409) {
+      const m = /active:\s*([A-Za-z0-9_-]+)/.exec(err.message);
+      if (m) followRun(m[1]);
+    }
+  }
+}
+
+async function abortRun() {
+  const id = activeRunId();
+  if (!id) { showMessage('Abort refused: there is no run to abort.', 'error'); return; }
+  try {
+    const res = await api('POST', `api/runs/${encodeURIComponent(id)}/abort`, { auth: true, what: 'Aborting the run' });
+    showMessage(`Abort sent to run ${id}.`, 'ok');
+    if (res && res.mode === 'ABORTED') setMode('ABORTED');
+    followRun(id);
+    setTimeout(() => fetchRun(id), 300);
+  } catch (err) { reportError(err); }
+}
+
+async function recoveryTest() {
+  const id = activeRunId();
+  if (!id) { showMessage('Recovery test refused: there is no active run (start one first).', 'error'); return; }
+  const raw = $('recovery-duration').value.trim();
+  const duration = Number(raw);
+  if (raw === '' || !isFinite(duration) || duration <= 0) {
+    markFields(['duration_s']);
+    showMessage(`Recovery test not sent: duration_s: expected a number > 0, got "${raw}"`, 'error');
+    return;
+  }
+  try {
+    await api('POST', `api/runs/${encodeURIComponent(id)}/recovery-test`, {
+      body: { duration_s: duration }, auth: true, what: 'Recovery test',
+    });
+    showMessage(`Recovery test accepted: forced USV visual loss of ${duration} s on run ${id}.`, 'ok');
+  } catch (err) { reportError(err); }
+}
+
+// The run buttons, and (without the stream) a poll of the followed run so the mode stays right.
+export function initRuns() {
+  $('start').addEventListener('click', startRun);
+  $('abort').addEventListener('click', abortRun);
+  $('recovery-test').addEventListener('click', recoveryTest);
+  window.addEventListener('resize', drawTimeline);
+  setInterval(() => {
+    if (!state.wsOpen && state.followId && !state.finalRun) fetchRun(state.followId);
+  }, 1000);
+}
+
+// Follow the run that is active when the console opens.
+export async function followActiveRun() {
+  try {
+    const runs = await api('GET', 'api/runs', { what: 'Listing the runs' });
+    const active = (runs || []).filter((r) => r.status === 'running').pop();
+    if (active) followRun(active.id);
+  } catch (err) { reportError(err); }
+}
