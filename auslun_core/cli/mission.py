@@ -1,5 +1,7 @@
-"""``auslun simulate``, ``auslun campaign`` and ``auslun bench mission``: the closed mission
-loop in the simulated world.  Part of the command-line edge (prints, degrees, exit code 2)."""
+"""``auslun simulate``, ``auslun campaign`` and ``auslun sim-vehicle``: the closed mission loop
+in the simulated world, many seeded missions, and the simulated vehicle behind a real MAVLink
+endpoint.  Part of the command-line edge (prints, degrees, exit code 2 with a message naming
+the flag)."""
 
 from __future__ import annotations
 
@@ -7,14 +9,12 @@ import argparse
 import json
 import math
 import os
-import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from auslun_core.cli.common import emit
+from auslun_core.cli.common import CliError, emit
 from auslun_core.sim.scenario import load_scenario
 
 
@@ -126,7 +126,7 @@ def _plot_mission(path: str, scenario: Any, res: Any) -> None:
 def cmd_campaign(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from auslun_core.sim.campaign import run_campaign
+    from auslun_core.cli.campaign_exec import run_campaign
 
     load_scenario(args.scenario)  # validate before starting workers
     after = None if args.no_recovery_test else args.recovery_test_after
@@ -161,39 +161,102 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_bench_mission(args: argparse.Namespace) -> int:
-    """Wall time of whole simulated missions in fresh processes (start-up included)."""
-    from auslun_core.cli.common import machine_description
+def _udp_target(udp: str) -> tuple[str, str]:
+    host, _, port = udp.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise CliError(f"--udp: expected HOST:PORT, got {udp!r}")
+    return host, port
 
-    rows = []
-    for scen in args.scenarios:
-        load_scenario(scen)
-        walls, sims = [], []
-        for k in range(args.repeat):
-            t0 = time.perf_counter()
-            out = subprocess.run(
-                [sys.executable, "-m", "auslun_core.cli", "simulate", "--scenario", scen, "--seed", str(args.seed + k),
-                 "--json"], capture_output=True, text=True, check=True, env={**os.environ, "PYTHONHASHSEED": "0"},
-            )
-            walls.append(time.perf_counter() - t0)
-            sims.append(float(json.loads(out.stdout).get("sim_time_s") or 0.0))
-        wall = statistics.median(walls)
-        sim = statistics.median(sims)
-        speedup = sim / wall if wall else math.nan
-        rows.append({"scenario": scen, "wall_s": wall, "mission_time_s": sim, "speedup": speedup,
-                     "runs": args.repeat})
-    if args.json:
-        emit(json.dumps({"machine": machine_description(), "rows": rows}, indent=2))
-        return 0
-    emit(f"{'scenario':<10} {'mission_s':>10} {'wall_s':>8} {'x real time':>12}")
-    for r in rows:
-        emit(f"{r['scenario']:<10} {r['mission_time_s']:>10.1f} {r['wall_s']:>8.2f} {r['speedup']:>12.0f}")
-    emit(f"medians of {args.repeat} missions per scenario, each in a fresh process (start-up counted); "
-          f"machine: {machine_description()}")
+
+def _check_sim_vehicle(args: argparse.Namespace) -> tuple[str, str]:
+    """The flags of ``sim-vehicle`` checked (CliError naming the flag); the UDP host and port."""
+    host, port = _udp_target(args.udp)
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        raise CliError(f"--speed: must be > 0, got {args.speed}")
+    if not (math.isfinite(args.video_rate) and args.video_rate > 0):
+        raise CliError(f"--video-rate: must be > 0, got {args.video_rate}")
+    if not 128 <= args.video_width <= 4096:
+        raise CliError(f"--video-width: must be 128-4096 px, got {args.video_width}")
+    if args.video is not None:
+        from auslun_core.drivers.video import parse_address
+
+        try:
+            parse_address(args.video, allow_any_port=True)
+        except ValueError as exc:
+            raise CliError(f"--video: {exc}") from exc
+    return host, port
+
+
+def _wait(duration_s: float | None) -> None:
+    """Until ``duration_s`` of wall time has passed (None: forever) or Ctrl-C."""
+    t0 = time.monotonic()
+    try:
+        while duration_s is None or time.monotonic() - t0 < duration_s:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+
+
+def cmd_sim_vehicle(args: argparse.Namespace) -> int:
+    """The simulated world behind a real MAVLink endpoint, until Ctrl-C or --duration."""
+    import numpy as np
+
+    from auslun_core.drivers.vehicle_sim.stack import VehicleStack, camera_renderer
+
+    host, port = _check_sim_vehicle(args)
+    scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
+    renderer = None
+    if args.video is not None or args.write_templates is not None:
+        renderer = camera_renderer(scenario, args.seed, args.video_width)
+    if args.write_templates is not None:
+        assert renderer is not None
+        err = _write_templates(renderer, args.write_templates)
+        if err:
+            raise CliError(f"--write-templates: {err}")
+        emit(f"templates written to {args.write_templates}: {', '.join(sorted(renderer.sprites))} (.png)",
+             flush=True)
+    onboard = args.video is None if args.onboard_detections is None else args.onboard_detections == "on"
+    stack = VehicleStack(scenario, args.seed, renderer=renderer)
+    info = None
+    if args.video is not None:
+        try:
+            info = stack.serve_video(args.video, rate_hz=args.video_rate)
+        except OSError as exc:
+            raise CliError(f"--video: cannot listen on {args.video}: {exc}") from exc
+    with stack:
+        stack.connect(f"udpout:{host}:{port}", speed=args.speed, onboard_detections=onboard)
+        emit(f"simulated MAVLink vehicle ({scenario.name}, seed {args.seed}, x{args.speed:g}) sending to "
+             f"udp {host}:{port}; connect the GCS with udpin:{host}:{port}", flush=True)
+        if info is not None:
+            emit(f"camera video at {info.uri} ({args.video_rate:g} frames per simulated s, "
+                 f"{info.width_px}x{info.height_px} JPEG); onboard detections "
+                 f"{'on' if onboard else 'off'}", flush=True)
+        stack.start()
+        _wait(args.duration)
     return 0
 
 
-def add_parsers(sub: Any, bench_sub: Any) -> None:
+def _write_templates(renderer: Any, directory: str) -> str | None:
+    """Write one PNG per sprite into ``directory`` (created if missing); an error message or None."""
+    import cv2
+
+    path = Path(directory)
+    if path.exists() and not path.is_dir():
+        return f"{directory} exists and is not a directory"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        for name in sorted(renderer.sprites):
+            out = path / f"{name}.png"
+            if not cv2.imwrite(str(out), renderer.template(name)):
+                return f"cannot write {out}"
+    except OSError as exc:
+        return f"cannot write into {directory}: {exc.strerror or exc}"
+    return None
+
+
+def add_parsers(sub: Any) -> None:
+    """Register ``auslun simulate``, ``campaign`` and ``sim-vehicle`` (their benchmarks are in
+    :mod:`auslun_core.cli.bench.mission`)."""
     s = sub.add_parser("simulate", help="one simulated mission, faster than real time",
                        description="Run one seeded mission in the simulated world: search, localize, guide, "
                                    "recover, hand off.")
@@ -248,176 +311,3 @@ def add_parsers(sub: Any, bench_sub: Any) -> None:
                    help="write the renderer's vessel templates (target.png, usv.png, other.png, other_b.png) for "
                         "this --seed into DIR before starting; the operator uploads target.png")
     v.set_defaults(func=cmd_sim_vehicle)
-
-    lk = bench_sub.add_parser("link", help="whole missions over MAVLink: onboard detections and on rendered video",
-                              description="Fly a mission over MAVLink/UDP on loopback against the simulated "
-                                          "vehicle twice: on the camera's onboard detections, and on rendered "
-                                          "1280 px video with the GCS's template detector. Prints the outcome, "
-                                          "time to handoff, target error, wall time and the detector's rate.")
-    lk.add_argument("--scenario", default="corridor", help="scenario name or file (default corridor)")
-    lk.add_argument("--seed", type=int, default=3)
-    lk.add_argument("--speed", type=float, default=10.0, help="vehicle speed with onboard detections (default 10)")
-    lk.add_argument("--video-speed", type=float, default=2.0, help="vehicle speed on video (default 2)")
-    lk.add_argument("--no-video", action="store_true", help="only the onboard-detection mission")
-    lk.add_argument("--json", action="store_true")
-    lk.set_defaults(func=cmd_bench_link)
-
-    b = bench_sub.add_parser("mission", help="speed of whole simulated missions (x real time)",
-                             description="Run missions in fresh processes and report mission time / wall time.")
-    b.add_argument("scenarios", nargs="*", default=["yas"])
-    b.add_argument("--repeat", type=int, default=3)
-    b.add_argument("--seed", type=int, default=1)
-    b.add_argument("--json", action="store_true")
-    b.set_defaults(func=cmd_bench_mission)
-
-
-
-def cmd_bench_link(args: argparse.Namespace) -> int:
-    """Whole missions over MAVLink/UDP on loopback: onboard detections, then the GCS's template
-    detector on rendered video."""
-    import numpy as np
-
-    from auslun_core.cli.common import machine_description
-    from auslun_core.drivers.vehicle_sim.loopback import run_mavlink_mission
-
-    for name, v in (("--speed", args.speed), ("--video-speed", args.video_speed)):
-        if not (math.isfinite(v) and v > 0):
-            emit(f"error: {name}: must be > 0, got {v}", err=True)
-            return 2
-    scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
-    runs = [("onboard", False, args.speed)] + ([] if args.no_video else [("video", True, args.video_speed)])
-    rows = []
-    for label, video, speed in runs:
-        if not args.json:
-            emit(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {label} detections ...",
-                  err=True, flush=True)
-        res = run_mavlink_mission(scenario, args.seed, speed=speed, video=video)
-        rows.append({"detections": label, "speed": speed, "outcome": res.outcome,
-                     "time_to_handoff_s": res.time_to_handoff_s, "target_error_m": res.target_error_m,
-                     "laser_updates": res.estimator["target"]["bearing_range"], **res.link})
-    if args.json:
-        emit(json.dumps({"scenario": scenario.name, "seed": args.seed, "machine": machine_description(),
-                          "rows": rows}, indent=2, default=float))
-        return 0
-    emit(f"{'detections':<11} {'speed':>6} {'outcome':<8} {'handoff_s':>9} {'target_err_m':>12} {'wall_s':>7} "
-          f"{'frames':>7} {'det_fps':>8} {'dropped':>8}")
-    for r in rows:
-        hand = "-" if r["time_to_handoff_s"] is None else f"{r['time_to_handoff_s']:.1f}"
-        err = "-" if r["target_error_m"] is None else f"{r['target_error_m']:.2f}"
-        fps = f"{r['detector_fps']:.1f}" if "detector_fps" in r else "-"
-        drop = str(r["dropped_frames"]) if "dropped_frames" in r else "-"
-        emit(f"{r['detections']:<11} {r['speed']:>6g} {r['outcome']:<8} {hand:>9} {err:>12} {r['wall_s']:>7.1f} "
-              f"{r['frames']:>7} {fps:>8} {drop:>8}")
-    vid = next((r for r in rows if r["detections"] == "video"), None)
-    if vid is not None:
-        emit(f"video: 1280 px JPEG over TCP at 5 frames per simulated s; render {vid['render_ms_mean']:.0f} ms, "
-              f"detector full frame {vid['full_ms_mean']:.0f} ms ({vid['full_searches']}), ROI "
-              f"{vid['roi_ms_mean']:.0f} ms ({vid['roi_searches']})")
-    emit(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; machine: {machine_description()}")
-    return 0
-
-
-def cmd_sim_vehicle(args: argparse.Namespace) -> int:
-    """The simulated world behind a real MAVLink endpoint, until Ctrl-C or --duration."""
-    import numpy as np
-
-    from auslun_core.drivers.vehicle_sim.mavlink_vehicle import SimulatedVehicle
-    from auslun_core.sim.world import World, WorldParams
-
-    host, _, port = args.udp.rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        emit(f"error: --udp: expected HOST:PORT, got {args.udp!r}", err=True)
-        return 2
-    if not (math.isfinite(args.speed) and args.speed > 0):
-        emit(f"error: --speed: must be > 0, got {args.speed}", err=True)
-        return 2
-    if not (math.isfinite(args.video_rate) and args.video_rate > 0):
-        emit(f"error: --video-rate: must be > 0, got {args.video_rate}", err=True)
-        return 2
-    if not 128 <= args.video_width <= 4096:
-        emit(f"error: --video-width: must be 128-4096 px, got {args.video_width}", err=True)
-        return 2
-    if args.video is not None:
-        from auslun_core.drivers.video.transport import parse_address
-
-        try:
-            parse_address(args.video, allow_any_port=True)
-        except ValueError as exc:
-            emit(f"error: --video: {exc}", err=True)
-            return 2
-    scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
-    renderer = None
-    if args.video is not None or args.write_templates is not None:
-        from auslun_core.drivers.vehicle_sim.render import FrameRenderer, RenderParams
-
-        aspect = scenario.mission.pod.aspect_ratio
-        w_px = args.video_width
-        renderer = FrameRenderer(RenderParams(width_px=w_px, height_px=max(64, round(w_px / aspect))),
-                                 rng=np.random.default_rng([args.seed, 2]))
-    if args.write_templates is not None:
-        assert renderer is not None
-        err = _write_templates(renderer, args.write_templates)
-        if err:
-            emit(f"error: --write-templates: {err}", err=True)
-            return 2
-        emit(f"templates written to {args.write_templates}: {', '.join(sorted(renderer.sprites))} (.png)",
-              flush=True)
-    onboard = args.video is None if args.onboard_detections is None else args.onboard_detections == "on"
-    world = World(scenario, WorldParams(), np.random.default_rng(args.seed))
-    server = publisher = None
-    video_info = None
-    if args.video is not None:
-        from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher
-        from auslun_core.drivers.video.detector import VideoStreamInfo
-        from auslun_core.drivers.video.transport import FrameStreamServer
-
-        assert renderer is not None
-        try:
-            server = FrameStreamServer(args.video).start()
-        except OSError as exc:
-            emit(f"error: --video: cannot listen on {args.video}: {exc}", err=True)
-            return 2
-        publisher = VideoPublisher(server.publish, renderer, np.random.default_rng([args.seed, 3]),
-                                   frame_rate_hz=args.video_rate)
-        video_info = VideoStreamInfo(server.address, args.video_rate, renderer.params.width_px,
-                                     renderer.params.height_px)
-    vehicle = SimulatedVehicle(world, f"udpout:{host}:{port}", speed=args.speed, onboard_detections=onboard,
-                               on_frame=publisher, video=video_info)
-    emit(f"simulated MAVLink vehicle ({scenario.name}, seed {args.seed}, x{args.speed:g}) sending to "
-          f"udp {host}:{port}; connect the GCS with udpin:{host}:{port}", flush=True)
-    if server is not None and video_info is not None:
-        emit(f"camera video at {server.address} ({args.video_rate:g} frames per simulated s, "
-              f"{video_info.width_px}x{video_info.height_px} JPEG); onboard detections "
-              f"{'on' if onboard else 'off'}", flush=True)
-    vehicle.start()
-    t0 = time.monotonic()
-    try:
-        while args.duration is None or time.monotonic() - t0 < args.duration:
-            time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        vehicle.close()
-        if publisher is not None:
-            publisher.close()
-        if server is not None:
-            server.close()
-    return 0
-
-
-def _write_templates(renderer: Any, directory: str) -> str | None:
-    """Write one PNG per sprite into ``directory`` (created if missing); an error message or None."""
-    import cv2
-
-    path = Path(directory)
-    if path.exists() and not path.is_dir():
-        return f"{directory} exists and is not a directory"
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        for name in sorted(renderer.sprites):
-            out = path / f"{name}.png"
-            if not cv2.imwrite(str(out), renderer.template(name)):
-                return f"cannot write {out}"
-    except OSError as exc:
-        return f"cannot write into {directory}: {exc.strerror or exc}"
-    return None

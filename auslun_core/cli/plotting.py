@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from auslun_core.camera import vfov_from_hfov
-from auslun_core.planning.rings import ScanPlan, Segment
+from auslun_core.planning.plan import ScanPlan, Segment
 
 _RING_COLOURS = ("#4c72b0", "#55a868", "#8172b2", "#ccb974", "#64b5cd", "#dd8452", "#937860")
 

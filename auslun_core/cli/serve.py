@@ -1,4 +1,5 @@
-"""``auslun serve``: the GCS server (uvicorn) on the embedded simulator or MAVLink."""
+"""``auslun serve``: the GCS server (uvicorn) on the embedded simulator or MAVLink.  Part of the
+command-line edge (prints, exit code 2 with a message naming the setting)."""
 
 from __future__ import annotations
 
@@ -37,38 +38,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_bench_serve(args: argparse.Namespace) -> int:
-    import json
-
-    from auslun_core.cli.common import machine_description
-    from gcs_server.bench import bench_serve
-
-    res = bench_serve(args.clients, args.duration, args.rest_requests)
-    res["machine"] = machine_description()
-    if args.json:
-        emit(json.dumps(res, indent=2))
-        return 0
-    emit(f"{'clients':>8} {'p50_ms':>8} {'p99_ms':>8} {'msgs/client':>12} {'lost/client':>12}")
-    for r in res["fanout"]:
-        emit(f"{r['clients']:>8} {r['latency_p50_ms']:>8.2f} {r['latency_p99_ms']:>8.2f} "
-              f"{r['messages_per_client']:>12.1f} {r['lost_per_client_mean']:>12.1f}")
-    rest = res["rest"]
-    emit(f"{rest['route']}: p50 {rest['p50_ms']:.2f} ms, p99 {rest['p99_ms']:.2f} ms over {rest['requests']} requests")
-    emit(f"live simulated run at x1, state stream at 10 Hz, {args.duration:g} s per fan-out; loopback; "
-          f"machine: {res['machine']}")
-    return 0
-
-
-def add_parsers(sub: Any, bench_sub: Any | None = None) -> None:
-    if bench_sub is not None:
-        b = bench_sub.add_parser("serve", help="websocket fan-out and REST latency of a live server",
-                                 description="Start a server with a live run; measure state-stream latency to N "
-                                             "clients and REST latency, on loopback.")
-        b.add_argument("--clients", type=int, nargs="+", default=[50, 200])
-        b.add_argument("--duration", type=float, default=10.0, help="seconds per fan-out measurement")
-        b.add_argument("--rest-requests", type=int, default=500)
-        b.add_argument("--json", action="store_true")
-        b.set_defaults(func=cmd_bench_serve)
+def add_parsers(sub: Any) -> None:
+    """Register ``auslun serve`` (its benchmark is in :mod:`auslun_core.cli.bench.serve`)."""
     s = sub.add_parser("serve", help="start the ground-control station server",
                        description="Start the GCS: REST API, live state stream and operator console.")
     s.add_argument("--host", help="bind address (default 127.0.0.1, AUSLUN_HOST)")

@@ -2,17 +2,17 @@
 missing (completion rate with a Wilson interval, recovery success, time to handoff, target
 localization error).
 
-Runs are independent (one seed each, ``base_seed + i``) and run in worker processes; the
-result of a run depends only on its seed, so the statistics are identical whatever the
-worker count or engine.
+Runs are independent (one seed each, ``base_seed + i``): the result of a run depends only on
+its seed, so the statistics are identical whatever runs them.  Pure: :func:`run_one` is the
+unit of work; the process pool and the Dask cluster that run many of them are at the
+command-line edge (:mod:`auslun_core.cli.campaign_exec`).
 """
 
 from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,8 +32,14 @@ class RunSpec:
     recovery_test_duration_s: float = 8.0
 
 
+def campaign_specs(scenario: str, runs: int, base_seed: int = 1,
+                   recovery_test_after_guide_s: float | None = 20.0) -> list[RunSpec]:
+    """The runs of a campaign: seeds ``base_seed``, ``base_seed + 1``, ..."""
+    return [RunSpec(scenario, base_seed + i, recovery_test_after_guide_s) for i in range(runs)]
+
+
 def run_one(spec: RunSpec) -> dict[str, Any]:
-    """Worker entry point: one mission, its result as a plain dict (with events)."""
+    """One campaign run (the workers' entry point): one mission, its result as a plain dict (with events)."""
     # named scenarios draw their target and traffic from the run's seed
     scenario = load_scenario(spec.scenario, rng=np.random.default_rng([spec.seed, 1]))
     res = run_mission(scenario, spec.seed, recovery_test_after_guide_s=spec.recovery_test_after_guide_s,
@@ -81,58 +87,3 @@ def _failure(r: dict[str, Any]) -> str:
     """What the events say about a run that did not hand off: the mode it ended in."""
     last = r["modes"][-1]["mode"] if r["modes"] else "?"
     return f"{r['outcome']} in {last}"
-
-
-def run_campaign(
-    scenario: str,
-    runs: int,
-    *,
-    base_seed: int = 1,
-    workers: int = 1,
-    recovery_test_after_guide_s: float | None = 20.0,
-    progress: Callable[[], None] | None = None,
-    engine: str = "local",
-    scheduler: str | None = None,
-) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """Run ``runs`` missions of ``scenario``; returns (summary, per-run results in seed order)."""
-    specs = [RunSpec(scenario, base_seed + i, recovery_test_after_guide_s) for i in range(runs)]
-    if engine == "dask":
-        results = _dask_map(specs, scheduler, progress)
-    elif workers <= 1:
-        results = []
-        for s in specs:
-            results.append(run_one(s))
-            if progress:
-                progress()
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = []
-            for r in pool.map(run_one, specs, chunksize=max(1, runs // (workers * 8))):
-                results.append(r)
-                if progress:
-                    progress()
-    return summarise(results), results
-
-
-def _dask_map(specs: Iterable[RunSpec], scheduler: str | None,
-              progress: Callable[[], None] | None) -> list[dict[str, Any]]:
-    try:
-        from dask.distributed import Client
-    except ImportError as exc:  # pragma: no cover - depends on the optional extra
-        raise RuntimeError("the dask engine needs the optional extra: pip install 'auslun[dask]'") from exc
-    specs = list(specs)
-    if scheduler:
-        client = Client(scheduler)
-    else:  # a local cluster on this machine (loopback only)
-        client = Client(processes=True, n_workers=2, threads_per_worker=1, host="127.0.0.1",
-                        dashboard_address=None)
-    try:
-        futures = client.map(run_one, specs, pure=False)
-        out = []
-        for f in futures:  # in submission order: seed order
-            out.append(f.result())
-            if progress:
-                progress()
-        return out
-    finally:
-        client.close()

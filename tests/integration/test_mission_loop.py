@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from auslun_core.cli import main
-from auslun_core.sim.campaign import run_campaign, summarise, wilson_interval
+from auslun_core.cli.campaign_exec import run_campaign
+from auslun_core.sim.campaign import summarise, wilson_interval
 from auslun_core.sim.runner import run_mission
 from auslun_core.sim.scenario import load_scenario
 

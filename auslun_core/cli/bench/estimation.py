@@ -1,23 +1,30 @@
-"""Monte Carlo evidence for the estimator (``auslun bench estimate``).
+"""``auslun bench estimate``: Monte Carlo evidence for the estimator.
 
 Seeded synthetic runs of the measurement chain (straight and curved USV runs 0.2-1.5 km
 from a 7.5 m hover, paper noise, datalink quantization, dropouts, outlier bearings) are
 replayed through each estimator configuration; errors are horizontal position errors
 against the truth on every frame with an estimate.  The PCRLB of each configuration uses the
 frames that configuration's schedule and gates would fuse, minus the injected outliers.
+:func:`ekf_rate` times the EKF with the wall clock, which is why this lives at the
+command-line edge and nothing in the core imports it.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from auslun_core.cli.common import emit, machine_description
 from auslun_core.estimation import model
 from auslun_core.estimation.gating import RangeSource, Reason, bearing_gate, range_gate
 from auslun_core.estimation.pcrlb import pcrlb
@@ -29,7 +36,7 @@ from auslun_core.estimation.tracker import (
     TrackerParams,
     VesselTracker,
 )
-from auslun_core.measlog import observations
+from auslun_core.measlog import observations, write_log
 from auslun_core.sim.measurement_chain import ChainParams, SimulatedRun, simulate_run
 from auslun_core.types import FloatArray
 
@@ -209,3 +216,96 @@ def ekf_rate(runs: Sequence[SimulatedRun], params: TrackerParams | None = None) 
             tracker_updates += tr.step(o).updated
         elapsed += time.perf_counter() - t0
     return tracker_updates / elapsed if elapsed > 0 else math.nan
+
+
+def cmd_bench_estimate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    runs = simulate_runs(args.seed, args.runs)
+    if args.write_logs:
+        out = Path(args.write_logs)
+        out.mkdir(parents=True, exist_ok=True)
+        for i, run in enumerate(runs):
+            write_log(out / f"run_{args.seed}_{i:03d}_{run.motion}.csv", run.columns)
+    configs = default_configs()
+    with tqdm(total=len(runs), desc="bench estimate", unit="run", file=sys.stderr, disable=args.no_progress) as bar:
+        results = evaluate(runs, configs, progress=lambda: bar.update(1))
+    rate = ekf_rate(runs[: min(len(runs), 6)])
+    direct = next(r for r in results if r.name == "direct")
+    machine = machine_description()
+    if args.plot:
+        _plot(args.plot, runs, configs)
+    if args.json:
+        emit(json.dumps({"machine": machine, "seed": args.seed, "runs": len(runs), "ekf_updates_per_s": rate,
+                          "results": [r.to_dict() for r in results]}, indent=2, default=float))
+        return 0
+    head = ("| Estimator | Mean (m) | p95 (m) | RMSE (m) | PCRLB (m) | RMSE/PCRLB | worst run | vs direct (mean) "
+            "| NEES x / y | > 3 sigma |")
+    emit(head)
+    emit("|---|---|---|---|---|---|---|---|---|---|")
+    for r in results:
+        red = 100 * (1 - r.mean_m / direct.mean_m)
+        emit(f"| {r.name} | {r.mean_m:.2f} | {r.p95_m:.2f} | {r.rmse_m:.2f} | {r.pcrlb_rmse_m:.2f} | {r.ratio:.2f} "
+              f"| {r.worst_run_ratio:.2f} | {red:+.1f} % | {_fmt_nees(r.nees_x)} / {_fmt_nees(r.nees_y)} "
+              f"| {100 * r.beyond_3sigma:.1f} % |")
+    emit(f"\n{len(runs)} seeded runs (seed {args.seed}), straight and curved, 0.2-1.5 km from a 7.5 m hover; "
+          f"EKF {rate:,.0f} updates/s on one core. Machine: {machine}.")
+    ours = results[0]
+    emit("async frame accounting: " + ", ".join(f"{k} {v}" for k, v in sorted(ours.rejected.items()))
+          + f"; re-initialisations {ours.reinitialisations}")
+    if args.plot:
+        emit(f"figure written to {args.plot}")
+    return 0
+
+
+def _fmt_nees(v: float) -> str:
+    return f"{v:.2f}" if v < 100 else f"{v:.0f}"
+
+
+def _plot(path: str, runs: list[Any], configs: list[Any]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5))
+    run = runs[1] if len(runs) > 1 else runs[0]
+    obs = list(observations(run.columns))
+    t = run.columns["t"]
+    for c in configs:
+        if c.name in ("async, paper gates", "mean filter"):
+            continue
+        est = c.make()
+        X = np.array([est.step(o).x for o in obs])
+        err = np.hypot(X[:, 0] - run.truth_xyz_m[:, 0], X[:, 1] - run.truth_xyz_m[:, 1])
+        ax1.plot(t, err, lw=0.9, label=c.name)
+    ax1.set_xlabel("t (s)")
+    ax1.set_ylabel("horizontal position error (m)")
+    ax1.set_title(f"one {run.motion} run")
+    ax1.set_ylim(0, None)
+    ax1.legend(fontsize=8)
+    res = evaluate(runs, configs)
+    names = [r.name for r in res]
+    ax2.bar(range(len(res)), [r.rmse_m for r in res], color="#4c72b0", label="RMSE")
+    ax2.scatter(range(len(res)), [r.pcrlb_rmse_m for r in res], color="#d62728", zorder=3, label="PCRLB")
+    ax2.set_xticks(range(len(res)), names, rotation=25, ha="right", fontsize=8)
+    ax2.set_yscale("log")
+    ax2.set_ylabel("pooled horizontal RMSE (m)")
+    ax2.set_title(f"{len(runs)} seeded runs")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def add_parsers(bench_sub: Any) -> None:
+    """Register ``auslun bench estimate`` on the ``bench`` sub-command parsers."""
+    b = bench_sub.add_parser("estimate", help="Monte Carlo evidence for the estimator",
+                             description="Seeded synthetic runs: errors, PCRLB, NEES of each estimator.")
+    b.add_argument("--runs", type=int, default=40, help="number of seeded runs (default 40)")
+    b.add_argument("--seed", type=int, default=2026, help="seed of the run generator (default 2026)")
+    b.add_argument("--write-logs", metavar="DIR", help="also write the runs as logs for `auslun estimate`")
+    b.add_argument("--plot", metavar="FILE.png", help="write a figure: one run's errors, pooled RMSE vs PCRLB")
+    b.add_argument("--json", action="store_true", help="print JSON")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar")
+    b.set_defaults(func=cmd_bench_estimate)

@@ -31,8 +31,8 @@ import numpy as np
 
 from auslun_core.camera import vfov_from_hfov
 from auslun_core.cli.common import emit
-from auslun_core.drivers.vehicle_sim.render import FrameRenderer, PodPose, ProjectedVessel, RenderParams, RenderVessel
-from auslun_core.drivers.video.matching import DetectorParams, Roi, TemplateDetector
+from auslun_core.drivers.vehicle_sim import FrameRenderer, PodPose, ProjectedVessel, RenderParams, RenderVessel
+from auslun_core.drivers.video import DetectorParams, Roi, TemplateDetector
 from auslun_core.observation import Detection, Identity
 
 #: The supervisor's confidence threshold tau_c.
@@ -124,6 +124,55 @@ def centre_error_fraction(det: Detection, truth: ProjectedVessel, aspect_ratio: 
     return 0.5 * math.hypot(det.u - truth.u, (det.v - truth.v) / aspect_ratio)
 
 
+def _score_width(renderer: FrameRenderer, detector: TemplateDetector, rng: np.random.Generator, w: float,
+                 frames_per_width: int) -> tuple[dict[str, Any], list[float], list[float]]:
+    """The figures of one apparent target width, and the full-frame and ROI search times (s)."""
+    aspect = renderer.params.aspect_ratio
+    hits = roi_hits = n_target = false_alarms = confusions = confident = 0
+    errors: list[float] = []
+    t_full: list[float] = []
+    t_roi: list[float] = []
+    for _ in range(frames_per_width):
+        for with_target in (True, False):
+            scene = random_scene(renderer, rng, w, with_target=with_target)
+            frame = renderer.render(scene.pose, scene.vessels, rng)
+            truth = renderer.project(scene.pose, scene.vessels)
+            t0 = time.perf_counter()
+            dets = detector.detect(frame)
+            t_full.append(time.perf_counter() - t0)
+            strong = [d for d in dets if d.confidence >= TAU_C]
+            for d in strong:
+                i = _match(d, truth)
+                if i is not None:
+                    confident += 1
+                    confusions += d.identity is not truth[i].identity
+            if scene.target_index is None:
+                false_alarms += any(d.identity is Identity.TARGET for d in strong)
+                continue
+            n_target += 1
+            tt = truth[scene.target_index]
+            found = [d for d in strong if d.identity is Identity.TARGET and _match(d, truth) == 0]
+            if found:
+                hits += 1
+                errors.append(centre_error_fraction(found[0], tt, aspect))
+            roi = Roi.around(Detection(Identity.TARGET, 1.0, tt.u, tt.v, tt.width), aspect_ratio=aspect)
+            t0 = time.perf_counter()
+            rdets = detector.detect(frame, roi)
+            t_roi.append(time.perf_counter() - t0)
+            roi_hits += any(d.identity is Identity.TARGET and d.confidence >= TAU_C
+                            and _match(d, truth) == 0 for d in rdets)
+    row = {
+        "width": w, "frames_with_target": n_target, "frames_without_target": frames_per_width,
+        "detection_rate": hits / max(1, n_target), "roi_detection_rate": roi_hits / max(1, n_target),
+        "centre_error_median": statistics.median(errors) if errors else None,
+        "centre_error_max": max(errors) if errors else None,
+        "false_alarm_rate": false_alarms / frames_per_width,
+        "identity_confusion_rate": confusions / max(1, confident),
+        "fps_full": len(t_full) / sum(t_full), "fps_roi": len(t_roi) / max(1e-9, sum(t_roi)),
+    }
+    return row, t_full, t_roi
+
+
 def vision_benchmark(rng: np.random.Generator, frames_per_width: int = 40,
                      widths: tuple[float, ...] = DEFAULT_WIDTHS, *, render_params: RenderParams | None = None,
                      detector_params: DetectorParams | None = None) -> dict[str, Any]:
@@ -131,7 +180,6 @@ def vision_benchmark(rng: np.random.Generator, frames_per_width: int = 40,
     if frames_per_width < 1:
         raise ValueError(f"frames_per_width: must be >= 1, got {frames_per_width!r}")
     renderer = FrameRenderer(render_params, rng=rng)
-    aspect = renderer.params.aspect_ratio
     detector = TemplateDetector(renderer.templates(), detector_params)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
@@ -140,50 +188,10 @@ def vision_benchmark(rng: np.random.Generator, frames_per_width: int = 40,
         all_full: list[float] = []
         all_roi: list[float] = []
         for w in widths:
-            hits = roi_hits = n_target = false_alarms = confusions = confident = 0
-            errors: list[float] = []
-            t_full: list[float] = []
-            t_roi: list[float] = []
-            for _ in range(frames_per_width):
-                for with_target in (True, False):
-                    scene = random_scene(renderer, rng, w, with_target=with_target)
-                    frame = renderer.render(scene.pose, scene.vessels, rng)
-                    truth = renderer.project(scene.pose, scene.vessels)
-                    t0 = time.perf_counter()
-                    dets = detector.detect(frame)
-                    t_full.append(time.perf_counter() - t0)
-                    strong = [d for d in dets if d.confidence >= TAU_C]
-                    for d in strong:
-                        i = _match(d, truth)
-                        if i is not None:
-                            confident += 1
-                            confusions += d.identity is not truth[i].identity
-                    if scene.target_index is None:
-                        false_alarms += any(d.identity is Identity.TARGET for d in strong)
-                        continue
-                    n_target += 1
-                    tt = truth[scene.target_index]
-                    found = [d for d in strong if d.identity is Identity.TARGET and _match(d, truth) == 0]
-                    if found:
-                        hits += 1
-                        errors.append(centre_error_fraction(found[0], tt, aspect))
-                    roi = Roi.around(Detection(Identity.TARGET, 1.0, tt.u, tt.v, tt.width), aspect_ratio=aspect)
-                    t0 = time.perf_counter()
-                    rdets = detector.detect(frame, roi)
-                    t_roi.append(time.perf_counter() - t0)
-                    roi_hits += any(d.identity is Identity.TARGET and d.confidence >= TAU_C
-                                    and _match(d, truth) == 0 for d in rdets)
+            row, t_full, t_roi = _score_width(renderer, detector, rng, w, frames_per_width)
             all_full += t_full
             all_roi += t_roi
-            rows.append({
-                "width": w, "frames_with_target": n_target, "frames_without_target": frames_per_width,
-                "detection_rate": hits / max(1, n_target), "roi_detection_rate": roi_hits / max(1, n_target),
-                "centre_error_median": statistics.median(errors) if errors else None,
-                "centre_error_max": max(errors) if errors else None,
-                "false_alarm_rate": false_alarms / frames_per_width,
-                "identity_confusion_rate": confusions / max(1, confident),
-                "fps_full": len(t_full) / sum(t_full), "fps_roi": len(t_roi) / max(1e-9, sum(t_roi)),
-            })
+            rows.append(row)
     finally:
         cv2.setNumThreads(threads)
     big = [r for r in rows if r["width"] >= 0.1 - 1e-9]
@@ -237,7 +245,7 @@ def cmd_bench_vision(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parser(bench_sub: Any) -> None:
+def add_parsers(bench_sub: Any) -> None:
     """Register ``auslun bench vision`` on the ``bench`` sub-command parsers."""
     b = bench_sub.add_parser("vision", help="template detector on rendered frames vs projected truth",
                              description="Seeded rendered scenes at apparent target widths 0.05-0.5: detection "

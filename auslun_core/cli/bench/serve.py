@@ -1,5 +1,5 @@
 """``auslun bench serve``: websocket fan-out and REST latency of a real server process during
-a live simulated run, all on loopback.
+a live simulated run, all on loopback (the server runs as ``auslun serve`` in a subprocess).
 
 Latency of a state message = its arrival time at the client minus the state's own
 ``wall_time`` stamp (same machine clock); the catch-up state a client receives when it
@@ -9,6 +9,7 @@ sent at its rate during the window minus those the client received (coalesced on
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import json
 import os
@@ -20,10 +21,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import httpx
 import numpy as np
-import websockets
 
+from auslun_core.cli.common import emit, machine_description
 from auslun_core.mission import load_mission
 
 
@@ -34,6 +34,8 @@ def _free_port() -> int:
 
 
 async def _client(url: str, stop_at: float, lat: list[float], counts: list[int], idx: int) -> None:
+    import websockets
+
     async with websockets.connect(url, max_queue=None) as ws:
         await ws.recv()  # the catch-up state sent at connection: as old as it is, not a delivery
         while True:
@@ -68,6 +70,8 @@ async def _fanout(url: str, clients: int, duration_s: float, rate_hz: float) -> 
 
 def bench_serve(clients: list[int], duration_s: float = 10.0, rest_requests: int = 500) -> dict[str, Any]:
     """Start a server, a run, and measure; returns the figures."""
+    import httpx
+
     port = _free_port()
     data = Path(tempfile.mkdtemp(prefix="auslun-bench-")) / "var"
     log = open(data.parent / "serve.log", "w")  # noqa: SIM115
@@ -109,3 +113,32 @@ def bench_serve(clients: list[int], duration_s: float = 10.0, rest_requests: int
         except subprocess.TimeoutExpired:
             proc.kill()
         log.close()
+
+
+def cmd_bench_serve(args: argparse.Namespace) -> int:
+    res = bench_serve(args.clients, args.duration, args.rest_requests)
+    res["machine"] = machine_description()
+    if args.json:
+        emit(json.dumps(res, indent=2))
+        return 0
+    emit(f"{'clients':>8} {'p50_ms':>8} {'p99_ms':>8} {'msgs/client':>12} {'lost/client':>12}")
+    for r in res["fanout"]:
+        emit(f"{r['clients']:>8} {r['latency_p50_ms']:>8.2f} {r['latency_p99_ms']:>8.2f} "
+             f"{r['messages_per_client']:>12.1f} {r['lost_per_client_mean']:>12.1f}")
+    rest = res["rest"]
+    emit(f"{rest['route']}: p50 {rest['p50_ms']:.2f} ms, p99 {rest['p99_ms']:.2f} ms over {rest['requests']} requests")
+    emit(f"live simulated run at x1, state stream at 10 Hz, {args.duration:g} s per fan-out; loopback; "
+         f"machine: {res['machine']}")
+    return 0
+
+
+def add_parsers(bench_sub: Any) -> None:
+    """Register ``auslun bench serve`` on the ``bench`` sub-command parsers."""
+    b = bench_sub.add_parser("serve", help="websocket fan-out and REST latency of a live server",
+                             description="Start a server with a live run; measure state-stream latency to N "
+                                         "clients and REST latency, on loopback.")
+    b.add_argument("--clients", type=int, nargs="+", default=[50, 200])
+    b.add_argument("--duration", type=float, default=10.0, help="seconds per fan-out measurement")
+    b.add_argument("--rest-requests", type=int, default=500)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=cmd_bench_serve)

@@ -1,0 +1,127 @@
+"""``auslun bench mission`` and ``auslun bench link``: whole missions timed, in the simulated
+world in fresh processes (mission time over wall time, start-up included), and over
+MAVLink/UDP on loopback against the simulated vehicle (on the camera's onboard detections and
+on rendered video with the GCS's template detector)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+from typing import Any
+
+from auslun_core.cli.common import CliError, emit, machine_description
+from auslun_core.sim.scenario import load_scenario
+
+
+def _mission_wall(scenario: str, seed: int) -> tuple[float, float]:
+    """Wall time of ``auslun simulate`` in a fresh process, and its mission time (s)."""
+    t0 = time.perf_counter()
+    out = subprocess.run(
+        [sys.executable, "-m", "auslun_core.cli", "simulate", "--scenario", scenario, "--seed", str(seed),
+         "--json"], capture_output=True, text=True, check=True, env={**os.environ, "PYTHONHASHSEED": "0"},
+    )
+    wall = time.perf_counter() - t0
+    return wall, float(json.loads(out.stdout).get("sim_time_s") or 0.0)
+
+
+def cmd_bench_mission(args: argparse.Namespace) -> int:
+    """Wall time of whole simulated missions in fresh processes (start-up included)."""
+    rows = []
+    for scen in args.scenarios:
+        load_scenario(scen)
+        walls, sims = [], []
+        for k in range(args.repeat):
+            wall_k, sim_k = _mission_wall(scen, args.seed + k)
+            walls.append(wall_k)
+            sims.append(sim_k)
+        wall = statistics.median(walls)
+        sim = statistics.median(sims)
+        speedup = sim / wall if wall else math.nan
+        rows.append({"scenario": scen, "wall_s": wall, "mission_time_s": sim, "speedup": speedup,
+                     "runs": args.repeat})
+    if args.json:
+        emit(json.dumps({"machine": machine_description(), "rows": rows}, indent=2))
+        return 0
+    emit(f"{'scenario':<10} {'mission_s':>10} {'wall_s':>8} {'x real time':>12}")
+    for r in rows:
+        emit(f"{r['scenario']:<10} {r['mission_time_s']:>10.1f} {r['wall_s']:>8.2f} {r['speedup']:>12.0f}")
+    emit(f"medians of {args.repeat} missions per scenario, each in a fresh process (start-up counted); "
+         f"machine: {machine_description()}")
+    return 0
+
+
+def _link_table(rows: list[dict[str, Any]]) -> None:
+    emit(f"{'detections':<11} {'speed':>6} {'outcome':<8} {'handoff_s':>9} {'target_err_m':>12} {'wall_s':>7} "
+         f"{'frames':>7} {'det_fps':>8} {'dropped':>8}")
+    for r in rows:
+        hand = "-" if r["time_to_handoff_s"] is None else f"{r['time_to_handoff_s']:.1f}"
+        err = "-" if r["target_error_m"] is None else f"{r['target_error_m']:.2f}"
+        fps = f"{r['detector_fps']:.1f}" if "detector_fps" in r else "-"
+        drop = str(r["dropped_frames"]) if "dropped_frames" in r else "-"
+        emit(f"{r['detections']:<11} {r['speed']:>6g} {r['outcome']:<8} {hand:>9} {err:>12} {r['wall_s']:>7.1f} "
+             f"{r['frames']:>7} {fps:>8} {drop:>8}")
+    vid = next((r for r in rows if r["detections"] == "video"), None)
+    if vid is not None:
+        emit(f"video: 1280 px JPEG over TCP at 5 frames per simulated s; render {vid['render_ms_mean']:.0f} ms, "
+             f"detector full frame {vid['full_ms_mean']:.0f} ms ({vid['full_searches']}), ROI "
+             f"{vid['roi_ms_mean']:.0f} ms ({vid['roi_searches']})")
+
+
+def cmd_bench_link(args: argparse.Namespace) -> int:
+    """Whole missions over MAVLink/UDP on loopback: onboard detections, then the GCS's template
+    detector on rendered video."""
+    import numpy as np
+
+    from auslun_core.drivers.vehicle_sim.loopback import run_mavlink_mission
+
+    for name, v in (("--speed", args.speed), ("--video-speed", args.video_speed)):
+        if not (math.isfinite(v) and v > 0):
+            raise CliError(f"{name}: must be > 0, got {v}")
+    scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
+    runs = [("onboard", False, args.speed)] + ([] if args.no_video else [("video", True, args.video_speed)])
+    rows = []
+    for label, video, speed in runs:
+        if not args.json:
+            emit(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {label} detections ...",
+                 err=True, flush=True)
+        res = run_mavlink_mission(scenario, args.seed, speed=speed, video=video)
+        rows.append({"detections": label, "speed": speed, "outcome": res.outcome,
+                     "time_to_handoff_s": res.time_to_handoff_s, "target_error_m": res.target_error_m,
+                     "laser_updates": res.estimator["target"]["bearing_range"], **res.link})
+    if args.json:
+        emit(json.dumps({"scenario": scenario.name, "seed": args.seed, "machine": machine_description(),
+                         "rows": rows}, indent=2, default=float))
+        return 0
+    _link_table(rows)
+    emit(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; machine: {machine_description()}")
+    return 0
+
+
+def add_parsers(bench_sub: Any) -> None:
+    """Register ``auslun bench link`` and ``auslun bench mission`` on the ``bench`` sub-command parsers."""
+    lk = bench_sub.add_parser("link", help="whole missions over MAVLink: onboard detections and on rendered video",
+                              description="Fly a mission over MAVLink/UDP on loopback against the simulated "
+                                          "vehicle twice: on the camera's onboard detections, and on rendered "
+                                          "1280 px video with the GCS's template detector. Prints the outcome, "
+                                          "time to handoff, target error, wall time and the detector's rate.")
+    lk.add_argument("--scenario", default="corridor", help="scenario name or file (default corridor)")
+    lk.add_argument("--seed", type=int, default=3)
+    lk.add_argument("--speed", type=float, default=10.0, help="vehicle speed with onboard detections (default 10)")
+    lk.add_argument("--video-speed", type=float, default=2.0, help="vehicle speed on video (default 2)")
+    lk.add_argument("--no-video", action="store_true", help="only the onboard-detection mission")
+    lk.add_argument("--json", action="store_true")
+    lk.set_defaults(func=cmd_bench_link)
+
+    b = bench_sub.add_parser("mission", help="speed of whole simulated missions (x real time)",
+                             description="Run missions in fresh processes and report mission time / wall time.")
+    b.add_argument("scenarios", nargs="*", default=["yas"])
+    b.add_argument("--repeat", type=int, default=3)
+    b.add_argument("--seed", type=int, default=1)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=cmd_bench_mission)
