@@ -69,7 +69,7 @@ class RunPublic(BaseModel):
     seed: int | None = None
     modes: list[dict[str, Any]] = []
     summary: dict[str, Any] | None = None
-    snapshot: dict[str, Any] | None = None
+    snapshot: StateMessage | None = Field(default=None, description="the live state, while the run is active")
 
 
 class Health(BaseModel):
@@ -257,3 +257,6 @@ def _track(t: TrackState | None) -> TrackOut | None:
                     vy_m_s=t.velocity_m_s[1], sigma_xy_m=t.sigma_xy_m, ellipse_m=list(t.ellipse_axes_m),
                     ellipse_angle_deg=math.degrees(t.ellipse_angle_rad),
                     cov_xy_m2=[list(row) for row in t.cov_xy_m2])
+
+
+RunPublic.model_rebuild()  # its snapshot is a StateMessage, defined after it

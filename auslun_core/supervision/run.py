@@ -336,7 +336,7 @@ class MissionRun:
             truth = TruthState((float(t[0]), float(t[1])), (float(u[0]), float(u[1])))
         link = LinkState(None if obs is None else bool(obs.link_ok), self.frames) if self.real_link else None
         return RunState(
-            t_s=self.t_s, mode=sup.mode, plan_progress=sup.scan.progress, pod=pod, uav_position_m=uav,
+            t_s=self.t_s, mode=sup.mode, plan_progress=float(sup.scan.progress), pod=pod, uav_position_m=uav,
             target=tgt, usv=usv, usv_target_distance_m=dist,
             navigation=None if nav is None else NavigationState(nav.heading_rad, nav.heading_sigma_rad, nav.distance_m),
             truth=truth, link=link)

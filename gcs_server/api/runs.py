@@ -12,7 +12,7 @@ from fastapi.responses import PlainTextResponse
 from auslun_core.mission import MissionError
 from gcs_server.api.deps import Auth, RuntimeDep, StoreDep, unprocessable
 from gcs_server.runtime import NoSuchRun, RunConflict
-from gcs_server.schemas import RecoveryTest, RunCreate, RunPublic
+from gcs_server.schemas import RecoveryTest, RunCreate, RunPublic, StateMessage
 from gcs_server.store import TELEMETRY_COLUMNS
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
@@ -49,7 +49,7 @@ async def get(run_id: str, store: StoreDep, runtime: RuntimeDep) -> RunPublic:
     snap = runtime.state if runtime.run_id == run_id else None
     if snap is not None and snap.get("mode"):
         r["mode"] = snap["mode"]
-    return RunPublic(**r, snapshot=snap)
+    return RunPublic(**r, snapshot=None if snap is None else StateMessage.model_validate(snap))
 
 
 @router.post("/{run_id}/abort", dependencies=[Auth])

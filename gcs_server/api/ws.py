@@ -1,4 +1,6 @@
-"""WS /ws/state: the live state at the configured rate, to every client.
+"""WS /ws/state: the live state at the configured rate, to every client; GET /api/state: the
+latest one, for scripts that poll.  Both carry one message type,
+:class:`~gcs_server.schemas.StateMessage` (in the OpenAPI schema).
 
 One broadcaster task sends the runtime's state when a new one is published (the runtime
 calls :meth:`Broadcaster.notify`), at most ``state_rate_hz`` times a second, and once a
@@ -14,6 +16,9 @@ import json
 from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+from gcs_server.api.deps import RuntimeDep
+from gcs_server.schemas import StateMessage
 
 router = APIRouter(tags=["stream"])
 
@@ -88,3 +93,10 @@ async def state(ws: WebSocket) -> None:
         pass
     finally:
         b.clients.discard(q)
+
+
+@router.get("/api/state", response_model=StateMessage)
+def current_state(runtime: RuntimeDep) -> dict[str, Any]:
+    """The latest live state: the message ``/ws/state`` streams (its ``events`` are those not yet
+    streamed).  Read-only, like the stream, so no token is needed."""
+    return runtime.state
