@@ -265,13 +265,3 @@ class MavlinkPod:
 
 
 __all__ = ["CHI_LATENCY_S", "FEEDBACK_HISTORY_LEN", "MavlinkPod", "PodParams"]
-
-
-def __getattr__(name: str) -> object:  # temporary: the old names of this module, during the layout change
-    import auslun_core.drivers.mavlink as package
-    from auslun_core.drivers.mavlink import frames
-
-    for source in (package, frames):
-        if hasattr(source, name):
-            return getattr(source, name)
-    raise AttributeError(name)

@@ -319,6 +319,4 @@ class VisionDetector:
                 self._latency_s = time.perf_counter() - t_got
 
 
-from auslun_core.drivers.video.advert import VideoStreamInfo, request_video_stream  # noqa: E402, F401  (temporary)
-
 __all__ = ["FrameSource", "TemplateImages", "TrackingParams", "VisionDetector", "VisionStats"]
