@@ -20,18 +20,13 @@ import time
 from contextlib import ExitStack
 from typing import Any
 
-import numpy as np
-
-from auslun_core.drivers.mavlink.pod import MavlinkLink, mavlink_driver_set
-from auslun_core.drivers.vehicle_sim.mavlink_vehicle import SimulatedVehicle
-from auslun_core.drivers.vehicle_sim.render import FrameRenderer, RenderParams
+from auslun_core.drivers.mavlink import MavlinkLink, mavlink_driver_set
+from auslun_core.drivers.vehicle_sim.stack import VehicleStack
 from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher
-from auslun_core.drivers.video.detector import VideoStreamInfo, VisionDetector
-from auslun_core.drivers.video.transport import FrameStreamClient, FrameStreamServer
+from auslun_core.drivers.video import FrameStreamClient, VisionDetector
 from auslun_core.observation import Identity
 from auslun_core.sim.runner import supervisor_for
 from auslun_core.sim.scenario import Scenario
-from auslun_core.sim.world import World, WorldParams
 from auslun_core.supervision.run import MissionResult, MissionRun
 
 
@@ -40,30 +35,23 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
                         video_width_px: int = 1280) -> MissionResult:
     """Fly ``scenario`` over MAVLink/UDP on 127.0.0.1 until HANDOFF completes, an abort, the
     scenario's time limit, or ``wall_timeout_s`` of wall time (module docstring for ``video``)."""
-    world = World(scenario, WorldParams(), np.random.default_rng(seed))
     link = MavlinkLink("udpin:127.0.0.1:0")
     stack = ExitStack()
+    sim = stack.enter_context(VehicleStack(scenario, seed))  # entered first, closed last: publisher, server
+    world = sim.world
     detector: VisionDetector | None = None
-    publisher: VideoPublisher | None = None
-    on_frame = info = None
     if video:
-        renderer = FrameRenderer(RenderParams(width_px=video_width_px, height_px=max(
-            64, round(video_width_px / scenario.mission.pod.aspect_ratio))), rng=np.random.default_rng([seed, 2]))
-        server = stack.enter_context(FrameStreamServer("tcp:127.0.0.1:0").start())
-        publisher = stack.enter_context(VideoPublisher(server.publish, renderer, np.random.default_rng([seed, 3]),
-                                                       frame_rate_hz=video_rate_hz))
-        on_frame, info = publisher, VideoStreamInfo(server.address, video_rate_hz, renderer.params.width_px,
-                                                    renderer.params.height_px)
-        client = stack.enter_context(FrameStreamClient(server.address).start())
-        templates: dict[Identity, Any] = {k: v for k, v in renderer.templates().items() if k is not Identity.OTHER}
+        info = sim.serve_video("tcp:127.0.0.1:0", rate_hz=video_rate_hz, width_px=video_width_px)
+        client = stack.enter_context(FrameStreamClient(info.uri).start())
+        assert sim.renderer is not None
+        templates: dict[Identity, Any] = {k: v for k, v in sim.renderer.templates().items()
+                                          if k is not Identity.OTHER}
         detector = stack.enter_context(VisionDetector(client, templates).start())
-    vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=speed, onboard_detections=not video,
-                               on_frame=on_frame, video=info)
+    vehicle = sim.connect(f"udpout:127.0.0.1:{link.local_port}", speed=speed)  # onboard detections without video
     limit = wall_timeout_s if wall_timeout_s is not None else 2.0 * scenario.duration_s / speed + 30.0
     poll_s = 0.25 / (frame_rate_hz * speed)
     try:
         vehicle.start()
-        wall0 = time.monotonic()
         drivers = mavlink_driver_set(link, detector)  # None: the camera's onboard detections, over the wire
         pose, pod = drivers.pose, drivers.pod
         if not link.wait(lambda: pose.has_pose and pod.has_feedback and pod.configured  # type: ignore[attr-defined]
@@ -77,11 +65,11 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
             mission.poll()
         wall_s = time.monotonic() - wall0
     finally:
-        vehicle.close()
+        sim.close_vehicle()
         link.close()
-        stack.close()
+        stack.close()  # the detector, the client, then the stack's publisher and server
     res = mission.result()
-    res.link = _link_figures(wall_s, mission, detector, publisher)
+    res.link = _link_figures(wall_s, mission, detector, sim.publisher)
     return res
 
 
