@@ -27,6 +27,7 @@ import numpy as np
 import viser
 from viser.transforms import SO3
 
+from auslun_core import params
 from auslun_core.types import FloatArray
 from gcs_server.scene.geometry import (
     NO_SEGMENT,
@@ -39,7 +40,7 @@ from gcs_server.scene.geometry import (
 )
 from gcs_server.scene.panel import AbortCallback, ControlPanel, RecoveryCallback, StartCallback
 
-DEFAULT_ASPECT = 16.0 / 9.0
+DEFAULT_ASPECT = params.ASPECT_RATIO
 RING_COLORS = ((31, 119, 180), (44, 160, 44), (148, 103, 189), (23, 190, 207), (188, 189, 34), (140, 86, 75),
                (227, 119, 194), (127, 127, 127))
 SWEEP_COLOR = (220, 20, 20)
@@ -82,7 +83,7 @@ class MissionScene:
         self._aspect = DEFAULT_ASPECT
         self._extent_m = 100.0
         self._max_range_m = 1000.0
-        self._uav_xyz = (0.0, 0.0, 7.5)
+        self._uav_xyz = params.UAV_POSITION_M
         self._last_t = -math.inf
         self._last_key: tuple[Any, ...] = ()
 
@@ -161,7 +162,7 @@ class MissionScene:
         self._track.clear()
         poly = np.asarray(mission["polygon"], dtype=float)
         uav = mission.get("uav") or {}
-        ux, uy, uz = float(uav.get("x", 0.0)), float(uav.get("y", 0.0)), float(uav.get("z", 7.5))
+        ux, uy, uz = float(uav.get("x", 0.0)), float(uav.get("y", 0.0)), float(uav.get("z", params.UAV_POSITION_M[2]))
         self._uav_xyz = (ux, uy, uz)
         self._aspect = float((mission.get("pod") or {}).get("aspect_ratio", DEFAULT_ASPECT))
         pts = np.vstack([poly, [[ux, uy]]])

@@ -29,6 +29,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from auslun_core import params
 from auslun_core.camera import vfov_from_hfov
 from auslun_core.cli.common import emit
 from auslun_core.drivers.vehicle_sim import FrameRenderer, PodPose, ProjectedVessel, RenderParams, RenderVessel
@@ -36,7 +37,7 @@ from auslun_core.drivers.video import DetectorParams, Roi, TemplateDetector
 from auslun_core.observation import Detection, Identity
 
 #: The supervisor's confidence threshold tau_c.
-TAU_C = 0.9
+TAU_C = params.CONFIDENCE_MIN
 DEFAULT_WIDTHS = (0.05, 0.1, 0.2, 0.3, 0.5)
 DISTRACTOR_SPRITES = ("other", "other_b")
 
@@ -113,7 +114,7 @@ def _match(det: Detection, truth: list[ProjectedVessel]) -> int | None:
     """Index of the vessel whose box centre is within half its width of the detection's."""
     best, best_d = None, math.inf
     for i, t in enumerate(truth):
-        d = math.hypot(det.u - t.u, (det.v - t.v) / (16.0 / 9.0))
+        d = math.hypot(det.u - t.u, (det.v - t.v) / params.ASPECT_RATIO)
         if d < t.width and d < best_d:  # u spans 2: half a width is w in u units
             best, best_d = i, d
     return best
