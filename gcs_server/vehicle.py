@@ -24,9 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auslun_core.drivers.base import DriverSet
-from auslun_core.drivers.mavlink.pod import MavlinkLink, MavlinkPod, MavlinkPose, mavlink, mavlink_driver_set
-from auslun_core.drivers.video.detector import VisionDetector
-from auslun_core.drivers.video.transport import FrameStreamClient
+from auslun_core.drivers.mavlink import MavlinkLink, MavlinkPod, MavlinkPose, mavlink, mavlink_driver_set
+from auslun_core.drivers.video import FrameStreamClient, VisionDetector
 from auslun_core.observation import Detection, Identity
 
 log = logging.getLogger(__name__)
