@@ -30,6 +30,7 @@ test: lint web-vendor browser-deps
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check auslun_core gcs_server tests
 	$(BIN)/mypy
+	$(BIN)/lint-imports --no-cache
 
 bench: $(STAMP)
 	$(BIN)/auslun bench plan

@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auslun_core.drivers.base import DriverSet
 from auslun_core.drivers.mavlink import MavlinkLink, MavlinkPod, MavlinkPose, mavlink, mavlink_driver_set
 from auslun_core.drivers.video import FrameStreamClient, VisionDetector
+from auslun_core.interfaces import DriverSet
 from auslun_core.observation import Detection, Identity
 
 log = logging.getLogger(__name__)

@@ -7,7 +7,7 @@ take effect from its next ``advance``.
 
 from __future__ import annotations
 
-from auslun_core.drivers.base import DriverSet
+from auslun_core.interfaces import DriverSet
 from auslun_core.observation import Detection, PodCommand, PodFeedback, UsvCommand
 from auslun_core.sim.world import Arrival, World
 from auslun_core.types import FloatArray

@@ -27,8 +27,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from auslun_core.drivers.base import DriverSet
 from auslun_core.estimation.tracker import TrackEstimate
+from auslun_core.interfaces import DriverSet
 from auslun_core.observation import Event, Observation
 from auslun_core.supervision.modes import TERMINAL_MODES, Mode, OperatorCommand, OperatorKind
 from auslun_core.supervision.supervisor import Supervisor

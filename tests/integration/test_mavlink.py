@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 from support import until as _until
 
-from auslun_core.drivers.base import DriverSet
 from auslun_core.drivers.mavlink import USV_NAV_TYPE_MASK, LinkParams, MavlinkLink, mavlink, mavlink_driver_set
 from auslun_core.drivers.mavlink.frames import (
     enu_to_ned_attitude,
@@ -36,6 +35,7 @@ from auslun_core.drivers.mavlink.frames import (
 from auslun_core.drivers.vehicle_sim import SimulatedVehicle
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.frames import R_L_B, wrap_angle_rad
+from auslun_core.interfaces import DriverSet
 from auslun_core.observation import PodCommand, UsvCommand
 from auslun_core.sim.scenario import load_scenario
 from auslun_core.sim.world import World, WorldParams

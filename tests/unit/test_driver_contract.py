@@ -1,6 +1,6 @@
 """Driver contract suite: what every DriverSet must do, whatever the link behind it.
 
-Written against :class:`auslun_core.drivers.base.DriverSet` and its Protocols only.  Each
+Written against :class:`auslun_core.interfaces.DriverSet` and its Protocols only.  Each
 entry of ``HARNESSES`` builds a driver set plus a ``step`` that lets its clock move on by one
 tick (the simulated world advances; a MAVLink harness will wait for its peer's next messages)
 and a ``close``; ``world`` is the simulated truth behind the drivers (both harnesses have one),
@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from auslun_core.drivers.base import DriverSet
+from auslun_core.interfaces import DriverSet
 from auslun_core.observation import Detection, Identity, Observation, PodCommand, PodFeedback, UsvCommand
 
 DEG = math.pi / 180

@@ -32,7 +32,7 @@ import numpy as np
 from auslun_core import params
 from auslun_core.camera import vfov_from_hfov
 from auslun_core.cli.common import emit
-from auslun_core.drivers.vehicle_sim import FrameRenderer, PodPose, ProjectedVessel, RenderParams, RenderVessel
+from auslun_core.drivers.vehicle_sim.render import FrameRenderer, PodPose, ProjectedVessel, RenderParams, RenderVessel
 from auslun_core.drivers.video import DetectorParams, Roi, TemplateDetector
 from auslun_core.observation import Detection, Identity
 

@@ -16,7 +16,7 @@ module             role
 ``driverset``      :func:`mavlink_driver_set`: the five drivers over one link
 =================  =========================================================================
 
-May import the core (``auslun_core`` outside ``cli``), :mod:`auslun_core.drivers.base`,
+May import the core (``auslun_core`` outside ``cli``), :mod:`auslun_core.interfaces`,
 pymavlink, threading and the clock; never ``gcs_server`` or ``auslun_core.cli``.  The frame
 conversions are imported from :mod:`auslun_core.drivers.mavlink.frames` by name.
 """

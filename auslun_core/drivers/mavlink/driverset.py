@@ -1,4 +1,4 @@
-"""The MAVLink driver set: the five drivers of :class:`~auslun_core.drivers.base.DriverSet` over
+"""The MAVLink driver set: the five drivers of :class:`~auslun_core.interfaces.DriverSet` over
 one :class:`~auslun_core.drivers.mavlink.link.MavlinkLink`.
 
 The detections come from the detector passed in (e.g. the vision detector on the video stream,
@@ -8,11 +8,11 @@ onboard detections (:class:`~auslun_core.drivers.mavlink.detections.MavlinkDetec
 
 from __future__ import annotations
 
-from auslun_core.drivers.base import DetectorDriver, DriverSet
 from auslun_core.drivers.mavlink.detections import MavlinkDetector
 from auslun_core.drivers.mavlink.link import LinkClock, MavlinkLink
 from auslun_core.drivers.mavlink.pod import MavlinkPod, PodParams
 from auslun_core.drivers.mavlink.sensors import MavlinkDatalink, MavlinkLaser, MavlinkPose
+from auslun_core.interfaces import DetectorDriver, DriverSet
 from auslun_core.observation import Detection
 
 

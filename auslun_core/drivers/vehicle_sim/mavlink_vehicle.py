@@ -77,7 +77,7 @@ DISTANCE_SENSOR_MAX_CM = 65534  # uint16; 65535 is "unknown"
 
 
 class _SimDetector:
-    """The world's detections as a :class:`~auslun_core.drivers.base.DetectorDriver`."""
+    """The world's detections as a :class:`~auslun_core.interfaces.DetectorDriver`."""
 
     def __init__(self, vehicle: SimulatedVehicle) -> None:
         self._vehicle = vehicle

@@ -13,10 +13,10 @@ module         role
                MAVLink advert (VIDEO_STREAM_INFORMATION)
 ``matching``   :class:`TemplateDetector`: multi-scale template matching (cv2) on one frame
 ``detector``   :class:`VisionDetector`: the template detector on the stream as a
-               :class:`~auslun_core.drivers.base.DetectorDriver`, with ROI tracking
+               :class:`~auslun_core.interfaces.DetectorDriver`, with ROI tracking
 =============  =============================================================================
 
-May import the core (``auslun_core`` outside ``cli``), :mod:`auslun_core.drivers.base`,
+May import the core (``auslun_core`` outside ``cli``), :mod:`auslun_core.interfaces`,
 :mod:`auslun_core.drivers.mavlink` (the advert only, when asked), cv2, sockets, threading and
 the clock; never ``gcs_server`` or ``auslun_core.cli``.
 """

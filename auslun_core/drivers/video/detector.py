@@ -1,6 +1,6 @@
 """The GCS-side vision detector on the camera video (:mod:`auslun_core.drivers.video.client` brings it).
 
-:class:`VisionDetector` is a :class:`~auslun_core.drivers.base.DetectorDriver`: a worker thread
+:class:`VisionDetector` is a :class:`~auslun_core.interfaces.DetectorDriver`: a worker thread
 runs the operator's :class:`~auslun_core.drivers.video.matching.TemplateDetector` on the newest
 frame of a :class:`FrameSource` (a :class:`~auslun_core.drivers.video.client.FrameStreamClient`):
 a full-frame search when nothing is tracked, otherwise a region-of-interest search

@@ -1,4 +1,7 @@
-"""Driver protocols: the small interfaces the supervisor's shell talks to, and :class:`DriverSet`.
+"""Driver protocols: the small interfaces the core is driven through, and :class:`DriverSet`.
+
+They belong to the core (the core defines the ports, the shells in :mod:`auslun_core.drivers`
+implement them), so that the pure core never imports a shell.
 
 Each driver stamps what it returns with the time it was observed (seconds, the driver's
 clock: simulated time in the simulator, the UAV autopilot's time on MAVLink; monotone).  The
