@@ -23,29 +23,48 @@ May import the core (``auslun_core`` outside ``cli``, including :mod:`auslun_cor
 or ``auslun_core.cli``.  ``stack`` and ``loopback`` are imported by their module names.
 """
 
-from auslun_core.drivers.vehicle_sim.mavlink_vehicle import DISTANCE_SENSOR_MAX_CM, SimulatedVehicle
-from auslun_core.drivers.vehicle_sim.render import FrameRenderer, PodPose, ProjectedVessel, RenderParams, RenderVessel
-from auslun_core.drivers.vehicle_sim.sprites import SPRITE_IDENTITIES, Sprite, default_sprites, make_sprite
-from auslun_core.drivers.vehicle_sim.vehicle_commands import (
-    AUTOPILOT_COMPID,
-    CAMERA_COMPID,
-    COMPONENT_IDS,
-    GIMBAL_COMPID,
-    RANGEFINDER_COMPID,
-    UAV_SYSID,
-    USV_COMPID,
-    USV_SYSID,
-    ReceivedNavigation,
-    VehicleCommands,
-)
-from auslun_core.drivers.vehicle_sim.video_source import (
-    TRAFFIC_SPRITES,
-    Scene,
-    VideoPublisher,
-    camera_pose,
-    world_scene,
-    world_vessels,
-)
+import importlib
+from typing import Any
+
+# name -> submodule: loaded on first use, so that importing the renderer alone does not load
+# pymavlink (the vehicle's modules) and the other way round
+_EXPORTS = {
+    "AUTOPILOT_COMPID": "vehicle_commands",
+    "CAMERA_COMPID": "vehicle_commands",
+    "COMPONENT_IDS": "vehicle_commands",
+    "DISTANCE_SENSOR_MAX_CM": "mavlink_vehicle",
+    "FrameRenderer": "render",
+    "GIMBAL_COMPID": "vehicle_commands",
+    "PodPose": "render",
+    "ProjectedVessel": "render",
+    "RANGEFINDER_COMPID": "vehicle_commands",
+    "ReceivedNavigation": "vehicle_commands",
+    "RenderParams": "render",
+    "RenderVessel": "render",
+    "SPRITE_IDENTITIES": "sprites",
+    "Scene": "video_source",
+    "SimulatedVehicle": "mavlink_vehicle",
+    "Sprite": "sprites",
+    "TRAFFIC_SPRITES": "video_source",
+    "UAV_SYSID": "vehicle_commands",
+    "USV_COMPID": "vehicle_commands",
+    "USV_SYSID": "vehicle_commands",
+    "VehicleCommands": "vehicle_commands",
+    "VideoPublisher": "video_source",
+    "camera_pose": "video_source",
+    "default_sprites": "sprites",
+    "make_sprite": "sprites",
+    "world_scene": "video_source",
+    "world_vessels": "video_source",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{module}"), name)
+
 
 __all__ = [
     "AUTOPILOT_COMPID",
