@@ -8,7 +8,7 @@ clock: simulated time in the simulator, the UAV autopilot's time on MAVLink; mon
 core never reads a clock.  Units: radians, metres, seconds, local ENU; pod angles relative to
 the UAV body, pitch down / yaw left positive.  Methods may be called once per tick, in any
 order.  Implementations: :mod:`auslun_core.sim.drivers` (the simulated world) and
-:mod:`auslun_core.drivers.mavlink` (a MAVLink 2 link); ``tests/unit/test_driver_contract.py`` is
+:mod:`auslun_core.drivers.mavlink` (a MAVLink 2 link); ``tests/contracts/drivers.py`` is
 the contract both pass.
 
 Pure: imports only the core (``observation``, ``types``) and numpy.

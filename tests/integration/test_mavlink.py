@@ -2,24 +2,23 @@
 
 The GCS side (:class:`MavlinkLink`) listens with ``udpin`` on a free port chosen by the OS; the
 vehicle sends to it with ``udpout``.  Every wait is bounded; every socket is closed.  The
-second half runs the driver contract suite of ``tests/unit/test_driver_contract.py`` (its test
-functions, unchanged) against a MAVLink harness.
+second half runs the driver contract suite of ``tests/contracts/drivers.py`` (the same checks
+as on the simulated drivers) against a MAVLink harness.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from contracts.drivers import CHECKS, Harness, contract_world_params
 from support import until as _until
 
 from auslun_core.drivers.mavlink import USV_NAV_TYPE_MASK, LinkParams, MavlinkLink, mavlink, mavlink_driver_set
@@ -286,21 +285,8 @@ def test_heartbeat_timeout_is_link_loss() -> None:
 
 
 # --------------------------------------------------------------------------- contract suite
-def _load_contract() -> Any:
-    path = Path(__file__).resolve().parents[1] / "unit" / "test_driver_contract.py"
-    spec = importlib.util.spec_from_file_location("_driver_contract_for_mavlink", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
-
-
-_contract = _load_contract()
-
-
 def _mavlink_harness() -> Any:
-    world = _world(42, _contract.contract_world_params())
+    world = _world(42, contract_world_params())
     cm = _connected(world)
     link, _, d = cm.__enter__()
     dt = 0.1
@@ -309,7 +295,7 @@ def _mavlink_harness() -> Any:
         t0 = link.clock_s
         assert link.wait(lambda: link.clock_s >= t0 + dt - 1e-6, 1.0), "vehicle stopped ticking"
 
-    return _contract.Harness(d, step, lambda: cm.__exit__(None, None, None), settle_ticks=200, world=world)
+    return Harness(d, step, lambda: cm.__exit__(None, None, None), settle_ticks=200, world=world)
 
 
 @pytest.fixture(params=[_mavlink_harness], ids=["mavlink"])
@@ -321,15 +307,9 @@ def harness(request: pytest.FixtureRequest) -> Iterator[Any]:
         h.close()
 
 
-test_drivers_have_the_protocol_methods = _contract.test_drivers_have_the_protocol_methods
-test_every_call_is_time_stamped_and_times_never_decrease = (
-    _contract.test_every_call_is_time_stamped_and_times_never_decrease)
-test_ranges_are_returned_once_per_arrival = _contract.test_ranges_are_returned_once_per_arrival
-test_observe_is_stamped_with_the_frame_time = _contract.test_observe_is_stamped_with_the_frame_time
-test_pod_follows_its_command_and_settles = _contract.test_pod_follows_its_command_and_settles
-test_apply_sends_both_commands = _contract.test_apply_sends_both_commands
-test_laser_ranges_only_when_aligned_and_settled = _contract.test_laser_ranges_only_when_aligned_and_settled
-test_datalink_ranges_are_quantized = _contract.test_datalink_ranges_are_quantized
+@pytest.mark.parametrize("check", CHECKS, ids=lambda c: c.__name__.removeprefix("check_"))
+def test_mavlink_drivers_keep_the_contract(check: Callable[[Harness], None], harness: Harness) -> None:
+    check(harness)
 
 
 def test_the_pods_own_chi_flags_are_used_when_reported() -> None:
@@ -362,7 +342,6 @@ def test_a_full_mission_over_mavlink_reaches_handoff() -> None:
 
 def test_sim_vehicle_command_serves_a_gcs_link() -> None:
     import subprocess
-    import sys
 
     link = MavlinkLink("udpin:127.0.0.1:0")
     try:

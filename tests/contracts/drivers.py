@@ -1,17 +1,19 @@
 """Driver contract suite: what every DriverSet must do, whatever the link behind it.
 
-Written against :class:`auslun_core.interfaces.DriverSet` and its Protocols only.  Each
-entry of ``HARNESSES`` builds a driver set plus a ``step`` that lets its clock move on by one
-tick (the simulated world advances; a MAVLink harness will wait for its peer's next messages)
-and a ``close``; ``world`` is the simulated truth behind the drivers (both harnesses have one),
-read only to aim the pod at the USV.  ``tests/integration/test_mavlink.py`` runs these same
-test functions against its MAVLink harness (the simulated vehicle over UDP).
+A plain module (not collected by pytest): written against :class:`auslun_core.interfaces.DriverSet`
+and its Protocols only.  A :class:`Harness` is a driver set plus a ``step`` that lets its clock
+move on by one tick (the simulated world advances; a MAVLink harness waits for its peer's next
+messages) and a ``close``; ``world`` is the simulated truth behind the drivers, read only to aim
+the pod at the USV.  Each ``check_*`` function takes a harness and asserts; :data:`CHECKS` lists
+them.  ``tests/unit/sim/test_sim_drivers.py`` runs them on the simulated drivers and
+``tests/integration/test_mavlink.py`` on the MAVLink drivers against the simulated vehicle over
+UDP.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,33 +37,11 @@ class Harness:
     world: Any = None
 
 
-def _sim_harness() -> Harness:
-    from auslun_core.sim.drivers import sim_driver_set
-    from auslun_core.sim.scenario import load_scenario
-    from auslun_core.sim.world import World
-
-    rng = np.random.default_rng(42)
-    world = World(load_scenario("yas", rng), contract_world_params(), rng)
-    return Harness(sim_driver_set(world), lambda: world.advance(0.1), lambda: None, world=world)
-
-
 def contract_world_params() -> Any:
     """World parameters of every harness: some false alarms, a laser that ranges a hull it hits."""
     from auslun_core.sim.world import WorldParams
 
     return WorldParams(false_alarm_prob=0.05, laser_hits_hull=True)
-
-
-HARNESSES: list[Callable[[], Harness]] = [_sim_harness]
-
-
-@pytest.fixture(params=HARNESSES, ids=lambda f: f.__name__.strip("_").removesuffix("_harness"))
-def harness(request) -> Iterator[Harness]:
-    h = request.param()
-    try:
-        yield h
-    finally:
-        h.close()
 
 
 def _is_time(t: object) -> bool:
@@ -87,7 +67,7 @@ def _command(pitch: float, yaw: float, laser: bool = False) -> PodCommand:
     return PodCommand(pitch, yaw, 20 * DEG, 20 * DEG, laser_on=laser)
 
 
-def test_drivers_have_the_protocol_methods(harness):
+def check_drivers_have_the_protocol_methods(harness: Harness):
     d = harness.drivers
     for obj, names in ((d.pod, ("command", "feedback")), (d.laser, ("latest",)),
                        (d.datalink, ("range_to_usv", "send_navigation", "lidar_acquired")),
@@ -96,7 +76,7 @@ def test_drivers_have_the_protocol_methods(harness):
             assert callable(getattr(obj, name, None)), name
 
 
-def test_every_call_is_time_stamped_and_times_never_decrease(harness):
+def check_every_call_is_time_stamped_and_times_never_decrease(harness: Harness):
     d = harness.drivers
     last: dict[str, float] = {}
 
@@ -133,7 +113,7 @@ def test_every_call_is_time_stamped_and_times_never_decrease(harness):
     assert "datalink" in last  # the USV starts within range of the datalink
 
 
-def test_ranges_are_returned_once_per_arrival(harness):
+def check_ranges_are_returned_once_per_arrival(harness: Harness):
     d = harness.drivers
     seen = 0
     for _ in range(50):
@@ -147,7 +127,7 @@ def test_ranges_are_returned_once_per_arrival(harness):
     assert seen >= 1
 
 
-def test_observe_is_stamped_with_the_frame_time(harness):
+def check_observe_is_stamped_with_the_frame_time(harness: Harness):
     d = harness.drivers
     prev = -math.inf
     for _ in range(30):
@@ -159,7 +139,7 @@ def test_observe_is_stamped_with_the_frame_time(harness):
         prev = obs.t_s
 
 
-def test_pod_follows_its_command_and_settles(harness):
+def check_pod_follows_its_command_and_settles(harness: Harness):
     d = harness.drivers
     _, fb0 = d.pod.feedback()
     target_yaw = float(fb0.yaw_rad) + 10 * DEG
@@ -178,7 +158,7 @@ def test_pod_follows_its_command_and_settles(harness):
     assert settled_fb.hfov_rad == pytest.approx(20 * DEG, rel=0.01)
 
 
-def test_apply_sends_both_commands(harness):
+def check_apply_sends_both_commands(harness: Harness):
     d = harness.drivers
     cmd = UsvCommand(0.0, np.array([100.0, 0.0, 0.0]), 0.0, 0.01, 100.0)
     for _ in range(5):
@@ -199,7 +179,7 @@ def _aim_at_usv(world: Any, offset_yaw_rad: float = 0.0) -> PodCommand:
     return PodCommand(pitch, yaw, 3 * DEG, 30 * DEG, laser_on=True)
 
 
-def test_laser_ranges_only_when_aligned_and_settled(harness):
+def check_laser_ranges_only_when_aligned_and_settled(harness: Harness):
     d, world = harness.drivers, harness.world
     assert world is not None
     # pointed 25 deg away from the USV, with the laser on: nothing to range on open water
@@ -228,7 +208,7 @@ def test_laser_ranges_only_when_aligned_and_settled(harness):
     assert all(abs(r - true_range) < 15.0 for r in returns), (returns, true_range)
 
 
-def test_datalink_ranges_are_quantized(harness):
+def check_datalink_ranges_are_quantized(harness: Harness):
     d, world = harness.drivers, harness.world
     q = world.params.noise.datalink_quantum_m
     got: list[float] = []
@@ -240,3 +220,16 @@ def test_datalink_ranges_are_quantized(harness):
     assert len(got) >= 3
     assert all(abs(r / q - round(r / q)) < 1e-6 for r in got), (got, q)
     assert len({round(r / q) for r in got}) <= 3  # a docked USV: the same few bins
+
+
+#: every check of the contract, in order
+CHECKS: list[Callable[[Harness], None]] = [
+    check_drivers_have_the_protocol_methods,
+    check_every_call_is_time_stamped_and_times_never_decrease,
+    check_ranges_are_returned_once_per_arrival,
+    check_observe_is_stamped_with_the_frame_time,
+    check_pod_follows_its_command_and_settles,
+    check_apply_sends_both_commands,
+    check_laser_ranges_only_when_aligned_and_settled,
+    check_datalink_ranges_are_quantized,
+]

@@ -1,0 +1,1 @@
+"""Contract suites: plain modules of checks that several test files run against their own harnesses."""
