@@ -4,7 +4,7 @@ persisted as it goes, and published as live state.
 The server drives the one :class:`~auslun_core.supervision.run.MissionRun`; only the drivers
 and the clock differ by link:
 
-* ``--link sim``: the simulator clock (:class:`~auslun_core.sim.runner.SimulatedMission`:
+* ``--link sim``: the simulator clock (:class:`~auslun_core.sim.runner.Simulator`:
   advance the world one frame, step the run), paced in real time times the speed factor.
 * ``--link mavlink``: the drivers of the server's :class:`~gcs_server.vehicle.VehicleLink` and
   their frame clock (:meth:`~auslun_core.supervision.run.MissionRun.poll`): the vehicle keeps its
@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from auslun_core.mission import Mission
 from auslun_core.observation import Identity
-from auslun_core.sim.runner import SimulatedMission, supervisor_for
+from auslun_core.sim.runner import Simulator, supervisor_for
 from auslun_core.sim.scenario import scenario_from_dict
 from auslun_core.supervision.modes import Mode, OperatorCommand, OperatorKind
 from auslun_core.supervision.run import MissionRun
@@ -121,7 +121,7 @@ class Runtime:
             run = MissionRun(self.vehicle.drivers, supervisor_for(scen), duration_s=scen.duration_s, real_link=True)
             active = _Active(run, run.poll, paced=False)
         else:
-            sim = SimulatedMission(scen, seed)
+            sim = Simulator(scen, seed)
             active = _Active(sim.run, sim.tick, paced=True)
         rid = self.store.create_run(mission_id, seed, scenario)
         self.active_run, self.run_id = active, rid

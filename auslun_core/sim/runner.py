@@ -36,7 +36,7 @@ def supervisor_for(scenario: Scenario) -> Supervisor:
     ))
 
 
-class SimulatedMission:
+class Simulator:
     """The simulator's clock around the one :class:`~auslun_core.supervision.run.MissionRun`:
     each :meth:`tick` advances the world one frame, then steps the run on the drivers'
     observation.  The batch runner and the server's real-time runtime share it.
@@ -118,7 +118,7 @@ def run_mission(
     ``recovery_test_duration_s``) is triggered at ``trigger_recovery_at_s`` (mission time) or
     ``recovery_test_after_guide_s`` after the first entry into GUIDE.
     """
-    sim = SimulatedMission(scenario, seed, frame_rate_hz=frame_rate_hz, world_params=world_params,
+    sim = Simulator(scenario, seed, frame_rate_hz=frame_rate_hz, world_params=world_params,
                            keep_history=keep_history)
     triggered = False
     while not sim.done:

@@ -3,7 +3,7 @@ state, whatever clock drives it.
 
 Three shells drive a :class:`MissionRun`, and each supplies only drivers and a clock:
 
-* the simulator (:class:`auslun_core.sim.runner.SimulatedMission`) advances its world one frame,
+* the simulator (:class:`auslun_core.sim.runner.Simulator`) advances its world one frame,
   then calls :meth:`MissionRun.step` on the drivers' observation;
 * a real link (MAVLink, video) keeps its own time: :meth:`MissionRun.poll` steps only when the
   detector's frame time has moved on.  It looks at the frame time *before* observing, because

@@ -224,7 +224,7 @@ class MissionScene:
 
     # -------------------------------------------------------------------- live state
     def update(self, state: Mapping[str, Any]) -> None:
-        """Move the live nodes to ``state`` (``SimulatedMission.state()`` plus the runtime's keys);
+        """Move the live nodes to ``state`` (the StateMessage dict the runtime publishes);
         quick, never adds nodes.  Called from the app's event loop."""
         if self.server is None:
             return

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from auslun_core.sim.runner import SimulatedMission
+from auslun_core.sim.runner import Simulator
 from auslun_core.sim.scenario import load_scenario
 from auslun_core.supervision.modes import Mode
 from gcs_server.app import create_app
@@ -20,8 +20,8 @@ from gcs_server.settings import Settings
 CASES = Path(__file__).resolve().parents[2] / "auslun_core" / "cases"
 
 
-def _guided_sim() -> SimulatedMission:
-    sim = SimulatedMission(load_scenario("corridor"), 1)
+def _guided_sim() -> Simulator:
+    sim = Simulator(load_scenario("corridor"), 1)
     while sim.run.supervisor.mode is not Mode.GUIDE and not sim.done:
         sim.tick()
     for _ in range(50):  # 5 s of guidance: the USV track is up and a navigation command sent

@@ -43,7 +43,7 @@ DISTRACTOR_SPRITES = ("other", "other_b")
 
 
 @dataclass(frozen=True)
-class Scene:
+class BenchScene:
     """A pose and its vessels; ``target_index`` is None when the target is not in the scene."""
 
     pose: PodPose
@@ -58,7 +58,7 @@ def _overlaps(a: tuple[float, float, float, float], b: tuple[float, float, float
 
 def random_scene(renderer: FrameRenderer, rng: np.random.Generator, target_width: float, *,
                  with_target: bool = True, distractors: tuple[int, int] = (1, 3),
-                 usv_prob: float = 0.5) -> Scene:
+                 usv_prob: float = 0.5) -> BenchScene:
     """A seeded scene with the target at apparent width ``target_width`` (fraction of the image
     width) somewhere below the horizon, and distractors at 0.5-1.5 times that width."""
     p = renderer.params
@@ -107,7 +107,7 @@ def random_scene(renderer: FrameRenderer, rng: np.random.Generator, target_width
         place(name, float(np.clip(target_width * rng.uniform(0.5, 1.5), 0.03, 0.6)))
     if rng.uniform() < usv_prob:
         place("usv", float(np.clip(target_width * rng.uniform(0.3, 0.8), 0.03, 0.4)))
-    return Scene(pose, tuple(vessels), target_index)
+    return BenchScene(pose, tuple(vessels), target_index)
 
 
 def _match(det: Detection, truth: list[ProjectedVessel]) -> int | None:

@@ -45,7 +45,7 @@ from auslun_core.drivers.mavlink.link import (
     mavutil,
     message_name,
 )
-from auslun_core.drivers.mavlink.pod import MavlinkPod, PodParams
+from auslun_core.drivers.mavlink.pod import MavlinkPod, MavlinkPodParams
 from auslun_core.drivers.mavlink.sensors import MavlinkDatalink, MavlinkLaser, MavlinkPose
 
 __all__ = [
@@ -68,7 +68,7 @@ __all__ = [
     "MavlinkPod",
     "MavlinkPose",
     "NoDetector",
-    "PodParams",
+    "MavlinkPodParams",
     "decode_detections",
     "encode_detections",
     "mavlink",

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from auslun_core.drivers.mavlink.detections import MavlinkDetector
 from auslun_core.drivers.mavlink.link import LinkClock, MavlinkLink
-from auslun_core.drivers.mavlink.pod import MavlinkPod, PodParams
+from auslun_core.drivers.mavlink.pod import MavlinkPod, MavlinkPodParams
 from auslun_core.drivers.mavlink.sensors import MavlinkDatalink, MavlinkLaser, MavlinkPose
 from auslun_core.interfaces import DetectorDriver, DriverSet
 from auslun_core.observation import Detection
@@ -27,7 +27,7 @@ class NoDetector:
 
 
 def mavlink_driver_set(link: MavlinkLink, detector: DetectorDriver | None = None,
-                       pod_params: PodParams | None = None) -> DriverSet:
+                       pod_params: MavlinkPodParams | None = None) -> DriverSet:
     """The five drivers over one link; detections from ``detector`` (e.g. a vision detector on
     the video stream) or, when None, the camera's onboard detections (:class:`MavlinkDetector`)."""
     pose = MavlinkPose(link)

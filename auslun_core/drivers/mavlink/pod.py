@@ -5,7 +5,7 @@ the zoom, a NAMED_VALUE_INT for the laser switch.
 control), sends GIMBAL_MANAGER_SET_PITCHYAW and MAV_CMD_SET_CAMERA_ZOOM on change and re-sends
 them, and turns GIMBAL_DEVICE_ATTITUDE_STATUS and CAMERA_FOV_STATUS into body-relative
 :class:`~auslun_core.observation.PodFeedback` with the chi flags (the pod's own ``pod_chi`` when
-fresh, else the tolerances of :class:`PodParams`).  The messages, ids, units and signs are in
+fresh, else the tolerances of :class:`MavlinkPodParams`).  The messages, ids, units and signs are in
 ``docs/mavlink.md`` (section "Pod"); the sign flip and frame changes in
 :mod:`auslun_core.drivers.mavlink.frames`.
 """
@@ -42,7 +42,7 @@ CHI_LATENCY_S = 0.005
 
 
 @dataclass(frozen=True)
-class PodParams:
+class MavlinkPodParams:
     """Settings of the MAVLink pod (``docs/mavlink.md``, "Pod"); periods in wall seconds.
 
     Attributes:
@@ -67,10 +67,10 @@ class PodParams:
 class MavlinkPod:
     """Pitch-yaw-zoom pod over Gimbal Protocol v2 and the camera protocol."""
 
-    def __init__(self, link: MavlinkLink, pose: MavlinkPose, params: PodParams | None = None) -> None:
+    def __init__(self, link: MavlinkLink, pose: MavlinkPose, params: MavlinkPodParams | None = None) -> None:
         self._link = link
         self._pose = pose
-        self.params = params if params is not None else PodParams()
+        self.params = params if params is not None else MavlinkPodParams()
         self._clock = LinkClock(link)
         self._lock = threading.Lock()
         self._cmd: PodCommand | None = None
@@ -264,4 +264,4 @@ class MavlinkPod:
             link.send(lambda m: m.named_value_int_send(t_ms, LASER_ON_NAME.encode(), on))
 
 
-__all__ = ["CHI_LATENCY_S", "FEEDBACK_HISTORY_LEN", "MavlinkPod", "PodParams"]
+__all__ = ["CHI_LATENCY_S", "FEEDBACK_HISTORY_LEN", "MavlinkPod", "MavlinkPodParams"]

@@ -41,7 +41,7 @@ TRAFFIC_SPRITES = ("other", "other_b")
 
 
 @dataclass(frozen=True)
-class Scene:
+class CameraScene:
     """One frame to draw: its time on the vehicle clock, the camera pose and the vessels."""
 
     t_s: float
@@ -89,9 +89,9 @@ def world_vessels(world: World) -> tuple[RenderVessel, ...]:
     return tuple(out)
 
 
-def world_scene(world: World) -> Scene:
+def world_scene(world: World) -> CameraScene:
     """The scene of the world's current frame."""
-    return Scene(world.t_s, camera_pose(world), world_vessels(world))
+    return CameraScene(world.t_s, camera_pose(world), world_vessels(world))
 
 
 class VideoPublisher:
@@ -120,7 +120,7 @@ class VideoPublisher:
         self.frames_skipped = 0
         self.render_s_total = 0.0
         self._cond = threading.Condition()
-        self._pending: Scene | None = None
+        self._pending: CameraScene | None = None
         self._stop = False
         self._thread: threading.Thread | None = None
         if background:
@@ -149,7 +149,7 @@ class VideoPublisher:
             self._pending = scene
             self._cond.notify()
 
-    def render(self, scene: Scene) -> Any:
+    def render(self, scene: CameraScene) -> Any:
         """Draw one scene (uses the generator)."""
         return self.renderer.render(scene.pose, scene.vessels, self._rng)
 
@@ -167,7 +167,7 @@ class VideoPublisher:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _draw(self, scene: Scene) -> None:
+    def _draw(self, scene: CameraScene) -> None:
         t0 = time.perf_counter()
         frame = self.render(scene)
         self.render_s_total += time.perf_counter() - t0
@@ -189,4 +189,4 @@ class VideoPublisher:
                 log.exception("rendering the frame at t=%.2f s failed", scene.t_s)
 
 
-__all__ = ["TRAFFIC_SPRITES", "Scene", "VideoPublisher", "camera_pose", "world_scene", "world_vessels"]
+__all__ = ["TRAFFIC_SPRITES", "CameraScene", "VideoPublisher", "camera_pose", "world_scene", "world_vessels"]
