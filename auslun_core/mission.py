@@ -109,6 +109,24 @@ class PodParams:
 
 
 @dataclass(frozen=True)
+class VesselParams:
+    """What the estimator may assume of the two vessels (mission file section ``vessels``).
+
+    Attributes:
+        usv_max_speed_m_s: the USV's top horizontal speed (m/s).
+        target_max_speed_m_s: the target's largest drift or speed while it is localised (m/s).
+    """
+
+    usv_max_speed_m_s: float = params.USV_MAX_SPEED_M_S
+    target_max_speed_m_s: float = params.TARGET_MAX_SPEED_M_S
+
+    def __post_init__(self) -> None:
+        for name in ("usv_max_speed_m_s", "target_max_speed_m_s"):
+            v = getattr(self, name)
+            _check(math.isfinite(v) and v > 0, f"vessels.{name}", f"must be > 0, got {v:g}")
+
+
+@dataclass(frozen=True)
 class Mission:
     """A planning mission in the local ENU frame (metres).
 
@@ -118,6 +136,7 @@ class Mission:
         uav_position_m: fixed hover point (x, y, z), z = altitude above the water.
         search: search-design parameters.
         pod: pod limits.
+        vessels: the vessel classes' speed bounds (the estimator's velocity prior and bound).
         extra: keys of the file this module does not interpret (kept on save).
     """
 
@@ -126,6 +145,7 @@ class Mission:
     uav_position_m: tuple[float, float, float] = params.UAV_POSITION_M
     search: SearchParams = field(default_factory=SearchParams)
     pod: PodParams = field(default_factory=PodParams)
+    vessels: VesselParams = field(default_factory=VesselParams)
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -180,12 +200,18 @@ class Mission:
             max_rate_rad_s=math.radians(_num(p, "pod", "max_rate_deg_s", 20.0)),
             zoom_full_range_s=_num(p, "pod", "zoom_full_range_s", 4.0),
         )
-        known = {"name", "polygon", "uav", "search", "pod"}
+        v = _section(data, "vessels")
+        vessels = VesselParams(
+            usv_max_speed_m_s=_num(v, "vessels", "usv_max_speed_m_s", params.USV_MAX_SPEED_M_S),
+            target_max_speed_m_s=_num(v, "vessels", "target_max_speed_m_s", params.TARGET_MAX_SPEED_M_S),
+        )
+        known = {"name", "polygon", "uav", "search", "pod", "vessels"}
         name = data.get("name", "mission")
         if not isinstance(name, str) or not name.strip():
             raise MissionError("name", "must be a non-empty string")
         extra = {k: v for k, v in data.items() if k not in known}
-        return cls(name=name, polygon_xy_m=polygon, uav_position_m=uav, search=search, pod=pod, extra=extra)
+        return cls(name=name, polygon_xy_m=polygon, uav_position_m=uav, search=search, pod=pod, vessels=vessels,
+                   extra=extra)
 
     def to_dict(self) -> dict[str, Any]:
         """The mission-file form (degrees); ``from_dict(to_dict())`` round-trips."""
@@ -214,6 +240,8 @@ class Mission:
                 "pitch_max_deg": math.degrees(s.pitch_max_rad),
             },
             "pod": pod,
+            "vessels": {"usv_max_speed_m_s": self.vessels.usv_max_speed_m_s,
+                        "target_max_speed_m_s": self.vessels.target_max_speed_m_s},
         }
         out.update(self.extra)
         return out

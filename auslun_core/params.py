@@ -63,6 +63,12 @@ ACCEL_SIGMA_M_S2 = 1.0
 #: nominal datalink range (not in the table: the datalink's data sheet, ARCHITECTURE.md), m
 DATALINK_RANGE_M = 4000.0
 
+# --- vessel classes (not in the table: mission-file defaults, ``vessels`` section) ----------
+#: the USV's top horizontal speed: a small survey USV, about 15 kn, m/s
+USV_MAX_SPEED_M_S = 8.0
+#: the non-cooperative target's largest drift or slow motion while it is searched for, m/s
+TARGET_MAX_SPEED_M_S = 2.0
+
 # --- supervision and recovery ------------------------------------------------------------
 #: T_loss,t, target visual-loss timeout, s
 TARGET_LOSS_TIMEOUT_S = 20.0

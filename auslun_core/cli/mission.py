@@ -63,7 +63,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     for name, c in res.estimator.items():
         rej = ", ".join(f"{k} {v}" for k, v in sorted(c["rejected"].items())) or "none"
         emit(f"{name} estimator: {c['accepted']} updates accepted ({c['bearing_range']} bearing-range); "
-              f"gated out: {rej}")
+              f"gated out: {rej}; re-initialisations {c.get('reinitialisations', 0)}")
+    for e in res.events:
+        if e["kind"] == "track" and e.get("reinitialised"):
+            emit(f"  {e['t']:8.1f} s  {e['reason']}")
     if args.log:
         emit(f"events written to {args.log}")
     if args.plot:

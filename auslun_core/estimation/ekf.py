@@ -77,6 +77,22 @@ class CVFilter:
         P = self.P - K @ PHt.T
         self.P = 0.5 * (P + P.T)
 
+    def constrain_speed(self, max_speed_m_s: float, sigma_m_s: float) -> bool:
+        """Velocity sanity as a pseudo-measurement, not a clamp: when the horizontal speed
+        exceeds the vessel class's ``max_speed_m_s``, fuse z = v_h max / |v_h| with
+        H = [0 I2 0] (the horizontal velocity) and R = sigma^2 I2.  The correction reaches the
+        position through the covariance, and P shrinks as for any measurement.  True if it
+        applied."""
+        vx, vy = float(self.x[3]), float(self.x[4])
+        speed = math.hypot(vx, vy)
+        if speed <= max_speed_m_s:
+            return False
+        z = np.array([vx, vy]) * (max_speed_m_s / speed)
+        PHt = self.P[:, 3:5]  # 6 x 2
+        S_inv = np.asarray(np.linalg.inv(PHt[3:5] + np.eye(2) * sigma_m_s**2), dtype=np.float64)
+        self.update(z - np.array([vx, vy]), S_inv, PHt)
+        return True
+
     @property
     def position_sigma_m(self) -> FloatArray:
         return np.sqrt(np.maximum(np.diagonal(self.P)[:3], 0.0))

@@ -7,13 +7,15 @@ non-cooperative target, ``RangeSource.DATALINK`` for the cooperative USV).  The 
 is separate from the gates.  Options that go beyond the paper, each measurable against
 :meth:`TrackerParams.paper_faithful`: the datalink quantization term in R, the asynchronous
 schedule, the chi-square innovation gate with a re-initialisation after too many consecutive
-rejections.
+rejections, and track integrity (:mod:`auslun_core.estimation.initiation`): a track starts only
+on mutually consistent bearing-range frames, is started again when the ranges it refuses agree
+with each other, and its speed is held to the vessel class's by a pseudo-measurement.
 """
 
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field, replace
 from typing import Literal, Protocol
 
@@ -22,6 +24,7 @@ import numpy as np
 from auslun_core.estimation import model
 from auslun_core.estimation.ekf import CVFilter, ellipse_xy
 from auslun_core.estimation.gating import CHI2_999, FrameCue, GateParams, RangeSource, Reason, bearing_gate, range_gate
+from auslun_core.estimation.initiation import Conversion, DivergenceMonitor, PairInitiator, agree, convert
 from auslun_core.types import FloatArray
 
 Schedule = Literal["paper", "async"]
@@ -78,7 +81,27 @@ class TrackerParams:
         confirm_updates: bearing updates after which a new track is confirmed; until then
             ``tentative_max_rejects`` bearing rejections in a row re-initialise it (a track
             started on an outlier frame is replaced within a second).
-        init_speed_sigma_m_s: prior velocity sigma at initialisation.
+        init_speed_sigma_m_s: prior velocity sigma at initialisation; None: half the vessel
+            class's ``max_speed_m_s`` (its top speed at 2 sigma).
+        max_speed_m_s: the vessel class's top horizontal speed (m/s): the USV's top speed, the
+            target's largest drift (mission file, ``vessels``).
+        init_frames: mutually consistent gated bearing-range frames (within ``init_window_s``)
+            a track starts on; 1 is the paper's "first gated frame".
+        init_window_s: how far apart those frames may be (s).
+        divergence_ranges: ranges in a row refused by the innovation gate, while the bearings
+            are fused, that agree with each other: the track has run away and is started again
+            from them; 0: never.
+        reinit_holdoff_s: at most one such re-initialisation per this long (hysteresis).
+        reacquire_gap_s: after this long without a fused range (a datalink outage), while the
+            predicted range sigma has grown past 3 measurement sigmas, the first range back is
+            fused provisionally: if the next range disagrees with it, the track is rolled back
+            to before it (an outlier there would have passed the innovation gate); 0: never.
+        nis_window: fused frames over which the normalised innovation squared (NIS / dof) is
+            averaged; when the mean exceeds ``nis_inflate_above`` the track is overconfident
+            (a young track that absorbed an outlier burst): its covariance is inflated by the
+            mean, so that the correct measurements pull it back at once; 0: never.
+        speed_constraint: hold the speed to ``max_speed_m_s`` by a pseudo-measurement of sigma
+            ``speed_constraint_sigma_m_s`` when it exceeds it.
         noise: measurement and process noise.
         gates: measurement-condition terms.
     """
@@ -91,7 +114,17 @@ class TrackerParams:
     max_bearing_rejects: int = 50
     confirm_updates: int = 5
     tentative_max_rejects: int = 3
-    init_speed_sigma_m_s: float = 5.0
+    init_speed_sigma_m_s: float | None = None
+    max_speed_m_s: float = 8.0
+    init_frames: int = 2
+    init_window_s: float = 8.0
+    divergence_ranges: int = 4
+    reinit_holdoff_s: float = 10.0
+    reacquire_gap_s: float = 1.5
+    nis_window: int = 20
+    nis_inflate_above: float = 2.5
+    speed_constraint: bool = True
+    speed_constraint_sigma_m_s: float = 0.5
     noise: model.NoiseParams = field(default_factory=model.NoiseParams)
     gates: GateParams = field(default_factory=GateParams)
 
@@ -103,17 +136,32 @@ class TrackerParams:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)!r}")
         if self.confirm_updates < 0:
             raise ValueError(f"confirm_updates: must be >= 0, got {self.confirm_updates!r}")
-        if not self.init_speed_sigma_m_s > 0:
+        if self.init_speed_sigma_m_s is not None and not self.init_speed_sigma_m_s > 0:
             raise ValueError(f"init_speed_sigma_m_s: must be > 0, got {self.init_speed_sigma_m_s!r}")
+        for name in ("max_speed_m_s", "init_window_s", "speed_constraint_sigma_m_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        if self.init_frames < 1:
+            raise ValueError(f"init_frames: must be >= 1, got {self.init_frames!r}")
+        for name in ("divergence_ranges", "reinit_holdoff_s", "reacquire_gap_s", "nis_window"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
 
     def paper_faithful(self) -> TrackerParams:
         """The paper's estimator: pairs only, the datalink as a sigma_rho sensor, no
-        innovation gate (the measurement gates are kept as configured)."""
-        return replace(self, schedule="paper", model_quantization=False, innovation_gate=False)
+        innovation gate, a track started on the first gated frame, no integrity checks (the
+        measurement gates are kept as configured)."""
+        return replace(self, schedule="paper", model_quantization=False, innovation_gate=False, init_frames=1,
+                       divergence_ranges=0, reacquire_gap_s=0.0, nis_window=0, speed_constraint=False)
 
     @property
     def quantized(self) -> bool:
         return self.source is RangeSource.DATALINK and self.model_quantization
+
+    @property
+    def speed_prior_sigma_m_s(self) -> float:
+        """The velocity prior of a new track (m/s)."""
+        return self.init_speed_sigma_m_s if self.init_speed_sigma_m_s is not None else 0.5 * self.max_speed_m_s
 
 
 @dataclass(frozen=True)
@@ -173,7 +221,7 @@ def initial_state(obs: BearingObservation, rho: float, p: TrackerParams) -> tupl
     Rm = np.diag([n.range_variance_m2(p.quantized), n.azimuth_sigma_rad**2, n.elevation_sigma_rad**2])
     P = np.zeros((6, 6))
     P[:3, :3] = J @ Rm @ J.T
-    P[3:, 3:] = np.eye(3) * p.init_speed_sigma_m_s**2
+    P[3:, 3:] = np.eye(3) * p.speed_prior_sigma_m_s**2
     x = np.concatenate([pos, np.zeros(3)])
     return x, P
 
@@ -183,13 +231,22 @@ class VesselTracker:
 
     def __init__(self, params: TrackerParams | None = None) -> None:
         self.params = params or TrackerParams()
+        p = self.params
         self.filter: CVFilter | None = None
         self._counts: Counter[str] = Counter()  # one outcome per frame
         self._extra: Counter[str] = Counter()  # range-level and lifecycle counts
         self._rejects_in_row = 0  # frames in a row with nothing fused
         self._bearing_rejects = 0  # frames in a row whose bearing was refused
         self._updates_since_init = 0
-        self._R_full = self.params.noise.R(self.params.quantized)
+        self._R_full = p.noise.R(p.quantized)
+        self._R_conv = self._R_full[:3, :3]
+        self._initiator = PairInitiator(p.init_frames, p.init_window_s, p.max_speed_m_s)
+        self._divergence = DivergenceMonitor(p.divergence_ranges, 2.0 * p.init_window_s, p.reinit_holdoff_s,
+                                             p.max_speed_m_s)
+        self._last_range_s = -math.inf  # when a range was last fused
+        self._nis: deque[float] = deque(maxlen=max(p.nis_window, 1))  # NIS / dof of the last fused frames
+        self._held: Conversion | None = None  # the first range back after an outage, provisional
+        self._held_state: tuple[FloatArray, FloatArray, float] = (_NAN6, _NAN66, 0.0)  # the track before it
 
     @property
     def confirmed(self) -> bool:
@@ -198,10 +255,13 @@ class VesselTracker:
 
     @property
     def counters(self) -> dict[str, int]:
-        """Frames by outcome (``accepted``, ``bearing_only``, ``range_only``, or the rejection
-        reason), plus ``frames``, ``reinitialisations``, ``range_outliers`` / ``bearing_outliers``
-        (the half of a bearing-range frame the innovation gate refused) and ``range_<reason>``
-        for ranges lost to a measurement-gate term on frames whose bearing was still fused."""
+        """Frames by outcome (``accepted``, ``bearing_only``, ``range_only``, ``initialising``
+        (a gated bearing-range frame not yet confirmed by a consistent one), or the rejection
+        reason), plus ``frames``, ``reinitialisations`` (``reinit_divergence`` of them on
+        ranges that agreed with each other against the track), ``speed_constrained`` (velocity
+        pseudo-measurements), ``range_outliers`` / ``bearing_outliers`` (the half of a
+        bearing-range frame the innovation gate refused) and ``range_<reason>`` for ranges lost
+        to a measurement-gate term on frames whose bearing was still fused."""
         return {**self._counts, **self._extra, "frames": sum(self._counts.values())}
 
     def _estimate(self, t: float, updated: bool, reason: str, event: str | None = None) -> TrackEstimate:
@@ -210,8 +270,12 @@ class VesselTracker:
             return TrackEstimate(t, _NAN6, _NAN66, updated, reason, event)
         return TrackEstimate(t, f.x.copy(), f.P.copy(), updated, reason, event)
 
+    def _convert(self, obs: BearingObservation, rho: float) -> Conversion:
+        return convert(obs.t_s, rho, obs.alpha_rad, obs.epsilon_rad, obs.uav_position_m, obs.R_L_C, self._R_conv)
+
     def _initialise(self, obs: BearingObservation, rho: float, event: str) -> TrackEstimate:
         p = self.params
+        self._initiator.clear()
         x, P = initial_state(obs, rho, p)
         self.filter = CVFilter(x, P, obs.t_s, p.noise.accel_sigma_m_s2)
         # the conversion did not use the water-plane component: fuse it now
@@ -221,6 +285,10 @@ class VesselTracker:
         self._rejects_in_row = 0
         self._bearing_rejects = 0
         self._updates_since_init = 0
+        self._divergence.reset(obs.t_s)
+        self._last_range_s = obs.t_s
+        self._held = None
+        self._nis.clear()
         self._counts[Reason.ACCEPTED.value] += 1
         if event.startswith("re"):
             self._extra["reinitialisations"] += 1
@@ -244,30 +312,20 @@ class VesselTracker:
         cue = obs.cue(p.source)
         full = range_gate(cue, p.source, p.gates)
         rho = obs.range_for(p.source)
+        ranged = full is Reason.ACCEPTED and rho is not None
         f = self.filter
         if f is None:
-            if full is Reason.ACCEPTED and rho is not None:
-                return self._initialise(obs, rho, "initialised from the first gated bearing-range frame")
-            self._counts[full.value] += 1
-            return self._estimate(obs.t_s, False, full.value)
+            if ranged and rho is not None and self._initiator.offer(self._convert(obs, rho)):
+                n = p.init_frames
+                how = "the first gated bearing-range frame" if n == 1 else f"{n} consistent gated bearing-range frames"
+                return self._initialise(obs, rho, f"initialised from {how}")
+            reason = "initialising" if ranged else full.value
+            self._counts[reason] += 1
+            return self._estimate(obs.t_s, False, reason)
         f.predict(obs.t_s)
-        asyn = p.schedule == "async"
-        if full is Reason.ACCEPTED and rho is not None:
-            why = self._needs_reinit()
-            if why is not None:
-                return self._initialise(obs, rho, f"re-initialised after {why}")
-            z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
-            if self._try_update(obs, z, model.FULL):
-                return self._fused(obs.t_s, Reason.ACCEPTED.value, bearing=True)
-            # one of the two is an outlier: keep what agrees with the track
-            if asyn and self._try_update(obs, z, model.BEARING_ONLY):
-                self._extra["range_outliers"] += 1
-                return self._fused(obs.t_s, BEARING_ONLY, bearing=True)
-            if asyn and self._try_update(obs, z, model.RANGE_ONLY):
-                self._extra["bearing_outliers"] += 1
-                return self._fused(obs.t_s, RANGE_ONLY, bearing=False)
-            return self._nothing_fused(obs.t_s)
-        if asyn and bearing_gate(cue, p.gates) is Reason.ACCEPTED:
+        if ranged and rho is not None:
+            return self._ranged_step(obs, rho)
+        if p.schedule == "async" and bearing_gate(cue, p.gates) is Reason.ACCEPTED:
             if rho is not None:
                 self._extra[f"range_{full.value}"] += 1
             z = np.array([np.nan, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
@@ -277,7 +335,68 @@ class VesselTracker:
         self._counts[full.value] += 1
         return self._estimate(obs.t_s, False, full.value)
 
+    def _ranged_step(self, obs: BearingObservation, rho: float) -> TrackEstimate:
+        """A gated bearing-range frame on a running track: re-initialise if the track is lost
+        (on consistent frames), else fuse what agrees with it, and watch the ranges it refuses."""
+        asyn = self.params.schedule == "async"
+        why = self._needs_reinit()
+        if why is not None and self._initiator.offer(self._convert(obs, rho)):
+            return self._initialise(obs, rho, f"re-initialised after {why}")
+        z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
+        self._provisional(obs, rho)
+        if self._try_update(obs, z, model.FULL):
+            self._range_fused(obs.t_s)
+            return self._fused(obs.t_s, Reason.ACCEPTED.value, bearing=True)
+        # one of the two is an outlier: keep what agrees with the track
+        if asyn and self._try_update(obs, z, model.BEARING_ONLY):
+            self._extra["range_outliers"] += 1
+            diverged = self._divergence.refused(self._convert(obs, rho))
+            if diverged is not None:
+                self._extra["reinit_divergence"] += 1
+                return self._initialise(obs, rho, f"re-initialised: {diverged}")
+            return self._fused(obs.t_s, BEARING_ONLY, bearing=True)
+        if asyn and self._try_update(obs, z, model.RANGE_ONLY):
+            self._range_fused(obs.t_s)
+            self._extra["bearing_outliers"] += 1
+            return self._fused(obs.t_s, RANGE_ONLY, bearing=False)
+        return self._nothing_fused(obs.t_s)
+
+    def _provisional(self, obs: BearingObservation, rho: float) -> None:
+        """The first range back after an outage is fused provisionally (``reacquire_gap_s``);
+        the next range confirms it, or, disagreeing with it, rolls the track back to before it
+        (predicted to now), so that a lone outlier cannot move a track whose range sigma has
+        grown."""
+        f = self.filter
+        assert f is not None
+        held = self._held
+        if held is not None:
+            conv = self._convert(obs, rho)
+            x, P, t = self._held_state
+            self._held = None
+            if not agree(held, conv, self.params.max_speed_m_s):
+                f.x, f.P, f.t_s = x, P, t
+                f.predict(obs.t_s)
+                self._extra["range_rolled_back"] += 1
+            return
+        gap = self.params.reacquire_gap_s
+        if gap <= 0 or obs.t_s - self._last_range_s <= gap:
+            return
+        z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
+        _, S_inv, _, _ = f.innovation(z, (0,), obs.uav_position_m, obs.R_L_C, self._R_full)
+        if 1.0 / float(S_inv[0, 0]) <= 9.0 * self._R_full[0, 0]:
+            return  # the predicted range is known to 3 measurement sigmas: nothing to fear
+        self._held = self._convert(obs, rho)
+        self._held_state = (f.x.copy(), f.P.copy(), f.t_s)
+
+    def _range_fused(self, t_s: float) -> None:
+        self._divergence.reset()
+        self._last_range_s = t_s
+
     def _fused(self, t: float, outcome: str, *, bearing: bool) -> TrackEstimate:
+        p = self.params
+        f = self.filter
+        if p.speed_constraint and f is not None and f.constrain_speed(p.max_speed_m_s, p.speed_constraint_sigma_m_s):
+            self._extra["speed_constrained"] += 1
         self._counts[outcome] += 1
         self._rejects_in_row = 0
         if bearing:
@@ -300,7 +419,25 @@ class VesselTracker:
         if self.params.innovation_gate and nis > CHI2_999[len(rows)]:
             return False
         f.update(y, S_inv, PHt)
+        self._watch_nis(nis / len(rows))
         return True
+
+    def _watch_nis(self, nis_per_dof: float) -> None:
+        """Windowed NIS: a consistent track averages 1 per degree of freedom; far above it the
+        track is overconfident and its covariance is inflated by the mean (``nis_window``)."""
+        p = self.params
+        if p.nis_window <= 0:
+            return
+        w = self._nis
+        w.append(nis_per_dof)
+        if len(w) == p.nis_window:
+            mean = sum(w) / len(w)
+            if mean > p.nis_inflate_above:
+                f = self.filter
+                assert f is not None
+                f.P = f.P * mean
+                w.clear()
+                self._extra["nis_inflations"] += 1
 
 
 # ------------------------------------------------------------------------------ baselines

@@ -9,7 +9,7 @@ Every random draw uses the ``numpy.random.Generator`` passed in.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -53,6 +53,10 @@ class ChainParams:
         outlier_rate_hz, outlier_duration_s, outlier_offset_rad: bursts of outlier bearings
             (wrong object, pod-feedback glitch), offset by 1-2 x outlier_offset_rad.
         range_gap_prob: probability that a range sample does not arrive.
+        range_gap_rate_hz, range_gap_duration_s: bursts of lost range samples (a datalink
+            outage); 0 rate: none.
+        range_outlier_prob: a delivered range is an outlier, off by 40-200 m either way
+            (multipath, a stale relay, a wrong return); 0: none.
         laser_max_range_m: the laser returns only within this range.
         noise: measurement noise (sigma_alpha, sigma_epsilon in the pod-angle feedback,
             sigma_rho, datalink quantum).
@@ -77,6 +81,9 @@ class ChainParams:
     outlier_duration_s: float = 1.5
     outlier_offset_rad: float = math.radians(3.0)
     range_gap_prob: float = 0.05
+    range_gap_rate_hz: float = 0.0
+    range_gap_duration_s: float = 8.0
+    range_outlier_prob: float = 0.0
     laser_max_range_m: float = 3000.0
     noise: NoiseParams = field(default_factory=NoiseParams)
 
@@ -90,6 +97,7 @@ class SimulatedRun:
         truth_xyz_m, truth_v_m_s: true vessel position and velocity per frame.
         outlier: frames whose bearing came from the wrong object.
         motion: trajectory kind; source: "laser" or "datalink".
+        range_outlier: frames whose range is an outlier (``range_outlier_prob``); None: none.
     """
 
     columns: dict[str, FloatArray]
@@ -98,13 +106,16 @@ class SimulatedRun:
     outlier: NDArray[np.bool_]
     motion: str
     source: str
+    range_outlier: NDArray[np.bool_] | None = None
 
 
 def _trajectory(rng: np.random.Generator, motion: Motion, n: int, dt: float,
-                r_lo: float, r_hi: float) -> tuple[FloatArray, FloatArray]:
-    """A vessel track whose range from the UAV stays within [r_lo, r_hi]."""
+                r_lo: float, r_hi: float, start_m: tuple[float, float] | None = None) -> tuple[FloatArray, FloatArray]:
+    """A vessel track whose range from the UAV stays within [r_lo, r_hi], starting within
+    ``start_m`` (default: the band without its outer 15 % on each side)."""
+    s_lo, s_hi = start_m if start_m is not None else (r_lo + 0.15 * (r_hi - r_lo), r_hi - 0.15 * (r_hi - r_lo))
     for _ in range(1000):
-        r0 = rng.uniform(r_lo + 0.15 * (r_hi - r_lo), r_hi - 0.15 * (r_hi - r_lo))
+        r0 = rng.uniform(s_lo, s_hi)
         b0 = rng.uniform(math.radians(-60), math.radians(60))
         p0 = np.array([r0 * math.cos(b0), r0 * math.sin(b0)])
         if motion == "stationary":
@@ -212,23 +223,39 @@ def _detections(rng: np.random.Generator, p: ChainParams, u_true: FloatArray, v_
 
 
 def _ranges(rng: np.random.Generator, p: ChainParams, source: str, rng_m: FloatArray,
-            ok_for_laser: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray]:
+            ok_for_laser: NDArray[np.bool_]) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
     """(datalink, laser) range per frame at ``range_rate_hz`` (NaN: none): the datalink's noisy
-    and quantized, the laser's noisy, on the frames ``ok_for_laser`` only and within its range."""
+    and quantized, the laser's noisy, on the frames ``ok_for_laser`` only and within its range;
+    and the frames whose delivered range is an outlier."""
     n = len(rng_m)
     nz = p.noise
     every = max(1, int(round(p.frame_rate_hz / p.range_rate_hz)))  # one frame in frame_rate / range_rate
     range_frame = (np.arange(n) % every == 0) & (rng.random(n) >= p.range_gap_prob)
+    if p.range_gap_rate_hz > 0:  # drawn only when enabled: the default chain's draws are unchanged
+        range_frame &= ~_bursts(rng, n, 1.0 / p.frame_rate_hz, p.range_gap_rate_hz, p.range_gap_duration_s)
     datalink = np.full(n, np.nan)
     laser = np.full(n, np.nan)
     if source == "datalink":
         noisy = rng_m + rng.normal(0.0, nz.range_sigma_m, n)
+        off = _range_outliers(rng, p, n)
         q = nz.datalink_quantum_m
-        datalink = np.where(range_frame, np.round(noisy / q) * q if q > 0 else noisy, np.nan)
+        datalink = np.where(range_frame, np.round((noisy + off) / q) * q if q > 0 else noisy + off, np.nan)
+        delivered = range_frame
     else:
-        ok = range_frame & ok_for_laser & (rng_m <= p.laser_max_range_m)
-        laser = np.where(ok, rng_m + rng.normal(0.0, nz.range_sigma_m, n), np.nan)
-    return datalink, laser
+        delivered = range_frame & ok_for_laser & (rng_m <= p.laser_max_range_m)
+        noisy = rng_m + rng.normal(0.0, nz.range_sigma_m, n)
+        off = _range_outliers(rng, p, n)
+        laser = np.where(delivered, noisy + off, np.nan)
+    return datalink, laser, delivered & (off != 0)
+
+
+def _range_outliers(rng: np.random.Generator, p: ChainParams, n: int) -> FloatArray:
+    """Per-frame range offsets: 0, or with ``range_outlier_prob`` +-40-200 m (no draw when 0)."""
+    if p.range_outlier_prob <= 0:
+        return np.zeros(n)
+    hit = rng.random(n) < p.range_outlier_prob
+    off = rng.uniform(40.0, 200.0, n) * rng.choice([-1.0, 1.0], n)
+    return np.where(hit, off, 0.0)
 
 
 def simulate_run(
@@ -238,13 +265,15 @@ def simulate_run(
     source: Literal["laser", "datalink"] = "datalink",
     params: ChainParams | None = None,
     range_band_m: tuple[float, float] = (200.0, 1500.0),
+    start_range_m: tuple[float, float] | None = None,
 ) -> SimulatedRun:
-    """One seeded run of the measurement chain."""
+    """One seeded run of the measurement chain; the vessel stays within ``range_band_m`` of
+    the UAV and starts within ``start_range_m`` (default: the band's middle 70 %)."""
     p = params or ChainParams()
     dt = 1.0 / p.frame_rate_hz
     n = int(round(p.duration_s * p.frame_rate_hz)) + 1
     t = np.arange(n) * dt
-    truth, vel = _trajectory(rng, motion, n, dt, *range_band_m)
+    truth, vel = _trajectory(rng, motion, n, dt, *range_band_m, start_m=start_range_m)
     uav = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, p.uav_altitude_m)])
     uav += rng.normal(0.0, p.uav_jitter_m, (n, 3))
     att = rng.normal(0.0, p.uav_attitude_jitter_rad, (n, 3))  # roll, pitch, yaw
@@ -264,7 +293,7 @@ def simulate_run(
     log_pitch, log_yaw, outlier = _pod_feedback(rng, p, pod_pitch, pod_yaw, dt)
     det, conf = _detections(rng, p, u_true, v_true, dt)
     centred = np.hypot(u_true, v_true) <= CENTRE_TOLERANCE
-    datalink, laser = _ranges(rng, p, source, rng_m, settled & centred & ~outlier)
+    datalink, laser, range_outlier = _ranges(rng, p, source, rng_m, settled & centred & ~outlier)
     deg = np.degrees
     columns = {
         "t": t, "frame": np.arange(n, dtype=float),
@@ -279,4 +308,15 @@ def simulate_run(
         "settled": settled.astype(float),
         "true_x": truth[:, 0], "true_y": truth[:, 1], "true_z": truth[:, 2],
     }
-    return SimulatedRun(columns, truth, vel, outlier & det, motion, source)
+    return SimulatedRun(columns, truth, vel, outlier & det, motion, source,
+                        range_outlier if range_outlier.any() else None)
+
+
+def harsh_link_chain(base: ChainParams | None = None) -> ChainParams:
+    """The harsh link of the ``harsh-far`` family of ``auslun bench estimate``: 20 % of the
+    datalink ranges lost in bursts of about 8 s, 3 % of the delivered ranges outliers of
+    +-40-200 m, 3 % of the frames with outlier bearings in 1.5 s bursts, 10 % of the
+    detections below tau_c."""
+    b = base or ChainParams()
+    return replace(b, range_gap_rate_hz=1.0 / 40.0, range_gap_duration_s=8.0, range_outlier_prob=0.03,
+                   outlier_rate_hz=0.02, outlier_duration_s=1.5, low_confidence_prob=0.10)

@@ -20,12 +20,14 @@ from auslun_core.sim.scenario import Scenario
 from auslun_core.sim.world import World, WorldParams
 from auslun_core.supervision.modes import Mode, OperatorCommand, OperatorKind
 from auslun_core.supervision.run import MissionResult, MissionRun
-from auslun_core.supervision.supervisor import Supervisor, SupervisorParams
+from auslun_core.supervision.supervisor import Supervisor, SupervisorParams, tracker_params
 
 
 def supervisor_for(scenario: Scenario) -> Supervisor:
-    """The supervisor of a scenario's mission: its plan, the dock region, the pod limits."""
+    """The supervisor of a scenario's mission: its plan, the dock region, the pod limits, and
+    the estimators of its vessel classes."""
     m = scenario.mission
+    target, usv = tracker_params(m.vessels)
     return Supervisor(RingPlanner("auto").plan(m), SupervisorParams(
         dock_xy_m=(float(scenario.dock_xy_m[0]), float(scenario.dock_xy_m[1])),
         dock_radius_m=float(scenario.dock_radius_m),
@@ -33,7 +35,7 @@ def supervisor_for(scenario: Scenario) -> Supervisor:
         aspect_ratio=m.pod.aspect_ratio, pod_rate_rad_s=m.pod.max_rate_rad_s,
         yaw_center_rad=m.search.yaw_center_rad, yaw_span_rad=min(m.search.yaw_span_rad, 2 * math.pi),
         in_view_time_s=m.search.in_view_time_s,
-    ))
+    ), target_tracker=target, usv_tracker=usv)
 
 
 class Simulator:

@@ -171,12 +171,16 @@ class MissionResult:
 
 
 def counters(c: dict[str, int]) -> dict[str, Any]:
-    """A tracker's frame counters as the run summary reports them (fused updates by kind, rejections)."""
+    """A tracker's frame counters as the run summary reports them (fused updates by kind,
+    rejections, re-initialisations and velocity pseudo-measurements)."""
     fused = ("accepted", "bearing_only", "range_only")
     accepted = sum(c.get(k, 0) for k in fused)
     rejected = {k: v for k, v in c.items() if k not in (*fused, "frames") and v}
+    lifecycle = ("reinitialisations", "reinit_divergence", "speed_constrained")
+    rejected = {k: v for k, v in rejected.items() if k not in lifecycle}
     return {"accepted": accepted, "bearing_range": c.get("accepted", 0), "bearing_only": c.get("bearing_only", 0),
-            "range_only": c.get("range_only", 0), "rejected": rejected}
+            "range_only": c.get("range_only", 0), "rejected": rejected,
+            "reinitialisations": c.get("reinitialisations", 0), "speed_constrained": c.get("speed_constrained", 0)}
 
 
 def record_events(events: Sequence[Event], modes: list[dict[str, Any]]) -> list[dict[str, Any]]:

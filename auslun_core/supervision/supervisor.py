@@ -42,6 +42,7 @@ import numpy as np
 
 from auslun_core.estimation import BearingObservation, NoiseParams, RangeSource, TrackerParams, VesselTracker
 from auslun_core.estimation.tracker import TrackEstimate
+from auslun_core.mission import VesselParams
 from auslun_core.observation import Actions, Detection, Event, Identity, Observation, PodCommand, UsvCommand
 from auslun_core.planning.rings import ScanPlan
 from auslun_core.supervision.executor import ScanExecutor
@@ -88,10 +89,9 @@ class Supervisor:
         self.plan = plan
         self.mode = INITIAL_MODE
         self.scan = ScanExecutor(plan, self.params.pod_rate_rad_s)
-        # the non-cooperative target is stationary or at constant velocity: a quiet CV model
-        self.target = VesselTracker(target_tracker or TrackerParams(
-            source=RangeSource.LASER, noise=NoiseParams(accel_sigma_m_s2=0.1)))
-        self.usv = VesselTracker(usv_tracker or TrackerParams(source=RangeSource.DATALINK))
+        default_target, default_usv = tracker_params(VesselParams())
+        self.target = VesselTracker(target_tracker or default_target)
+        self.usv = VesselTracker(usv_tracker or default_usv)
         self.target_estimate: TrackEstimate | None = None
         self.usv_estimate: TrackEstimate | None = None
         self.usv_command: UsvCommand | None = None
@@ -151,6 +151,13 @@ class Supervisor:
         self._cmd_history.append(obs.t_s if obs.clock_s is None else obs.clock_s, cmd)
         usv_cmd = self.usv_command if self.mode in (Mode.GUIDE, Mode.RECOVER_USV) else None
         return Actions(cmd, usv_cmd, tuple(self._events))
+
+    def _track_event(self, est: TrackEstimate, track: str) -> None:
+        """A track's lifecycle event (initialised, re-initialised with its reason) as a
+        supervisor event of kind ``track``."""
+        if est.event is not None:
+            self._event(est.t_s, "track", f"{track} track {est.event}", track=track,
+                        reinitialised=est.event.startswith("re"))
 
     def _operator(self, c: OperatorCommand, t: float) -> None:
         if c.kind is OperatorKind.ABORT:
@@ -239,6 +246,7 @@ class Supervisor:
             self.laser_ambiguous += 1
             bobs = replace(bobs, laser_range_m=None)
         est = self.target.step(bobs)
+        self._track_event(est, "target")
         self.target_estimate = est if est.valid else self.target_estimate
         if det is None:
             if obs.t_s - self._last_seen >= p.target_loss_timeout_s:
@@ -273,6 +281,7 @@ class Supervisor:
         p = self.params
         det = self._best(obs, Identity.USV)
         est = self.usv.step(self._bearing(obs, self._any(obs, Identity.USV)))
+        self._track_event(est, "usv")
         if est.valid:
             self.usv_estimate = est
         if det is not None:
@@ -287,6 +296,7 @@ class Supervisor:
 
     def _update_usv(self, obs: Observation) -> TrackEstimate:
         est = self.usv.step(self._bearing(obs, self._any(obs, Identity.USV)))
+        self._track_event(est, "usv")
         if est.updated and est.reason in ("accepted", "bearing_only"):
             self._last_bearing_fused = obs.t_s
         if est.valid:
@@ -359,3 +369,13 @@ class Supervisor:
         if obs.t_s - self._mode_t0 >= self.params.handoff_hold_s:
             self._go(Trigger.HANDOFF_COMPLETE, obs.t_s, "USV has taken over the final approach")
         return self._hold(obs)
+
+
+def tracker_params(vessels: VesselParams) -> tuple[TrackerParams, TrackerParams]:
+    """The target's and the USV's estimator parameters for the mission's vessel classes: the
+    laser-ranged target with a quiet constant-velocity model (it is stationary or drifting)
+    and its drift bound, the datalink-ranged USV with its top speed."""
+    target = TrackerParams(source=RangeSource.LASER, noise=NoiseParams(accel_sigma_m_s2=0.1),
+                           max_speed_m_s=vessels.target_max_speed_m_s)
+    usv = TrackerParams(source=RangeSource.DATALINK, max_speed_m_s=vessels.usv_max_speed_m_s)
+    return target, usv

@@ -413,8 +413,8 @@ def obs_at(t: float, *, detected: bool = True, conf: float = 0.95, rng_m: float 
                               eps if detected else math.nan, detected, conf, u, v, settled, laser, rng_m)
 
 
-def test_first_gated_bearing_range_frame_initialises():
-    tr = VesselTracker()
+def test_with_the_papers_rule_the_first_gated_bearing_range_frame_initialises():
+    tr = VesselTracker(TrackerParams(init_frames=1))
     frames = [obs_at(0.0, detected=False), obs_at(0.1, rng_m=None), obs_at(0.2, conf=0.5), obs_at(0.3)]
     ests = [tr.step(o) for o in frames]
     assert [e.valid for e in ests] == [False, False, False, True]
@@ -427,6 +427,32 @@ def test_first_gated_bearing_range_frame_initialises():
     assert not tr.confirmed  # a new track is tentative
 
 
+def test_a_track_starts_on_two_consistent_gated_frames_not_on_one():
+    tr = VesselTracker()  # init_frames=2
+    first = tr.step(obs_at(0.0))
+    assert not first.valid and first.reason == "initialising" and first.event is None
+    second = tr.step(obs_at(1.0, rng_m=505.0))  # 5 m on in 1 s: the same vessel
+    assert second.valid and second.event == "initialised from 2 consistent gated bearing-range frames"
+    assert second.x[0] == pytest.approx(505.0, abs=1.0)  # started on the newer frame
+    assert tr.counters["initialising"] == 1 and tr.counters["accepted"] == 1
+
+
+@pytest.mark.parametrize("offset_m", [40.0, -40.0, 120.0, -200.0])
+def test_an_outlier_range_does_not_start_a_track_and_is_left_behind(offset_m):
+    tr = VesselTracker()
+    ests = [tr.step(obs_at(0.0, rng_m=500.0 + offset_m)),  # the outlier comes first
+            tr.step(obs_at(1.0, rng_m=500.0)), tr.step(obs_at(2.0, rng_m=500.0))]
+    assert [e.valid for e in ests] == [False, False, True]  # two true ranges agree; the outlier agrees with none
+    assert ests[2].x[0] == pytest.approx(500.0, abs=1.0)
+
+
+def test_frames_further_apart_than_the_window_do_not_start_a_track():
+    tr = VesselTracker(TrackerParams(init_window_s=3.0))
+    assert not tr.step(obs_at(0.0)).valid
+    assert not tr.step(obs_at(5.0)).valid  # the first is too old to vouch for it
+    assert tr.step(obs_at(6.0)).valid
+
+
 def test_initial_covariance_hand_example():
     # level camera along +x at 7.5 m, alpha = eps = 0, rho = 500: J = diag(1, rho, -rho)
     p = TrackerParams()
@@ -434,7 +460,7 @@ def test_initial_covariance_hand_example():
     np.testing.assert_allclose(x, [500.0, 0.0, 7.5, 0.0, 0.0, 0.0], atol=1e-12)
     expected = np.zeros((6, 6))
     expected[:3, :3] = np.diag([1 + 100 / 12, 500.0**2 * SIG**2, 500.0**2 * SIG**2])
-    expected[3:, 3:] = 25.0 * np.eye(3)
+    expected[3:, 3:] = (p.max_speed_m_s / 2) ** 2 * np.eye(3)  # the vessel class's top speed at 2 sigma
     np.testing.assert_allclose(P, expected, rtol=1e-12, atol=1e-12)
     # laser: no quantization term
     _, P = initial_state(obs_at(0.0), 500.0, replace(p, source=RangeSource.LASER, init_speed_sigma_m_s=2.0))
@@ -462,14 +488,14 @@ def test_initial_covariance_is_J_R_Jt_of_the_conversion():
         np.testing.assert_allclose(x[:3], model.bearing_range_to_local(rho, a, e, p_u, R), atol=1e-9)
         np.testing.assert_array_equal(x[3:], 0.0)
         np.testing.assert_array_equal(P[:3, 3:], 0.0)
-        np.testing.assert_allclose(P[3:, 3:], 25.0 * np.eye(3))
+        np.testing.assert_allclose(P[3:, 3:], p.speed_prior_sigma_m_s**2 * np.eye(3))
         assert np.all(np.linalg.eigvalsh(P[:3, :3]) > 0)
         assert not np.allclose(P, 0) and not np.allclose(P, np.eye(6))
 
 
 def test_initialisation_fuses_the_water_plane_constraint():
     # hand example: z is uncorrelated with x, y; scalar update of z with h = p_u,z - z, z_meas = p_u,z
-    tr = VesselTracker()
+    tr = VesselTracker(TrackerParams(init_frames=1))
     e = tr.step(obs_at(0.0))
     pzz = 500.0**2 * SIG**2
     S = pzz + SIG_H**2
@@ -498,7 +524,8 @@ def test_noise_free_run_converges(motion, seed, params):
     err = h_err(run, ests)
     assert err[-1] < 0.5
     assert err[-300:].max() < 0.5  # the last 30 s, not just one lucky frame
-    assert err[0] > 10 * err[-1] or err[0] < 0.5  # it did converge from the direct conversion
+    first = err[np.isfinite(err)][0]
+    assert first > 10 * err[-1] or first < 0.5  # it did converge from the direct conversion
     assert tr.counters.get("reinitialisations", 0) == 0
     assert ests[-1].x[3:5] == pytest.approx(run.truth_v_m_s[-1, :2], abs=0.05)
 
@@ -577,7 +604,7 @@ def test_a_short_outlier_burst_is_rejected_without_reinitialisation(seed):
     pre = err[b - 50:b].max()
     assert err[b:b + 60].max() < 3 * pre
     assert tr.counters.get("reinitialisations", 0) == 0
-    assert [e.event for e in ests if e.event] == ["initialised from the first gated bearing-range frame"]
+    assert [e.event for e in ests if e.event] == ["initialised from 2 consistent gated bearing-range frames"]
     # without the innovation gate the same burst drags the estimate off (the test can fail)
     tr = VesselTracker(TrackerParams(innovation_gate=False))
     cols = {k: v.copy() for k, v in run.columns.items()}
@@ -614,8 +641,12 @@ def test_a_burst_longer_than_the_bearing_limit_reinitialises_once_and_recovers()
     assert err[-1] < 3 * err[b - 50:b].max()
 
 
-def test_a_track_started_on_an_outlier_frame_is_reinitialised_within_2_s():
-    run, tr, ests = burst_run(21, 0, 3)
+def test_with_the_papers_rule_a_track_started_on_an_outlier_frame_is_reinitialised_within_2_s():
+    run = simulate_run(np.random.default_rng(21), motion="straight", params=CLEAN)
+    cols = {k: v.copy() for k, v in run.columns.items()}
+    cols["pod_yaw_deg"][0:3] += 5.0
+    tr = VesselTracker(TrackerParams(init_frames=1))
+    ests = [tr.step(o) for o in observations(cols)]
     err = h_err(run, ests)
     assert ests[0].event == "initialised from the first gated bearing-range frame"
     assert err[0] > 30  # it did start on the outlier
@@ -647,15 +678,18 @@ def test_paper_schedule_updates_exactly_on_range_gated_frames(default_run):
     np.testing.assert_array_equal(gated, via_gate)
     assert 0 < gated.sum() < len(obs) / 5
     tr = VesselTracker(TrackerParams(schedule="paper", innovation_gate=False))
-    updated = np.array([tr.step(o).updated for o in obs])
-    np.testing.assert_array_equal(updated, gated)
+    ests = [tr.step(o) for o in obs]
+    updated = np.array([e.updated for e in ests])
+    initialising = np.array([e.reason == "initialising" for e in ests])
+    assert initialising.sum() == 1  # the first gated frame waits for a consistent second one
+    np.testing.assert_array_equal(updated, gated & ~initialising)
     assert "bearing_only" not in tr.counters
-    # with the innovation gate, every gated frame is an update or an outlier
+    # with the innovation gate, every gated frame is an update, an outlier or waits to start the track
     tr = VesselTracker(TrackerParams(schedule="paper"))
     ests = [tr.step(o) for o in obs]
     updated = np.array([e.updated for e in ests])
     assert not updated[~gated].any()
-    assert updated.sum() + tr.counters.get("outlier", 0) == gated.sum()
+    assert updated.sum() + tr.counters.get("outlier", 0) + tr.counters.get("initialising", 0) == gated.sum()
     assert "bearing_only" not in tr.counters and tr.counters["frames"] == len(obs)
 
 
