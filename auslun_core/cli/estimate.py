@@ -61,9 +61,9 @@ def cmd_estimate(args: argparse.Namespace) -> int:
         "frames": counters.get("frames", len(estimates)),
         "accepted": counters.get("accepted", 0),
         "bearing_only": counters.get("bearing_only", 0),
-        "rejected": {k: v for k, v in counters.items()
-                     if k not in ("frames", "accepted", "bearing_only", "reinitialisations")},
+        "rejected": {k: v for k, v in counters.items() if k not in ("frames", "accepted", "bearing_only", *INTEGRITY)},
         "reinitialisations": counters.get("reinitialisations", 0),
+        "integrity": {k: counters.get(k, 0) for k in INTEGRITY if k != "reinitialisations"},
         "events": events,
     }
     last = next((e for e in reversed(estimates) if e.valid), None)
@@ -84,7 +84,8 @@ def cmd_estimate(args: argparse.Namespace) -> int:
           f"{summary['accepted']} bearing-range updates, {summary['bearing_only']} bearing-only updates")
     for k, v in sorted(summary["rejected"].items()):
         emit(f"  {k:<16} {v}")
-    emit(f"  re-initialisations {summary['reinitialisations']}")
+    emit(f"  re-initialisations {summary['reinitialisations']}; "
+         + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in summary["integrity"].items()))
     for ev in events:
         emit(f"  t = {ev['t']:.1f} s: {ev['event']}")
     if "final" in summary:
@@ -97,6 +98,11 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     if args.output:
         emit(f"estimates written to {args.output}")
     return 0
+
+
+#: track-integrity counters (not frame outcomes): re-initialisations (those on diverged
+#: ranges), provisional ranges rolled back, covariance inflations, speed pseudo-measurements
+INTEGRITY = ("reinitialisations", "reinit_divergence", "range_rolled_back", "nis_inflations", "speed_constrained")
 
 
 def add_parsers(sub: Any) -> None:

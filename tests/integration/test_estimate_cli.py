@@ -73,7 +73,9 @@ def test_estimate_writes_one_row_per_frame(tmp_path, log, sim, capsys):
     ests = [tr.step(o) for o in observations(sim[1])]
     k0 = next(k for k, e in enumerate(ests) if e.valid)
     has_range = np.isfinite(sim[1]["datalink_range_m"])
-    assert k0 == N_BLIND + int(np.argmax(has_range[N_BLIND:]))  # the first range frame after the blind start
+    # the second gated range frame after the blind start: a track starts on two consistent frames
+    range_frames = N_BLIND + np.flatnonzero(has_range[N_BLIND:])
+    assert k0 == range_frames[1]
     assert np.isnan(A[:k0, 1:11]).all() and not A[:k0, 11].any()
     assert np.isfinite(A[k0:, 1:11]).all() and A[k0, 11] == 1
     X = np.array([e.x for e in ests[k0:]])
@@ -104,9 +106,11 @@ def test_estimate_json_counters(log, sim, capsys):
         v for k, v in doc["rejected"].items() if k != "range_outliers" and not k.startswith("range_")) == n
     assert doc["reinitialisations"] == c.get("reinitialisations", 0)
     assert doc["estimator"] == "ekf (async)" and doc["range_source"] == "datalink"
-    k0 = N_BLIND + int(np.argmax(np.isfinite(sim[1]["datalink_range_m"][N_BLIND:])))
+    k0 = (N_BLIND + np.flatnonzero(np.isfinite(sim[1]["datalink_range_m"][N_BLIND:])))[1]
     assert doc["events"][0] == {"t": float(sim[1]["t"][k0]),
-                                "event": "initialised from the first gated bearing-range frame"}
+                                "event": "initialised from 2 consistent gated bearing-range frames"}
+    assert set(doc["integrity"]) == {"reinit_divergence", "range_rolled_back", "nis_inflations", "speed_constrained"}
+    assert doc["integrity"]["reinit_divergence"] == c.get("reinit_divergence", 0)
     assert math.isfinite(doc["final"]["x"]) and doc["final"]["sigma_xy_m"] > 0
     assert doc["error_vs_truth_m"]["rmse"] < 30  # the log has truth columns
 
