@@ -101,8 +101,10 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
 
 #: track-integrity counters (not frame outcomes): re-initialisations (those on diverged
-#: ranges), provisional ranges rolled back, covariance inflations, speed pseudo-measurements
-INTEGRITY = ("reinitialisations", "reinit_divergence", "range_rolled_back", "nis_inflations", "speed_constrained")
+#: ranges, and those undone), provisional ranges rolled back, covariance inflations, speed
+#: pseudo-measurements
+INTEGRITY = ("reinitialisations", "reinit_divergence", "reinit_reverted", "range_rolled_back", "nis_inflations",
+             "speed_constrained")
 
 
 def add_parsers(sub: Any) -> None:

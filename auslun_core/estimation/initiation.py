@@ -114,20 +114,23 @@ class DivergenceMonitor:
         self.holdoff_s = holdoff_s
         self.max_speed_m_s = max_speed_m_s
         self._refused: deque[Conversion] = deque(maxlen=max(ranges, 1))
-        self._last_reinit_s = -np.inf
+        self.last_reinit_s = -np.inf
 
     def reset(self, t_s: float | None = None) -> None:
         """A range was fused (or the track was started again at ``t_s``): start counting anew."""
         self._refused.clear()
         if t_s is not None:
-            self._last_reinit_s = t_s
+            self.last_reinit_s = t_s
 
     def refused(self, c: Conversion) -> str | None:
-        """Record a refused range; the reason to start the track again from ``c``, or None."""
+        """Record a refused range; the reason to start the track again from ``c``, or None
+        (always None with ``ranges`` 0: the monitor is off)."""
+        if self.ranges <= 0:
+            return None
         while self._refused and c.t_s - self._refused[0].t_s > self.window_s:
             self._refused.popleft()
         self._refused.append(c)
-        if len(self._refused) < self.ranges or c.t_s - self._last_reinit_s < self.holdoff_s:
+        if len(self._refused) < self.ranges or c.t_s - self.last_reinit_s < self.holdoff_s:
             return None
         first = self._refused[0]
         if all(agree(first, later, self.max_speed_m_s) for later in list(self._refused)[1:]):

@@ -92,10 +92,11 @@ class TrackerParams:
             are fused, that agree with each other: the track has run away and is started again
             from them; 0: never.
         reinit_holdoff_s: at most one such re-initialisation per this long (hysteresis).
-        reacquire_gap_s: after this long without a fused range (a datalink outage), while the
-            predicted range sigma has grown past 3 measurement sigmas, the first range back is
-            fused provisionally: if the next range disagrees with it, the track is rolled back
-            to before it (an outlier there would have passed the innovation gate); 0: never.
+        reacquire_gap_s: after this long without a fused range (a datalink outage, ranges
+            refused), the first range back is fused provisionally: if the next range disagrees
+            with it, the track is rolled back to before it (an outlier there passes the
+            innovation gate, whose range sigma has grown), and if it agrees, the track before
+            it is kept for ``reinit_holdoff_s`` in case the two were a stale relay; 0: never.
         nis_window: fused frames over which the normalised innovation squared (NIS / dof) is
             averaged; when the mean exceeds ``nis_inflate_above`` the track is overconfident
             (a young track that absorbed an outlier burst): its covariance is inflated by the
@@ -124,7 +125,7 @@ class TrackerParams:
     nis_window: int = 20
     nis_inflate_above: float = 2.5
     speed_constraint: bool = True
-    speed_constraint_sigma_m_s: float = 0.5
+    speed_constraint_sigma_m_s: float = 2.0
     noise: model.NoiseParams = field(default_factory=model.NoiseParams)
     gates: GateParams = field(default_factory=GateParams)
 
@@ -246,7 +247,15 @@ class VesselTracker:
         self._last_range_s = -math.inf  # when a range was last fused
         self._nis: deque[float] = deque(maxlen=max(p.nis_window, 1))  # NIS / dof of the last fused frames
         self._held: Conversion | None = None  # the first range back after an outage, provisional
+        # the track before a divergence re-initialisation or a confirmed provisional range, and
+        # until when it may be restored
+        self._previous: tuple[CVFilter, float] | None = None
+        self._witness: Conversion | None = None  # a refused range the previous track accepts
         self._held_state: tuple[FloatArray, FloatArray, float] = (_NAN6, _NAN66, 0.0)  # the track before it
+        self._held_last_range_s = -math.inf
+        #: a range back after an outage is provisional when the predicted range variance S_rr
+        #: exceeds this (2 measurement sigmas, squared, plus the measurement's own variance)
+        self._reacquire_s2 = 5.0 * float(self._R_full[0, 0])
 
     @property
     def confirmed(self) -> bool:
@@ -289,6 +298,7 @@ class VesselTracker:
         self._last_range_s = obs.t_s
         self._held = None
         self._nis.clear()
+        self._previous = self._witness = None
         self._counts[Reason.ACCEPTED.value] += 1
         if event.startswith("re"):
             self._extra["reinitialisations"] += 1
@@ -347,19 +357,52 @@ class VesselTracker:
         if self._try_update(obs, z, model.FULL):
             self._range_fused(obs.t_s)
             return self._fused(obs.t_s, Reason.ACCEPTED.value, bearing=True)
+        if self._revert(obs, rho, z):
+            return self._initialise(obs, rho, "re-initialised on a range the track before its last jump agrees "
+                                              "with: the ranges that moved it were a consistent outlier burst")
         # one of the two is an outlier: keep what agrees with the track
         if asyn and self._try_update(obs, z, model.BEARING_ONLY):
             self._extra["range_outliers"] += 1
             diverged = self._divergence.refused(self._convert(obs, rho))
             if diverged is not None:
                 self._extra["reinit_divergence"] += 1
-                return self._initialise(obs, rho, f"re-initialised: {diverged}")
+                previous = self.filter
+                est = self._initialise(obs, rho, f"re-initialised: {diverged}")
+                if previous is not None:  # kept for the hold-off: the burst may have been the ranges' fault
+                    self._previous = (previous, obs.t_s + self.params.reinit_holdoff_s)
+                return est
             return self._fused(obs.t_s, BEARING_ONLY, bearing=True)
         if asyn and self._try_update(obs, z, model.RANGE_ONLY):
             self._range_fused(obs.t_s)
             self._extra["bearing_outliers"] += 1
             return self._fused(obs.t_s, RANGE_ONLY, bearing=False)
         return self._nothing_fused(obs.t_s)
+
+    def _revert(self, obs: BearingObservation, rho: float, z: FloatArray) -> bool:
+        """After a divergence re-initialisation or a confirmed provisional range, two ranges in a
+        row that the track refuses, that agree with each other and that the previous track
+        (predicted to now) accepts mean the ranges that moved the track were a consistent
+        outlier burst (a stale relay): True, and the track is started again on them (the
+        previous one missed the bearings since, so it is the witness, not the new track).  Only
+        within ``reinit_holdoff_s`` of the change."""
+        if self._previous is None:
+            return False
+        prev, until_s = self._previous
+        if obs.t_s > until_s:
+            self._previous = self._witness = None
+            return False
+        prev.predict(obs.t_s)
+        _, _, _, nis = prev.innovation(z, model.FULL, obs.uav_position_m, obs.R_L_C, self._R_full)
+        if nis > CHI2_999[len(model.FULL)]:
+            self._witness = None
+            return False
+        conv = self._convert(obs, rho)
+        first, self._witness = self._witness, conv
+        if first is None or not agree(first, conv, self.params.max_speed_m_s):
+            return False
+        self._previous = self._witness = None
+        self._extra["reinit_reverted"] += 1
+        return True
 
     def _provisional(self, obs: BearingObservation, rho: float) -> None:
         """The first range back after an outage is fused provisionally (``reacquire_gap_s``);
@@ -373,20 +416,23 @@ class VesselTracker:
             conv = self._convert(obs, rho)
             x, P, t = self._held_state
             self._held = None
-            if not agree(held, conv, self.params.max_speed_m_s):
-                f.x, f.P, f.t_s = x, P, t
-                f.predict(obs.t_s)
-                self._extra["range_rolled_back"] += 1
-            return
+            if agree(held, conv, self.params.max_speed_m_s):
+                return  # confirmed
+            f.x, f.P, f.t_s = x, P, t
+            f.predict(obs.t_s)
+            self._last_range_s = self._held_last_range_s
+            self._extra["range_rolled_back"] += 1
+            # this range is then the first back after the outage: provisional in its turn
         gap = self.params.reacquire_gap_s
         if gap <= 0 or obs.t_s - self._last_range_s <= gap:
             return
         z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
         _, S_inv, _, _ = f.innovation(z, (0,), obs.uav_position_m, obs.R_L_C, self._R_full)
-        if 1.0 / float(S_inv[0, 0]) <= 9.0 * self._R_full[0, 0]:
-            return  # the predicted range is known to 3 measurement sigmas: nothing to fear
+        if 1.0 / float(S_inv[0, 0]) <= self._reacquire_s2:
+            return  # the predicted range is still known about as well as one measurement
         self._held = self._convert(obs, rho)
         self._held_state = (f.x.copy(), f.P.copy(), f.t_s)
+        self._held_last_range_s = self._last_range_s
 
     def _range_fused(self, t_s: float) -> None:
         self._divergence.reset()

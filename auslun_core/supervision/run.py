@@ -176,7 +176,8 @@ def counters(c: dict[str, int]) -> dict[str, Any]:
     fused = ("accepted", "bearing_only", "range_only")
     accepted = sum(c.get(k, 0) for k in fused)
     rejected = {k: v for k, v in c.items() if k not in (*fused, "frames") and v}
-    lifecycle = ("reinitialisations", "reinit_divergence", "range_rolled_back", "nis_inflations", "speed_constrained")
+    lifecycle = ("reinitialisations", "reinit_divergence", "reinit_reverted", "range_rolled_back", "nis_inflations",
+                 "speed_constrained")
     rejected = {k: v for k, v in rejected.items() if k not in lifecycle}
     return {"accepted": accepted, "bearing_range": c.get("accepted", 0), "bearing_only": c.get("bearing_only", 0),
             "range_only": c.get("range_only", 0), "rejected": rejected,

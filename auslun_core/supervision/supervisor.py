@@ -157,7 +157,7 @@ class Supervisor:
         supervisor event of kind ``track``."""
         if est.event is not None:
             self._event(est.t_s, "track", f"{track} track {est.event}", track=track,
-                        reinitialised=est.event.startswith("re"))
+                        reinitialised=est.event.startswith("re-initialised"))
 
     def _operator(self, c: OperatorCommand, t: float) -> None:
         if c.kind is OperatorKind.ABORT:
