@@ -93,10 +93,10 @@ class TrackerParams:
             from them; 0: never.
         reinit_holdoff_s: at most one such re-initialisation per this long (hysteresis).
         reacquire_gap_s: after this long without a fused range (a datalink outage, ranges
-            refused), the first range back is fused provisionally: if the next range disagrees
-            with it, the track is rolled back to before it (an outlier there passes the
-            innovation gate, whose range sigma has grown), and if it agrees, the track before
-            it is kept for ``reinit_holdoff_s`` in case the two were a stale relay; 0: never.
+            refused), while the predicted range sigma exceeds 2 measurement sigmas, the first
+            range back is fused provisionally: if the next range disagrees with it, the track is
+            rolled back to before it (an outlier there passes the innovation gate, whose range
+            sigma has grown) and that range is provisional in its turn; 0: never.
         nis_window: fused frames over which the normalised innovation squared (NIS / dof) is
             averaged; when the mean exceeds ``nis_inflate_above`` the track is overconfident
             (a young track that absorbed an outlier burst): its covariance is inflated by the

@@ -87,3 +87,20 @@ def test_reports_between_frames_are_not_lost() -> None:
     assert m.poll() is not None
     got = sum(r is not None for r in seen_ranges)
     assert got == 1  # the latest report that arrived meanwhile reaches the supervisor
+
+
+def test_track_lifecycle_events_reach_the_mission_record() -> None:
+    """The estimators' (re-)initialisations are supervisor events of kind ``track`` in the run's
+    record, with the track and whether it was a re-initialisation."""
+    from auslun_core.sim.runner import Simulator
+
+    sim = Simulator(load_scenario("corridor", np.random.default_rng([3, 1])), 3)
+    while not sim.done and sim.t_s < 60.0:
+        sim.tick()
+    track = [e for e in sim.run.events if e["kind"] == "track"]
+    assert {e["track"] for e in track} == {"target", "usv"}
+    first = {e["track"]: e for e in reversed(track)}
+    assert all(not e["reinitialised"] and "initialised from 2 consistent" in e["reason"] for e in first.values())
+    c = sim.run.result().estimator
+    assert all(c[k]["reinitialisations"] == sum(e["reinitialised"] for e in track if e["track"] == k)
+               for k in ("target", "usv"))
