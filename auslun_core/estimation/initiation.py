@@ -72,12 +72,15 @@ class PairInitiator:
             the paper's rule).
         window_s: how far back an earlier conversion may be (s).
         max_speed_m_s: the vessel class's top horizontal speed (m/s).
+        min_separation_s: an earlier conversion vouches for the newest only if at least this
+            much older (s): two frames inside one outlier burst agree with each other.
     """
 
-    def __init__(self, init_frames: int, window_s: float, max_speed_m_s: float) -> None:
+    def __init__(self, init_frames: int, window_s: float, max_speed_m_s: float, min_separation_s: float = 0.0) -> None:
         self.init_frames = init_frames
         self.window_s = window_s
         self.max_speed_m_s = max_speed_m_s
+        self.min_separation_s = min_separation_s
         self._recent: deque[Conversion] = deque(maxlen=16)
 
     def clear(self) -> None:
@@ -89,7 +92,9 @@ class PairInitiator:
         track: the test is needed only when the track is to be started again)."""
         while self._recent and c.t_s - self._recent[0].t_s > self.window_s:
             self._recent.popleft()
-        ok = test and sum(agree(old, c, self.max_speed_m_s) for old in self._recent) + 1 >= self.init_frames
+        support = sum(agree(old, c, self.max_speed_m_s) for old in self._recent
+                      if c.t_s - old.t_s >= self.min_separation_s)
+        ok = test and support + 1 >= self.init_frames
         if ok:
             self._recent.clear()
         else:

@@ -88,6 +88,10 @@ class TrackerParams:
         init_frames: mutually consistent gated bearing-range frames (within ``init_window_s``)
             a track starts on; 1 is the paper's "first gated frame".
         init_window_s: how far apart those frames may be (s).
+        init_separation_s: how far apart they must be at least (s): set it longer than the
+            link's outlier bursts last, so that two frames of one burst do not start a track
+            (0 by default: on the harsh-far family 1.5 s moved the worst log rather than
+            removing it, at one range of start-up latency).
         divergence_ranges: ranges in a row refused by the innovation gate, while the bearings
             are fused, that agree with each other: the track has run away and is started again
             from them; 0: never.
@@ -119,6 +123,7 @@ class TrackerParams:
     max_speed_m_s: float = 8.0
     init_frames: int = 2
     init_window_s: float = 8.0
+    init_separation_s: float = 0.0
     divergence_ranges: int = 4
     reinit_holdoff_s: float = 10.0
     reacquire_gap_s: float = 1.5
@@ -241,7 +246,7 @@ class VesselTracker:
         self._updates_since_init = 0
         self._R_full = p.noise.R(p.quantized)
         self._R_conv = self._R_full[:3, :3]
-        self._initiator = PairInitiator(p.init_frames, p.init_window_s, p.max_speed_m_s)
+        self._initiator = PairInitiator(p.init_frames, p.init_window_s, p.max_speed_m_s, p.init_separation_s)
         self._divergence = DivergenceMonitor(p.divergence_ranges, 2.0 * p.init_window_s, p.reinit_holdoff_s,
                                              p.max_speed_m_s)
         self._last_range_s = -math.inf  # when a range was last fused

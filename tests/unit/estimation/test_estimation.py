@@ -446,6 +446,13 @@ def test_an_outlier_range_does_not_start_a_track_and_is_left_behind(offset_m):
     assert ests[2].x[0] == pytest.approx(500.0, abs=1.0)
 
 
+def test_frames_closer_than_the_separation_do_not_vouch_for_each_other():
+    tr = VesselTracker(TrackerParams(init_separation_s=1.5))
+    assert not tr.step(obs_at(0.0)).valid
+    assert not tr.step(obs_at(1.0)).valid  # 1 s apart: could be one outlier burst
+    assert tr.step(obs_at(2.0)).valid  # 2 s after the first: it vouches
+
+
 def test_frames_further_apart_than_the_window_do_not_start_a_track():
     tr = VesselTracker(TrackerParams(init_window_s=3.0))
     assert not tr.step(obs_at(0.0)).valid
