@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auslun_core.estimation.tracker import BearingObservation, TrackEstimate
+from auslun_core.estimation.track import BearingObservation, TrackEstimate
 from auslun_core.frames import R_L_C
 from auslun_core.types import FloatArray
 

@@ -4,8 +4,11 @@ the measurement condition holds, come from the laser (target) or the datalink (U
 
 Split along the math: :mod:`.model` (transition and measurement models, direct conversion,
 the paper's noise), :mod:`.gating` (measurement conditions C_t / C_v and the chi-square
-gate), :mod:`.ekf` (the filter step), :mod:`.tracker` (track lifecycle and the two
-non-recursive baselines), :mod:`.pcrlb` (the posterior Cramer-Rao bound).
+gate), :mod:`.ekf` (the filter step), :mod:`.initiation` (track integrity: how a track
+starts, when it has run away), :mod:`.track` (the frame, the options and the estimate of a track),
+:mod:`.tracker` (the track lifecycle that composes them),
+:mod:`.baselines` (the two non-recursive baselines), :mod:`.pcrlb` (the posterior
+Cramer-Rao bound).
 
 Pure: frames in, estimates out; no clock, no I/O, no module-level state; radians, metres,
 seconds, local ENU.  May import numpy, filterpy (not used at run time today:
@@ -16,16 +19,11 @@ seconds, local ENU.  May import numpy, filterpy (not used at run time today:
 ``gcs_server``.
 """
 
+from auslun_core.estimation.baselines import DirectConversion, MeanFilter
 from auslun_core.estimation.gating import GateParams, RangeSource, Reason
 from auslun_core.estimation.model import NoiseParams
-from auslun_core.estimation.tracker import (
-    BearingObservation,
-    DirectConversion,
-    MeanFilter,
-    TrackerParams,
-    TrackEstimate,
-    VesselTracker,
-)
+from auslun_core.estimation.track import BearingObservation, TrackerParams, TrackEstimate
+from auslun_core.estimation.tracker import VesselTracker
 
 __all__ = [
     "BearingObservation",

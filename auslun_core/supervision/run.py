@@ -27,7 +27,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from auslun_core.estimation.tracker import TrackEstimate
+from auslun_core.estimation.track import TrackEstimate
 from auslun_core.interfaces import DriverSet
 from auslun_core.observation import Event, Observation
 from auslun_core.supervision.modes import TERMINAL_MODES, Mode, OperatorCommand, OperatorKind

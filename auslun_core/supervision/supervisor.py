@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from auslun_core.estimation import BearingObservation, NoiseParams, RangeSource, TrackerParams, VesselTracker
-from auslun_core.estimation.tracker import TrackEstimate
+from auslun_core.estimation.track import TrackEstimate
 from auslun_core.mission import VesselParams
 from auslun_core.observation import Actions, Detection, Event, Identity, Observation, PodCommand, UsvCommand
 from auslun_core.planning.rings import ScanPlan

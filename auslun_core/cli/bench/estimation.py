@@ -37,16 +37,10 @@ from numpy.typing import NDArray
 
 from auslun_core.cli.common import emit, machine_description
 from auslun_core.estimation import model
+from auslun_core.estimation.baselines import DirectConversion, MeanFilter
 from auslun_core.estimation.gating import RangeSource, Reason, bearing_gate, range_gate
 from auslun_core.estimation.pcrlb import pcrlb
-from auslun_core.estimation.tracker import (
-    BearingObservation,
-    DirectConversion,
-    Estimator,
-    MeanFilter,
-    TrackerParams,
-    VesselTracker,
-)
+from auslun_core.estimation.tracker import BearingObservation, Estimator, TrackerParams, VesselTracker
 from auslun_core.measlog import observations, write_log
 from auslun_core.sim.measurement_chain import ChainParams, SimulatedRun, harsh_link_chain, simulate_run
 from auslun_core.types import FloatArray

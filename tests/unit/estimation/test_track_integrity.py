@@ -34,7 +34,7 @@ from hypothesis import Phase, example, given, settings
 from hypothesis import strategies as st
 
 from auslun_core.estimation import TrackerParams, VesselTracker
-from auslun_core.estimation.tracker import TrackEstimate
+from auslun_core.estimation.track import TrackEstimate
 from auslun_core.measlog import observations
 from auslun_core.sim.measurement_chain import ChainParams, SimulatedRun, simulate_run
 
