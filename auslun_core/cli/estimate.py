@@ -101,10 +101,10 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
 
 #: track-integrity counters (not frame outcomes): re-initialisations (those on diverged
-#: ranges, and those undone), provisional ranges rolled back, covariance inflations, speed
-#: pseudo-measurements
-INTEGRITY = ("reinitialisations", "reinit_divergence", "reinit_reverted", "range_rolled_back", "nis_inflations",
-             "speed_constrained")
+#: ranges, and those undone; those of a tentative track on the bearings it refused, and those
+#: undone), provisional ranges rolled back, covariance inflations, speed pseudo-measurements
+INTEGRITY = ("reinitialisations", "reinit_divergence", "reinit_reverted", "reinit_bearings", "reinit_bearings_undone",
+             "range_rolled_back", "nis_inflations", "speed_constrained")
 
 
 def add_parsers(sub: Any) -> None:

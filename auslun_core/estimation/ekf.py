@@ -15,6 +15,33 @@ from auslun_core.estimation import model
 from auslun_core.types import FloatArray
 
 
+def _selector(rows: tuple[int, ...]) -> slice | list[int]:
+    """Rows as a slice when they are contiguous (a view, cheaper than fancy indexing)."""
+    if list(rows) == list(range(rows[0], rows[0] + len(rows))):
+        return slice(rows[0], rows[0] + len(rows))
+    return list(rows)
+
+
+def _inv_small(S: FloatArray) -> FloatArray:
+    """Inverse of an innovation covariance (1 x 1 to 4 x 4): closed form up to 3 x 3, where
+    numpy's general routine costs more in call overhead than in arithmetic."""
+    m = S.shape[0]
+    if m == 1:
+        return np.array([[1.0 / float(S[0, 0])]])
+    if m == 2:
+        (a, b), (c, d) = S.tolist()
+        r = 1.0 / (a * d - b * c)
+        return np.array([[d * r, -b * r], [-c * r, a * r]])
+    if m == 3:
+        (a, b, c), (d, e, f), (g, h, i) = S.tolist()
+        c0, c1, c2 = e * i - f * h, f * g - d * i, d * h - e * g
+        r = 1.0 / (a * c0 + b * c1 + c * c2)
+        return np.array([[c0 * r, (c * h - b * i) * r, (b * f - c * e) * r],
+                         [c1 * r, (a * i - c * g) * r, (c * d - a * f) * r],
+                         [c2 * r, (b * g - a * h) * r, (a * e - b * d) * r]])
+    return np.asarray(np.linalg.inv(S), dtype=np.float64)
+
+
 class CVFilter:
     """State and covariance of one vessel, with predict and update.
 
@@ -31,6 +58,7 @@ class CVFilter:
         self.accel_sigma_m_s2 = accel_sigma_m_s2
         self._FQ: dict[float, tuple[FloatArray, FloatArray]] = {}
         self._Rsub: dict[tuple[int, ...], FloatArray] = {}
+        self._rows: dict[tuple[int, ...], slice | list[int]] = {}
 
     def _transition(self, dt: float) -> tuple[FloatArray, FloatArray]:
         key = round(dt, 9)
@@ -57,15 +85,18 @@ class CVFilter:
         self, z: FloatArray, rows: tuple[int, ...], p_u: FloatArray, R_L_C: FloatArray, R: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
         """Residual y, S^-1, P H^T and the normalised innovation squared y^T S^-1 y."""
-        idx = list(rows)
-        hz, Hp_full = model.measure_and_jacobian(self.x, p_u, R_L_C)
-        Hp = Hp_full[idx]
-        y = model.residual(np.asarray(z, dtype=float)[idx], hz[idx], rows)
+        sel = self._rows.get(rows)
+        if sel is None:
+            sel = self._rows[rows] = _selector(rows)
         Rs = self._Rsub.get(rows)
         if Rs is None:
+            idx = list(rows)
             Rs = self._Rsub[rows] = R[np.ix_(idx, idx)]
+        hz, Hp_full = model.measure_and_jacobian(self.x, p_u, R_L_C)
+        Hp = Hp_full[sel]
+        y = model.residual(np.asarray(z, dtype=float)[sel], hz[sel], rows)
         PHt = self.P[:, :3] @ Hp.T  # 6 x m
-        S_inv = np.asarray(np.linalg.inv(Hp @ PHt[:3] + Rs), dtype=np.float64)
+        S_inv = _inv_small(Hp @ PHt[:3] + Rs)
         nis = float(y @ S_inv @ y)
         return y, S_inv, PHt, nis
 
@@ -89,7 +120,7 @@ class CVFilter:
             return False
         z = np.array([vx, vy]) * (max_speed_m_s / speed)
         PHt = self.P[:, 3:5]  # 6 x 2
-        S_inv = np.asarray(np.linalg.inv(PHt[3:5] + np.eye(2) * sigma_m_s**2), dtype=np.float64)
+        S_inv = _inv_small(PHt[3:5] + np.eye(2) * sigma_m_s**2)
         self.update(z - np.array([vx, vy]), S_inv, PHt)
         return True
 

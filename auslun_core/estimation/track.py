@@ -73,6 +73,10 @@ class TrackerParams:
         confirm_updates: bearing updates after which a new track is confirmed; until then
             ``tentative_max_rejects`` bearing rejections in a row re-initialise it (a track
             started on an outlier frame is replaced within a second).
+        bearing_reinit: a tentative track that refuses ``tentative_max_rejects`` consistent
+            bearings in a row is started again on them at its own predicted range, without
+            waiting for the next ranged frame (a track started on two frames of one bearing
+            outlier burst).
         init_speed_sigma_m_s: prior velocity sigma at initialisation; None: half the vessel
             class's ``max_speed_m_s`` (its top speed at 2 sigma).
         max_speed_m_s: the vessel class's top horizontal speed (m/s): the USV's top speed, the
@@ -111,6 +115,7 @@ class TrackerParams:
     max_bearing_rejects: int = 50
     confirm_updates: int = 5
     tentative_max_rejects: int = 3
+    bearing_reinit: bool = True
     init_speed_sigma_m_s: float | None = None
     max_speed_m_s: float = 8.0
     init_frames: int = 2
@@ -150,7 +155,8 @@ class TrackerParams:
         innovation gate, a track started on the first gated frame, no integrity checks (the
         measurement gates are kept as configured)."""
         return replace(self, schedule="paper", model_quantization=False, innovation_gate=False, init_frames=1,
-                       divergence_ranges=0, reacquire_gap_s=0.0, nis_window=0, speed_constraint=False)
+                       bearing_reinit=False, divergence_ranges=0, reacquire_gap_s=0.0, nis_window=0,
+                       speed_constraint=False)
 
     @property
     def quantized(self) -> bool:

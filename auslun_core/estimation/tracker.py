@@ -9,13 +9,15 @@ is separate from the gates.  Options that go beyond the paper, each measurable a
 schedule, the chi-square innovation gate with a re-initialisation after too many consecutive
 rejections, and track integrity (:mod:`auslun_core.estimation.initiation`): a track starts only
 on mutually consistent bearing-range frames, is started again when the ranges it refuses agree
-with each other, and its speed is held to the vessel class's by a pseudo-measurement.
+with each other (or, while it is tentative, when the bearings it refuses do), and its speed is
+held to the vessel class's by a pseudo-measurement.
 """
 
 from __future__ import annotations
 
 import math
 from collections import Counter, deque
+from dataclasses import replace
 from typing import Protocol
 
 import numpy as np
@@ -42,13 +44,16 @@ class Estimator(Protocol):
     def counters(self) -> dict[str, int]: ...
 
 
-def initial_state(obs: BearingObservation, rho: float, p: TrackerParams) -> tuple[FloatArray, FloatArray]:
-    """Position from direct conversion, covariance J R J^T from the measurement noise; zero
+def initial_state(obs: BearingObservation, rho: float, p: TrackerParams,
+                  range_variance_m2: float | None = None) -> tuple[FloatArray, FloatArray]:
+    """Position from direct conversion, covariance J R J^T from the measurement noise (the
+    range's variance ``range_variance_m2`` when the range is not a measurement); zero
     velocity with the prior speed sigma."""
     n = p.noise
     pos = model.bearing_range_to_local(rho, obs.alpha_rad, obs.epsilon_rad, obs.uav_position_m, obs.R_L_C)
     J = model.conversion_jacobian(rho, obs.alpha_rad, obs.epsilon_rad, obs.R_L_C)
-    Rm = np.diag([n.range_variance_m2(p.quantized), n.azimuth_sigma_rad**2, n.elevation_sigma_rad**2])
+    var_rho = n.range_variance_m2(p.quantized) if range_variance_m2 is None else range_variance_m2
+    Rm = np.diag([var_rho, n.azimuth_sigma_rad**2, n.elevation_sigma_rad**2])
     P = np.zeros((6, 6))
     P[:3, :3] = J @ Rm @ J.T
     P[3:, 3:] = np.eye(3) * p.speed_prior_sigma_m_s**2
@@ -67,6 +72,7 @@ class VesselTracker:
         self._extra: Counter[str] = Counter()  # range-level and lifecycle counts
         self._rejects_in_row = 0  # frames in a row with nothing fused
         self._bearing_rejects = 0  # frames in a row whose bearing was refused
+        self._refused_bearings: deque[BearingObservation] = deque(maxlen=p.tentative_max_rejects)
         self._updates_since_init = 0
         self._R_full = p.noise.R(p.quantized)
         self._R_conv = self._R_full[:3, :3]
@@ -75,13 +81,16 @@ class VesselTracker:
                                              p.max_speed_m_s)
         self._last_range_s = -math.inf  # when a range was last fused
         self._nis: deque[float] = deque(maxlen=max(p.nis_window, 1))  # NIS / dof of the last fused frames
-        self._held: Conversion | None = None  # the first range back after an outage, provisional
-        # the track before a divergence re-initialisation or a confirmed provisional range, and
-        # until when it may be restored
-        self._previous: tuple[CVFilter, float] | None = None
-        self._witness: Conversion | None = None  # a refused range the previous track accepts
+        self._held: tuple[float, float] | None = None  # the first range back after an outage (t, range), provisional
         self._held_state: tuple[FloatArray, FloatArray, float] = (_NAN6, _NAN66, 0.0)  # the track before it
         self._held_last_range_s = -math.inf
+        # the track before a divergence re-initialisation, and until when it may be restored
+        self._previous: tuple[CVFilter, float] | None = None
+        self._witness: Conversion | None = None  # a refused range the previous track accepts
+        # the track before a bearing re-initialisation (its bearing updates, until when it may
+        # be restored), and how many bearings in a row it accepts that the new one refuses
+        self._before_bearings: tuple[CVFilter, int, float] | None = None
+        self._before_accepts = 0
         #: a range back after an outage is provisional when the predicted range variance S_rr
         #: exceeds this (2 measurement sigmas, squared, plus the measurement's own variance)
         self._reacquire_s2 = 5.0 * float(self._R_full[0, 0])
@@ -96,7 +105,11 @@ class VesselTracker:
         """Frames by outcome (``accepted``, ``bearing_only``, ``range_only``, ``initialising``
         (a gated bearing-range frame not yet confirmed by a consistent one), or the rejection
         reason), plus ``frames``, ``reinitialisations`` (``reinit_divergence`` of them on
-        ranges that agreed with each other against the track), ``speed_constrained`` (velocity
+        ranges that agreed with each other against the track, ``reinit_reverted`` those undone;
+        ``reinit_bearings`` those of a tentative track on the bearings it refused,
+        ``reinit_bearings_undone`` those undone), ``range_rolled_back`` (provisional ranges
+        after an outage that the next range contradicted), ``nis_inflations``,
+        ``speed_constrained`` (velocity
         pseudo-measurements), ``range_outliers`` / ``bearing_outliers`` (the half of a
         bearing-range frame the innovation gate refused) and ``range_<reason>`` for ranges lost
         to a measurement-gate term on frames whose bearing was still fused."""
@@ -111,10 +124,11 @@ class VesselTracker:
     def _convert(self, obs: BearingObservation, rho: float) -> Conversion:
         return convert(obs.t_s, rho, obs.alpha_rad, obs.epsilon_rad, obs.uav_position_m, obs.R_L_C, self._R_conv)
 
-    def _initialise(self, obs: BearingObservation, rho: float, event: str) -> TrackEstimate:
+    def _initialise(self, obs: BearingObservation, rho: float, event: str,
+                    range_variance_m2: float | None = None) -> TrackEstimate:
         p = self.params
         self._initiator.clear()
-        x, P = initial_state(obs, rho, p)
+        x, P = initial_state(obs, rho, p, range_variance_m2)
         self.filter = CVFilter(x, P, obs.t_s, p.noise.accel_sigma_m_s2)
         # the conversion did not use the water-plane component: fuse it now
         z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
@@ -122,12 +136,15 @@ class VesselTracker:
         self.filter.update(y, S_inv, PHt)
         self._rejects_in_row = 0
         self._bearing_rejects = 0
+        self._refused_bearings.clear()
         self._updates_since_init = 0
         self._divergence.reset(obs.t_s)
         self._last_range_s = obs.t_s
         self._held = None
         self._nis.clear()
         self._previous = self._witness = None
+        self._before_bearings = None
+        self._before_accepts = 0
         self._counts[Reason.ACCEPTED.value] += 1
         if event.startswith("re"):
             self._extra["reinitialisations"] += 1
@@ -170,7 +187,7 @@ class VesselTracker:
             z = np.array([np.nan, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
             if self._try_update(obs, z, model.BEARING_ONLY):
                 return self._fused(obs.t_s, BEARING_ONLY, bearing=True)
-            return self._nothing_fused(obs.t_s)
+            return self._nothing_fused(obs)
         self._counts[full.value] += 1
         return self._estimate(obs.t_s, False, full.value)
 
@@ -204,16 +221,16 @@ class VesselTracker:
         if asyn and self._try_update(obs, z, model.RANGE_ONLY):
             self._range_fused(obs.t_s)
             self._extra["bearing_outliers"] += 1
-            return self._fused(obs.t_s, RANGE_ONLY, bearing=False)
-        return self._nothing_fused(obs.t_s)
+            return self._bearing_refused(obs) or self._fused(obs.t_s, RANGE_ONLY, bearing=False)
+        return self._nothing_fused(obs)
 
     def _revert(self, obs: BearingObservation, rho: float, z: FloatArray) -> bool:
-        """After a divergence re-initialisation or a confirmed provisional range, two ranges in a
-        row that the track refuses, that agree with each other and that the previous track
-        (predicted to now) accepts mean the ranges that moved the track were a consistent
-        outlier burst (a stale relay): True, and the track is started again on them (the
-        previous one missed the bearings since, so it is the witness, not the new track).  Only
-        within ``reinit_holdoff_s`` of the change."""
+        """After a divergence re-initialisation, two ranges in a row that the track refuses,
+        that agree with each other and that the previous track (predicted to now) accepts mean
+        the ranges that moved the track were a consistent outlier burst (a stale relay): True,
+        and the track is started again on them (the previous one missed the bearings since, so
+        it is the witness, not the new track).  Only within ``reinit_holdoff_s`` of the
+        change."""
         if self._previous is None:
             return False
         prev, until_s = self._previous
@@ -237,15 +254,18 @@ class VesselTracker:
         """The first range back after an outage is fused provisionally (``reacquire_gap_s``);
         the next range confirms it, or, disagreeing with it, rolls the track back to before it
         (predicted to now), so that a lone outlier cannot move a track whose range sigma has
-        grown."""
+        grown.  Ranges are compared as ranges (chi-square, 1 dof, p = 0.999, on twice the range
+        variance plus what the vessel class can move in between), not as conversions: a
+        bearing outlier on either frame must not roll back a true range."""
         f = self.filter
         assert f is not None
         held = self._held
         if held is not None:
-            conv = self._convert(obs, rho)
             x, P, t = self._held_state
             self._held = None
-            if agree(held, conv, self.params.max_speed_m_s):
+            d = rho - held[1]
+            motion = 0.5 * self.params.max_speed_m_s * (obs.t_s - held[0])
+            if d * d <= CHI2_999[1] * (2.0 * float(self._R_full[0, 0]) + motion * motion):
                 return  # confirmed
             f.x, f.P, f.t_s = x, P, t
             f.predict(obs.t_s)
@@ -259,7 +279,7 @@ class VesselTracker:
         _, S_inv, _, _ = f.innovation(z, (0,), obs.uav_position_m, obs.R_L_C, self._R_full)
         if 1.0 / float(S_inv[0, 0]) <= self._reacquire_s2:
             return  # the predicted range is still known about as well as one measurement
-        self._held = self._convert(obs, rho)
+        self._held = (obs.t_s, rho)
         self._held_state = (f.x.copy(), f.P.copy(), f.t_s)
         self._held_last_range_s = self._last_range_s
 
@@ -276,16 +296,91 @@ class VesselTracker:
         self._rejects_in_row = 0
         if bearing:
             self._bearing_rejects = 0
+            self._before_accepts = 0
+            self._refused_bearings.clear()
             self._updates_since_init += 1
         else:
             self._bearing_rejects += 1
         return self._estimate(t, True, outcome)
 
-    def _nothing_fused(self, t: float) -> TrackEstimate:
+    def _nothing_fused(self, obs: BearingObservation) -> TrackEstimate:
+        reinit = self._bearing_refused(obs)
+        if reinit is not None:
+            return reinit
         self._counts[Reason.OUTLIER.value] += 1
         self._rejects_in_row += 1
         self._bearing_rejects += 1
-        return self._estimate(t, False, Reason.OUTLIER.value)
+        return self._estimate(obs.t_s, False, Reason.OUTLIER.value)
+
+    def _bearing_refused(self, obs: BearingObservation) -> TrackEstimate | None:
+        """A gated bearing the track refused.  A tentative track that refuses
+        ``tentative_max_rejects`` bearings in a row which agree with each other was started on
+        the wrong bearings (two frames of one outlier burst agree with each other, and their
+        ranges were right): it is started again on the newest bearing at the track's own
+        predicted range, with that range's predicted variance (plus the measurement's), without
+        waiting for a ranged frame.  The estimate of that re-initialisation, else None."""
+        p = self.params
+        f = self.filter
+        if f is None or not p.bearing_reinit:
+            return None
+        back = self._bearings_undone(obs)
+        if back is not None or self.confirmed:
+            return back
+        refused = self._refused_bearings
+        refused.append(obs)
+        if len(refused) < p.tentative_max_rejects:
+            return None
+        hz, Hp = model.measure_and_jacobian(f.x, obs.uav_position_m, obs.R_L_C)
+        rho = float(hz[0])
+        h = Hp[0]
+        var_rho = float(h @ f.P[:3, :3] @ h) + float(self._R_full[0, 0])
+        R = self._R_conv.copy()
+        R[0, 0] = var_rho
+        convs = [convert(o.t_s, rho, o.alpha_rad, o.epsilon_rad, o.uav_position_m, o.R_L_C, R) for o in refused]
+        newest = convs[-1]
+        if not all(agree(c, newest, p.max_speed_m_s) for c in convs[:-1]):
+            return None
+        n = len(refused)
+        self._extra["reinit_bearings"] += 1
+        before = (f, self._updates_since_init, obs.t_s + p.reinit_holdoff_s)
+        est = self._initialise(obs, rho, f"re-initialised on {n} consistent bearings the tentative track refused "
+                                         "(at the track's range)", var_rho)
+        self._before_bearings = before
+        return est
+
+    def _bearings_undone(self, obs: BearingObservation) -> TrackEstimate | None:
+        """After a bearing re-initialisation, ``tentative_max_rejects`` bearings in a row that
+        the new track refuses and the track before it (predicted to now) accepts mean the new
+        one was started on an outlier burst: the track before is restored and fuses the
+        bearing.  Only within ``reinit_holdoff_s`` of the change."""
+        before = self._before_bearings
+        if before is None:
+            return None
+        prev, updates, until_s = before
+        if obs.t_s > until_s:
+            self._before_bearings = None
+            return None
+        prev.predict(obs.t_s)
+        z = np.array([np.nan, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
+        _, _, _, nis = prev.innovation(z, model.BEARING_ONLY, obs.uav_position_m, obs.R_L_C, self._R_full)
+        if nis > CHI2_999[len(model.BEARING_ONLY)]:
+            self._before_accepts = 0
+            return None
+        self._before_accepts += 1
+        if self._before_accepts < self.params.tentative_max_rejects:
+            return None
+        self.filter = prev
+        self._updates_since_init = updates
+        self._before_bearings = None
+        self._before_accepts = 0
+        self._refused_bearings.clear()
+        self._bearing_rejects = self._rejects_in_row = 0
+        self._extra["reinitialisations"] += 1
+        self._extra["reinit_bearings_undone"] += 1
+        self._try_update(obs, z, model.BEARING_ONLY)
+        est = self._fused(obs.t_s, BEARING_ONLY, bearing=True)
+        return replace(est, event="re-initialised back onto the track before the last bearing re-initialisation: "
+                                  "the bearings it was started on were an outlier burst")
 
     def _try_update(self, obs: BearingObservation, z: FloatArray, rows: tuple[int, ...]) -> bool:
         f = self.filter

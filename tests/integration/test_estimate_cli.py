@@ -109,7 +109,8 @@ def test_estimate_json_counters(log, sim, capsys):
     k0 = (N_BLIND + np.flatnonzero(np.isfinite(sim[1]["datalink_range_m"][N_BLIND:])))[1]
     assert doc["events"][0] == {"t": float(sim[1]["t"][k0]),
                                 "event": "initialised from 2 consistent gated bearing-range frames"}
-    assert set(doc["integrity"]) == {"reinit_divergence", "reinit_reverted", "range_rolled_back", "nis_inflations",
+    assert set(doc["integrity"]) == {"reinit_divergence", "reinit_reverted", "reinit_bearings",
+                                     "reinit_bearings_undone", "range_rolled_back", "nis_inflations",
                                      "speed_constrained"}
     assert doc["integrity"]["reinit_divergence"] == c.get("reinit_divergence", 0)
     assert math.isfinite(doc["final"]["x"]) and doc["final"]["sigma_xy_m"] > 0

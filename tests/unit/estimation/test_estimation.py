@@ -283,7 +283,7 @@ def test_cv_filter_update_is_the_paper_kalman_update():
     x0 = x_true + rng.multivariate_normal(np.zeros(6), P0)
     Rm = NoiseParams().R(True)
     z = model.measure(x_true, p_u, R) + np.array([0.7, -0.003, 0.002, 0.5])
-    for rows in (model.FULL, model.BEARING_ONLY):
+    for rows in (model.FULL, model.BEARING_ONLY, model.RANGE_ONLY, (0,), (3,)):
         f = CVFilter(x0, P0, 0.0, 1.0)
         y, S_inv, PHt, nis = f.innovation(z, rows, p_u, R, Rm)
         f.update(y, S_inv, PHt)
@@ -662,6 +662,61 @@ def test_with_the_papers_rule_a_track_started_on_an_outlier_frame_is_reinitialis
     t, text = reinit[0]
     assert t <= 2.0 and "tentative" in text
     assert err[int(round(t * 10)) + 10] < 15
+    assert err[-1] < 10
+
+
+def test_a_tentative_track_started_inside_a_bearing_burst_restarts_on_the_true_bearings_at_its_range():
+    # frames 7-20 (1.4 s) carry +8 deg bearings with correct ranges (ranges at 1 Hz): the
+    # ranged frame at 0 s disagrees with the one at 1 s, but the two of the burst (1 s, 2 s)
+    # agree with each other and start the track 40+ m off; the true bearings that follow
+    # disagree with it, and the track is started again on them at its own predicted range
+    # without waiting for the next ranged frame (t = 3 s)
+    run = simulate_run(np.random.default_rng(21), motion="straight", params=CLEAN)
+    cols = {k: v.copy() for k, v in run.columns.items()}
+    cols["pod_yaw_deg"][7:21] += 8.0
+    tr = VesselTracker()
+    ests = [tr.step(o) for o in observations(cols)]
+    err = h_err(run, ests)
+    first = next(k for k, e in enumerate(ests) if e.valid)
+    assert ests[first].event == "initialised from 2 consistent gated bearing-range frames"
+    assert err[first] > 30  # it did start on the burst
+    reinit = [(k, e.event) for k, e in enumerate(ests) if e.event and e.event.startswith("re-initialised")]
+    assert len(reinit) == 1
+    k, text = reinit[0]
+    assert "consistent bearings the tentative track refused" in text
+    assert first == 20
+    assert k == 20 + TrackerParams().tentative_max_rejects  # on the third true bearing
+    assert err[k] < 15 and err[k:k + 20].max() < 15
+    assert tr.counters["reinit_bearings"] == 1 and tr.counters["reinitialisations"] == 1
+    frames = sum(v for key, v in tr.counters.items() if key in {r.value for r in Reason} | {
+        "bearing_only", "range_only", "initialising"})
+    assert frames == tr.counters["frames"] == len(ests)  # one outcome per frame
+    # without it, the track waits for the next ranged frame and is still off at t = 2.5 s
+    tr = VesselTracker(TrackerParams(bearing_reinit=False))
+    err_off = h_err(run, [tr.step(o) for o in observations(cols)])
+    assert err_off[25] > 30
+
+
+def test_a_burst_right_after_a_start_on_true_bearings_is_not_followed_for_long():
+    # the converse: the track starts on true frames, then a 1.5 s burst comes while it is
+    # tentative; it restarts on the burst (and is confirmed there), but the true bearings after
+    # it, refused by the new track and accepted by the one before, undo the restart
+    run = simulate_run(np.random.default_rng(22), motion="straight", params=CLEAN)
+    cols = {k: v.copy() for k, v in run.columns.items()}
+    cols["pod_yaw_deg"][12:27] += 5.0
+    tr = VesselTracker()
+    ests = [tr.step(o) for o in observations(cols)]
+    err = h_err(run, ests)
+    events = [(k, e.event) for k, e in enumerate(ests) if e.event and e.event.startswith("re-initialised")]
+    assert [text.split(":")[0] for _, text in events] == [
+        "re-initialised on 3 consistent bearings the tentative track refused (at the track's range)",
+        "re-initialised back onto the track before the last bearing re-initialisation"]
+    k_on, k_back = events[0][0], events[1][0]
+    assert 12 < k_on < 27 and err[k_on] > 30  # it did restart on the burst
+    assert 27 <= k_back <= 27 + TrackerParams().tentative_max_rejects  # undone on the third true bearing
+    assert tr.counters["reinit_bearings"] == tr.counters["reinit_bearings_undone"] == 1
+    assert tr.counters["reinitialisations"] == 2
+    assert err[k_back:k_back + 30].max() < 15
     assert err[-1] < 10
 
 

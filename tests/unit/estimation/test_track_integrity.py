@@ -256,3 +256,19 @@ def test_a_range_bias_after_a_gap_is_left_within_4_true_ranges(n_ranges):
     assert reinit and end_s <= reinit[0] <= end_s + 5.0, r.summary()
     k = int(round(reinit[0] / DT_S))
     assert np.nanmax(r.err_m[k + 20 : k + 100]) < 15 and r.err_m[-1] < 10, r.summary()
+
+
+# ============================================================================ regressions
+@pytest.mark.parametrize("seed", [3, 21, 40])
+def test_a_bearing_burst_over_the_first_ranges_after_a_gap_does_not_roll_them_back(seed):
+    # regression (held-out harsh log): the first range after an outage is provisional; the next
+    # ranges were true but came with outlier bearings, and comparing their conversions (not
+    # their ranges) rolled each back in turn, until the track's range sigma let a +50 m outlier
+    # in as "provisional" just before the next outage
+    run, cols = burst_after_gap(seed, "straight", 60.0, 10.0, [0.0, 0.0, 0.0, 50.0], yaw_deg=5.0,
+                                yaw_delay_s=0.5, yaw_s=2.0)
+    r = replay(run, cols)
+    assert r.tracker.counters.get("range_rolled_back", 0) == 0, r.summary()
+    assert r.tracker.counters.get("range_outliers", 0) >= 1, r.summary()  # the +50 m range refused
+    after = (cols["t"] >= 70.0) & (cols["t"] < 80.0)
+    assert np.nanmax(r.err_m[after]) < 20.0, r.summary()
