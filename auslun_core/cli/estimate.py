@@ -102,9 +102,10 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
 #: track-integrity counters (not frame outcomes): re-initialisations (those on diverged
 #: ranges, and those undone; those of a tentative track on the bearings it refused, and those
-#: undone), provisional ranges rolled back, covariance inflations, speed pseudo-measurements
+#: undone), provisional ranges after an outage rolled back, held back and dropped unconfirmed,
+#: covariance inflations, speed pseudo-measurements
 INTEGRITY = ("reinitialisations", "reinit_divergence", "reinit_reverted", "reinit_bearings", "reinit_bearings_undone",
-             "range_rolled_back", "nis_inflations", "speed_constrained")
+             "range_rolled_back", "range_held_back", "range_unconfirmed", "nis_inflations", "speed_constrained")
 
 
 def add_parsers(sub: Any) -> None:

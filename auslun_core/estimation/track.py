@@ -73,10 +73,19 @@ class TrackerParams:
         confirm_updates: bearing updates after which a new track is confirmed; until then
             ``tentative_max_rejects`` bearing rejections in a row re-initialise it (a track
             started on an outlier frame is replaced within a second).
-        bearing_reinit: a tentative track that refuses ``tentative_max_rejects`` consistent
-            bearings in a row is started again on them at its own predicted range, without
-            waiting for the next ranged frame (a track started on two frames of one bearing
-            outlier burst).
+        bearing_reinit: a track that refuses consistent bearings in a row
+            (``tentative_max_rejects`` of them while tentative, ``confirmed_bearing_reinit``
+            once confirmed, while young) is started again on them at its own predicted range, without
+            waiting for a ranged frame: a track started on two frames of one bearing-outlier
+            burst, or a young track an outlier burst dragged sideways while its ranges still
+            agree.  Undone when the bearings after it are refused by the new track and accepted
+            by the one before (the restart was onto a consistent burst).
+        confirmed_bearing_reinit, young_track_s: see ``bearing_reinit``: 20 frames (2 s at
+            10 Hz, longer than the chain's 1.5 s outlier bursts, whose bearings do not agree
+            with each other anyway), and only while the track is younger than
+            ``young_track_s``: a young track's velocity is still near its prior and a burst
+            drags it sideways, while a mature track that refuses consistent bearings is more
+            likely looking at a wrong object, ridden out on its ranges.
         init_speed_sigma_m_s: prior velocity sigma at initialisation; None: half the vessel
             class's ``max_speed_m_s`` (its top speed at 2 sigma).
         max_speed_m_s: the vessel class's top horizontal speed (m/s): the USV's top speed, the
@@ -116,6 +125,8 @@ class TrackerParams:
     confirm_updates: int = 5
     tentative_max_rejects: int = 3
     bearing_reinit: bool = True
+    confirmed_bearing_reinit: int = 20
+    young_track_s: float = 20.0
     init_speed_sigma_m_s: float | None = None
     max_speed_m_s: float = 8.0
     init_frames: int = 2
@@ -134,7 +145,8 @@ class TrackerParams:
     def __post_init__(self) -> None:
         if self.schedule not in ("paper", "async"):
             raise ValueError(f"schedule: must be 'paper' or 'async', got {self.schedule!r}")
-        for name in ("max_consecutive_rejects", "max_bearing_rejects", "tentative_max_rejects"):
+        for name in ("max_consecutive_rejects", "max_bearing_rejects", "tentative_max_rejects",
+                     "confirmed_bearing_reinit"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)!r}")
         if self.confirm_updates < 0:
@@ -146,7 +158,7 @@ class TrackerParams:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         if self.init_frames < 1:
             raise ValueError(f"init_frames: must be >= 1, got {self.init_frames!r}")
-        for name in ("divergence_ranges", "reinit_holdoff_s", "reacquire_gap_s", "nis_window"):
+        for name in ("young_track_s", "divergence_ranges", "reinit_holdoff_s", "reacquire_gap_s", "nis_window"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
 

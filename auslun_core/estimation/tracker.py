@@ -72,8 +72,10 @@ class VesselTracker:
         self._extra: Counter[str] = Counter()  # range-level and lifecycle counts
         self._rejects_in_row = 0  # frames in a row with nothing fused
         self._bearing_rejects = 0  # frames in a row whose bearing was refused
-        self._refused_bearings: deque[BearingObservation] = deque(maxlen=p.tentative_max_rejects)
+        self._refused_bearings: deque[BearingObservation] = deque(
+            maxlen=max(p.tentative_max_rejects, p.confirmed_bearing_reinit))
         self._updates_since_init = 0
+        self._init_s = -math.inf  # when the track was (re-)initialised
         self._R_full = p.noise.R(p.quantized)
         self._R_conv = self._R_full[:3, :3]
         self._initiator = PairInitiator(p.init_frames, p.init_window_s, p.max_speed_m_s, p.init_separation_s)
@@ -81,7 +83,8 @@ class VesselTracker:
                                              p.max_speed_m_s)
         self._last_range_s = -math.inf  # when a range was last fused
         self._nis: deque[float] = deque(maxlen=max(p.nis_window, 1))  # NIS / dof of the last fused frames
-        self._held: tuple[float, float] | None = None  # the first range back after an outage (t, range), provisional
+        # the first range back after an outage, provisional: (t, range, fused or held back)
+        self._held: tuple[float, float, bool] | None = None
         self._held_state: tuple[FloatArray, FloatArray, float] = (_NAN6, _NAN66, 0.0)  # the track before it
         self._held_last_range_s = -math.inf
         # the track before a divergence re-initialisation, and until when it may be restored
@@ -108,7 +111,10 @@ class VesselTracker:
         ranges that agreed with each other against the track, ``reinit_reverted`` those undone;
         ``reinit_bearings`` those of a tentative track on the bearings it refused,
         ``reinit_bearings_undone`` those undone), ``range_rolled_back`` (provisional ranges
-        after an outage that the next range contradicted), ``nis_inflations``,
+        after an outage that the next range contradicted), ``range_held_back`` (such ranges
+        beyond 2 predicted sigmas, not fused until corroborated; ``held_back`` is the frame
+        outcome in the paper schedule) and ``range_unconfirmed`` (those the next range
+        contradicted), ``nis_inflations``,
         ``speed_constrained`` (velocity
         pseudo-measurements), ``range_outliers`` / ``bearing_outliers`` (the half of a
         bearing-range frame the innovation gate refused) and ``range_<reason>`` for ranges lost
@@ -138,6 +144,7 @@ class VesselTracker:
         self._bearing_rejects = 0
         self._refused_bearings.clear()
         self._updates_since_init = 0
+        self._init_s = obs.t_s
         self._divergence.reset(obs.t_s)
         self._last_range_s = obs.t_s
         self._held = None
@@ -199,7 +206,13 @@ class VesselTracker:
         if why is not None and self._initiator.offer(self._convert(obs, rho)):
             return self._initialise(obs, rho, f"re-initialised after {why}")
         z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
-        self._provisional(obs, rho)
+        if self._provisional(obs, rho):
+            if asyn and self._try_update(obs, z, model.BEARING_ONLY):
+                return self._fused(obs.t_s, BEARING_ONLY, bearing=True)
+            if not asyn:
+                self._counts["held_back"] += 1  # the frame's outcome; range_held_back counts the ranges
+                return self._estimate(obs.t_s, False, "held_back")
+            return self._nothing_fused(obs)
         if self._try_update(obs, z, model.FULL):
             self._range_fused(obs.t_s)
             return self._fused(obs.t_s, Reason.ACCEPTED.value, bearing=True)
@@ -250,38 +263,56 @@ class VesselTracker:
         self._extra["reinit_reverted"] += 1
         return True
 
-    def _provisional(self, obs: BearingObservation, rho: float) -> None:
-        """The first range back after an outage is fused provisionally (``reacquire_gap_s``);
-        the next range confirms it, or, disagreeing with it, rolls the track back to before it
-        (predicted to now), so that a lone outlier cannot move a track whose range sigma has
-        grown.  Ranges are compared as ranges (chi-square, 1 dof, p = 0.999, on twice the range
-        variance plus what the vessel class can move in between), not as conversions: a
+    def _provisional(self, obs: BearingObservation, rho: float) -> bool:
+        """The first range back after an outage (``reacquire_gap_s``, while the predicted range
+        sigma exceeds two measurement sigmas) is provisional: an outlier there passes the
+        innovation gate, whose range sigma has grown.  Within 2 predicted sigmas it is fused,
+        and the next range confirms it or, disagreeing with it, rolls the track back to before
+        it (predicted to now); further out it is held back (True: fuse the frame's bearing
+        only) until the next range agrees with it (then that one is fused) or disagrees (it is
+        dropped, ``range_unconfirmed``).  Either way the disagreeing range is provisional in
+        its turn, fused within 3 predicted sigmas after a held-back one (one of the two is an
+        outlier, and it is the nearer).  Ranges are compared as ranges (chi-square, 1 dof, p = 0.999, on twice the
+        range variance plus what the vessel class can move in between), not as conversions: a
         bearing outlier on either frame must not roll back a true range."""
         f = self.filter
         assert f is not None
         held = self._held
+        contradicted = False
         if held is not None:
-            x, P, t = self._held_state
+            t_held, rho_held, fused = held
             self._held = None
-            d = rho - held[1]
-            motion = 0.5 * self.params.max_speed_m_s * (obs.t_s - held[0])
+            d = rho - rho_held
+            motion = 0.5 * self.params.max_speed_m_s * (obs.t_s - t_held)
             if d * d <= CHI2_999[1] * (2.0 * float(self._R_full[0, 0]) + motion * motion):
-                return  # confirmed
-            f.x, f.P, f.t_s = x, P, t
-            f.predict(obs.t_s)
-            self._last_range_s = self._held_last_range_s
-            self._extra["range_rolled_back"] += 1
-            # this range is then the first back after the outage: provisional in its turn
+                return False  # confirmed (a held-back one: this range is fused in its place)
+            if fused:
+                x, P, t = self._held_state
+                f.x, f.P, f.t_s = x, P, t
+                f.predict(obs.t_s)
+                self._last_range_s = self._held_last_range_s
+                self._extra["range_rolled_back"] += 1
+            else:
+                self._extra["range_unconfirmed"] += 1
+                contradicted = True
         gap = self.params.reacquire_gap_s
         if gap <= 0 or obs.t_s - self._last_range_s <= gap:
-            return
+            return False
         z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
-        _, S_inv, _, _ = f.innovation(z, (0,), obs.uav_position_m, obs.R_L_C, self._R_full)
-        if 1.0 / float(S_inv[0, 0]) <= self._reacquire_s2:
-            return  # the predicted range is still known about as well as one measurement
-        self._held = (obs.t_s, rho)
-        self._held_state = (f.x.copy(), f.P.copy(), f.t_s)
-        self._held_last_range_s = self._last_range_s
+        y, S_inv, _, _ = f.innovation(z, (0,), obs.uav_position_m, obs.R_L_C, self._R_full)
+        s_rr = 1.0 / float(S_inv[0, 0])
+        if s_rr <= self._reacquire_s2:
+            return False  # the predicted range is still known about as well as one measurement
+        # alone, a range must sit within 2 predicted sigmas to be fused; one that contradicts a
+        # held-back range (so that one of the two is an outlier) within 3
+        fuse = float(y[0]) ** 2 <= (9.0 if contradicted else 4.0) * s_rr
+        self._held = (obs.t_s, rho, fuse)
+        if fuse:
+            self._held_state = (f.x.copy(), f.P.copy(), f.t_s)
+            self._held_last_range_s = self._last_range_s
+            return False
+        self._extra["range_held_back"] += 1
+        return True
 
     def _range_fused(self, t_s: float) -> None:
         self._divergence.reset()
@@ -313,22 +344,28 @@ class VesselTracker:
         return self._estimate(obs.t_s, False, Reason.OUTLIER.value)
 
     def _bearing_refused(self, obs: BearingObservation) -> TrackEstimate | None:
-        """A gated bearing the track refused.  A tentative track that refuses
-        ``tentative_max_rejects`` bearings in a row which agree with each other was started on
-        the wrong bearings (two frames of one outlier burst agree with each other, and their
-        ranges were right): it is started again on the newest bearing at the track's own
-        predicted range, with that range's predicted variance (plus the measurement's), without
-        waiting for a ranged frame.  The estimate of that re-initialisation, else None."""
+        """A gated bearing the track refused.  A track that refuses consecutive bearings which
+        agree with each other (``tentative_max_rejects`` while tentative: it was started on the
+        wrong bearings, e.g. two frames of one outlier burst whose ranges were right;
+        ``confirmed_bearing_reinit`` once confirmed, within ``young_track_s`` of its start: an
+        outlier burst dragged it sideways while its ranges still agree) is started again on
+        the newest of them at the track's own predicted range, with that range's predicted
+        variance (plus the measurement's), without waiting for a ranged frame.  The estimate
+        of that re-initialisation, else None."""
         p = self.params
         f = self.filter
         if f is None or not p.bearing_reinit:
             return None
         back = self._bearings_undone(obs)
-        if back is not None or self.confirmed:
+        if back is not None:
             return back
         refused = self._refused_bearings
         refused.append(obs)
-        if len(refused) < p.tentative_max_rejects:
+        confirmed = self.confirmed
+        if confirmed and obs.t_s - self._init_s > p.young_track_s:
+            return None  # a mature track rides a consistent burst out on its ranges
+        n = p.confirmed_bearing_reinit if confirmed else p.tentative_max_rejects
+        if len(refused) < n:
             return None
         hz, Hp = model.measure_and_jacobian(f.x, obs.uav_position_m, obs.R_L_C)
         rho = float(hz[0])
@@ -336,14 +373,15 @@ class VesselTracker:
         var_rho = float(h @ f.P[:3, :3] @ h) + float(self._R_full[0, 0])
         R = self._R_conv.copy()
         R[0, 0] = var_rho
-        convs = [convert(o.t_s, rho, o.alpha_rad, o.epsilon_rad, o.uav_position_m, o.R_L_C, R) for o in refused]
+        recent = list(refused)[-n:]
+        convs = [convert(o.t_s, rho, o.alpha_rad, o.epsilon_rad, o.uav_position_m, o.R_L_C, R) for o in recent]
         newest = convs[-1]
         if not all(agree(c, newest, p.max_speed_m_s) for c in convs[:-1]):
             return None
-        n = len(refused)
         self._extra["reinit_bearings"] += 1
         before = (f, self._updates_since_init, obs.t_s + p.reinit_holdoff_s)
-        est = self._initialise(obs, rho, f"re-initialised on {n} consistent bearings the tentative track refused "
+        which = "confirmed" if confirmed else "tentative"
+        est = self._initialise(obs, rho, f"re-initialised on {n} consistent bearings the {which} track refused "
                                          "(at the track's range)", var_rho)
         self._before_bearings = before
         return est

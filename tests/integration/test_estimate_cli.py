@@ -110,8 +110,8 @@ def test_estimate_json_counters(log, sim, capsys):
     assert doc["events"][0] == {"t": float(sim[1]["t"][k0]),
                                 "event": "initialised from 2 consistent gated bearing-range frames"}
     assert set(doc["integrity"]) == {"reinit_divergence", "reinit_reverted", "reinit_bearings",
-                                     "reinit_bearings_undone", "range_rolled_back", "nis_inflations",
-                                     "speed_constrained"}
+                                     "reinit_bearings_undone", "range_rolled_back", "range_held_back",
+                                     "range_unconfirmed", "nis_inflations", "speed_constrained"}
     assert doc["integrity"]["reinit_divergence"] == c.get("reinit_divergence", 0)
     assert math.isfinite(doc["final"]["x"]) and doc["final"]["sigma_xy_m"] > 0
     assert doc["error_vs_truth_m"]["rmse"] < 30  # the log has truth columns

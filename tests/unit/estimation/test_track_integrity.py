@@ -272,3 +272,34 @@ def test_a_bearing_burst_over_the_first_ranges_after_a_gap_does_not_roll_them_ba
     assert r.tracker.counters.get("range_outliers", 0) >= 1, r.summary()  # the +50 m range refused
     after = (cols["t"] >= 70.0) & (cols["t"] < 80.0)
     assert np.nanmax(r.err_m[after]) < 20.0, r.summary()
+
+
+def harsh_far_log(seed: int, k: int) -> SimulatedRun:
+    """The ``k``-th log of ``auslun bench estimate --family harsh-far --seed SEED``."""
+    from auslun_core.cli.bench.estimation import simulate_runs
+
+    return simulate_runs(seed, k + 1, family="harsh-far")[k]
+
+
+def test_a_young_track_dragged_sideways_by_a_burst_restarts_on_the_bearings_it_refuses():
+    # regression (harsh-far seed 33, log 17): a track 4 s old, its velocity still near the
+    # prior, fused a burst of outlier bearings (its P was wide), ran sideways at 10 m/s and,
+    # confirmed, refused the true bearings for 7 s while its ranges still agreed
+    run = harsh_far_log(33, 17)
+    r = replay(run, run.columns)
+    restarts = [e for e in r.ests if e.event and "consistent bearings the confirmed track refused" in e.event]
+    assert len(restarts) == 1 and restarts[0].t_s < 10.0, r.summary()
+    assert r.over_s <= 3.0, r.summary()
+    # without the restart of a confirmed track it waits for a ranged frame (the check can fail)
+    off = replay(run, run.columns, TrackerParams(confirmed_bearing_reinit=10_000))
+    assert off.over_s > 5.0, off.summary()
+
+
+def test_a_large_range_outlier_first_after_an_outage_is_held_back():
+    # regression (harsh-far seed 36, log 12): 13 s without a range, then a range 125 m short
+    # (3 predicted sigmas): fused provisionally it moved the track 125 m until the next range
+    run = harsh_far_log(36, 12)
+    r = replay(run, run.columns)
+    assert r.tracker.counters.get("range_held_back", 0) >= 1, r.summary()
+    assert np.nanmax(r.err_m) < 60.0, r.summary()
+    assert r.over_s <= 1.0, r.summary()
