@@ -13,7 +13,7 @@ import numpy as np
 
 from auslun_core.cli.common import CliError, emit
 from auslun_core.estimation import DirectConversion, MeanFilter, RangeSource, TrackerParams, VesselTracker
-from auslun_core.estimation.tracker import Estimator, TrackEstimate
+from auslun_core.estimation.tracker import INTEGRITY_COUNTERS, Estimator, TrackEstimate
 from auslun_core.measlog import LogError, observations, read_log, write_estimates
 
 
@@ -100,12 +100,9 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     return 0
 
 
-#: track-integrity counters (not frame outcomes): re-initialisations (those on diverged
-#: ranges, and those undone; those of a tentative track on the bearings it refused, and those
-#: undone), provisional ranges after an outage rolled back, held back and dropped unconfirmed,
-#: covariance inflations, speed pseudo-measurements
-INTEGRITY = ("reinitialisations", "reinit_divergence", "reinit_reverted", "reinit_bearings", "reinit_bearings_undone",
-             "range_rolled_back", "range_held_back", "range_unconfirmed", "nis_inflations", "speed_constrained")
+#: track-integrity counters (not frame outcomes): re-initialisations and how they came, the
+#: provisional ranges after an outage, covariance inflations, speed pseudo-measurements
+INTEGRITY = INTEGRITY_COUNTERS
 
 
 def add_parsers(sub: Any) -> None:

@@ -31,6 +31,10 @@ from auslun_core.types import FloatArray
 
 BEARING_ONLY = "bearing_only"
 RANGE_ONLY = "range_only"
+#: the track-integrity counters of :attr:`VesselTracker.counters` (not frame outcomes)
+INTEGRITY_COUNTERS = ("reinitialisations", "reinit_divergence", "reinit_reverted", "reinit_bearings",
+                      "reinit_bearings_undone", "range_rolled_back", "range_held_back", "range_unconfirmed",
+                      "nis_inflations", "speed_constrained")
 _NAN6 = np.full(6, np.nan)
 _NAN66 = np.full((6, 6), np.nan)
 

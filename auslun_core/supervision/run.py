@@ -28,6 +28,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from auslun_core.estimation.track import TrackEstimate
+from auslun_core.estimation.tracker import INTEGRITY_COUNTERS
 from auslun_core.interfaces import DriverSet
 from auslun_core.observation import Event, Observation
 from auslun_core.supervision.modes import TERMINAL_MODES, Mode, OperatorCommand, OperatorKind
@@ -176,9 +177,7 @@ def counters(c: dict[str, int]) -> dict[str, Any]:
     fused = ("accepted", "bearing_only", "range_only")
     accepted = sum(c.get(k, 0) for k in fused)
     rejected = {k: v for k, v in c.items() if k not in (*fused, "frames") and v}
-    lifecycle = ("reinitialisations", "reinit_divergence", "reinit_reverted", "range_rolled_back", "nis_inflations",
-                 "speed_constrained")
-    rejected = {k: v for k, v in rejected.items() if k not in lifecycle}
+    rejected = {k: v for k, v in rejected.items() if k not in INTEGRITY_COUNTERS}
     return {"accepted": accepted, "bearing_range": c.get("accepted", 0), "bearing_only": c.get("bearing_only", 0),
             "range_only": c.get("range_only", 0), "rejected": rejected,
             "reinitialisations": c.get("reinitialisations", 0), "speed_constrained": c.get("speed_constrained", 0)}
