@@ -23,6 +23,7 @@ def run_campaign(
     base_seed: int = 1,
     workers: int = 1,
     recovery_test_after_guide_s: float | None = 20.0,
+    target_drift_m_s: float | None = None,
     progress: Callable[[], None] | None = None,
     engine: str = "local",
     scheduler: str | None = None,
@@ -30,8 +31,10 @@ def run_campaign(
     """Run ``runs`` missions of ``scenario``; returns (summary, per-run results in seed order).
 
     ``engine`` "local" runs them here (``workers`` 1) or in a process pool of ``workers``;
-    "dask" on the cluster at ``scheduler`` (None: a local cluster on loopback)."""
-    specs = campaign_specs(scenario, runs, base_seed, recovery_test_after_guide_s)
+    "dask" on the cluster at ``scheduler`` (None: a local cluster on loopback).
+    ``target_drift_m_s`` (m/s): every run's target drifts at a speed uniform in [0, it] with a
+    random heading drawn from its seed (None: as the scenario says)."""
+    specs = campaign_specs(scenario, runs, base_seed, recovery_test_after_guide_s, target_drift_m_s)
     if engine == "dask":
         results = _dask_map(specs, scheduler, progress)
     elif workers <= 1:

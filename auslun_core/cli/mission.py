@@ -15,7 +15,11 @@ from pathlib import Path
 from typing import Any
 
 from auslun_core.cli.common import CliError, emit
-from auslun_core.sim.scenario import load_scenario
+from auslun_core.sim.scenario import MAX_TARGET_DRIFT_M_S, load_scenario
+
+TARGET_DRIFT_HELP = ("the target drifts at a speed drawn uniformly in [0, MAX] m/s with a random heading, per seed "
+                     f"(0 to {MAX_TARGET_DRIFT_M_S:g} m/s; its start position and the traffic stay those of the "
+                     "stationary target; default: as the scenario says)")
 
 
 def _modes_table(res: dict[str, Any]) -> list[str]:
@@ -25,12 +29,35 @@ def _modes_table(res: dict[str, Any]) -> list[str]:
     return out
 
 
+def _target_drift(value: float | None) -> float | None:
+    """``--target-drift`` checked (CliError naming the flag): m/s, 0 to MAX_TARGET_DRIFT_M_S."""
+    if value is None:
+        return None
+    if not math.isfinite(value) or value < 0:
+        raise CliError(f"--target-drift: must be a finite number >= 0 (m/s), got {value}")
+    if value > MAX_TARGET_DRIFT_M_S:
+        raise CliError(f"--target-drift: at most {MAX_TARGET_DRIFT_M_S:g} m/s (a drifting target), got {value:g}")
+    return value
+
+
+def _velocity_line(scenario: Any) -> str:
+    """The target's motion at t = 0, in m/s and degrees (counter-clockwise from east)."""
+    vx, vy = scenario.target_velocity_m_s
+    if vx == 0.0 and vy == 0.0:
+        return "target stationary"
+    turn = scenario.target_turn_rate_rad_s
+    turning = f", turning {math.degrees(turn):+.2f} deg/s" if turn else ""
+    return (f"target moving {math.hypot(vx, vy):.2f} m/s at {math.degrees(math.atan2(vy, vx)) % 360:.0f} deg from "
+            f"east (vx {vx:.2f}, vy {vy:.2f} m/s){turning}")
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
     from auslun_core.sim.runner import run_mission
 
-    scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
+    drift = _target_drift(args.target_drift)
+    scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]), target_drift_m_s=drift)
     if args.link == "mavlink":
         from auslun_core.drivers.vehicle_sim.loopback import run_mavlink_mission
 
@@ -42,6 +69,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         res = run_mission(scenario, args.seed, trigger_recovery_at_s=args.trigger_recovery_at,
                           recovery_test_duration_s=args.recovery_duration, keep_history=bool(args.plot))
     doc = res.to_dict(with_events=False)
+    doc["target_drift_m_s"] = drift
+    doc["target_velocity_m_s"] = [float(v) for v in scenario.target_velocity_m_s]
     if args.log:
         with open(args.log, "w") as fh:
             for ev in res.events:
@@ -52,6 +81,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         emit(json.dumps(doc, indent=2, default=float))
         return 0
     emit(f"{scenario.name} (seed {args.seed}): {res.outcome} after {res.sim_time_s:.1f} s of mission time")
+    emit(_velocity_line(scenario))
     emit("\n".join(_modes_table(doc)))
     tth = "-" if res.time_to_handoff_s is None else f"{res.time_to_handoff_s:.1f} s"
     err = "-" if res.target_error_m is None else f"{res.target_error_m:.2f} m"
@@ -131,13 +161,15 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
     from auslun_core.cli.campaign_exec import run_campaign
 
-    load_scenario(args.scenario)  # validate before starting workers
+    drift = _target_drift(args.target_drift)
+    load_scenario(args.scenario, target_drift_m_s=drift)  # validate before starting workers
     after = None if args.no_recovery_test else args.recovery_test_after
     with tqdm(total=args.runs, desc=f"campaign {args.scenario}", unit="run", file=sys.stderr,
               disable=args.no_progress) as bar:
         summary, results = run_campaign(args.scenario, args.runs, base_seed=args.seed, workers=args.workers,
-                                        recovery_test_after_guide_s=after, progress=lambda: bar.update(1),
-                                        engine=args.engine, scheduler=args.scheduler)
+                                        recovery_test_after_guide_s=after, target_drift_m_s=drift,
+                                        progress=lambda: bar.update(1), engine=args.engine,
+                                        scheduler=args.scheduler)
     if args.results:
         with open(args.results, "w") as fh:
             for r in results:
@@ -147,6 +179,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         return 0
     lo, hi = summary["completion_ci95"]
     emit(f"{args.scenario}: {summary['runs']} runs (seeds {args.seed}..{args.seed + args.runs - 1})")
+    if drift is not None:
+        speeds = [math.hypot(*r["target_velocity_m_s"]) for r in results]
+        emit(f"  target drift            speed uniform in [0, {drift:g}] m/s, random heading (drawn "
+             f"{min(speeds):.2f}-{max(speeds):.2f} m/s)")
     emit(f"  mission completion      {100 * summary['completion_rate']:.1f} % (95 % Wilson CI {100 * lo:.1f}"
           f"-{100 * hi:.1f} %)")
     if summary["recovery_success_rate"] is not None:
@@ -273,6 +309,7 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--link", choices=["sim", "mavlink"], default="sim",
                    help="sim: in-process world (default); mavlink: the simulated vehicle over MAVLink/UDP on loopback")
     s.add_argument("--speed", type=float, default=10.0, help="with --link mavlink: simulated s per wall s (default 10)")
+    s.add_argument("--target-drift", type=float, metavar="MAX", help=TARGET_DRIFT_HELP)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_simulate)
 
@@ -288,6 +325,7 @@ def add_parsers(sub: Any) -> None:
     c.add_argument("--recovery-test-after", type=float, default=20.0, metavar="SECONDS",
                    help="forced USV visual loss this long after GUIDE starts, in every run (default 20)")
     c.add_argument("--no-recovery-test", action="store_true", help="no forced visual loss")
+    c.add_argument("--target-drift", type=float, metavar="MAX", help=TARGET_DRIFT_HELP)
     c.add_argument("--results", metavar="FILE.jsonl", help="write every run's result")
     c.add_argument("--json", action="store_true")
     c.add_argument("--no-progress", action="store_true")

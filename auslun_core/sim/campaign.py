@@ -6,6 +6,11 @@ Runs are independent (one seed each, ``base_seed + i``): the result of a run dep
 its seed, so the statistics are identical whatever runs them.  Pure: :func:`run_one` is the
 unit of work; the process pool and the Dask cluster that run many of them are at the
 command-line edge (:mod:`auslun_core.cli.campaign_exec`).
+
+A campaign may make the target drift (``target_drift_m_s``: a speed uniform in [0, max] m/s,
+a uniform heading, per seed; see :func:`~auslun_core.sim.scenario.load_scenario`): the start
+positions and the traffic are those of the stationary campaign on the same seeds.  Each
+run's result records the setting and the target's drawn velocity (``target_velocity_m_s``).
 """
 
 from __future__ import annotations
@@ -30,21 +35,30 @@ class RunSpec:
     seed: int
     recovery_test_after_guide_s: float | None = 20.0
     recovery_test_duration_s: float = 8.0
+    target_drift_m_s: float | None = None  # m/s; None: the target moves as the scenario says
 
 
 def campaign_specs(scenario: str, runs: int, base_seed: int = 1,
-                   recovery_test_after_guide_s: float | None = 20.0) -> list[RunSpec]:
+                   recovery_test_after_guide_s: float | None = 20.0,
+                   target_drift_m_s: float | None = None) -> list[RunSpec]:
     """The runs of a campaign: seeds ``base_seed``, ``base_seed + 1``, ..."""
-    return [RunSpec(scenario, base_seed + i, recovery_test_after_guide_s) for i in range(runs)]
+    return [RunSpec(scenario, base_seed + i, recovery_test_after_guide_s, target_drift_m_s=target_drift_m_s)
+            for i in range(runs)]
 
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
-    """One campaign run (the workers' entry point): one mission, its result as a plain dict (with events)."""
-    # named scenarios draw their target and traffic from the run's seed
-    scenario = load_scenario(spec.scenario, rng=np.random.default_rng([spec.seed, 1]))
+    """One campaign run (the workers' entry point): one mission, its result as a plain dict (with
+    events, the drift setting ``target_drift_m_s`` and the target's velocity at t = 0
+    ``target_velocity_m_s`` as [vx, vy] in m/s)."""
+    # named scenarios draw their target and traffic from the run's seed (a drift from a stream of its own)
+    scenario = load_scenario(spec.scenario, rng=np.random.default_rng([spec.seed, 1]),
+                             target_drift_m_s=spec.target_drift_m_s)
     res = run_mission(scenario, spec.seed, recovery_test_after_guide_s=spec.recovery_test_after_guide_s,
                       recovery_test_duration_s=spec.recovery_test_duration_s)
-    return res.to_dict(with_events=True)
+    out = res.to_dict(with_events=True)
+    out["target_drift_m_s"] = spec.target_drift_m_s
+    out["target_velocity_m_s"] = [float(v) for v in scenario.target_velocity_m_s]
+    return out
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -59,7 +73,8 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
 
 
 def summarise(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """The campaign's statistics from its runs' results."""
+    """The campaign's statistics from its runs' results (with their drift setting: the one value
+    of ``target_drift_m_s`` of the runs, or the sorted distinct values if they differ)."""
     n = len(results)
     done = [r for r in results if r["outcome"] == "handoff"]
     recs = [rc for r in results for rc in r["recoveries"]]
@@ -67,8 +82,10 @@ def summarise(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
     tth = np.array([r["time_to_handoff_s"] for r in done if r["time_to_handoff_s"] is not None])
     err = np.array([r["target_error_m"] for r in results if r["target_error_m"] is not None])
     failures = Counter(_failure(r) for r in results if r["outcome"] != "handoff")
+    drifts = sorted({r.get("target_drift_m_s") for r in results}, key=lambda v: -1.0 if v is None else v)
     return {
         "runs": n,
+        "target_drift_m_s": drifts[0] if len(drifts) == 1 else (drifts or None),
         "completion_rate": len(done) / n if n else math.nan,
         "completion_ci95": list(wilson_interval(len(done), n)),
         "recovery_success_rate": rec_ok / len(recs) if recs else None,

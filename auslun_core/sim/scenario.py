@@ -7,7 +7,8 @@ USV start and traffic drawn with a seeded generator) or from a JSON file of the 
     {
       "name": "yas, drifting target",                 # optional
       "mission": "yas" | {mission-file object} | "path/to/mission.json",
-      "target": {"x": 900, "y": -100, "vx": 0.3, "vy": 0} | "random",
+      "target": {"x": 900, "y": -100, "vx": 0.3, "vy": 0, "turn_deg_s": 0}
+              | {"drift_m_s": [0.2, 1.0], "x": 900, "y": -100, "turn_deg_s": 0.5} | "random",
       "usv": {"dock": {"x": 52, "y": -30, "radius_m": 15}, "cruise_speed_m_s": 3.0},
       "traffic": {"count": 3} | [{"x": .., "y": .., "vx": .., "vy": .., "length_m": ..}],
       "faults": [{"kind": "visual_loss", "t_start_s": 400, "duration_s": 8}],
@@ -18,13 +19,31 @@ Everything but ``mission`` is optional (defaults: random target, the default doc
 cruise 3 m/s, no traffic, no faults, 1800 s).  Metres, seconds, local ENU.  Every validation
 error is a :class:`ScenarioError` naming the field in the file's dotted form
 (``faults[0].kind``, ``target.x``, ``usv.dock.radius_m``).
+
+The target object:
+
+* ``x``, ``y``: its position at t = 0 (required unless ``drift_m_s`` is given; with
+  ``drift_m_s`` and neither of them, a random point in the polygon as for ``"random"``).
+* ``vx``, ``vy``: its velocity at t = 0 (m/s, default 0: stationary).
+* ``drift_m_s``: ``[lo, hi]``, instead of ``vx``/``vy`` (giving both is an error): the target
+  drifts at a speed drawn uniformly in [lo, hi] m/s (0 <= lo <= hi <= 5) with a heading drawn
+  uniformly in [0, 2 pi), from the scenario's generator after the traffic (so the position and
+  the traffic are those of the same file without ``drift_m_s``).
+* ``turn_deg_s``: its velocity vector turns at this constant rate (deg/s, counter-clockwise
+  positive, |turn| <= 10, default 0): the target moves along a circular arc.
+
+:func:`load_scenario` can also override the target's velocity of any scenario
+(``target_drift_m_s``: a speed uniform in [0, max] m/s, a uniform heading) from a generator
+stream of its own, so that the target's start position and the traffic stay those of the
+stationary scenario for the same seed.  :meth:`Scenario.to_dict` writes the drawn velocity
+(``vx``, ``vy``) and the turn (``turn_deg_s``).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -47,6 +66,11 @@ NAMED_TRAFFIC_COUNT = 3
 #: Generated distractors: length and speed ranges.
 TRAFFIC_LENGTH_RANGE_M = (8.0, 20.0)
 TRAFFIC_SPEED_RANGE_M_S = (0.2, 1.0)
+#: Fastest drift of a target (file ``target.drift_m_s``, override ``target_drift_m_s``): a
+#: drifting vessel, not one under way.
+MAX_TARGET_DRIFT_M_S = 5.0
+#: Fastest turn of the target's velocity vector (file ``target.turn_deg_s``): a slow turn.
+MAX_TARGET_TURN_DEG_S = 10.0
 
 
 class ScenarioError(MissionError):
@@ -134,7 +158,9 @@ class Scenario:
     Attributes:
         mission: search polygon, hover point, search and pod parameters.
         target_xy_m: target position at t = 0 (m, local frame).
-        target_velocity_m_s: its constant velocity (zero: stationary).
+        target_velocity_m_s: its velocity at t = 0 (zero: stationary).
+        target_turn_rate_rad_s: constant turn rate of its velocity vector (counter-clockwise
+            positive; zero: straight line, otherwise a circular arc of radius speed / rate).
         dock: USV start region.
         usv_cruise_speed_m_s: USV speed once it is guided.
         traffic: distractor vessels (identity OTHER).
@@ -149,6 +175,7 @@ class Scenario:
     target_xy_m: tuple[float, float]
     dock: DockRegion
     target_velocity_m_s: tuple[float, float] = (0.0, 0.0)
+    target_turn_rate_rad_s: float = 0.0
     usv_cruise_speed_m_s: float = 3.0
     traffic: tuple[VesselSpec, ...] = ()
     faults: tuple[FaultSpec, ...] = ()
@@ -161,6 +188,10 @@ class Scenario:
                f"must be two finite numbers, got {self.target_xy_m!r}")
         _check(len(self.target_velocity_m_s) == 2 and all(math.isfinite(v) for v in self.target_velocity_m_s),
                "target_velocity_m_s", f"must be two finite numbers, got {self.target_velocity_m_s!r}")
+        max_turn = math.radians(MAX_TARGET_TURN_DEG_S)
+        _check(math.isfinite(self.target_turn_rate_rad_s) and abs(self.target_turn_rate_rad_s) <= max_turn,
+               "target_turn_rate_rad_s",
+               f"must be a finite number within +-{max_turn:g} rad/s, got {self.target_turn_rate_rad_s!r}")
         _check(math.isfinite(self.usv_cruise_speed_m_s) and self.usv_cruise_speed_m_s > 0, "usv_cruise_speed_m_s",
                f"must be a finite number > 0, got {self.usv_cruise_speed_m_s!r}")
         _check(math.isfinite(self.duration_s) and self.duration_s > 0, "duration_s",
@@ -187,7 +218,8 @@ class Scenario:
             "name": self.name,
             "mission": self.mission_ref if self.mission_ref is not None else self.mission.to_dict(),
             "target": {"x": self.target_xy_m[0], "y": self.target_xy_m[1],
-                       "vx": self.target_velocity_m_s[0], "vy": self.target_velocity_m_s[1]},
+                       "vx": self.target_velocity_m_s[0], "vy": self.target_velocity_m_s[1],
+                       "turn_deg_s": _degrees_exact(self.target_turn_rate_rad_s)},
             "usv": {"dock": self.dock.to_dict(), "cruise_speed_m_s": self.usv_cruise_speed_m_s},
             "traffic": [v.to_dict() for v in self.traffic],
             "faults": [f.to_dict() for f in self.faults],
@@ -229,6 +261,23 @@ def random_traffic(mission: Mission, count: int, rng: np.random.Generator) -> tu
     return tuple(out)
 
 
+def draw_drift_velocity(lo_m_s: float, hi_m_s: float, rng: np.random.Generator) -> tuple[float, float]:
+    """A drift velocity (m/s): speed uniform in [lo, hi], heading uniform in [0, 2 pi) (two draws)."""
+    speed = float(rng.uniform(lo_m_s, hi_m_s))
+    heading = float(rng.uniform(0.0, 2.0 * math.pi))
+    return (speed * math.cos(heading), speed * math.sin(heading))
+
+
+def drift_stream(rng: np.random.Generator) -> np.random.Generator:
+    """The generator of a drift override: a child spawned from ``rng``'s seed sequence, so the
+    draws of ``rng`` itself (target position, traffic) are untouched.  A generator without a
+    spawnable seed sequence seeds the child with one draw of its own."""
+    try:
+        return rng.spawn(1)[0]
+    except TypeError:
+        return np.random.default_rng(int(rng.integers(2**63)))
+
+
 def named_scenario(name: str, rng: np.random.Generator | None = None) -> Scenario:
     """Scenario over a shipped mission: seeded target in the polygon, default dock, 3 distractors."""
     if name not in CASE_NAMES:
@@ -241,21 +290,36 @@ def named_scenario(name: str, rng: np.random.Generator | None = None) -> Scenari
                     name=name, mission_ref=name)
 
 
-def load_scenario(name_or_path: str | Path, rng: np.random.Generator | None = None) -> Scenario:
+def load_scenario(name_or_path: str | Path, rng: np.random.Generator | None = None, *,
+                  target_drift_m_s: float | None = None) -> Scenario:
     """A scenario by name (``yas``, ``corridor``, ``bay``) or from a JSON file.
 
-    The random parts of a scenario (a ``"random"`` target, generated traffic) use ``rng``; with
-    None a fixed default seed makes a name or a file alone deterministic.  (The USV's start point
-    in its dock region is drawn by the world.)
+    The random parts of a scenario (a ``"random"`` target, generated traffic, a file's
+    ``target.drift_m_s``) use ``rng``; with None a fixed default seed makes a name or a file
+    alone deterministic.  (The USV's start point in its dock region is drawn by the world.)
+
+    ``target_drift_m_s`` (m/s, 0 to :data:`MAX_TARGET_DRIFT_M_S`) replaces the target's velocity
+    with a drift at a speed uniform in [0, target_drift_m_s] and a uniform heading (its turn rate
+    stays the scenario's), drawn from :func:`drift_stream` of the generator after the scenario is
+    built: the target's start position and the traffic are exactly those without the override.
+    None: the target moves as the scenario says.
 
     Raises:
-        ScenarioError: unknown name, unreadable file, bad JSON or invalid content.
+        ScenarioError: unknown name, unreadable file, bad JSON or invalid content, or a bad
+            ``target_drift_m_s`` (named so).
     """
+    if target_drift_m_s is not None:
+        _check_drift_max(target_drift_m_s, "target_drift_m_s")
+    gen = rng if rng is not None else np.random.default_rng(DEFAULT_SCENARIO_SEED)
     if isinstance(name_or_path, str) and name_or_path in CASE_NAMES:
-        return named_scenario(name_or_path, rng)
-    path = Path(name_or_path)
-    data = read_json_file(path, ScenarioError, "named scenarios")
-    return scenario_from_dict(data, rng, base_dir=path.parent)
+        scenario = named_scenario(name_or_path, gen)
+    else:
+        path = Path(name_or_path)
+        data = read_json_file(path, ScenarioError, "named scenarios")
+        scenario = scenario_from_dict(data, gen, base_dir=path.parent)
+    if target_drift_m_s is None:
+        return scenario
+    return replace(scenario, target_velocity_m_s=draw_drift_velocity(0.0, target_drift_m_s, drift_stream(gen)))
 
 
 def scenario_from_dict(data: Any, rng: np.random.Generator | None = None, *,
@@ -271,15 +335,17 @@ def scenario_from_dict(data: Any, rng: np.random.Generator | None = None, *,
     name = data.get("name", mission.name)
     if not isinstance(name, str) or not name.strip():
         raise ScenarioError("name", "must be a non-empty string")
-    target, velocity = _target(data.get("target", "random"), mission, gen)
+    target, velocity, drift, turn = _target(data.get("target", "random"), mission, gen)
     dock, cruise = _usv(data.get("usv", {}), mission)
     traffic = _traffic(data.get("traffic", []), mission, gen)
+    if drift is not None:  # after the traffic: the same draws as the file without drift_m_s
+        velocity = draw_drift_velocity(*drift, gen)
     faults = _faults(data.get("faults", []))
     duration = _num(data, "", "duration_s", 1800.0)
     _check(duration > 0, "duration_s", f"must be > 0, got {duration:g}")
     return Scenario(mission=mission, target_xy_m=target, dock=dock, target_velocity_m_s=velocity,
-                    usv_cruise_speed_m_s=cruise, traffic=traffic, faults=faults, duration_s=duration,
-                    name=name, mission_ref=ref)
+                    target_turn_rate_rad_s=turn, usv_cruise_speed_m_s=cruise, traffic=traffic, faults=faults,
+                    duration_s=duration, name=name, mission_ref=ref)
 
 
 # --------------------------------------------------------------------------- file helpers
@@ -331,16 +397,67 @@ def _mission(raw: Any, base_dir: Path | None) -> tuple[Mission, str | None]:
     raise ScenarioError("mission", f"expected a name, a path or a mission object, got {raw!r}")
 
 
-def _target(raw: Any, mission: Mission, rng: np.random.Generator) -> tuple[tuple[float, float], tuple[float, float]]:
+def _degrees_exact(rad: float) -> float:
+    """``rad`` in degrees, nudged by a few ulps where that makes ``math.radians`` give ``rad``
+    back exactly (a turn read from a file round-trips through :meth:`Scenario.to_dict`)."""
+    deg = math.degrees(rad)
+    if math.radians(deg) == rad:
+        return deg
+    up = down = deg
+    for _ in range(4):
+        up, down = math.nextafter(up, math.inf), math.nextafter(down, -math.inf)
+        for cand in (up, down):
+            if math.radians(cand) == rad:
+                return cand
+    return deg
+
+
+def _check_drift_max(value: Any, name: str) -> float:
+    """A drift speed bound (m/s): a finite number in [0, MAX_TARGET_DRIFT_M_S]."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(name, f"expected a number (m/s), got {value!r}")
+    v = float(value)
+    _check(math.isfinite(v), name, f"must be finite, got {v}")
+    _check(v >= 0, name, f"must be >= 0 m/s, got {v:g}")
+    _check(v <= MAX_TARGET_DRIFT_M_S, name,
+           f"at most {MAX_TARGET_DRIFT_M_S:g} m/s (a drifting target, not a vessel under way), got {v:g}")
+    return v
+
+
+def _drift_range(raw: Any) -> tuple[float, float]:
+    name = "target.drift_m_s"
+    if not isinstance(raw, list) or len(raw) != 2:
+        raise ScenarioError(name, f"expected [lo, hi] in m/s, got {raw!r}")
+    lo, hi = (_check_drift_max(v, name) for v in raw)
+    _check(lo <= hi, name, f"lo must be <= hi, got [{lo:g}, {hi:g}]")
+    return lo, hi
+
+
+_Target = tuple[tuple[float, float], tuple[float, float], tuple[float, float] | None, float]
+
+
+def _target(raw: Any, mission: Mission, rng: np.random.Generator) -> _Target:
+    """(position, velocity, drift range or None, turn rate in rad/s) of the file's target."""
     if raw == "random":
-        return random_point_in_polygon(mission, rng), (0.0, 0.0)
+        return random_point_in_polygon(mission, rng), (0.0, 0.0), None, 0.0
     if isinstance(raw, str):
         raise ScenarioError("target", f"expected an object {{x, y, vx, vy}} or 'random', got {raw!r}")
     sec = _object(raw, "target")
-    _keys(sec, "target", {"x", "y", "vx", "vy"})
-    xy = (_num(sec, "target", "x"), _num(sec, "target", "y"))
+    _keys(sec, "target", {"x", "y", "vx", "vy", "drift_m_s", "turn_deg_s"})
+    drift = None
+    if "drift_m_s" in sec:
+        if "vx" in sec or "vy" in sec:
+            raise ScenarioError("target.drift_m_s", "give either drift_m_s or vx/vy, not both")
+        drift = _drift_range(sec["drift_m_s"])
+    turn_deg = _num(sec, "target", "turn_deg_s", 0.0)
+    _check(abs(turn_deg) <= MAX_TARGET_TURN_DEG_S, "target.turn_deg_s",
+           f"at most {MAX_TARGET_TURN_DEG_S:g} deg/s either way (a slow turn), got {turn_deg:g}")
+    if drift is not None and "x" not in sec and "y" not in sec:
+        xy = random_point_in_polygon(mission, rng)
+    else:
+        xy = (_num(sec, "target", "x"), _num(sec, "target", "y"))
     v = (_num(sec, "target", "vx", 0.0), _num(sec, "target", "vy", 0.0))
-    return xy, v
+    return xy, v, drift, math.radians(turn_deg)
 
 
 def _usv(raw: Any, mission: Mission) -> tuple[DockRegion, float]:

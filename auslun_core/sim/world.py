@@ -15,6 +15,10 @@ the pod-angle feedback, while the image point is accurate to a few pixels.
   image is detected with probability ``min(logistic((w - w_50) / s), p_max)`` in its apparent
   width fraction ``w = L / (2 depth tan(H/2))``; identity confusion, box jitter, false alarms
   (the sensor models are in :mod:`auslun_core.sim.sensing`).
+* Vessels: traffic moves at constant velocity; the target too, or, with a turn rate
+  ``omega`` (:attr:`Scenario.target_turn_rate_rad_s`), along the circular arc of a velocity
+  vector turning at ``omega``, in closed form (:func:`target_arc_xy_m`); the USV follows its
+  commanded heading.
 * Laser (1 Hz): on, pod settled, a vessel within the beam and within range: the range of the
   nearest such vessel + N(0, sigma_rho).  Datalink (1 Hz): UAV-to-USV range + N(0, sigma_rho),
   quantized, within range; it carries the navigation command and the USV's LiDAR flag.
@@ -39,7 +43,7 @@ from auslun_core.sim.sensing import detect_frame, laser_true_range_m, stabilised
 from auslun_core.sim.world_params import WorldParams
 from auslun_core.types import FloatArray
 
-__all__ = ["Arrival", "FaultRate", "World", "WorldParams"]
+__all__ = ["Arrival", "FaultRate", "World", "WorldParams", "target_arc_xy_m"]
 
 
 log = logging.getLogger(__name__)
@@ -49,6 +53,20 @@ TARGET_INDEX = 0
 USV_INDEX = 1
 
 _EPS_T = 1e-6  # tolerance on periodic schedules (accumulated float time)
+
+
+def target_arc_xy_m(xy0_m: FloatArray, v0_m_s: FloatArray, turn_rate_rad_s: float, t_s: float) -> FloatArray:
+    """Position at ``t_s`` of a point starting at ``xy0_m`` with velocity ``v0_m_s`` turning at a
+    constant ``turn_rate_rad_s`` (counter-clockwise positive): ``p0 + integral of R(w s) v0 ds``
+    over [0, t], i.e. ``p0 + (sin(wt) v0 + (1 - cos(wt)) J v0) / w`` with J the quarter turn
+    (a straight line for w = 0)."""
+    w = turn_rate_rad_s
+    if w == 0.0:
+        return xy0_m + v0_m_s * t_s
+    a = math.sin(w * t_s) / w
+    b = 2.0 * math.sin(0.5 * w * t_s) ** 2 / w  # (1 - cos(wt)) / w without the cancellation
+    vx, vy = float(v0_m_s[0]), float(v0_m_s[1])
+    return xy0_m + np.array([a * vx - b * vy, b * vx + a * vy])
 
 
 class Arrival(NamedTuple):
@@ -99,6 +117,7 @@ class World:
         self._vel = np.zeros((n, 2))
         self._p0[TARGET_INDEX] = scenario.target_xy_m
         self._vel[TARGET_INDEX] = scenario.target_velocity_m_s
+        self._target_turn = scenario.target_turn_rate_rad_s
         for k, v in enumerate(traffic, start=2):
             self._p0[k] = (v.x_m, v.y_m)
             self._vel[k] = (v.vx_m_s, v.vy_m_s)
@@ -227,7 +246,14 @@ class World:
     # ----------------------------------------------------------------------- truth
     @property
     def target_position_m(self) -> FloatArray:
-        return np.array([*(self._p0[TARGET_INDEX] + self._vel[TARGET_INDEX] * self._t), 0.0])
+        return np.array([*self._target_xy(self._t), 0.0])
+
+    @property
+    def target_velocity_m_s(self) -> FloatArray:
+        """True (vx, vy) of the target now: its initial velocity turned by ``omega t``."""
+        c, s = math.cos(self._target_turn * self._t), math.sin(self._target_turn * self._t)
+        vx, vy = self._vel[TARGET_INDEX]
+        return np.array([c * vx - s * vy, s * vx + c * vy])
 
     @property
     def usv_position_m(self) -> FloatArray:
@@ -244,7 +270,7 @@ class World:
     @property
     def distance_usv_target_m(self) -> float:
         """Horizontal distance from the USV to the target (m)."""
-        tx, ty = self._p0[TARGET_INDEX] + self._vel[TARGET_INDEX] * self._t
+        tx, ty = self._target_xy(self._t)
         return math.hypot(self._usv_x - tx, self._usv_y - ty)
 
     @property
@@ -286,6 +312,9 @@ class World:
         return self._active[FaultKind(kind)] >= 0
 
     # ----------------------------------------------------------------------- models
+    def _target_xy(self, t: float) -> FloatArray:
+        return target_arc_xy_m(self._p0[TARGET_INDEX], self._vel[TARGET_INDEX], self._target_turn, t)
+
     def _add_fault(self, f: FaultSpec) -> None:
         self._faults.append(f)
         self._timelines[f.kind].add(f.t_start_s, f.t_end_s)
@@ -370,6 +399,8 @@ class World:
         # vessels in the camera frame
         pos = self._pos
         pos[:, :2] = self._p0 + self._vel * t
+        if self._target_turn != 0.0:
+            pos[TARGET_INDEX, :2] = self._target_xy(t)
         pos[USV_INDEX, 0] = self._usv_x
         pos[USV_INDEX, 1] = self._usv_y
         pc = (pos - uav) @ R  # row i: R^T (p_i - p_uav)
