@@ -115,15 +115,20 @@ class VesselParams:
     Attributes:
         usv_max_speed_m_s: the USV's top horizontal speed (m/s).
         target_max_speed_m_s: the target's largest drift or speed while it is localised (m/s).
+        usv_cruise_speed_m_s: the USV's speed when guided, which the intercept point assumes
+            (m/s, at most the top speed).
     """
 
     usv_max_speed_m_s: float = params.USV_MAX_SPEED_M_S
     target_max_speed_m_s: float = params.TARGET_MAX_SPEED_M_S
+    usv_cruise_speed_m_s: float = params.USV_CRUISE_SPEED_M_S
 
     def __post_init__(self) -> None:
-        for name in ("usv_max_speed_m_s", "target_max_speed_m_s"):
+        for name in ("usv_max_speed_m_s", "target_max_speed_m_s", "usv_cruise_speed_m_s"):
             v = getattr(self, name)
             _check(math.isfinite(v) and v > 0, f"vessels.{name}", f"must be > 0, got {v:g}")
+        _check(self.usv_cruise_speed_m_s <= self.usv_max_speed_m_s, "vessels.usv_cruise_speed_m_s",
+               f"must be <= usv_max_speed_m_s ({self.usv_max_speed_m_s:g}), got {self.usv_cruise_speed_m_s:g}")
 
 
 @dataclass(frozen=True)
@@ -204,6 +209,7 @@ class Mission:
         vessels = VesselParams(
             usv_max_speed_m_s=_num(v, "vessels", "usv_max_speed_m_s", params.USV_MAX_SPEED_M_S),
             target_max_speed_m_s=_num(v, "vessels", "target_max_speed_m_s", params.TARGET_MAX_SPEED_M_S),
+            usv_cruise_speed_m_s=_num(v, "vessels", "usv_cruise_speed_m_s", params.USV_CRUISE_SPEED_M_S),
         )
         known = {"name", "polygon", "uav", "search", "pod", "vessels"}
         name = data.get("name", "mission")
@@ -241,7 +247,8 @@ class Mission:
             },
             "pod": pod,
             "vessels": {"usv_max_speed_m_s": self.vessels.usv_max_speed_m_s,
-                        "target_max_speed_m_s": self.vessels.target_max_speed_m_s},
+                        "target_max_speed_m_s": self.vessels.target_max_speed_m_s,
+                        "usv_cruise_speed_m_s": self.vessels.usv_cruise_speed_m_s},
         }
         out.update(self.extra)
         return out

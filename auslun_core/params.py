@@ -68,6 +68,8 @@ DATALINK_RANGE_M = 4000.0
 USV_MAX_SPEED_M_S = 8.0
 #: the non-cooperative target's largest drift or slow motion while it is searched for, m/s
 TARGET_MAX_SPEED_M_S = 2.0
+#: the USV's cruise speed when guided, which the intercept point assumes, m/s
+USV_CRUISE_SPEED_M_S = 3.0
 
 # --- supervision and recovery ------------------------------------------------------------
 #: T_loss,t, target visual-loss timeout, s

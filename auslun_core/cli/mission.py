@@ -195,6 +195,11 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     e = summary["target_error_m"]
     if e["mean"] is not None:
         emit(f"  target localization     mean {e['mean']:.2f} m, p95 {e['p95']:.2f} m")
+    rv = summary["revisits"]
+    if rv["per_mission_mean"]:
+        emit(f"  target revisits         {rv['per_mission_mean']:.1f} per mission (max {rv['per_mission_max']}), "
+             f"USV out of view {rv['usv_out_of_view_s_mean']:.1f} s per mission (p95 "
+             f"{rv['usv_out_of_view_s_p95']:.1f} s), {100 * rv['updated_share']:.0f} % updated the target")
     if summary["failures"]:
         emit("  failed runs: " + ", ".join(f"{k}: {v}" for k, v in summary["failures"].items()))
     return 0

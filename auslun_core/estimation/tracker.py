@@ -173,6 +173,32 @@ class VesselTracker:
             return f"{self._bearing_rejects} consecutive bearing rejections of the tentative track"
         return None
 
+    def forget_velocity(self, sigma_m_s: float) -> None:
+        """Start the velocity again from the prior: zero, ``sigma_m_s`` on each horizontal axis,
+        uncorrelated with the position.  A few seconds of data cannot tell a slow drift from
+        noise (nor from an outlier burst fused on the way); carried forward for minutes, such a
+        velocity would move the prediction further than the drift itself.  The position and its
+        covariance are kept."""
+        f = self.filter
+        if f is None:
+            return
+        f.x[3:6] = 0.0
+        f.P[3:6, :] = 0.0
+        f.P[:, 3:6] = 0.0
+        f.P[3, 3] = f.P[4, 4] = sigma_m_s**2
+        f.P[5, 5] = min(float(sigma_m_s**2), 0.01)  # vertical: the water plane
+
+    def predict(self, t_s: float) -> TrackEstimate:
+        """The track predicted to ``t_s`` without a frame (reason ``predicted``): how a vessel
+        out of view is carried forward, its covariance growing with the motion model.  The
+        filter moves to ``t_s``; no frame is counted.  Invalid before the track starts."""
+        f = self.filter
+        if f is None:
+            return TrackEstimate(t_s, _NAN6, _NAN66, False, "predicted")
+        if t_s > f.t_s:
+            f.predict(t_s)
+        return TrackEstimate(f.t_s, f.x.copy(), f.P.copy(), False, "predicted")
+
     def step(self, obs: BearingObservation) -> TrackEstimate:
         """Process one frame: predict, gate, update (or predict only)."""
         p = self.params

@@ -95,9 +95,24 @@ def summarise(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
                               "p95": float(np.percentile(tth, 95)) if len(tth) else None},
         "target_error_m": {"mean": float(err.mean()) if len(err) else None,
                            "p95": float(np.percentile(err, 95)) if len(err) else None},
+        "revisits": _revisit_stats(results),
         "outcomes": dict(Counter(r["outcome"] for r in results)),
         "failures": dict(failures),
     }
+
+
+def _revisit_stats(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """What the target revisits cost: per mission, their number and the time the USV was out of
+    the pod's view for them (s); and the share that updated the target."""
+    counts = np.array([len(r.get("revisits", [])) for r in results], dtype=float)
+    away = np.array([sum(v["usv_out_of_view_s"] or 0.0 for v in r.get("revisits", [])) for r in results])
+    every = [v for r in results for v in r.get("revisits", [])]
+    updated = sum(1 for v in every if v.get("outcome") == "updated")
+    return {"per_mission_mean": float(counts.mean()) if len(counts) else None,
+            "per_mission_max": int(counts.max()) if len(counts) else None,
+            "usv_out_of_view_s_mean": float(away.mean()) if len(away) else None,
+            "usv_out_of_view_s_p95": float(np.percentile(away, 95)) if len(away) else None,
+            "updated_share": updated / len(every) if every else None}
 
 
 def _failure(r: dict[str, Any]) -> str:

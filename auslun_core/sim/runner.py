@@ -34,7 +34,7 @@ def supervisor_for(scenario: Scenario) -> Supervisor:
         hfov_min_rad=m.pod.zoom.hfov_min_rad, hfov_max_rad=m.pod.zoom.hfov_max_rad,
         aspect_ratio=m.pod.aspect_ratio, pod_rate_rad_s=m.pod.max_rate_rad_s,
         yaw_center_rad=m.search.yaw_center_rad, yaw_span_rad=min(m.search.yaw_span_rad, 2 * math.pi),
-        in_view_time_s=m.search.in_view_time_s,
+        in_view_time_s=m.search.in_view_time_s, usv_cruise_speed_m_s=m.vessels.usv_cruise_speed_m_s,
     ), target_tracker=target, usv_tracker=usv)
 
 

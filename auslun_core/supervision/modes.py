@@ -21,6 +21,7 @@ class Mode(StrEnum):
     CONFIRM = "CONFIRM"
     ACQUIRE_USV = "ACQUIRE_USV"
     GUIDE = "GUIDE"
+    REVISIT_TARGET = "REVISIT_TARGET"
     RECOVER_USV = "RECOVER_USV"
     HANDOFF = "HANDOFF"
     DONE = "DONE"
@@ -42,6 +43,8 @@ class Trigger(StrEnum):
     USV_REACQUIRED = "usv_reacquired"
     RECOVERY_FAILED = "recovery_failed"
     LIDAR_ACQUIRED = "lidar_acquired"
+    REVISIT_DUE = "revisit_due"
+    REVISIT_DONE = "revisit_done"
     HANDOFF_COMPLETE = "handoff_complete"
 
 
@@ -53,7 +56,11 @@ TRANSITIONS: dict[Mode, dict[Trigger, Mode]] = {
     Mode.TRACK_TARGET: {_T.TARGET_RANGED: Mode.CONFIRM, _T.TARGET_LOST: Mode.SEARCH, _T.ABORT: Mode.ABORTED},
     Mode.CONFIRM: {_T.TARGET_CONFIRMED: Mode.ACQUIRE_USV, _T.TARGET_LOST: Mode.SEARCH, _T.ABORT: Mode.ABORTED},
     Mode.ACQUIRE_USV: {_T.USV_DETECTED: Mode.GUIDE, _T.ABORT: Mode.ABORTED},
-    Mode.GUIDE: {_T.USV_LOST: Mode.RECOVER_USV, _T.LIDAR_ACQUIRED: Mode.HANDOFF, _T.ABORT: Mode.ABORTED},
+    Mode.GUIDE: {_T.USV_LOST: Mode.RECOVER_USV, _T.LIDAR_ACQUIRED: Mode.HANDOFF, _T.REVISIT_DUE: Mode.REVISIT_TARGET,
+                 _T.ABORT: Mode.ABORTED},
+    # the pod leaves the USV for the target and comes back; the USV is steered on predictions
+    Mode.REVISIT_TARGET: {_T.REVISIT_DONE: Mode.GUIDE, _T.USV_LOST: Mode.RECOVER_USV,
+                          _T.LIDAR_ACQUIRED: Mode.HANDOFF, _T.ABORT: Mode.ABORTED},
     Mode.RECOVER_USV: {_T.USV_REACQUIRED: Mode.GUIDE, _T.RECOVERY_FAILED: Mode.ACQUIRE_USV,
                        _T.LIDAR_ACQUIRED: Mode.HANDOFF, _T.ABORT: Mode.ABORTED},
     Mode.HANDOFF: {_T.HANDOFF_COMPLETE: Mode.DONE, _T.ABORT: Mode.ABORTED},
@@ -66,7 +73,8 @@ TERMINAL_MODES = frozenset({Mode.DONE, Mode.ABORTED})
 #: one colour per mode (CSS hex), for the console's mode badge and timeline and the plots
 MODE_COLOURS: dict[Mode, str] = {
     Mode.IDLE: "#5b6775", Mode.SEARCH: "#1f6feb", Mode.TRACK_TARGET: "#8250df", Mode.CONFIRM: "#6f42c1",
-    Mode.ACQUIRE_USV: "#bf8700", Mode.GUIDE: "#2e7d32", Mode.RECOVER_USV: "#d9480f", Mode.HANDOFF: "#00838f",
+    Mode.ACQUIRE_USV: "#bf8700", Mode.GUIDE: "#2e7d32", Mode.REVISIT_TARGET: "#5e35b1", Mode.RECOVER_USV: "#d9480f",
+    Mode.HANDOFF: "#00838f",
     Mode.DONE: "#1b5e20", Mode.ABORTED: "#b71c1c",
 }
 

@@ -21,6 +21,7 @@ from auslun_core.estimation import BearingObservation
 from auslun_core.frames import R_L_C
 from auslun_core.observation import Detection, Observation, PodCommand
 from auslun_core.supervision.recovery import RecoveryParams
+from auslun_core.supervision.revisit import RevisitParams
 from auslun_core.types import FloatArray
 
 
@@ -51,6 +52,9 @@ class SupervisorParams:
             sweeps the admissible sector (yaw_center_rad +- yaw_span_rad / 2) at the range the
             datalink reports, at HFOV / in_view_time_s.
         hfov_min_rad, hfov_max_rad, aspect_ratio: camera limits.
+        usv_cruise_speed_m_s: the USV's cruise speed, which the intercept point assumes
+            (mission file, ``vessels``).
+        revisit: when and how long the pod revisits the target during GUIDE.
     """
 
     dock_xy_m: tuple[float, float] = (60.0, -30.0)
@@ -78,10 +82,12 @@ class SupervisorParams:
     hfov_min_rad: float = P.HFOV_MIN_RAD
     hfov_max_rad: float = P.HFOV_MAX_RAD
     aspect_ratio: float = P.ASPECT_RATIO
+    usv_cruise_speed_m_s: float = P.USV_CRUISE_SPEED_M_S
+    revisit: RevisitParams = field(default_factory=RevisitParams)
 
     def __post_init__(self) -> None:
         for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s", "confirm_sigma_m",
-                     "target_range_timeout_s", "false_target_radius_rad"):
+                     "target_range_timeout_s", "false_target_radius_rad", "usv_cruise_speed_m_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         if not 0 < self.alignment_gain <= 1:
@@ -142,16 +148,20 @@ def align_command(obs: Observation, det: Detection, base: PodCommand | None, ban
 
 
 def point_at_command(obs: Observation, xy: FloatArray, radius_m: float, last: PodCommand | None,
-                     p: SupervisorParams, laser: bool = False) -> PodCommand:
+                     p: SupervisorParams, laser: bool = False, length_m: float | None = None,
+                     band: tuple[float, float] | None = None) -> PodCommand:
     """Point at a region of ``radius_m`` around ``xy`` (L, m) on the water, zoomed so that the
-    region (or the USV at the lower box-width bound) fills the view; the yaw stays continuous
-    with the ``last`` command (no 360 deg turn)."""
+    region (or a vessel of ``length_m``, the USV by default, at the lower bound of its box-width
+    ``band``) fills the view; the yaw stays continuous with the ``last`` command (no 360 deg
+    turn)."""
     d = np.asarray(xy, dtype=float)[:2] - obs.uav_position_m[:2]
     rng = max(float(np.hypot(*d)), 1.0)
     yaw_abs = math.atan2(float(d[1]), float(d[0]))
     pitch = math.atan2(float(obs.uav_position_m[2]), rng)
     hfov_region = 2 * math.atan((radius_m + 10.0) / rng)
-    hfov_box = 2 * math.atan(p.usv_length_m / (2 * p.usv_box_band[0] * rng))
+    length = p.usv_length_m if length_m is None else length_m
+    lo = (p.usv_box_band if band is None else band)[0]
+    hfov_box = 2 * math.atan(length / (2 * lo * rng))
     hfov = min(max(max(hfov_region, min(hfov_box, hfov_region * 3)), p.hfov_min_rad), p.hfov_max_rad)
     yaw_rel = yaw_abs - obs.uav_attitude_rad[2]
     base = last

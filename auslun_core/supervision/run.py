@@ -163,6 +163,8 @@ class MissionResult:
     sim_time_s: float = 0.0
     history: dict[str, list[Any]] = field(default_factory=dict)
     link: dict[str, Any] = field(default_factory=dict)  # a mission over MAVLink: wall time, detector figures
+    #: target revisits during GUIDE: start, reason, outcome, updates, correction, USV out of view (s)
+    revisits: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self, with_events: bool = False) -> dict[str, Any]:
         d = {k: v for k, v in self.__dict__.items() if k not in ("events", "history")}
@@ -307,6 +309,8 @@ class MissionRun:
             target_error_m=self.target_error_m(),
             min_usv_target_distance_m=None if truth is None else float(self.min_distance_m),
             modes=self.modes, recoveries=[asdict(r) for r in sup.recoveries],
+            revisits=[{**{k: v for k, v in asdict(r).items() if k != "phases"},
+                       "usv_out_of_view_s": r.usv_out_of_view_s} for r in sup.revisits],
             estimator={"target": {**counters(sup.target.counters), "laser_ambiguous": sup.laser_ambiguous},
                        "usv": counters(sup.usv.counters)},
             events=self.events, sim_time_s=self.t_s if truth is None else truth.t_s,

@@ -46,7 +46,7 @@ from auslun_core.mission import VesselParams
 from auslun_core.observation import Actions, Detection, Event, Identity, Observation, PodCommand, UsvCommand
 from auslun_core.planning.rings import ScanPlan
 from auslun_core.supervision.executor import ScanExecutor
-from auslun_core.supervision.guidance import navigation_command
+from auslun_core.supervision.guidance import Intercept, intercept_command
 from auslun_core.supervision.modes import (
     INITIAL_MODE,
     TERMINAL_MODES,
@@ -67,6 +67,7 @@ from auslun_core.supervision.pointing import (
     ring_sweep_command,
 )
 from auslun_core.supervision.recovery import RecoveryScan
+from auslun_core.supervision.revisit import RevisitRecord, revisit_due
 from auslun_core.types import FloatArray
 
 
@@ -78,6 +79,21 @@ class Recovery:
     kind: str
     t_end: float | None = None
     success: bool | None = None
+
+
+@dataclass
+class _RevisitState:
+    """A revisit under way: its record, its phase (``find``, ``search``, ``track``,
+    ``return``) and when the phase began; the local search's scan; the predicted target
+    position when the target was found (for the correction the updates made)."""
+
+    record: RevisitRecord
+    phase: str
+    t_phase: float
+    scan: RecoveryScan | None = None
+    predicted_xy_m: FloatArray | None = None
+    return_by_s: float = math.inf  # the USV must be found again by then, or its recovery starts
+    seen_s: float = -math.inf  # the target's last confident detection in this revisit
 
 
 class Supervisor:
@@ -96,6 +112,10 @@ class Supervisor:
         self.usv_estimate: TrackEstimate | None = None
         self.usv_command: UsvCommand | None = None
         self.recoveries: list[Recovery] = []
+        self.revisits: list[RevisitRecord] = []
+        self.intercept: Intercept | None = None  # the USV's meeting point with the target
+        self._rv: _RevisitState | None = None
+        self._revisit_since = math.inf  # when GUIDE started or the last revisit ended
         self.laser_ambiguous = 0  # laser returns dropped: another vessel on the optical axis
         self._events: list[Event] = []
         self._last_cmd: PodCommand | None = None
@@ -120,6 +140,8 @@ class Supervisor:
             raise RuntimeError(f"no transition {self.mode} --{trigger}-->")
         data: dict[str, object] = {"from": self.mode.value, "to": nxt.value, "trigger": trigger.value}
         self._events.append(Event(t, "mode", reason, data))
+        if nxt is Mode.GUIDE and self.mode is Mode.ACQUIRE_USV:
+            self._revisit_since = t
         self.mode = nxt
         self._mode_t0 = t
 
@@ -143,13 +165,14 @@ class Supervisor:
             return Actions(self._hold(obs), None, tuple(self._events))
         handler = {
             Mode.SEARCH: self._search, Mode.TRACK_TARGET: self._track_target, Mode.CONFIRM: self._track_target,
-            Mode.ACQUIRE_USV: self._acquire_usv, Mode.GUIDE: self._guide, Mode.RECOVER_USV: self._recover,
+            Mode.ACQUIRE_USV: self._acquire_usv, Mode.GUIDE: self._guide, Mode.REVISIT_TARGET: self._revisit,
+            Mode.RECOVER_USV: self._recover,
             Mode.HANDOFF: self._handoff,
         }[self.mode]
         cmd = handler(obs)
         self._last_cmd = cmd
         self._cmd_history.append(obs.t_s if obs.clock_s is None else obs.clock_s, cmd)
-        usv_cmd = self.usv_command if self.mode in (Mode.GUIDE, Mode.RECOVER_USV) else None
+        usv_cmd = self.usv_command if self.mode in (Mode.GUIDE, Mode.REVISIT_TARGET, Mode.RECOVER_USV) else None
         return Actions(cmd, usv_cmd, tuple(self._events))
 
     def _track_event(self, est: TrackEstimate, track: str) -> None:
@@ -172,6 +195,13 @@ class Supervisor:
             self._mask_usv_until = t + c.duration_s
             self._event(t, "recovery_test", f"USV detections masked for {c.duration_s:g} s (forced visual loss)",
                         duration_s=c.duration_s)
+            rv = self._rv
+            if rv is not None and rv.phase != "return":
+                # the test is of the USV's recovery: the pod goes back to the USV now
+                rv.record.outcome = rv.record.outcome or ("updated" if rv.record.updates else "interrupted")
+                self._rv_phase(rv, t, "return")
+                rv.return_by_s = t + self.params.usv_loss_timeout_s  # the loss is declared as in GUIDE
+                self._event(t, "revisit", "revisit cut short by the recovery test: back to the USV")
 
     def _hold(self, obs: Observation) -> PodCommand:
         return hold_command(self._last_cmd, obs, self.params.pod_rate_rad_s)
@@ -274,6 +304,10 @@ class Supervisor:
                                                   f"sigma {est.position_sigma_m:.1f} m")
             self._event(obs.t_s, "target", "target localised", x=float(est.x[0]), y=float(est.x[1]),
                         sigma_m=est.position_sigma_m)
+            # the confirm window's velocity is not trusted (TrackerParams: forget_velocity);
+            # the revisits' longer baselines estimate the drift
+            self.target.forget_velocity(self.target.params.speed_prior_sigma_m_s)
+            self.target_estimate = self.target.predict(obs.t_s)
             return self._acquire_usv(obs)
         return self._align(obs, det, p.target_box_band, laser=True)
 
@@ -301,9 +335,14 @@ class Supervisor:
             self._last_bearing_fused = obs.t_s
         if est.valid:
             self.usv_estimate = est
+        # the target out of view is predicted forward (its covariance grows with its motion model)
+        predicted = self.target.predict(obs.t_s)
+        if predicted.valid:
+            self.target_estimate = predicted
         tgt = self.target_estimate
         if tgt is not None and tgt.valid and est.valid:
-            nav = navigation_command(obs.t_s, tgt.x[:3], tgt.P[:3, :3], est.x[:3], est.P[:3, :3])
+            nav, self.intercept = intercept_command(obs.t_s, tgt.x, tgt.P, est.x, est.P,
+                                                    self.params.usv_cruise_speed_m_s)
             self.usv_command = UsvCommand(obs.t_s, nav.vector_m, nav.heading_rad, nav.heading_sigma_rad,
                                           nav.distance_m)
         return est
@@ -328,7 +367,171 @@ class Supervisor:
                 return self._recover(obs)
             return self._hold(obs)
         self._last_seen = obs.t_s
+        why = self._revisit_reason(obs)
+        if why is not None:
+            return self._start_revisit(obs, why)
         return self._align(obs, det, p.usv_box_band, laser=False)
+
+    # ------------------------------------------------------------------ revisits (pod time-sharing)
+    def _revisit_reason(self, obs: Observation) -> str | None:
+        if obs.t_s < self._mask_usv_until:
+            return None  # never during a recovery test
+        tgt, usv = self.target_estimate, self.usv_estimate
+        if tgt is None or not tgt.valid or usv is None or not usv.valid:
+            return None
+        distance = float(np.hypot(*(tgt.x[:2] - usv.x[:2])))
+        return revisit_due(obs.t_s, self._revisit_since, tgt.position_sigma_m, distance, self.params.revisit)
+
+    def _start_revisit(self, obs: Observation, reason: str) -> PodCommand:
+        rec = RevisitRecord(obs.t_s, reason)
+        self.revisits.append(rec)
+        self._rv = _RevisitState(rec, "find", obs.t_s)
+        rec.phases.append((obs.t_s, "find"))
+        self._event(obs.t_s, "revisit", f"revisit: {reason}", why=reason)
+        self._go(Trigger.REVISIT_DUE, obs.t_s, f"pod leaves the USV to revisit the target: {reason}")
+        return self._revisit(obs)
+
+    def _rv_phase(self, rv: _RevisitState, t: float, phase: str) -> None:
+        rv.phase, rv.t_phase = phase, t
+        rv.record.phases.append((t, phase))
+
+    def _target_point_command(self, obs: Observation) -> PodCommand:
+        """At the predicted target, zoomed for its box (detectability) or its 3-sigma region."""
+        p = self.params
+        tgt = self.target_estimate
+        assert tgt is not None
+        return point_at_command(obs, tgt.x[:2], 3.0 * tgt.position_sigma_m + 10.0, self._last_cmd, p, laser=True,
+                                length_m=p.target_length_m, band=p.target_box_band)
+
+    def _revisit(self, obs: Observation) -> PodCommand:
+        """REVISIT_TARGET: find the target at its prediction (or search around it), take
+        laser-gated updates, then find the USV again at its prediction (module docstring of
+        :mod:`auslun_core.supervision.revisit`).  The USV is steered on its prediction
+        throughout."""
+        p, rp = self.params, self.params.revisit
+        rv = self._rv
+        assert rv is not None
+        t = obs.t_s
+        if rv.phase == "track":
+            self._revisit_track_step(obs, rv)
+        self._update_usv(obs)
+        if obs.usv_lidar_acquired:
+            self._end_revisit(rv, t, rv.record.outcome or "interrupted")
+            self._go(Trigger.LIDAR_ACQUIRED, t, "USV reports LiDAR acquisition during a target revisit: handing off")
+            return self._hold(obs)
+        if rv.phase in ("find", "search"):
+            if rv.record.t_found is not None and t - rv.record.t_found >= rp.track_s:  # found, then lost
+                return self._revisit_return(obs, rv, "updated" if rv.record.updates else "no update")
+            det = self._best(obs, Identity.TARGET)
+            if det is not None:
+                if rv.record.t_found is None:
+                    rv.record.t_found = t
+                    tgt = self.target_estimate
+                    rv.predicted_xy_m = None if tgt is None else tgt.x[:2].copy()
+                rv.seen_s = t
+                self._rv_phase(rv, t, "track")
+                return self._align(obs, det, p.target_box_band, laser=True)
+            if rv.phase == "find" and t - rv.t_phase >= rp.find_s:
+                if rp.search_s <= 0:
+                    return self._revisit_return(obs, rv, "not found")
+                base = self._last_cmd or self._hold(obs)
+                rv.scan = RecoveryScan(t, base.pitch_rad, base.yaw_rad, base.hfov_rad, p.hfov_max_rad, p.recovery)
+                rv.record.searched = True
+                self._rv_phase(rv, t, "search")
+                self._event(t, "revisit", f"target not at its predicted position after {rp.find_s:g} s: "
+                                          "local search around it")
+            if rv.phase == "search":
+                if t - rv.t_phase >= rp.search_s:
+                    return self._revisit_return(obs, rv, "not found")
+                assert rv.scan is not None
+                centre = self._direction_of(obs, self.target_estimate.x[:3]) if self.target_estimate else None
+                pitch, yaw, hfov = rv.scan.command(t, centre)
+                return PodCommand(pitch, yaw, hfov, p.recovery.rate_limit_rad_s, True)
+            return self._target_point_command(obs)
+        if rv.phase == "track":
+            if rv.record.updates >= rp.updates:
+                return self._revisit_return(obs, rv, "updated")
+            found = rv.record.t_found if rv.record.t_found is not None else rv.t_phase
+            if t - found >= rp.track_s:
+                return self._revisit_return(obs, rv, "updated" if rv.record.updates else "no update")
+            det = self._best(obs, Identity.TARGET)
+            if det is not None:
+                rv.seen_s = t
+            elif t - rv.seen_s > rp.lost_s:  # lost again: look at its (updated) prediction
+                self._rv_phase(rv, t, "find")
+                return self._target_point_command(obs)
+            if det is None:  # hold where it was seen (as TRACK_TARGET does): the pod must settle
+                last = self._last_cmd
+                return self._hold(obs) if last is None else PodCommand(
+                    last.pitch_rad, last.yaw_rad, last.hfov_rad, p.pod_rate_rad_s, True)
+            return self._align(obs, det, p.target_box_band, laser=True)
+        # return: find the USV again at its prediction
+        det = self._best(obs, Identity.USV)
+        if det is not None:
+            self._last_seen = t
+            self._end_revisit(rv, t, rv.record.outcome or "updated")
+            self._go(Trigger.REVISIT_DONE, t, f"USV found again after {t - rv.record.t_start:.1f} s on the target "
+                                            f"({rv.record.outcome})")
+            return self._align(obs, det, p.usv_box_band, laser=False)
+        if t >= rv.return_by_s:
+            self._end_revisit(rv, t, rv.record.outcome or "updated")
+            self._go(Trigger.USV_LOST, t, f"USV not found at its predicted position within "
+                                          f"{t - rv.t_phase:.1f} s of a target revisit: local recovery")
+            base = self._last_cmd or self._hold(obs)
+            self._usv_track_healthy = False
+            self._recovery = RecoveryScan(t, base.pitch_rad, base.yaw_rad, base.hfov_rad, p.hfov_max_rad, p.recovery)
+            self.recoveries.append(Recovery(t, "usv"))
+            return self._recover(obs)
+        usv = self.usv_estimate
+        if usv is not None and usv.valid:
+            return self._point_at(obs, usv.x[:2], 3 * usv.position_sigma_m + 10)
+        return self._hold(obs)
+
+    def _revisit_track_step(self, obs: Observation, rv: _RevisitState) -> None:
+        """One frame on the target: the laser-gated estimator update, as in TRACK_TARGET."""
+        bobs = self._bearing(obs, self._any(obs, Identity.TARGET))
+        if bobs.laser_range_m is not None and self._laser_ambiguous(obs):
+            self.laser_ambiguous += 1
+            bobs = replace(bobs, laser_range_m=None)
+        est = self.target.step(bobs)
+        self._track_event(est, "target")
+        if est.valid:
+            self.target_estimate = est
+        if est.updated and est.reason == "accepted":
+            rv.record.updates += 1
+
+    def _revisit_return(self, obs: Observation, rv: _RevisitState, outcome: str) -> PodCommand:
+        rec = rv.record
+        rec.outcome = outcome
+        tgt = self.target_estimate
+        if outcome == "updated" and tgt is not None and rv.predicted_xy_m is not None:
+            rec.correction_m = float(np.hypot(*(tgt.x[:2] - rv.predicted_xy_m)))
+        moved = "" if rec.correction_m is None else f", the estimate moved {rec.correction_m:.1f} m"
+        what = {"updated": f"{rec.updates} laser-gated updates{moved}",
+                "no update": "target seen but no laser-gated update",
+                "not found": "target not found (the estimate stays a prediction)"}[outcome]
+        self._event(obs.t_s, "revisit", f"revisit {outcome}: {what}; back to the USV", outcome=outcome,
+                    updates=rec.updates, correction_m=rec.correction_m)
+        self._rv_phase(rv, obs.t_s, "return")
+        rv.return_by_s = min(rv.return_by_s, obs.t_s + self.params.revisit.return_s)
+        usv = self.usv_estimate
+        if usv is not None and usv.valid:
+            return self._point_at(obs, usv.x[:2], 3 * usv.position_sigma_m + 10)
+        return self._hold(obs)
+
+    def _end_revisit(self, rv: _RevisitState, t: float, outcome: str) -> None:
+        rv.record.outcome = outcome
+        rv.record.t_back = t
+        self._revisit_since = t
+        self._rv = None
+
+    def _direction_of(self, obs: Observation, p_m: FloatArray) -> tuple[float, float]:
+        """Pod (pitch, yaw relative to the body) toward a point in L."""
+        d = np.asarray(p_m, dtype=float)[:3] - obs.uav_position_m
+        yaw_rel = math.atan2(float(d[1]), float(d[0])) - obs.uav_attitude_rad[2]
+        if self._last_cmd is not None:
+            yaw_rel = self._last_cmd.yaw_rad + math.remainder(yaw_rel - self._last_cmd.yaw_rad, 2 * math.pi)
+        return math.atan2(-float(d[2]), float(np.hypot(d[0], d[1]))), yaw_rel
 
     def _recover(self, obs: Observation) -> PodCommand:
         p = self.params
@@ -371,11 +574,18 @@ class Supervisor:
         return self._hold(obs)
 
 
+#: the target's process acceleration (m/s^2): a vessel adrift or slow, whose velocity changes
+#: with the current and the wind over minutes; a 1 m/s drift turning 0.5 deg/s accelerates at
+#: 0.009 m/s^2.  Its prediction is carried for minutes between revisits (in steps of one frame,
+#: the discrete white-noise model's velocity variance grows by q dt per second)
+TARGET_ACCEL_SIGMA_M_S2 = 0.02
+
+
 def tracker_params(vessels: VesselParams) -> tuple[TrackerParams, TrackerParams]:
     """The target's and the USV's estimator parameters for the mission's vessel classes: the
     laser-ranged target with a quiet constant-velocity model (it is stationary or drifting)
     and its drift bound, the datalink-ranged USV with its top speed."""
-    target = TrackerParams(source=RangeSource.LASER, noise=NoiseParams(accel_sigma_m_s2=0.1),
+    target = TrackerParams(source=RangeSource.LASER, noise=NoiseParams(accel_sigma_m_s2=TARGET_ACCEL_SIGMA_M_S2),
                            max_speed_m_s=vessels.target_max_speed_m_s)
     usv = TrackerParams(source=RangeSource.DATALINK, max_speed_m_s=vessels.usv_max_speed_m_s)
     return target, usv

@@ -1,0 +1,77 @@
+"""Moving targets in the closed mission loop: a drifting target is handed off through revisits
+and intercept guidance; without revisits the same mission is not; revisits keep out of the
+operator's recovery test; the record reports what they cost."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from auslun_core.sim.runner import Simulator, run_mission
+from auslun_core.sim.scenario import load_scenario, scenario_from_dict
+from auslun_core.supervision.modes import Mode, OperatorCommand, OperatorKind
+from auslun_core.supervision.revisit import RevisitParams
+
+#: the case that timed out on every seed before: Yas, a target adrift at 0.5 m/s, five other vessels
+DRIFT = {"name": "yas, drifting target", "mission": "yas", "target": {"x": 600, "y": 300, "vx": 0.4, "vy": 0.3},
+         "traffic": {"count": 5}, "duration_s": 1200}
+
+
+def drifting(seed: int):
+    return scenario_from_dict(DRIFT, rng=np.random.default_rng([seed, 1]))
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_drifting_target_is_handed_off_through_revisits(seed):
+    res = run_mission(drifting(seed), seed)
+    assert res.outcome == "handoff", res.modes
+    modes = [m["mode"] for m in res.modes]
+    assert "REVISIT_TARGET" in modes and modes.index("GUIDE") < modes.index("REVISIT_TARGET")
+    updated = [r for r in res.revisits if r["outcome"] == "updated"]
+    assert updated and all(r["updates"] >= 1 and r["usv_out_of_view_s"] > 0 for r in updated)
+    assert res.target_error_m is not None and res.target_error_m < 15.0
+    assert res.min_usv_target_distance_m <= 50.0 + 15.0
+    # every revisit is an event with its reason, and one with its outcome
+    starts = [e for e in res.events if e["kind"] == "revisit" and e["reason"].startswith("revisit: ")]
+    ends = [e for e in res.events if e["kind"] == "revisit" and "outcome" in e]
+    assert len(starts) == len(res.revisits) and len(ends) >= len(updated)
+
+
+def test_without_revisits_the_drifting_target_is_missed():
+    # the check can fail: the same mission with the scheduler off guides the USV to where the
+    # target was when it was confirmed
+    sim = Simulator(drifting(1), 1)
+    sup = sim.supervisor
+    sup.params = replace(sup.params, revisit=RevisitParams(enabled=False))
+    while not sim.done:
+        sim.tick()
+    res = sim.result()
+    assert res.outcome == "timeout" and not res.revisits
+    assert res.min_usv_target_distance_m > 50.0
+
+
+def test_no_revisit_starts_while_the_recovery_test_masks_the_usv():
+    sc = load_scenario("corridor", rng=np.random.default_rng([7, 1]), target_drift_m_s=1.0)
+    sim = Simulator(sc, 7)
+    t_test = None
+    while not sim.done:
+        if t_test is None and sim.supervisor.mode is Mode.GUIDE and sim.t_s > 30.0:
+            t_test = sim.t_s
+            sim.command(OperatorCommand(OperatorKind.RECOVERY_TEST, 8.0))
+        sim.tick()
+    res = sim.result()
+    assert t_test is not None and res.outcome == "handoff"
+    assert not [r for r in res.revisits if t_test + 0.05 < r["t_start"] < t_test + 8.0]
+    assert res.recoveries and all(r["success"] for r in res.recoveries)
+
+
+def test_a_stationary_mission_records_its_revisits():
+    res = run_mission(load_scenario("yas", rng=np.random.default_rng([3, 1])), 3, recovery_test_after_guide_s=20.0)
+    assert res.outcome == "handoff"
+    d = res.to_dict()
+    assert d["revisits"] == res.revisits
+    for r in res.revisits:
+        assert r["t_back"] is not None and r["t_back"] >= r["t_start"]
+        assert r["outcome"] in ("updated", "no update", "not found", "interrupted")
