@@ -167,15 +167,21 @@ class TrackOut(BaseModel):
     ellipse_m: list[float] = Field(min_length=2, max_length=2)
     ellipse_angle_deg: float
     cov_xy_m2: list[list[float]]
+    predicted: bool = Field(default=False, description="carried forward out of view, its covariance growing")
+    velocity_sigma_m_s: float | None = None
 
 
 class NavigationOut(BaseModel):
     """The command sent to the USV: heading (degrees counter-clockwise from +x, i.e. east) with
-    its sigma, and the estimated USV-to-target distance (m)."""
+    its sigma, the distance to the point it aims at (m), and that point: where the USV at cruise
+    speed meets the target (local ENU, m), in how long (s) and how uncertain (sigma, m)."""
 
     heading_deg: float
     heading_sigma_deg: float
     distance_m: float
+    intercept_xy_m: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    time_to_go_s: float | None = None
+    intercept_sigma_m: float | None = None
 
 
 class TruthOut(BaseModel):
@@ -238,9 +244,11 @@ class StateMessage(BaseModel):
                                                  hfov_deg=math.degrees(st.pod.hfov_rad))
         uav = None if st.uav_position_m is None else PositionOut(
             x_m=st.uav_position_m[0], y_m=st.uav_position_m[1], z_m=st.uav_position_m[2])
-        nav = None if st.navigation is None else NavigationOut(
-            heading_deg=math.degrees(st.navigation.heading_rad),
-            heading_sigma_deg=math.degrees(st.navigation.heading_sigma_rad), distance_m=st.navigation.distance_m)
+        n = st.navigation
+        nav = None if n is None else NavigationOut(
+            heading_deg=math.degrees(n.heading_rad), heading_sigma_deg=math.degrees(n.heading_sigma_rad),
+            distance_m=n.distance_m, intercept_xy_m=None if n.intercept_xy_m is None else list(n.intercept_xy_m),
+            time_to_go_s=n.time_to_go_s, intercept_sigma_m=n.intercept_sigma_m)
         truth = None if st.truth is None else TruthOut(target_xy_m=list(st.truth.target_xy_m),
                                                        usv_xy_m=list(st.truth.usv_xy_m))
         link = None if st.link is None else LinkOut(ok=st.link.ok, frames=st.link.frames)
@@ -256,7 +264,8 @@ def _track(t: TrackState | None) -> TrackOut | None:
     return TrackOut(x_m=t.position_m[0], y_m=t.position_m[1], z_m=t.position_m[2], vx_m_s=t.velocity_m_s[0],
                     vy_m_s=t.velocity_m_s[1], sigma_xy_m=t.sigma_xy_m, ellipse_m=list(t.ellipse_axes_m),
                     ellipse_angle_deg=math.degrees(t.ellipse_angle_rad),
-                    cov_xy_m2=[list(row) for row in t.cov_xy_m2])
+                    cov_xy_m2=[list(row) for row in t.cov_xy_m2], predicted=t.predicted,
+                    velocity_sigma_m_s=t.velocity_sigma_m_s if math.isfinite(t.velocity_sigma_m_s) else None)
 
 
 RunPublic.model_rebuild()  # its snapshot is a StateMessage, defined after it

@@ -74,10 +74,13 @@ class TrackState:
     ellipse_axes_m: tuple[float, float]
     ellipse_angle_rad: float
     cov_xy_m2: tuple[tuple[float, float], tuple[float, float]]
+    predicted: bool = False
+    velocity_sigma_m_s: float = math.nan
 
     @classmethod
     def of(cls, e: TrackEstimate | None) -> TrackState | None:
-        """The state of an estimate; None if there is none or it is not valid."""
+        """The state of an estimate; None if there is none or it is not valid.  ``predicted``:
+        carried forward out of view, not updated by this frame's measurements."""
         if e is None or not e.valid:
             return None
         a, b, ang = e.ellipse()
@@ -85,17 +88,23 @@ class TrackState:
         return cls(position_m=(float(e.x[0]), float(e.x[1]), float(e.x[2])),
                    velocity_m_s=(float(e.x[3]), float(e.x[4])), sigma_xy_m=e.position_sigma_m,
                    ellipse_axes_m=(a, b), ellipse_angle_rad=ang,
-                   cov_xy_m2=((float(P[0, 0]), float(P[0, 1])), (float(P[1, 0]), float(P[1, 1]))))
+                   cov_xy_m2=((float(P[0, 0]), float(P[0, 1])), (float(P[1, 0]), float(P[1, 1]))),
+                   predicted=e.reason == "predicted",
+                   velocity_sigma_m_s=math.sqrt(max(float(P[3, 3] + P[4, 4]), 0.0)))
 
 
 @dataclass(frozen=True)
 class NavigationState:
-    """The command sent to the USV: heading (rad, counter-clockwise from +x) with its sigma, and
-    the estimated USV-to-target distance (m)."""
+    """The command sent to the USV: heading (rad, counter-clockwise from +x) with its sigma, the
+    distance to the point it aims at (m), and that point: where the USV at cruise speed meets
+    the target (L, m), when (s from now) and how uncertain (horizontal sigma, m)."""
 
     heading_rad: float
     heading_sigma_rad: float
     distance_m: float
+    intercept_xy_m: tuple[float, float] | None = None
+    time_to_go_s: float | None = None
+    intercept_sigma_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -324,6 +333,15 @@ class MissionRun:
             d["frames"] = self.frames
         return d
 
+    def _navigation(self, heading_rad: float, sigma_rad: float, distance_m: float) -> NavigationState:
+        ic = self.supervisor.intercept
+        if ic is None:
+            return NavigationState(heading_rad, sigma_rad, distance_m)
+        c = ic.covariance_m2
+        return NavigationState(heading_rad, sigma_rad, distance_m,
+                               (float(ic.point_m[0]), float(ic.point_m[1])), float(ic.time_to_go_s),
+                               math.sqrt(max(float(c[0, 0] + c[1, 1]), 0.0)))
+
     def state(self) -> RunState:
         """The live state (SI units, radians)."""
         sup = self.supervisor
@@ -346,7 +364,8 @@ class MissionRun:
         return RunState(
             t_s=self.t_s, mode=sup.mode, plan_progress=float(sup.scan.progress), pod=pod, uav_position_m=uav,
             target=tgt, usv=usv, usv_target_distance_m=dist,
-            navigation=None if nav is None else NavigationState(nav.heading_rad, nav.heading_sigma_rad, nav.distance_m),
+            navigation=None if nav is None else self._navigation(nav.heading_rad, nav.heading_sigma_rad,
+                                                                 nav.distance_m),
             truth=truth, link=link)
 
 

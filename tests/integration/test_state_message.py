@@ -47,6 +47,12 @@ def test_run_state_to_message_converts_radians_to_degrees_only_at_the_edge() -> 
     ux, uy = st.usv.position_m[:2]
     assert msg.usv_target_distance_m == pytest.approx(math.hypot(tx - ux, ty - uy))
     assert msg.truth.target_xy_m == list(st.truth.target_xy_m)  # type: ignore[union-attr]
+    # in GUIDE the target is out of view: predicted, and the USV aims at the intercept point
+    assert msg.target.predicted and not msg.usv.predicted  # type: ignore[union-attr]
+    assert st.navigation.intercept_xy_m is not None and msg.navigation.intercept_xy_m == list(
+        st.navigation.intercept_xy_m)
+    assert msg.navigation.time_to_go_s is not None and msg.navigation.time_to_go_s > 0
+    assert msg.navigation.intercept_sigma_m is not None and msg.navigation.intercept_sigma_m >= msg.target.sigma_xy_m
     # JSON-ready: the dict the runtime keeps round-trips through json and back into the model
     again = StateMessage.model_validate(json.loads(json.dumps(msg.model_dump())))
     assert again == msg

@@ -33,11 +33,15 @@ function ensureGlyphs() {
     tgtEll: L.polygon([], o({ color: '#c92a2a', weight: 1, fillOpacity: 0.15 })),
     tgt: L.circleMarker([0, 0], o({ radius: 6, color: '#c92a2a', fillColor: '#ff8787', fillOpacity: 1, interactive: true })),
     nav: L.polyline([], o({ color: '#2b8a3e', weight: 3 })),
+    // where the USV at cruise speed meets a moving target, with a 1σ circle
+    icpt: L.circleMarker([0, 0], o({ radius: 5, color: '#2b8a3e', weight: 2, fill: false, interactive: true })),
+    icptSigma: L.circle([0, 0], o({ radius: 1, color: '#2b8a3e', weight: 1, dashArray: '4 3', fill: false })),
     tgtTruth: L.circleMarker([0, 0], o({ radius: 4, color: '#495057', weight: 1.5, fill: false, dashArray: '2 2' })),
     usvTruth: L.circleMarker([0, 0], o({ radius: 4, color: '#495057', weight: 1.5, fill: false, dashArray: '2 2' })),
   };
   glyphs.usv.bindTooltip('USV estimate');
   glyphs.tgt.bindTooltip('target estimate');
+  glyphs.icpt.bindTooltip('intercept point');
   for (const g of Object.values(glyphs)) layers.live.addLayer(g);
   return glyphs;
 }
@@ -70,7 +74,10 @@ function drawPod(g, s) {
 
 function drawUsv(g, s) {
   const u = s.usv;
-  if (!(u && isFinite(u.x_m))) { show(g.usv, false); show(g.usvEll, false); show(g.nav, false); return; }
+  if (!(u && isFinite(u.x_m))) {
+    show(g.usv, false); show(g.usvEll, false); show(g.nav, false); show(g.icpt, false); show(g.icptSigma, false);
+    return;
+  }
   g.usv.setLatLng([u.y_m, u.x_m]);
   g.usvEll.setLatLngs(ellipsePoints(u));
   g.usv.setTooltipContent(`USV (${fmt(u.x_m)}, ${fmt(u.y_m)}) m, σ ${fmt(u.sigma_xy_m, 2)} m`);
@@ -87,6 +94,15 @@ function drawUsv(g, s) {
     g.nav.setLatLngs([[u.y_m, u.x_m], [u.y_m + n.distance_m * Math.sin(h), u.x_m + n.distance_m * Math.cos(h)]]);
     show(g.nav, true);
   } else show(g.nav, false);
+  const ip = n && Array.isArray(n.intercept_xy_m) ? n.intercept_xy_m : null;
+  const icptOn = Boolean(ip && isFinite(ip[0]) && isFinite(ip[1]));
+  if (icptOn) {
+    g.icpt.setLatLng([ip[1], ip[0]]);
+    g.icpt.setTooltipContent(`intercept (${fmt(ip[0])}, ${fmt(ip[1])}) m in ${fmt(n.time_to_go_s, 0)} s, σ ${fmt(n.intercept_sigma_m, 1)} m`);
+    g.icptSigma.setLatLng([ip[1], ip[0]]);
+    g.icptSigma.setRadius(Math.max(1, n.intercept_sigma_m || 1));
+  }
+  show(g.icpt, icptOn); show(g.icptSigma, icptOn);
 }
 
 export function drawLive(s) {
@@ -96,7 +112,8 @@ export function drawLive(s) {
   if (t && isFinite(t.x_m)) {
     g.tgt.setLatLng([t.y_m, t.x_m]);
     g.tgtEll.setLatLngs(ellipsePoints(t));
-    g.tgt.setTooltipContent(`target (${fmt(t.x_m)}, ${fmt(t.y_m)}) m, σ ${fmt(t.sigma_xy_m, 2)} m`);
+    g.tgt.setTooltipContent(`target (${fmt(t.x_m)}, ${fmt(t.y_m)}) m, σ ${fmt(t.sigma_xy_m, 2)} m${t.predicted ? ' (predicted: out of view)' : ''}`);
+    g.tgtEll.setStyle({ dashArray: t.predicted ? '5 4' : null });
     show(g.tgt, true); show(g.tgtEll, true);
   } else { show(g.tgt, false); show(g.tgtEll, false); }
   drawUsv(g, s);

@@ -87,7 +87,11 @@ function estimateText(e, truthXY) {
   const ell = Array.isArray(e.ellipse_m) ? `, 1σ ellipse ${fmt(e.ellipse_m[0], 1)} × ${fmt(e.ellipse_m[1], 1)} m @ ${fmt(e.ellipse_angle_deg, 0)}°` : '';
   const err = Array.isArray(truthXY) && truthXY.length >= 2
     ? `, error ${fmt(Math.hypot(e.x_m - truthXY[0], e.y_m - truthXY[1]), 2)} m (sim truth)` : '';
-  return `(${fmt(e.x_m)}, ${fmt(e.y_m)}) m, σ ${fmt(e.sigma_xy_m, 2)} m${err}${ell}`;
+  const speed = Math.hypot(e.vx_m_s || 0, e.vy_m_s || 0);
+  const vel = isFinite(speed) && e.velocity_sigma_m_s != null
+    ? `, ${fmt(speed, 2)} ± ${fmt(e.velocity_sigma_m_s, 2)} m/s` : '';
+  const pred = e.predicted ? ' · predicted (out of view)' : '';
+  return `(${fmt(e.x_m)}, ${fmt(e.y_m)}) m, σ ${fmt(e.sigma_xy_m, 2)} m${vel}${err}${ell}${pred}`;
 }
 
 export function showLiveValues(s) {
@@ -100,8 +104,12 @@ export function showLiveValues(s) {
   $('live-target').textContent = estimateText(s.target, truth.target_xy_m);
   $('live-usv').textContent = estimateText(s.usv, truth.usv_xy_m);
   $('live-distance').textContent = fmt(s.usv_target_distance_m, 1, ' m');
-  $('live-nav').textContent = s.navigation
-    ? `heading ${fmt(s.navigation.heading_deg, 1)}° ± ${fmt(s.navigation.heading_sigma_deg, 1)}°, ${fmt(s.navigation.distance_m, 1)} m`
+  const n = s.navigation;
+  const icpt = n && Array.isArray(n.intercept_xy_m)
+    ? `; intercept (${fmt(n.intercept_xy_m[0])}, ${fmt(n.intercept_xy_m[1])}) m in ${fmt(n.time_to_go_s, 0)} s, σ ${fmt(n.intercept_sigma_m, 1)} m`
+    : '';
+  $('live-nav').textContent = n
+    ? `heading ${fmt(n.heading_deg, 1)}° ± ${fmt(n.heading_sigma_deg, 1)}°, ${fmt(n.distance_m, 1)} m${icpt}`
     : '–';
   // a MAVLink run says whether the UAV link is alive and how many frames it has stepped on
   $('live-link').textContent = s.link
