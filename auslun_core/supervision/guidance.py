@@ -109,22 +109,43 @@ def time_to_intercept_s(d_xy_m: FloatArray, v_target_m_s: FloatArray, cruise_spe
 def _intercept_jacobian(x_target: FloatArray, x_usv: FloatArray,
                         cruise_speed_m_s: float) -> tuple[FloatArray, float, FloatArray]:
     """The meeting point, its time to go and its Jacobian (2 x 6) over
-    u = [target x, y, vx, vy, USV x, y], by central differences."""
+    u = [target x, y, vx, vy, USV x, y], by implicit differentiation of
+    F = |d + v tau|^2 - s^2 tau^2 = 0 (d = p_t - p_v): dtau/dx = -(dF/dx) / (dF/dtau), with
+    dF/dtau = 2 (r.v - s^2 tau), dF/dd = 2 r, dF/dv = 2 r tau (r = d + v tau = m - p_v).  Where
+    the root degenerates (a pursuit, tau = |d| / s), by central differences."""
     xt = np.asarray(x_target, dtype=float)
     xu = np.asarray(x_usv, dtype=float)
+    d = np.array([xt[0] - xu[0], xt[1] - xu[1]])
+    v = np.array([xt[3], xt[4]])
+    s = float(cruise_speed_m_s)
+    tau = time_to_intercept_s(d, v, s)
+    m = xt[:2] + v * tau
+    r = d + v * tau
+    dF_dtau = 2.0 * (float(r @ v) - s * s * tau)
+    solved = abs(float(np.hypot(*r)) - s * tau) <= 1e-6 * max(1.0, s * tau)
+    if not solved or abs(dF_dtau) < 1e-9:
+        return m, tau, _numeric_jacobian(xt, xu, s)
+    g_d = -2.0 * r / dF_dtau  # dtau/dd
+    g_v = -2.0 * r * tau / dF_dtau  # dtau/dv
+    J = np.empty((2, 6))
+    J[:, 0:2] = np.eye(2) + np.outer(v, g_d)
+    J[:, 2:4] = tau * np.eye(2) + np.outer(v, g_v)
+    J[:, 4:6] = -np.outer(v, g_d)
+    return m, tau, J
 
-    def point(u: FloatArray) -> tuple[FloatArray, float]:
-        tau = time_to_intercept_s(u[0:2] - u[4:6], u[2:4], cruise_speed_m_s)
-        return u[0:2] + u[2:4] * tau, tau
+
+def _numeric_jacobian(xt: FloatArray, xu: FloatArray, s: float) -> FloatArray:
+    def point(u: FloatArray) -> FloatArray:
+        tau = time_to_intercept_s(u[0:2] - u[4:6], u[2:4], s)
+        return u[0:2] + u[2:4] * tau
 
     u0 = np.array([xt[0], xt[1], xt[3], xt[4], xu[0], xu[1]])
-    m0, tau0 = point(u0)
     J = np.zeros((2, 6))
     for k, h in enumerate((0.5, 0.5, 0.01, 0.01, 0.5, 0.5)):
         e = np.zeros(6)
         e[k] = h
-        J[:, k] = (point(u0 + e)[0] - point(u0 - e)[0]) / (2.0 * h)
-    return m0, tau0, J
+        J[:, k] = (point(u0 + e) - point(u0 - e)) / (2.0 * h)
+    return J
 
 
 def _propagate(J: FloatArray, P_target: FloatArray, P_usv: FloatArray) -> FloatArray:

@@ -138,3 +138,14 @@ def test_forgetting_the_velocity_keeps_the_position_and_restarts_the_velocity_fr
     assert np.allclose(f.x[3:], 0.0)
     assert f.P[3, 3] == f.P[4, 4] == 1.0 and np.allclose(f.P[:3, 3:], 0.0)
     assert np.all(np.linalg.eigvalsh(f.P) > 0)
+
+
+def test_the_intercept_jacobian_matches_central_differences():
+    from auslun_core.supervision.guidance import _intercept_jacobian, _numeric_jacobian
+
+    rng = np.random.default_rng(11)
+    for _ in range(100):
+        xt = state(*rng.uniform(-1500, 1500, 2), *rng.uniform(-1.5, 1.5, 2))
+        xu = state(*rng.uniform(-200, 200, 2))
+        _, _, J = _intercept_jacobian(xt, xu, S)
+        assert np.allclose(J, _numeric_jacobian(xt, xu, S), rtol=1e-3, atol=1e-4)  # differences: O(h^2)
