@@ -84,16 +84,11 @@ class Intercept:
     covariance_m2: FloatArray
 
 
-def time_to_intercept_s(d_xy_m: FloatArray, v_target_m_s: FloatArray, cruise_speed_m_s: float) -> float:
-    """The least tau >= 0 with |d + v tau| = s tau (d: target minus USV, horizontal): the root
-    of (v.v - s^2) tau^2 + 2 (d.v) tau + d.d = 0.  A target at least as fast as the USV and
-    running away has none: then the time to its present position, d / s (a pursuit)."""
-    d = np.asarray(d_xy_m, dtype=float)[:2]
-    v = np.asarray(v_target_m_s, dtype=float)[:2]
-    s = float(cruise_speed_m_s)
-    a = float(v @ v) - s * s
-    b = 2.0 * float(d @ v)
-    c = float(d @ d)
+def _tau(dx: float, dy: float, vx: float, vy: float, s: float) -> float:
+    """:func:`time_to_intercept_s` on plain floats."""
+    a = vx * vx + vy * vy - s * s
+    b = 2.0 * (dx * vx + dy * vy)
+    c = dx * dx + dy * dy
     if c == 0.0:
         return 0.0
     if abs(a) < 1e-12:  # as fast as the USV: linear
@@ -106,31 +101,39 @@ def time_to_intercept_s(d_xy_m: FloatArray, v_target_m_s: FloatArray, cruise_spe
     return min(roots) if roots else math.sqrt(c) / s
 
 
+def time_to_intercept_s(d_xy_m: FloatArray, v_target_m_s: FloatArray, cruise_speed_m_s: float) -> float:
+    """The least tau >= 0 with |d + v tau| = s tau (d: target minus USV, horizontal): the root
+    of (v.v - s^2) tau^2 + 2 (d.v) tau + d.d = 0.  A target at least as fast as the USV and
+    running away has none: then the time to its present position, d / s (a pursuit)."""
+    return _tau(float(d_xy_m[0]), float(d_xy_m[1]), float(v_target_m_s[0]), float(v_target_m_s[1]),
+                float(cruise_speed_m_s))
+
+
 def _intercept_jacobian(x_target: FloatArray, x_usv: FloatArray,
                         cruise_speed_m_s: float) -> tuple[FloatArray, float, FloatArray]:
     """The meeting point, its time to go and its Jacobian (2 x 6) over
     u = [target x, y, vx, vy, USV x, y], by implicit differentiation of
     F = |d + v tau|^2 - s^2 tau^2 = 0 (d = p_t - p_v): dtau/dx = -(dF/dx) / (dF/dtau), with
     dF/dtau = 2 (r.v - s^2 tau), dF/dd = 2 r, dF/dv = 2 r tau (r = d + v tau = m - p_v).  Where
-    the root degenerates (a pursuit, tau = |d| / s), by central differences."""
-    xt = np.asarray(x_target, dtype=float)
-    xu = np.asarray(x_usv, dtype=float)
-    d = np.array([xt[0] - xu[0], xt[1] - xu[1]])
-    v = np.array([xt[3], xt[4]])
+    the root degenerates (a pursuit, tau = |d| / s), by central differences.  Plain floats:
+    it runs every frame."""
+    tx, ty, _, vx, vy = (float(v) for v in np.asarray(x_target, dtype=float)[:5])
+    ux, uy = float(x_usv[0]), float(x_usv[1])
     s = float(cruise_speed_m_s)
-    tau = time_to_intercept_s(d, v, s)
-    m = xt[:2] + v * tau
-    r = d + v * tau
-    dF_dtau = 2.0 * (float(r @ v) - s * s * tau)
-    solved = abs(float(np.hypot(*r)) - s * tau) <= 1e-6 * max(1.0, s * tau)
+    dx, dy = tx - ux, ty - uy
+    tau = _tau(dx, dy, vx, vy, s)
+    m = np.array([tx + vx * tau, ty + vy * tau])
+    rx, ry = dx + vx * tau, dy + vy * tau
+    dF_dtau = 2.0 * (rx * vx + ry * vy - s * s * tau)
+    solved = abs(math.hypot(rx, ry) - s * tau) <= 1e-6 * max(1.0, s * tau)
     if not solved or abs(dF_dtau) < 1e-9:
-        return m, tau, _numeric_jacobian(xt, xu, s)
-    g_d = -2.0 * r / dF_dtau  # dtau/dd
-    g_v = -2.0 * r * tau / dF_dtau  # dtau/dv
-    J = np.empty((2, 6))
-    J[:, 0:2] = np.eye(2) + np.outer(v, g_d)
-    J[:, 2:4] = tau * np.eye(2) + np.outer(v, g_v)
-    J[:, 4:6] = -np.outer(v, g_d)
+        return m, tau, _numeric_jacobian(np.asarray(x_target, dtype=float), np.asarray(x_usv, dtype=float), s)
+    gdx, gdy = -2.0 * rx / dF_dtau, -2.0 * ry / dF_dtau  # dtau/dd
+    gvx, gvy = gdx * tau, gdy * tau  # dtau/dv
+    J = np.array([
+        [1.0 + vx * gdx, vx * gdy, tau + vx * gvx, vx * gvy, -vx * gdx, -vx * gdy],
+        [vy * gdx, 1.0 + vy * gdy, vy * gvx, tau + vy * gvy, -vy * gdx, -vy * gdy],
+    ])
     return m, tau, J
 
 
@@ -148,13 +151,34 @@ def _numeric_jacobian(xt: FloatArray, xu: FloatArray, s: float) -> FloatArray:
     return J
 
 
+def _blocks(P_target: FloatArray, P_usv: FloatArray) -> tuple[list[list[float]], list[list[float]]]:
+    """The covariance of u's target part [x, y, vx, vy] and of its USV part [x, y], as lists."""
+    Pt = np.asarray(P_target, dtype=float).tolist()
+    Pu = np.asarray(P_usv, dtype=float).tolist()
+    idx = (0, 1, 3, 4)
+    return [[Pt[i][j] for j in idx] for i in idx], [[Pu[0][0], Pu[0][1]], [Pu[1][0], Pu[1][1]]]
+
+
+def _propagate_lists(Jl: list[list[float]], C: list[list[float]], U: list[list[float]]) -> FloatArray:
+    """J cov(u) J^T on plain floats (a few dozen products, every frame)."""
+    out = [[0.0, 0.0], [0.0, 0.0]]
+    for r in range(2):
+        Jr = Jl[r]
+        a_t = [Jr[0] * C[0][m] + Jr[1] * C[1][m] + Jr[2] * C[2][m] + Jr[3] * C[3][m] for m in range(4)]
+        a_u0 = Jr[4] * U[0][0] + Jr[5] * U[1][0]
+        a_u1 = Jr[4] * U[0][1] + Jr[5] * U[1][1]
+        for c in range(2):
+            Jc = Jl[c]
+            out[r][c] = (a_t[0] * Jc[0] + a_t[1] * Jc[1] + a_t[2] * Jc[2] + a_t[3] * Jc[3]
+                         + a_u0 * Jc[4] + a_u1 * Jc[5])
+    sym = 0.5 * (out[0][1] + out[1][0])
+    return np.array([[out[0][0], sym], [sym, out[1][1]]])
+
+
 def _propagate(J: FloatArray, P_target: FloatArray, P_usv: FloatArray) -> FloatArray:
     """J cov(u) J^T for u = [target x, y, vx, vy, USV x, y], the two tracks independent."""
-    Pt = np.asarray(P_target, dtype=float)
-    Pu = np.asarray(P_usv, dtype=float)
-    idx = [0, 1, 3, 4]
-    cov = J[:, :4] @ Pt[np.ix_(idx, idx)] @ J[:, :4].T + J[:, 4:] @ Pu[:2, :2] @ J[:, 4:].T
-    return np.asarray(0.5 * (cov + cov.T), dtype=float)
+    C, U = _blocks(P_target, P_usv)
+    return _propagate_lists(np.asarray(J, dtype=float).tolist(), C, U)
 
 
 def intercept(x_target: FloatArray, P_target: FloatArray, x_usv: FloatArray, P_usv: FloatArray,
@@ -174,21 +198,25 @@ def intercept_command(t_s: float, x_target: FloatArray, P_target: FloatArray, x_
     so that both tracks' uncertainty reaches the heading sigma.  For a stationary target m is
     the target's position and this is :func:`navigation_command`."""
     m, tau, J = _intercept_jacobian(x_target, x_usv, cruise_speed_m_s)
-    Jn = J.copy()
-    Jn[:, 4:] -= np.eye(2)
-    cov_xy = _propagate(Jn, P_target, P_usv)
+    Jl = J.tolist()
+    Jnl = [row[:4] + [row[4] - (1.0 if k == 0 else 0.0), row[5] - (1.0 if k == 1 else 0.0)]
+           for k, row in enumerate(Jl)]
+    C, U = _blocks(P_target, P_usv)
+    cov_xy = _propagate_lists(Jnl, C, U)
     xt = np.asarray(x_target, dtype=float)
     xu = np.asarray(x_usv, dtype=float)
-    n = np.array([m[0] - xu[0], m[1] - xu[1], xt[2] - xu[2]])
+    nx, ny = float(m[0] - xu[0]), float(m[1] - xu[1])
+    n = np.array([nx, ny, float(xt[2] - xu[2])])
     cov = np.zeros((3, 3))
     cov[:2, :2] = cov_xy
     cov[2, 2] = float(np.asarray(P_target)[2, 2] + np.asarray(P_usv)[2, 2])
-    heading = math.atan2(float(n[1]), float(n[0]))
-    d2 = float(n[0] ** 2 + n[1] ** 2)
+    heading = math.atan2(ny, nx)
+    d2 = nx * nx + ny * ny
     if d2 > 0:
-        Jh = np.array([-n[1], n[0]]) / d2
-        sigma = math.sqrt(max(float(Jh @ cov_xy @ Jh), 0.0))
+        jx, jy = -ny / d2, nx / d2
+        var = jx * jx * cov_xy[0, 0] + 2.0 * jx * jy * cov_xy[0, 1] + jy * jy * cov_xy[1, 1]
+        sigma = math.sqrt(max(float(var), 0.0))
     else:
         sigma = math.pi
     nav = NavigationCommand(float(t_s), n, heading, math.sqrt(d2), cov, sigma)
-    return nav, Intercept(m, tau, _propagate(J, P_target, P_usv))
+    return nav, Intercept(m, tau, _propagate_lists(Jl, C, U))
