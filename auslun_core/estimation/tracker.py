@@ -238,7 +238,9 @@ class VesselTracker:
         z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
         if self._provisional(obs, rho):
             if asyn and self._try_update(obs, z, model.BEARING_ONLY):
-                return self._fused(obs.t_s, BEARING_ONLY, bearing=True)
+                # held back is refused for now: the divergence monitor counts it, so that
+                # agreeing ranges far from a track that ran off in an outage restart it
+                return self._divergence_reinit(obs, rho) or self._fused(obs.t_s, BEARING_ONLY, bearing=True)
             if not asyn:
                 self._counts["held_back"] += 1  # the frame's outcome; range_held_back counts the ranges
                 return self._estimate(obs.t_s, False, "held_back")
@@ -252,20 +254,26 @@ class VesselTracker:
         # one of the two is an outlier: keep what agrees with the track
         if asyn and self._try_update(obs, z, model.BEARING_ONLY):
             self._extra["range_outliers"] += 1
-            diverged = self._divergence.refused(self._convert(obs, rho))
-            if diverged is not None:
-                self._extra["reinit_divergence"] += 1
-                previous = self.filter
-                est = self._initialise(obs, rho, f"re-initialised: {diverged}")
-                if previous is not None:  # kept for the hold-off: the burst may have been the ranges' fault
-                    self._previous = (previous, obs.t_s + self.params.reinit_holdoff_s)
-                return est
-            return self._fused(obs.t_s, BEARING_ONLY, bearing=True)
+            return self._divergence_reinit(obs, rho) or self._fused(obs.t_s, BEARING_ONLY, bearing=True)
         if asyn and self._try_update(obs, z, model.RANGE_ONLY):
             self._range_fused(obs.t_s)
             self._extra["bearing_outliers"] += 1
             return self._bearing_refused(obs) or self._fused(obs.t_s, RANGE_ONLY, bearing=False)
         return self._nothing_fused(obs)
+
+    def _divergence_reinit(self, obs: BearingObservation, rho: float) -> TrackEstimate | None:
+        """A range refused while the bearing was fused goes to the divergence monitor; when the
+        refused ranges agree with each other the track is started again from them (the
+        estimate of that re-initialisation), else None."""
+        diverged = self._divergence.refused(self._convert(obs, rho))
+        if diverged is None:
+            return None
+        self._extra["reinit_divergence"] += 1
+        previous = self.filter
+        est = self._initialise(obs, rho, f"re-initialised: {diverged}")
+        if previous is not None:  # kept for the hold-off: the burst may have been the ranges' fault
+            self._previous = (previous, obs.t_s + self.params.reinit_holdoff_s)
+        return est
 
     def _revert(self, obs: BearingObservation, rho: float, z: FloatArray) -> bool:
         """After a divergence re-initialisation, two ranges in a row that the track refuses,

@@ -267,17 +267,24 @@ class Supervisor:
             assert cmd is not None
         return cmd
 
-    def _track_target(self, obs: Observation) -> PodCommand:
-        p = self.params
-        det = self._best(obs, Identity.TARGET)
+    def _step_target(self, obs: Observation) -> TrackEstimate:
+        """One frame of the target track (TRACK_TARGET, CONFIRM, a revisit on the target): its
+        detection and the laser range, unless another vessel sits on the optical axis too
+        (the return may be its range); the track's event, and the estimate kept if valid."""
         bobs = self._bearing(obs, self._any(obs, Identity.TARGET))
         if bobs.laser_range_m is not None and self._laser_ambiguous(obs):
-            # another vessel sits on the optical axis too: the return may be its range
             self.laser_ambiguous += 1
             bobs = replace(bobs, laser_range_m=None)
         est = self.target.step(bobs)
         self._track_event(est, "target")
-        self.target_estimate = est if est.valid else self.target_estimate
+        if est.valid:
+            self.target_estimate = est
+        return est
+
+    def _track_target(self, obs: Observation) -> PodCommand:
+        p = self.params
+        det = self._best(obs, Identity.TARGET)
+        est = self._step_target(obs)
         if det is None:
             if obs.t_s - self._last_seen >= p.target_loss_timeout_s:
                 self._go(Trigger.TARGET_LOST, obs.t_s, f"no confident target detection for "
@@ -358,13 +365,8 @@ class Supervisor:
             if obs.t_s - self._last_seen >= p.usv_loss_timeout_s:
                 self._go(Trigger.USV_LOST, obs.t_s, f"no confident USV detection for {p.usv_loss_timeout_s:g} s: "
                                               "local recovery")
-                base = self._last_cmd or self._hold(obs)
                 # follow the track's prediction only if it was fusing bearings until the loss
-                self._usv_track_healthy = obs.t_s - self._last_bearing_fused <= p.usv_loss_timeout_s + 1.0
-                self._recovery = RecoveryScan(obs.t_s, base.pitch_rad, base.yaw_rad, base.hfov_rad, p.hfov_max_rad,
-                                              p.recovery)
-                self.recoveries.append(Recovery(obs.t_s, "usv"))
-                return self._recover(obs)
+                return self._start_usv_recovery(obs, obs.t_s - self._last_bearing_fused <= p.usv_loss_timeout_s + 1.0)
             return self._hold(obs)
         self._last_seen = obs.t_s
         why = self._revisit_reason(obs)
@@ -477,26 +479,12 @@ class Supervisor:
             self._end_revisit(rv, t, rv.record.outcome or "updated")
             self._go(Trigger.USV_LOST, t, f"USV not found at its predicted position within "
                                           f"{t - rv.t_phase:.1f} s of a target revisit: local recovery")
-            base = self._last_cmd or self._hold(obs)
-            self._usv_track_healthy = False
-            self._recovery = RecoveryScan(t, base.pitch_rad, base.yaw_rad, base.hfov_rad, p.hfov_max_rad, p.recovery)
-            self.recoveries.append(Recovery(t, "usv"))
-            return self._recover(obs)
-        usv = self.usv_estimate
-        if usv is not None and usv.valid:
-            return self._point_at(obs, usv.x[:2], 3 * usv.position_sigma_m + 10)
-        return self._hold(obs)
+            return self._start_usv_recovery(obs, False)
+        return self._point_at_usv(obs)
 
     def _revisit_track_step(self, obs: Observation, rv: _RevisitState) -> None:
         """One frame on the target: the laser-gated estimator update, as in TRACK_TARGET."""
-        bobs = self._bearing(obs, self._any(obs, Identity.TARGET))
-        if bobs.laser_range_m is not None and self._laser_ambiguous(obs):
-            self.laser_ambiguous += 1
-            bobs = replace(bobs, laser_range_m=None)
-        est = self.target.step(bobs)
-        self._track_event(est, "target")
-        if est.valid:
-            self.target_estimate = est
+        est = self._step_target(obs)
         if est.updated and est.reason == "accepted":
             rv.record.updates += 1
 
@@ -514,10 +502,25 @@ class Supervisor:
                     updates=rec.updates, correction_m=rec.correction_m)
         self._rv_phase(rv, obs.t_s, "return")
         rv.return_by_s = min(rv.return_by_s, obs.t_s + self.params.revisit.return_s)
+        return self._point_at_usv(obs)
+
+    def _point_at_usv(self, obs: Observation) -> PodCommand:
+        """At the USV's predicted position, zoomed for its 3-sigma region (else hold)."""
         usv = self.usv_estimate
         if usv is not None and usv.valid:
             return self._point_at(obs, usv.x[:2], 3 * usv.position_sigma_m + 10)
         return self._hold(obs)
+
+    def _start_usv_recovery(self, obs: Observation, follow_track: bool) -> PodCommand:
+        """RECOVER_USV begins (the mode change is the caller's): FOV expansion and the spiral
+        around the last command, moved with the USV track's prediction if ``follow_track``."""
+        p = self.params
+        base = self._last_cmd or self._hold(obs)
+        self._usv_track_healthy = follow_track
+        self._recovery = RecoveryScan(obs.t_s, base.pitch_rad, base.yaw_rad, base.hfov_rad, p.hfov_max_rad,
+                                      p.recovery)
+        self.recoveries.append(Recovery(obs.t_s, "usv"))
+        return self._recover(obs)
 
     def _end_revisit(self, rv: _RevisitState, t: float, outcome: str) -> None:
         rv.record.outcome = outcome

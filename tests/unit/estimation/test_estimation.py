@@ -592,11 +592,13 @@ def test_pooled_per_axis_nees_of_default_runs():
 
 
 # ============================================================================ 9. outliers
-def burst_run(seed: int, start: int, n: int, offset_deg: float = 5.0, motion: str = "straight"):
+def burst_run(seed: int, start: int, n: int, offset_deg: float = 5.0, motion: str = "straight",
+              params: TrackerParams | None = None):
+    """A clean run whose frames ``start`` .. ``start + n - 1`` carry a constant azimuth error."""
     run = simulate_run(np.random.default_rng(seed), motion=motion, params=CLEAN)
     cols = {k: v.copy() for k, v in run.columns.items()}
-    cols["pod_yaw_deg"][start:start + n] += offset_deg  # +5 deg azimuth error
-    tr = VesselTracker()
+    cols["pod_yaw_deg"][start:start + n] += offset_deg  # +5 deg azimuth error by default
+    tr = VesselTracker(params)
     ests = [tr.step(o) for o in observations(cols)]
     return run, tr, ests
 
@@ -671,11 +673,7 @@ def test_a_tentative_track_started_inside_a_bearing_burst_restarts_on_the_true_b
     # agree with each other and start the track 40+ m off; the true bearings that follow
     # disagree with it, and the track is started again on them at its own predicted range
     # without waiting for the next ranged frame (t = 3 s)
-    run = simulate_run(np.random.default_rng(21), motion="straight", params=CLEAN)
-    cols = {k: v.copy() for k, v in run.columns.items()}
-    cols["pod_yaw_deg"][7:21] += 8.0
-    tr = VesselTracker()
-    ests = [tr.step(o) for o in observations(cols)]
+    run, tr, ests = burst_run(21, 7, 14, 8.0)
     err = h_err(run, ests)
     first = next(k for k, e in enumerate(ests) if e.valid)
     assert ests[first].event == "initialised from 2 consistent gated bearing-range frames"
@@ -692,20 +690,15 @@ def test_a_tentative_track_started_inside_a_bearing_burst_restarts_on_the_true_b
         "bearing_only", "range_only", "initialising"})
     assert frames == tr.counters["frames"] == len(ests)  # one outcome per frame
     # without it, the track waits for the next ranged frame and is still off at t = 2.5 s
-    tr = VesselTracker(TrackerParams(bearing_reinit=False))
-    err_off = h_err(run, [tr.step(o) for o in observations(cols)])
-    assert err_off[25] > 30
+    _, _, ests_off = burst_run(21, 7, 14, 8.0, params=TrackerParams(bearing_reinit=False))
+    assert h_err(run, ests_off)[25] > 30
 
 
 def test_a_burst_right_after_a_start_on_true_bearings_is_not_followed_for_long():
     # the converse: the track starts on true frames, then a 1.5 s burst comes while it is
     # tentative; it restarts on the burst (and is confirmed there), but the true bearings after
     # it, refused by the new track and accepted by the one before, undo the restart
-    run = simulate_run(np.random.default_rng(22), motion="straight", params=CLEAN)
-    cols = {k: v.copy() for k, v in run.columns.items()}
-    cols["pod_yaw_deg"][12:27] += 5.0
-    tr = VesselTracker()
-    ests = [tr.step(o) for o in observations(cols)]
+    run, tr, ests = burst_run(22, 12, 15)
     err = h_err(run, ests)
     events = [(k, e.event) for k, e in enumerate(ests) if e.event and e.event.startswith("re-initialised")]
     assert [text.split(":")[0] for _, text in events] == [

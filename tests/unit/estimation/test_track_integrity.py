@@ -224,6 +224,9 @@ def test_the_papers_rule_breaks_the_property_on_an_outlier_burst_after_a_gap():
 # ============================================================================ 3. a gap during a turn
 @PROPERTY
 @given(seed=SEEDS, gap_start=st.integers(200, 1000))
+# found by this test: the first ranges after the gap, far from a track that ran off in the turn,
+# were held back and not counted as refused, so the track was restarted only after 8 of them
+@example(seed=4562, gap_start=571)
 def test_a_30_s_datalink_gap_during_a_turn_does_not_mislead_the_track(seed, gap_start):
     run, cols = gap_in_turn(seed, gap_start * DT_S)
     check(replay(run, cols), start_within_s=3.0, case=f"gap_in_turn{(seed, gap_start * DT_S)}")
