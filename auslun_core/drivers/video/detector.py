@@ -26,8 +26,8 @@ from typing import Protocol
 
 import numpy as np
 
+from auslun_core.drivers.video.image import Image
 from auslun_core.drivers.video.matching import DetectorParams, Roi, TemplateDetector
-from auslun_core.drivers.video.wire import Image
 from auslun_core.observation import Detection, Identity
 from auslun_core.params import CONFIDENCE_MIN
 
