@@ -2,27 +2,37 @@
 
 The operator's target image template (and the USV's own template, and optionally templates of
 other vessels) are matched with ``cv2.matchTemplate(..., TM_CCOEFF_NORMED)`` over a ladder of
-apparent widths chosen from the expected width range (fraction of the image width):
+apparent widths chosen from the expected width range (fraction of the image width), coarse to
+fine:
 
-1. **Coarse search.**  For each width on a geometric ladder the grayscale frame is taken from
-   an image pyramid level (``cv2.pyrDown``) at which the template is ``coarse_template_px`` to
-   twice that wide, so every width costs about the same small correlation.  Local maxima above
+1. **Coarse search.**  The grayscale frame (8-bit) is reduced to an image pyramid
+   (``cv2.pyrDown``).  For each width on a geometric ladder (``scale_step``) the search runs on
+   the coarsest level at which the template is still ``coarse_template_px`` to twice that wide,
+   so a large target (the final approach, half the image wide) costs no more than a small one
+   and every width costs about the same small correlation.  Local maxima above
    ``coarse_score_min`` become candidates; greedy non-maximum suppression keeps the best few.
    Suppression here is over the union, so that a partial match at a smaller width does not
    hide the candidate at the vessel's full width, and per identity (``candidates_per_identity``
    each), so that many other vessels cannot crowd out the target's candidates.
 2. **Refinement.**  Around each candidate a window of the full-resolution frame is resampled so
-   the template is about ``refine_template_px`` wide; every template (every identity) is matched
-   there at finely spaced widths.  The best score gives the identity; the peak is located to
-   sub-pixel by a parabola through the score map.
-3. Final non-maximum suppression; the score s is mapped to a confidence
+   the template is about ``refine_template_px`` wide (a level of the same pyramid where one is
+   close, which keeps the compression's block noise averaged out).  The candidate's own template
+   is matched at finely spaced widths (``refine_scale_step`` within ``refine_scale_span``); every
+   other template at the best of those widths and its two neighbours.  The best score gives the
+   identity; the peak is located to sub-pixel by a parabola through the score map.
+3. **Masked check of the winner.**  Where a template has a flat background around the vessel
+   (an operator's crop over open water; the renderer's templates), that background is masked
+   out when the winner's score is computed again, so a vessel on the horizon (sky behind its
+   superstructure) or partly over a sun glint scores on its own pixels.  The plain score is kept
+   when it is higher.
+4. Final non-maximum suppression; the score s is mapped to a confidence
    c = clip((s - score_zero) / (score_full - score_zero), 0, 1), scaled down by the margin over
    the best other identity when that margin is below ``identity_margin``.
 
 Outputs are :class:`~auslun_core.observation.Detection`: box centre ``u`` right / ``v`` down
 in [-1, 1], width as a fraction of the image width.  A region of interest (:class:`Roi`, e.g.
-:meth:`Roi.around` the last detection) restricts both the search window and the width range,
-which is the tracking mode.
+:meth:`Roi.around` the last detection) restricts the search window, the width range and the
+number of candidates, which is the tracking mode.
 """
 
 from __future__ import annotations
@@ -43,6 +53,7 @@ from auslun_core.params import ASPECT_RATIO
 log = logging.getLogger(__name__)
 
 ImageF32 = NDArray[Any]  # float32 images (OpenCV's stubs type their results loosely)
+ImageU8 = NDArray[Any]  # 8-bit grayscale images
 
 
 @dataclass(frozen=True)
@@ -56,34 +67,50 @@ class DetectorParams:
             template narrower than this matches sea glint and whitecaps).
         scale_step: ratio of neighbouring widths on the coarse ladder.
         coarse_template_px: smallest template width in the coarse search image (px).
+        coarse_level_max: the coarsest pyramid level searched (3: an eighth of the frame's
+            width; a vessel half the frame wide is then still 80 px wide, 20 px high).
         coarse_score_min: NCC a coarse peak needs to become a candidate.
-        max_candidates: candidates refined per frame.
+        coarse_peaks: peaks taken from each coarse correlation (per width and template).
+        max_candidates: candidates refined per frame (full-frame search).
         candidates_per_identity: of those, at most this many per identity (the best coarse peaks
             of each identity's templates).
+        roi_max_candidates, roi_candidates_per_identity: the same in a region of interest.
         refine_template_px: template width in the refinement window (px; never upsampled).
         refine_scale_step, refine_scale_span: width ratio between refinement steps, and the
             largest ratio searched either side of the candidate width.
+        mask_background_dn: a template pixel within this grey-level distance (0..255) of the
+            template's border colour is background for the masked check (0: no masked check).
         score_zero, score_full: NCC mapped to confidence 0 and 1.
         identity_margin: NCC margin over the best other identity below which the confidence
             is scaled down proportionally.
         nms_overlap: intersection over the smaller box's area above which the weaker box is suppressed.
+        contained_width_ratio: a box mostly (60 %) inside a box this many times as wide, itself
+            at confidence 0.5 or more, is a detail of that vessel and dropped.
     """
 
-    width_min_fraction: float = 0.04
+    width_min_fraction: float = 0.045
     min_width_px: int = 40
     width_max_fraction: float = 0.6
     scale_step: float = 1.18
-    coarse_template_px: int = 24
+    coarse_template_px: int = 14
+    coarse_level_max: int = 3
     coarse_score_min: float = 0.4
-    max_candidates: int = 9
-    candidates_per_identity: int = 3
-    refine_template_px: int = 72
-    refine_scale_step: float = 1.03
-    refine_scale_span: float = 1.15
+    coarse_peaks: int = 3
+    max_candidates: int = 10
+    candidates_per_identity: int = 4
+    roi_max_candidates: int = 4
+    roi_candidates_per_identity: int = 2
+    refine_template_px: int = 48
+    refine_scale_step: float = 1.05
+    refine_scale_span: float = 1.16
+    mask_background_dn: float = 12.0
+    neutral_background: bool = True
+    masked_check_score_min: float = 0.5
     score_zero: float = 0.35
     score_full: float = 0.87
     identity_margin: float = 0.10
     nms_overlap: float = 0.3
+    contained_width_ratio: float = 1.5
 
     def __post_init__(self) -> None:
         if not (0.0 < self.width_min_fraction < self.width_max_fraction <= 1.0):
@@ -93,14 +120,24 @@ class DetectorParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and 1.0 < value < 2.0):
                 raise ValueError(f"{name}: must be in (1, 2), got {value!r}")
-        for name in ("coarse_template_px", "refine_template_px", "max_candidates"):
+        for name in ("coarse_template_px", "refine_template_px", "max_candidates", "candidates_per_identity",
+                     "roi_max_candidates", "roi_candidates_per_identity", "coarse_peaks", "min_width_px"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
-        for name in ("coarse_score_min", "score_zero", "score_full", "identity_margin", "nms_overlap"):
+        if not (isinstance(self.coarse_level_max, int) and 0 <= self.coarse_level_max <= 8):
+            raise ValueError(f"coarse_level_max: must be an integer 0-8, got {self.coarse_level_max!r}")
+        if self.coarse_template_px < 4:
+            raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
+        for name in ("coarse_score_min", "masked_check_score_min", "score_zero", "score_full", "identity_margin",
+                     "nms_overlap"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")
+        if not (math.isfinite(self.contained_width_ratio) and self.contained_width_ratio > 1.0):
+            raise ValueError(f"contained_width_ratio: must be > 1, got {self.contained_width_ratio!r}")
+        if not (math.isfinite(self.mask_background_dn) and 0.0 <= self.mask_background_dn <= 255.0):
+            raise ValueError(f"mask_background_dn: must be in [0, 255], got {self.mask_background_dn!r}")
         if self.score_full <= self.score_zero:
             raise ValueError(f"score_full: must exceed score_zero, got {self.score_full!r} <= {self.score_zero!r}")
 
@@ -137,6 +174,8 @@ class Roi:
 class _Template:
     identity: Identity
     gray: ImageF32  # full-resolution grayscale template
+    mask: ImageF32 | None  # full-resolution foreground mask (1 vessel, 0 flat background), or None
+    neutral: ImageF32  # the template with its flat background at the vessel's mean (coarse search)
 
     @property
     def aspect(self) -> float:
@@ -154,10 +193,32 @@ class _Hit:
     margin: float = 1.0
 
 
-def _gray(img: NDArray[np.generic]) -> ImageF32:
+def _gray(img: NDArray[np.generic]) -> ImageU8:
+    """8-bit grayscale of a BGR or grayscale image."""
     if img.ndim == 3:
-        img = cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_BGR2GRAY)
-    return np.asarray(img, dtype=np.float32)
+        return cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_BGR2GRAY)
+    if img.dtype != np.uint8:
+        return np.clip(np.asarray(img, dtype=np.float32), 0, 255).astype(np.uint8)
+    return np.ascontiguousarray(img)
+
+
+def _background_mask(gray: ImageF32, threshold_dn: float) -> ImageF32 | None:
+    """Foreground mask of a template whose border is a flat background (grey levels within
+    ``threshold_dn`` of the border's median), or None when the border is not flat or the
+    foreground covers almost all or almost none of the template."""
+    if threshold_dn <= 0.0:
+        return None
+    border = np.concatenate([gray[0], gray[-1], gray[:, 0], gray[:, -1]])
+    bg = float(np.median(border))
+    if float(np.mean(np.abs(border - bg) <= threshold_dn)) < 0.6:
+        return None  # a cluttered background: no mask
+    fg: ImageU8 = (np.abs(gray - bg) > threshold_dn).astype(np.uint8)
+    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    fg = cv2.dilate(fg, np.ones((3, 3), np.uint8))
+    share = float(fg.mean())
+    if not 0.2 <= share <= 0.92:
+        return None
+    return fg.astype(np.float32)
 
 
 def _overlap(a: _Hit, b: _Hit, union: bool = False) -> float:
@@ -188,11 +249,25 @@ def _subpixel(res: ImageF32, x: int, y: int) -> tuple[float, float]:
 
     def off(m: float, c: float, p: float) -> float:
         d = m - 2.0 * c + p
-        return 0.0 if d >= 0.0 else float(np.clip(0.5 * (m - p) / d, -0.5, 0.5))
+        return 0.0 if d >= 0.0 else min(0.5, max(-0.5, 0.5 * (m - p) / d))
 
-    dx = off(res[y, x - 1], res[y, x], res[y, x + 1]) if 0 < x < res.shape[1] - 1 else 0.0
-    dy = off(res[y - 1, x], res[y, x], res[y + 1, x]) if 0 < y < res.shape[0] - 1 else 0.0
+    dx = off(float(res[y, x - 1]), float(res[y, x]), float(res[y, x + 1])) if 0 < x < res.shape[1] - 1 else 0.0
+    dy = off(float(res[y - 1, x]), float(res[y, x]), float(res[y + 1, x])) if 0 < y < res.shape[0] - 1 else 0.0
     return dx, dy
+
+
+class _Pyramid:
+    """Lazily built ``cv2.pyrDown`` levels of one 8-bit image (level 0 the image itself)."""
+
+    def __init__(self, base: ImageU8) -> None:
+        self.levels: list[ImageU8] = [base]
+
+    def level(self, k: int) -> tuple[ImageU8, int]:
+        """Level ``k`` or the coarsest one at least 8 px a side below it, and its index."""
+        while len(self.levels) <= k and min(self.levels[-1].shape[:2]) >= 16:
+            self.levels.append(cv2.pyrDown(self.levels[-1]))
+        k = min(k, len(self.levels) - 1)
+        return self.levels[k], k
 
 
 class TemplateDetector:
@@ -211,14 +286,20 @@ class TemplateDetector:
         for identity, imgs in templates.items():
             seq = [imgs] if isinstance(imgs, np.ndarray) else list(imgs)
             for img in seq:
-                g = _gray(img)
+                g = _gray(img).astype(np.float32)
                 if g.shape[0] < 4 or g.shape[1] < 4 or float(g.std()) < 1.0:
                     raise ValueError(f"templates[{Identity(identity).value}]: need an image of at least 4x4 px "
                                      f"with some contrast, got shape {g.shape}")
-                self._templates.append(_Template(Identity(identity), g))
+                mask = _background_mask(g, self.params.mask_background_dn)
+                neutral = g
+                if mask is not None and self.params.neutral_background:
+                    # the flat background at the vessel's mean grey: it adds nothing to the
+                    # correlation, so a sky or haze behind the vessel does not count against it
+                    neutral = np.where(mask > 0.5, g, float(g[mask > 0.5].mean())).astype(np.float32)
+                self._templates.append(_Template(Identity(identity), g, mask, neutral))
         if not any(t.identity is Identity.TARGET for t in self._templates):
             raise ValueError("templates: a TARGET template is required")
-        self._cache: dict[tuple[int, int, int], ImageF32] = {}
+        self._cache: dict[tuple[int, int, int, bool], tuple[ImageU8, ImageU8 | None]] = {}
 
     # ------------------------------------------------------------------ public
     def detect(self, frame_bgr: NDArray[np.generic], roi: Roi | None = None) -> tuple[Detection, ...]:
@@ -230,29 +311,31 @@ class TemplateDetector:
                 over the parameters' width range.
         """
         p = self.params
-        gray = _gray(frame_bgr)
-        H, W = gray.shape
+        H, W = frame_bgr.shape[:2]
         w_lo, w_hi = p.width_min_fraction, p.width_max_fraction
         x_off = y_off = 0
+        per_identity, max_candidates = p.candidates_per_identity, p.max_candidates
         if roi is not None:
             w_lo, w_hi = roi.width_min, roi.width_max
-            max_aspect = min(t.aspect for t in self._templates)
+            per_identity, max_candidates = p.roi_candidates_per_identity, p.roi_max_candidates
+            min_aspect = min(t.aspect for t in self._templates)
             mx = 0.5 * w_hi * W
-            my = mx / max_aspect
+            my = mx / min_aspect
             x0 = max(0, math.floor((roi.u_min + 1.0) * 0.5 * W - mx))
             x1 = min(W, math.ceil((roi.u_max + 1.0) * 0.5 * W + mx))
             y0 = max(0, math.floor((roi.v_min + 1.0) * 0.5 * H - my))
             y1 = min(H, math.ceil((roi.v_max + 1.0) * 0.5 * H + my))
             if x1 - x0 < 8 or y1 - y0 < 8:
                 return ()
-            gray = gray[y0:y1, x0:x1]
+            frame_bgr = frame_bgr[y0:y1, x0:x1]
             x_off, y_off = x0, y0
         w_lo = max(w_lo, p.min_width_px / W)  # fewer pixels than this cannot tell a vessel from glint
         if w_lo >= w_hi:
             return ()
-        candidates = self._coarse(gray, W, w_lo, w_hi)
-        hits = [h for h in (self._refine(gray, c) for c in candidates) if h is not None]
-        hits = _nms(hits, p.nms_overlap, p.max_candidates)
+        pyramid = _Pyramid(_gray(frame_bgr))
+        candidates = self._coarse(pyramid, W, w_lo, w_hi, per_identity, max_candidates)
+        hits = [h for h in (self._refine(pyramid, c) for c in candidates) if h is not None]
+        hits = _nms(self._explained(hits), p.nms_overlap, max_candidates)
         out = []
         for h in hits:
             conf = float(np.clip((h.score - p.score_zero) / (p.score_full - p.score_zero), 0.0, 1.0))
@@ -264,39 +347,53 @@ class TemplateDetector:
         out.sort(key=lambda d: -d.confidence)
         return tuple(out)
 
+    def _explained(self, hits: list[_Hit]) -> list[_Hit]:
+        """The hits that are not a detail of a larger vessel: a box mostly inside a box at least
+        ``contained_width_ratio`` times as wide whose confidence is at least one half is dropped,
+        whatever its own score (a hull or a superstructure alone matches a small template well)."""
+        p = self.params
+        floor = p.score_zero + 0.5 * (p.score_full - p.score_zero)
+        big = [b for b in hits if b.score >= floor]
+        return [a for a in hits
+                if not any(b.w >= p.contained_width_ratio * a.w and _overlap(a, b) >= 0.6 for b in big)]
+
     # ------------------------------------------------------------------ stages
-    def _scaled(self, k: int, width_px: int) -> ImageF32:
-        """Template ``k`` resized to ``width_px`` wide (cached)."""
+    def _scaled(self, k: int, width_px: int, neutral: bool = False) -> tuple[ImageU8, ImageU8 | None]:
+        """Template ``k`` (or its neutral-background version) resized to ``width_px`` wide, and
+        its mask at that size (cached)."""
         t = self._templates[k]
         h_px = max(3, round(width_px / t.aspect))
-        key = (k, width_px, h_px)
-        img = self._cache.get(key)
-        if img is None:
+        key = (k, width_px, h_px, neutral)
+        got = self._cache.get(key)
+        if got is None:
             interp = cv2.INTER_AREA if width_px < t.gray.shape[1] else cv2.INTER_LINEAR
-            img = cv2.resize(t.gray, (width_px, h_px), interpolation=interp)
+            src = t.neutral if neutral else t.gray
+            img: ImageU8 = np.clip(cv2.resize(src, (width_px, h_px), interpolation=interp) + 0.5, 0, 255)
+            mask: ImageU8 | None = None
+            if t.mask is not None:
+                mask = (cv2.resize(t.mask, (width_px, h_px), interpolation=cv2.INTER_AREA) > 0.5).astype(np.uint8)
+                if mask.min() == mask.max():
+                    mask = None
+            got = (img.astype(np.uint8), mask)
             if len(self._cache) < 4096:
-                self._cache[key] = img
-        return img
+                self._cache[key] = got
+        return got
 
-    def _coarse(self, gray: ImageF32, frame_w: int, w_lo: float, w_hi: float) -> list[_Hit]:
+    def _coarse(self, pyramid: _Pyramid, frame_w: int, w_lo: float, w_hi: float, per_identity: int,
+                max_candidates: int) -> list[_Hit]:
         p = self.params
         n = max(1, math.ceil(math.log(w_hi / w_lo) / math.log(p.scale_step)) + 1)
         widths = [w_lo * (w_hi / w_lo) ** (i / max(1, n - 1)) for i in range(n)]
-        pyramid = [gray]
         hits: list[_Hit] = []
         for w in widths:
             w_px = w * frame_w
-            level = max(0, math.floor(math.log2(w_px / p.coarse_template_px))) if w_px > p.coarse_template_px else 0
-            while len(pyramid) <= level:
-                if min(pyramid[-1].shape) < 8:
-                    break
-                pyramid.append(cv2.pyrDown(pyramid[-1]))
-            level = min(level, len(pyramid) - 1)
-            img = pyramid[level]
-            s = img.shape[1] / gray.shape[1]
+            want = max(0, math.floor(math.log2(w_px / p.coarse_template_px))) if w_px > p.coarse_template_px else 0
+            want = min(want, p.coarse_level_max)  # a large vessel keeps enough rows to tell
+            img, level = pyramid.level(want)
+            s = 0.5**level
             tw = max(4, round(w_px * s))
             for k in range(len(self._templates)):
-                tpl = self._scaled(k, tw)
+                tpl, _ = self._scaled(k, tw, neutral=True)
                 th = tpl.shape[0]
                 if tw >= img.shape[1] or th >= img.shape[0]:
                     continue
@@ -305,79 +402,108 @@ class TemplateDetector:
         # over the union: a strong partial match at a smaller width (a vessel's detail) must
         # not suppress the candidate at the vessel's own width, which refinement then prefers;
         # per identity: a scene full of other vessels must not crowd the target's candidates out
-        out: list[_Hit] = []
+        ranked: list[list[_Hit]] = []
         for ident in dict.fromkeys(t.identity for t in self._templates):
             mine = [h for h in hits if self._templates[h.template].identity is ident]
-            out += _nms(mine, p.nms_overlap, p.candidates_per_identity, union=True)
-        return sorted(out, key=lambda h: -h.score)[:p.max_candidates]
+            ranked.append(_nms(mine, p.nms_overlap, per_identity, union=True))
+        # every identity's best first, then every identity's second best, ...: a frame full of
+        # strong matches of one identity cannot take the others' places
+        out = [lst[i] for i in range(per_identity) for lst in ranked if i < len(lst)]
+        return out[:max_candidates]
 
-    def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int, keep: int = 3) -> list[_Hit]:
-        """Up to ``keep`` peaks of ``res`` above ``coarse_score_min``, each blanking a box-sized area."""
+    def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int) -> list[_Hit]:
+        """Up to ``coarse_peaks`` peaks of ``res`` above ``coarse_score_min``, each blanking a box-sized area."""
         p = self.params
         out: list[_Hit] = []
-        for _ in range(keep):
+        for _ in range(p.coarse_peaks):
             _, score, _, (x, y) = cv2.minMaxLoc(res)
             if score < p.coarse_score_min:
                 break
-            out.append(_Hit(score=float(score), cx=(x + 0.5 * tw) / s - 0.5, cy=(y + 0.5 * th) / s - 0.5,
+            # a pyrDown level's pixel i is centred on the full-resolution pixel i / s
+            out.append(_Hit(score=float(score), cx=(x + 0.5 * (tw - 1)) / s, cy=(y + 0.5 * (th - 1)) / s,
                             w=tw / s, h=th / s, template=k))
             res[max(0, y - th // 2):y + th // 2 + 1, max(0, x - tw // 2):x + tw // 2 + 1] = -1.0
         return out
 
-    def _refine(self, gray: ImageF32, c: _Hit) -> _Hit | None:
-        """Best match of every template at fine widths in a window around candidate ``c``."""
+    def _refine(self, pyramid: _Pyramid, c: _Hit) -> _Hit | None:
+        """Best match of the templates at fine widths in a window around candidate ``c``."""
         p = self.params
-        H, W = gray.shape
         s = min(1.0, p.refine_template_px / c.w)
+        level = max(0, math.floor(math.log2(1.0 / s) + 1e-9))
+        src, level = pyramid.level(level)
+        f_level = 0.5**level  # a pyrDown level's pixel i is centred on the full-resolution pixel i / f_level
+        H, W = src.shape[:2]
         span = p.refine_scale_span
         aspect_max = max(t.aspect for t in self._templates)
         aspect_min = min(t.aspect for t in self._templates)
-        half_w = 0.5 * c.w * span + 0.3 * c.w + 2.0
-        half_h = 0.5 * c.w * span / aspect_min + 0.3 * c.w / aspect_max + 2.0
-        x0, x1 = max(0, math.floor(c.cx - half_w)), min(W, math.ceil(c.cx + half_w) + 1)
-        y0, y1 = max(0, math.floor(c.cy - half_h)), min(H, math.ceil(c.cy + half_h) + 1)
-        win = gray[y0:y1, x0:x1]
-        if s < 1.0:
-            win = cv2.resize(win, (max(1, round(win.shape[1] * s)), max(1, round(win.shape[0] * s))),
+        half_w = (0.5 * c.w * span + 0.3 * c.w) * f_level + 2.0
+        half_h = (0.5 * c.w * span / aspect_min + 0.3 * c.w / aspect_max) * f_level + 2.0
+        cx, cy = c.cx * f_level, c.cy * f_level
+        x0, x1 = max(0, math.floor(cx - half_w)), min(W, math.ceil(cx + half_w) + 1)
+        y0, y1 = max(0, math.floor(cy - half_h)), min(H, math.ceil(cy + half_h) + 1)
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            return None
+        win = src[y0:y1, x0:x1]
+        r = s / f_level  # the remaining resize, in (0.5, 1]
+        if r < 0.999:
+            win = cv2.resize(win, (max(1, round(win.shape[1] * r)), max(1, round(win.shape[0] * r))),
                              interpolation=cv2.INTER_AREA)
         sx, sy = win.shape[1] / (x1 - x0), win.shape[0] / (y1 - y0)
 
-        def match(k: int, factor: float) -> _Hit | None:
-            tw = max(4, round(c.w * sx * factor))
-            tpl = self._scaled(k, tw)
+        def to_full(xw: float, yw: float) -> tuple[float, float]:
+            # window pixel -> level pixel (the resize maps pixel areas) -> full-resolution pixel
+            return (x0 + (xw + 0.5) / sx - 0.5) / f_level, (y0 + (yw + 0.5) / sy - 0.5) / f_level
+
+        tw_c = c.w * f_level * sx  # the candidate's width in window pixels
+
+        def match(k: int, j: int, masked: bool = False) -> _Hit | None:
+            tw = max(4, round(tw_c * p.refine_scale_step**j))
+            tpl, mask = self._scaled(k, tw)
             th = tpl.shape[0]
-            if tw >= win.shape[1] or th >= win.shape[0]:
+            if tw >= win.shape[1] or th >= win.shape[0] or (masked and mask is None):
                 return None
-            res = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED)
+            if masked:
+                res = np.nan_to_num(cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED, mask=mask),
+                                    nan=-1.0, posinf=-1.0, neginf=-1.0)
+                np.clip(res, -1.0, 1.0, out=res)
+            else:
+                res = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED)
             _, score, _, (bx, by) = cv2.minMaxLoc(res)
             dx, dy = _subpixel(res, bx, by)
-            return _Hit(score=float(score), cx=x0 + (bx + dx + 0.5 * tw) / sx - 0.5,
-                        cy=y0 + (by + dy + 0.5 * th) / sy - 0.5, w=tw / sx, h=th / sy, template=k)
+            ux, uy = to_full(bx + dx + 0.5 * tw - 0.5, by + dy + 0.5 * th - 0.5)
+            return _Hit(score=float(score), cx=ux, cy=uy, w=tw / (sx * f_level), h=th / (sy * f_level), template=k)
 
-        # every template at double steps, then the best one at the single steps in between
-        step2 = p.refine_scale_step**2
-        n = math.ceil(math.log(span) / math.log(step2))
-        best_by_identity: dict[Identity, _Hit] = {}
-        top: tuple[_Hit, int] | None = None
-        for k, t in enumerate(self._templates):
-            for j in range(-n, n + 1):
-                h = match(k, step2**j)
-                if h is None:
-                    continue
-                prev = best_by_identity.get(t.identity)
-                if prev is None or h.score > prev.score:
-                    best_by_identity[t.identity] = h
-                if top is None or h.score > top[0].score:
-                    top = (h, j)
-        if top is not None:
-            for half in (-1, 1):
-                h = match(top[0].template, p.refine_scale_step ** (2 * top[1] + half))
-                ident = self._templates[top[0].template].identity
-                if h is not None and h.score > best_by_identity[ident].score:
-                    best_by_identity[ident] = h
-        if not best_by_identity:
+        n = math.ceil(math.log(span) / math.log(p.refine_scale_step))
+        own = {j: h for j in range(-n, n + 1) if (h := match(c.template, j)) is not None}
+        if not own:
             return None
-        ranked = sorted(best_by_identity.values(), key=lambda h: -h.score)
-        best = ranked[0]
-        margin = best.score - ranked[1].score if len(ranked) > 1 else 1.0
-        return _Hit(best.score, best.cx, best.cy, best.w, best.h, best.template, margin)
+        j_best = max(own, key=lambda j: own[j].score)
+        while abs(j_best) >= n and abs(j_best) < 2 * n:  # the peak at the edge: follow it
+            j_next = j_best + (1 if j_best > 0 else -1)
+            h = match(c.template, j_next)
+            if h is None or h.score <= own[j_best].score:
+                break
+            own[j_next] = h
+            j_best = j_next
+        best = own[j_best]
+        by_identity: dict[Identity, tuple[_Hit, int]] = {self._templates[c.template].identity: (best, j_best)}
+        if best.score >= p.score_zero:
+            for k, t in enumerate(self._templates):
+                if k == c.template:
+                    continue
+                for j in (j_best - 1, j_best, j_best + 1):
+                    h = match(k, j)
+                    if h is None:
+                        continue
+                    prev = by_identity.get(t.identity)
+                    if prev is None or h.score > prev[0].score:
+                        by_identity[t.identity] = (h, j)
+        ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
+        top, j_top = ranked[0]
+        if p.mask_background_dn > 0.0 and p.masked_check_score_min <= top.score < p.score_full:
+            masked = [h for j in (j_top - 1, j_top, j_top + 1) if (h := match(top.template, j, masked=True))]
+            mbest = max(masked, key=lambda h: h.score, default=None)
+            if mbest is not None and mbest.score > top.score:
+                top = mbest
+        margin = top.score - ranked[1][0].score if len(ranked) > 1 else 1.0
+        return _Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
