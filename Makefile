@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint bench clean video-deps
 
 include web/web.mk
 
@@ -24,13 +24,28 @@ $(TEST_STAMP): pyproject.toml | $(BIN)/python
 run: $(STAMP) web-vendor
 	$(BIN)/auslun serve
 
-test: lint web-vendor browser-deps
+test: lint web-vendor browser-deps video-deps
 	$(BIN)/python -m pytest
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check auslun_core gcs_server tests
 	$(BIN)/mypy
 	$(BIN)/lint-imports --no-cache
+
+# Third-party video peers of the tests (Debian): ffprobe/ffmpeg open the camera's streams, and
+# gst-rtsp-server (through the system Python's GObject bindings) serves its RTSP.
+VIDEO_DEBS := ffmpeg gstreamer1.0-tools gstreamer1.0-plugins-base gstreamer1.0-plugins-good \
+	gstreamer1.0-plugins-bad gir1.2-gst-rtsp-server-1.0 python3-gi python3-gst-1.0
+video-deps:
+	@if command -v ffprobe >/dev/null && command -v gst-launch-1.0 >/dev/null && /usr/bin/python3 -c \
+	  "import gi; gi.require_version('GstRtspServer', '1.0'); from gi.repository import GstRtspServer" 2>/dev/null; \
+	then echo "video-deps: ffmpeg, gstreamer and gst-rtsp-server present"; \
+	elif [ "$$(id -u)" != 0 ]; then \
+	  echo "video-deps: missing; as root: apt-get update && apt-get install -y $(VIDEO_DEBS)" >&2; exit 1; \
+	else \
+	  export DEBIAN_FRONTEND=noninteractive && apt-get update -q \
+	  && apt-get install -y -q --no-install-recommends $(VIDEO_DEBS); \
+	fi
 
 bench: $(STAMP)
 	$(BIN)/auslun bench plan

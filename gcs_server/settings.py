@@ -8,7 +8,7 @@
 | AUSLUN_DATA_DIR | ./var |
 | AUSLUN_LINK | sim (or mavlink) |
 | AUSLUN_MAVLINK | udpin:127.0.0.1:14550 (pymavlink connection string; with link mavlink) |
-| AUSLUN_VIDEO | none (e.g. tcp:127.0.0.1:5600: run the template detector on this video stream) |
+| AUSLUN_VIDEO | none (udp://127.0.0.1:5600, rtp://.., FILE.sdp, rtsp://.. or auto: detect on this video) |
 | AUSLUN_LENS | pod (the zoom lens where the camera refuses an HFOV: the paper's pod, or siyi_a8_mini, ...) |
 | AUSLUN_SPEED | 1.0 (simulated time per wall second) |
 | AUSLUN_STATE_RATE_HZ | 10 |
@@ -47,8 +47,13 @@ class Settings:
         if not self.mavlink.strip() or ":" not in self.mavlink:
             raise SettingsError(f"mavlink: expected a pymavlink connection string like udpin:127.0.0.1:14550, "
                                 f"got {self.mavlink!r}")
-        if self.video is not None and not self.video.startswith("tcp:"):
-            raise SettingsError(f"video: expected tcp:HOST:PORT, got {self.video!r}")
+        if self.video is not None and self.video != "auto":
+            from auslun_core.drivers.video.uri import parse_stream_uri
+
+            try:
+                parse_stream_uri(self.video)
+            except ValueError as exc:
+                raise SettingsError(f"video: {exc}") from exc
         if self.lens != "pod":
             from auslun_core.drivers.mavlink.lens import load_lenses
 

@@ -6,9 +6,11 @@ heartbeats and the gimbal set-up run in the link's own threads, so the server is
 ``/api/health`` says what has been heard) before any vehicle is.  A run starts only when the
 UAV, its pod and the USV have been heard (otherwise HTTP 409 with what is missing).
 
-With a video stream (``--video tcp:HOST:PORT``) the detections are the GCS's own: the frames
-are received from the start, and each run's mission templates (target and USV, uploaded by the
-operator) are loaded into the template detector when the run starts.  Without one, the
+With a video stream (``--video URI``: ``udp://`` MPEG-TS, ``rtp://``, an ``.sdp`` file or
+``rtsp://``; or ``auto``: the URI from the camera's VIDEO_STREAM_INFORMATION, asked for every
+few seconds until it answers) the detections are the GCS's own: the frames are received from
+the start, and each run's mission templates (target and USV, uploaded by the operator) are
+loaded into the template detector when the run starts.  Without one, the
 camera's onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``) are used and the templates are
 not needed.
 """
@@ -26,7 +28,7 @@ from numpy.typing import NDArray
 from auslun_core import params
 from auslun_core.drivers.mavlink import MavlinkLink, MavlinkPod, MavlinkPose, mavlink, mavlink_driver_set
 from auslun_core.drivers.mavlink.lens import LensModel, load_lenses, pinhole_lens
-from auslun_core.drivers.video import FrameStreamClient, VisionDetector
+from auslun_core.drivers.video import StreamSource, VisionDetector, request_video_stream
 from auslun_core.interfaces import DriverSet
 from auslun_core.observation import Detection, Identity
 
@@ -39,40 +41,62 @@ _TYPE_NAMES = {int(mavlink.MAV_TYPE_QUADROTOR): "quadrotor", int(mavlink.MAV_TYP
 
 class VideoDetection:
     """The detector driver of a video link: empty frames (stamped with the newest frame's time)
-    until the templates are loaded, then a :class:`VisionDetector` on the stream."""
+    until the templates are loaded, then a :class:`VisionDetector` on the stream.  The stream
+    may come later (``auto``: when the camera has said where it is, :meth:`attach`)."""
 
-    def __init__(self, client: FrameStreamClient) -> None:
-        self.client = client
+    def __init__(self, source: StreamSource | None, *, wanted: str) -> None:
+        self.wanted = wanted
         self._lock = threading.Lock()
+        self._source = source
         self._vision: VisionDetector | None = None
+        self._templates: dict[Identity, Any] | None = None
+
+    @property
+    def source(self) -> StreamSource | None:
+        with self._lock:
+            return self._source
+
+    def attach(self, source: StreamSource) -> None:
+        """Use this (started) stream; a detector waiting for templates starts on it."""
+        with self._lock:
+            self._source = source
+            templates = self._templates
+        if templates is not None:
+            self.load_templates(templates)
 
     def detections(self) -> tuple[float, tuple[Detection, ...]]:
         with self._lock:
-            vision = self._vision
+            vision, source = self._vision, self._source
         if vision is not None:
             return vision.detections()
-        newest = self.client.latest()
+        newest = source.latest() if source is not None else None
         return (newest[0] if newest is not None else 0.0), ()
 
     def load_templates(self, templates: Mapping[Identity, Sequence[NDArray[np.uint8]]]) -> None:
-        """Use these templates from now on (starts the detector on the first call).
+        """Use these templates from now on (starts the detector on the first call with a stream).
 
         Raises:
             ValueError: unusable templates (the previous ones stay).
         """
         with self._lock:
-            vision = self._vision
+            vision, source = self._vision, self._source
         if vision is None:
-            vision = VisionDetector(self.client, dict(templates)).start()
+            if source is None:
+                with self._lock:
+                    self._templates = dict(templates)
+                return
+            vision = VisionDetector(source, dict(templates)).start()
             with self._lock:
                 self._vision = vision
         else:
             vision.set_templates(dict(templates))
 
     def status(self) -> dict[str, Any]:
-        c = self.client
-        out: dict[str, Any] = {"address": c.address, "frames": c.frames, "fps": round(c.fps, 2),
-                               "decode_errors": c.decode_errors, "detector": None}
+        source = self.source
+        if source is None:
+            return {"uri": None, "wanted": self.wanted, "state": "waiting for VIDEO_STREAM_INFORMATION",
+                    "frames": 0, "detector": None}
+        out: dict[str, Any] = dict(source.status(), wanted=self.wanted, detector=None)
         if self._vision is not None:
             st = self._vision.stats()
             out["detector"] = {"frames_processed": st.frames_processed, "fps": round(st.fps, 2),
@@ -82,7 +106,9 @@ class VideoDetection:
     def close(self) -> None:
         if self._vision is not None:
             self._vision.close()
-        self.client.close()
+        source = self.source
+        if source is not None:
+            source.close()
 
 
 def _lens(name: str) -> LensModel:
@@ -96,18 +122,45 @@ class VehicleLink:
 
     Args:
         device: pymavlink connection string (e.g. ``udpin:127.0.0.1:14550``).
-        video: ``tcp:HOST:PORT`` of the camera's video stream (None: onboard detections).
+        video: the camera's video stream: a URI, ``auto`` (from VIDEO_STREAM_INFORMATION), or
+            None (the camera's onboard detections).
         lens: the zoom lens the pod uses where the camera refuses an HFOV (``pod``: the paper's
             pod, a pinhole zoom between its HFOV limits; else a shipped record's name).
     """
 
     def __init__(self, device: str, video: str | None = None, lens: str = "pod") -> None:
         self.device = device
-        self.video = VideoDetection(FrameStreamClient(video).start()) if video is not None else None
         self.link = MavlinkLink(device)
+        self.video: VideoDetection | None = None
+        self._stop = threading.Event()
+        if video == "auto":
+            self.video = VideoDetection(None, wanted="auto")
+            threading.Thread(target=self._discover_video, name="video-discovery", daemon=True).start()
+        elif video is not None:
+            self.video = VideoDetection(StreamSource(video, clock=self._vehicle_clock).start(), wanted=video)
         self.lens = _lens(lens)
         self.drivers: DriverSet = mavlink_driver_set(self.link, self.video, lens=self.lens)
         log.info("vehicle link on %s%s", device, f", video {video}" if video else "")
+
+    def _vehicle_clock(self) -> float:
+        return self.link.clock_s
+
+    def _discover_video(self) -> None:
+        """``auto``: ask the camera where its stream is until it says, then open it."""
+        assert self.video is not None
+        while not self._stop.is_set():
+            info = request_video_stream(self.link, timeout_s=3.0)
+            if info is not None:
+                try:
+                    uri = info.receiver_uri()
+                except ValueError as exc:
+                    log.warning("the camera advertises a stream this GCS cannot open: %s", exc)
+                else:
+                    codec = info.encoding if info.encoding in ("h264", "h265") else "h264"
+                    log.info("video from VIDEO_STREAM_INFORMATION: %s (%s)", uri, codec)
+                    self.video.attach(StreamSource(uri, codec=codec, clock=self._vehicle_clock).start())
+                    return
+            self._stop.wait(2.0)
 
     @property
     def needs_templates(self) -> bool:
@@ -131,8 +184,12 @@ class VehicleLink:
             out.append("gimbal not configured or no gimbal attitude")
         if not link.alive(link.usv):
             out.append("no USV heartbeat")
-        if self.video is not None and self.video.client.latest() is None:
-            out.append(f"no video frame from {self.video.client.address}")
+        if self.video is not None:
+            source = self.video.source
+            if source is None:
+                out.append("no video stream advertised yet (VIDEO_STREAM_INFORMATION)")
+            elif source.latest() is None:
+                out.append(f"no video frame from {source.address} ({source.state})")
         return out
 
     def status(self) -> dict[str, Any]:
@@ -145,6 +202,7 @@ class VehicleLink:
                 "clock_s": link.clock_s, "video": self.video.status() if self.video is not None else None}
 
     def close(self) -> None:
+        self._stop.set()
         if self.video is not None:
             self.video.close()
         self.link.close()

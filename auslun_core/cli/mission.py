@@ -59,12 +59,23 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     drift = _target_drift(args.target_drift)
     scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]), target_drift_m_s=drift)
     if args.link == "mavlink":
-        from auslun_core.drivers.vehicle_sim.loopback import run_mavlink_mission
+        from auslun_core.drivers.vehicle_sim.loopback import loopback_video_uri, run_mavlink_mission
 
         if args.plot or args.trigger_recovery_at is not None:
             emit("error: --plot and --trigger-recovery-at are not available with --link mavlink yet", err=True)
             return 2
-        res = run_mavlink_mission(scenario, args.seed, speed=args.speed, autopilot=args.autopilot)
+        if args.video is not None and args.video != "auto":
+            try:
+                loopback_video_uri(args.video)
+            except ValueError as exc:
+                raise CliError(f"--video: {exc}") from exc
+        try:
+            res = run_mavlink_mission(scenario, args.seed, speed=args.speed, autopilot=args.autopilot,
+                                      video=args.video, video_codec=args.video_codec)
+        except OSError as exc:  # e.g. RTSP without gst-rtsp-server, a port in use
+            raise CliError(f"--video: {exc}") from exc
+    elif args.video is not None:
+        raise CliError("--video: only with --link mavlink (the in-process simulator has no video)")
     else:
         res = run_mission(scenario, args.seed, trigger_recovery_at_s=args.trigger_recovery_at,
                           recovery_test_duration_s=args.recovery_duration, keep_history=bool(args.plot))
@@ -222,12 +233,18 @@ def _check_sim_vehicle(args: argparse.Namespace) -> tuple[str, str]:
     if not 128 <= args.video_width <= 4096:
         raise CliError(f"--video-width: must be 128-4096 px, got {args.video_width}")
     if args.video is not None:
-        from auslun_core.drivers.video import parse_address
+        from auslun_core.drivers.video import parse_stream_uri
 
         try:
-            parse_address(args.video, allow_any_port=True)
+            uri = parse_stream_uri(args.video, allow_any_port=True)
         except ValueError as exc:
             raise CliError(f"--video: {exc}") from exc
+        if uri.scheme == "sdp":
+            raise CliError(f"--video: the camera sends to udp://, rtp:// or rtsp://, not to a file ({args.video})")
+        if uri.scheme != "rtp" and args.sdp is not None:
+            raise CliError("--sdp: only with --video rtp://HOST:PORT")
+    if not 10_000 <= args.video_bitrate <= 200_000_000:
+        raise CliError(f"--video-bitrate: must be 10000-200000000 bit/s, got {args.video_bitrate}")
     return host, port
 
 
@@ -264,9 +281,10 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
     info = None
     if args.video is not None:
         try:
-            info = stack.serve_video(args.video, rate_hz=args.video_rate)
-        except OSError as exc:
-            raise CliError(f"--video: cannot listen on {args.video}: {exc}") from exc
+            info = stack.serve_video(args.video, rate_hz=args.video_rate, codec=args.video_codec,
+                                     bitrate_bps=args.video_bitrate, sdp_path=args.sdp)
+        except (OSError, ValueError) as exc:
+            raise CliError(f"--video: cannot serve {args.video}: {exc}") from exc
     with stack:
         stack.connect(f"udpout:{host}:{port}", speed=args.speed, onboard_detections=onboard,
                       autopilot=args.autopilot)
@@ -274,8 +292,10 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
              f"{args.autopilot} autopilot) sending to "
              f"udp {host}:{port}; connect the GCS with udpin:{host}:{port}", flush=True)
         if info is not None:
-            emit(f"camera video at {info.uri} ({args.video_rate:g} frames per simulated s, "
-                 f"{info.width_px}x{info.height_px} JPEG); onboard detections "
+            assert stack.sender is not None
+            emit(f"camera video {args.video_codec.upper()} at {args.video_bitrate / 1e6:g} Mbit/s to "
+                 f"{stack.sender.address} ({args.video_rate:g} frames per simulated s, "
+                 f"{info.width_px}x{info.height_px}, SEI frame stamps); onboard detections "
                  f"{'on' if onboard else 'off'}", flush=True)
         stack.start()
         _wait(args.duration)
@@ -319,6 +339,13 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--autopilot", choices=["auslun", "ardupilot"], default="auslun",
                    help="with --link mavlink: the simulated vehicle's behaviour (see sim-vehicle --help); with "
                         "ardupilot the pod zooms by RANGE through the mission pod's lens")
+    s.add_argument("--video", metavar="URI|auto",
+                   help="with --link mavlink: the camera renders and sends H.264 there and the GCS detects on it "
+                        "with the template detector: udp://127.0.0.1:PORT (MPEG-TS), rtp://127.0.0.1:PORT, "
+                        "rtsp://127.0.0.1:0/main.264 (gst-rtsp-server), udp / rtp / rtsp (any free loopback "
+                        "port), or auto (MPEG-TS, the GCS taking the URI from VIDEO_STREAM_INFORMATION); "
+                        "default: the camera's onboard detections, no video")
+    s.add_argument("--video-codec", choices=["h264", "h265"], default="h264", help="with --video (default h264)")
     s.add_argument("--target-drift", type=float, metavar="MAX", help=TARGET_DRIFT_HELP)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_simulate)
@@ -349,9 +376,16 @@ def add_parsers(sub: Any) -> None:
     v.add_argument("--udp", default="127.0.0.1:14550", help="HOST:PORT the vehicle sends to (default 127.0.0.1:14550)")
     v.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
     v.add_argument("--duration", type=float, help="stop after this many wall seconds (default: until Ctrl-C)")
-    v.add_argument("--video", metavar="tcp:HOST:PORT",
-                   help="also render the camera and serve the frames there (JPEG over TCP); the camera advertises "
-                        "the stream as VIDEO_STREAM_INFORMATION")
+    v.add_argument("--video", metavar="URI",
+                   help="also render the camera and send it as H.264 with SEI frame stamps: udp://HOST:PORT "
+                        "(MPEG-TS over UDP, sent to HOST:PORT), rtp://HOST:PORT (RTP; the SDP written to --sdp or "
+                        "beside it in a temporary file, printed) or rtsp://HOST:PORT/PATH (served through "
+                        "gst-rtsp-server where installed; port 0: any free one); the camera advertises the stream "
+                        "as VIDEO_STREAM_INFORMATION")
+    v.add_argument("--sdp", metavar="FILE", help="with --video rtp://...: write the stream's SDP here")
+    v.add_argument("--video-codec", choices=["h264", "h265"], default="h264", help="with --video (default h264)")
+    v.add_argument("--video-bitrate", type=int, default=2_000_000, metavar="BPS",
+                   help="with --video: the encoder's target bit rate (default 2000000)")
     v.add_argument("--video-rate", type=float, default=5.0, metavar="HZ",
                    help="with --video: frames per simulated second (default 5)")
     v.add_argument("--video-width", type=int, default=1280, metavar="PX",

@@ -50,8 +50,10 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--mavlink", metavar="CONNECTION",
                    help="with --link mavlink: pymavlink connection string (default udpin:127.0.0.1:14550, "
                         "AUSLUN_MAVLINK); e.g. udpin:127.0.0.1:14550 to listen for `auslun sim-vehicle`")
-    s.add_argument("--video", metavar="tcp:HOST:PORT",
-                   help="with --link mavlink: run the template detector on this video stream (AUSLUN_VIDEO); "
+    s.add_argument("--video", metavar="URI|auto",
+                   help="with --link mavlink: run the template detector on this H.264/H.265 stream (AUSLUN_VIDEO): "
+                        "udp://HOST:PORT (MPEG-TS, listened on), rtp://HOST:PORT or FILE.sdp (RTP), "
+                        "rtsp://HOST:PORT/PATH, or auto (the URI from the camera's VIDEO_STREAM_INFORMATION); "
                         "without it the camera's onboard detections are used")
     s.add_argument("--lens", help="with --link mavlink: the zoom lens where the camera refuses an HFOV (ArduPilot "
                                   "zooms by RANGE): pod (default, the paper's pod), siyi_a8_mini, siyi_zr10 or "

@@ -149,14 +149,14 @@ def test_serve_with_video_finds_the_target_with_the_uploaded_template(tmp_path: 
     """The whole chain on real pixels: the vehicle renders its camera at 1280x720 and streams
     it; the server runs the template detector with the templates the operator uploaded; the
     mission reaches HANDOFF (the vehicle at x2, five frames per simulated second)."""
-    udp, tcp = _free_port(socket.SOCK_DGRAM), _free_port(socket.SOCK_STREAM)
+    udp, video_port = _free_port(socket.SOCK_DGRAM), _free_port(socket.SOCK_DGRAM)
     tpl = tmp_path / "templates"
     proc = subprocess.Popen([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", "--scenario", str(VIDEO_SCENARIO),
                              "--seed", "3", "--udp", f"127.0.0.1:{udp}", "--speed", "2", "--video",
-                             f"tcp:127.0.0.1:{tcp}", "--write-templates", str(tpl), "--duration", "400"],
+                             f"udp://127.0.0.1:{video_port}", "--write-templates", str(tpl), "--duration", "400"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     settings = Settings(data_dir=tmp_path / "var", link="mavlink", mavlink=f"udpin:127.0.0.1:{udp}",
-                        video=f"tcp:127.0.0.1:{tcp}", viser_port=0, scene=False)
+                        video="auto", viser_port=0, scene=False)  # the URI from VIDEO_STREAM_INFORMATION
     try:
         with TestClient(create_app(settings)) as c:
             hdr = {"Authorization": f"Bearer {c.app.state.token}"}
@@ -178,7 +178,8 @@ def test_serve_with_video_finds_the_target_with_the_uploaded_template(tmp_path: 
         proc.terminate()
         _, err = proc.communicate(timeout=15)
     assert run["outcome"] == "handoff", (run["modes"], err[-2000:])
-    assert video["frames"] > 100 and video["decode_errors"] == 0
+    assert video["frames"] > 100 and video["decode_errors"] == 0 and video["wanted"] == "auto"
+    assert video["uri"] == f"udp://127.0.0.1:{video_port}" and video["timing"] == "sei" and video["latency_measured"]
     assert video["detector"]["frames_processed"] > 100
     est = run["summary"]["estimator"]["target"]
     assert est["bearing_range"] >= 10  # confirmed on laser ranges of what the template detector found

@@ -1,9 +1,9 @@
-"""Rendered video of the simulated world -> TCP stream -> the GCS's template detector.
+"""Rendered video of the simulated world -> H.264 over MPEG-TS/UDP -> the GCS's template detector.
 
 A World whose pod looks at the target (zoomed so the target spans 15 % of the image width)
 is rendered with the frame renderer, streamed over 127.0.0.1, and the VisionDetector with the
 renderer's templates is scored against the renderer's projected truth.  The last test runs the
-whole chain with the SimulatedVehicle over MAVLink/UDP and the video over TCP.  Every wait is
+whole chain with the SimulatedVehicle over MAVLink/UDP and the video as H.264 with SEI stamps.  Every wait is
 bounded; every socket and thread is closed.
 """
 
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +22,10 @@ from auslun_core.cli.bench.vision import centre_error_fraction
 from auslun_core.drivers.mavlink import MavlinkLink, mavlink, mavlink_driver_set
 from auslun_core.drivers.vehicle_sim import FrameRenderer, RenderParams, SimulatedVehicle, VideoPublisher, world_scene
 from auslun_core.drivers.video import (
-    STREAM_NAME,
-    FrameStreamClient,
-    FrameStreamServer,
+    FrameStamp,
+    StreamSender,
+    StreamSource,
     TrackingParams,
-    VideoStreamInfo,
     VisionDetector,
     request_video_stream,
 )
@@ -57,6 +57,14 @@ def _pointed_world(seed: int = 7, target_width: float = 0.15) -> World:
     return world
 
 
+def _udp_uri() -> str:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"udp://127.0.0.1:{s.getsockname()[1]}"
+
+
 def _targets(dets: tuple[Detection, ...]) -> list[Detection]:
     return [d for d in dets if d.identity is Identity.TARGET]
 
@@ -83,19 +91,30 @@ def test_streamed_frames_give_the_target_within_two_percent_and_none_without_it(
     truth = renderer.project(scene.pose, scene.vessels)[0]
     aspect = renderer.params.aspect_ratio
     rng = np.random.default_rng(5)
-    with FrameStreamServer("tcp:127.0.0.1:0") as server, \
-            FrameStreamClient(server.address, reconnect_s=0.05).start() as client, \
-            VisionDetector(client, renderer.templates()).start() as vd:
+    uri = _udp_uri()
+    p = renderer.params
+    # every frame a key frame (the receiver may join at any one), so 8 Mbit/s keeps them sharp; the
+    # detector on 2 Mbit/s streams with P-frames is what the whole-mission tests fly
+    with StreamSender(uri, p.width_px, p.height_px, rate_hz=5.0, keyint=1, bitrate_bps=8_000_000).start() as sender, \
+            StreamSource(uri, backoff_min_s=0.05).start() as source, \
+            VisionDetector(source, renderer.templates()).start() as vd:
         assert vd.detections() == (0.0, ())  # nothing received yet
-        assert _until(lambda: server.clients == 1, 5.0)
         results: list[tuple[float, tuple[Detection, ...]]] = []
         for k, with_target in enumerate([True, True, False, False, False]):
             vessels = scene.vessels if with_target else scene.vessels[1:]
             t_s = world.t_s + 0.2 * k
-            server.publish(t_s, renderer.render(scene.pose, vessels, rng))
-            assert _until(lambda n=k + 1: vd.frames_processed == n, 10.0), k
+            frame = renderer.render(scene.pose, vessels, rng)
+
+            def processed(t: float = t_s, f: np.ndarray = frame, j: int = k) -> bool:
+                if abs(vd.detections()[0] - t) > 1e-6:  # the receiver may join late: the frame again until seen
+                    sender.publish(t, f, FrameStamp(j, t))
+                    time.sleep(0.05)
+                    return False
+                return True
+
+            assert _until(processed, 15.0), (k, source.status(), sender.frames_encoded)
             results.append(vd.detections())
-            assert results[-1][0] == pytest.approx(t_s, abs=1e-6)  # the frame's own time
+            assert results[-1][0] == pytest.approx(t_s, abs=1e-6)  # the frame's own time, from its SEI stamp
         stats = vd.stats()
     for t_frame, dets in results[:2]:
         assert _targets(dets), (t_frame, dets, stats)
@@ -105,9 +124,9 @@ def test_streamed_frames_give_the_target_within_two_percent_and_none_without_it(
         assert best.width == pytest.approx(truth.width, rel=0.1)
     for _, dets in results[2:]:  # ROI searches, then the full-frame search after the loss
         assert all(d.confidence < TAU_C for d in _targets(dets)), dets
-    assert stats.frames_processed == 5 and stats.full_searches == 2 and stats.roi_searches == 3
+    assert stats.full_searches >= 2 and stats.roi_searches >= 3
     assert stats.full_ms_mean > stats.roi_ms_mean > 0.0
-    assert client.decode_errors == 0 and client.header_errors == 0
+    assert source.decode_errors == 0 and source.timing == "sei"
 
 
 def test_a_wrong_target_template_stays_below_tau_c_and_can_be_swapped_at_run_time(renderer: FrameRenderer) -> None:
@@ -135,27 +154,28 @@ def test_vehicle_video_reaches_the_gcs_detector_with_the_vehicles_frame_time() -
     published: list[float] = []
     lock = threading.Lock()
     link = MavlinkLink("udpin:127.0.0.1:0")
-    server = FrameStreamServer("tcp:127.0.0.1:0").start()
+    sender = StreamSender(_udp_uri(), 640, 360, rate_hz=5.0).start()
 
-    def publish(t_s: float, frame: np.ndarray) -> None:
+    def publish(t_s: float, frame: np.ndarray, stamp: FrameStamp) -> None:
         with lock:
             published.append(t_s)
-        server.publish(t_s, frame)
+        sender.publish(t_s, frame, stamp)
 
     publisher = VideoPublisher(publish, small, np.random.default_rng(13), frame_rate_hz=5.0)
-    info = VideoStreamInfo(server.address, 5.0, 640, 360)
+    info = sender.advert()
     vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=2.0, onboard_detections=False,
                                on_frame=publisher, video=info)
-    client: FrameStreamClient | None = None
+    client: StreamSource | None = None
     vd: VisionDetector | None = None
     try:
         vehicle.start()
         assert link.wait(lambda: link.uav is not None, 5.0)
         got = request_video_stream(link, timeout_s=5.0)
-        assert got is not None and got.uri == server.address and got.name == STREAM_NAME
+        assert got is not None and got.uri == sender.uri.text.rsplit(":", 1)[1]  # MPEG_TS: the port
+        assert got.stream_type == 3 and got.encoding == "h264" and got.receiver_uri() == sender.uri.text
         assert (got.frame_rate_hz, got.width_px, got.height_px) == (5.0, 640, 360)
         assert link.wait(lambda: link.ack(mavlink.MAV_CMD_REQUEST_MESSAGE) == mavlink.MAV_RESULT_ACCEPTED, 2.0)
-        client = FrameStreamClient(got.uri, reconnect_s=0.1).start()
+        client = StreamSource(got.receiver_uri(), clock=lambda: link.clock_s, backoff_min_s=0.1).start()
         vd = VisionDetector(client, small.templates()).start()
         drivers = mavlink_driver_set(link, vd)
         seen: list[tuple[float, Detection]] = []
@@ -178,6 +198,7 @@ def test_vehicle_video_reaches_the_gcs_detector_with_the_vehicles_frame_time() -
         assert link.last_message("DEBUG_FLOAT_ARRAY") is None  # onboard detections off: all from the video
         stats = vd.stats()
         assert stats.frames_processed >= 3 and stats.roi_searches >= 1 and client.decode_errors == 0
+        assert client.timing == "sei" and client.latency_measured  # the vehicle clock at arrival - the stamp
     finally:
         if vd is not None:
             vd.close()
@@ -185,7 +206,7 @@ def test_vehicle_video_reaches_the_gcs_detector_with_the_vehicles_frame_time() -
             client.close()
         vehicle.close()
         publisher.close()
-        server.close()
+        sender.close()
         link.close()
 
 
@@ -197,16 +218,17 @@ def test_sim_vehicle_command_serves_video_and_writes_templates(tmp_path: Path) -
 
     out = tmp_path / "templates"
     link = MavlinkLink("udpin:127.0.0.1:0")
+    video = _udp_uri()
     try:
         proc = subprocess.Popen([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", "--udp",
-                                 f"127.0.0.1:{link.local_port}", "--video", "tcp:127.0.0.1:0", "--write-templates",
+                                 f"127.0.0.1:{link.local_port}", "--video", video, "--write-templates",
                                  str(out), "--duration", "20"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                 text=True)
         try:
             assert link.wait(lambda: link.uav is not None, 15.0)
             info = request_video_stream(link, timeout_s=5.0)
-            assert info is not None and info.uri.startswith("tcp:127.0.0.1:") and info.width_px == 1280
-            with FrameStreamClient(info.uri, reconnect_s=0.1).start() as client:
+            assert info is not None and info.receiver_uri() == video and info.width_px == 1280
+            with StreamSource(info.receiver_uri(), backoff_min_s=0.1).start() as client:
                 assert _until(lambda: client.frames >= 2, 10.0)
                 frame = client.latest()
                 assert frame is not None and frame[1].shape == (720, 1280, 3)
@@ -216,13 +238,15 @@ def test_sim_vehicle_command_serves_video_and_writes_templates(tmp_path: Path) -
             stdout, _ = proc.communicate(timeout=10)
     finally:
         link.close()
-    assert "camera video at tcp:127.0.0.1:" in stdout and "onboard detections off" in stdout
+    assert f"camera video H264 at 2 Mbit/s to {video}" in stdout and "onboard detections off" in stdout
     for name in ("target", "usv", "other", "other_b"):
         img = cv2.imread(str(out / f"{name}.png"))
         assert img is not None and img.shape[1] == 256
     (tmp_path / "a_file").write_text("x")
     for args, flag in [(["--write-templates", str(tmp_path / "a_file")], "--write-templates"),
-                       (["--video", "udp:127.0.0.1:5600"], "--video")]:
+                       (["--video", "udp:127.0.0.1:5600"], "--video"), (["--video", "tcp:127.0.0.1:5600"], "--video"),
+                       (["--video", f"{video}", "--sdp", str(tmp_path / "x.sdp")], "--sdp"),
+                       (["--video", f"{video}", "--video-bitrate", "5"], "--video-bitrate")]:
         bad = subprocess.run([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", *args, "--duration", "0"],
                              capture_output=True, text=True, check=False, timeout=30)
         assert bad.returncode == 2 and flag in bad.stderr, bad.stderr

@@ -57,46 +57,75 @@ def cmd_bench_mission(args: argparse.Namespace) -> int:
 
 
 def _link_table(rows: list[dict[str, Any]]) -> None:
-    emit(f"{'detections':<11} {'speed':>6} {'outcome':<8} {'handoff_s':>9} {'target_err_m':>12} {'wall_s':>7} "
-         f"{'frames':>7} {'det_fps':>8} {'dropped':>8}")
+    emit(f"{'transport':<10} {'autopilot':<10} {'speed':>5} {'outcome':<8} {'handoff_s':>9} {'target_err_m':>12} "
+         f"{'wall_s':>7} {'frames':>7} {'det_fps':>8} {'lost':>5} {'latency_ms':>10} {'timing':>7}")
     for r in rows:
         hand = "-" if r["time_to_handoff_s"] is None else f"{r['time_to_handoff_s']:.1f}"
         err = "-" if r["target_error_m"] is None else f"{r['target_error_m']:.2f}"
         fps = f"{r['detector_fps']:.1f}" if "detector_fps" in r else "-"
-        drop = str(r["dropped_frames"]) if "dropped_frames" in r else "-"
-        emit(f"{r['detections']:<11} {r['speed']:>6g} {r['outcome']:<8} {hand:>9} {err:>12} {r['wall_s']:>7.1f} "
-             f"{r['frames']:>7} {fps:>8} {drop:>8}")
-    vid = next((r for r in rows if r["detections"] == "video"), None)
-    if vid is not None:
-        emit(f"video: 1280 px JPEG over TCP at 5 frames per simulated s; render {vid['render_ms_mean']:.0f} ms, "
-             f"detector full frame {vid['full_ms_mean']:.0f} ms ({vid['full_searches']}), ROI "
-             f"{vid['roi_ms_mean']:.0f} ms ({vid['roi_searches']})")
+        v = r.get("video") or {}
+        lost = str(v.get("frames_lost", "-"))
+        lat = f"{v['latency_ms']:.1f}" if v.get("latency_measured") else "-"
+        emit(f"{r['transport']:<10} {r['autopilot']:<10} {r['speed']:>5g} {r['outcome']:<8} {hand:>9} {err:>12} "
+             f"{r['wall_s']:>7.1f} {r['frames']:>7} {fps:>8} {lost:>5} {lat:>10} {v.get('timing', '-'):>7}")
+    for r in rows:
+        if r.get("video"):
+            emit(f"{r['transport']}: 1280 px H.264 at 2 Mbit/s, 5 frames per simulated s; render "
+                 f"{r['render_ms_mean']:.0f} ms, encode {r['encode_ms_mean']:.1f} ms, detector full frame "
+                 f"{r['full_ms_mean']:.0f} ms ({r['full_searches']}), ROI {r['roi_ms_mean']:.0f} ms "
+                 f"({r['roi_searches']})")
+
+
+#: ``bench link``'s transports: the camera's onboard detections over MAVLink, or video.
+LINK_TRANSPORTS = ("onboard", "udp", "rtp", "rtsp")
 
 
 def cmd_bench_link(args: argparse.Namespace) -> int:
-    """Whole missions over MAVLink/UDP on loopback: onboard detections, then the GCS's template
-    detector on rendered video."""
+    """Whole missions over MAVLink/UDP on loopback, one per transport and autopilot style: the
+    camera's onboard detections, then the GCS's template detector on H.264 video over MPEG-TS/UDP,
+    RTP and RTSP (where gst-rtsp-server is installed; the row says why not otherwise)."""
     import numpy as np
 
     from auslun_core.drivers.vehicle_sim.loopback import run_mavlink_mission
+    from auslun_core.drivers.video import rtsp_available
 
     for name, v in (("--speed", args.speed), ("--video-speed", args.video_speed)):
         if not (math.isfinite(v) and v > 0):
             raise CliError(f"{name}: must be > 0, got {v}")
+    transports = [t.strip() for t in args.transports.split(",") if t.strip()]
+    autopilots = [a.strip() for a in args.autopilots.split(",") if a.strip()]
+    for t in transports:
+        if t not in LINK_TRANSPORTS:
+            raise CliError(f"--transports: {t!r} is not one of {', '.join(LINK_TRANSPORTS)}")
+    for a in autopilots:
+        if a not in ("auslun", "ardupilot"):
+            raise CliError(f"--autopilots: {a!r} is not auslun or ardupilot")
+    if args.no_video:
+        transports = ["onboard"]
     scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
-    runs = [("onboard", False, args.speed)] + ([] if args.no_video else [("video", True, args.video_speed)])
-    rows = []
-    for label, video, speed in runs:
-        if not args.json:
-            emit(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {label} detections ...",
-                 err=True, flush=True)
-        res = run_mavlink_mission(scenario, args.seed, speed=speed, video=video)
-        rows.append({"detections": label, "speed": speed, "outcome": res.outcome,
-                     "time_to_handoff_s": res.time_to_handoff_s, "target_error_m": res.target_error_m,
-                     "laser_updates": res.estimator["target"]["bearing_range"], **res.link})
+    rows: list[dict[str, Any]] = []
+    skipped: list[dict[str, str]] = []
+    for transport in transports:
+        if transport == "rtsp":
+            ok, why = rtsp_available()
+            if not ok:
+                skipped.append({"transport": "rtsp", "reason": why})
+                emit(f"RTSP row skipped: {why}", err=True)
+                continue
+        for autopilot in autopilots:
+            speed = args.speed if transport == "onboard" else args.video_speed
+            if not args.json:
+                emit(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {transport}, "
+                     f"{autopilot} autopilot ...", err=True, flush=True)
+            res = run_mavlink_mission(scenario, args.seed, speed=speed, autopilot=autopilot,
+                                      video=None if transport == "onboard" else transport)
+            rows.append({"transport": transport, "autopilot": autopilot, "detections": res.link["detections"],
+                         "speed": speed, "outcome": res.outcome, "time_to_handoff_s": res.time_to_handoff_s,
+                         "target_error_m": res.target_error_m,
+                         "laser_updates": res.estimator["target"]["bearing_range"], **res.link})
     if args.json:
         emit(json.dumps({"scenario": scenario.name, "seed": args.seed, "machine": machine_description(),
-                         "rows": rows}, indent=2, default=float))
+                         "rows": rows, "skipped": skipped}, indent=2, default=float))
         return 0
     _link_table(rows)
     emit(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; machine: {machine_description()}")
@@ -105,16 +134,21 @@ def cmd_bench_link(args: argparse.Namespace) -> int:
 
 def add_parsers(bench_sub: Any) -> None:
     """Register ``auslun bench link`` and ``auslun bench mission`` on the ``bench`` sub-command parsers."""
-    lk = bench_sub.add_parser("link", help="whole missions over MAVLink: onboard detections and on rendered video",
+    lk = bench_sub.add_parser("link", help="whole missions over MAVLink, one per video transport and autopilot style",
                               description="Fly a mission over MAVLink/UDP on loopback against the simulated "
-                                          "vehicle twice: on the camera's onboard detections, and on rendered "
-                                          "1280 px video with the GCS's template detector. Prints the outcome, "
-                                          "time to handoff, target error, wall time and the detector's rate.")
+                                          "vehicle once per transport (the camera's onboard detections; rendered "
+                                          "1280 px H.264 video over MPEG-TS/UDP, RTP and RTSP with the GCS's "
+                                          "template detector) and autopilot style (auslun, ardupilot). Prints the "
+                                          "outcome, time to handoff, target error, wall time, the detector's rate, "
+                                          "frames lost and the measured video latency.")
     lk.add_argument("--scenario", default="corridor", help="scenario name or file (default corridor)")
     lk.add_argument("--seed", type=int, default=3)
     lk.add_argument("--speed", type=float, default=10.0, help="vehicle speed with onboard detections (default 10)")
     lk.add_argument("--video-speed", type=float, default=2.0, help="vehicle speed on video (default 2)")
-    lk.add_argument("--no-video", action="store_true", help="only the onboard-detection mission")
+    lk.add_argument("--no-video", action="store_true", help="only the onboard-detection missions")
+    lk.add_argument("--transports", default=",".join(LINK_TRANSPORTS),
+                    help=f"comma-separated, of {', '.join(LINK_TRANSPORTS)} (default all)")
+    lk.add_argument("--autopilots", default="auslun,ardupilot", help="comma-separated (default auslun,ardupilot)")
     lk.add_argument("--json", action="store_true")
     lk.set_defaults(func=cmd_bench_link)
 

@@ -7,15 +7,20 @@ The GCS side is the one :class:`~auslun_core.supervision.run.MissionRun` on the 
 time the drivers report (the vehicle's clock), so the same run loop flies here as in the
 in-process simulator and the server.  The world is in this process, so the record has its
 ground truth.  Detections are the camera's onboard detections, sent
-over MAVLink like everything else, or with ``video=True`` the GCS's own: the vehicle renders its
-camera (1280 px wide by default) and streams it over TCP on loopback, and a
-:class:`~auslun_core.drivers.video.detector.VisionDetector` with the renderer's target and USV templates
-(what an operator would upload; no other-vessel templates) detects on it.  The result's
-``link`` dict holds the wall time and, with video, the detector's figures.
+over MAVLink like everything else, or with ``video`` the GCS's own: the vehicle renders its
+camera (1280 px wide by default), encodes it as H.264 with SEI frame stamps and sends it on
+loopback, and a :class:`~auslun_core.drivers.video.detector.VisionDetector` with the renderer's
+target and USV templates (what an operator would upload; no other-vessel templates) detects on
+the frames a :class:`~auslun_core.drivers.video.source.StreamSource` decodes.  ``video`` is a
+transport (``udp``: MPEG-TS over UDP, ``rtp``: RTP with an SDP, ``rtsp``: RTSP through the
+gst-rtsp-server relay), a URI of one, or ``auto``: MPEG-TS over UDP, the GCS taking the
+address from the camera's VIDEO_STREAM_INFORMATION as QGroundControl does.  The result's
+``link`` dict holds the wall time and, with video, the stream's and the detector's figures.
 """
 
 from __future__ import annotations
 
+import socket
 import time
 from contextlib import ExitStack
 from typing import Any
@@ -24,7 +29,9 @@ from auslun_core.drivers.mavlink import MavlinkLink, mavlink_driver_set
 from auslun_core.drivers.mavlink.lens import pinhole_lens
 from auslun_core.drivers.vehicle_sim.stack import VehicleStack
 from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher
-from auslun_core.drivers.video import FrameStreamClient, VisionDetector
+from auslun_core.drivers.video import StreamSource, VisionDetector, request_video_stream
+from auslun_core.drivers.video.sender import StreamSender
+from auslun_core.drivers.video.uri import parse_stream_uri
 from auslun_core.observation import Identity
 from auslun_core.sim.runner import supervisor_for
 from auslun_core.sim.scenario import Scenario
@@ -32,8 +39,9 @@ from auslun_core.supervision.run import MissionResult, MissionRun
 
 
 def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, frame_rate_hz: float = 10.0,
-                        wall_timeout_s: float | None = None, video: bool = False, video_rate_hz: float = 5.0,
-                        video_width_px: int = 1280, autopilot: str = "auslun") -> MissionResult:
+                        wall_timeout_s: float | None = None, video: str | None = None, video_rate_hz: float = 5.0,
+                        video_width_px: int = 1280, autopilot: str = "auslun", video_codec: str = "h264",
+                        video_bitrate_bps: int = 2_000_000) -> MissionResult:
     """Fly ``scenario`` over MAVLink/UDP on 127.0.0.1 until HANDOFF completes, an abort, the
     scenario's time limit, or ``wall_timeout_s`` of wall time (module docstring for ``video``).
     ``autopilot="ardupilot"``: the vehicle refuses HFOV zoom as ArduPilot does, and the GCS's pod
@@ -43,19 +51,30 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
     sim = stack.enter_context(VehicleStack(scenario, seed))  # entered first, closed last: publisher, server
     world = sim.world
     detector: VisionDetector | None = None
-    if video:
-        info = sim.serve_video("tcp:127.0.0.1:0", rate_hz=video_rate_hz, width_px=video_width_px)
-        client = stack.enter_context(FrameStreamClient(info.uri).start())
-        assert sim.renderer is not None
+    source: StreamSource | None = None
+    if video is not None:
+        send_uri = loopback_video_uri("udp" if video == "auto" else video)
+        sim.serve_video(send_uri, rate_hz=video_rate_hz, width_px=video_width_px, codec=video_codec,
+                        bitrate_bps=video_bitrate_bps)
+        assert sim.renderer is not None and sim.sender is not None
         templates: dict[Identity, Any] = {k: v for k, v in sim.renderer.templates().items()
                                           if k is not Identity.OTHER}
-        detector = stack.enter_context(VisionDetector(client, templates).start())
     vehicle = sim.connect(f"udpout:127.0.0.1:{link.local_port}", speed=speed,
                           autopilot=autopilot)  # onboard detections without video
     limit = wall_timeout_s if wall_timeout_s is not None else 2.0 * scenario.duration_s / speed + 30.0
     poll_s = 0.25 / (frame_rate_hz * speed)
     try:
         vehicle.start()
+        if video is not None:
+            assert sim.sender is not None
+            uri = sim.sender.address
+            if video == "auto":
+                info = request_video_stream(link, timeout_s=10.0)
+                if info is None:
+                    raise RuntimeError("the camera did not answer the VIDEO_STREAM_INFORMATION request")
+                uri = info.receiver_uri()
+            source = stack.enter_context(StreamSource(uri, codec=video_codec, clock=lambda: link.clock_s).start())
+            detector = stack.enter_context(VisionDetector(source, templates).start())
         zoom = scenario.mission.pod.zoom
         lens = pinhole_lens("mission pod", zoom.hfov_max_rad, zoom.hfov_min_rad)
         drivers = mavlink_driver_set(link, detector, lens=lens)  # None: the camera's onboard detections
@@ -73,14 +92,48 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
     finally:
         sim.close_vehicle()
         link.close()
-        stack.close()  # the detector, the client, then the stack's publisher and server
+        stack.close()  # the detector, the source, then the stack's publisher and sender
     res = mission.result()
-    res.link = _link_figures(wall_s, mission, detector, sim.publisher)
+    res.link = _link_figures(wall_s, mission, detector, sim.publisher, source, sim.sender)
     return res
 
 
+def _free_udp_port_pair() -> int:
+    """An even UDP port on 127.0.0.1 whose next port is free too (RTP and its RTCP)."""
+    for _ in range(50):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as a:
+            a.bind(("127.0.0.1", 0))
+            port = int(a.getsockname()[1]) & ~1
+        try:
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as a, \
+                    socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as b:
+                a.bind(("127.0.0.1", port))
+                b.bind(("127.0.0.1", port + 1))
+        except OSError:
+            continue
+        return port
+    raise OSError("no free pair of UDP ports on 127.0.0.1")
+
+
+def loopback_video_uri(video: str) -> str:
+    """A loopback address for a transport name (``udp``, ``rtp``, ``rtsp``) with free ports; a
+    URI is returned as it is.
+
+    Raises:
+        ValueError: neither a transport name nor a stream URI.
+    """
+    if video == "udp":
+        return f"udp://127.0.0.1:{_free_udp_port_pair()}"
+    if video == "rtp":
+        return f"rtp://127.0.0.1:{_free_udp_port_pair()}"
+    if video == "rtsp":
+        return "rtsp://127.0.0.1:0/main.264"
+    return parse_stream_uri(video, allow_any_port=True).text
+
+
 def _link_figures(wall_s: float, mission: MissionRun, detector: VisionDetector | None,
-                  publisher: VideoPublisher | None) -> dict[str, Any]:
+                  publisher: VideoPublisher | None, source: StreamSource | None = None,
+                  sender: StreamSender | None = None) -> dict[str, Any]:
     out: dict[str, Any] = {"wall_s": wall_s, "frames": mission.frames, "detections": "video" if detector else "onboard"}
     if detector is not None:
         st = detector.stats()
@@ -89,4 +142,9 @@ def _link_figures(wall_s: float, mission: MissionRun, detector: VisionDetector |
                    roi_searches=st.roi_searches)
     if publisher is not None:
         out.update(render_ms_mean=publisher.render_ms_mean, frames_skipped_by_renderer=publisher.frames_skipped)
+    if source is not None:
+        out["video"] = source.status()
+    if sender is not None:
+        out.update(encode_ms_mean=sender.encode_ms_mean, video_bytes_sent=sender.bytes_sent,
+                   video_uri=sender.address)
     return out

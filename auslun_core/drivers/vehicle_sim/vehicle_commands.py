@@ -22,9 +22,8 @@ CAMx_HFOV parameter); GIMBAL_MANAGER_SET_PITCHYAW with angles and rates both set
 (angles alone move the pod at its own top rate), and the heartbeat says
 MAV_AUTOPILOT_ARDUPILOTMEGA.  With a video stream to advertise
 (``video``), the camera answers MAV_CMD_REQUEST_MESSAGE for VIDEO_STREAM_INFORMATION (269) with
-the stream's URI (``tcp:HOST:PORT``, the JPEG-over-TCP transport of
-:mod:`auslun_core.drivers.video`; type VIDEO_STREAM_TYPE_TCP_MPEG, the nearest MAVLink has, and
-the name says which); without it the request is UNSUPPORTED.  Every command addressed to one of
+the stream's type, URI field and encoding (H.264 over MPEG-TS/UDP, RTP or RTSP, see
+:mod:`auslun_core.drivers.video.uri`); without it the request is UNSUPPORTED.  Every command addressed to one of
 the components is acknowledged by it (MAV_RESULT_UNSUPPORTED when it does not know it), so a
 GCS probing the components (MAVSDK asks each for AUTOPILOT_VERSION, CAMERA_INFORMATION, ...) is
 not left waiting for timeouts; broadcasts are answered by the autopilot only.  The laser switch
@@ -252,9 +251,9 @@ class VehicleCommands:
             self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED)
             return
         hfov_deg = int(round(math.degrees(self.world.pod_hfov_rad))) if v.hfov_deg <= 0 else int(round(v.hfov_deg))
-        self._send("camera", "video_stream_information_send", 1, 1, m.VIDEO_STREAM_TYPE_TCP_MPEG,
-                   m.VIDEO_STREAM_STATUS_FLAGS_RUNNING, float(v.frame_rate_hz), int(v.width_px), int(v.height_px), 0, 0,
-                   hfov_deg, v.name.encode()[:32], v.uri.encode()[:160])
+        self._send("camera", "video_stream_information_send", 1, 1, int(v.stream_type),
+                   m.VIDEO_STREAM_STATUS_FLAGS_RUNNING, float(v.frame_rate_hz), int(v.width_px), int(v.height_px),
+                   int(v.bitrate_bps), 0, hfov_deg, v.name.encode()[:32], v.uri.encode()[:160], v.mavlink_encoding)
         self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
 
     def _set_angles(self, pitch_up: float, yaw_right: float, rate: float, flags: int = 0) -> None:

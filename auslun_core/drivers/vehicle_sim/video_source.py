@@ -9,7 +9,9 @@ alternately as ``other`` and ``other_b``).
 
 :class:`VideoPublisher` is a callable for ``SimulatedVehicle(on_frame=...)``: at ``frame_rate_hz``
 of simulated time it takes the scene (cheap, in the vehicle thread) and renders it and publishes
-it to a :class:`~auslun_core.drivers.video.server.FrameStreamServer` stamped with the world time.
+it with its :class:`~auslun_core.drivers.video.codec.FrameStamp` (the world time, the pod's angles
+and HFOV) to a :class:`~auslun_core.drivers.video.sender.StreamSender`, whose encoder writes the
+stamp into the stream.
 Rendering a 1280x720 frame takes tens of milliseconds, so by default it happens in the
 publisher's own thread (``background=True``): a scene taken while the previous one is still
 being drawn replaces any scene not yet drawn (``frames_skipped``), and the vehicle keeps its
@@ -31,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auslun_core.drivers.vehicle_sim.render import FrameRenderer, PodPose, RenderVessel
+from auslun_core.drivers.video.codec import FrameStamp
 from auslun_core.frames import R_L_B
 from auslun_core.sim.world import TARGET_INDEX, USV_INDEX, World
 
@@ -98,16 +101,16 @@ class VideoPublisher:
     """Renders the world at ``frame_rate_hz`` (simulated time) and publishes the frames.
 
     Args:
-        publish: where frames go, ``publish(t_s, frame_bgr)`` (e.g.
-            :meth:`FrameStreamServer.publish`).
+        publish: where frames go, ``publish(t_s, frame_bgr, stamp)`` (e.g.
+            :meth:`StreamSender.publish`).
         renderer: the frame renderer (its sprites are the detector's templates).
         rng: the generator of the rendering noise.
         frame_rate_hz: frames per simulated second (> 0; at most the vehicle's tick rate).
         background: render in the publisher's thread (module docstring); call :meth:`close`.
     """
 
-    def __init__(self, publish: Callable[[float, Any], object], renderer: FrameRenderer, rng: np.random.Generator, *,
-                 frame_rate_hz: float = 5.0, background: bool = True) -> None:
+    def __init__(self, publish: Callable[[float, Any, FrameStamp], object], renderer: FrameRenderer,
+                 rng: np.random.Generator, *, frame_rate_hz: float = 5.0, background: bool = True) -> None:
         if not (math.isfinite(frame_rate_hz) and frame_rate_hz > 0):
             raise ValueError(f"frame_rate_hz: must be > 0, got {frame_rate_hz!r}")
         self._publish = publish
@@ -171,8 +174,10 @@ class VideoPublisher:
         t0 = time.perf_counter()
         frame = self.render(scene)
         self.render_s_total += time.perf_counter() - t0
+        stamp = FrameStamp(self.frames_rendered, scene.t_s, scene.pose.pitch_down_rad, scene.pose.yaw_left_rad,
+                           scene.pose.hfov_rad)
         self.frames_rendered += 1
-        self._publish(scene.t_s, frame)
+        self._publish(scene.t_s, frame, stamp)
 
     def _run(self) -> None:
         while True:

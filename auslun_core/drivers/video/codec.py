@@ -135,6 +135,10 @@ def _is_sei(codec: str, nal_type: int) -> bool:
     return nal_type == 6 if codec == "h264" else nal_type in (39, 40)
 
 
+#: An access unit delimiter (any picture type) per codec, with its start code.
+AUD = {"h264": b"\x00\x00\x00\x01\x09\xf0", "h265": b"\x00\x00\x00\x01\x46\x01\x50"}
+
+
 def _sei_value(n: int) -> bytes:
     return b"\xff" * (n // 255) + bytes([n % 255])
 
@@ -212,10 +216,16 @@ class VideoEncoder:
         bitrate_bps: target bit rate.
         keyint: frames between key frames (a late receiver waits at most this many).
         threads: encoder threads (1: one core).
+        trailing_aud: end each access unit with an access unit delimiter.  A demuxer that
+            splits the byte stream with FFmpeg's H.264/H.265 parser (MPEG-TS, RTP) knows a frame
+            is complete only when the next one starts; the delimiter starts it at once, which
+            saves a whole frame period of latency (the delimiter then leads the next frame, as
+            the standards allow).
     """
 
     def __init__(self, width_px: int, height_px: int, *, codec: str = "h264", rate_hz: float = 10.0,
-                 bitrate_bps: int = 2_000_000, keyint: int = 10, threads: int = 1) -> None:
+                 bitrate_bps: int = 2_000_000, keyint: int = 10, threads: int = 1,
+                 trailing_aud: bool = True) -> None:
         encoder_name, _ = _codec_names(codec)
         for name, v in (("width_px", width_px), ("height_px", height_px)):
             if not (isinstance(v, int) and 16 <= v <= 8192 and v % 2 == 0):
@@ -227,6 +237,7 @@ class VideoEncoder:
         if not (isinstance(keyint, int) and keyint >= 1):
             raise ValueError(f"keyint: must be an integer >= 1, got {keyint!r}")
         self.codec = codec
+        self.trailing_aud = trailing_aud
         self.width_px, self.height_px = width_px, height_px
         self.rate_hz = float(rate_hz)
         self.bitrate_bps = bitrate_bps
@@ -269,6 +280,8 @@ class VideoEncoder:
             data = bytes(packet)
             if stamp is not None:
                 data = insert_sei(data, stamp.pack(), self.codec)
+            if self.trailing_aud:
+                data += AUD[self.codec]
             out.append((int(packet.pts), bool(packet.is_keyframe), data))
         return out
 
@@ -329,6 +342,7 @@ def stamps_of(access_units: Sequence[bytes], codec: str = "h264") -> list[FrameS
 
 
 __all__ = [
+    "AUD",
     "CODECS",
     "STAMP_UUID",
     "STAMP_VERSION",

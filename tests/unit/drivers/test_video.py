@@ -1,220 +1,319 @@
-"""The JPEG-over-TCP video transport of ``auslun_core.drivers.video`` (wire format, server, client) on 127.0.0.1.
-
-Every wait is bounded, every socket and thread is closed.  Servers bind port 0 (a free port).
-"""
+"""The video transport: stream addresses, the SEI frame stamp, the H.264/H.265 codec, and the
+sender and source over MPEG-TS/UDP, RTP + SDP and RTSP on loopback, checked against third-party
+tools (Debian's ffprobe and ffmpeg).  Every wait is bounded; every socket, thread and subprocess
+is closed.  RTSP needs gst-rtsp-server (installed by ``make test``); where it is missing the RTSP
+tests are skipped with the reason."""
 
 from __future__ import annotations
 
+import json
+import shutil
 import socket
-import struct
+import subprocess
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from support import until as _until
 
-from auslun_core.drivers.video import FrameHeader, FrameStreamClient, FrameStreamServer, encode_frame, parse_address
-from auslun_core.drivers.video.wire import HEADER, HEADER_BYTES, MAGIC
+from auslun_core.drivers.video import (
+    FrameStamp,
+    StreamSender,
+    StreamSource,
+    VideoDecoder,
+    VideoEncoder,
+    VideoStreamInfo,
+    compress_roundtrip,
+    parse_stream_uri,
+    rtsp_available,
+    sdp_text,
+    uri_from_advert,
+)
+from auslun_core.drivers.video.codec import escape_rbsp, find_stamp, insert_sei, unescape_rbsp
+
+W, H = 640, 360
+RTSP_OK, RTSP_WHY = rtsp_available()
+needs_rtsp = pytest.mark.skipif(not RTSP_OK, reason=f"RTSP NOT TESTED: {RTSP_WHY}")
+needs_ffprobe = pytest.mark.skipif(shutil.which("ffprobe") is None,
+                                   reason="THIRD-PARTY CHECK NOT RUN: Debian's ffprobe is missing (make test installs)")
 
 
-def _frame(rng: np.random.Generator, w: int = 160, h: int = 90) -> np.ndarray:
-    """A smooth test image (JPEG keeps it close) with a random offset."""
-    x = np.linspace(0, 255, w)[None, :, None]
-    y = np.linspace(0, 255, h)[:, None, None]
-    base = (x * np.array([1.0, 0.5, 0.2]) + y * np.array([0.0, 0.4, 0.7])) * 0.6
-    return np.clip(base + rng.uniform(0, 60), 0, 255).astype(np.uint8)
+def _frame(k: int) -> np.ndarray:
+    img = np.full((H, W, 3), (120, 90, 60), np.uint8)
+    cv2.circle(img, (40 + (12 * k) % (W - 80), H // 2), 30, (255, 255, 255), -1)
+    return img
 
 
-def _recv_exact(sock: socket.socket, n: int) -> bytes:
-    buf = b""
-    while len(buf) < n:
-        chunk = sock.recv(n - len(buf))
-        assert chunk, "server closed the connection"
-        buf += chunk
-    return buf
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1]) & ~1
 
 
-@contextmanager
-def _server(**kw: object) -> Iterator[FrameStreamServer]:
-    server = FrameStreamServer("tcp:127.0.0.1:0", **kw)  # type: ignore[arg-type]
-    try:
-        yield server.start()
-    finally:
-        server.close()
+class _Feeder:
+    """Publishes numbered frames at ``rate_hz`` of wall time in a thread (the camera)."""
 
-
-# --------------------------------------------------------------------------- wire format
-def test_connection_strings_are_parsed_and_malformed_ones_name_the_field() -> None:
-    assert parse_address("tcp:127.0.0.1:5600") == ("127.0.0.1", 5600)
-    assert parse_address("tcp:localhost:0", allow_any_port=True) == ("localhost", 0)
-    for bad, field in [("udp:127.0.0.1:5600", "scheme"), ("127.0.0.1:5600", "scheme"), ("tcp::5600", "host"),
-                       ("tcp:5600", "host"), ("tcp:127.0.0.1:", "port"), ("tcp:127.0.0.1:70000", "port"),
-                       ("tcp:127.0.0.1:x", "port"), ("tcp:127.0.0.1:0", "port")]:
-        with pytest.raises(ValueError, match=f"^{field}:"):
-            parse_address(bad)
-    with pytest.raises(ValueError, match="^port:"):
-        FrameStreamClient("tcp:127.0.0.1:0")
-    with pytest.raises(ValueError, match="^scheme:"):
-        FrameStreamServer("http://127.0.0.1:5600")
-
-
-def test_header_round_trip_and_malformed_headers() -> None:
-    h = FrameHeader(counter=7, t_us=12_345_678, width=640, height=360, payload_len=1000)
-    raw = h.pack()
-    assert len(raw) == HEADER_BYTES == 32 and raw[:4] == MAGIC
-    back = FrameHeader.unpack(raw)
-    assert back == h and back.t_s == pytest.approx(12.345678)
-
-    def field(name: str, **changes: object) -> bytes:
-        vals = {"magic": MAGIC, "version": 1, "flags": 0, "counter": 1, "t_us": 0, "width": 4, "height": 4,
-                "payload_len": 10}
-        vals.update(changes)
-        return HEADER.pack(*vals.values())
-
-    for raw_bad, name in [(field("magic", magic=b"JUNK"), "magic"), (field("version", version=2), "version"),
-                          (field("width", width=0), "width"), (field("height", height=0), "height"),
-                          (field("payload_len", payload_len=0), "payload_len"),
-                          (field("payload_len", payload_len=1 << 30), "payload_len"), (raw[:31], "length")]:
-        with pytest.raises(ValueError, match=f"^{name}:"):
-            FrameHeader.unpack(raw_bad)
-    with pytest.raises(ValueError, match="^frame_bgr:"):
-        encode_frame(0, 0.0, np.zeros((10, 10, 3), dtype=np.float32))
-    with pytest.raises(ValueError, match="^t_s:"):
-        encode_frame(0, float("nan"), np.zeros((10, 10, 3), dtype=np.uint8))
-
-
-# --------------------------------------------------------------------------- over TCP
-def test_round_trip_carries_frame_time_counter_and_pixels() -> None:
-    rng = np.random.default_rng(1)
-    with _server() as server, FrameStreamClient(server.address, reconnect_s=0.05).start() as client:
-        assert client.latest() is None
-        assert _until(lambda: server.clients == 1, 5.0)
-        frames = [_frame(rng) for _ in range(3)]
-        for k, f in enumerate(frames):
-            t_s = 100.0 + 0.2 * k + 1e-6  # microsecond resolution on the wire
-            counter = server.publish(t_s, f)
-            assert counter == k
-            assert _until(lambda c=counter: (client.latest() or (0, 0, -1))[2] == c, 5.0)
-            got = client.latest()
-            assert got is not None
-            t_got, img, c_got = got
-            assert c_got == k and t_got == pytest.approx(t_s, abs=1e-9)
-            assert img.shape == f.shape and img.dtype == np.uint8
-            assert float(np.abs(img.astype(float) - f).mean()) < 4.0  # JPEG, quality 85
-        assert client.frames == 3 and client.decode_errors == 0 and client.header_errors == 0
-        assert server.frames_sent == 3
-        newest = client.wait_newer(2, 0.05)
-        assert newest is not None and newest[0] == 3 and newest[3] == 2
-        assert client.wait_newer(3, 0.05) is None  # nothing newer: bounded wait
-
-
-def test_a_slow_client_only_gets_the_latest_frame() -> None:
-    rng = np.random.default_rng(2)
-    noise = [rng.integers(0, 256, size=(240, 320, 3), dtype=np.uint8) for _ in range(4)]  # ~100 kB JPEGs
-    with _server(send_buffer_bytes=32 * 1024) as server:
-        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        try:
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 32 * 1024)
-            sock.settimeout(5.0)
-            sock.connect(("127.0.0.1", server.port))
-            assert _until(lambda: server.clients == 1, 5.0)
-            n = 60
-            worst = 0.0
-            for k in range(n):  # the client reads nothing meanwhile
-                t0 = time.perf_counter()
-                server.publish(0.1 * k, noise[k % len(noise)])
-                worst = max(worst, time.perf_counter() - t0)
-                time.sleep(0.01)
-            assert worst < 0.05, f"publish blocked for {worst * 1e3:.1f} ms"
-            assert _until(lambda: server.frames_dropped > 0, 5.0)
-            counters = []
-            while not counters or counters[-1] != n - 1:
-                header = FrameHeader.unpack(_recv_exact(sock, HEADER_BYTES))
-                _recv_exact(sock, header.payload_len)
-                counters.append(header.counter)
-            assert counters == sorted(counters)
-            assert len(counters) < n / 2, counters  # the stale frames were skipped, not queued
-            assert counters[-1] == n - 1  # ... and the newest one arrived
-        finally:
-            sock.close()
-
-
-class _ScriptedServer:
-    """A raw TCP server that sends each accepted connection one scripted byte string, then closes it."""
-
-    def __init__(self, scripts: list[bytes]) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.listen(2)
-        self.sock.settimeout(0.1)
-        self.port = int(self.sock.getsockname()[1])
-        self.scripts = list(scripts)
-        self.accepted = 0
+    def __init__(self, sender: StreamSender, rate_hz: float = 20.0) -> None:
+        self.sender = sender
+        self.period = 1.0 / rate_hz
+        self.sent: dict[int, float] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
 
     def _run(self) -> None:
+        k = 0
         while not self._stop.is_set():
-            try:
-                conn, _ = self.sock.accept()
-            except TimeoutError:
-                continue
-            with conn:
-                self.accepted += 1
-                if self.scripts:
-                    conn.sendall(self.scripts.pop(0))
-                    time.sleep(0.3)  # let the client read before the close
+            t = time.monotonic()
+            self.sent[k] = t
+            self.sender.publish(t, _frame(k), FrameStamp(k, t, 0.1, -0.2, 0.5))
+            k += 1
+            self._stop.wait(self.period)
 
-    def close(self) -> None:
+    def __enter__(self) -> _Feeder:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
         self._stop.set()
-        self._thread.join(timeout=2.0)
-        self.sock.close()
+        self._thread.join(timeout=5.0)
 
 
-def test_malformed_stream_is_counted_and_the_client_reconnects() -> None:
-    rng = np.random.default_rng(3)
-    good = encode_frame(5, 2.5, _frame(rng))
-    bad_jpeg = FrameHeader(counter=4, t_us=2_400_000, width=160, height=90, payload_len=16).pack() + b"\x00" * 16
-    garbage = b"NOT A VIDEO STREAM, SORRY" + b"\x00" * 40
-    fake = _ScriptedServer([garbage, bad_jpeg + good])
+@pytest.fixture
+def udp_uri() -> Iterator[str]:
+    yield f"udp://127.0.0.1:{_free_udp_port()}"
+
+
+# --------------------------------------------------------------------------- addresses
+def test_stream_addresses_are_parsed_and_malformed_ones_name_the_part() -> None:
+    u = parse_stream_uri("udp://127.0.0.1:5600")
+    assert (u.scheme, u.host, u.port, u.is_loopback) == ("udp", "127.0.0.1", 5600, True)
+    r = parse_stream_uri("rtsp://127.0.0.1/main.264")
+    assert (r.port, r.path, r.text) == (554, "/main.264", "rtsp://127.0.0.1:554/main.264")
+    assert parse_stream_uri("cam.sdp").scheme == "sdp"
+    assert parse_stream_uri("rtsp://127.0.0.1:0/x", allow_any_port=True).port == 0
+    for bad, part in [("tcp:127.0.0.1:5600", "scheme"), ("http://127.0.0.1:80", "scheme"), ("udp://:5600", "host"),
+                      ("udp://127.0.0.1", "port"), ("udp://127.0.0.1:70000", "port"), ("udp://127.0.0.1:0", "port"),
+                      ("rtsp://127.0.0.1:8554", "path"), ("udp://127.0.0.1:5600/x", "path"), ("", "uri")]:
+        with pytest.raises(ValueError, match=part):
+            parse_stream_uri(bad)
+    with pytest.raises(ValueError, match="retired"):
+        parse_stream_uri("tcp://127.0.0.1:5600")
+
+
+def test_the_advert_maps_onto_a_receiver_address_as_qgroundcontrol_does() -> None:
+    assert uri_from_advert(3, "5600") == "udp://127.0.0.1:5600"  # MPEG_TS: the port
+    assert uri_from_advert(1, "5600") == "rtp://127.0.0.1:5600"  # RTPUDP: the port
+    assert uri_from_advert(0, "rtsp://127.0.0.1:8554/main.264") == "rtsp://127.0.0.1:8554/main.264"
+    assert uri_from_advert(1, "udp://0.0.0.0:5601") == "rtp://127.0.0.1:5601"  # a whole URI: its port
+    for stype, uri, part in [(2, "5600", "type"), (3, "video", "uri"), (0, "5600", "scheme")]:
+        with pytest.raises(ValueError, match=part):
+            uri_from_advert(stype, uri)
+    info = VideoStreamInfo("5602", stream_type=1, encoding="h265")
+    assert info.receiver_uri() == "rtp://127.0.0.1:5602" and info.mavlink_encoding == 2
+
+
+def test_sdp_describes_h264_and_h265_at_payload_type_96() -> None:
+    h264 = sdp_text("127.0.0.1", 5600)
+    assert "m=video 5600 RTP/AVP 96" in h264 and "a=rtpmap:96 H264/90000" in h264 and "c=IN IP4 127.0.0.1" in h264
+    assert "a=rtpmap:96 H265/90000" in sdp_text("127.0.0.1", 5600, "h265")
+    with pytest.raises(ValueError, match="codec"):
+        sdp_text("127.0.0.1", 5600, "vp8")
+
+
+# --------------------------------------------------------------------------- SEI and codec
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=200))
+def test_emulation_prevention_round_trips_and_leaves_no_start_code(data: bytes) -> None:
+    esc = escape_rbsp(data)
+    assert unescape_rbsp(esc) == data
+    for i in range(len(esc) - 2):
+        assert not (esc[i] == 0 and esc[i + 1] == 0 and esc[i + 2] <= 2), esc.hex()
+
+
+@pytest.mark.parametrize("codec", ["h264", "h265"])
+def test_the_frame_stamp_survives_encoding_and_a_foreign_sei_is_ignored(codec: str) -> None:
+    enc = VideoEncoder(W, H, codec=codec, rate_hz=10.0, keyint=5)
+    dec = VideoDecoder(codec)
+    decoded = 0
+    for k in range(8):
+        stamp = FrameStamp(k, 100.0 + 0.1 * k + 1e-6 * 256, 0.05 * k, -0.25, 0.6)  # bytes with 00 00 01 in them
+        units = enc.encode(_frame(k), stamp)
+        assert len(units) == 1  # no B-frames: one access unit per frame, at once
+        got = find_stamp(units[0][2], codec)
+        assert got is not None and got.counter == k and got.t_s == pytest.approx(stamp.t_s, abs=1e-6)
+        assert got.pitch_rad == pytest.approx(stamp.pitch_rad, abs=1e-6) and got.hfov_rad == pytest.approx(0.6)
+        assert units[0][1] == (k % 5 == 0)  # a key frame every keyint frames
+        decoded += len(dec.decode(units[0][2]))
+    assert decoded == 8 and dec.errors == 0
+    plain = enc.encode(_frame(9))[0][2]
+    assert find_stamp(plain, codec) is None
+    foreign = insert_sei(plain, bytes(16) + bytes(30), codec)  # another UUID
+    assert find_stamp(foreign, codec) is None and len(dec.decode(foreign)) == 1
+
+
+def test_compress_roundtrip_keeps_the_picture_at_two_megabits() -> None:
+    frames = [_frame(k) for k in range(6)]
+    out = compress_roundtrip(frames, bitrate_bps=2_000_000)
+    assert len(out) == 6 and out[0].shape == frames[0].shape
+    assert max(float(np.abs(a.astype(int) - b.astype(int)).mean()) for a, b in zip(out, frames, strict=True)) < 4.0
+    with pytest.raises(ValueError, match="width_px"):
+        VideoEncoder(641, 360)
+    with pytest.raises(ValueError, match="codec"):
+        VideoEncoder(W, H, codec="vp9")
+
+
+# --------------------------------------------------------------------------- transports
+def _stream_once(sender: StreamSender, receive: str, codec: str = "h264") -> tuple[dict, list[float]]:
+    """Feed ``sender`` at 20 Hz; read ``receive``; (source status, per-frame latencies in ms)."""
+    lat: list[float] = []
+    with StreamSource(receive, codec=codec, backoff_min_s=0.05).start() as src, _Feeder(sender) as feeder:
+        seen = 0
+        deadline = time.monotonic() + 15.0
+        while len(lat) < 15 and time.monotonic() < deadline:
+            got = src.wait_newer(seen, 1.0)
+            if got is None:
+                continue
+            seen, t_s, img, _ = got
+            assert img.shape == (H, W, 3)
+            k = min(feeder.sent, key=lambda j: abs(feeder.sent[j] - t_s))
+            assert feeder.sent[k] == pytest.approx(t_s, abs=1e-5)  # the camera's own capture time
+            lat.append(1e3 * (time.monotonic() - t_s))
+        status = src.status()
+    return status, lat
+
+
+def test_mpegts_over_udp_delivers_stamped_frames_with_low_latency(udp_uri: str) -> None:
+    with StreamSender(udp_uri, W, H, rate_hz=20.0).start() as sender:
+        status, lat = _stream_once(sender, udp_uri)
+        adv = sender.advert()
+    assert len(lat) >= 15, status
+    assert status["timing"] == "sei" and status["latency_measured"] and status["decode_errors"] == 0
+    assert float(np.median(lat)) < 100.0, lat  # loopback, 640x360: a few ms (generous bound for a busy CI)
+    assert (adv.stream_type, adv.uri, adv.encoding) == (3, udp_uri.rsplit(":", 1)[1], "h264")
+
+
+def test_the_udp_receiver_listens_on_loopback_only(udp_uri: str) -> None:
+    port = int(udp_uri.rsplit(":", 1)[1])
+    with StreamSource(udp_uri).start() as src:
+        assert _until(lambda: src.state in ("streaming", "stalled", "connecting"), 2.0)
+        time.sleep(0.5)
+        rows = Path("/proc/net/udp").read_text().splitlines()[1:]
+        local = [r.split()[1] for r in rows if int(r.split()[1].split(":")[1], 16) == port]
+    assert local and all(addr.split(":")[0] == "0100007F" for addr in local), local  # 127.0.0.1, never 0.0.0.0
+
+
+@pytest.mark.parametrize("codec", ["h264", "h265"])
+def test_rtp_with_its_sdp_delivers_stamped_frames(codec: str, tmp_path: Path) -> None:
+    port = _free_udp_port()
+    sdp = tmp_path / "cam.sdp"
+    with StreamSender(f"rtp://127.0.0.1:{port}", W, H, codec=codec, rate_hz=20.0, sdp_path=str(sdp)).start() as s:
+        assert s.address == str(sdp) and f"m=video {port}" in sdp.read_text()
+        status, lat = _stream_once(s, str(sdp), codec)  # the written SDP file, as a camera gives one
+        assert s.advert().stream_type == 1
+    assert len(lat) >= 15 and status["timing"] == "sei" and status["codec"] == codec, status
+
+
+@needs_rtsp
+def test_rtsp_through_gst_rtsp_server_delivers_stamped_frames() -> None:
+    with StreamSender("rtsp://127.0.0.1:0/main.264", W, H, rate_hz=20.0).start() as sender:
+        assert sender.address.startswith("rtsp://127.0.0.1:") and sender.address.endswith("/main.264")
+        assert sender.uri.port != 0 and sender.advert().stream_type == 0
+        status, lat = _stream_once(sender, sender.address)
+    assert len(lat) >= 15 and status["timing"] == "sei", status
+
+
+# --------------------------------------------------------------------------- third-party tools
+def _ffprobe(args: list[str], feed: StreamSender) -> dict:
+    with _Feeder(feed):
+        res = subprocess.run(["ffprobe", "-v", "error", "-show_streams", "-select_streams", "v", "-of", "json",
+                              *args], capture_output=True, text=True, timeout=40, check=False)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout)["streams"][0]
+
+
+@needs_ffprobe
+def test_ffprobe_opens_the_mpegts_and_rtp_streams(tmp_path: Path) -> None:
+    uri = f"udp://127.0.0.1:{_free_udp_port()}"
+    with StreamSender(uri, W, H, rate_hz=20.0).start() as s:
+        v = _ffprobe([f"{uri}?timeout=10000000&localaddr=127.0.0.1"], s)
+    assert (v["codec_name"], v["width"], v["height"]) == ("h264", W, H)
+    sdp = tmp_path / "s.sdp"
+    with StreamSender(f"rtp://127.0.0.1:{_free_udp_port()}", W, H, codec="h265", rate_hz=20.0,
+                      sdp_path=str(sdp)).start() as s:
+        v = _ffprobe(["-protocol_whitelist", "file,udp,rtp", str(sdp)], s)
+    assert (v["codec_name"], v["width"], v["height"]) == ("hevc", W, H)
+
+
+@needs_ffprobe
+@needs_rtsp
+def test_ffprobe_opens_the_rtsp_stream() -> None:
+    with StreamSender("rtsp://127.0.0.1:0/video1", W, H, rate_hz=20.0).start() as s:
+        v = _ffprobe(["-rtsp_transport", "tcp", s.address], s)
+    assert (v["codec_name"], v["width"], v["height"]) == ("h264", W, H)
+
+
+@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="THIRD-PARTY CHECK NOT RUN: Debian's ffmpeg is missing")
+def test_a_third_party_camera_without_stamps_is_timed_by_arrival_minus_latency(udp_uri: str) -> None:
+    """ffmpeg as the camera: H.265 in MPEG-TS, no AUSLUN stamp; the source falls back to arrival time."""
+    cam = subprocess.Popen(["ffmpeg", "-v", "error", "-re", "-f", "lavfi", "-i", f"testsrc=size={W}x{H}:rate=15",
+                            "-c:v", "libx265", "-preset", "ultrafast", "-tune", "zerolatency", "-x265-params",
+                            "log-level=error", "-t", "30", "-f", "mpegts", f"{udp_uri}?pkt_size=1316"],
+                           stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    clock = [1000.0]
     try:
-        with FrameStreamClient(f"tcp:127.0.0.1:{fake.port}", reconnect_s=0.05).start() as client:
-            assert _until(lambda: client.frames >= 1, 5.0)
-            assert client.header_errors == 1  # the garbage: out of step, reconnected
-            assert client.decode_errors == 1  # a header with a payload that is no JPEG: skipped
-            assert client.connects >= 2
-            got = client.latest()
-            assert got is not None and got[0] == pytest.approx(2.5) and got[2] == 5
+        with StreamSource(udp_uri, clock=lambda: clock[0], latency_s=0.25).start() as src:
+            assert _until(lambda: src.frames >= 5, 20.0), src.status()
+            clock[0] = 1234.5
+            seen = src.frames
+            got = src.wait_newer(seen, 5.0)
+            status = src.status()
     finally:
-        fake.close()
+        cam.kill()
+        cam.wait(timeout=5)
+        assert cam.stderr is not None
+        cam.stderr.close()
+    assert got is not None and got[1] == pytest.approx(1234.5 - 0.25)  # vehicle clock at arrival - latency
+    assert status["timing"] == "arrival" and not status["latency_measured"] and status["codec"] == "h265"
 
 
-def test_client_connects_late_and_reconnects_to_a_restarted_server() -> None:
-    rng = np.random.default_rng(4)
-    probe = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    probe.bind(("127.0.0.1", 0))
-    port = int(probe.getsockname()[1])
-    probe.close()
-    with FrameStreamClient(f"tcp:127.0.0.1:{port}", reconnect_s=0.05, connect_timeout_s=0.5).start() as client:
-        assert _until(lambda: client.connect_failures >= 2, 5.0)  # nobody listening yet
-        for run in range(2):
-            server = FrameStreamServer(f"tcp:127.0.0.1:{port}").start()
-            try:
-                assert _until(lambda s=server: s.clients == 1, 5.0)
-                server.publish(10.0 * (run + 1), _frame(rng))
-                assert _until(lambda r=run: client.frames == r + 1, 5.0)
-                got = client.latest()
-                assert got is not None and got[0] == pytest.approx(10.0 * (run + 1)) and got[2] == 0
-            finally:
-                server.close()
-            assert _until(lambda: not client.connected, 5.0)
-        assert client.connects >= 2
+# --------------------------------------------------------------------------- link behaviour
+def test_the_source_reconnects_with_back_off_and_counts_drops(udp_uri: str) -> None:
+    src = StreamSource(udp_uri, read_timeout_s=0.5, backoff_min_s=0.1, backoff_max_s=0.4, stall_s=0.3).start()
+    try:
+        with StreamSender(udp_uri, W, H, rate_hz=20.0).start() as sender, _Feeder(sender):
+            assert _until(lambda: src.frames >= 10, 15.0), src.status()
+            assert src.state == "streaming" and src.frames_dropped >= 5  # nobody takes frames: replaced, counted
+        assert _until(lambda: src.state in ("stalled", "backoff", "connecting"), 5.0)
+        errors = src.stream_errors
+        assert _until(lambda: src.stream_errors > errors, 5.0)  # silence: closed, to be opened again
+        frames = src.frames
+        with StreamSender(udp_uri, W, H, rate_hz=20.0).start() as sender, _Feeder(sender):  # the camera restarts
+            assert _until(lambda: src.frames >= frames + 5, 20.0), src.status()
+        assert src.connects >= 2
+        assert src.status()["state"] in STATES_SEEN
+    finally:
+        src.close()
+    assert src.state == "closed"
 
 
-def test_header_layout_is_big_endian_and_fixed() -> None:
-    raw = FrameHeader(counter=1, t_us=-2, width=3, height=4, payload_len=5).pack()
-    assert raw == MAGIC + struct.pack(">HHQqHHI", 1, 0, 1, -2, 3, 4, 5)
+STATES_SEEN = ("streaming", "stalled", "backoff", "connecting")
+
+
+@needs_rtsp
+def test_an_unreachable_rtsp_server_backs_off_exponentially() -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed when the block ends: nothing listens there
+    with StreamSource(f"rtsp://127.0.0.1:{port}/main.264", open_timeout_s=0.5, backoff_min_s=0.1,
+                      backoff_max_s=0.8).start() as src:
+        time.sleep(2.5)
+        failures, status = src.connect_failures, src.status()
+    # back-off 0.1, 0.2, 0.4, 0.8, 0.8 ...: about 5 attempts in 2.5 s, not 25
+    assert 2 <= failures <= 8, status
+    assert status["state"] in ("backoff", "connecting") and status["last_error"].startswith("open")
