@@ -56,6 +56,12 @@ class VideoDetection:
         with self._lock:
             return self._source
 
+    @property
+    def video_state(self) -> str:
+        """The stream's state for the run loop (``waiting`` until ``auto`` has found it)."""
+        source = self.source
+        return "waiting" if source is None else source.state
+
     def attach(self, source: StreamSource) -> None:
         """Use this (started) stream; a detector waiting for templates starts on it."""
         with self._lock:

@@ -251,6 +251,7 @@ class MissionRun:
         self._obs: Observation | None = None
         self._pending: list[OperatorCommand] = [OperatorCommand(OperatorKind.START)]
         self._timed_out = False
+        self._video_state: str | None = None
 
     # -------------------------------------------------------------------- driving it
     @property
@@ -290,14 +291,36 @@ class MissionRun:
 
     def poll(self) -> list[dict[str, Any]] | None:
         """The frame clock: if the drivers have a new camera frame, observe and :meth:`step` on
-        it (its events, possibly none); None when no new frame has come."""
+        it (its events, possibly none); None when no new frame has come.
+
+        A detector on a video stream may say how the stream is (``video_state``: ``streaming``,
+        ``stalled``, ``backoff``, ...).  Each change is a ``video_link`` event with its reason.
+        Without frames the supervisor is not stepped: the pod and the USV keep their last
+        commands until the frames come back, and the operator is told.
+        """
+        video_events = self._video_link_events()
         t_frame, _ = self.drivers.detector.detections()  # peek: observing consumes the laser and datalink
         if t_frame <= self._last_t:
-            return None
+            return video_events or None
         obs = self.drivers.observe()
         if obs.t_s <= self._last_t:  # pragma: no cover - the frame cannot go back between the two calls
-            return None
-        return self.step(obs)
+            return video_events or None
+        return video_events + self.step(obs)
+
+    def _video_link_events(self) -> list[dict[str, Any]]:
+        state = getattr(self.drivers.detector, "video_state", None)
+        if not isinstance(state, str) or state == self._video_state:
+            return []
+        first, self._video_state = self._video_state is None, state
+        if first and state == "streaming":
+            return []
+        reason = {"streaming": "video frames are arriving again",
+                  "stalled": "no video frame for a while: the supervisor holds until frames come back",
+                  "backoff": "the video stream failed; reconnecting with back-off",
+                  "connecting": "opening the video stream"}.get(state, f"video stream {state}")
+        ev = {"t": self.t_s, "kind": "video_link", "reason": reason, "state": state}
+        self.events.append(ev)
+        return [ev]
 
     # -------------------------------------------------------------------- what it produced
     @property

@@ -204,6 +204,35 @@ def test_an_ardupilot_gimbal_gets_angles_alone_at_our_rate() -> None:
         assert vehicle.commands.ignored_pitchyaw == 0
 
 
+@pytest.mark.parametrize("autopilot", ["auslun", "ardupilot"])
+def test_earth_frame_yaw_needs_yaw_lock_on_ardupilot(autopilot: str) -> None:
+    """AP_Mount reads the yaw as earth-frame only with GIMBAL_MANAGER_FLAGS_YAW_LOCK; our own
+    vehicle also takes YAW_IN_EARTH_FRAME.  DO_GIMBAL_MANAGER_PITCHYAW takes degrees."""
+    world = _world(params=WorldParams(**STILL))
+    m = mavlink
+    with _connected(world, autopilot=autopilot) as (link, vehicle, d):
+        heading_ned = enu_to_ned_attitude(*world.uav_attitude_rad)[2]
+        target = link.uav
+        assert target is not None
+
+        def pitchyaw(yaw_right_rad: float, flags: int) -> float:
+            link.send(lambda mv: mv.gimbal_manager_set_pitchyaw_send(
+                target.sysid, target.compid, flags, 0, -5 * DEG, yaw_right_rad, math.nan, math.nan))
+            time.sleep(0.3)
+            assert _until(lambda: world.pod_feedback.settled, 10.0)
+            return world.pod_true[1]  # our yaw: left of the nose
+
+        earth = heading_ned - 20 * DEG  # 20 deg left of the nose, as an angle from north
+        assert pitchyaw(earth, m.GIMBAL_MANAGER_FLAGS_YAW_LOCK) == pytest.approx(20 * DEG, abs=0.2 * DEG)
+        body_read = float(wrap_angle_rad(-earth))  # the same number read as right of the nose
+        got = pitchyaw(earth, m.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME)
+        assert got == pytest.approx(body_read if autopilot == "ardupilot" else 20 * DEG, abs=0.2 * DEG)
+        link.command_long(target, m.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, -5.0, 15.0, math.nan, math.nan,
+                          m.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME, 0, 0)  # degrees; 15 right
+        assert _until(lambda: abs(world.pod_true[1] + 15 * DEG) < 0.2 * DEG, 10.0), world.pod_true
+        assert link.wait(lambda: link.ack(m.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW) == m.MAV_RESULT_ACCEPTED, 2.0)
+
+
 @pytest.mark.parametrize(("distance_m", "messages", "source"), [
     (400.0, ("DISTANCE_SENSOR",), "DISTANCE_SENSOR"),
     (1500.0, ("DISTANCE_SENSOR", "RANGEFINDER"), "RANGEFINDER"),  # beyond the uint16 cm range

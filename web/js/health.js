@@ -1,7 +1,20 @@
 // The server pill of the top bar (GET /api/health): status, version, link and, on a MAVLink
-// link, whether the vehicle is ready.
+// link, whether the vehicle is ready and, with a video stream, its state, rate, timing and latency.
 import { setPill } from './util.js';
 import { api } from './api.js';
+
+// The video link, for an operator: streaming or not, frames/s, how frames are timed, the latency.
+export function videoText(video) {
+  if (!video) return '';
+  if (video.state !== 'streaming') return ` · video ${video.state}${video.last_error ? ' (' + video.last_error + ')' : ''}`;
+  const timing = video.timing === 'sei' ? 'stamped' : 'arrival-timed';
+  return ` · video ${video.fps} fps, ${timing}, ${video.latency_ms} ms`
+    + (video.frames_lost ? `, ${video.frames_lost} lost` : '');
+}
+
+function videoOk(video) {
+  return !video || video.state === 'streaming';
+}
 
 export async function checkHealth() {
   try {
@@ -10,8 +23,8 @@ export async function checkHealth() {
     const link = h.link === 'mavlink' && v
       ? ` · MAVLink ${v.device}: ${v.ready ? 'vehicle ready' : 'waiting (' + v.missing.join('; ') + ')'}`
       : (h.link ? ` · link ${h.link}` : '');
-    setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${link}`,
-      h.status === 'ok' && (!v || v.ready));
+    setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${link}${videoText(v && v.video)}`,
+      h.status === 'ok' && (!v || v.ready) && videoOk(v && v.video));
     return true;
   } catch (err) {
     setPill('server-status', 'server: unreachable', false);

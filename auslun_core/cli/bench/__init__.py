@@ -3,10 +3,11 @@ benchmark, each with its command and its parser.
 
     auslun bench plan [MISSION ...] [--repeat N] [--json] [--markdown] [--plot-dir DIR]
     auslun bench estimate [--runs N] [--seed S] [--json] [--write-logs DIR] [--plot FILE.png]
-    auslun bench link [--scenario S] [--seed N] [--speed X] [--video-speed X] [--no-video] [--json]
+    auslun bench link [--scenario S] [--seed N] [--transports T,..] [--autopilots A,..] [--json]
     auslun bench mission [SCENARIO ...] [--repeat N] [--seed N] [--json]
     auslun bench serve [--clients N ...] [--duration S] [--rest-requests N] [--json]
-    auslun bench vision [--frames N] [--seed S] [--json]
+    auslun bench vision [--frames N] [--seed S] [--codec C] [--bitrate B] [--json]
+    auslun bench video [--frames N] [--bitrate B] [--rate HZ] [--duration S] [--json]
 
 Role: part of the command-line edge.  Benchmarks read the wall clock, start processes and
 open sockets; they print through :func:`auslun_core.cli.common.emit` (degrees, a table or
@@ -23,10 +24,11 @@ from typing import Any
 
 def add_parsers(bench_sub: Any) -> None:
     """Register every ``auslun bench`` sub-command, in the order ``--help`` lists them."""
-    from auslun_core.cli.bench import estimation, mission, plan, serve, vision
+    from auslun_core.cli.bench import estimation, mission, plan, serve, video, vision
 
     plan.add_parsers(bench_sub)
     estimation.add_parsers(bench_sub)
     mission.add_parsers(bench_sub)  # link, mission
     serve.add_parsers(bench_sub)
     vision.add_parsers(bench_sub)
+    video.add_parsers(bench_sub)

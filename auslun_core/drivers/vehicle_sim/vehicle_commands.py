@@ -19,7 +19,9 @@ it behaves as ArduPilot's AP_Camera with a SIYI pod does: HORIZONTAL_FOV DENIED,
 linear in the zoom multiplier (in tenths, truncated), CONTINUOUS accepted, the actual zoom in
 CAMERA_SETTINGS.zoomLevel and a CAMERA_FOV_STATUS hfov fixed at the lens's widest (ArduPilot's
 CAMx_HFOV parameter); GIMBAL_MANAGER_SET_PITCHYAW with angles and rates both set is ignored
-(angles alone move the pod at its own top rate), and the heartbeat says
+(angles alone move the pod at its own top rate), the yaw is earth-frame only with
+GIMBAL_MANAGER_FLAGS_YAW_LOCK (YAW_IN_EARTH_FRAME alone is body-frame, as AP_Mount reads it;
+MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW takes degrees and its flags in param5), and the heartbeat says
 MAV_AUTOPILOT_ARDUPILOTMEGA.  With a video stream to advertise
 (``video``), the camera answers MAV_CMD_REQUEST_MESSAGE for VIDEO_STREAM_INFORMATION (269) with
 the stream's type, URI field and encoding (H.264 over MPEG-TS/UDP, RTP or RTSP, see
@@ -260,8 +262,12 @@ class VehicleCommands:
         if not (math.isfinite(pitch_up) and math.isfinite(yaw_right)):
             return
         m = mavlink
-        in_vehicle = bool(flags & m.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME)
-        if not in_vehicle and flags & (m.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME | m.GIMBAL_MANAGER_FLAGS_YAW_LOCK):
+        if self.autopilot == "ardupilot":  # AP_Mount: earth-frame yaw with YAW_LOCK only, whatever else is set
+            earth = bool(flags & m.GIMBAL_MANAGER_FLAGS_YAW_LOCK)
+        else:
+            earth = not flags & m.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME and bool(
+                flags & (m.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME | m.GIMBAL_MANAGER_FLAGS_YAW_LOCK))
+        if earth:
             yaw_ned = enu_to_ned_attitude(*self.world.uav_attitude_rad)[2]  # from north -> from the heading
             yaw_right = float(wrap_angle_rad(yaw_right - yaw_ned))
         pitch_d, yaw_l = mavlink_to_pod_angles(pitch_up, yaw_right)

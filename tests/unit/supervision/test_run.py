@@ -104,3 +104,33 @@ def test_track_lifecycle_events_reach_the_mission_record() -> None:
     c = sim.run.result().estimator
     assert all(c[k]["reinitialisations"] == sum(e["reinitialised"] for e in track if e["track"] == k)
                for k in ("target", "usv"))
+
+
+def test_video_link_changes_are_events_and_frames_pause_the_supervisor() -> None:
+    """A detector on a video stream says how the stream is; each change is a ``video_link`` event
+    with its reason, and without new frames the supervisor is not stepped."""
+    world, m = _mission()
+
+    class _VideoDetector:
+        def __init__(self, inner: object) -> None:
+            self.inner = inner
+            self.video_state = "streaming"
+
+        def detections(self):  # type: ignore[no-untyped-def]
+            return self.inner.detections()  # type: ignore[attr-defined]
+
+    det = _VideoDetector(m.drivers.detector)
+    m.drivers.detector = det  # type: ignore[misc]
+    world.advance(0.1)
+    first = m.poll()
+    assert first is not None and not any(e["kind"] == "video_link" for e in first)  # streaming from the start
+    det.video_state = "stalled"
+    out = m.poll()  # no new frame: the event alone
+    assert out is not None and [e["kind"] for e in out] == ["video_link"]
+    assert out[0]["state"] == "stalled" and "holds" in out[0]["reason"] and m.frames == 1
+    assert m.poll() is None  # nothing new: no event twice
+    det.video_state = "streaming"
+    world.advance(0.1)
+    back = m.poll()
+    assert back is not None and back[0]["kind"] == "video_link" and back[0]["state"] == "streaming" and m.frames == 2
+    assert [e["state"] for e in m.events if e["kind"] == "video_link"] == ["stalled", "streaming"]
