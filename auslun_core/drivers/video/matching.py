@@ -71,6 +71,8 @@ class DetectorParams:
             width; a vessel half the frame wide is then still 80 px wide, 20 px high).
         coarse_score_min: NCC a coarse peak needs to become a candidate.
         coarse_peaks: peaks taken from each coarse correlation (per width and template).
+        coarse_nms_width_ratio: coarse candidates suppress one another only when their widths
+            are within this ratio (a vessel's detail does not hide the vessel).
         max_candidates: candidates refined per frame (full-frame search).
         candidates_per_identity: of those, at most this many per identity (the best coarse peaks
             of each identity's templates).
@@ -79,24 +81,35 @@ class DetectorParams:
         refine_scale_step, refine_scale_span: width ratio between refinement steps, and the
             largest ratio searched either side of the candidate width.
         mask_background_dn: a template pixel within this grey-level distance (0..255) of the
-            template's border colour is background for the masked check (0: no masked check).
+            template's border colour is background (0: no mask, no neutral template, no masked
+            check).
+        coarse_neutral_identities: identities whose templates also run in the coarse search with
+            their background set to the vessel's mean grey (a vessel over haze or the sky).
+        masked_check_score_min: a refined winner at least this good (and below ``score_full``)
+            is scored again with its template's background masked out.
+        refine_others_score_min: the other templates are tried at a candidate only when its own
+            template scores at least this there (each identity has candidates of its own).
+        verify_score_min: a TARGET winner at least this good is checked against every other
+            template over twice the refinement span.
         score_zero, score_full: NCC mapped to confidence 0 and 1.
         identity_margin: NCC margin over the best other identity below which the confidence
             is scaled down proportionally.
         nms_overlap: intersection over the smaller box's area above which the weaker box is suppressed.
-        contained_width_ratio: a box mostly (60 %) inside a box this many times as wide, itself
-            at confidence 0.5 or more, is a detail of that vessel and dropped.
+        contained_width_ratio, contained_confidence_slack: a box mostly (60 %) inside a box this
+            many times as wide, itself at confidence 0.5 or more and no more than the slack below
+            the smaller box's, is a detail of that vessel and dropped.
     """
 
     width_min_fraction: float = 0.045
     min_width_px: int = 40
     width_max_fraction: float = 0.6
-    scale_step: float = 1.18
+    scale_step: float = 1.25
     coarse_template_px: int = 14
     coarse_level_max: int = 3
     coarse_score_min: float = 0.4
     coarse_peaks: int = 3
-    max_candidates: int = 10
+    coarse_nms_width_ratio: float = 1.4
+    max_candidates: int = 16
     candidates_per_identity: int = 4
     roi_max_candidates: int = 4
     roi_candidates_per_identity: int = 2
@@ -104,19 +117,22 @@ class DetectorParams:
     refine_scale_step: float = 1.05
     refine_scale_span: float = 1.16
     mask_background_dn: float = 12.0
-    neutral_background: bool = True
+    coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET,)
     masked_check_score_min: float = 0.5
+    verify_score_min: float = 0.7
+    refine_others_score_min: float = 0.5
     score_zero: float = 0.35
     score_full: float = 0.87
     identity_margin: float = 0.10
     nms_overlap: float = 0.3
     contained_width_ratio: float = 1.5
+    contained_confidence_slack: float = 0.15
 
     def __post_init__(self) -> None:
         if not (0.0 < self.width_min_fraction < self.width_max_fraction <= 1.0):
             raise ValueError(f"width_min_fraction, width_max_fraction: need 0 < min < max <= 1, got "
                              f"{self.width_min_fraction!r}, {self.width_max_fraction!r}")
-        for name in ("scale_step", "refine_scale_step", "refine_scale_span"):
+        for name in ("scale_step", "refine_scale_step", "refine_scale_span", "coarse_nms_width_ratio"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 1.0 < value < 2.0):
                 raise ValueError(f"{name}: must be in (1, 2), got {value!r}")
@@ -129,8 +145,8 @@ class DetectorParams:
             raise ValueError(f"coarse_level_max: must be an integer 0-8, got {self.coarse_level_max!r}")
         if self.coarse_template_px < 4:
             raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
-        for name in ("coarse_score_min", "masked_check_score_min", "score_zero", "score_full", "identity_margin",
-                     "nms_overlap"):
+        for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
+                     "contained_confidence_slack", "score_zero", "score_full", "identity_margin", "nms_overlap"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")
@@ -175,7 +191,7 @@ class _Template:
     identity: Identity
     gray: ImageF32  # full-resolution grayscale template
     mask: ImageF32 | None  # full-resolution foreground mask (1 vessel, 0 flat background), or None
-    neutral: ImageF32  # the template with its flat background at the vessel's mean (coarse search)
+    neutral: ImageF32 | None  # the template with its flat background at the vessel's mean, or None
 
     @property
     def aspect(self) -> float:
@@ -234,10 +250,13 @@ def _overlap(a: _Hit, b: _Hit, union: bool = False) -> float:
     return inter / min(a.w * a.h, b.w * b.h)
 
 
-def _nms(hits: Sequence[_Hit], overlap: float, keep: int, union: bool = False) -> list[_Hit]:
+def _nms(hits: Sequence[_Hit], overlap: float, keep: int, union: bool = False,
+         width_ratio: float = math.inf, ordered: bool = False) -> list[_Hit]:
+    """Greedy non-maximum suppression, best score first (``ordered``: in the order given); only
+    boxes whose widths are within ``width_ratio`` of each other suppress one another."""
     out: list[_Hit] = []
-    for h in sorted(hits, key=lambda x: -x.score):
-        if all(_overlap(h, k, union) <= overlap for k in out):
+    for h in (hits if ordered else sorted(hits, key=lambda x: -x.score)):
+        if all(_overlap(h, k, union) <= overlap or max(h.w, k.w) >= width_ratio * min(h.w, k.w) for k in out):
             out.append(h)
             if len(out) >= keep:
                 break
@@ -291,14 +310,18 @@ class TemplateDetector:
                     raise ValueError(f"templates[{Identity(identity).value}]: need an image of at least 4x4 px "
                                      f"with some contrast, got shape {g.shape}")
                 mask = _background_mask(g, self.params.mask_background_dn)
-                neutral = g
-                if mask is not None and self.params.neutral_background:
+                neutral = None
+                if mask is not None and Identity(identity) in self.params.coarse_neutral_identities:
                     # the flat background at the vessel's mean grey: it adds nothing to the
                     # correlation, so a sky or haze behind the vessel does not count against it
                     neutral = np.where(mask > 0.5, g, float(g[mask > 0.5].mean())).astype(np.float32)
                 self._templates.append(_Template(Identity(identity), g, mask, neutral))
         if not any(t.identity is Identity.TARGET for t in self._templates):
             raise ValueError("templates: a TARGET template is required")
+        # the coarse search runs every template as it is, and the neutral-background version of
+        # those of ``coarse_neutral_identities`` besides (module docstring)
+        self._coarse_templates = [(k, False) for k in range(len(self._templates))]
+        self._coarse_templates += [(k, True) for k, t in enumerate(self._templates) if t.neutral is not None]
         self._cache: dict[tuple[int, int, int, bool], tuple[ImageU8, ImageU8 | None]] = {}
 
     # ------------------------------------------------------------------ public
@@ -338,24 +361,31 @@ class TemplateDetector:
         hits = _nms(self._explained(hits), p.nms_overlap, max_candidates)
         out = []
         for h in hits:
-            conf = float(np.clip((h.score - p.score_zero) / (p.score_full - p.score_zero), 0.0, 1.0))
-            if h.margin < p.identity_margin:
-                conf *= max(h.margin, 0.0) / p.identity_margin
-            out.append(Detection(identity=self._templates[h.template].identity, confidence=conf,
+            out.append(Detection(identity=self._templates[h.template].identity, confidence=self._confidence(h),
                                  u=(h.cx + x_off + 0.5) / W * 2.0 - 1.0, v=(h.cy + y_off + 0.5) / H * 2.0 - 1.0,
                                  width=h.w / W))
         out.sort(key=lambda d: -d.confidence)
         return tuple(out)
 
-    def _explained(self, hits: list[_Hit]) -> list[_Hit]:
-        """The hits that are not a detail of a larger vessel: a box mostly inside a box at least
-        ``contained_width_ratio`` times as wide whose confidence is at least one half is dropped,
-        whatever its own score (a hull or a superstructure alone matches a small template well)."""
+    def _confidence(self, h: _Hit) -> float:
+        """Confidence of a hit: its score mapped linearly, scaled down by a small identity margin."""
         p = self.params
-        floor = p.score_zero + 0.5 * (p.score_full - p.score_zero)
-        big = [b for b in hits if b.score >= floor]
-        return [a for a in hits
-                if not any(b.w >= p.contained_width_ratio * a.w and _overlap(a, b) >= 0.6 for b in big)]
+        conf = float(np.clip((h.score - p.score_zero) / (p.score_full - p.score_zero), 0.0, 1.0))
+        if h.margin < p.identity_margin:
+            conf *= max(h.margin, 0.0) / p.identity_margin
+        return conf
+
+    def _explained(self, hits: list[_Hit]) -> list[_Hit]:
+        """The hits that are not a detail of a larger vessel: a box mostly (60 %) inside a box at
+        least ``contained_width_ratio`` times as wide is dropped when the larger one is about as
+        confident (at least 0.5, and at most ``contained_confidence_slack`` below it): a hull or a
+        superstructure alone matches a small template well."""
+        p = self.params
+        conf = [self._confidence(h) for h in hits]
+        return [a for i, a in enumerate(hits)
+                if not any(b.w >= p.contained_width_ratio * a.w and conf[j] >= 0.5
+                           and conf[j] >= conf[i] - p.contained_confidence_slack and _overlap(a, b) >= 0.6
+                           for j, b in enumerate(hits))]
 
     # ------------------------------------------------------------------ stages
     def _scaled(self, k: int, width_px: int, neutral: bool = False) -> tuple[ImageU8, ImageU8 | None]:
@@ -367,7 +397,7 @@ class TemplateDetector:
         got = self._cache.get(key)
         if got is None:
             interp = cv2.INTER_AREA if width_px < t.gray.shape[1] else cv2.INTER_LINEAR
-            src = t.neutral if neutral else t.gray
+            src = t.neutral if neutral and t.neutral is not None else t.gray
             img: ImageU8 = np.clip(cv2.resize(src, (width_px, h_px), interpolation=interp) + 0.5, 0, 255)
             mask: ImageU8 | None = None
             if t.mask is not None:
@@ -392,23 +422,35 @@ class TemplateDetector:
             img, level = pyramid.level(want)
             s = 0.5**level
             tw = max(4, round(w_px * s))
-            for k in range(len(self._templates)):
-                tpl, _ = self._scaled(k, tw, neutral=True)
+            for k, neutral in self._coarse_templates:
+                tpl, _ = self._scaled(k, tw, neutral=neutral)
                 th = tpl.shape[0]
                 if tw >= img.shape[1] or th >= img.shape[0]:
                     continue
                 res = cv2.matchTemplate(img, tpl, cv2.TM_CCOEFF_NORMED)
                 hits.extend(self._peaks(res, tw, th, s, k))
-        # over the union: a strong partial match at a smaller width (a vessel's detail) must
-        # not suppress the candidate at the vessel's own width, which refinement then prefers;
+        # over the union and among similar widths only: a strong partial match at a smaller width
+        # (a vessel's detail) must not suppress the candidate at the vessel's own width;
         # per identity: a scene full of other vessels must not crowd the target's candidates out
+        # then the best candidate of each octave of width that has none yet, so that many strong
+        # small matches (clutter, vessels' details) cannot take the place of a large vessel's one
         ranked: list[list[_Hit]] = []
         for ident in dict.fromkeys(t.identity for t in self._templates):
             mine = [h for h in hits if self._templates[h.template].identity is ident]
-            ranked.append(_nms(mine, p.nms_overlap, per_identity, union=True))
+            kept = _nms(mine, p.nms_overlap, per_identity, union=True, width_ratio=p.coarse_nms_width_ratio)
+
+            def octave(h: _Hit) -> int:
+                return math.floor(math.log2(h.w / (w_lo * frame_w)) + 1e-9)
+
+            have = {octave(h) for h in kept}
+            for h in sorted(mine, key=lambda x: -x.score):
+                if octave(h) not in have and all(_overlap(h, k, True) <= p.nms_overlap for k in kept):
+                    kept.append(h)
+                    have.add(octave(h))
+            ranked.append(kept)
         # every identity's best first, then every identity's second best, ...: a frame full of
         # strong matches of one identity cannot take the others' places
-        out = [lst[i] for i in range(per_identity) for lst in ranked if i < len(lst)]
+        out = [lst[i] for i in range(max(map(len, ranked), default=0)) for lst in ranked if i < len(lst)]
         return out[:max_candidates]
 
     def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int) -> list[_Hit]:
@@ -474,12 +516,20 @@ class TemplateDetector:
             return _Hit(score=float(score), cx=ux, cy=uy, w=tw / (sx * f_level), h=th / (sy * f_level), template=k)
 
         n = math.ceil(math.log(span) / math.log(p.refine_scale_step))
-        own = {j: h for j in range(-n, n + 1) if (h := match(c.template, j)) is not None}
+        # the own template's width ladder: every other step, then the neighbours of the best,
+        # then on along the ladder while the score still rises (the peak beyond the span)
+        own = {j: h for j in range(-n + 1, n, 2) if (h := match(c.template, j)) is not None}
         if not own:
             return None
         j_best = max(own, key=lambda j: own[j].score)
-        while abs(j_best) >= n and abs(j_best) < 2 * n:  # the peak at the edge: follow it
+        for j in (j_best - 1, j_best + 1):
+            if j not in own and (h := match(c.template, j)) is not None:
+                own[j] = h
+        j_best = max(own, key=lambda j: own[j].score)
+        while abs(j_best) >= n - 1 and abs(j_best) < 2 * n:
             j_next = j_best + (1 if j_best > 0 else -1)
+            if j_next in own:
+                break
             h = match(c.template, j_next)
             if h is None or h.score <= own[j_best].score:
                 break
@@ -487,7 +537,7 @@ class TemplateDetector:
             j_best = j_next
         best = own[j_best]
         by_identity: dict[Identity, tuple[_Hit, int]] = {self._templates[c.template].identity: (best, j_best)}
-        if best.score >= p.score_zero:
+        if best.score >= p.refine_others_score_min:
             for k, t in enumerate(self._templates):
                 if k == c.template:
                     continue
@@ -500,6 +550,19 @@ class TemplateDetector:
                         by_identity[t.identity] = (h, j)
         ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
         top, j_top = ranked[0]
+        if self._templates[top.template].identity is Identity.TARGET and top.score >= p.verify_score_min:
+            # a target claim: every other template over twice the span (at double steps), since
+            # another vessel's template fits it best at a width of its own aspect ratio
+            for k, t in enumerate(self._templates):
+                if t.identity is Identity.TARGET:
+                    continue
+                for j in range(j_top - 2 * n, j_top + 2 * n + 1, 2):
+                    h = match(k, j)
+                    prev = by_identity.get(t.identity)
+                    if h is not None and (prev is None or h.score > prev[0].score):
+                        by_identity[t.identity] = (h, j)
+            ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
+            top, j_top = ranked[0]
         if p.mask_background_dn > 0.0 and p.masked_check_score_min <= top.score < p.score_full:
             masked = [h for j in (j_top - 1, j_top, j_top + 1) if (h := match(top.template, j, masked=True))]
             mbest = max(masked, key=lambda h: h.score, default=None)
