@@ -8,14 +8,15 @@ across the target, rendered once and cycled, encoded at ``--bitrate`` as the cam
 1. **Decode rate.** The encoded stream decoded again and again on one thread
    (:class:`~auslun_core.drivers.video.codec.VideoDecoder`, ``thread_count=1``, with the
    conversion to BGR the detector needs): frames per second.
-2. **Latency by stage.** A :class:`~auslun_core.drivers.video.sender.StreamSender` sends the frames
-   at ``--rate`` over MPEG-TS/UDP on 127.0.0.1, each stamped with its capture time on this
-   process's monotonic clock; a :class:`~auslun_core.drivers.video.source.StreamSource` decodes
-   them; the template detector (the renderer's templates, ROI tracking as in a mission) runs on
-   each newest frame.  Stages per frame: *encode* (the sender's own timing), *decode* (the decode
-   rate's per-frame time), *transport* (capture to decoded frame, minus those two: muxing, UDP,
-   demuxing, queueing), *detect* (the detector's time on the frame).  Capture-to-detection is the
-   sum, measured end to end.
+2. **Latency by stage.** A :class:`~auslun_core.drivers.video.sender.StreamSender` sends the
+   frames at ``--rate`` over ``--transport`` (MPEG-TS/UDP by default, RTP or RTSP) on 127.0.0.1,
+   each stamped with its capture time on this process's monotonic clock; a
+   :class:`~auslun_core.drivers.video.source.StreamSource` decodes them; the template detector
+   (the renderer's templates, ROI tracking as in a mission) runs on each newest frame. Stages per
+   frame: *encode* (the sender's own timing), *decode* (the decode rate's per-frame time),
+   *transport* (capture to decoded frame, minus those two: muxing, UDP, demuxing, queueing),
+   *detect* (the detector's time on the frame). Capture-to-detection is the sum, measured end to
+   end.
 3. **Pairing error.** With SEI timing a frame's capture time is read from the stream: its error is
    the stamp's rounding (1 us).  Without it (a camera that writes no stamp) the time is arrival
    minus the latency estimate; its error against the true capture time is printed too, to show
@@ -33,6 +34,8 @@ import time
 from typing import Any
 
 from auslun_core.cli.common import CliError, emit, machine_description
+
+TRANSPORT_NAMES = {"udp": "MPEG-TS/UDP", "rtp": "RTP/UDP + SDP", "rtsp": "RTSP (RTP over TCP)"}
 
 
 def _pct(xs: list[float], q: float) -> float:
@@ -91,17 +94,15 @@ def _decode_rate(frames: list[Any], bitrate: int, rate_hz: float, repeat: int) -
 
 
 def _pipeline(frames: list[Any], renderer: Any, bitrate: int, rate_hz: float, duration_s: float,
-              decode_ms: float) -> dict[str, Any]:
-    import socket
+              decode_ms: float, transport: str = "udp") -> dict[str, Any]:
     import threading
 
+    from auslun_core.drivers.vehicle_sim.loopback import loopback_video_uri
     from auslun_core.drivers.video import StreamSender, StreamSource, VisionDetector
     from auslun_core.drivers.video.codec import FrameStamp
     from auslun_core.observation import Identity
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        uri = f"udp://127.0.0.1:{s.getsockname()[1]}"
+    uri = loopback_video_uri(transport)
     h, w = frames[0].shape[:2]
     templates = {k: v for k, v in renderer.templates().items() if k is not Identity.OTHER}
     vd = VisionDetector(None, templates)
@@ -113,7 +114,7 @@ def _pipeline(frames: list[Any], renderer: Any, bitrate: int, rate_hz: float, du
     arrival_err_ms: list[float] = []
     sei_err_us: list[float] = []
     with StreamSender(uri, w, h, rate_hz=rate_hz, bitrate_bps=bitrate).start() as sender, \
-            StreamSource(uri, backoff_min_s=0.05).start() as source:
+            StreamSource(sender.address, backoff_min_s=0.05).start() as source:
 
         def feed() -> None:
             k = 0
@@ -184,10 +185,17 @@ def cmd_bench_video(args: argparse.Namespace) -> int:
     frames, renderer = _frames(args.frames, args.width, args.seed)
     rate = _decode_rate(frames, args.bitrate, args.rate, repeat=3)
     if not args.json:
-        emit(f"streaming for {args.duration:g} s over MPEG-TS/UDP on loopback ...", err=True, flush=True)
-    pipe = _pipeline(frames, renderer, args.bitrate, args.rate, args.duration, rate["decode_ms"])
+        emit(f"streaming for {args.duration:g} s over {TRANSPORT_NAMES[args.transport]} on loopback ...", err=True,
+             flush=True)
+    if args.transport == "rtsp":
+        from auslun_core.drivers.video import rtsp_available
+
+        ok, why = rtsp_available()
+        if not ok:
+            raise CliError(f"--transport: rtsp is not available here: {why}")
+    pipe = _pipeline(frames, renderer, args.bitrate, args.rate, args.duration, rate["decode_ms"], args.transport)
     slew = PodParams().max_rate_rad_s
-    doc = {"machine": machine_description(), "python": platform.python_version(),
+    doc = {"machine": machine_description(), "python": platform.python_version(), "transport": args.transport,
            "size": [frames[0].shape[1], frames[0].shape[0]], "bitrate_bps": args.bitrate, "rate_hz": args.rate,
            "decode": rate, **pipe,
            "attitude_error_deg_at_top_slew": {
@@ -201,7 +209,7 @@ def cmd_bench_video(args: argparse.Namespace) -> int:
          f"{rate['kbytes_per_frame']:.1f} kB/frame")
     emit(f"  decode (1 thread, to BGR)   {rate['decode_fps']:7.1f} frames/s   ({rate['decode_ms']:.2f} ms/frame)")
     emit(f"  encode (1 thread)           {rate['encode_ms']:7.2f} ms/frame")
-    emit(f"latency on loopback, MPEG-TS/UDP, {pipe['frames']} frames at {args.rate:g} Hz (ms)")
+    emit(f"latency on loopback, {TRANSPORT_NAMES[args.transport]}, {pipe['frames']} frames at {args.rate:g} Hz (ms)")
     emit(f"  encode {st['encode_mean']:.1f} | transport p50 {st['transport_p50']:.1f} p99 {st['transport_p99']:.1f} "
          f"| decode {st['decode_p50']:.1f} | detect p50 {st['detect_p50']:.1f} p99 {st['detect_p99']:.1f}")
     emit(f"  capture to detection        p50 {lat['p50']:.1f}  p99 {lat['p99']:.1f}  max {lat['max']:.1f}")
@@ -223,6 +231,8 @@ def add_parsers(bench_sub: Any) -> None:
     b.add_argument("--bitrate", type=int, default=2_000_000, help="encoder bit rate (default 2000000)")
     b.add_argument("--rate", type=float, default=10.0, help="frames per second sent (default 10)")
     b.add_argument("--duration", type=float, default=10.0, help="seconds of streaming (default 10)")
+    b.add_argument("--transport", choices=sorted(TRANSPORT_NAMES), default="udp",
+                   help="udp (MPEG-TS, default), rtp (RTP + SDP) or rtsp (through gst-rtsp-server)")
     b.add_argument("--seed", type=int, default=4242)
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=cmd_bench_video)
