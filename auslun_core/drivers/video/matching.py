@@ -85,6 +85,10 @@ class DetectorParams:
             check).
         coarse_neutral_identities: identities whose templates also run in the coarse search with
             their background set to the vessel's mean grey (a vessel over haze or the sky).
+        coarse_small_width_fraction, coarse_small_identities: below this width the coarse search
+            runs only these identities' templates (the finest pyramid level is the costly one; a
+            small other vessel is found by the target's templates and told apart in refinement,
+            and has no details that a small template could take for a vessel).
         masked_check_score_min: a refined winner at least this good (and below ``score_full``)
             is scored again with its template's background masked out.
         refine_others_score_min: the other templates are tried at a candidate only when its own
@@ -118,6 +122,8 @@ class DetectorParams:
     refine_scale_span: float = 1.16
     mask_background_dn: float = 12.0
     coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET,)
+    coarse_small_width_fraction: float = 0.09
+    coarse_small_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
     masked_check_score_min: float = 0.5
     verify_score_min: float = 0.7
     refine_others_score_min: float = 0.5
@@ -150,6 +156,9 @@ class DetectorParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")
+        small = self.coarse_small_width_fraction
+        if not (math.isfinite(small) and 0.0 <= small <= 1.0):
+            raise ValueError(f"coarse_small_width_fraction: must be in [0, 1], got {small!r}")
         if not (math.isfinite(self.contained_width_ratio) and self.contained_width_ratio > 1.0):
             raise ValueError(f"contained_width_ratio: must be > 1, got {self.contained_width_ratio!r}")
         if not (math.isfinite(self.mask_background_dn) and 0.0 <= self.mask_background_dn <= 255.0):
@@ -422,7 +431,10 @@ class TemplateDetector:
             img, level = pyramid.level(want)
             s = 0.5**level
             tw = max(4, round(w_px * s))
+            small = w < p.coarse_small_width_fraction
             for k, neutral in self._coarse_templates:
+                if small and self._templates[k].identity not in p.coarse_small_identities:
+                    continue
                 tpl, _ = self._scaled(k, tw, neutral=neutral)
                 th = tpl.shape[0]
                 if tw >= img.shape[1] or th >= img.shape[0]:
@@ -498,21 +510,32 @@ class TemplateDetector:
 
         tw_c = c.w * f_level * sx  # the candidate's width in window pixels
 
-        def match(k: int, j: int, masked: bool = False) -> _Hit | None:
+        def match(k: int, j: int, near: _Hit | None = None) -> _Hit | None:
+            """Template ``k`` at ladder step ``j`` over the window; ``near``: masked, and only
+            where the box stays within a fifth of its size of that hit's box."""
             tw = max(4, round(tw_c * p.refine_scale_step**j))
             tpl, mask = self._scaled(k, tw)
             th = tpl.shape[0]
-            if tw >= win.shape[1] or th >= win.shape[0] or (masked and mask is None):
+            if tw >= win.shape[1] or th >= win.shape[0] or (near is not None and mask is None):
                 return None
-            if masked:
-                res = np.nan_to_num(cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED, mask=mask),
+            ox = oy = 0
+            if near is not None:
+                # the near hit's top-left corner in window pixels (to_full inverted), +- a margin
+                xl = (near.cx * f_level - x0 + 0.5) * sx - 0.5 - 0.5 * (tw - 1)
+                yl = (near.cy * f_level - y0 + 0.5) * sy - 0.5 - 0.5 * (th - 1)
+                mx, my = max(2, round(0.2 * tw)), max(2, round(0.2 * th))
+                ox, oy = max(0, round(xl) - mx), max(0, round(yl) - my)
+                sub = win[oy:min(win.shape[0], round(yl) + th + my), ox:min(win.shape[1], round(xl) + tw + mx)]
+                if sub.shape[1] <= tw or sub.shape[0] <= th:
+                    return None
+                res = np.nan_to_num(cv2.matchTemplate(sub, tpl, cv2.TM_CCOEFF_NORMED, mask=mask),
                                     nan=-1.0, posinf=-1.0, neginf=-1.0)
                 np.clip(res, -1.0, 1.0, out=res)
             else:
                 res = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED)
             _, score, _, (bx, by) = cv2.minMaxLoc(res)
             dx, dy = _subpixel(res, bx, by)
-            ux, uy = to_full(bx + dx + 0.5 * tw - 0.5, by + dy + 0.5 * th - 0.5)
+            ux, uy = to_full(ox + bx + dx + 0.5 * tw - 0.5, oy + by + dy + 0.5 * th - 0.5)
             return _Hit(score=float(score), cx=ux, cy=uy, w=tw / (sx * f_level), h=th / (sy * f_level), template=k)
 
         n = math.ceil(math.log(span) / math.log(p.refine_scale_step))
@@ -564,7 +587,7 @@ class TemplateDetector:
             ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
             top, j_top = ranked[0]
         if p.mask_background_dn > 0.0 and p.masked_check_score_min <= top.score < p.score_full:
-            masked = [h for j in (j_top - 1, j_top, j_top + 1) if (h := match(top.template, j, masked=True))]
+            masked = [h for j in (j_top - 1, j_top, j_top + 1) if (h := match(top.template, j, near=top))]
             mbest = max(masked, key=lambda h: h.score, default=None)
             if mbest is not None and mbest.score > top.score:
                 top = mbest
