@@ -241,10 +241,21 @@ def lens_from_dict(d: Mapping[str, Any], where: str = "lens") -> LensModel:
                      zoom_step=float(step))
 
 
+def lens_to_dict(lens: LensModel) -> dict[str, Any]:
+    """The record of ``lens`` in degrees, as :func:`lens_from_dict` reads it (round-trips)."""
+    out: dict[str, Any] = {"name": lens.name, "hfov_wide_deg": math.degrees(lens.hfov_wide_rad),
+                           "zoom_max": lens.zoom_max}
+    if lens.zoom_step:
+        out["zoom_step"] = lens.zoom_step
+    if lens.table is not None:
+        out["table"] = [[z, math.degrees(h)] for z, h in lens.table]
+    return out
+
+
 def load_lenses(path: str | Path | None = None) -> dict[str, LensModel]:
     """The lens records of ``lenses.json`` (next to this module unless ``path``), by name."""
     if path is None:
-        text = resources.files(__package__ or "auslun_core.drivers.mavlink").joinpath(LENSES_FILE).read_text("utf-8")
+        text = resources.files("auslun_core").joinpath(LENSES_FILE).read_text("utf-8")
         where = LENSES_FILE
     else:
         text = Path(path).read_text("utf-8")
@@ -265,4 +276,4 @@ def load_lenses(path: str | Path | None = None) -> dict[str, LensModel]:
 # --------------------------------------------------------------------------------------- controller
 
 
-__all__ = ["LENSES_FILE", "LensModel", "lens_from_dict", "load_lenses", "pinhole_lens"]
+__all__ = ["LENSES_FILE", "LensModel", "lens_from_dict", "lens_to_dict", "load_lenses", "pinhole_lens"]

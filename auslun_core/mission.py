@@ -21,6 +21,7 @@ from shapely.geometry import Polygon
 
 from auslun_core import params
 from auslun_core.camera import ZoomModel
+from auslun_core.lens import LensModel, lens_from_dict, lens_to_dict, load_lenses
 
 #: Mission files shipped with the package (the three planning cases of the paper's table).
 CASE_NAMES = ("yas", "corridor", "bay")
@@ -89,12 +90,16 @@ class PodParams:
         max_rate_rad_s: slew rate used for repositioning between sweeps.
         zoom_full_range_s: time the zoom takes from the widest to the narrowest HFOV; zoom
             changes are modelled at a constant rate in log(HFOV).
+        lens: the camera's zoom lens, where the mission names one (``pod.lens``: a shipped
+            record's name or a record of its own); a GCS whose camera refuses HFOV zoom commands
+            it by RANGE through this lens.  None: a pinhole zoom between the HFOV limits.
     """
 
     zoom: ZoomModel = field(default_factory=ZoomModel)
     aspect_ratio: float = params.ASPECT_RATIO
     max_rate_rad_s: float = math.radians(20.0)
     zoom_full_range_s: float = 4.0
+    lens: LensModel | None = None
 
     def __post_init__(self) -> None:
         _check(self.aspect_ratio > 0, "pod.aspect_ratio", f"must be > 0, got {self.aspect_ratio:g}")
@@ -199,8 +204,10 @@ class Mission:
             pointing_margin_rad=math.radians(_num(s, "search", "pointing_margin_deg", 0.25)),
             pitch_max_rad=math.radians(_num(s, "search", "pitch_max_deg", 90.0)),
         )
+        lens = _lens(p)
         pod = PodParams(
-            zoom=_zoom(p),
+            zoom=_zoom(p, lens),
+            lens=lens,
             aspect_ratio=_aspect(p.get("aspect_ratio", params.ASPECT_RATIO)),
             max_rate_rad_s=math.radians(_num(p, "pod", "max_rate_deg_s", 20.0)),
             zoom_full_range_s=_num(p, "pod", "zoom_full_range_s", 4.0),
@@ -231,6 +238,8 @@ class Mission:
         }
         if p.zoom.steps_rad:
             pod["zoom_steps_deg"] = [math.degrees(v) for v in p.zoom.steps_rad]
+        if p.lens is not None:
+            pod["lens"] = lens_to_dict(p.lens)
         out: dict[str, Any] = {
             "name": self.name,
             "polygon": [list(v) for v in self.polygon_xy_m],
@@ -352,15 +361,40 @@ def _aspect(raw: Any) -> float:
     return value
 
 
-def _zoom(p: Mapping[str, Any]) -> ZoomModel:
-    lo = _num(p, "pod", "hfov_min_deg", params.HFOV_MIN_DEG)
-    hi = _num(p, "pod", "hfov_max_deg", params.HFOV_MAX_DEG)
+def _lens(p: Mapping[str, Any]) -> LensModel | None:
+    """``pod.lens``: a shipped record's name (``lenses.json``) or a record of its own (degrees)."""
+    raw = p.get("lens")
+    if raw is None:
+        return None
+    if isinstance(raw, str):
+        shipped = load_lenses()
+        if raw not in shipped:
+            raise MissionError("pod.lens", f"unknown lens {raw!r} (shipped: {', '.join(sorted(shipped))}; or give a "
+                                           "record with name, hfov_wide_deg, zoom_max)")
+        return shipped[raw]
+    try:
+        return lens_from_dict(raw, "pod.lens")
+    except ValueError as exc:
+        where, _, reason = str(exc).partition(": ")
+        raise MissionError(where, reason or str(exc)) from None
+
+
+def _zoom(p: Mapping[str, Any], lens: LensModel | None = None) -> ZoomModel:
+    """The HFOV limits (defaults: the lens's range where a lens is given, else the paper's pod)."""
+    lo_default = math.degrees(lens.hfov_narrow_rad) if lens is not None else params.HFOV_MIN_DEG
+    hi_default = math.degrees(lens.hfov_wide_rad) if lens is not None else params.HFOV_MAX_DEG
+    lo = _num(p, "pod", "hfov_min_deg", lo_default)
+    hi = _num(p, "pod", "hfov_max_deg", hi_default)
     if not 0 < lo < 180:
         raise MissionError("pod.hfov_min_deg", f"must be in (0, 180), got {lo:g}")
     if not 0 < hi < 180:
         raise MissionError("pod.hfov_max_deg", f"must be in (0, 180), got {hi:g}")
     if lo > hi:
         raise MissionError("pod.hfov_min_deg", f"must not exceed hfov_max_deg ({hi:g}), got {lo:g}")
+    if lens is not None and (lo < lo_default - 1e-6 or hi > hi_default + 1e-6):
+        field_name = "pod.hfov_min_deg" if lo < lo_default - 1e-6 else "pod.hfov_max_deg"
+        raise MissionError(field_name, f"must lie within the lens {lens.name!r}'s range {lo_default:.3f}-"
+                                       f"{hi_default:.3f} deg, got {lo:g}-{hi:g}")
     lo_r, hi_r = math.radians(lo), math.radians(hi)
     steps = p.get("zoom_steps_deg")
     count = p.get("zoom_step_count")

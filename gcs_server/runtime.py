@@ -118,6 +118,7 @@ class Runtime:
                 raise RunConflict(f"the vehicle on {self.vehicle.device} is not ready: {'; '.join(missing)}")
             if self.vehicle.needs_templates:
                 self.vehicle.load_templates(self._templates(mission_id))
+            self.vehicle.use_lens(scen.mission.pod.lens)  # the mission's own lens record, else --lens
             run = MissionRun(self.vehicle.drivers, supervisor_for(scen), duration_s=scen.duration_s, real_link=True)
             active = _Active(run, run.poll, paced=False)
         else:

@@ -55,7 +55,7 @@ class Settings:
             except ValueError as exc:
                 raise SettingsError(f"video: {exc}") from exc
         if self.lens != "pod":
-            from auslun_core.drivers.mavlink.lens import load_lenses
+            from auslun_core.lens import load_lenses
 
             names = sorted(load_lenses())
             if self.lens not in names:

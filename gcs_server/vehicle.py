@@ -27,9 +27,9 @@ from numpy.typing import NDArray
 
 from auslun_core import params
 from auslun_core.drivers.mavlink import MavlinkLink, MavlinkPod, MavlinkPose, mavlink, mavlink_driver_set
-from auslun_core.drivers.mavlink.lens import LensModel, load_lenses, pinhole_lens
 from auslun_core.drivers.video import StreamSource, VisionDetector, request_video_stream
 from auslun_core.interfaces import DriverSet
+from auslun_core.lens import LensModel, load_lenses, pinhole_lens
 from auslun_core.observation import Detection, Identity
 
 log = logging.getLogger(__name__)
@@ -147,6 +147,13 @@ class VehicleLink:
         self.lens = _lens(lens)
         self.drivers: DriverSet = mavlink_driver_set(self.link, self.video, lens=self.lens)
         log.info("vehicle link on %s%s", device, f", video {video}" if video else "")
+
+    def use_lens(self, lens: LensModel | None) -> None:
+        """The zoom lens of the next run: the mission's ``pod.lens`` where it names one, else the
+        server's ``--lens``."""
+        pod = self.drivers.pod
+        if isinstance(pod, MavlinkPod):
+            pod.use_lens(lens if lens is not None else self.lens)
 
     def _vehicle_clock(self) -> float:
         return self.link.clock_s

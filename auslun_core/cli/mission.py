@@ -248,6 +248,22 @@ def _check_sim_vehicle(args: argparse.Namespace) -> tuple[str, str]:
     return host, port
 
 
+def _with_lens(scenario: Any, name: str) -> Any:
+    """The scenario with its pod's camera the shipped lens ``name`` (its HFOV range and record)."""
+    import dataclasses
+
+    from auslun_core.camera import ZoomModel
+    from auslun_core.lens import load_lenses
+
+    lenses = load_lenses()
+    if name not in lenses:
+        raise CliError(f"--lens: unknown lens {name!r} (shipped: {', '.join(sorted(lenses))})")
+    lens = lenses[name]
+    mission = scenario.mission
+    pod = dataclasses.replace(mission.pod, zoom=ZoomModel(lens.hfov_narrow_rad, lens.hfov_wide_rad), lens=lens)
+    return dataclasses.replace(scenario, mission=dataclasses.replace(mission, pod=pod))
+
+
 def _wait(duration_s: float | None) -> None:
     """Until ``duration_s`` of wall time has passed (None: forever) or Ctrl-C."""
     t0 = time.monotonic()
@@ -266,6 +282,8 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
 
     host, port = _check_sim_vehicle(args)
     scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
+    if args.lens is not None:
+        scenario = _with_lens(scenario, args.lens)
     renderer = None
     if args.video is not None or args.write_templates is not None:
         renderer = camera_renderer(scenario, args.seed, args.video_width)
@@ -395,6 +413,10 @@ def add_parsers(sub: Any) -> None:
     v.add_argument("--write-templates", metavar="DIR",
                    help="write the renderer's vessel templates (target.png, usv.png, other.png, other_b.png) for "
                         "this --seed into DIR before starting; the operator uploads target.png")
+    v.add_argument("--lens", metavar="NAME",
+                   help="the camera's zoom lens, a shipped record (siyi_a8_mini, siyi_zr10, siyi_zr30): its HFOV "
+                        "range becomes the pod's, and with --autopilot ardupilot RANGE maps onto its multiplier; the "
+                        "GCS takes the same with serve --lens NAME or the mission's pod.lens")
     v.add_argument("--autopilot", choices=["auslun", "ardupilot"], default="auslun",
                    help="the vehicle's behaviour: auslun (default: the zoom takes an HFOV) or ardupilot (ArduPilot "
                         "with a SIYI pod: HFOV zoom DENIED, RANGE onto the zoom multiplier, the zoom in "

@@ -31,11 +31,11 @@ from auslun_core.drivers.mavlink.frames import (
     pod_to_mavlink_angles,
     quat_to_euler,
 )
-from auslun_core.drivers.mavlink.lens import LensModel, pinhole_lens
 from auslun_core.drivers.vehicle_sim import SimulatedVehicle
 from auslun_core.estimation.model import NoiseParams
 from auslun_core.frames import R_L_B, wrap_angle_rad
 from auslun_core.interfaces import DriverSet
+from auslun_core.lens import LensModel, pinhole_lens
 from auslun_core.observation import PodCommand, UsvCommand
 from auslun_core.sim.scenario import load_scenario
 from auslun_core.sim.world import World, WorldParams

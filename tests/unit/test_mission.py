@@ -318,3 +318,43 @@ def test_missing_file(tmp_path, name):
     with pytest.raises(MissionError) as info:
         load_mission(str(tmp_path / name))
     assert info.value.field == "file"
+
+
+def _with_pod(pod: dict) -> dict:
+    return {"polygon": [[100, -100], [800, -100], [800, 100], [100, 100]], "uav": {"x": 0, "y": 0, "z": 120},
+            "pod": pod}
+
+
+def test_a_shipped_lens_sets_the_hfov_range_and_round_trips():
+    m = Mission.from_dict(_with_pod({"lens": "siyi_zr10"}))
+    lens = m.pod.lens
+    assert lens is not None and lens.name == "siyi_zr10" and lens.zoom_max == 30.0
+    assert math.degrees(m.pod.zoom.hfov_max_rad) == pytest.approx(62.0)
+    assert m.pod.zoom.hfov_min_rad == pytest.approx(lens.hfov_narrow_rad)
+    back = Mission.from_dict(m.to_dict())
+    assert back.pod.lens == lens and back.pod.zoom == m.pod.zoom
+    narrower = Mission.from_dict(_with_pod({"lens": "siyi_zr10", "hfov_max_deg": 40.0}))  # within the lens: kept
+    assert math.degrees(narrower.pod.zoom.hfov_max_rad) == pytest.approx(40.0)
+
+
+def test_an_operators_own_lens_record_with_a_measured_table():
+    rec = {"name": "my pod", "hfov_wide_deg": 70.0, "zoom_max": 4.0, "zoom_step": 0.5,
+           "table": [[1.0, 70.0], [2.0, 38.0], [4.0, 19.0]]}
+    m = Mission.from_dict(_with_pod({"lens": rec}))
+    assert m.pod.lens is not None and m.pod.lens.zoom_step == 0.5
+    assert math.degrees(m.pod.zoom.hfov_min_rad) == pytest.approx(19.0)
+    assert math.degrees(m.pod.lens.hfov_for_zoom(2.0)) == pytest.approx(38.0)
+    assert Mission.from_dict(m.to_dict()).pod.lens == m.pod.lens
+
+
+@pytest.mark.parametrize(("lens", "extra", "field"), [
+    ("siyi_zz99", {}, "pod.lens"),
+    ({"name": "x", "hfov_wide_deg": 200.0, "zoom_max": 4.0}, {}, "pod.lens.hfov_wide_deg"),
+    ({"name": "x", "hfov_wide_deg": 60.0, "zoom_max": 4.0, "colour": "red"}, {}, "pod.lens.colour"),
+    ("siyi_a8_mini", {"hfov_max_deg": 90.0}, "pod.hfov_max_deg"),  # wider than the lens
+    ("siyi_a8_mini", {"hfov_min_deg": 5.0}, "pod.hfov_min_deg"),  # narrower than its 6x
+])
+def test_a_bad_lens_names_the_field(lens, extra, field):
+    with pytest.raises(MissionError) as err:
+        Mission.from_dict(_with_pod({"lens": lens, **extra}))
+    assert err.value.field == field, str(err.value)

@@ -150,11 +150,11 @@ def _pipeline(frames: list[Any], renderer: Any, bitrate: int, rate_hz: float, du
         feeder.join(timeout=5.0)
         status = source.status()
         encode_ms = sender.encode_ms_mean
-    transport = [max(0.0, x - encode_ms - decode_ms) for x in to_decoded_ms]
+    transport_ms = [max(0.0, x - encode_ms - decode_ms) for x in to_decoded_ms]
     stats = vd.stats()
     return {"frames": len(total_ms), "source": status,
             "stages_ms": {"encode_mean": encode_ms, "decode_p50": decode_ms,
-                          "transport_p50": _pct(transport, 50), "transport_p99": _pct(transport, 99),
+                          "transport_p50": _pct(transport_ms, 50), "transport_p99": _pct(transport_ms, 99),
                           "detect_p50": _pct(detect_ms, 50), "detect_p99": _pct(detect_ms, 99)},
             "capture_to_decoded_ms": {"p50": _pct(to_decoded_ms, 50), "p99": _pct(to_decoded_ms, 99)},
             "capture_to_detection_ms": {"p50": _pct(total_ms, 50), "p99": _pct(total_ms, 99),

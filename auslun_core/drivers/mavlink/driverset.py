@@ -9,11 +9,11 @@ onboard detections (:class:`~auslun_core.drivers.mavlink.detections.MavlinkDetec
 from __future__ import annotations
 
 from auslun_core.drivers.mavlink.detections import MavlinkDetector
-from auslun_core.drivers.mavlink.lens import LensModel
 from auslun_core.drivers.mavlink.link import LinkClock, MavlinkLink
 from auslun_core.drivers.mavlink.pod import MavlinkPod, MavlinkPodParams
 from auslun_core.drivers.mavlink.sensors import MavlinkDatalink, MavlinkLaser, MavlinkPose
 from auslun_core.interfaces import DetectorDriver, DriverSet
+from auslun_core.lens import LensModel
 from auslun_core.observation import Detection
 
 

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from typing import Any
 
 from auslun_core.drivers.mavlink.frames import gimbal_status_to_pod, interpolate_samples, pod_to_mavlink_angles
-from auslun_core.drivers.mavlink.lens import LensModel
 from auslun_core.drivers.mavlink.link import (
     GCS_COMPID,
     GCS_SYSID,
@@ -35,6 +34,7 @@ from auslun_core.drivers.mavlink.link import (
 from auslun_core.drivers.mavlink.sensors import MavlinkPose
 from auslun_core.drivers.mavlink.zoom import ZoomController
 from auslun_core.frames import wrap_angle_rad
+from auslun_core.lens import LensModel
 from auslun_core.observation import PodCommand, PodFeedback
 
 #: status messages kept for feedback_at (10 s at the 10 Hz the vehicle streams)
@@ -108,6 +108,12 @@ class MavlinkPod:
         self._have_attitude = False
         link.add_handler(self._on_msg)
         link.add_service(self._service)
+
+    def use_lens(self, lens: LensModel | None) -> None:
+        """Zoom through this lens from now on (a mission's own record); what the camera was found
+        to accept or refuse is kept."""
+        with self._lock:
+            self.zoom.lens = lens
 
     @property
     def configured(self) -> bool:

@@ -104,8 +104,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from auslun_core.drivers.mavlink.lens import LensModel, finite_number, pchip_interp
 from auslun_core.drivers.mavlink.link import mavlink
+from auslun_core.lens import LensModel, finite_number, pchip_interp
 
 logger = logging.getLogger(__name__)
 

@@ -26,12 +26,12 @@ from contextlib import ExitStack
 from typing import Any
 
 from auslun_core.drivers.mavlink import MavlinkLink, mavlink_driver_set
-from auslun_core.drivers.mavlink.lens import pinhole_lens
 from auslun_core.drivers.vehicle_sim.stack import VehicleStack
 from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher
 from auslun_core.drivers.video import StreamSource, VisionDetector, request_video_stream
 from auslun_core.drivers.video.sender import StreamSender
 from auslun_core.drivers.video.uri import parse_stream_uri
+from auslun_core.lens import pinhole_lens
 from auslun_core.observation import Identity
 from auslun_core.sim.runner import supervisor_for
 from auslun_core.sim.scenario import Scenario
@@ -45,7 +45,8 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
     """Fly ``scenario`` over MAVLink/UDP on 127.0.0.1 until HANDOFF completes, an abort, the
     scenario's time limit, or ``wall_timeout_s`` of wall time (module docstring for ``video``).
     ``autopilot="ardupilot"``: the vehicle refuses HFOV zoom as ArduPilot does, and the GCS's pod
-    zooms by RANGE through the mission pod's lens (a pinhole zoom between its HFOV limits)."""
+    zooms by RANGE through the mission pod's lens (``pod.lens``, else a pinhole zoom between its
+    HFOV limits)."""
     link = MavlinkLink("udpin:127.0.0.1:0")
     stack = ExitStack()
     sim = stack.enter_context(VehicleStack(scenario, seed))  # entered first, closed last: publisher, server
@@ -76,7 +77,7 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
             source = stack.enter_context(StreamSource(uri, codec=video_codec, clock=lambda: link.clock_s).start())
             detector = stack.enter_context(VisionDetector(source, templates).start())
         zoom = scenario.mission.pod.zoom
-        lens = pinhole_lens("mission pod", zoom.hfov_max_rad, zoom.hfov_min_rad)
+        lens = scenario.mission.pod.lens or pinhole_lens("mission pod", zoom.hfov_max_rad, zoom.hfov_min_rad)
         drivers = mavlink_driver_set(link, detector, lens=lens)  # None: the camera's onboard detections
         pose, pod = drivers.pose, drivers.pod
         if not link.wait(lambda: pose.has_pose and pod.has_feedback and pod.configured  # type: ignore[attr-defined]

@@ -35,6 +35,7 @@ MAV_FRAME_LOCAL_OFFSET_NED (``docs/mavlink.md``, "USV datalink").
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections import deque
@@ -52,9 +53,9 @@ from auslun_core.drivers.mavlink.frames import (
     ned_to_enu_position,
     quat_to_euler,
 )
-from auslun_core.drivers.mavlink.lens import LensModel, pinhole_lens
 from auslun_core.drivers.video import VideoStreamInfo
 from auslun_core.frames import wrap_angle_rad
+from auslun_core.lens import LensModel, pinhole_lens
 from auslun_core.observation import PodCommand, UsvCommand
 from auslun_core.sim.world import World
 
@@ -102,10 +103,14 @@ AUTOPILOTS = ("auslun", "ardupilot")
 
 
 def pod_lens(world: World, zoom_step: float = 0.0) -> LensModel:
-    """The simulated pod's zoom as a lens record: its widest HFOV at 1x, and the multiplier of
-    its narrowest (a pinhole zoom: tan(wide / 2) / tan(narrow / 2), 30x for the paper's pod)."""
-    zoom = world.scenario.mission.pod.zoom
-    return pinhole_lens("simulated pod", zoom.hfov_max_rad, zoom.hfov_min_rad, zoom_step=zoom_step)
+    """The simulated pod's zoom as a lens record: the mission pod's own lens where it names one
+    (``pod.lens``, e.g. ``sim-vehicle --lens siyi_zr10``; ``zoom_step`` where the record has none),
+    else its widest HFOV at 1x and the multiplier of its narrowest (a pinhole zoom:
+    tan(wide / 2) / tan(narrow / 2), 30x for the paper's pod)."""
+    pod = world.scenario.mission.pod
+    if pod.lens is not None:
+        return pod.lens if pod.lens.zoom_step else dataclasses.replace(pod.lens, zoom_step=zoom_step)
+    return pinhole_lens("simulated pod", pod.zoom.hfov_max_rad, pod.zoom.hfov_min_rad, zoom_step=zoom_step)
 
 
 class VehicleCommands:

@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 
 from auslun_core.drivers.mavlink import zoom as zm
-from auslun_core.drivers.mavlink.lens import LensModel, lens_from_dict, load_lenses
 from auslun_core.drivers.mavlink.link import mavlink
 from auslun_core.drivers.mavlink.zoom import ZoomController, ZoomControllerParams
+from auslun_core.lens import LensModel, lens_from_dict, load_lenses
 
 DEG = math.pi / 180.0
 TOL = 0.5 * DEG
@@ -230,7 +230,9 @@ def test_the_shipped_records_match_their_cited_numbers() -> None:
     cited = {"siyi_a8_mini": (81.0, 6.0, "81 deg", "6x"), "siyi_zr10": (62.0, 30.0, "62 deg", "30x"),
              "siyi_zr30": (58.0, 30.0, "58 deg", "30x")}
     assert set(LENSES) == set(cited)
-    doc = json.loads((Path(zm.__file__).with_name("lenses.json")).read_text())
+    import auslun_core.lens as lens_module
+
+    doc = json.loads((Path(lens_module.__file__).with_name("lenses.json")).read_text())
     sources = {rec["name"]: rec["source"] for rec in doc["lenses"]}
     for name, (hfov_deg, zoom_max, hfov_text, zoom_text) in cited.items():
         lens = LENSES[name]
@@ -666,3 +668,27 @@ def test_without_any_zoom_level_the_loop_is_open_and_the_estimate_is_the_command
     assert ctrl.hfov_estimate_rad == pytest.approx(lens.hfov_for_percent(cam.sent[0][2]))
     run(ctrl, cam, t0=t, t_end=t + 5.0)
     assert ctrl.settled and not ctrl.open_loop and abs(cam.true_hfov() - math.radians(12.0)) <= TOL
+
+
+def test_the_simulated_pod_zooms_through_the_missions_own_lens() -> None:
+    """``sim-vehicle --lens`` / a mission's ``pod.lens``: the simulated camera is that lens (its
+    HFOV range and multiplier), with the ArduPilot tenths where the record has no step."""
+    import dataclasses
+
+    import numpy as np
+
+    from auslun_core.camera import ZoomModel
+    from auslun_core.drivers.vehicle_sim.vehicle_commands import pod_lens
+    from auslun_core.sim.scenario import load_scenario
+    from auslun_core.sim.world import World, WorldParams
+
+    sc = load_scenario("corridor", np.random.default_rng(1))
+    plain = World(sc, WorldParams(), np.random.default_rng(1))
+    assert pod_lens(plain).name == "simulated pod"
+    a8 = dataclasses.replace(load_lenses()["siyi_a8_mini"], zoom_step=0.0)
+    pod = dataclasses.replace(sc.mission.pod, zoom=ZoomModel(a8.hfov_narrow_rad, a8.hfov_wide_rad), lens=a8)
+    world = World(dataclasses.replace(sc, mission=dataclasses.replace(sc.mission, pod=pod)), WorldParams(),
+                  np.random.default_rng(1))
+    got = pod_lens(world, zoom_step=0.1)
+    assert got.name == "siyi_a8_mini" and got.zoom_max == 6.0 and got.zoom_step == 0.1
+    assert got.hfov_wide_rad == pytest.approx(math.radians(81.0))
