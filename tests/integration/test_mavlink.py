@@ -186,6 +186,34 @@ def test_zoom_by_range_against_the_ardupilot_style_vehicle() -> None:
         assert link.last_message("CAMERA_FOV_STATUS").hfov == pytest.approx(math.degrees(zoom.hfov_max_rad), rel=1e-3)
 
 
+@pytest.mark.parametrize(("name", "targets_deg"), [("siyi_zr10", (30.0, 8.0, 3.0)), ("siyi_a8_mini", (60.0, 25.0))])
+def test_zoom_by_range_settles_on_a_shipped_siyi_lens(name: str, targets_deg: tuple[float, ...]) -> None:
+    """``sim-vehicle --lens NAME --autopilot ardupilot`` against the same record on the GCS: each
+    commanded HFOV within 0.5 deg of the truth in at most 3 feedback rounds, or, where the
+    camera's multiplier in tenths cannot get that close (a wide HFOV: 0.1x is over 1 deg there),
+    at the nearest HFOV it can take."""
+    from auslun_core.camera import ZoomModel
+    from auslun_core.lens import load_lenses
+
+    lens = load_lenses()[name]
+    sc = load_scenario("yas", np.random.default_rng(7))
+    pod = dataclasses.replace(sc.mission.pod, zoom=ZoomModel(lens.hfov_narrow_rad, lens.hfov_wide_rad), lens=lens)
+    world = World(dataclasses.replace(sc, mission=dataclasses.replace(sc.mission, pod=pod)), WorldParams(**STILL),
+                  np.random.default_rng(7))
+    with _connected(world, lens=lens, autopilot="ardupilot") as (_link, vehicle, d):
+        pod_driver: Any = d.pod
+        for target_deg in targets_deg:
+            pod_driver.command(PodCommand(5 * DEG, 0.0, target_deg * DEG, 20 * DEG))
+            assert _until(lambda: pod_driver.zoom.settled, 15.0), pod_driver.zoom.method
+            assert pod_driver.zoom.method == "range"
+            tenths = range(10, int(10 * lens.zoom_max) + 1)
+            best = min(abs(lens.hfov_for_zoom(k / 10) - target_deg * DEG) for k in tenths)
+            err = abs(world.pod_feedback.hfov_rad - target_deg * DEG)
+            assert err <= max(0.5 * DEG, best + 0.01 * DEG), (target_deg, math.degrees(err), math.degrees(best))
+            assert pod_driver.zoom.rounds_to_settle is not None and pod_driver.zoom.rounds_to_settle <= 3
+        assert vehicle.commands.lens.name == name
+
+
 def test_an_ardupilot_gimbal_gets_angles_alone_at_our_rate() -> None:
     """ArduPilot ignores GIMBAL_MANAGER_SET_PITCHYAW with angles and rates together: against it
     the pod sends angles alone (NaN rates) and limits a large slew's rate itself with a moving
