@@ -232,6 +232,23 @@ def test_an_ardupilot_gimbal_gets_angles_alone_at_our_rate() -> None:
         assert vehicle.commands.ignored_pitchyaw == 0
 
 
+@pytest.mark.parametrize(("autopilot", "rate_hz"), [("auslun", 10.0), ("ardupilot", 20.0)])
+def test_attitude_streams_at_the_autopilots_rate(autopilot: str, rate_hz: float) -> None:
+    """ArduPilot streams ATTITUDE and the gimbal's attitude at 20 Hz; our own vehicle at its
+    10 Hz step.  Counted over 2 s of vehicle time."""
+    world = _world(params=WorldParams(**STILL))
+    stamps: dict[str, list[int]] = {"ATTITUDE": [], "GIMBAL_DEVICE_ATTITUDE_STATUS": []}
+    with _connected(world, autopilot=autopilot) as (link, _vehicle, _d):
+        link.add_handler(lambda msg: stamps[msg.get_type()].append(int(msg.time_boot_ms))
+                         if msg.get_type() in stamps else None)
+        t0 = link.clock_s
+        assert link.wait(lambda: link.clock_s >= t0 + 2.2, 10.0)
+    for name, ts in stamps.items():
+        window = [t for t in ts if t0 * 1e3 + 100 <= t <= t0 * 1e3 + 2100]
+        assert len(window) == pytest.approx(2.0 * rate_hz, abs=2), (name, len(window))
+        assert all(b > a for a, b in zip(window, window[1:], strict=False)), name  # strictly later stamps
+
+
 @pytest.mark.parametrize("autopilot", ["auslun", "ardupilot"])
 def test_earth_frame_yaw_needs_yaw_lock_on_ardupilot(autopilot: str) -> None:
     """AP_Mount reads the yaw as earth-frame only with GIMBAL_MANAGER_FLAGS_YAW_LOCK; our own

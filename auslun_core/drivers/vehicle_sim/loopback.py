@@ -77,7 +77,10 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
             source = stack.enter_context(StreamSource(uri, codec=video_codec, clock=lambda: link.clock_s).start())
             detector = stack.enter_context(VisionDetector(source, templates).start())
         zoom = scenario.mission.pod.zoom
-        lens = scenario.mission.pod.lens or pinhole_lens("mission pod", zoom.hfov_max_rad, zoom.hfov_min_rad)
+        # the simulated ArduPilot sends the SIYI multiplier in tenths: the GCS's lens knows that resolution
+        step = 0.1 if autopilot == "ardupilot" else 0.0
+        lens = scenario.mission.pod.lens or pinhole_lens("mission pod", zoom.hfov_max_rad, zoom.hfov_min_rad,
+                                                         zoom_step=step)
         drivers = mavlink_driver_set(link, detector, lens=lens)  # None: the camera's onboard detections
         pose, pod = drivers.pose, drivers.pod
         if not link.wait(lambda: pose.has_pose and pod.has_feedback and pod.configured  # type: ignore[attr-defined]

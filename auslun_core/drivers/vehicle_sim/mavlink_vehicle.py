@@ -125,6 +125,9 @@ class SimulatedVehicle:
         self._enc = {name: self._encoder(sysid, compid) for name, (sysid, compid) in COMPONENT_IDS.items()}
         self.link_down = False
         self.commands = VehicleCommands(world, self._send, video, autopilot)
+        #: ArduPilot streams ATTITUDE (and the gimbal's attitude) at 20 Hz: between two world
+        #: steps (10 Hz) the vehicle sends the held state once more, half a step later
+        self.attitude_between_ticks = autopilot == "ardupilot"
         self.frame: tuple[float, tuple[Detection, ...]] = (world.t_s, world.detections)
         self._laser_seq = 0
         self._datalink_seq = 0
@@ -192,6 +195,7 @@ class SimulatedVehicle:
         t0 = time.monotonic()
         ticks = 0
         next_hb = t0
+        half_sent = not self.attitude_between_ticks
         while not self._stop.is_set():
             now = time.monotonic()
             if now >= next_hb:
@@ -201,11 +205,18 @@ class SimulatedVehicle:
             if now >= due:
                 ticks += 1
                 self._tick()
+                half_sent = not self.attitude_between_ticks
                 if time.monotonic() - due > 1.0:  # fell far behind: do not try to catch up
                     t0, ticks = time.monotonic(), 0
                 continue
+            half_due = due - 0.5 * self.dt_s / self.speed
+            if not half_sent and now >= half_due:  # the attitude streams at twice the tick rate
+                half_sent = True
+                self._send_attitudes(self._t_ms() + int(round(500 * self.dt_s)))
+                continue
+            next_event = due if half_sent else half_due
             try:
-                msg = self._conn.recv_match(blocking=True, timeout=min(due - now, next_hb - now, 0.05))
+                msg = self._conn.recv_match(blocking=True, timeout=min(next_event - now, next_hb - now, 0.05))
             except OSError as exc:
                 log.debug("receive failed: %s", exc)
                 time.sleep(0.01)
@@ -243,6 +254,23 @@ class SimulatedVehicle:
         if not self.world.fault_active(FaultKind.DATALINK_GAP):
             self._send("usv", "heartbeat_send", m.MAV_TYPE_SURFACE_BOAT, m.MAV_AUTOPILOT_GENERIC, 0, 0, active)
 
+    def _send_attitudes(self, t_ms: int) -> Any:
+        """ATTITUDE, ATTITUDE_QUATERNION and GIMBAL_DEVICE_ATTITUDE_STATUS of the world as it is
+        now, stamped ``t_ms``; the gimbal's quaternion (the camera's FOV status uses it too)."""
+        w, m = self.world, mavlink
+        att_enu = w.uav_attitude_rad
+        roll, pitch_up, yaw_ned = enu_to_ned_attitude(*att_enu)
+        q = euler_to_quat(roll, pitch_up, yaw_ned)
+        self._send("autopilot", "attitude_send", t_ms, roll, pitch_up, yaw_ned, 0.0, 0.0, 0.0)
+        self._send("autopilot", "attitude_quaternion_send", t_ms, *q, 0.0, 0.0, 0.0)
+        # gimbal device: body-relative feedback -> horizon pitch, vehicle-frame yaw quaternion
+        fb = w.pod_feedback
+        gq = pod_to_gimbal_status(fb.pitch_rad, fb.yaw_rad, att_enu)
+        self._send("gimbal", "gimbal_device_attitude_status_send", 0, 0, t_ms,
+                   m.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, gq, 0.0, -self._rates[0], -self._rates[1], 0, 0.0, 0.0,
+                   0)  # gimbal_device_id: 0 for a gimbal device with its own component id
+        return gq
+
     def _tick(self) -> None:
         w = self.world
         w.advance(self.dt_s)
@@ -262,15 +290,9 @@ class SimulatedVehicle:
         self._send("autopilot", "odometry_send", int(round(w.t_s * 1e6)), m.MAV_FRAME_LOCAL_NED, m.MAV_FRAME_BODY_FRD,
                    x, y, z, q, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, nan21, nan21, 0, m.MAV_ESTIMATOR_TYPE_VIO, 100)
         self._send("autopilot", "local_position_ned_send", t_ms, x, y, z, 0.0, 0.0, 0.0)
-        self._send("autopilot", "attitude_send", t_ms, roll, pitch_up, yaw_ned, 0.0, 0.0, 0.0)
-        self._send("autopilot", "attitude_quaternion_send", t_ms, *q, 0.0, 0.0, 0.0)
         self._send("autopilot", "gimbal_manager_status_send", t_ms, 0, GIMBAL_COMPID, *self.primary_control, 0, 0)
-        # gimbal device: body-relative feedback -> horizon pitch, vehicle-frame yaw quaternion
+        gq = self._send_attitudes(t_ms)
         fb = w.pod_feedback
-        gq = pod_to_gimbal_status(fb.pitch_rad, fb.yaw_rad, att_enu)
-        self._send("gimbal", "gimbal_device_attitude_status_send", 0, 0, t_ms,
-                   m.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, gq, 0.0, -self._rates[0], -self._rates[1], 0, 0.0, 0.0,
-                   0)  # gimbal_device_id: 0 for a gimbal device with its own component id
         cam = self.commands
         fov_hfov = cam.lens.hfov_wide_rad if cam.autopilot == "ardupilot" else fb.hfov_rad  # ArduPilot: CAMx_HFOV
         vfov = 2 * math.atan(math.tan(fov_hfov / 2) / w.scenario.mission.pod.aspect_ratio)

@@ -21,8 +21,9 @@ CAMERA_SETTINGS.zoomLevel and a CAMERA_FOV_STATUS hfov fixed at the lens's wides
 CAMx_HFOV parameter); GIMBAL_MANAGER_SET_PITCHYAW with angles and rates both set is ignored
 (angles alone move the pod at its own top rate), the yaw is earth-frame only with
 GIMBAL_MANAGER_FLAGS_YAW_LOCK (YAW_IN_EARTH_FRAME alone is body-frame, as AP_Mount reads it;
-MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW takes degrees and its flags in param5), and the heartbeat says
-MAV_AUTOPILOT_ARDUPILOTMEGA.  With a video stream to advertise
+MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW takes degrees and its flags in param5), the heartbeat says
+MAV_AUTOPILOT_ARDUPILOTMEGA, and ATTITUDE and the gimbal's attitude stream at 20 Hz (the vehicle
+sends the world's state again half a step after each 10 Hz step).  With a video stream to advertise
 (``video``), the camera answers MAV_CMD_REQUEST_MESSAGE for VIDEO_STREAM_INFORMATION (269) with
 the stream's type, URI field and encoding (H.264 over MPEG-TS/UDP, RTP or RTSP, see
 :mod:`auslun_core.drivers.video.uri`); without it the request is UNSUPPORTED.  Every command addressed to one of
