@@ -94,14 +94,17 @@ class DetectorParams:
         refine_others_score_min: the other templates are tried at a candidate only when its own
             template scores at least this there (each identity has candidates of its own).
         verify_score_min: a TARGET winner at least this good is checked against every other
-            template over twice the refinement span.
+            template over twice the refinement span, and below ``score_full`` tried at
+            ``grow_factors`` times its width (it may be a part of the target), kept if that
+            scores ``grow_score_gain`` better.
         score_zero, score_full: NCC mapped to confidence 0 and 1.
         identity_margin: NCC margin over the best other identity below which the confidence
             is scaled down proportionally.
         nms_overlap: intersection over the smaller box's area above which the weaker box is suppressed.
         contained_width_ratio, contained_confidence_slack: a box mostly (60 %) inside a box this
             many times as wide, itself at confidence 0.5 or more and no more than the slack below
-            the smaller box's, is a detail of that vessel and dropped.
+            the smaller box's, is a detail of that vessel and dropped (as is one inside a box of the
+            same template at least 1.1 times as wide that scores within 0.01 of it).
     """
 
     width_min_fraction: float = 0.045
@@ -126,6 +129,8 @@ class DetectorParams:
     coarse_small_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
     masked_check_score_min: float = 0.5
     verify_score_min: float = 0.7
+    grow_factors: tuple[float, ...] = (1.35, 1.7)
+    grow_score_gain: float = 0.03
     refine_others_score_min: float = 0.5
     score_zero: float = 0.35
     score_full: float = 0.87
@@ -391,10 +396,15 @@ class TemplateDetector:
         superstructure alone matches a small template well."""
         p = self.params
         conf = [self._confidence(h) for h in hits]
-        return [a for i, a in enumerate(hits)
-                if not any(b.w >= p.contained_width_ratio * a.w and conf[j] >= 0.5
-                           and conf[j] >= conf[i] - p.contained_confidence_slack and _overlap(a, b) >= 0.6
-                           for j, b in enumerate(hits))]
+
+        def explains(b: _Hit, j: int, a: _Hit, i: int) -> bool:
+            if b.w < 1.1 * a.w or _overlap(a, b) < 0.6:
+                return False
+            if b.template == a.template and b.score >= a.score - 0.01:
+                return True  # the same vessel at two widths, as good: the whole, not a part of it
+            return b.w >= p.contained_width_ratio * a.w and conf[j] >= max(0.5, conf[i] - p.contained_confidence_slack)
+
+        return [a for i, a in enumerate(hits) if not any(explains(b, j, a, i) for j, b in enumerate(hits))]
 
     # ------------------------------------------------------------------ stages
     def _scaled(self, k: int, width_px: int, neutral: bool = False) -> tuple[ImageU8, ImageU8 | None]:
@@ -479,12 +489,12 @@ class TemplateDetector:
             res[max(0, y - th // 2):y + th // 2 + 1, max(0, x - tw // 2):x + tw // 2 + 1] = -1.0
         return out
 
-    def _refine(self, pyramid: _Pyramid, c: _Hit) -> _Hit | None:
-        """Best match of the templates at fine widths in a window around candidate ``c``."""
+    def _window(self, pyramid: _Pyramid, c: _Hit, template_px: int) -> _Window | None:
+        """The refinement window around candidate ``c`` at a resolution where its width is about
+        ``template_px`` (never upsampled), taken from the nearest finer pyramid level."""
         p = self.params
-        s = min(1.0, p.refine_template_px / c.w)
-        level = max(0, math.floor(math.log2(1.0 / s) + 1e-9))
-        src, level = pyramid.level(level)
+        s = min(1.0, template_px / c.w)
+        src, level = pyramid.level(max(0, math.floor(math.log2(1.0 / s) + 1e-9)))
         f_level = 0.5**level  # a pyrDown level's pixel i is centred on the full-resolution pixel i / f_level
         H, W = src.shape[:2]
         span = p.refine_scale_span
@@ -502,43 +512,16 @@ class TemplateDetector:
         if r < 0.999:
             win = cv2.resize(win, (max(1, round(win.shape[1] * r)), max(1, round(win.shape[0] * r))),
                              interpolation=cv2.INTER_AREA)
-        sx, sy = win.shape[1] / (x1 - x0), win.shape[0] / (y1 - y0)
+        return _Window(self, win, x0, y0, win.shape[1] / (x1 - x0), win.shape[0] / (y1 - y0), f_level, c.w)
 
-        def to_full(xw: float, yw: float) -> tuple[float, float]:
-            # window pixel -> level pixel (the resize maps pixel areas) -> full-resolution pixel
-            return (x0 + (xw + 0.5) / sx - 0.5) / f_level, (y0 + (yw + 0.5) / sy - 0.5) / f_level
-
-        tw_c = c.w * f_level * sx  # the candidate's width in window pixels
-
-        def match(k: int, j: int, near: _Hit | None = None) -> _Hit | None:
-            """Template ``k`` at ladder step ``j`` over the window; ``near``: masked, and only
-            where the box stays within a fifth of its size of that hit's box."""
-            tw = max(4, round(tw_c * p.refine_scale_step**j))
-            tpl, mask = self._scaled(k, tw)
-            th = tpl.shape[0]
-            if tw >= win.shape[1] or th >= win.shape[0] or (near is not None and mask is None):
-                return None
-            ox = oy = 0
-            if near is not None:
-                # the near hit's top-left corner in window pixels (to_full inverted), +- a margin
-                xl = (near.cx * f_level - x0 + 0.5) * sx - 0.5 - 0.5 * (tw - 1)
-                yl = (near.cy * f_level - y0 + 0.5) * sy - 0.5 - 0.5 * (th - 1)
-                mx, my = max(2, round(0.2 * tw)), max(2, round(0.2 * th))
-                ox, oy = max(0, round(xl) - mx), max(0, round(yl) - my)
-                sub = win[oy:min(win.shape[0], round(yl) + th + my), ox:min(win.shape[1], round(xl) + tw + mx)]
-                if sub.shape[1] <= tw or sub.shape[0] <= th:
-                    return None
-                res = np.nan_to_num(cv2.matchTemplate(sub, tpl, cv2.TM_CCOEFF_NORMED, mask=mask),
-                                    nan=-1.0, posinf=-1.0, neginf=-1.0)
-                np.clip(res, -1.0, 1.0, out=res)
-            else:
-                res = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED)
-            _, score, _, (bx, by) = cv2.minMaxLoc(res)
-            dx, dy = _subpixel(res, bx, by)
-            ux, uy = to_full(ox + bx + dx + 0.5 * tw - 0.5, oy + by + dy + 0.5 * th - 0.5)
-            return _Hit(score=float(score), cx=ux, cy=uy, w=tw / (sx * f_level), h=th / (sy * f_level), template=k)
-
-        n = math.ceil(math.log(span) / math.log(p.refine_scale_step))
+    def _refine(self, pyramid: _Pyramid, c: _Hit) -> _Hit | None:
+        """Best match of the templates at fine widths in a window around candidate ``c``."""
+        p = self.params
+        win = self._window(pyramid, c, p.refine_template_px)
+        if win is None:
+            return None
+        match = win.match
+        n = math.ceil(math.log(p.refine_scale_span) / math.log(p.refine_scale_step))
         # the own template's width ladder: every other step, then the neighbours of the best,
         # then on along the ladder while the score still rises (the peak beyond the span)
         own = {j: h for j in range(-n + 1, n, 2) if (h := match(c.template, j)) is not None}
@@ -560,36 +543,112 @@ class TemplateDetector:
             j_best = j_next
         best = own[j_best]
         by_identity: dict[Identity, tuple[_Hit, int]] = {self._templates[c.template].identity: (best, j_best)}
+
+        def consider(k: int, steps: Sequence[int], w: _Window = win) -> None:
+            for j in steps:
+                h = w.match(k, j)
+                prev = by_identity.get(self._templates[k].identity)
+                if h is not None and (prev is None or h.score > prev[0].score):
+                    by_identity[self._templates[k].identity] = (h, j)
+
         if best.score >= p.refine_others_score_min:
-            for k, t in enumerate(self._templates):
-                if k == c.template:
-                    continue
-                for j in (j_best - 1, j_best, j_best + 1):
-                    h = match(k, j)
-                    if h is None:
-                        continue
-                    prev = by_identity.get(t.identity)
-                    if prev is None or h.score > prev[0].score:
-                        by_identity[t.identity] = (h, j)
+            for k in range(len(self._templates)):
+                if k != c.template:
+                    consider(k, (j_best - 1, j_best, j_best + 1))
         ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
         top, j_top = ranked[0]
         if self._templates[top.template].identity is Identity.TARGET and top.score >= p.verify_score_min:
             # a target claim: every other template over twice the span (at double steps), since
             # another vessel's template fits it best at a width of its own aspect ratio
             for k, t in enumerate(self._templates):
-                if t.identity is Identity.TARGET:
-                    continue
-                for j in range(j_top - 2 * n, j_top + 2 * n + 1, 2):
-                    h = match(k, j)
-                    prev = by_identity.get(t.identity)
-                    if h is not None and (prev is None or h.score > prev[0].score):
-                        by_identity[t.identity] = (h, j)
+                if t.identity is not Identity.TARGET:
+                    consider(k, range(j_top - 2 * n, j_top + 2 * n + 1, 2))
             ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
             top, j_top = ranked[0]
+        if (len(ranked) > 1 and top.score - ranked[1][0].score < p.identity_margin and top.score >= p.verify_score_min
+                and c.w >= 2 * p.refine_template_px):
+            # two identities about as good on a vessel seen at half its resolution or less:
+            # decide at twice the resolution, where their details differ
+            fine = self._window(pyramid, c, 2 * p.refine_template_px)
+            if fine is not None:
+                for h, j in list(ranked):
+                    by_identity.pop(self._templates[h.template].identity)
+                    consider(h.template, (j - 1, j, j + 1), fine)
+                ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
+                top, j_top = ranked[0]
         if p.mask_background_dn > 0.0 and p.masked_check_score_min <= top.score < p.score_full:
             masked = [h for j in (j_top - 1, j_top, j_top + 1) if (h := match(top.template, j, near=top))]
             mbest = max(masked, key=lambda h: h.score, default=None)
             if mbest is not None and mbest.score > top.score:
                 top = mbest
+            if self._templates[top.template].identity is Identity.TARGET and top.score >= p.verify_score_min:
+                top = self._grown(pyramid, top)
         margin = top.score - ranked[1][0].score if len(ranked) > 1 else 1.0
         return _Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
+
+    def _grown(self, pyramid: _Pyramid, hit: _Hit) -> _Hit:
+        """An imperfect target hit may be a part of the target (its hull on the horizon, the
+        superstructure against the sky): the target's template, masked, at ``grow_factors``
+        times its width around it; the better of those and the hit."""
+        p = self.params
+        best = hit
+        for factor in p.grow_factors:
+            big = _Hit(hit.score, hit.cx, hit.cy, hit.w * factor, hit.h * factor, hit.template)
+            win = self._window(pyramid, big, p.refine_template_px)
+            if win is None:
+                continue
+            for j in (-2, 0, 2):
+                h = win.match(hit.template, j)
+                if h is None:
+                    continue
+                m = win.match(hit.template, j, near=h)
+                h = m if m is not None and m.score > h.score else h
+                if h.score > best.score + p.grow_score_gain:
+                    best = _Hit(h.score, h.cx, h.cy, h.w, h.h, h.template, hit.margin)
+        return best
+
+
+class _Window:
+    """A refinement window: ``win`` (8-bit) cut from a pyramid level at ``(x0, y0)`` and resized
+    by ``(sx, sy)``; level pixels are full-resolution pixels times ``f_level``."""
+
+    def __init__(self, det: TemplateDetector, win: ImageU8, x0: int, y0: int, sx: float, sy: float, f_level: float,
+                 width_px: float) -> None:
+        self.det, self.win, self.x0, self.y0, self.sx, self.sy, self.f_level = det, win, x0, y0, sx, sy, f_level
+        self.tw_c = width_px * f_level * sx  # the candidate's width in window pixels
+
+    def to_full(self, xw: float, yw: float) -> tuple[float, float]:
+        """Window pixel -> level pixel (the resize maps pixel areas) -> full-resolution pixel."""
+        return ((self.x0 + (xw + 0.5) / self.sx - 0.5) / self.f_level,
+                (self.y0 + (yw + 0.5) / self.sy - 0.5) / self.f_level)
+
+    def match(self, k: int, j: int, near: _Hit | None = None) -> _Hit | None:
+        """Template ``k`` at refinement ladder step ``j`` (width ``tw_c * refine_scale_step**j``)
+        over the window; ``near``: masked, and only where the box stays within a fifth of its
+        size of that hit's box."""
+        step = self.det.params.refine_scale_step
+        win, sx, sy, f = self.win, self.sx, self.sy, self.f_level
+        tw = max(4, round(self.tw_c * step**j))
+        tpl, mask = self.det._scaled(k, tw)
+        th = tpl.shape[0]
+        if tw >= win.shape[1] or th >= win.shape[0] or (near is not None and mask is None):
+            return None
+        ox = oy = 0
+        if near is not None:
+            # the near hit's top-left corner in window pixels (to_full inverted), +- a margin
+            xl = (near.cx * f - self.x0 + 0.5) * sx - 0.5 - 0.5 * (tw - 1)
+            yl = (near.cy * f - self.y0 + 0.5) * sy - 0.5 - 0.5 * (th - 1)
+            mx, my = max(2, round(0.2 * tw)), max(2, round(0.2 * th))
+            ox, oy = max(0, round(xl) - mx), max(0, round(yl) - my)
+            sub = win[oy:min(win.shape[0], round(yl) + th + my), ox:min(win.shape[1], round(xl) + tw + mx)]
+            if sub.shape[1] <= tw or sub.shape[0] <= th:
+                return None
+            res = np.nan_to_num(cv2.matchTemplate(sub, tpl, cv2.TM_CCOEFF_NORMED, mask=mask),
+                                nan=-1.0, posinf=-1.0, neginf=-1.0)
+            np.clip(res, -1.0, 1.0, out=res)
+        else:
+            res = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED)
+        _, score, _, (bx, by) = cv2.minMaxLoc(res)
+        dx, dy = _subpixel(res, bx, by)
+        ux, uy = self.to_full(ox + bx + dx + 0.5 * tw - 0.5, oy + by + dy + 0.5 * th - 0.5)
+        return _Hit(score=float(score), cx=ux, cy=uy, w=tw / (sx * f), h=th / (sy * f), template=k)
