@@ -583,7 +583,18 @@ class TemplateDetector:
                 top = mbest
             if self._templates[top.template].identity is Identity.TARGET and top.score >= p.verify_score_min:
                 top = self._grown(pyramid, top)
-        margin = top.score - ranked[1][0].score if len(ranked) > 1 else 1.0
+        # the margin over the other identities at this vessel: a best match of theirs elsewhere
+        # in the window (another vessel) is taken again near this hit
+        rivals = []
+        for h, j in ranked:
+            if self._templates[h.template].identity is self._templates[top.template].identity:
+                continue
+            if _overlap(h, top) < 0.5:
+                near = [g for jj in (j - 1, j, j + 1) if (g := win.match(h.template, jj, near=top, masked=False))]
+                h = max(near, key=lambda g: g.score, default=h if _overlap(h, top) > 0.0 else None)
+            if h is not None:
+                rivals.append(h.score)
+        margin = top.score - max(rivals) if rivals else 1.0
         return _Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
 
     def _grown(self, pyramid: _Pyramid, hit: _Hit) -> _Hit:
@@ -622,16 +633,18 @@ class _Window:
         return ((self.x0 + (xw + 0.5) / self.sx - 0.5) / self.f_level,
                 (self.y0 + (yw + 0.5) / self.sy - 0.5) / self.f_level)
 
-    def match(self, k: int, j: int, near: _Hit | None = None) -> _Hit | None:
+    def match(self, k: int, j: int, near: _Hit | None = None, masked: bool = True) -> _Hit | None:
         """Template ``k`` at refinement ladder step ``j`` (width ``tw_c * refine_scale_step**j``)
-        over the window; ``near``: masked, and only where the box stays within a fifth of its
-        size of that hit's box."""
+        over the window; ``near``: only where the box stays within a fifth of its size of that
+        hit's box, and with the template's background masked (``masked``)."""
         step = self.det.params.refine_scale_step
         win, sx, sy, f = self.win, self.sx, self.sy, self.f_level
         tw = max(4, round(self.tw_c * step**j))
         tpl, mask = self.det._scaled(k, tw)
         th = tpl.shape[0]
-        if tw >= win.shape[1] or th >= win.shape[0] or (near is not None and mask is None):
+        if not masked:
+            mask = None
+        if tw >= win.shape[1] or th >= win.shape[0] or (near is not None and masked and mask is None):
             return None
         ox = oy = 0
         if near is not None:
@@ -643,9 +656,12 @@ class _Window:
             sub = win[oy:min(win.shape[0], round(yl) + th + my), ox:min(win.shape[1], round(xl) + tw + mx)]
             if sub.shape[1] <= tw or sub.shape[0] <= th:
                 return None
-            res = np.nan_to_num(cv2.matchTemplate(sub, tpl, cv2.TM_CCOEFF_NORMED, mask=mask),
-                                nan=-1.0, posinf=-1.0, neginf=-1.0)
-            np.clip(res, -1.0, 1.0, out=res)
+            if mask is None:
+                res = cv2.matchTemplate(sub, tpl, cv2.TM_CCOEFF_NORMED)
+            else:
+                res = np.nan_to_num(cv2.matchTemplate(sub, tpl, cv2.TM_CCOEFF_NORMED, mask=mask),
+                                    nan=-1.0, posinf=-1.0, neginf=-1.0)
+                np.clip(res, -1.0, 1.0, out=res)
         else:
             res = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED)
         _, score, _, (bx, by) = cv2.minMaxLoc(res)
