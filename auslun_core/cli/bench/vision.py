@@ -10,16 +10,18 @@ For each apparent target width a seeded set of scenes is drawn (:func:`random_sc
 pose looking at the sea near the horizon, the target at a random image position below the
 horizon, one to three distractor vessels (other vessels, sometimes the USV) at similar widths,
 sea texture, whitecaps and sun glint.  Each scene is also drawn without the target for the
-false-alarm count.  Figures (aims of issue 6 in brackets):
+false-alarm count.  Figures (aims in brackets):
 
 * detection rate: frames where a TARGET detection with confidence >= tau_c lies within half a
-  box width of the truth (>= 99 % at widths >= 0.1);
+  box width of the truth (>= 99 % at every width 0.05-0.5, on H.264 frames at 2 Mbit/s);
 * box-centre error of those detections, fraction of the image width (<= 2 %);
-* false alarms: frames without the target with a TARGET detection >= tau_c (<= 1 %);
+* false alarms: frames without the target with a TARGET detection >= tau_c (none);
 * identity confusions: confident detections of one vessel labelled as another identity, over
-  all confident detections matched to a vessel (<= 1 %);
+  all confident detections matched to a vessel (none);
 * frames/s of a full-frame search and of a region-of-interest search around the truth, with
-  OpenCV restricted to one thread (>= 10 and >= 30).
+  OpenCV restricted to one thread (>= 10 and >= 30 on one core of the slower AMD EPYC machines,
+  which run this code about 2.5 times slower than the Intel Xeon the figures were first taken
+  on: about >= 25 and >= 75 there).  The CPU is printed with the figures.
 """
 
 from __future__ import annotations
@@ -310,9 +312,10 @@ def format_table(result: dict[str, Any]) -> str:
     s = result["summary"]
     lines.append(f"summary: detection {pct(s['detection_rate_w_ge_0_1'])} at widths >= 0.1, lowest width "
                  f"{pct(s['detection_rate_min'])} (aim >= 99% at every width), "
-                 f"false alarms {pct(s['false_alarm_rate'])} (<= 1%), centre error max {pct(s['centre_error_max'])} "
-                 f"(<= 2%), confusions {pct(s['identity_confusion_rate'])} (<= 1%), "
-                 f"{s['fps_full']:.1f} fps full frame (>= 10), {s['fps_roi']:.1f} fps ROI (>= 30)")
+                 f"false alarms {pct(s['false_alarm_rate'])} (0), centre error max {pct(s['centre_error_max'])} "
+                 f"(<= 2%), confusions {pct(s['identity_confusion_rate'])} (0)")
+    lines.append(f"speed on one core: {s['fps_full']:.1f} frames/s full frame, {s['fps_roi']:.1f} frames/s ROI "
+                 f"(>= 10 and >= 30 on the slower machines, about >= 25 and >= 75 on an Intel Xeon of this kind)")
     return "\n".join(lines)
 
 

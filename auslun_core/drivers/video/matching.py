@@ -2,37 +2,47 @@
 
 The operator's target image template (and the USV's own template, and optionally templates of
 other vessels) are matched with ``cv2.matchTemplate(..., TM_CCOEFF_NORMED)`` over a ladder of
-apparent widths chosen from the expected width range (fraction of the image width), coarse to
-fine:
+apparent widths (fraction of the image width), coarse to fine, on 8-bit grayscale:
 
-1. **Coarse search.**  The grayscale frame (8-bit) is reduced to an image pyramid
-   (``cv2.pyrDown``).  For each width on a geometric ladder (``scale_step``) the search runs on
-   the coarsest level at which the template is still ``coarse_template_px`` to twice that wide,
-   so a large target (the final approach, half the image wide) costs no more than a small one
-   and every width costs about the same small correlation.  Local maxima above
-   ``coarse_score_min`` become candidates; greedy non-maximum suppression keeps the best few.
-   Suppression here is over the union, so that a partial match at a smaller width does not
-   hide the candidate at the vessel's full width, and per identity (``candidates_per_identity``
-   each), so that many other vessels cannot crowd out the target's candidates.
-2. **Refinement.**  Around each candidate a window of the full-resolution frame is resampled so
-   the template is about ``refine_template_px`` wide (a level of the same pyramid where one is
-   close, which keeps the compression's block noise averaged out).  The candidate's own template
-   is matched at finely spaced widths (``refine_scale_step`` within ``refine_scale_span``); every
-   other template at the best of those widths and its two neighbours.  The best score gives the
-   identity; the peak is located to sub-pixel by a parabola through the score map.
-3. **Masked check of the winner.**  Where a template has a flat background around the vessel
-   (an operator's crop over open water; the renderer's templates), that background is masked
-   out when the winner's score is computed again, so a vessel on the horizon (sky behind its
-   superstructure) or partly over a sun glint scores on its own pixels.  The plain score is kept
-   when it is higher.
-4. Final non-maximum suppression; the score s is mapped to a confidence
-   c = clip((s - score_zero) / (score_full - score_zero), 0, 1), scaled down by the margin over
-   the best other identity when that margin is below ``identity_margin``.
+1. **Coarse search.**  The frame is reduced to an image pyramid (``cv2.pyrDown``; level k is
+   2^-k of the frame).  Each width of a geometric ladder (``scale_step``) is searched on the
+   coarsest level at which the template is still ``coarse_template_px`` wide, but never coarser
+   than ``coarse_level_max``, so a large vessel (the final approach, half the frame wide) keeps
+   enough rows to be told from another, while every width costs about the same correlation.
+   Below ``coarse_small_width_fraction`` only the target's and the USV's templates run (the
+   finest level is the costly one).  The target's template runs a second time with its flat
+   background set to the vessel's mean grey ("neutral"), so a target over haze or against the
+   sky, whose surroundings do not look like the template's water, still becomes a candidate.
+   Local maxima above ``coarse_score_min`` become candidates.  Per identity the best
+   ``candidates_per_identity`` survive non-maximum suppression (over the union, and only among
+   similar widths, so a vessel's detail does not hide the vessel), then the best of every octave
+   of width not represented yet (many strong small matches on whitecaps or on details cannot
+   take the place of a large vessel's candidate); the identities take turns up to
+   ``max_candidates``, so a frame full of other vessels cannot crowd out the target's.
+2. **Refinement.**  Around each candidate a window is resampled from the nearest finer pyramid
+   level so the template is about ``refine_template_px`` wide.  The candidate's own template is
+   matched along a width ladder (``refine_scale_step``, within ``refine_scale_span`` and on
+   while the score still rises); the other templates at the best width and its neighbours; a
+   TARGET winner is checked against every other template over twice the span (another vessel's
+   template fits it best at a width of its own aspect ratio).  Two identities within
+   ``identity_margin`` on a vessel seen at half its resolution or less are decided again at
+   twice the resolution.  The peak is located to sub-pixel by a parabola through the score map.
+3. **Masked check.**  Where a template has a flat background (an operator's crop over open
+   water; the renderer's templates), that background is masked out when an imperfect winner is
+   scored again near its peak, so a vessel on the horizon (sky behind its superstructure) or
+   over glint scores on its own pixels; an imperfect TARGET winner is also tried at 1.35 and 1.7
+   times its width (it may be the target's hull alone).
+4. **Decision.**  A box mostly inside a larger, about as confident box is a detail of that
+   vessel and dropped, as is the narrower of two hits of one template on one vessel; then
+   non-maximum suppression.  The score s is mapped to a confidence
+   c = clip((s - score_zero) / (score_full - score_zero), 0, 1), scaled down when the margin
+   over the best other identity at the same place is below ``identity_margin``.
 
 Outputs are :class:`~auslun_core.observation.Detection`: box centre ``u`` right / ``v`` down
 in [-1, 1], width as a fraction of the image width.  A region of interest (:class:`Roi`, e.g.
 :meth:`Roi.around` the last detection) restricts the search window, the width range and the
-number of candidates, which is the tracking mode.
+number of candidates, which is the tracking mode.  Aims and figures on H.264 frames:
+``auslun bench vision``.
 """
 
 from __future__ import annotations
