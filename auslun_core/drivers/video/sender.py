@@ -151,10 +151,11 @@ class StreamSender:
             out: Any = av.open(url, "w", format=fmt, options=options)
         except av.error.FFmpegError as exc:
             raise OSError(f"{self.uri.text}: cannot open the output: {exc}") from exc
-        stream = out.add_stream("h264" if self.codec == "h264" else "hevc", rate=fractions.Fraction(
-            self.rate_hz).limit_denominator(1000))
-        stream.width, stream.height, stream.pix_fmt = self.width_px, self.height_px, "yuv420p"
-        stream.time_base = fractions.Fraction(1, 90000)
+        # a stream for packets encoded already (no second encoder behind it)
+        stream = out.add_mux_stream("h264" if self.codec == "h264" else "hevc",
+                                    rate=fractions.Fraction(self.rate_hz).limit_denominator(1000),
+                                    width=self.width_px, height=self.height_px,
+                                    time_base=fractions.Fraction(1, 90000))
         self._out, self._stream = out, stream
 
     def _start_relay(self, rtp_port: int) -> None:
