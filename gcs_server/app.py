@@ -81,7 +81,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     store = Store(settings.data_dir)
     if store.interrupted:
         log.warning("%d run(s) were active when the server stopped: marked interrupted", store.interrupted)
-    vehicle = VehicleLink(settings.mavlink, settings.video, settings.lens) if settings.link == "mavlink" else None
+    vehicle = (VehicleLink(settings.mavlink, settings.video, settings.lens, mavlink_ids=settings.mavlink_ids())
+               if settings.link == "mavlink" else None)
     runtime = Runtime(store, settings, vehicle=vehicle)
     broadcaster = ws.Broadcaster(lambda: runtime.state, settings.state_rate_hz, runtime.take_recent_events)
     scene: MissionScene | None = None

@@ -9,6 +9,7 @@
 | AUSLUN_LINK | sim (or mavlink) |
 | AUSLUN_MAVLINK | udpin:127.0.0.1:14550 (pymavlink connection string; with link mavlink) |
 | AUSLUN_VIDEO | none (udp://127.0.0.1:5600, rtp://.., FILE.sdp, rtsp://.. or auto: detect on this video) |
+| AUSLUN_MAVLINK_ID | 250/190 (our MAVLink system/component id; not QGC's 255/190 nor MAVProxy's 255/230) |
 | AUSLUN_LENS | pod (the zoom lens where the camera refuses an HFOV: the paper's pod, or siyi_a8_mini, ...) |
 | AUSLUN_SPEED | 1.0 (simulated time per wall second) |
 | AUSLUN_STATE_RATE_HZ | 10 |
@@ -36,6 +37,7 @@ class Settings:
     link: str = "sim"
     mavlink: str = "udpin:127.0.0.1:14550"
     video: str | None = None
+    mavlink_id: str = "250/190"
     lens: str = "pod"
     speed: float = 1.0
     state_rate_hz: float = 10.0
@@ -54,6 +56,7 @@ class Settings:
                 parse_stream_uri(self.video)
             except ValueError as exc:
                 raise SettingsError(f"video: {exc}") from exc
+        self.mavlink_ids()  # raises naming the setting
         if self.lens != "pod":
             from auslun_core.lens import load_lenses
 
@@ -69,6 +72,13 @@ class Settings:
         if not 0 < self.state_rate_hz <= 100:
             raise SettingsError(f"state_rate_hz: must be in (0, 100], got {self.state_rate_hz}")
 
+    def mavlink_ids(self) -> tuple[int, int]:
+        """``mavlink_id`` as (sysid, compid)."""
+        sys_s, sep, comp_s = self.mavlink_id.partition("/")
+        if not (sep and sys_s.isdigit() and comp_s.isdigit() and 1 <= int(sys_s) <= 255 and 1 <= int(comp_s) <= 255):
+            raise SettingsError(f"mavlink_id: expected SYSID/COMPID, each 1-255, got {self.mavlink_id!r}")
+        return int(sys_s), int(comp_s)
+
     @classmethod
     def from_env(cls, env: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
         env = os.environ if env is None else env
@@ -76,6 +86,7 @@ class Settings:
         conv = {"AUSLUN_HOST": ("host", str), "AUSLUN_PORT": ("port", int), "AUSLUN_VISER_PORT": ("viser_port", int),
                 "AUSLUN_DATA_DIR": ("data_dir", Path), "AUSLUN_LINK": ("link", str),
                 "AUSLUN_MAVLINK": ("mavlink", str), "AUSLUN_VIDEO": ("video", str), "AUSLUN_LENS": ("lens", str),
+                "AUSLUN_MAVLINK_ID": ("mavlink_id", str),
                 "AUSLUN_SPEED": ("speed", float), "AUSLUN_STATE_RATE_HZ": ("state_rate_hz", float)}
         for var, (name, typ) in conv.items():
             if var in env:

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auslun_core import params
-from auslun_core.drivers.mavlink import MavlinkLink, MavlinkPod, MavlinkPose, mavlink, mavlink_driver_set
+from auslun_core.drivers.mavlink import LinkParams, MavlinkLink, MavlinkPod, MavlinkPose, mavlink, mavlink_driver_set
 from auslun_core.drivers.video import StreamSource, VisionDetector, request_video_stream
 from auslun_core.interfaces import DriverSet
 from auslun_core.lens import LensModel, load_lenses, pinhole_lens
@@ -132,11 +132,14 @@ class VehicleLink:
             None (the camera's onboard detections).
         lens: the zoom lens the pod uses where the camera refuses an HFOV (``pod``: the paper's
             pod, a pinhole zoom between its HFOV limits; else a shipped record's name).
+        mavlink_ids: our (sysid, compid) on the link (None: the link's default, 250/190).
     """
 
-    def __init__(self, device: str, video: str | None = None, lens: str = "pod") -> None:
+    def __init__(self, device: str, video: str | None = None, lens: str = "pod",
+                 mavlink_ids: tuple[int, int] | None = None) -> None:
         self.device = device
-        self.link = MavlinkLink(device)
+        ids = {} if mavlink_ids is None else {"sysid": mavlink_ids[0], "compid": mavlink_ids[1]}
+        self.link = MavlinkLink(device, LinkParams(**ids))
         self.video: VideoDetection | None = None
         self._stop = threading.Event()
         if video == "auto":
@@ -211,7 +214,8 @@ class VehicleLink:
         comps = [{"sysid": c.sysid, "compid": c.compid, "type": _TYPE_NAMES.get(c.mav_type, str(c.mav_type)),
                   "alive": link.alive(c)} for c in sorted(link.components.values(), key=lambda c: (c.sysid, c.compid))]
         missing = self.missing()
-        return {"device": self.device, "ready": not missing, "missing": missing, "components": comps,
+        return {"device": self.device, "mavlink_id": [link.sysid, link.compid], "foreign_acks": link.foreign_acks,
+                "ready": not missing, "missing": missing, "components": comps,
                 "clock_s": link.clock_s, "video": self.video.status() if self.video is not None else None}
 
     def close(self) -> None:

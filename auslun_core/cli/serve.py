@@ -19,7 +19,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     try:
         settings = Settings.from_env(host=args.host, port=args.port, data_dir=Path(args.data_dir) if args.data_dir
                                      else None, link=args.link, speed=args.speed, viser_port=args.viser_port,
-                                     mavlink=args.mavlink, video=args.video, lens=args.lens)
+                                     mavlink=args.mavlink, video=args.video, lens=args.lens,
+                                     mavlink_id=args.mavlink_id)
     except SettingsError as exc:
         emit(f"error: {exc}", err=True)
         return 2
@@ -55,6 +56,9 @@ def add_parsers(sub: Any) -> None:
                         "udp://HOST:PORT (MPEG-TS, listened on), rtp://HOST:PORT or FILE.sdp (RTP), "
                         "rtsp://HOST:PORT/PATH, or auto (the URI from the camera's VIDEO_STREAM_INFORMATION); "
                         "without it the camera's onboard detections are used")
+    s.add_argument("--mavlink-id", metavar="SYSID/COMPID",
+                   help="with --link mavlink: our MAVLink address (default 250/190, AUSLUN_MAVLINK_ID), apart from "
+                        "QGroundControl's 255/190 and MAVProxy's 255/230 behind a router")
     s.add_argument("--lens", help="with --link mavlink: the zoom lens where the camera refuses an HFOV (ArduPilot "
                                   "zooms by RANGE): pod (default, the paper's pod), siyi_a8_mini, siyi_zr10 or "
                                   "siyi_zr30 (AUSLUN_LENS)")

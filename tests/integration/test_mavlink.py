@@ -121,9 +121,38 @@ def test_components_are_discovered_by_heartbeat_type_and_control_is_taken() -> N
         camera = link.component_of_type(mavlink.MAV_TYPE_CAMERA)
         assert gimbal is not None and camera is not None and gimbal.compid != camera.compid
         assert link.ack(mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE) == mavlink.MAV_RESULT_ACCEPTED
-        assert vehicle.primary_control == (255, mavlink.MAV_COMP_ID_MISSIONPLANNER)
+        assert vehicle.primary_control == (link.sysid, link.compid) == (250, mavlink.MAV_COMP_ID_MISSIONPLANNER)
         assert link.last_message("GIMBAL_MANAGER_INFORMATION") is not None
         assert link.odometry_estimator_type == mavlink.MAV_ESTIMATOR_TYPE_VIO
+
+
+def test_acks_for_another_gcs_are_not_taken_and_the_address_is_configurable() -> None:
+    """Behind a router the link sees COMMAND_ACKs meant for other GCSs: only those addressed to
+    us (or to anyone, MAVLink 1 style) are kept.  Our address is LinkParams.sysid/compid."""
+    from pymavlink import mavutil
+
+    link = MavlinkLink("udpin:127.0.0.1:0", LinkParams(sysid=42, compid=191))
+    peer = mavutil.mavlink_connection(f"udpout:127.0.0.1:{link.local_port}", source_system=1, source_component=1,
+                                      dialect="ardupilotmega")
+    try:
+        cmd = mavlink.MAV_CMD_SET_CAMERA_ZOOM
+        peer.mav.command_ack_send(cmd, mavlink.MAV_RESULT_DENIED, 0, 0, 255, 190)  # QGC's
+        peer.mav.command_ack_send(cmd, mavlink.MAV_RESULT_DENIED, 0, 0, 42, 1)  # our system, another component
+        assert _until(lambda: link.foreign_acks == 2, 5.0)
+        assert link.ack(cmd) is None
+        peer.mav.command_ack_send(cmd, mavlink.MAV_RESULT_ACCEPTED, 0, 0, 42, 191)
+        assert _until(lambda: link.ack(cmd) == mavlink.MAV_RESULT_ACCEPTED, 5.0)
+        peer.mav.command_ack_send(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_RESULT_ACCEPTED, 0, 0, 0, 0)  # anyone
+        assert _until(lambda: link.ack(mavlink.MAV_CMD_REQUEST_MESSAGE) == mavlink.MAV_RESULT_ACCEPTED, 5.0)
+        got = peer.recv_match(type="HEARTBEAT", blocking=True, timeout=5.0)  # our heartbeat says who we are
+        assert got is not None and (got.get_srcSystem(), got.get_srcComponent()) == (42, 191)
+        assert got.type == mavlink.MAV_TYPE_GCS
+    finally:
+        peer.close()
+        link.close()
+    for bad in ({"sysid": 0}, {"compid": 256}, {"sysid": True}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            LinkParams(**bad)  # type: ignore[arg-type]
 
 
 def test_pod_command_converges_with_mavlink_signs() -> None:

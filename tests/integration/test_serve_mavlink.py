@@ -45,6 +45,11 @@ def test_settings_reject_a_bad_connection_string() -> None:
         Settings(link="mavlink", video="udp:1.2.3.4")
     with pytest.raises(SettingsError, match="lens: must be 'pod' or one of siyi_a8_mini"):
         Settings(link="mavlink", lens="zr99")
+    for bad in ("255", "0/190", "250/256", "a/b"):
+        with pytest.raises(SettingsError, match="mavlink_id"):
+            Settings(link="mavlink", mavlink_id=bad)
+    assert Settings().mavlink_ids() == (250, 190)
+    assert Settings.from_env({"AUSLUN_MAVLINK_ID": "42/191"}).mavlink_ids() == (42, 191)
 
 
 
@@ -119,7 +124,8 @@ def test_serve_command_on_a_mavlink_link(tmp_path: Path) -> None:
     http_port, udp_port = _free_tcp_port(), _free_udp_port()
     proc = subprocess.Popen([sys.executable, "-m", "auslun_core.cli", "serve", "--link", "mavlink", "--mavlink",
                              f"udpin:127.0.0.1:{udp_port}", "--port", str(http_port), "--viser-port", "0",
-                             "--data-dir", str(tmp_path / "var")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             "--mavlink-id", "42/191", "--data-dir", str(tmp_path / "var")], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT,
                             text=True)
     try:
         def health() -> Any:
@@ -129,7 +135,7 @@ def test_serve_command_on_a_mavlink_link(tmp_path: Path) -> None:
                 return None
         h = _wait(health, 30.0, 0.2)
         assert h["link"] == "mavlink" and h["vehicle"]["device"] == f"udpin:127.0.0.1:{udp_port}"
-        assert h["vehicle"]["ready"] is False
+        assert h["vehicle"]["ready"] is False and h["vehicle"]["mavlink_id"] == [42, 191]
     finally:
         proc.terminate()
         out, _ = proc.communicate(timeout=15)

@@ -27,7 +27,11 @@ log = logging.getLogger(__name__)
 mavlink: Any = mavutil.mavlink  # the generated dialect module (ardupilotmega, MAVLink 2)
 
 DIALECT = "ardupilotmega"
-GCS_SYSID = 255
+#: Our default MAVLink address.  Not QGroundControl's or Mission Planner's 255/190, MAVProxy's
+#: 255/230 or MAVSDK's 245/190: behind a router beside one of them, commands and their ACKs stay
+#: apart.  (ArduPilot's GCS failsafe watches SYSID_MYGCS, 255 by default: set it to ours, or give
+#: the link another address with LinkParams / ``serve --mavlink-id``.)
+GCS_SYSID = 250
 GCS_COMPID = int(mavlink.MAV_COMP_ID_MISSIONPLANNER)
 
 #: SET_POSITION_TARGET_LOCAL_NED mask: use x, y (position offset) and yaw; ignore the rest.
@@ -73,6 +77,7 @@ class LinkParams:
         setup_retry_s: period of the gimbal setup requests and of command re-sends.
         nav_rate_hz: repetition rate of the USV navigation command (>= 2 Hz).
         nav_hold_s: how long the last navigation command is repeated without a new one.
+        sysid, compid: our own MAVLink address (default :data:`GCS_SYSID` / :data:`GCS_COMPID`).
     """
 
     heartbeat_period_s: float = 1.0
@@ -80,6 +85,14 @@ class LinkParams:
     setup_retry_s: float = 1.0
     nav_rate_hz: float = 2.0
     nav_hold_s: float = 2.0
+    sysid: int = GCS_SYSID
+    compid: int = GCS_COMPID
+
+    def __post_init__(self) -> None:
+        for name in ("sysid", "compid"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 255:
+                raise ValueError(f"{name}: must be an integer 1-255, got {v!r}")
 
 
 class MavlinkLink:
@@ -94,8 +107,10 @@ class MavlinkLink:
 
     def __init__(self, device: str, params: LinkParams | None = None) -> None:
         self.params = params if params is not None else LinkParams()
-        self._conn: Any = mavutil.mavlink_connection(device, source_system=GCS_SYSID, source_component=GCS_COMPID,
+        self.sysid, self.compid = self.params.sysid, self.params.compid
+        self._conn: Any = mavutil.mavlink_connection(device, source_system=self.sysid, source_component=self.compid,
                                                      dialect=DIALECT, autoreconnect=False)
+        self.foreign_acks = 0  # COMMAND_ACKs addressed to another GCS (seen behind a router), not kept
         self._send_lock = threading.Lock()
         self._cond = threading.Condition()
         self._stop = threading.Event()
@@ -225,7 +240,10 @@ class MavlinkLink:
             if mtype == "HEARTBEAT":
                 self._on_heartbeat(msg, src)
             elif mtype == "COMMAND_ACK":
-                self._acks[int(msg.command)] = int(msg.result)
+                if self._for_us(msg):
+                    self._acks[int(msg.command)] = int(msg.result)
+                else:
+                    self.foreign_acks += 1
             if self.uav is not None and src == (self.uav.sysid, self.uav.compid):
                 t: float | None = None
                 if hasattr(msg, "time_boot_ms"):
@@ -241,8 +259,13 @@ class MavlinkLink:
                     log.exception("mavlink handler failed on %s", mtype)
             self._cond.notify_all()
 
+    def _for_us(self, msg: Any) -> bool:
+        """A COMMAND_ACK's target (MAVLink 2 extension fields; 0 or absent: anyone) is us."""
+        ts, tc = int(getattr(msg, "target_system", 0) or 0), int(getattr(msg, "target_component", 0) or 0)
+        return ts in (0, self.sysid) and tc in (0, self.compid)
+
     def _on_heartbeat(self, msg: Any, src: tuple[int, int]) -> None:
-        if src == (GCS_SYSID, GCS_COMPID):
+        if src == (self.sysid, self.compid):
             return
         now = time.monotonic()
         c = self.components.get(src)

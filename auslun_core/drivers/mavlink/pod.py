@@ -21,8 +21,6 @@ from typing import Any
 
 from auslun_core.drivers.mavlink.frames import gimbal_status_to_pod, interpolate_samples, pod_to_mavlink_angles
 from auslun_core.drivers.mavlink.link import (
-    GCS_COMPID,
-    GCS_SYSID,
     LASER_ON_NAME,
     POD_CHI_NAME,
     Component,
@@ -228,8 +226,8 @@ class MavlinkPod:
         elif mtype == "NAMED_VALUE_INT" and message_name(msg) == POD_CHI_NAME:
             self._chi, self._chi_t = int(msg.value), time.monotonic()
         elif mtype == "GIMBAL_MANAGER_STATUS":
-            self._configured = self._configured or (msg.primary_control_sysid == GCS_SYSID
-                                                    and msg.primary_control_compid == GCS_COMPID)
+            self._configured = self._configured or (msg.primary_control_sysid == self._link.sysid
+                                                    and msg.primary_control_compid == self._link.compid)
         elif mtype == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE:
             self._configured = msg.result == mavlink.MAV_RESULT_ACCEPTED
         elif mtype == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_SET_CAMERA_ZOOM:
@@ -287,7 +285,7 @@ class MavlinkPod:
                     self._intervals_sent = True
                 if not self._configured:
                     link.command_long(manager, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-                                      GCS_SYSID, GCS_COMPID, -1, -1, 0, 0, self._device_id)
+                                      self._link.sysid, self._link.compid, -1, -1, 0, 0, self._device_id)
             if camera is not None and not self._camera_interval_sent:
                 for mid in (mavlink.MAVLINK_MSG_ID_CAMERA_FOV_STATUS, mavlink.MAVLINK_MSG_ID_CAMERA_SETTINGS):
                     link.command_long(camera, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 100_000)
