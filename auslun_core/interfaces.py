@@ -122,6 +122,7 @@ class DriverSet:
             datalink_range_m=None if dl is None else dl[1],
             usv_lidar_acquired=self.datalink.lidar_acquired(),
             link_ok=self.pose.link_ok(),
+            pod_fault=getattr(self.pod, "fault", None),  # a pod that can tell (MAVLink: another controller)
             clock_s=max(t_frame, t_pod),
         )
 

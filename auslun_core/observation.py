@@ -76,6 +76,8 @@ class Observation:
         datalink_range_m: a datalink range to the USV that arrived at this tick.
         usv_lidar_acquired: the USV reports close-range LiDAR acquisition of the target.
         link_ok: the UAV link is alive (heartbeats); False means the rest is stale.
+        pod_fault: why the pod cannot be trusted to follow our commands (e.g. another
+            controller took the gimbal); None: it can.
         clock_s: the driver clock when the observation was put together (>= t_s): a frame that
             reaches the GCS late (video over a network) has ``clock_s - t_s`` of latency.
             None: the same as ``t_s`` (the simulator, onboard detections).
@@ -91,6 +93,7 @@ class Observation:
     usv_lidar_acquired: bool = False
     link_ok: bool = True
     clock_s: float | None = None
+    pod_fault: str | None = None
 
 
 @dataclass(frozen=True)

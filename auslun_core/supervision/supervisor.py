@@ -140,6 +140,7 @@ class Supervisor:
         self._datalink_range_m: float | None = None
         self._usv_track_healthy = False
         self._link_ok = True
+        self._pod_fault: str | None = None
         self._t = 0.0
         #: lines of sight (unit vectors in L) and angular radii excluded as false targets this pass
         self.false_targets: list[tuple[FloatArray, float]] = []
@@ -172,7 +173,11 @@ class Supervisor:
             self._link_ok = obs.link_ok
             self._event(t, "link", "UAV link lost: pod held, estimates stale" if not obs.link_ok
                         else "UAV link restored")
-        if not obs.link_ok or self.mode in TERMINAL_MODES or self.mode is Mode.IDLE:
+        if obs.pod_fault != self._pod_fault:
+            self._pod_fault = obs.pod_fault
+            self._event(t, "pod_fault", f"{obs.pod_fault}: pod and USV commands held until it is ours again"
+                        if obs.pod_fault else "pod control is ours again: the mission goes on")
+        if not obs.link_ok or obs.pod_fault or self.mode in TERMINAL_MODES or self.mode is Mode.IDLE:
             return Actions(self._hold(obs), None, tuple(self._events))
         handler = {
             Mode.SEARCH: self._search, Mode.TRACK_TARGET: self._track_target, Mode.CONFIRM: self._track_target,

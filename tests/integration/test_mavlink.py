@@ -155,6 +155,42 @@ def test_acks_for_another_gcs_are_not_taken_and_the_address_is_configurable() ->
             LinkParams(**bad)  # type: ignore[arg-type]
 
 
+def test_another_gcs_taking_the_gimbal_is_a_pod_fault_and_the_supervisor_holds() -> None:
+    """A second GCS (QGroundControl's 255/190) takes primary control of the gimbal manager: the
+    pod reports a fault naming it, the observation carries it, the supervisor holds with a
+    ``pod_fault`` event; when control is ours again the fault clears."""
+    from pymavlink import mavutil
+
+    from auslun_core.sim.runner import supervisor_for
+
+    world = _world(params=WorldParams(**STILL))
+    with _connected(world) as (link, vehicle, d):
+        pod: Any = d.pod
+        assert pod.fault is None and vehicle.primary_control == (link.sysid, link.compid)
+        sup = supervisor_for(world.scenario)
+        from auslun_core.supervision.modes import OperatorCommand
+        sup.step(d.observe(), (OperatorCommand("start"),))
+        other = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.local_port}", source_system=255,
+                                           source_component=190, dialect="ardupilotmega")
+        try:
+            other.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 0, -2, -2, -1, -1, 0, 0, 0)
+            assert _until(lambda: pod.fault is not None, 5.0)
+            assert pod.fault == "gimbal control taken by 255/190"
+            obs = d.observe()
+            assert obs.pod_fault == pod.fault
+            acts = sup.step(obs)
+            ev = [e for e in acts.events if e.kind == "pod_fault"]
+            assert ev and "255/190" in ev[0].reason and acts.usv is None
+            assert link.foreign_acks >= 1  # the vehicle's ACCEPTED went to the other GCS, not taken as ours
+            # the operator takes it back
+            link.command_long(link.uav, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -2, -2, -1, -1, 0, 0, 0)
+            assert _until(lambda: pod.fault is None, 5.0)
+            back = sup.step(d.observe())
+            assert any(e.kind == "pod_fault" and "ours again" in e.reason for e in back.events)
+        finally:
+            other.close()
+
+
 def test_pod_command_converges_with_mavlink_signs() -> None:
     world = _world(params=WorldParams(**STILL))
     with _connected(world) as (link, vehicle, d):

@@ -240,7 +240,7 @@ class MavlinkLink:
             if mtype == "HEARTBEAT":
                 self._on_heartbeat(msg, src)
             elif mtype == "COMMAND_ACK":
-                if self._for_us(msg):
+                if self.is_for_us(msg):
                     self._acks[int(msg.command)] = int(msg.result)
                 else:
                     self.foreign_acks += 1
@@ -259,7 +259,7 @@ class MavlinkLink:
                     log.exception("mavlink handler failed on %s", mtype)
             self._cond.notify_all()
 
-    def _for_us(self, msg: Any) -> bool:
+    def is_for_us(self, msg: Any) -> bool:
         """A COMMAND_ACK's target (MAVLink 2 extension fields; 0 or absent: anyone) is us."""
         ts, tc = int(getattr(msg, "target_system", 0) or 0), int(getattr(msg, "target_component", 0) or 0)
         return ts in (0, self.sysid) and tc in (0, self.compid)

@@ -12,6 +12,7 @@ fresh, else the tolerances of :class:`MavlinkPodParams`).  The messages, ids, un
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -34,6 +35,8 @@ from auslun_core.drivers.mavlink.zoom import ZoomController
 from auslun_core.frames import wrap_angle_rad
 from auslun_core.lens import LensModel
 from auslun_core.observation import PodCommand, PodFeedback
+
+log = logging.getLogger(__name__)
 
 #: status messages kept for feedback_at (10 s at the 10 Hz the vehicle streams)
 FEEDBACK_HISTORY_LEN = 100
@@ -82,6 +85,8 @@ class MavlinkPod:
         self._lock = threading.Lock()
         self._cmd: PodCommand | None = None
         self._chi: int | None = None  # the pod's own chi flags, when it reports them
+        #: (sysid, compid) of another controller that took the gimbal after us (None: nobody)
+        self.control_taken_by: tuple[int, int] | None = None
         self._chi_t = -math.inf
         self._last_cmd_change = -math.inf
         self._angles_dirty = self._zoom_dirty = self._laser_dirty = False
@@ -106,6 +111,13 @@ class MavlinkPod:
         self._have_attitude = False
         link.add_handler(self._on_msg)
         link.add_service(self._service)
+
+    @property
+    def fault(self) -> str | None:
+        """Why the pod cannot be trusted to follow our commands (None: it can): another
+        controller holds the gimbal (GIMBAL_MANAGER_STATUS names it as primary control)."""
+        who = self.control_taken_by
+        return None if who is None else f"gimbal control taken by {who[0]}/{who[1]}"
 
     def use_lens(self, lens: LensModel | None) -> None:
         """Zoom through this lens from now on (a mission's own record); what the camera was found
@@ -226,8 +238,17 @@ class MavlinkPod:
         elif mtype == "NAMED_VALUE_INT" and message_name(msg) == POD_CHI_NAME:
             self._chi, self._chi_t = int(msg.value), time.monotonic()
         elif mtype == "GIMBAL_MANAGER_STATUS":
-            self._configured = self._configured or (msg.primary_control_sysid == self._link.sysid
-                                                    and msg.primary_control_compid == self._link.compid)
+            primary = (int(msg.primary_control_sysid), int(msg.primary_control_compid))
+            if primary == (self._link.sysid, self._link.compid):
+                self._configured = True
+                if self.control_taken_by is not None:
+                    log.warning("gimbal control is ours again")
+                self.control_taken_by = None
+            elif self._configured and primary != (0, 0) and primary != self.control_taken_by:
+                self.control_taken_by = primary
+                log.warning("gimbal control taken by %d/%d", *primary)
+        elif mtype == "COMMAND_ACK" and not self._link.is_for_us(msg):
+            return  # an answer to another GCS behind a router
         elif mtype == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE:
             self._configured = msg.result == mavlink.MAV_RESULT_ACCEPTED
         elif mtype == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_SET_CAMERA_ZOOM:
