@@ -299,8 +299,9 @@ def test_an_ardupilot_gimbal_gets_angles_alone_at_our_rate() -> None:
 
 @pytest.mark.parametrize(("autopilot", "rate_hz"), [("auslun", 10.0), ("ardupilot", 20.0)])
 def test_attitude_streams_at_the_autopilots_rate(autopilot: str, rate_hz: float) -> None:
-    """ArduPilot streams ATTITUDE and the gimbal's attitude at 20 Hz; our own vehicle at its
-    10 Hz step.  Counted over 2 s of vehicle time."""
+    """ArduPilot streams ATTITUDE at 20 Hz, our own vehicle at its 10 Hz step; the gimbal's
+    attitude comes at the 10 Hz our pod asks for (SET_MESSAGE_INTERVAL, honoured) on both.
+    Counted over 2 s of vehicle time."""
     world = _world(params=WorldParams(**STILL))
     stamps: dict[str, list[int]] = {"ATTITUDE": [], "GIMBAL_DEVICE_ATTITUDE_STATUS": []}
     with _connected(world, autopilot=autopilot) as (link, _vehicle, _d):
@@ -310,7 +311,8 @@ def test_attitude_streams_at_the_autopilots_rate(autopilot: str, rate_hz: float)
         assert link.wait(lambda: link.clock_s >= t0 + 2.2, 10.0)
     for name, ts in stamps.items():
         window = [t for t in ts if t0 * 1e3 + 100 <= t <= t0 * 1e3 + 2100]
-        assert len(window) == pytest.approx(2.0 * rate_hz, abs=2), (name, len(window))
+        expected_hz = rate_hz if name == "ATTITUDE" else 10.0
+        assert len(window) == pytest.approx(2.0 * expected_hz, abs=2), (name, len(window))
         assert all(b > a for a, b in zip(window, window[1:], strict=False)), name  # strictly later stamps
 
 
@@ -624,3 +626,55 @@ def test_feedback_at_gives_the_pod_angles_of_an_earlier_frame_time() -> None:
         # observe() pairs the frame with the pod at the frame time
         t_frame = d.detector.detections()[0]
         assert d.observe().pod.yaw_rad == pytest.approx(pod.feedback_at(t_frame)[1].yaw_rad)
+
+
+def test_the_vehicle_honours_message_intervals_rate_control_and_neutral() -> None:
+    """What a second GCS or MAVProxy sends is honoured or refused, never accepted and ignored:
+    SET_MESSAGE_INTERVAL sets a streamed message's rate (-1 stops it, 0 restores it, other
+    messages UNSUPPORTED); rates without angles turn the pod at those rates (0 stops it); the
+    NEUTRAL flag points it level along the nose."""
+    world = _world(params=WorldParams(**STILL))
+    m = mavlink
+    with _connected(world) as (link, vehicle, d):
+        uav = link.uav
+        assert uav is not None
+        seen: list[float] = []
+        link.add_handler(lambda msg: seen.append(msg.time_boot_ms / 1e3) if msg.get_type() == "ATTITUDE" else None)
+
+        def count_over(seconds: float) -> int:
+            seen.clear()
+            t0 = link.clock_s
+            assert link.wait(lambda: link.clock_s >= t0 + seconds, 10.0)
+            return sum(t0 < t <= t0 + seconds for t in seen)
+
+        link.command_long(uav, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE, 200_000)  # 5 Hz
+        assert link.wait(lambda: link.ack(m.MAV_CMD_SET_MESSAGE_INTERVAL) == m.MAV_RESULT_ACCEPTED, 2.0)
+        assert 8 <= count_over(2.0) <= 12
+        link.command_long(uav, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE, -1)  # off
+        time.sleep(0.3)
+        assert count_over(1.0) == 0
+        link.command_long(uav, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE, 0)  # default again
+        assert count_over(1.0) >= 8
+        link.command_long(uav, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_RAW_IMU, 100_000)
+        assert link.wait(lambda: link.ack(m.MAV_CMD_SET_MESSAGE_INTERVAL) == m.MAV_RESULT_UNSUPPORTED, 2.0)
+
+        def pitchyaw(pitch: float, yaw: float, pitch_rate: float, yaw_rate: float, flags: int) -> None:
+            link.send(lambda mv: mv.gimbal_manager_set_pitchyaw_send(uav.sysid, uav.compid, flags, 0, pitch, yaw,
+                                                                     pitch_rate, yaw_rate))
+
+        vehicle_frame = m.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME
+        pitchyaw(-5 * DEG, 0.0, math.nan, math.nan, vehicle_frame)
+        assert _until(lambda: world.pod_feedback.settled and abs(world.pod_true[1]) < 0.1 * DEG, 10.0)
+        t0, yaw0 = world.t_s, world.pod_true[1]
+        pitchyaw(math.nan, math.nan, math.nan, 10 * DEG, vehicle_frame)  # 10 deg/s to the right
+        assert _until(lambda: world.t_s >= t0 + 2.0, 10.0)
+        turned = float(wrap_angle_rad(yaw0 - world.pod_true[1]))  # ours is yaw left
+        assert turned / (world.t_s - t0) == pytest.approx(10 * DEG, rel=0.15)
+        pitchyaw(math.nan, math.nan, 0.0, 0.0, vehicle_frame)  # stop
+        time.sleep(0.3)
+        held = world.pod_true[1]
+        t1 = world.t_s
+        assert _until(lambda: world.t_s >= t1 + 1.0, 10.0)
+        assert world.pod_true[1] == pytest.approx(held, abs=0.05 * DEG)
+        pitchyaw(math.nan, math.nan, math.nan, math.nan, m.GIMBAL_MANAGER_FLAGS_NEUTRAL)  # "mount center"
+        assert _until(lambda: abs(world.pod_true[0]) < 0.1 * DEG and abs(world.pod_true[1]) < 0.1 * DEG, 10.0)

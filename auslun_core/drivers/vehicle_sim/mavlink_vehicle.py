@@ -61,6 +61,7 @@ from auslun_core.drivers.vehicle_sim.vehicle_commands import (
     AUTOPILOT_COMPID,
     COMPONENT_IDS,
     GIMBAL_COMPID,
+    STREAMED,
     UAV_SYSID,
     ReceivedNavigation,
     VehicleCommands,
@@ -128,6 +129,8 @@ class SimulatedVehicle:
         #: ArduPilot streams ATTITUDE (and the gimbal's attitude) at 20 Hz: between two world
         #: steps (10 Hz) the vehicle sends the held state once more, half a step later
         self.attitude_between_ticks = autopilot == "ardupilot"
+        self._stream_t_s = world.t_s  # the vehicle time of what is being sent (half a step on between steps)
+        self._last_stream: dict[str, float] = {}
         self.frame: tuple[float, tuple[Detection, ...]] = (world.t_s, world.detections)
         self._laser_seq = 0
         self._datalink_seq = 0
@@ -212,6 +215,7 @@ class SimulatedVehicle:
             half_due = due - 0.5 * self.dt_s / self.speed
             if not half_sent and now >= half_due:  # the attitude streams at twice the tick rate
                 half_sent = True
+                self._stream_t_s = self.world.t_s + 0.5 * self.dt_s
                 self._send_attitudes(self._t_ms() + int(round(500 * self.dt_s)))
                 continue
             next_event = due if half_sent else half_due
@@ -235,6 +239,11 @@ class SimulatedVehicle:
     def _send(self, who: str, method: str, *args: Any) -> None:
         if self.link_down:
             return
+        name = method.removesuffix("_send").upper()
+        if name in STREAMED:
+            if not self.commands.stream_due(name, self._stream_t_s, self._last_stream.get(name)):
+                return
+            self._last_stream[name] = self._stream_t_s
         try:
             getattr(self._enc[who], method)(*args)
         except OSError as exc:
@@ -273,7 +282,9 @@ class SimulatedVehicle:
 
     def _tick(self) -> None:
         w = self.world
+        self.commands.on_tick(self.dt_s)
         w.advance(self.dt_s)
+        self._stream_t_s = w.t_s
         pitch, yaw, hfov = w.pod_true
         dt = self.dt_s
         self._rates = ((pitch - self._prev_pod[0]) / dt, math.remainder(yaw - self._prev_pod[1], 2 * math.pi) / dt)

@@ -6,10 +6,15 @@ messages addressed to the vehicle's components (the table of :data:`COMPONENT_ID
 and USV commands of the :class:`~auslun_core.sim.world.World` and answers through the vehicle's
 ``send(component, encoder method, *args)``.
 
-MAV_CMD_SET_MESSAGE_INTERVAL is acknowledged but every stream runs at the tick rate; the gimbal
-manager accepts pitch/yaw from whoever holds primary control (anyone before a CONFIGURE), as
-GIMBAL_MANAGER_SET_PITCHYAW, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW and GIMBAL_MANAGER_SET_ATTITUDE
-(the pitch and yaw of its quaternion), and reads the rates as the slew limit.  Yaw is relative to
+MAV_CMD_SET_MESSAGE_INTERVAL is honoured for the streamed messages (:data:`STREAMED`): an
+interval sets their rate (at most the rate the vehicle produces them: its step, 20 Hz for the
+ArduPilot attitude), -1 stops them, 0 restores the default; any other message is UNSUPPORTED.
+The gimbal manager accepts pitch/yaw from whoever holds primary control (anyone before a
+CONFIGURE), as GIMBAL_MANAGER_SET_PITCHYAW, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW and
+GIMBAL_MANAGER_SET_ATTITUDE (the pitch and yaw of its quaternion), and reads the rates as the slew
+limit.  Rates alone (NaN angles, or a NaN quaternion) are rate control: the pod turns at those
+rates until the next command (0 holds it where it is).  GIMBAL_MANAGER_FLAGS_NEUTRAL or RETRACT
+(the pod has no retracted position) points it level along the nose.  Yaw is relative to
 the vehicle heading unless the flags say GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME (or the legacy
 YAW_LOCK without YAW_IN_VEHICLE_FRAME): then it is from north and the current heading is
 subtracted.  The camera's zoom takes ZOOM_TYPE_HORIZONTAL_FOV (degrees) and ZOOM_TYPE_RANGE
@@ -114,6 +119,11 @@ def pod_lens(world: World, zoom_step: float = 0.0) -> LensModel:
     return pinhole_lens("simulated pod", pod.zoom.hfov_max_rad, pod.zoom.hfov_min_rad, zoom_step=zoom_step)
 
 
+#: The messages the vehicle streams, whose rate MAV_CMD_SET_MESSAGE_INTERVAL sets.
+STREAMED = frozenset({"ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ODOMETRY", "GIMBAL_MANAGER_STATUS",
+                      "GIMBAL_DEVICE_ATTITUDE_STATUS", "CAMERA_FOV_STATUS", "CAMERA_SETTINGS"})
+
+
 class VehicleCommands:
     """The vehicle's components acting on received messages (see the module docstring).
 
@@ -142,11 +152,25 @@ class VehicleCommands:
         self.received: dict[str, Any] = {}
         self.navigation: deque[ReceivedNavigation] = deque(maxlen=1000)
         self._pitch_cmd: tuple[float, float, float] | None = None  # pitch down, yaw left, rate (rad, rad/s)
+        self._rate_cmd: tuple[float, float] | None = None  # rate control: pitch down, yaw left (rad/s)
+        #: MAV_CMD_SET_MESSAGE_INTERVAL: message name -> interval (s; < 0: not sent)
+        self.intervals: dict[str, float] = {}
         self._hfov_cmd: float | None = None
         self._laser_on = False
 
     def _t_ms(self) -> int:
         return world_time_ms(self.world)
+
+    def on_tick(self, dt_s: float) -> None:
+        """Before each world step: rate control moves the set-point on at the commanded rates."""
+        if self._rate_cmd is None:
+            return
+        pitch, yaw, _ = self.world.pod_true
+        rp, ry = self._rate_cmd
+        # the set-point one step ahead: each axis moves its own rate times the step (the world's pod
+        # has one slew limit, the larger of the two rates, which neither step exceeds)
+        self._pitch_cmd = (pitch + rp * dt_s, float(wrap_angle_rad(yaw + ry * dt_s)), max(abs(rp), abs(ry), 1e-6))
+        self._apply()
 
     def _ack(self, who: str, msg: Any, result: int) -> None:
         self._send(who, "command_ack_send", msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
@@ -165,14 +189,20 @@ class VehicleCommands:
                 if self.autopilot == "ardupilot" and both:
                     self.ignored_pitchyaw += 1  # ArduPilot ignores angles and rates given together
                 elif self._in_control(msg):
-                    rates = [abs(r) for r in (msg.pitch_rate, msg.yaw_rate) if math.isfinite(r)]
-                    self._set_angles(msg.pitch, msg.yaw, max(rates) if rates else math.inf, int(msg.flags))
+                    if not self._flag_pose(int(msg.flags)) and not self._rates_only(
+                            msg.pitch, msg.yaw, msg.pitch_rate, msg.yaw_rate):
+                        rates = [abs(r) for r in (msg.pitch_rate, msg.yaw_rate) if math.isfinite(r)]
+                        self._set_angles(msg.pitch, msg.yaw, max(rates) if rates else math.inf, int(msg.flags))
         elif mtype == "GIMBAL_MANAGER_SET_ATTITUDE":
             if msg.target_system == UAV_SYSID and msg.target_component in (0, AUTOPILOT_COMPID):
-                if self._in_control(msg) and all(math.isfinite(v) for v in msg.q) and any(msg.q):
+                if not self._in_control(msg) or self._flag_pose(int(msg.flags)):
+                    pass
+                elif all(math.isfinite(v) for v in msg.q) and any(msg.q):
                     _, pitch_up, yaw_right = quat_to_euler(msg.q)
                     rates = [abs(r) for r in (msg.angular_velocity_y, msg.angular_velocity_z) if math.isfinite(r)]
                     self._set_angles(pitch_up, yaw_right, max(rates) if rates else math.inf, int(msg.flags))
+                else:  # no attitude: the angular velocities alone are rate control
+                    self._rates_only(math.nan, math.nan, msg.angular_velocity_y, msg.angular_velocity_z)
         elif mtype == "NAMED_VALUE_INT" and message_name(msg) == LASER_ON_NAME:
             self._laser_on = bool(msg.value)
             self._apply()
@@ -200,7 +230,7 @@ class VehicleCommands:
             refused = m.MAV_RESULT_DENIED if self.autopilot == "ardupilot" else m.MAV_RESULT_UNSUPPORTED
             self._ack("camera", msg, refused if hfov is None else m.MAV_RESULT_ACCEPTED)
         elif c == m.MAV_CMD_SET_MESSAGE_INTERVAL and tgt[1] in (AUTOPILOT_COMPID, CAMERA_COMPID):
-            self._ack("autopilot" if tgt[1] == AUTOPILOT_COMPID else "camera", msg, m.MAV_RESULT_ACCEPTED)
+            self._ack("autopilot" if tgt[1] == AUTOPILOT_COMPID else "camera", msg, self._message_interval(msg))
         elif (c == m.MAV_CMD_REQUEST_MESSAGE and math.isfinite(msg.param1)
               and int(msg.param1) == m.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION
               and (tgt[1] == CAMERA_COMPID or (tgt[1] == 0 and self.video is not None))):
@@ -246,8 +276,10 @@ class VehicleCommands:
                 return
             rates = [abs(math.radians(r)) for r in (msg.param3, msg.param4) if math.isfinite(r)]
             flags = int(msg.param5) if math.isfinite(msg.param5) else 0
-            self._set_angles(math.radians(msg.param1), math.radians(msg.param2), max(rates) if rates else math.inf,
-                             flags)
+            if not self._flag_pose(flags) and not self._rates_only(
+                    msg.param1, msg.param2, math.radians(msg.param3), math.radians(msg.param4)):
+                self._set_angles(math.radians(msg.param1), math.radians(msg.param2),
+                                 max(rates) if rates else math.inf, flags)
             self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
         else:
             self._ack("autopilot", msg, m.MAV_RESULT_UNSUPPORTED)
@@ -264,9 +296,64 @@ class VehicleCommands:
                    int(v.bitrate_bps), 0, hfov_deg, v.name.encode()[:32], v.uri.encode()[:160], v.mavlink_encoding)
         self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
 
+    def _message_interval(self, msg: Any) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval (us; -1 off, 0 default)."""
+        m = mavlink
+        if not (math.isfinite(msg.param1) and math.isfinite(msg.param2)):
+            return int(m.MAV_RESULT_DENIED)
+        name = m.mavlink_map[int(msg.param1)].msgname if int(msg.param1) in m.mavlink_map else None
+        if name not in STREAMED:
+            return int(m.MAV_RESULT_UNSUPPORTED)
+        us = float(msg.param2)
+        if us == 0:
+            self.intervals.pop(name, None)
+        elif us < 0:
+            self.intervals[name] = -1.0
+        else:
+            self.intervals[name] = us / 1e6
+        return int(m.MAV_RESULT_ACCEPTED)
+
+    def stream_due(self, name: str, t_s: float, last_s: float | None) -> bool:
+        """Whether a streamed message ``name`` goes out at vehicle time ``t_s`` (last sent at
+        ``last_s``), after the intervals set by MAV_CMD_SET_MESSAGE_INTERVAL."""
+        interval = self.intervals.get(name)
+        if interval is None:
+            return True
+        if interval < 0:
+            return False
+        return last_s is None or t_s - last_s >= interval - 1e-6
+
+    def _flag_pose(self, flags: int) -> bool:
+        """NEUTRAL or RETRACT: the pod level along the nose (no retracted position); True if so."""
+        m = mavlink
+        if not flags & (m.GIMBAL_MANAGER_FLAGS_NEUTRAL | m.GIMBAL_MANAGER_FLAGS_RETRACT):
+            return False
+        self._rate_cmd = None
+        self._pitch_cmd = (0.0, 0.0, math.inf)
+        self._apply()
+        return True
+
+    def _rates_only(self, pitch: float, yaw: float, pitch_rate_up: float, yaw_rate_right: float) -> bool:
+        """Rate control when no angle is given and a rate is (MAVLink signs: up, right; rad/s);
+        True if it was that."""
+        if math.isfinite(pitch) or math.isfinite(yaw) or not (math.isfinite(pitch_rate_up)
+                                                               or math.isfinite(yaw_rate_right)):
+            return False
+        rp = -pitch_rate_up if math.isfinite(pitch_rate_up) else 0.0  # our pitch is down, our yaw left
+        ry = -yaw_rate_right if math.isfinite(yaw_rate_right) else 0.0
+        if rp == 0.0 and ry == 0.0:
+            pitch_now, yaw_now, _ = self.world.pod_true
+            self._rate_cmd = None
+            self._pitch_cmd = (pitch_now, yaw_now, math.inf)  # stop where it is
+            self._apply()
+        else:
+            self._rate_cmd = (rp, ry)
+        return True
+
     def _set_angles(self, pitch_up: float, yaw_right: float, rate: float, flags: int = 0) -> None:
         if not (math.isfinite(pitch_up) and math.isfinite(yaw_right)):
             return
+        self._rate_cmd = None  # angles end rate control
         m = mavlink
         if self.autopilot == "ardupilot":  # AP_Mount: earth-frame yaw with YAW_LOCK only, whatever else is set
             earth = bool(flags & m.GIMBAL_MANAGER_FLAGS_YAW_LOCK)
