@@ -141,7 +141,7 @@ class DetectorParams:
     verify_score_min: float = 0.7
     grow_factors: tuple[float, ...] = (1.35, 1.7)
     grow_score_gain: float = 0.03
-    refine_others_score_min: float = 0.5
+    refine_others_score_min: float = 0.6
     score_zero: float = 0.35
     score_full: float = 0.87
     identity_margin: float = 0.10
@@ -586,6 +586,7 @@ class TemplateDetector:
                     consider(h.template, (j - 1, j, j + 1), fine)
                 ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
                 top, j_top = ranked[0]
+        plain_top = top
         if p.mask_background_dn > 0.0 and p.masked_check_score_min <= top.score < p.score_full:
             masked = [h for j in (j_top - 1, j_top, j_top + 1) if (h := match(top.template, j, near=top))]
             mbest = max(masked, key=lambda h: h.score, default=None)
@@ -593,18 +594,57 @@ class TemplateDetector:
                 top = mbest
             if self._templates[top.template].identity is Identity.TARGET and top.score >= p.verify_score_min:
                 top = self._grown(pyramid, top)
-        # the margin over the other identities at this vessel: a best match of theirs elsewhere
-        # in the window (another vessel) is taken again near this hit
-        rivals = []
+        return self._with_margin(pyramid, win, top, plain_top, ranked)
+
+    def _with_margin(self, pyramid: _Pyramid, win: _Window, top: _Hit, plain_top: _Hit,
+                     ranked: Sequence[tuple[_Hit, int]]) -> _Hit:
+        """``top`` with its margin over the best other identity at this vessel.  A rival's best
+        match elsewhere in the window (another vessel) is taken again near the hit; when the hit
+        was rescored masked or at a grown width, so are the rivals, so that the margin compares
+        like with like."""
+        p = self.params
+        grown = top.w > 1.1 * plain_top.w
+        # only a hit that can become confident is worth the rivals' rescoring
+        rescored = top is not plain_top and top.score >= p.verify_score_min
+        if rescored and self._templates[top.template].identity is Identity.TARGET:
+            return self._target_margin(pyramid, top)
+        ref = self._window(pyramid, top, p.refine_template_px) if grown else win
+        rivals: list[float] = []
         for h, j in ranked:
             if self._templates[h.template].identity is self._templates[top.template].identity:
                 continue
-            if _overlap(h, top) < 0.5:
-                near = [g for jj in (j - 1, j, j + 1) if (g := win.match(h.template, jj, near=top, masked=False))]
-                h = max(near, key=lambda g: g.score, default=h if _overlap(h, top) > 0.0 else None)
-            if h is not None:
-                rivals.append(h.score)
+            steps = (-2, 0, 2) if grown else (j - 1, j, j + 1)
+            scores = [h.score] if _overlap(h, top) >= 0.5 and not grown else []
+            if ref is not None and (not scores or rescored):
+                for jj in steps:
+                    for masked in (False, True) if rescored else (False,):
+                        g = ref.match(h.template, jj, near=top, masked=masked)
+                        if g is not None:
+                            scores.append(g.score)
+            if not scores and _overlap(h, top) > 0.0:
+                scores = [h.score]
+            if scores:
+                rivals.append(max(scores))
         margin = top.score - max(rivals) if rivals else 1.0
+        return _Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
+
+    def _target_margin(self, pyramid: _Pyramid, top: _Hit) -> _Hit:
+        """A target hit rescored masked or at a grown width against every other template, plain
+        and masked, over twice the refinement span around its width, near it: the tools that
+        lift a target on the horizon must lift another vessel there as well."""
+        p = self.params
+        ref = self._window(pyramid, top, p.refine_template_px)
+        n = math.ceil(math.log(p.refine_scale_span) / math.log(p.refine_scale_step))
+        best_rival = -1.0
+        for k, t in enumerate(self._templates):
+            if t.identity is Identity.TARGET or ref is None:
+                continue
+            for j in range(-2 * n, 2 * n + 1, 2):
+                for masked in (False, True):
+                    g = ref.match(k, j, near=top, masked=masked)
+                    if g is not None and _overlap(g, top) >= 0.5:
+                        best_rival = max(best_rival, g.score)
+        margin = top.score - best_rival if best_rival > -1.0 else 1.0
         return _Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
 
     def _grown(self, pyramid: _Pyramid, hit: _Hit) -> _Hit:
