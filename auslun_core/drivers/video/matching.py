@@ -93,6 +93,9 @@ class DetectorParams:
         mask_background_dn: a template pixel within this grey-level distance (0..255) of the
             template's border colour is background (0: no mask, no neutral template, no masked
             check).
+        min_contrast_dn: a hit whose box has a grey-level standard deviation below this (0..255)
+            is dropped: NCC is blind to contrast, and finds vessels in the codec's blocks on a
+            flat sky.
         coarse_neutral_identities: identities whose templates also run in the coarse search with
             their background set to the vessel's mean grey (a vessel over haze or the sky).
         coarse_small_width_fraction, coarse_small_identities: below this width the coarse search
@@ -134,6 +137,7 @@ class DetectorParams:
     refine_scale_step: float = 1.05
     refine_scale_span: float = 1.16
     mask_background_dn: float = 12.0
+    min_contrast_dn: float = 5.0
     coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET,)
     coarse_small_width_fraction: float = 0.09
     coarse_small_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
@@ -176,6 +180,8 @@ class DetectorParams:
             raise ValueError(f"coarse_small_width_fraction: must be in [0, 1], got {small!r}")
         if not (math.isfinite(self.contained_width_ratio) and self.contained_width_ratio > 1.0):
             raise ValueError(f"contained_width_ratio: must be > 1, got {self.contained_width_ratio!r}")
+        if not (math.isfinite(self.min_contrast_dn) and 0.0 <= self.min_contrast_dn <= 128.0):
+            raise ValueError(f"min_contrast_dn: must be in [0, 128], got {self.min_contrast_dn!r}")
         if not (math.isfinite(self.mask_background_dn) and 0.0 <= self.mask_background_dn <= 255.0):
             raise ValueError(f"mask_background_dn: must be in [0, 255], got {self.mask_background_dn!r}")
         if self.score_full <= self.score_zero:
@@ -594,6 +600,8 @@ class TemplateDetector:
                 top = mbest
             if self._templates[top.template].identity is Identity.TARGET and top.score >= p.verify_score_min:
                 top = self._grown(pyramid, top)
+        if win.box_std_dn(top) < p.min_contrast_dn:
+            return None  # a flat patch (sky, the codec's blocks on it): NCC finds patterns in anything
         return self._with_margin(pyramid, win, top, plain_top, ranked)
 
     def _with_margin(self, pyramid: _Pyramid, win: _Window, top: _Hit, plain_top: _Hit,
@@ -682,6 +690,17 @@ class _Window:
         """Window pixel -> level pixel (the resize maps pixel areas) -> full-resolution pixel."""
         return ((self.x0 + (xw + 0.5) / self.sx - 0.5) / self.f_level,
                 (self.y0 + (yw + 0.5) / self.sy - 0.5) / self.f_level)
+
+    def box_std_dn(self, hit: _Hit) -> float:
+        """Standard deviation of the window's grey levels under ``hit``'s box (digital numbers)."""
+        f, sx, sy = self.f_level, self.sx, self.sy
+        x0 = max(0, round(((hit.cx - 0.5 * hit.w) * f - self.x0) * sx))
+        y0 = max(0, round(((hit.cy - 0.5 * hit.h) * f - self.y0) * sy))
+        x1 = min(self.win.shape[1], round(((hit.cx + 0.5 * hit.w) * f - self.x0) * sx))
+        y1 = min(self.win.shape[0], round(((hit.cy + 0.5 * hit.h) * f - self.y0) * sy))
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            return 0.0
+        return float(np.std(self.win[y0:y1, x0:x1]))
 
     def match(self, k: int, j: int, near: _Hit | None = None, masked: bool = True) -> _Hit | None:
         """Template ``k`` at refinement ladder step ``j`` (width ``tw_c * refine_scale_step**j``)
