@@ -10,9 +10,10 @@ apparent widths (fraction of the image width), coarse to fine, on 8-bit grayscal
    than ``coarse_level_max``, so a large vessel (the final approach, half the frame wide) keeps
    enough rows to be told from another, while every width costs about the same correlation.
    Below ``coarse_small_width_fraction`` only the target's and the USV's templates run (the
-   finest level is the costly one).  The target's template runs a second time with its flat
-   background set to the vessel's mean grey ("neutral"), so a target over haze or against the
-   sky, whose surroundings do not look like the template's water, still becomes a candidate.
+   finest level is the costly one).  The target's and the USV's templates run a second time
+   with their flat background set to the vessel's mean grey ("neutral"), so a vessel over haze,
+   in sun glint or against the sky, whose surroundings do not look like the template's water,
+   still becomes a candidate.
    Local maxima above ``coarse_score_min`` become candidates.  Per identity the best
    ``candidates_per_identity`` survive non-maximum suppression (over the union, and only among
    similar widths, so a vessel's detail does not hide the vessel), then the best of every octave
@@ -138,7 +139,7 @@ class DetectorParams:
     refine_scale_span: float = 1.16
     mask_background_dn: float = 12.0
     min_contrast_dn: float = 5.0
-    coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET,)
+    coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
     coarse_small_width_fraction: float = 0.09
     coarse_small_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
     masked_check_score_min: float = 0.5
