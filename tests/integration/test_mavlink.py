@@ -678,3 +678,54 @@ def test_the_vehicle_honours_message_intervals_rate_control_and_neutral() -> Non
         assert world.pod_true[1] == pytest.approx(held, abs=0.05 * DEG)
         pitchyaw(math.nan, math.nan, math.nan, math.nan, m.GIMBAL_MANAGER_FLAGS_NEUTRAL)  # "mount center"
         assert _until(lambda: abs(world.pod_true[0]) < 0.1 * DEG and abs(world.pod_true[1]) < 0.1 * DEG, 10.0)
+
+
+def test_the_vehicle_answers_what_every_gcs_asks_first() -> None:
+    """Parameters (listed, read, refused to set), empty mission/fence/rally lists, AUTOPILOT_VERSION,
+    HOME_POSITION, SYS_STATUS and a MAVFTP NAK: what QGroundControl needs to call a vehicle ready."""
+    world = _world(params=WorldParams(**STILL))
+    m = mavlink
+    got: dict[str, list[Any]] = {}
+    with _connected(world, autopilot="ardupilot") as (link, vehicle, _d):
+        uav = link.uav
+        assert uav is not None
+        link.add_handler(lambda msg: got.setdefault(msg.get_type(), []).append(msg))
+        link.send(lambda mv: mv.param_request_list_send(uav.sysid, uav.compid))
+        assert link.wait(lambda: len({p.param_id for p in got.get("PARAM_VALUE", [])}) >= 15, 5.0)
+        params = {p.param_id: p for p in got["PARAM_VALUE"]}
+        count = params["POD_RATE_MAX"].param_count
+        assert len(params) == count and sorted(p.param_index for p in params.values()) == list(range(count))
+        assert params["POD_RATE_MAX"].param_value == pytest.approx(math.degrees(world.params.pod_max_rate_rad_s))
+        assert params["CAM1_HFOV"].param_value == pytest.approx(math.degrees(vehicle.commands.lens.hfov_wide_rad),
+                                                                rel=1e-5)
+        assert params["LASER_RANGE_MAX"].param_value == pytest.approx(world.params.laser_max_range_m)
+        got["PARAM_VALUE"] = []
+        link.send(lambda mv: mv.param_set_send(uav.sysid, uav.compid, b"POD_RATE_MAX", 99.0,
+                                               m.MAV_PARAM_TYPE_REAL32))
+        assert link.wait(lambda: bool(got.get("PARAM_VALUE")), 3.0)
+        assert got["PARAM_VALUE"][-1].param_value == pytest.approx(20.0)  # unchanged: refused
+        assert vehicle.commands.info.param_sets_refused == 1
+        link.send(lambda mv: mv.param_request_read_send(uav.sysid, uav.compid, b"", 0))
+        assert link.wait(lambda: got["PARAM_VALUE"][-1].param_index == 0, 3.0)
+        for mission_type in (m.MAV_MISSION_TYPE_MISSION, m.MAV_MISSION_TYPE_FENCE, m.MAV_MISSION_TYPE_RALLY):
+            link.send(lambda mv, t=mission_type: mv.mission_request_list_send(uav.sysid, uav.compid, t))
+            assert link.wait(lambda t=mission_type: any(c.mission_type == t and c.count == 0
+                                                         for c in got.get("MISSION_COUNT", [])), 3.0)
+        link.command_long(uav, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        assert link.wait(lambda: "AUTOPILOT_VERSION" in got, 3.0)
+        assert got["AUTOPILOT_VERSION"][0].capabilities & m.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        link.command_long(uav, m.MAV_CMD_GET_HOME_POSITION)
+        assert link.wait(lambda: "HOME_POSITION" in got, 3.0)
+        home = got["HOME_POSITION"][0]
+        assert -home.z == pytest.approx(world.scenario.mission.uav_position_m[2], abs=0.01)  # NED: up is -z
+        assert link.wait(lambda: link.ack(m.MAV_CMD_GET_HOME_POSITION) == m.MAV_RESULT_ACCEPTED, 3.0)
+        assert link.wait(lambda: "SYS_STATUS" in got, 3.0)
+        st = got["SYS_STATUS"][0]
+        assert st.onboard_control_sensors_present & m.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+        assert st.voltage_battery == 0xFFFF and st.battery_remaining == -1  # not measured, and said so
+        ftp = [0] * 251
+        ftp[3] = 4  # OpenFileRO
+        link.send(lambda mv: mv.file_transfer_protocol_send(0, uav.sysid, uav.compid, ftp))
+        assert link.wait(lambda: "FILE_TRANSFER_PROTOCOL" in got, 3.0)
+        nak = bytes(got["FILE_TRANSFER_PROTOCOL"][0].payload)
+        assert (nak[3], nak[5], nak[12]) == (129, 4, 10)  # NAK of OpenFileRO: FileNotFound

@@ -235,7 +235,7 @@ def test_mavsdk_gimbal_commands_the_pod_with_mavlink_signs() -> None:
         assert _until(at(20.0, -30.0), 10.0), [math.degrees(v) for v in world.pod_true[:2]]
         fb = world.pod_feedback
         assert (fb.pitch_rad, fb.yaw_rad) == pytest.approx((20 * DEG, -30 * DEG), abs=0.05 * DEG)
-        cmd = vehicle.received["COMMAND_LONG"]
+        cmd = vehicle.commands.received_commands[mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW]  # not the last of all
         assert cmd.command == mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
         assert (cmd.param1, cmd.param2) == pytest.approx((-20.0, 30.0))
         # the plugin's read-back (our GIMBAL_DEVICE_ATTITUDE_STATUS) in MAVLink signs
@@ -274,7 +274,7 @@ def test_mavsdk_camera_zooms_the_pod_by_range() -> None:
         for range_pct, hfov_rad in ((100.0, zoom.hfov_min_rad), (0.0, zoom.hfov_max_rad),
                                     (50.0, math.sqrt(zoom.hfov_min_rad * zoom.hfov_max_rad))):
             assert camera.zoom_range(info.component_id, range_pct).name == "SUCCESS"
-            cmd = vehicle.received["COMMAND_LONG"]
+            cmd = vehicle.commands.received_commands[mavlink.MAV_CMD_SET_CAMERA_ZOOM]  # MAVSDK sends others too
             assert (cmd.command, cmd.param1, cmd.param2) == (mavlink.MAV_CMD_SET_CAMERA_ZOOM, mavlink.ZOOM_TYPE_RANGE,
                                                               pytest.approx(range_pct))
             assert _until(lambda h=hfov_rad: abs(world.pod_true[2] / h - 1.0) < 1e-3 and world.pod_feedback.at_zoom,

@@ -262,6 +262,7 @@ class SimulatedVehicle:
         self._send("rangefinder", "heartbeat_send", m.MAV_TYPE_GENERIC, m.MAV_AUTOPILOT_INVALID, 0, 0, active)
         if not self.world.fault_active(FaultKind.DATALINK_GAP):
             self._send("usv", "heartbeat_send", m.MAV_TYPE_SURFACE_BOAT, m.MAV_AUTOPILOT_GENERIC, 0, 0, active)
+        self.commands.info.sys_status()
 
     def _send_attitudes(self, t_ms: int) -> Any:
         """ATTITUDE, ATTITUDE_QUATERNION and GIMBAL_DEVICE_ATTITUDE_STATUS of the world as it is

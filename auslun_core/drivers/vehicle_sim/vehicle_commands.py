@@ -59,6 +59,7 @@ from auslun_core.drivers.mavlink.frames import (
     ned_to_enu_position,
     quat_to_euler,
 )
+from auslun_core.drivers.vehicle_sim.vehicle_info import VehicleInfo
 from auslun_core.drivers.video import VideoStreamInfo
 from auslun_core.frames import wrap_angle_rad
 from auslun_core.lens import LensModel, pinhole_lens
@@ -147,9 +148,12 @@ class VehicleCommands:
         self.video = video
         self.autopilot = autopilot
         self.lens = pod_lens(world, zoom_step=0.1 if autopilot == "ardupilot" else 0.0)
+        #: parameters, mission lists, version, home, MAVFTP and status (what a GCS asks first)
+        self.info = VehicleInfo(world, send, self.lens, UAV_SYSID)
         self.ignored_pitchyaw = 0  # ardupilot: SET_PITCHYAW with angles and rates together
         self.primary_control: tuple[int, int] = (0, 0)
         self.received: dict[str, Any] = {}
+        self.received_commands: dict[int, Any] = {}  # the last COMMAND_LONG of each command id
         self.navigation: deque[ReceivedNavigation] = deque(maxlen=1000)
         self._pitch_cmd: tuple[float, float, float] | None = None  # pitch down, yaw left, rate (rad, rad/s)
         self._rate_cmd: tuple[float, float] | None = None  # rate control: pitch down, yaw left (rad/s)
@@ -181,6 +185,10 @@ class VehicleCommands:
         if mtype == "BAD_DATA":
             return
         self.received[mtype] = msg
+        if mtype == "COMMAND_LONG":
+            self.received_commands[int(msg.command)] = msg
+        if self.info.handle(msg):
+            return
         if mtype == "COMMAND_LONG":
             self._command_long(msg)
         elif mtype == "GIMBAL_MANAGER_SET_PITCHYAW":
@@ -281,6 +289,12 @@ class VehicleCommands:
                 self._set_angles(math.radians(msg.param1), math.radians(msg.param2),
                                  max(rates) if rates else math.inf, flags)
             self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED)
+        elif tgt[1] in (0, AUTOPILOT_COMPID) and c in (m.MAV_CMD_REQUEST_MESSAGE, m.MAV_CMD_GET_HOME_POSITION,
+                                                       m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+            wanted = {m.MAV_CMD_GET_HOME_POSITION: m.MAVLINK_MSG_ID_HOME_POSITION,
+                      m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: m.MAVLINK_MSG_ID_AUTOPILOT_VERSION}.get(c, requested)
+            known = wanted is not None and self.info.request(int(wanted))
+            self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED if known else m.MAV_RESULT_UNSUPPORTED)
         else:
             self._ack("autopilot", msg, m.MAV_RESULT_UNSUPPORTED)
 
