@@ -381,6 +381,14 @@ def test_laser_returns_only_when_aligned(distance_m: float, messages: tuple[str,
         assert all(abs(r - slant) < 1.0 for _, r in got)
         assert got[0][0] < got[1][0]
         assert d.laser.source == source  # type: ignore[attr-defined]
+        ds = link.last_message("DISTANCE_SENSOR")
+        if source == "DISTANCE_SENSOR":  # a custom orientation says which: the pod's, in the body frame
+            from pymavlink.quaternion import QuaternionBase
+
+            assert ds.orientation == mavlink.MAV_SENSOR_ROTATION_CUSTOM and ds.covariance == 255
+            assert sum(v * v for v in ds.quaternion) == pytest.approx(1.0, abs=1e-5)
+            _, pitch_up, yaw_right = QuaternionBase(list(ds.quaternion)).euler
+            assert (-pitch_up, -yaw_right) == pytest.approx((on_target.pitch_rad, on_target.yaw_rad), abs=0.01)
 
 
 def test_datalink_range_is_quantized_and_returned_once() -> None:
@@ -723,6 +731,13 @@ def test_the_vehicle_answers_what_every_gcs_asks_first() -> None:
         st = got["SYS_STATUS"][0]
         assert st.onboard_control_sensors_present & m.MAV_SYS_STATUS_SENSOR_VISION_POSITION
         assert st.voltage_battery == 0xFFFF and st.battery_remaining == -1  # not measured, and said so
+        assert link.wait(lambda: any(h.get_srcComponent() == uav.compid for h in got.get("HEARTBEAT", [])), 3.0)
+        hb = next(h for h in got["HEARTBEAT"] if h.get_srcComponent() == uav.compid)
+        assert hb.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == 5  # hovering in LOITER
+        fov = link.last_message("CAMERA_FOV_STATUS")
+        assert fov.lat_camera == fov.lon_image == 0x7FFFFFFF  # unknown, not (0, 0)
+        det = link.last_message("DEBUG_FLOAT_ARRAY")
+        assert det.array_id == 0 and det.data[57] > 0  # the instance; the frame counter in the last float
         ftp = [0] * 251
         ftp[3] = 4  # OpenFileRO
         link.send(lambda mv: mv.file_transfer_protocol_send(0, uav.sysid, uav.compid, ftp))

@@ -22,13 +22,20 @@ _IDENTITY_CODES = {Identity.TARGET: 0, Identity.USV: 1, Identity.OTHER: 2}
 _CODE_IDENTITIES = {v: k for k, v in _IDENTITY_CODES.items()}
 
 
-def encode_detections(dets: tuple[Detection, ...] | list[Detection]) -> list[float]:
-    """The 58 floats of a DEBUG_FLOAT_ARRAY ``auslun_det`` (the most confident nine if more)."""
+#: where the camera's frame counter goes in the 58 floats (``array_id`` is the array's instance: 0)
+FRAME_COUNTER_INDEX = 57
+
+
+def encode_detections(dets: tuple[Detection, ...] | list[Detection], frame_counter: int = 0) -> list[float]:
+    """The 58 floats of a DEBUG_FLOAT_ARRAY ``auslun_det`` (the most confident nine if more), the
+    camera's frame counter (mod 2^24, exact in a float32) in the last."""
     keep = sorted(dets, key=lambda d: -d.confidence)[:MAX_DETECTIONS_PER_MESSAGE]
     data = [float(len(keep))]
     for d in keep:
         data += [float(_IDENTITY_CODES[d.identity]), d.confidence, d.u, d.v, d.width, 0.0]
-    return data + [0.0] * (58 - len(data))
+    data += [0.0] * (58 - len(data))
+    data[FRAME_COUNTER_INDEX] = float(frame_counter % (1 << 24))
+    return data
 
 
 def decode_detections(data: Any) -> tuple[Detection, ...]:

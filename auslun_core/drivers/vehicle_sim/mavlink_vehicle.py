@@ -256,7 +256,11 @@ class SimulatedVehicle:
         m = mavlink
         active = m.MAV_STATE_ACTIVE
         ap = m.MAV_AUTOPILOT_ARDUPILOTMEGA if self.commands.autopilot == "ardupilot" else m.MAV_AUTOPILOT_GENERIC
-        self._send("autopilot", "heartbeat_send", m.MAV_TYPE_QUADROTOR, ap, 0, 0, active)
+        # hovering: armed, guided, in a custom mode (ArduCopter's LOITER, 5, for the ArduPilot style)
+        base = (m.MAV_MODE_FLAG_SAFETY_ARMED | m.MAV_MODE_FLAG_GUIDED_ENABLED | m.MAV_MODE_FLAG_STABILIZE_ENABLED
+                | m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        custom = 5 if self.commands.autopilot == "ardupilot" else 0
+        self._send("autopilot", "heartbeat_send", m.MAV_TYPE_QUADROTOR, ap, base, custom, active)
         self._send("gimbal", "heartbeat_send", m.MAV_TYPE_GIMBAL, m.MAV_AUTOPILOT_INVALID, 0, 0, active)
         self._send("camera", "heartbeat_send", m.MAV_TYPE_CAMERA, m.MAV_AUTOPILOT_INVALID, 0, 0, active)
         self._send("rangefinder", "heartbeat_send", m.MAV_TYPE_GENERIC, m.MAV_AUTOPILOT_INVALID, 0, 0, active)
@@ -308,7 +312,9 @@ class SimulatedVehicle:
         cam = self.commands
         fov_hfov = cam.lens.hfov_wide_rad if cam.autopilot == "ardupilot" else fb.hfov_rad  # ArduPilot: CAMx_HFOV
         vfov = 2 * math.atan(math.tan(fov_hfov / 2) / w.scenario.mission.pod.aspect_ratio)
-        self._send("camera", "camera_fov_status_send", t_ms, 0, 0, 0, 0, 0, 0, gq, math.degrees(fov_hfov),
+        unknown = 0x7FFFFFFF  # INT32_MAX: no geodetic position (GNSS-denied)
+        self._send("camera", "camera_fov_status_send", t_ms, unknown, unknown, unknown, unknown, unknown, unknown, gq,
+                   math.degrees(fov_hfov),
                    math.degrees(vfov), 0)
         self._send("camera", "camera_settings_send", t_ms, m.CAMERA_MODE_VIDEO, cam.zoom_level_percent(), math.nan)
         if cam.autopilot != "ardupilot":  # our own extension: ArduPilot sends no at-command flags
@@ -316,7 +322,7 @@ class SimulatedVehicle:
             self._send("gimbal", "named_value_int_send", t_ms, POD_CHI_NAME.encode(), chi)
         if self.onboard_detections:
             self._send("camera", "debug_float_array_send", int(round(w.t_s * 1e6)), DETECTIONS_NAME.encode(),
-                       self.frames_sent & 0xFFFF, encode_detections(w.detections))
+                       0, encode_detections(w.detections, self.frames_sent))  # array_id: the instance
             self.frames_sent += 1
         # laser return
         la = w.laser_arrival
@@ -325,8 +331,13 @@ class SimulatedVehicle:
             r = max(la.range_m, 0.0)
             cm = int(round(r * 100))
             if "DISTANCE_SENSOR" in self.laser_messages and cm <= DISTANCE_SENSOR_MAX_CM:
+                # boresighted with the camera: its orientation in the body frame (FRD) is the pod's;
+                # the variance cannot say a metre-level sigma (the field tops out at 6 cm): unknown
+                pod_fb = w.pod_feedback
+                q_laser = euler_to_quat(0.0, -pod_fb.pitch_rad, -pod_fb.yaw_rad)
+                beam = math.degrees(2 * w.params.laser_beam_half_angle_rad)
                 self._send("rangefinder", "distance_sensor_send", t_ms, 1, DISTANCE_SENSOR_MAX_CM + 1, cm,
-                           m.MAV_DISTANCE_SENSOR_LASER, 0, m.MAV_SENSOR_ROTATION_CUSTOM, 0)
+                           m.MAV_DISTANCE_SENSOR_LASER, 0, m.MAV_SENSOR_ROTATION_CUSTOM, 255, beam, beam, q_laser)
             if "RANGEFINDER" in self.laser_messages:
                 self._send("rangefinder", "rangefinder_send", r, 0.0)
         # datalink report
