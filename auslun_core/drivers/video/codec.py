@@ -150,28 +150,29 @@ def sei_nal(payload: bytes, codec: str = "h264") -> bytes:
     return b"\x00\x00\x00\x01" + header + escape_rbsp(rbsp)
 
 
+def _sei_value_at(rbsp: bytes, i: int) -> tuple[int, int] | None:
+    """An SEI payload type or size (0xFF bytes add 255 each, the next ends it) read at ``i``:
+    (value, index after it), or None past the end."""
+    value = 0
+    while i < len(rbsp) and rbsp[i] == 0xFF:
+        value += 255
+        i += 1
+    if i >= len(rbsp):
+        return None
+    return value + rbsp[i], i + 1
+
+
 def _sei_messages(rbsp: bytes) -> Iterator[tuple[int, bytes]]:
     i = 0
     while i < len(rbsp) and not (rbsp[i] == 0x80 and i == len(rbsp) - 1):
-        ptype = size = 0
-        while i < len(rbsp) and rbsp[i] == 0xFF:
-            ptype += 255
-            i += 1
-        if i >= len(rbsp):
+        ptype = _sei_value_at(rbsp, i)
+        if ptype is None:
             return
-        ptype += rbsp[i]
-        i += 1
-        while i < len(rbsp) and rbsp[i] == 0xFF:
-            size += 255
-            i += 1
-        if i >= len(rbsp):
+        size = _sei_value_at(rbsp, ptype[1])
+        if size is None or size[1] + size[0] > len(rbsp):
             return
-        size += rbsp[i]
-        i += 1
-        if i + size > len(rbsp):
-            return
-        yield ptype, rbsp[i:i + size]
-        i += size
+        yield ptype[0], rbsp[size[1]:size[1] + size[0]]
+        i = size[1] + size[0]
 
 
 def find_stamp(data: bytes, codec: str = "h264") -> FrameStamp | None:
