@@ -105,6 +105,8 @@ class DetectorParams:
             and has no details that a small template could take for a vessel).
         masked_check_score_min: a refined winner at least this good (and below ``score_full``)
             is scored again with its template's background masked out.
+        refine_once_overlap: a candidate overlapping a refined hit this much (over the union)
+            at a width within 1.3 times is not refined again (1: every candidate refined).
         refine_others_score_min: the other templates are tried at a candidate only when its own
             template scores at least this there (each identity has candidates of its own).
         verify_score_min: a TARGET winner at least this good is checked against every other
@@ -147,6 +149,7 @@ class DetectorParams:
     grow_factors: tuple[float, ...] = (1.35, 1.7)
     grow_score_gain: float = 0.03
     refine_others_score_min: float = 0.6
+    refine_once_overlap: float = 0.6
     score_zero: float = 0.35
     score_full: float = 0.87
     identity_margin: float = 0.10
@@ -172,6 +175,7 @@ class DetectorParams:
         if self.coarse_template_px < 4:
             raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
         for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
+                     "refine_once_overlap",
                      "contained_confidence_slack", "score_zero", "score_full", "identity_margin", "nms_overlap"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
@@ -388,7 +392,15 @@ class TemplateDetector:
             return ()
         pyramid = _Pyramid(_gray(frame_bgr))
         candidates = self._coarse(pyramid, W, w_lo, w_hi, per_identity, max_candidates)
-        hits = [h for h in (self._refine(pyramid, c) for c in candidates) if h is not None]
+        hits: list[_Hit] = []
+        for c in candidates:
+            # a vessel is refined once: every identity is scored there whichever found it
+            if any(_overlap(c, h, union=True) >= p.refine_once_overlap and max(c.w, h.w) < 1.3 * min(c.w, h.w)
+                   for h in hits):
+                continue
+            h = self._refine(pyramid, c)
+            if h is not None:
+                hits.append(h)
         hits = _nms(self._explained(hits), p.nms_overlap, max_candidates)
         out = []
         for h in hits:
