@@ -175,11 +175,13 @@ class DetectorParams:
         if self.coarse_template_px < 4:
             raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
         for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
-                     "refine_once_overlap",
-                     "contained_confidence_slack", "score_zero", "score_full", "identity_margin", "nms_overlap"):
+                     "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
+                     "identity_margin", "nms_overlap"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")
+        if not all(math.isfinite(f) and 1.0 < f <= 4.0 for f in self.grow_factors):
+            raise ValueError(f"grow_factors: each must be in (1, 4], got {self.grow_factors!r}")
         small = self.coarse_small_width_fraction
         if not (math.isfinite(small) and 0.0 <= small <= 1.0):
             raise ValueError(f"coarse_small_width_fraction: must be in [0, 1], got {small!r}")

@@ -160,6 +160,8 @@ def test_new_params_are_validated() -> None:
                          ({"roi_max_candidates": 0}, "roi_max_candidates"),
                          ({"mask_background_dn": 300.0}, "mask_background_dn"),
                          ({"contained_width_ratio": 1.0}, "contained_width_ratio"),
-                         ({"masked_check_score_min": 1.5}, "masked_check_score_min")):
+                         ({"masked_check_score_min": 1.5}, "masked_check_score_min"),
+                         ({"grow_factors": (0.8,)}, "grow_factors"), ({"min_contrast_dn": -1.0}, "min_contrast_dn"),
+                         ({"refine_once_overlap": 2.0}, "refine_once_overlap")):
         with pytest.raises(ValueError, match=name):
             DetectorParams(**kwargs)
