@@ -6,7 +6,7 @@ benchmark, each with its command and its parser.
     auslun bench link [--scenario S] [--seed N] [--transports T,..] [--autopilots A,..] [--json]
     auslun bench mission [SCENARIO ...] [--repeat N] [--seed N] [--json]
     auslun bench serve [--clients N ...] [--duration S] [--rest-requests N] [--json]
-    auslun bench vision [--frames N] [--seed S] [--codec C] [--bitrate B] [--json]
+    auslun bench vision [--frames N] [--seed S] [--codec h264|h265|none] [--bitrate BPS] [--json]
     auslun bench video [--frames N] [--bitrate B] [--rate HZ] [--duration S] [--json]
 
 Role: part of the command-line edge.  Benchmarks read the wall clock, start processes and

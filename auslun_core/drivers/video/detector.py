@@ -1,8 +1,8 @@
-"""The GCS-side vision detector on the camera video (:mod:`auslun_core.drivers.video.client` brings it).
+"""The GCS-side vision detector on the camera video (:mod:`auslun_core.drivers.video.source` brings it).
 
 :class:`VisionDetector` is a :class:`~auslun_core.interfaces.DetectorDriver`: a worker thread
 runs the operator's :class:`~auslun_core.drivers.video.matching.TemplateDetector` on the newest
-frame of a :class:`FrameSource` (a :class:`~auslun_core.drivers.video.client.FrameStreamClient`):
+frame of a :class:`FrameSource` (a :class:`~auslun_core.drivers.video.source.StreamSource`):
 a full-frame search when nothing is tracked, otherwise a region-of-interest search
 (:meth:`Roi.around`) around the last confirmed detection of each tracked identity (the target
 and the USV), falling back to a full-frame search every ``full_search_every_n_frames`` frames
@@ -36,7 +36,7 @@ log = logging.getLogger(__name__)
 
 class FrameSource(Protocol):
     """Where the vision detector takes frames from (a
-    :class:`~auslun_core.drivers.video.client.FrameStreamClient`)."""
+    :class:`~auslun_core.drivers.video.source.StreamSource`)."""
 
     def latest(self) -> tuple[float, Image, int] | None:
         """(frame time s, BGR frame, counter) of the newest frame; None before the first."""
@@ -125,7 +125,7 @@ class VisionDetector:
     """The operator's template detector on the video stream, as a DetectorDriver (module docstring).
 
     Args:
-        source: where frames come from (a started :class:`FrameStreamClient`).
+        source: where frames come from (a started :class:`~auslun_core.drivers.video.source.StreamSource`).
         templates: template images per identity (TARGET required), e.g.
             :meth:`~auslun_core.drivers.vehicle_sim.render.FrameRenderer.templates`.
         params: template detector settings.
