@@ -51,279 +51,28 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from auslun_core.drivers.video.match_params import DetectorParams, Roi
+from auslun_core.drivers.video.match_parts import (
+    Hit,
+    ImageF32,
+    ImageU8,
+    Pyramid,
+    Template,
+    background_mask,
+    box_overlap,
+    nms,
+    subpixel,
+    to_gray,
+)
 from auslun_core.observation import Detection, Identity
-from auslun_core.params import ASPECT_RATIO
 
 log = logging.getLogger(__name__)
 
-ImageF32 = NDArray[Any]  # float32 images (OpenCV's stubs type their results loosely)
-ImageU8 = NDArray[Any]  # 8-bit grayscale images
-
-
-@dataclass(frozen=True)
-class DetectorParams:
-    """Template detector settings.
-
-    Attributes:
-        width_min_fraction, width_max_fraction: range of apparent widths searched (fraction of
-            the image width).
-        min_width_px: smallest apparent width searched in pixels, whatever the fraction says (a
-            template narrower than this matches sea glint and whitecaps).
-        scale_step: ratio of neighbouring widths on the coarse ladder.
-        coarse_template_px: smallest template width in the coarse search image (px).
-        coarse_level_max: the coarsest pyramid level searched (3: an eighth of the frame's
-            width; a vessel half the frame wide is then still 80 px wide, 20 px high).
-        coarse_score_min: NCC a coarse peak needs to become a candidate.
-        coarse_peaks: peaks taken from each coarse correlation (per width and template).
-        coarse_nms_width_ratio: coarse candidates suppress one another only when their widths
-            are within this ratio (a vessel's detail does not hide the vessel).
-        max_candidates: candidates refined per frame (full-frame search).
-        candidates_per_identity: of those, at most this many per identity (the best coarse peaks
-            of each identity's templates).
-        roi_max_candidates, roi_candidates_per_identity: the same in a region of interest.
-        refine_template_px: template width in the refinement window (px; never upsampled).
-        refine_scale_step, refine_scale_span: width ratio between refinement steps, and the
-            largest ratio searched either side of the candidate width.
-        mask_background_dn: a template pixel within this grey-level distance (0..255) of the
-            template's border colour is background (0: no mask, no neutral template, no masked
-            check).
-        min_contrast_dn: a hit whose box has a grey-level standard deviation below this (0..255)
-            is dropped: NCC is blind to contrast, and finds vessels in the codec's blocks on a
-            flat sky.
-        coarse_neutral_identities: identities whose templates also run in the coarse search with
-            their background set to the vessel's mean grey (a vessel over haze or the sky).
-        coarse_small_width_fraction, coarse_small_identities: below this width the coarse search
-            runs only these identities' templates (the finest pyramid level is the costly one; a
-            small other vessel is found by the target's templates and told apart in refinement,
-            and has no details that a small template could take for a vessel).
-        masked_check_score_min: a refined winner at least this good (and below ``score_full``)
-            is scored again with its template's background masked out.
-        refine_once_overlap: a candidate overlapping a refined hit this much (over the union)
-            at a width within 1.3 times is not refined again (1: every candidate refined).
-        refine_others_score_min: the other templates are tried at a candidate only when its own
-            template scores at least this there (each identity has candidates of its own).
-        verify_score_min: a TARGET winner at least this good is checked against every other
-            template over twice the refinement span, and below ``score_full`` tried at
-            ``grow_factors`` times its width (it may be a part of the target), kept if that
-            scores ``grow_score_gain`` better.
-        score_zero, score_full: NCC mapped to confidence 0 and 1.
-        identity_margin: NCC margin over the best other identity below which the confidence
-            is scaled down proportionally.
-        nms_overlap: intersection over the smaller box's area above which the weaker box is suppressed.
-        contained_width_ratio, contained_confidence_slack: a box mostly (60 %) inside a box this
-            many times as wide, itself at confidence 0.5 or more and no more than the slack below
-            the smaller box's, is a detail of that vessel and dropped (as is one inside a box of the
-            same template at least 1.1 times as wide that scores within 0.01 of it).
-    """
-
-    width_min_fraction: float = 0.045
-    min_width_px: int = 40
-    width_max_fraction: float = 0.6
-    scale_step: float = 1.25
-    coarse_template_px: int = 14
-    coarse_level_max: int = 3
-    coarse_score_min: float = 0.4
-    coarse_peaks: int = 3
-    coarse_nms_width_ratio: float = 1.4
-    max_candidates: int = 16
-    candidates_per_identity: int = 4
-    roi_max_candidates: int = 4
-    roi_candidates_per_identity: int = 2
-    refine_template_px: int = 48
-    refine_scale_step: float = 1.05
-    refine_scale_span: float = 1.16
-    mask_background_dn: float = 12.0
-    min_contrast_dn: float = 5.0
-    coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
-    coarse_small_width_fraction: float = 0.09
-    coarse_small_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
-    masked_check_score_min: float = 0.5
-    verify_score_min: float = 0.7
-    grow_factors: tuple[float, ...] = (1.35, 1.7)
-    grow_score_gain: float = 0.03
-    refine_others_score_min: float = 0.6
-    refine_once_overlap: float = 0.6
-    score_zero: float = 0.35
-    score_full: float = 0.87
-    identity_margin: float = 0.10
-    nms_overlap: float = 0.3
-    contained_width_ratio: float = 1.5
-    contained_confidence_slack: float = 0.15
-
-    def __post_init__(self) -> None:
-        if not (0.0 < self.width_min_fraction < self.width_max_fraction <= 1.0):
-            raise ValueError(f"width_min_fraction, width_max_fraction: need 0 < min < max <= 1, got "
-                             f"{self.width_min_fraction!r}, {self.width_max_fraction!r}")
-        for name in ("scale_step", "refine_scale_step", "refine_scale_span", "coarse_nms_width_ratio"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and 1.0 < value < 2.0):
-                raise ValueError(f"{name}: must be in (1, 2), got {value!r}")
-        for name in ("coarse_template_px", "refine_template_px", "max_candidates", "candidates_per_identity",
-                     "roi_max_candidates", "roi_candidates_per_identity", "coarse_peaks", "min_width_px"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
-                raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
-        if not (isinstance(self.coarse_level_max, int) and 0 <= self.coarse_level_max <= 8):
-            raise ValueError(f"coarse_level_max: must be an integer 0-8, got {self.coarse_level_max!r}")
-        if self.coarse_template_px < 4:
-            raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
-        for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
-                     "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
-                     "identity_margin", "nms_overlap"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
-                raise ValueError(f"{name}: must be in [0, 1], got {value!r}")
-        if not all(math.isfinite(f) and 1.0 < f <= 4.0 for f in self.grow_factors):
-            raise ValueError(f"grow_factors: each must be in (1, 4], got {self.grow_factors!r}")
-        small = self.coarse_small_width_fraction
-        if not (math.isfinite(small) and 0.0 <= small <= 1.0):
-            raise ValueError(f"coarse_small_width_fraction: must be in [0, 1], got {small!r}")
-        if not (math.isfinite(self.contained_width_ratio) and self.contained_width_ratio > 1.0):
-            raise ValueError(f"contained_width_ratio: must be > 1, got {self.contained_width_ratio!r}")
-        if not (math.isfinite(self.min_contrast_dn) and 0.0 <= self.min_contrast_dn <= 128.0):
-            raise ValueError(f"min_contrast_dn: must be in [0, 128], got {self.min_contrast_dn!r}")
-        if not (math.isfinite(self.mask_background_dn) and 0.0 <= self.mask_background_dn <= 255.0):
-            raise ValueError(f"mask_background_dn: must be in [0, 255], got {self.mask_background_dn!r}")
-        if self.score_full <= self.score_zero:
-            raise ValueError(f"score_full: must exceed score_zero, got {self.score_full!r} <= {self.score_zero!r}")
-
-
-@dataclass(frozen=True)
-class Roi:
-    """A search region in normalised image coordinates and the apparent widths expected there."""
-
-    u_min: float
-    u_max: float
-    v_min: float
-    v_max: float
-    width_min: float
-    width_max: float
-
-    def __post_init__(self) -> None:
-        if not (self.u_min < self.u_max and self.v_min < self.v_max):
-            raise ValueError(f"roi: need u_min < u_max and v_min < v_max, got {self!r}")
-        if not (0.0 < self.width_min <= self.width_max):
-            raise ValueError(f"roi: need 0 < width_min <= width_max, got {self.width_min!r}, {self.width_max!r}")
-
-    @classmethod
-    def around(cls, det: Detection, *, aspect_ratio: float = ASPECT_RATIO, grow: float = 1.0,
-               width_ratio: float = 1.3) -> Roi:
-        """Window around a previous detection for tracking: the box plus ``grow`` box widths on
-        each side (horizontally; the same pixel margin vertically), widths within ``width_ratio``."""
-        half_u = det.width * (0.5 + grow)
-        half_v = half_u * aspect_ratio
-        return cls(det.u - half_u, det.u + half_u, det.v - half_v, det.v + half_v,
-                   det.width / width_ratio, det.width * width_ratio)
-
-
-@dataclass(frozen=True)
-class _Template:
-    identity: Identity
-    gray: ImageF32  # full-resolution grayscale template
-    mask: ImageF32 | None  # full-resolution foreground mask (1 vessel, 0 flat background), or None
-    neutral: ImageF32 | None  # the template with its flat background at the vessel's mean, or None
-
-    @property
-    def aspect(self) -> float:
-        return self.gray.shape[1] / self.gray.shape[0]
-
-
-@dataclass(frozen=True)
-class _Hit:
-    score: float
-    cx: float  # box centre, full-resolution pixels
-    cy: float
-    w: float  # box size, full-resolution pixels
-    h: float
-    template: int
-    margin: float = 1.0
-
-
-def _gray(img: NDArray[np.generic]) -> ImageU8:
-    """8-bit grayscale of a BGR or grayscale image."""
-    if img.ndim == 3:
-        return cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_BGR2GRAY)
-    if img.dtype != np.uint8:
-        return np.clip(np.asarray(img, dtype=np.float32), 0, 255).astype(np.uint8)
-    return np.ascontiguousarray(img)
-
-
-def _background_mask(gray: ImageF32, threshold_dn: float) -> ImageF32 | None:
-    """Foreground mask of a template whose border is a flat background (grey levels within
-    ``threshold_dn`` of the border's median), or None when the border is not flat or the
-    foreground covers almost all or almost none of the template."""
-    if threshold_dn <= 0.0:
-        return None
-    border = np.concatenate([gray[0], gray[-1], gray[:, 0], gray[:, -1]])
-    bg = float(np.median(border))
-    if float(np.mean(np.abs(border - bg) <= threshold_dn)) < 0.6:
-        return None  # a cluttered background: no mask
-    fg: ImageU8 = (np.abs(gray - bg) > threshold_dn).astype(np.uint8)
-    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
-    fg = cv2.dilate(fg, np.ones((3, 3), np.uint8))
-    share = float(fg.mean())
-    if not 0.2 <= share <= 0.92:
-        return None
-    return fg.astype(np.float32)
-
-
-def _overlap(a: _Hit, b: _Hit, union: bool = False) -> float:
-    """Intersection over the smaller box's area (a box inside another is suppressed), or over
-    the union (``union``: boxes of very different sizes both survive)."""
-    ix = min(a.cx + a.w / 2, b.cx + b.w / 2) - max(a.cx - a.w / 2, b.cx - b.w / 2)
-    iy = min(a.cy + a.h / 2, b.cy + b.h / 2) - max(a.cy - a.h / 2, b.cy - b.h / 2)
-    if ix <= 0.0 or iy <= 0.0:
-        return 0.0
-    inter = ix * iy
-    if union:
-        return inter / (a.w * a.h + b.w * b.h - inter)
-    return inter / min(a.w * a.h, b.w * b.h)
-
-
-def _nms(hits: Sequence[_Hit], overlap: float, keep: int, union: bool = False,
-         width_ratio: float = math.inf, ordered: bool = False) -> list[_Hit]:
-    """Greedy non-maximum suppression, best score first (``ordered``: in the order given); only
-    boxes whose widths are within ``width_ratio`` of each other suppress one another."""
-    out: list[_Hit] = []
-    for h in (hits if ordered else sorted(hits, key=lambda x: -x.score)):
-        if all(_overlap(h, k, union) <= overlap or max(h.w, k.w) >= width_ratio * min(h.w, k.w) for k in out):
-            out.append(h)
-            if len(out) >= keep:
-                break
-    return out
-
-
-def _subpixel(res: ImageF32, x: int, y: int) -> tuple[float, float]:
-    """Parabolic sub-pixel offset of a peak of ``res`` at (x, y)."""
-
-    def off(m: float, c: float, p: float) -> float:
-        d = m - 2.0 * c + p
-        return 0.0 if d >= 0.0 else min(0.5, max(-0.5, 0.5 * (m - p) / d))
-
-    dx = off(float(res[y, x - 1]), float(res[y, x]), float(res[y, x + 1])) if 0 < x < res.shape[1] - 1 else 0.0
-    dy = off(float(res[y - 1, x]), float(res[y, x]), float(res[y + 1, x])) if 0 < y < res.shape[0] - 1 else 0.0
-    return dx, dy
-
-
-class _Pyramid:
-    """Lazily built ``cv2.pyrDown`` levels of one 8-bit image (level 0 the image itself)."""
-
-    def __init__(self, base: ImageU8) -> None:
-        self.levels: list[ImageU8] = [base]
-
-    def level(self, k: int) -> tuple[ImageU8, int]:
-        """Level ``k`` or the coarsest one at least 8 px a side below it, and its index."""
-        while len(self.levels) <= k and min(self.levels[-1].shape[:2]) >= 16:
-            self.levels.append(cv2.pyrDown(self.levels[-1]))
-        k = min(k, len(self.levels) - 1)
-        return self.levels[k], k
 
 
 class TemplateDetector:
@@ -338,21 +87,21 @@ class TemplateDetector:
     def __init__(self, templates: Mapping[Identity, NDArray[np.generic] | Sequence[NDArray[np.generic]]],
                  params: DetectorParams | None = None) -> None:
         self.params = params or DetectorParams()
-        self._templates: list[_Template] = []
+        self._templates: list[Template] = []
         for identity, imgs in templates.items():
             seq = [imgs] if isinstance(imgs, np.ndarray) else list(imgs)
             for img in seq:
-                g = _gray(img).astype(np.float32)
+                g = to_gray(img).astype(np.float32)
                 if g.shape[0] < 4 or g.shape[1] < 4 or float(g.std()) < 1.0:
                     raise ValueError(f"templates[{Identity(identity).value}]: need an image of at least 4x4 px "
                                      f"with some contrast, got shape {g.shape}")
-                mask = _background_mask(g, self.params.mask_background_dn)
+                mask = background_mask(g, self.params.mask_background_dn)
                 neutral = None
                 if mask is not None and Identity(identity) in self.params.coarse_neutral_identities:
                     # the flat background at the vessel's mean grey: it adds nothing to the
                     # correlation, so a sky or haze behind the vessel does not count against it
                     neutral = np.where(mask > 0.5, g, float(g[mask > 0.5].mean())).astype(np.float32)
-                self._templates.append(_Template(Identity(identity), g, mask, neutral))
+                self._templates.append(Template(Identity(identity), g, mask, neutral))
         if not any(t.identity is Identity.TARGET for t in self._templates):
             raise ValueError("templates: a TARGET template is required")
         # the coarse search runs every template as it is, and the neutral-background version of
@@ -392,18 +141,18 @@ class TemplateDetector:
         w_lo = max(w_lo, p.min_width_px / W)  # fewer pixels than this cannot tell a vessel from glint
         if w_lo >= w_hi:
             return ()
-        pyramid = _Pyramid(_gray(frame_bgr))
+        pyramid = Pyramid(to_gray(frame_bgr))
         candidates = self._coarse(pyramid, W, w_lo, w_hi, per_identity, max_candidates)
-        hits: list[_Hit] = []
+        hits: list[Hit] = []
         for c in candidates:
             # a vessel is refined once: every identity is scored there whichever found it
-            if any(_overlap(c, h, union=True) >= p.refine_once_overlap and max(c.w, h.w) < 1.3 * min(c.w, h.w)
+            if any(box_overlap(c, h, union=True) >= p.refine_once_overlap and max(c.w, h.w) < 1.3 * min(c.w, h.w)
                    for h in hits):
                 continue
             h = self._refine(pyramid, c)
             if h is not None:
                 hits.append(h)
-        hits = _nms(self._explained(hits), p.nms_overlap, max_candidates)
+        hits = nms(self._explained(hits), p.nms_overlap, max_candidates)
         out = []
         for h in hits:
             out.append(Detection(identity=self._templates[h.template].identity, confidence=self._confidence(h),
@@ -412,7 +161,7 @@ class TemplateDetector:
         out.sort(key=lambda d: -d.confidence)
         return tuple(out)
 
-    def _confidence(self, h: _Hit) -> float:
+    def _confidence(self, h: Hit) -> float:
         """Confidence of a hit: its score mapped linearly, scaled down by a small identity margin."""
         p = self.params
         conf = float(np.clip((h.score - p.score_zero) / (p.score_full - p.score_zero), 0.0, 1.0))
@@ -420,7 +169,7 @@ class TemplateDetector:
             conf *= max(h.margin, 0.0) / p.identity_margin
         return conf
 
-    def _explained(self, hits: list[_Hit]) -> list[_Hit]:
+    def _explained(self, hits: list[Hit]) -> list[Hit]:
         """The hits that are not a detail of a larger vessel: a box mostly (60 %) inside a box at
         least ``contained_width_ratio`` times as wide is dropped when the larger one is about as
         confident (at least 0.5, and at most ``contained_confidence_slack`` below it): a hull or a
@@ -428,8 +177,8 @@ class TemplateDetector:
         p = self.params
         conf = [self._confidence(h) for h in hits]
 
-        def explains(b: _Hit, j: int, a: _Hit, i: int) -> bool:
-            if b.w < 1.1 * a.w or _overlap(a, b) < 0.6:
+        def explains(b: Hit, j: int, a: Hit, i: int) -> bool:
+            if b.w < 1.1 * a.w or box_overlap(a, b) < 0.6:
                 return False
             if b.template == a.template and b.score >= a.score - 0.01:
                 return True  # the same vessel at two widths, as good: the whole, not a part of it
@@ -459,12 +208,12 @@ class TemplateDetector:
                 self._cache[key] = got
         return got
 
-    def _coarse(self, pyramid: _Pyramid, frame_w: int, w_lo: float, w_hi: float, per_identity: int,
-                max_candidates: int) -> list[_Hit]:
+    def _coarse(self, pyramid: Pyramid, frame_w: int, w_lo: float, w_hi: float, per_identity: int,
+                max_candidates: int) -> list[Hit]:
         p = self.params
         n = max(1, math.ceil(math.log(w_hi / w_lo) / math.log(p.scale_step)) + 1)
         widths = [w_lo * (w_hi / w_lo) ** (i / max(1, n - 1)) for i in range(n)]
-        hits: list[_Hit] = []
+        hits: list[Hit] = []
         for w in widths:
             w_px = w * frame_w
             want = max(0, math.floor(math.log2(w_px / p.coarse_template_px))) if w_px > p.coarse_template_px else 0
@@ -487,17 +236,17 @@ class TemplateDetector:
         # per identity: a scene full of other vessels must not crowd the target's candidates out
         # then the best candidate of each octave of width that has none yet, so that many strong
         # small matches (clutter, vessels' details) cannot take the place of a large vessel's one
-        ranked: list[list[_Hit]] = []
+        ranked: list[list[Hit]] = []
         for ident in dict.fromkeys(t.identity for t in self._templates):
             mine = [h for h in hits if self._templates[h.template].identity is ident]
-            kept = _nms(mine, p.nms_overlap, per_identity, union=True, width_ratio=p.coarse_nms_width_ratio)
+            kept = nms(mine, p.nms_overlap, per_identity, union=True, width_ratio=p.coarse_nms_width_ratio)
 
-            def octave(h: _Hit) -> int:
+            def octave(h: Hit) -> int:
                 return math.floor(math.log2(h.w / (w_lo * frame_w)) + 1e-9)
 
             have = {octave(h) for h in kept}
             for h in sorted(mine, key=lambda x: -x.score):
-                if octave(h) not in have and all(_overlap(h, k, True) <= p.nms_overlap for k in kept):
+                if octave(h) not in have and all(box_overlap(h, k, True) <= p.nms_overlap for k in kept):
                     kept.append(h)
                     have.add(octave(h))
             ranked.append(kept)
@@ -506,21 +255,21 @@ class TemplateDetector:
         out = [lst[i] for i in range(max(map(len, ranked), default=0)) for lst in ranked if i < len(lst)]
         return out[:max_candidates]
 
-    def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int) -> list[_Hit]:
+    def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int) -> list[Hit]:
         """Up to ``coarse_peaks`` peaks of ``res`` above ``coarse_score_min``, each blanking a box-sized area."""
         p = self.params
-        out: list[_Hit] = []
+        out: list[Hit] = []
         for _ in range(p.coarse_peaks):
             _, score, _, (x, y) = cv2.minMaxLoc(res)
             if score < p.coarse_score_min:
                 break
             # a pyrDown level's pixel i is centred on the full-resolution pixel i / s
-            out.append(_Hit(score=float(score), cx=(x + 0.5 * (tw - 1)) / s, cy=(y + 0.5 * (th - 1)) / s,
+            out.append(Hit(score=float(score), cx=(x + 0.5 * (tw - 1)) / s, cy=(y + 0.5 * (th - 1)) / s,
                             w=tw / s, h=th / s, template=k))
             res[max(0, y - th // 2):y + th // 2 + 1, max(0, x - tw // 2):x + tw // 2 + 1] = -1.0
         return out
 
-    def _window(self, pyramid: _Pyramid, c: _Hit, template_px: int) -> _Window | None:
+    def _window(self, pyramid: Pyramid, c: Hit, template_px: int) -> _Window | None:
         """The refinement window around candidate ``c`` at a resolution where its width is about
         ``template_px`` (never upsampled), taken from the nearest finer pyramid level."""
         p = self.params
@@ -545,7 +294,7 @@ class TemplateDetector:
                              interpolation=cv2.INTER_AREA)
         return _Window(self, win, x0, y0, win.shape[1] / (x1 - x0), win.shape[0] / (y1 - y0), f_level, c.w)
 
-    def _refine(self, pyramid: _Pyramid, c: _Hit) -> _Hit | None:
+    def _refine(self, pyramid: Pyramid, c: Hit) -> Hit | None:
         """Best match of the templates at fine widths in a window around candidate ``c``."""
         p = self.params
         win = self._window(pyramid, c, p.refine_template_px)
@@ -573,7 +322,7 @@ class TemplateDetector:
             own[j_next] = h
             j_best = j_next
         best = own[j_best]
-        by_identity: dict[Identity, tuple[_Hit, int]] = {self._templates[c.template].identity: (best, j_best)}
+        by_identity: dict[Identity, tuple[Hit, int]] = {self._templates[c.template].identity: (best, j_best)}
 
         def consider(k: int, steps: Sequence[int], w: _Window = win) -> None:
             for j in steps:
@@ -619,8 +368,8 @@ class TemplateDetector:
             return None  # a flat patch (sky, the codec's blocks on it): NCC finds patterns in anything
         return self._with_margin(pyramid, win, top, plain_top, ranked)
 
-    def _with_margin(self, pyramid: _Pyramid, win: _Window, top: _Hit, plain_top: _Hit,
-                     ranked: Sequence[tuple[_Hit, int]]) -> _Hit:
+    def _with_margin(self, pyramid: Pyramid, win: _Window, top: Hit, plain_top: Hit,
+                     ranked: Sequence[tuple[Hit, int]]) -> Hit:
         """``top`` with its margin over the best other identity at this vessel.  A rival's best
         match elsewhere in the window (another vessel) is taken again near the hit; when the hit
         was rescored masked or at a grown width, so are the rivals, so that the margin compares
@@ -637,21 +386,21 @@ class TemplateDetector:
             if self._templates[h.template].identity is self._templates[top.template].identity:
                 continue
             steps = (-2, 0, 2) if grown else (j - 1, j, j + 1)
-            scores = [h.score] if _overlap(h, top) >= 0.5 and not grown else []
+            scores = [h.score] if box_overlap(h, top) >= 0.5 and not grown else []
             if ref is not None and (not scores or rescored):
                 for jj in steps:
                     for masked in (False, True) if rescored else (False,):
                         g = ref.match(h.template, jj, near=top, masked=masked)
                         if g is not None:
                             scores.append(g.score)
-            if not scores and _overlap(h, top) > 0.0:
+            if not scores and box_overlap(h, top) > 0.0:
                 scores = [h.score]
             if scores:
                 rivals.append(max(scores))
         margin = top.score - max(rivals) if rivals else 1.0
-        return _Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
+        return Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
 
-    def _target_margin(self, pyramid: _Pyramid, top: _Hit) -> _Hit:
+    def _target_margin(self, pyramid: Pyramid, top: Hit) -> Hit:
         """A target hit rescored masked or at a grown width against every other template, plain
         and masked, over twice the refinement span around its width, near it: the tools that
         lift a target on the horizon must lift another vessel there as well."""
@@ -665,19 +414,19 @@ class TemplateDetector:
             for j in range(-2 * n, 2 * n + 1, 2):
                 for masked in (False, True):
                     g = ref.match(k, j, near=top, masked=masked)
-                    if g is not None and _overlap(g, top) >= 0.5:
+                    if g is not None and box_overlap(g, top) >= 0.5:
                         best_rival = max(best_rival, g.score)
         margin = top.score - best_rival if best_rival > -1.0 else 1.0
-        return _Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
+        return Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
 
-    def _grown(self, pyramid: _Pyramid, hit: _Hit) -> _Hit:
+    def _grown(self, pyramid: Pyramid, hit: Hit) -> Hit:
         """An imperfect target hit may be a part of the target (its hull on the horizon, the
         superstructure against the sky): the target's template, masked, at ``grow_factors``
         times its width around it; the better of those and the hit."""
         p = self.params
         best = hit
         for factor in p.grow_factors:
-            big = _Hit(hit.score, hit.cx, hit.cy, hit.w * factor, hit.h * factor, hit.template)
+            big = Hit(hit.score, hit.cx, hit.cy, hit.w * factor, hit.h * factor, hit.template)
             win = self._window(pyramid, big, p.refine_template_px)
             if win is None:
                 continue
@@ -688,7 +437,7 @@ class TemplateDetector:
                 m = win.match(hit.template, j, near=h)
                 h = m if m is not None and m.score > h.score else h
                 if h.score > best.score + p.grow_score_gain:
-                    best = _Hit(h.score, h.cx, h.cy, h.w, h.h, h.template, hit.margin)
+                    best = Hit(h.score, h.cx, h.cy, h.w, h.h, h.template, hit.margin)
         return best
 
 
@@ -706,7 +455,7 @@ class _Window:
         return ((self.x0 + (xw + 0.5) / self.sx - 0.5) / self.f_level,
                 (self.y0 + (yw + 0.5) / self.sy - 0.5) / self.f_level)
 
-    def box_std_dn(self, hit: _Hit) -> float:
+    def box_std_dn(self, hit: Hit) -> float:
         """Standard deviation of the window's grey levels under ``hit``'s box (digital numbers)."""
         f, sx, sy = self.f_level, self.sx, self.sy
         x0 = max(0, round(((hit.cx - 0.5 * hit.w) * f - self.x0) * sx))
@@ -717,7 +466,7 @@ class _Window:
             return 0.0
         return float(np.std(self.win[y0:y1, x0:x1]))
 
-    def match(self, k: int, j: int, near: _Hit | None = None, masked: bool = True) -> _Hit | None:
+    def match(self, k: int, j: int, near: Hit | None = None, masked: bool = True) -> Hit | None:
         """Template ``k`` at refinement ladder step ``j`` (width ``tw_c * refine_scale_step**j``)
         over the window; ``near``: only where the box stays within a fifth of its size of that
         hit's box, and with the template's background masked (``masked``)."""
@@ -749,6 +498,6 @@ class _Window:
         else:
             res = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED)
         _, score, _, (bx, by) = cv2.minMaxLoc(res)
-        dx, dy = _subpixel(res, bx, by)
+        dx, dy = subpixel(res, bx, by)
         ux, uy = self.to_full(ox + bx + dx + 0.5 * tw - 0.5, oy + by + dy + 0.5 * th - 0.5)
-        return _Hit(score=float(score), cx=ux, cy=uy, w=tw / (sx * f), h=th / (sy * f), template=k)
+        return Hit(score=float(score), cx=ux, cy=uy, w=tw / (sx * f), h=th / (sy * f), template=k)

@@ -15,7 +15,7 @@ from auslun_core.cli.bench.vision import TAU_C, BenchFrame, _match, bench_frames
 from auslun_core.drivers.vehicle_sim import FrameRenderer, PodPose, RenderVessel
 from auslun_core.drivers.video import DetectorParams, Roi, TemplateDetector
 from auslun_core.drivers.video.codec import compress_roundtrip
-from auslun_core.drivers.video.matching import _background_mask
+from auslun_core.drivers.video.match_parts import background_mask as _background_mask
 from auslun_core.observation import Detection, Identity
 
 ASPECT = 1280 / 720

@@ -1,0 +1,169 @@
+"""The template detector's parameters and its search region (:mod:`auslun_core.drivers.video.matching`
+describes the search they set)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from auslun_core.observation import Detection, Identity
+from auslun_core.params import ASPECT_RATIO
+
+
+@dataclass(frozen=True)
+class DetectorParams:
+    """Template detector settings.
+
+    Attributes:
+        width_min_fraction, width_max_fraction: range of apparent widths searched (fraction of
+            the image width).
+        min_width_px: smallest apparent width searched in pixels, whatever the fraction says (a
+            template narrower than this matches sea glint and whitecaps).
+        scale_step: ratio of neighbouring widths on the coarse ladder.
+        coarse_template_px: smallest template width in the coarse search image (px).
+        coarse_level_max: the coarsest pyramid level searched (3: an eighth of the frame's
+            width; a vessel half the frame wide is then still 80 px wide, 20 px high).
+        coarse_score_min: NCC a coarse peak needs to become a candidate.
+        coarse_peaks: peaks taken from each coarse correlation (per width and template).
+        coarse_nms_width_ratio: coarse candidates suppress one another only when their widths
+            are within this ratio (a vessel's detail does not hide the vessel).
+        max_candidates: candidates refined per frame (full-frame search).
+        candidates_per_identity: of those, at most this many per identity (the best coarse peaks
+            of each identity's templates).
+        roi_max_candidates, roi_candidates_per_identity: the same in a region of interest.
+        refine_template_px: template width in the refinement window (px; never upsampled).
+        refine_scale_step, refine_scale_span: width ratio between refinement steps, and the
+            largest ratio searched either side of the candidate width.
+        mask_background_dn: a template pixel within this grey-level distance (0..255) of the
+            template's border colour is background (0: no mask, no neutral template, no masked
+            check).
+        min_contrast_dn: a hit whose box has a grey-level standard deviation below this (0..255)
+            is dropped: NCC is blind to contrast, and finds vessels in the codec's blocks on a
+            flat sky.
+        coarse_neutral_identities: identities whose templates also run in the coarse search with
+            their background set to the vessel's mean grey (a vessel over haze or the sky).
+        coarse_small_width_fraction, coarse_small_identities: below this width the coarse search
+            runs only these identities' templates (the finest pyramid level is the costly one; a
+            small other vessel is found by the target's templates and told apart in refinement,
+            and has no details that a small template could take for a vessel).
+        masked_check_score_min: a refined winner at least this good (and below ``score_full``)
+            is scored again with its template's background masked out.
+        refine_once_overlap: a candidate overlapping a refined hit this much (over the union)
+            at a width within 1.3 times is not refined again (1: every candidate refined).
+        refine_others_score_min: the other templates are tried at a candidate only when its own
+            template scores at least this there (each identity has candidates of its own).
+        verify_score_min: a TARGET winner at least this good is checked against every other
+            template over twice the refinement span, and below ``score_full`` tried at
+            ``grow_factors`` times its width (it may be a part of the target), kept if that
+            scores ``grow_score_gain`` better.
+        score_zero, score_full: NCC mapped to confidence 0 and 1.
+        identity_margin: NCC margin over the best other identity below which the confidence
+            is scaled down proportionally.
+        nms_overlap: intersection over the smaller box's area above which the weaker box is suppressed.
+        contained_width_ratio, contained_confidence_slack: a box mostly (60 %) inside a box this
+            many times as wide, itself at confidence 0.5 or more and no more than the slack below
+            the smaller box's, is a detail of that vessel and dropped (as is one inside a box of the
+            same template at least 1.1 times as wide that scores within 0.01 of it).
+    """
+
+    width_min_fraction: float = 0.045
+    min_width_px: int = 40
+    width_max_fraction: float = 0.6
+    scale_step: float = 1.25
+    coarse_template_px: int = 14
+    coarse_level_max: int = 3
+    coarse_score_min: float = 0.4
+    coarse_peaks: int = 3
+    coarse_nms_width_ratio: float = 1.4
+    max_candidates: int = 16
+    candidates_per_identity: int = 4
+    roi_max_candidates: int = 4
+    roi_candidates_per_identity: int = 2
+    refine_template_px: int = 48
+    refine_scale_step: float = 1.05
+    refine_scale_span: float = 1.16
+    mask_background_dn: float = 12.0
+    min_contrast_dn: float = 5.0
+    coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
+    coarse_small_width_fraction: float = 0.09
+    coarse_small_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
+    masked_check_score_min: float = 0.5
+    verify_score_min: float = 0.7
+    grow_factors: tuple[float, ...] = (1.35, 1.7)
+    grow_score_gain: float = 0.03
+    refine_others_score_min: float = 0.6
+    refine_once_overlap: float = 0.6
+    score_zero: float = 0.35
+    score_full: float = 0.87
+    identity_margin: float = 0.10
+    nms_overlap: float = 0.3
+    contained_width_ratio: float = 1.5
+    contained_confidence_slack: float = 0.15
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.width_min_fraction < self.width_max_fraction <= 1.0):
+            raise ValueError(f"width_min_fraction, width_max_fraction: need 0 < min < max <= 1, got "
+                             f"{self.width_min_fraction!r}, {self.width_max_fraction!r}")
+        for name in ("scale_step", "refine_scale_step", "refine_scale_span", "coarse_nms_width_ratio"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 1.0 < value < 2.0):
+                raise ValueError(f"{name}: must be in (1, 2), got {value!r}")
+        for name in ("coarse_template_px", "refine_template_px", "max_candidates", "candidates_per_identity",
+                     "roi_max_candidates", "roi_candidates_per_identity", "coarse_peaks", "min_width_px"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
+        if not (isinstance(self.coarse_level_max, int) and 0 <= self.coarse_level_max <= 8):
+            raise ValueError(f"coarse_level_max: must be an integer 0-8, got {self.coarse_level_max!r}")
+        if self.coarse_template_px < 4:
+            raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
+        for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
+                     "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
+                     "identity_margin", "nms_overlap"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+                raise ValueError(f"{name}: must be in [0, 1], got {value!r}")
+        if not all(math.isfinite(f) and 1.0 < f <= 4.0 for f in self.grow_factors):
+            raise ValueError(f"grow_factors: each must be in (1, 4], got {self.grow_factors!r}")
+        small = self.coarse_small_width_fraction
+        if not (math.isfinite(small) and 0.0 <= small <= 1.0):
+            raise ValueError(f"coarse_small_width_fraction: must be in [0, 1], got {small!r}")
+        if not (math.isfinite(self.contained_width_ratio) and self.contained_width_ratio > 1.0):
+            raise ValueError(f"contained_width_ratio: must be > 1, got {self.contained_width_ratio!r}")
+        if not (math.isfinite(self.min_contrast_dn) and 0.0 <= self.min_contrast_dn <= 128.0):
+            raise ValueError(f"min_contrast_dn: must be in [0, 128], got {self.min_contrast_dn!r}")
+        if not (math.isfinite(self.mask_background_dn) and 0.0 <= self.mask_background_dn <= 255.0):
+            raise ValueError(f"mask_background_dn: must be in [0, 255], got {self.mask_background_dn!r}")
+        if self.score_full <= self.score_zero:
+            raise ValueError(f"score_full: must exceed score_zero, got {self.score_full!r} <= {self.score_zero!r}")
+
+
+@dataclass(frozen=True)
+class Roi:
+    """A search region in normalised image coordinates and the apparent widths expected there."""
+
+    u_min: float
+    u_max: float
+    v_min: float
+    v_max: float
+    width_min: float
+    width_max: float
+
+    def __post_init__(self) -> None:
+        if not (self.u_min < self.u_max and self.v_min < self.v_max):
+            raise ValueError(f"roi: need u_min < u_max and v_min < v_max, got {self!r}")
+        if not (0.0 < self.width_min <= self.width_max):
+            raise ValueError(f"roi: need 0 < width_min <= width_max, got {self.width_min!r}, {self.width_max!r}")
+
+    @classmethod
+    def around(cls, det: Detection, *, aspect_ratio: float = ASPECT_RATIO, grow: float = 1.0,
+               width_ratio: float = 1.3) -> Roi:
+        """Window around a previous detection for tracking: the box plus ``grow`` box widths on
+        each side (horizontally; the same pixel margin vertically), widths within ``width_ratio``."""
+        half_u = det.width * (0.5 + grow)
+        half_v = half_u * aspect_ratio
+        return cls(det.u - half_u, det.u + half_u, det.v - half_v, det.v + half_v,
+                   det.width / width_ratio, det.width * width_ratio)
+
+
+__all__ = ["DetectorParams", "Roi"]
