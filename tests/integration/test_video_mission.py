@@ -1,10 +1,13 @@
-"""Whole missions on real video: the simulated ArduPilot-with-SIYI vehicle (HFOV zoom DENIED, the
+"""A whole mission on real video: the simulated ArduPilot-with-SIYI vehicle (HFOV zoom DENIED, the
 GCS zooming by RANGE through the lens model) renders its camera, encodes it as H.264 at 2 Mbit/s
-with SEI frame stamps and sends it over MPEG-TS/UDP or RTSP on loopback; the GCS's template
+with SEI frame stamps and serves it over RTSP (gst-rtsp-server) on loopback; the GCS's template
 detector finds the target and the USV on the decoded frames; the mission must reach HANDOFF with
 a target error within 1.5x of the in-process simulator's on the same seed.  RTSP needs
-gst-rtsp-server (``make test`` installs it); where it is missing that case is skipped with the
-reason."""
+gst-rtsp-server (``make test`` installs it); where it is missing the test is skipped with the
+reason.  MPEG-TS/UDP video flies a whole mission through the server in
+``test_serve_mavlink.py::test_serve_with_video_finds_the_target_with_the_uploaded_template``
+(``--video auto``); the figures of every transport against both vehicle styles are ``auslun bench
+link``'s (each mission here costs minutes of CI, which must stay under 20)."""
 
 from __future__ import annotations
 
@@ -29,7 +32,6 @@ def in_process_error_m() -> float:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("transport", [
-    "udp",
     pytest.param("rtsp", marks=pytest.mark.skipif(not RTSP_OK, reason=f"RTSP MISSION NOT FLOWN: {RTSP_WHY}")),
 ])
 def test_a_mission_on_h264_video_against_the_ardupilot_vehicle_reaches_handoff(transport: str,
