@@ -36,12 +36,7 @@ from auslun_core.drivers.video.sender import StreamSender, rtsp_available
 from auslun_core.drivers.video.source import StreamSource
 from auslun_core.drivers.video.uri import StreamUri, parse_stream_uri, sdp_text, uri_from_advert
 
-#: The default video address of the GCS and the simulated camera: MPEG-TS over UDP on loopback,
-#: at QGroundControl's default video port.
-DEFAULT_VIDEO_URI = "udp://127.0.0.1:5600"
-
 __all__ = [
-    "DEFAULT_VIDEO_URI",
     "DetectorParams",
     "FrameSource",
     "FrameStamp",

@@ -34,7 +34,7 @@ import fractions
 import logging
 import math
 import struct
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -302,7 +302,6 @@ class VideoDecoder:
         ctx: Any = av.CodecContext.create(decoder_name, "r")
         ctx.thread_count = threads
         ctx.thread_type = "SLICE" if threads > 1 else "NONE"
-        ctx.flags |= 0  # low_delay is set per packet flow: no B-frames in our streams
         self._ctx = ctx
         self.errors = 0
 
@@ -337,11 +336,6 @@ def compress_roundtrip(frames: Iterable[Image], *, bitrate_bps: int = 2_000_000,
     return out
 
 
-def stamps_of(access_units: Sequence[bytes], codec: str = "h264") -> list[FrameStamp | None]:
-    """The stamp of each access unit (None where there is none)."""
-    return [find_stamp(au, codec) for au in access_units]
-
-
 __all__ = [
     "AUD",
     "CODECS",
@@ -356,6 +350,5 @@ __all__ = [
     "insert_sei",
     "sei_nal",
     "split_nal_units",
-    "stamps_of",
     "unescape_rbsp",
 ]

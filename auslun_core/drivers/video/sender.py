@@ -24,7 +24,6 @@ import fractions
 import logging
 import math
 import os
-import shutil
 import socket
 import subprocess
 import tempfile
@@ -282,9 +281,4 @@ class StreamSender:
         self.close()
 
 
-def ffprobe_path() -> str | None:
-    """Debian's ffprobe, if installed (third-party proof that a stream opens)."""
-    return shutil.which("ffprobe")
-
-
-__all__ = ["SYSTEM_PYTHON", "StreamSender", "ffprobe_path", "rtsp_available"]
+__all__ = ["SYSTEM_PYTHON", "StreamSender", "rtsp_available"]
