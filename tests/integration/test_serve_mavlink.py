@@ -184,7 +184,10 @@ def test_serve_with_video_finds_the_target_with_the_uploaded_template(tmp_path: 
         proc.terminate()
         _, err = proc.communicate(timeout=15)
     assert run["outcome"] == "handoff", (run["modes"], err[-2000:])
-    assert video["frames"] > 100 and video["decode_errors"] == 0 and video["wanted"] == "auto"
+    # MPEG-TS over UDP: a loaded machine may lose a datagram now and then (2 of 355 frames in one
+    # CI run); the mission must not care, and the loss must stay rare.
+    assert video["frames"] > 100 and video["decode_errors"] <= max(3, video["frames"] // 50), video
+    assert video["wanted"] == "auto"
     assert video["uri"] == f"udp://127.0.0.1:{video_port}" and video["timing"] == "sei" and video["latency_measured"]
     assert video["detector"]["frames_processed"] > 100
     est = run["summary"]["estimator"]["target"]

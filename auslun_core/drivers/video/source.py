@@ -9,6 +9,9 @@ vision detector.  Its thread opens the stream with low-latency options (``fflags
 - ``frames_dropped``: decoded frames replaced before anyone took them (the detector was busy);
 - ``frames_lost``: frames the camera stamped but that never decoded here (gaps in the stamp
   counter: datagrams lost, or the wait for a key frame after joining);
+- ``join_discards``: packets that could not decode before the first frame of a connection (a
+  receiver that joins a live stream mid-GOP has no parameter sets or reference yet: normal, and
+  not a fault); ``decode_errors``: undecodable packets after that first frame (loss or corruption);
 - a stream that fails to open, errors, or stays silent for ``read_timeout_s`` is closed and opened
   again after a back-off that doubles from ``backoff_min_s`` to ``backoff_max_s`` (reset by a
   decoded frame).  :attr:`StreamSource.state` is ``connecting``, ``streaming``, ``stalled`` (open
@@ -117,7 +120,7 @@ class StreamSource:
         self._rx_times: deque[float] = deque(maxlen=30)
         self._latencies: deque[float] = deque(maxlen=50)
         self._last_stamp_counter: int | None = None
-        self.frames = self.frames_dropped = self.frames_lost = self.decode_errors = 0
+        self.frames = self.frames_dropped = self.frames_lost = self.decode_errors = self.join_discards = 0
         self.connects = self.connect_failures = self.stream_errors = 0
         self.stamped_frames = 0
         self.timing = "none"
@@ -191,7 +194,7 @@ class StreamSource:
         return {"uri": self.address, "state": self.state, "codec": self.codec,
                 "size": [self.width_px, self.height_px], "frames": self.frames, "fps": round(self.fps, 2),
                 "frames_dropped": self.frames_dropped, "frames_lost": self.frames_lost,
-                "decode_errors": self.decode_errors, "connects": self.connects,
+                "decode_errors": self.decode_errors, "join_discards": self.join_discards, "connects": self.connects,
                 "connect_failures": self.connect_failures, "stream_errors": self.stream_errors,
                 "timing": self.timing, "latency_ms": round(1e3 * self.latency_s, 1),
                 "latency_measured": self.latency_measured, "last_frame_age_s": age, "last_error": self.last_error}
@@ -300,7 +303,10 @@ class StreamSource:
             try:
                 frames = packet.decode()
             except av.error.InvalidDataError as exc:
-                self.decode_errors += 1
+                if got:
+                    self.decode_errors += 1
+                else:  # joined mid-stream: no parameter sets or reference frame yet
+                    self.join_discards += 1
                 log.debug("video %s: undecodable packet: %s", self.address, exc)
                 continue
             for frame in frames:

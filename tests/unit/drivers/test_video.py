@@ -317,3 +317,17 @@ def test_an_unreachable_rtsp_server_backs_off_exponentially() -> None:
     # back-off 0.1, 0.2, 0.4, 0.8, 0.8 ...: about 5 attempts in 2.5 s, not 25
     assert 2 <= failures <= 8, status
     assert status["state"] in ("backoff", "connecting") and status["last_error"].startswith("open")
+
+
+def test_joining_a_live_stream_mid_gop_is_not_counted_as_decode_errors(udp_uri: str) -> None:
+    """The camera streams before the GCS listens (as ``serve --video auto`` does after the
+    advert): each join starts mid-GOP, without parameter sets or a reference frame.  FFmpeg's
+    probe waits for them; whatever still fails before the first frame is a ``join_discard``,
+    never a ``decode_error`` (which stays for loss after the first frame)."""
+    with StreamSender(udp_uri, W, H, rate_hz=20.0).start() as sender, _Feeder(sender):
+        for _ in range(4):  # four joins at arbitrary points in the 10-frame GOP
+            time.sleep(0.13)
+            with StreamSource(udp_uri, backoff_min_s=0.05).start() as src:
+                assert _until(lambda: src.frames >= 5, 10.0), src.status()
+                status = src.status()
+            assert status["decode_errors"] == 0 and status["timing"] == "sei", status
