@@ -297,8 +297,13 @@ class MissionRun:
         ``stalled``, ``backoff``, ...).  Each change is a ``video_link`` event with its reason.
         Without frames the supervisor is not stepped: the pod and the USV keep their last
         commands until the frames come back, and the operator is told.
+
+        A pod that watches for other controllers (``take_notices``: the MAVLink pod, see
+        :mod:`auslun_core.drivers.mavlink.contest`) gives ``pod_contest`` events: another GCS's pod
+        commands, the gimbal taken or given back, the pod moved or zoomed off our command.  What
+        the supervisor does about it comes as its own ``pod_fault`` event (hold, then go on).
         """
-        video_events = self._video_link_events()
+        video_events = self._video_link_events() + self._pod_contest_events()
         t_frame, _ = self.drivers.detector.detections()  # peek: observing consumes the laser and datalink
         if t_frame <= self._last_t:
             return video_events or None
@@ -306,6 +311,19 @@ class MissionRun:
         if obs.t_s <= self._last_t:  # pragma: no cover - the frame cannot go back between the two calls
             return video_events or None
         return video_events + self.step(obs)
+
+    def _pod_contest_events(self) -> list[dict[str, Any]]:
+        take = getattr(self.drivers.pod, "take_notices", None)
+        if not callable(take):
+            return []
+        out = []
+        for n in take():
+            ev = {"t": self.t_s, "kind": "pod_contest", "reason": n["reason"], "what": n["what"],
+                  "contest": n["contest"]}
+            ev.update({k: n[k] for k in ("by", "command", "result", "count") if k in n})
+            out.append(ev)
+        self.events.extend(out)
+        return out
 
     def _video_link_events(self) -> list[dict[str, Any]]:
         state = getattr(self.drivers.detector, "video_state", None)

@@ -13,15 +13,15 @@ import math
 import sys
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 import pytest
 from contracts.drivers import CHECKS, Harness, contract_world_params
 from support import until as _until
+from support_mavlink import QUIET, SPEED, STILL, connected, sim_world
 
-from auslun_core.drivers.mavlink import USV_NAV_TYPE_MASK, LinkParams, MavlinkLink, mavlink, mavlink_driver_set
+from auslun_core.drivers.mavlink import USV_NAV_TYPE_MASK, LinkParams, MavlinkLink, mavlink
 from auslun_core.drivers.mavlink.frames import (
     enu_to_ned_attitude,
     gimbal_status_to_pod,
@@ -31,49 +31,14 @@ from auslun_core.drivers.mavlink.frames import (
     pod_to_mavlink_angles,
     quat_to_euler,
 )
-from auslun_core.drivers.vehicle_sim import SimulatedVehicle
-from auslun_core.estimation.model import NoiseParams
 from auslun_core.frames import R_L_B, wrap_angle_rad
-from auslun_core.interfaces import DriverSet
-from auslun_core.lens import LensModel, pinhole_lens
+from auslun_core.lens import pinhole_lens
 from auslun_core.observation import PodCommand, UsvCommand
 from auslun_core.sim.scenario import load_scenario
 from auslun_core.sim.world import World, WorldParams
 
 DEG = math.pi / 180
-SPEED = 10.0  # simulated seconds per wall second
-QUIET = NoiseParams(range_sigma_m=1e-9, azimuth_sigma_rad=1e-9, elevation_sigma_rad=1e-9)
-STILL: dict[str, Any] = {"noise": QUIET, "uav_position_jitter_m": 0.0, "uav_attitude_jitter_rad": 0.0,
-                         "random_faults": (), "false_alarm_prob": 0.0}
-
-
-def _world(seed: int = 7, params: WorldParams | None = None, **scenario_changes: object) -> World:
-    rng = np.random.default_rng(seed)
-    sc = load_scenario("yas", rng)
-    if scenario_changes:
-        sc = dataclasses.replace(sc, **scenario_changes)  # type: ignore[arg-type]
-    return World(sc, params if params is not None else WorldParams(), rng)
-
-
-@contextmanager
-def _connected(world: World, link_params: LinkParams | None = None, speed: float = SPEED, lens: LensModel | None = None,
-               **vehicle_kw: object) -> Iterator[tuple[MavlinkLink, SimulatedVehicle, DriverSet]]:
-    link = MavlinkLink("udpin:127.0.0.1:0", link_params)
-    vehicle = None
-    try:
-        vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{link.local_port}", speed=speed,
-                                   **vehicle_kw)  # type: ignore[arg-type]
-        vehicle.start()
-        d = mavlink_driver_set(link, lens=lens)  # detections too over the wire (the camera's onboard detections)
-        pod, pose = d.pod, d.pose
-        ready = link.wait(lambda: (pose.has_pose and pod.has_feedback and pod.configured  # type: ignore[attr-defined]
-                                   and link.usv is not None), 5.0)
-        assert ready, f"vehicle not ready: components {sorted(link.components)}"
-        yield link, vehicle, d
-    finally:
-        if vehicle is not None:
-            vehicle.close()
-        link.close()
+_world, _connected = sim_world, connected
 
 
 # --------------------------------------------------------------------------- pure conversions

@@ -20,6 +20,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
+from auslun_core.drivers.mavlink.contest import ControlWatch
 from auslun_core.drivers.mavlink.frames import gimbal_status_to_pod, interpolate_samples, pod_to_mavlink_angles
 from auslun_core.drivers.mavlink.link import (
     LASER_ON_NAME,
@@ -85,8 +86,8 @@ class MavlinkPod:
         self._lock = threading.Lock()
         self._cmd: PodCommand | None = None
         self._chi: int | None = None  # the pod's own chi flags, when it reports them
-        #: (sysid, compid) of another controller that took the gimbal after us (None: nobody)
-        self.control_taken_by: tuple[int, int] | None = None
+        #: another controller on our pod (takes, moves, zooms): notices and the pod's fault
+        self.watch = ControlWatch((link.sysid, link.compid))
         self._chi_t = -math.inf
         self._last_cmd_change = -math.inf
         self._angles_dirty = self._zoom_dirty = self._laser_dirty = False
@@ -113,11 +114,43 @@ class MavlinkPod:
         link.add_service(self._service)
 
     @property
+    def control_taken_by(self) -> tuple[int, int] | None:
+        """(sysid, compid) of another controller that took the gimbal after us (None: nobody)."""
+        return self.watch.taken_by
+
+    @property
     def fault(self) -> str | None:
         """Why the pod cannot be trusted to follow our commands (None: it can): another
-        controller holds the gimbal (GIMBAL_MANAGER_STATUS names it as primary control)."""
-        who = self.control_taken_by
-        return None if who is None else f"gimbal control taken by {who[0]}/{who[1]}"
+        controller holds the gimbal (GIMBAL_MANAGER_STATUS names it as primary control), or
+        moved or zoomed it off our settled command (:mod:`~auslun_core.drivers.mavlink.contest`)."""
+        with self._lock:
+            return self.watch.fault
+
+    def take_notices(self) -> list[dict[str, Any]]:
+        """What :class:`~auslun_core.drivers.mavlink.contest.ControlWatch` noticed since the last
+        call: another GCS's pod commands, the gimbal taken or given back, foreign moves and zooms."""
+        with self._lock:
+            return self.watch.take_notices()
+
+    def take_control(self) -> bool:
+        """The operator takes the gimbal back from another controller: MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE
+        with our ids is sent again (and re-sent until GIMBAL_MANAGER_STATUS names us).  False when
+        it is already ours (nothing sent)."""
+        if self.control_taken_by is None and self._configured:
+            return False
+        log.warning("the operator takes gimbal control back from %s", self.control_taken_by)
+        self._configured = False
+        self._last_setup = -math.inf
+        self._service(time.monotonic())
+        return True
+
+    def status(self) -> dict[str, Any]:
+        """For ``/api/health``: who holds the gimbal, the contests seen and the fault."""
+        taken = self.control_taken_by
+        control = "ours" if self._configured and taken is None else "taken" if taken is not None else "not yet"
+        return {"control": control, "taken_by": None if taken is None else f"{taken[0]}/{taken[1]}",
+                "contests": self.watch.contests, "fault": self.fault, "zoom_method": self.zoom.method,
+                "recent": [dict(n) for n in self.watch.recent]}
 
     def use_lens(self, lens: LensModel | None) -> None:
         """Zoom through this lens from now on (a mission's own record); what the camera was found
@@ -153,6 +186,7 @@ class MavlinkPod:
                 self.zoom.set_target(cmd.hfov_rad)
             if old is None or old.laser_on != cmd.laser_on:
                 self._laser_dirty = True
+            self.watch.on_command(cmd.pitch_rad, cmd.yaw_rad, cmd.hfov_rad)
         self._service(time.monotonic())
 
     def feedback(self) -> tuple[float, PodFeedback]:
@@ -243,12 +277,16 @@ class MavlinkPod:
                 self._configured = True
                 if self.control_taken_by is not None:
                     log.warning("gimbal control is ours again")
-                self.control_taken_by = None
             elif self._configured and primary != (0, 0) and primary != self.control_taken_by:
-                self.control_taken_by = primary
                 log.warning("gimbal control taken by %d/%d", *primary)
+            with self._lock:
+                self.watch.on_primary(primary, time.monotonic())
         elif mtype == "COMMAND_ACK" and not self._link.is_for_us(msg):
-            return  # an answer to another GCS behind a router
+            # an answer to another GCS behind a router: if it is a pod command, someone else drives our pod
+            with self._lock:
+                self.watch.on_foreign_ack((int(msg.target_system), int(msg.target_component)), int(msg.command),
+                                          int(msg.result), time.monotonic())
+            return
         elif mtype == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE:
             self._configured = msg.result == mavlink.MAV_RESULT_ACCEPTED
         elif mtype == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_SET_CAMERA_ZOOM:
@@ -276,6 +314,7 @@ class MavlinkPod:
                 self._rates = (float(msg.angular_velocity_y), float(msg.angular_velocity_z))
                 self._have_attitude = True
                 self._angle_history.append((msg.time_boot_ms / 1e3, self._pitch, self._yaw))
+                self.watch.on_angles(self._pitch, self._yaw, time.monotonic())
         elif mtype == "CAMERA_FOV_STATUS":
             if math.isfinite(msg.hfov) and msg.hfov > 0:
                 with self._lock:
@@ -284,12 +323,18 @@ class MavlinkPod:
                     self.zoom.on_fov_status(self._hfov, self._fov_wall)
                     if not self._by_level():  # in RANGE mode this hfov is a fixed parameter
                         self._hfov_history.append((msg.time_boot_ms / 1e3, self._hfov))
+        if mtype in ("CAMERA_FOV_STATUS", "CAMERA_SETTINGS"):
+            _, fb = self.feedback()
+            with self._lock:  # our own zoom loop's view: the pod's chi flags follow whoever commanded last
+                self.watch.on_hfov(fb.hfov_rad, self.zoom.settled, time.monotonic())
 
     def _service(self, now: float) -> None:
         link = self._link
         if link.uav is None:
             return
         p = self.params
+        with self._lock:
+            self.watch.service(now)
         manager = self._manager or link.uav
         camera = link.component_of_type(mavlink.MAV_TYPE_CAMERA)
         setup_done = self._configured and self._camera_interval_sent
