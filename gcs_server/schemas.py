@@ -196,11 +196,13 @@ class TruthOut(BaseModel):
 
 
 class LinkOut(BaseModel):
-    """A MAVLink run's link health: the UAV link alive (None before the first frame) and the
-    camera frames the supervisor has stepped on."""
+    """A MAVLink run's link health: the UAV link alive (None before the first frame), the
+    camera frames the supervisor has stepped on, and the pod fault (another controller)."""
 
     ok: bool | None
     frames: int
+    pod_fault: str | None = Field(default=None, description="why the pod is not following us (another "
+                                  "controller took, moved or zoomed it); the supervisor holds meanwhile")
 
 
 class RecentEvent(BaseModel):
@@ -255,7 +257,7 @@ class StateMessage(BaseModel):
             time_to_go_s=n.time_to_go_s, intercept_sigma_m=n.intercept_sigma_m)
         truth = None if st.truth is None else TruthOut(target_xy_m=list(st.truth.target_xy_m),
                                                        usv_xy_m=list(st.truth.usv_xy_m))
-        link = None if st.link is None else LinkOut(ok=st.link.ok, frames=st.link.frames)
+        link = None if st.link is None else LinkOut(ok=st.link.ok, frames=st.link.frames, pod_fault=st.link.pod_fault)
         return cls(status=status, run_id=run_id, t_s=st.t_s, wall_time=wall_time,  # type: ignore[arg-type]
                    mode=st.mode, plan_progress=st.plan_progress, pod=pod, uav=uav, target=_track(st.target),
                    usv=_track(st.usv), usv_target_distance_m=st.usv_target_distance_m, navigation=nav,

@@ -151,6 +151,12 @@ class VehicleLink:
         self.drivers: DriverSet = mavlink_driver_set(self.link, self.video, lens=self.lens)
         log.info("vehicle link on %s%s", device, f", video {video}" if video else "")
 
+    @property
+    def pod(self) -> MavlinkPod | None:
+        """The MAVLink pod (who holds the gimbal, the contests, taking it back)."""
+        pod = self.drivers.pod
+        return pod if isinstance(pod, MavlinkPod) else None
+
     def use_lens(self, lens: LensModel | None) -> None:
         """The zoom lens of the next run: the mission's ``pod.lens`` where it names one, else the
         server's ``--lens``."""
@@ -216,7 +222,8 @@ class VehicleLink:
         missing = self.missing()
         return {"device": self.device, "mavlink_id": [link.sysid, link.compid], "foreign_acks": link.foreign_acks,
                 "ready": not missing, "missing": missing, "components": comps,
-                "clock_s": link.clock_s, "video": self.video.status() if self.video is not None else None}
+                "clock_s": link.clock_s, "video": self.video.status() if self.video is not None else None,
+                "pod": None if self.pod is None else self.pod.status()}
 
     def close(self) -> None:
         self._stop.set()

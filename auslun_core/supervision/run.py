@@ -120,10 +120,12 @@ class TruthState:
 
 @dataclass(frozen=True)
 class LinkState:
-    """A real link's health: the UAV link alive (None before the first frame), frames stepped on."""
+    """A real link's health: the UAV link alive (None before the first frame), frames stepped on,
+    and why the pod is not ours to trust (None: it is; e.g. another controller took the gimbal)."""
 
     ok: bool | None
     frames: int
+    pod_fault: str | None = None
 
 
 @dataclass(frozen=True)
@@ -405,7 +407,8 @@ class MissionRun:
         if self.truth is not None:
             t, u = np.asarray(self.truth.target_position_m), np.asarray(self.truth.usv_position_m)
             truth = TruthState((float(t[0]), float(t[1])), (float(u[0]), float(u[1])))
-        link = LinkState(None if obs is None else bool(obs.link_ok), self.frames) if self.real_link else None
+        link = (LinkState(None if obs is None else bool(obs.link_ok), self.frames,
+                          None if obs is None else obs.pod_fault) if self.real_link else None)
         return RunState(
             t_s=self.t_s, mode=sup.mode, plan_progress=float(sup.scan.progress), pod=pod, uav_position_m=uav,
             target=tgt, usv=usv, usv_target_distance_m=dist,

@@ -125,4 +125,9 @@ export function showLiveValues(s) {
     ? `MAVLink ${s.link.ok === false ? 'LOST (pod held, estimates stale)' : 'alive'} · ${s.link.frames} frames`
     : (s.run_id ? 'embedded simulator' : '–');
   $('live-link').classList.toggle('invalid', Boolean(s.link && s.link.ok === false));
+  // another controller on our pod (MAVLink runs): an alarm until it is ours again
+  const fault = s.link ? s.link.pod_fault : null;
+  $('live-pod-control').textContent = s.link ? (fault ? `ALARM: ${fault} (mission held)` : 'ours') : '–';
+  $('live-pod-control').classList.toggle('invalid', Boolean(fault));
+  $('take-pod').classList.toggle('inactive', !(fault && fault.startsWith('gimbal control taken')));
 }

@@ -214,11 +214,20 @@ async function recoveryTest() {
   } catch (err) { reportError(err); }
 }
 
+async function takePod() {
+  try {
+    const res = await api('POST', 'api/vehicle/pod/take-control', { auth: true, what: 'Taking the gimbal back' });
+    showMessage(res.sent ? 'Taking the gimbal back: sent; the alarm clears when the gimbal manager names us.'
+      : 'The gimbal is ours already: nothing sent.', 'ok');
+  } catch (err) { reportError(err); }
+}
+
 // The run buttons, and (without the stream) a poll of the followed run so the mode stays right.
 export function initRuns() {
   $('start').addEventListener('click', startRun);
   $('abort').addEventListener('click', abortRun);
   $('recovery-test').addEventListener('click', recoveryTest);
+  $('take-pod').addEventListener('click', takePod);
   window.addEventListener('resize', drawTimeline);
   setInterval(() => {
     if (!state.wsOpen && state.followId && !state.finalRun) fetchRun(state.followId);

@@ -214,6 +214,10 @@ class ControlWatch:
             return "the gimbal was moved by another controller"
         return None
 
+    def note(self, what: str, reason: str, t_s: float) -> None:
+        """A notice that is no contest (e.g. the operator takes the gimbal back)."""
+        self._notice(t_s, what, reason, contest=False)
+
     def take_notices(self) -> list[dict[str, Any]]:
         """The notices since the last call (oldest first)."""
         out = list(self._notices)

@@ -138,7 +138,11 @@ class MavlinkPod:
         it is already ours (nothing sent)."""
         if self.control_taken_by is None and self._configured:
             return False
-        log.warning("the operator takes gimbal control back from %s", self.control_taken_by)
+        taken = self.control_taken_by
+        log.warning("the operator takes gimbal control back from %s", taken)
+        with self._lock:
+            self.watch.note("control", "the operator takes the gimbal back"
+                            + ("" if taken is None else f" from {taken[0]}/{taken[1]}"), time.monotonic())
         self._configured = False
         self._last_setup = -math.inf
         self._service(time.monotonic())
