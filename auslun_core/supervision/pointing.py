@@ -24,7 +24,7 @@ from auslun_core.camera import (
     widest_hfov_rad,
 )
 from auslun_core.estimation import BearingObservation
-from auslun_core.frames import R_L_C
+from auslun_core.frames import R_L_C, wrap_angle_rad
 from auslun_core.observation import Detection, Observation, PodCommand
 from auslun_core.supervision.recovery import RecoveryParams
 from auslun_core.supervision.revisit import RevisitParams
@@ -49,6 +49,9 @@ class SupervisorParams:
             half the HFOV of the tracking view).
         target_box_band, usv_box_band: box width fractions the zoom keeps.
         alignment_gain: g of theta* = theta_cmd + g alpha per tick.
+        base_tol_rad: the pod's reported angles within this of the frame's command: the
+            correction is added to the command, not to the (noisy) feedback (see
+            :func:`align_command`).
         confirm_updates, confirm_sigma_m: what confirms the target.
         recovery: FOV expansion and spiral parameters.
         recovery_timeout_s: local recovery gives up after this long.
@@ -83,6 +86,7 @@ class SupervisorParams:
     target_box_band: tuple[float, float] = P.TARGET_BOX_BAND
     usv_box_band: tuple[float, float] = P.USV_BOX_BAND
     alignment_gain: float = 0.6
+    base_tol_rad: float = math.radians(3.0)
     confirm_updates: int = 10
     confirm_sigma_m: float = 3.0
     recovery: RecoveryParams = field(default_factory=RecoveryParams)
@@ -147,6 +151,27 @@ def bearing_observation(obs: Observation, det: Detection | None, aspect_ratio: f
 
 
 
+def frame_base(obs: Observation, base: PodCommand | None, p: SupervisorParams) -> PodCommand:
+    """What an image error of this frame is relative to: the command the frame was taken under
+    while the pod is at it, else where the pod is (its feedback).
+
+    "At it" is the pod's own flags, or its reported angles within ``base_tol_rad`` of the
+    command: a pod that turns by each frame's small correction never reports itself still (an
+    ArduPilot-style gimbal moves every step at its top rate), and the reported angles carry
+    the hover's noise (degrees), so a base taken from them at every frame would put that noise
+    into each command: with a 2-deg FOV the target leaves the image.  Beyond the tolerance the
+    pod is still slewing: the image error is then relative to where it is now, which only the
+    feedback knows (integrating on the command would wind up while the pod lags)."""
+    if base is not None:
+        if obs.pod.at_pitch and obs.pod.at_yaw:
+            return base
+        if (abs(obs.pod.pitch_rad - base.pitch_rad) <= p.base_tol_rad
+                and abs(float(wrap_angle_rad(obs.pod.yaw_rad - base.yaw_rad))) <= p.base_tol_rad):
+            return base
+    return PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, base.hfov_rad if base else obs.pod.hfov_rad,
+                      p.pod_rate_rad_s)
+
+
 def align_command(obs: Observation, det: Detection, base: PodCommand | None, band: tuple[float, float],
                   laser: bool, p: SupervisorParams) -> PodCommand:
     """eq. pod_alignment_command on the command the frame was taken under (the previous
@@ -154,12 +179,7 @@ def align_command(obs: Observation, det: Detection, base: PodCommand | None, ban
     the frame's own time keeps the loop stable whatever the video latency: corrections
     measured on frames in flight are not added up.  ``base`` is the command the frame was
     taken under (:meth:`CommandHistory.at`)."""
-    if base is None or not (obs.pod.at_pitch and obs.pod.at_yaw):
-        # the pod is not at its last command (still slewing): the image error is relative
-        # to where it is now, which only the feedback knows (integrating on the command
-        # would wind up while the pod lags)
-        base = PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, base.hfov_rad if base else obs.pod.hfov_rad,
-                          p.pod_rate_rad_s)
+    base = frame_base(obs, base, p)
     vfov = vfov_from_hfov(obs.pod.hfov_rad, p.aspect_ratio)
     alpha, eps = pixel_to_angles(det.u, det.v, obs.pod.hfov_rad, vfov)
     g = p.alignment_gain
@@ -246,9 +266,7 @@ def both_in_view_command(view: BothInView, usv: Detection, base: PodCommand | No
     """Aim between the two (on the frame's command, as :func:`align_command`), zoomed to the
     view's need but never tighter than the USV's band would zoom (its box at the band's upper
     bound)."""
-    if base is None or not (obs.pod.at_pitch and obs.pod.at_yaw):
-        base = PodCommand(obs.pod.pitch_rad, obs.pod.yaw_rad, base.hfov_rad if base else obs.pod.hfov_rad,
-                          p.pod_rate_rad_s)
+    base = frame_base(obs, base, p)
     hfov_usv = obs.pod.hfov_rad
     if usv.width > 0:  # the HFOV that would put the USV's box at the band's upper bound
         hfov_usv = 2 * math.atan(math.tan(obs.pod.hfov_rad / 2) * usv.width / p.usv_box_band[1])

@@ -257,6 +257,9 @@ def test_an_ardupilot_gimbal_gets_angles_alone_at_our_rate() -> None:
         d.pod.command(PodCommand(5 * DEG, 30 * DEG, 20 * DEG, 10 * DEG))  # 30 deg at 10 deg/s: 3 s
         assert _until(lambda: abs(world.pod_true[1] - 30 * DEG) < 0.5 * DEG, 20.0)
         assert world.t_s - t0 >= 2.5  # our rate, not the pod's top rate
+        # the step that reaches the command is sent at once, not at the next re-send (1 wall s = 10 s here)
+        assert _until(lambda: abs(world.pod_true[1] - 30 * DEG) < 0.01 * DEG, 20.0)
+        assert world.t_s - t0 < 4.5
         msg = vehicle.received["GIMBAL_MANAGER_SET_PITCHYAW"]
         assert math.isnan(msg.pitch_rate) and math.isnan(msg.yaw_rate)
         assert vehicle.commands.ignored_pitchyaw == 0

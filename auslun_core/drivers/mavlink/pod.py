@@ -102,6 +102,7 @@ class MavlinkPod:
         self._pitch = 0.0
         self._yaw = 0.0
         self._sp: tuple[float, float, float] | None = None  # angles-only gimbals: (pitch, yaw, when)
+        self._sp_sent: tuple[float, float] | None = None  # the last setpoint sent to such a gimbal
         self._rates = (math.nan, math.nan)
         self._hfov: float | None = None
         self._fov_wall = -math.inf  # wall time of the last CAMERA_FOV_STATUS
@@ -383,7 +384,9 @@ class MavlinkPod:
             # ArduPilot ignores angles and rates given together: the rate limit is ours, a
             # setpoint that moves toward the command at its rate, sent every round while it moves
             pitch_sp, yaw_sp, moving = self._setpoint_toward(cmd, self._link.clock_s)  # rates are in vehicle time
-            send_angles = moving or send_angles
+            # while it moves, and the step that reaches the command (not sent, it would wait for the re-send)
+            send_angles = moving or send_angles or self._sp_sent != (pitch_sp, yaw_sp)
+            self._sp_sent = (pitch_sp, yaw_sp)
             if send_angles:
                 self._last_angles_sent = now
         if send_angles:
