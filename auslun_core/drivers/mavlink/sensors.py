@@ -5,7 +5,9 @@
 * :class:`MavlinkDatalink`: the USV as its own MAVLink system: its range and LiDAR reports
   (NAMED_VALUE_FLOAT ``usv_range``, NAMED_VALUE_INT ``usv_lidar``) and the navigation command
   (SET_POSITION_TARGET_LOCAL_NED, repeated while it holds).
-* :class:`MavlinkPose`: ODOMETRY, else LOCAL_POSITION_NED + ATTITUDE, converted to ENU/FLU.
+* :class:`MavlinkPose`: ODOMETRY, else LOCAL_POSITION_NED + ATTITUDE, converted to ENU/FLU; it
+  asks the autopilot for them at the rate it needs (MAV_CMD_SET_MESSAGE_INTERVAL, ODOMETRY
+  first, the other two if that is refused).
 
 Messages, units and the conversions are in ``docs/mavlink.md`` (sections "Laser rangefinder",
 "USV datalink", "Pose"); the NED conversions themselves in :mod:`auslun_core.drivers.mavlink.frames`.
@@ -17,6 +19,7 @@ import logging
 import math
 import threading
 import time
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -152,10 +155,35 @@ class MavlinkDatalink:
 
 
 # --------------------------------------------------------------------------- pose
-class MavlinkPose:
-    """UAV pose from ODOMETRY, else LOCAL_POSITION_NED + ATTITUDE (converted to ENU/FLU)."""
+#: The rate the pose asks the autopilot for (Hz): one pose per camera frame (10 Hz), since the
+#: supervisor pairs each frame with the latest pose and the hover jitter moves it every frame.
+POSE_RATE_HZ = 10.0
+#: SET_MESSAGE_INTERVAL requests for one message sent without an answer before the pose stops
+#: asking (and says so once), going on with what the autopilot streams.
+INTERVAL_TRIES = 10
+#: a request unanswered for this many retry periods is taken as lost (its answer is not waited for)
+ANSWER_WAIT_RETRIES = 3
+#: the pose messages asked for when the autopilot refuses an interval for ODOMETRY
+FALLBACK_MESSAGES = ("LOCAL_POSITION_NED", "ATTITUDE")
 
-    def __init__(self, link: MavlinkLink) -> None:
+
+class MavlinkPose:
+    """UAV pose from ODOMETRY, else LOCAL_POSITION_NED + ATTITUDE (converted to ENU/FLU).
+
+    It asks the UAV autopilot for ODOMETRY at ``rate_hz`` (MAV_CMD_SET_MESSAGE_INTERVAL),
+    re-sent every ``LinkParams.setup_retry_s`` until answered (at most :data:`INTERVAL_TRIES`
+    times); if that is refused (UNSUPPORTED, DENIED, FAILED) it asks for LOCAL_POSITION_NED and
+    ATTITUDE the same way.  A refusal is logged once and the pose goes on with what streams.
+    The answers are in :attr:`interval_results`; after a link loss (an autopilot that rebooted
+    forgets its intervals) it asks again.  COMMAND_ACK does not name the message it answers, so
+    one request is in flight at a time and the answers from the autopilot are matched in order;
+    one to another SET_MESSAGE_INTERVAL sent to it over this link at the same moment (the pod's,
+    once at its set-up) can be taken for the pose's, and the message then keeps the vehicle's rate.
+    """
+
+    def __init__(self, link: MavlinkLink, rate_hz: float = POSE_RATE_HZ) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz: must be a finite number > 0, got {rate_hz!r}")
         self._link = link
         self._clock = LinkClock(link)
         self._lock = threading.Lock()
@@ -164,7 +192,20 @@ class MavlinkPose:
         self._att = (0.0, 0.0, 0.0)
         self._odometry_seen = False
         self.has_pose = False
+        self.rate_hz = rate_hz
+        #: the autopilot's answer (MAV_RESULT) to the interval asked for each message; None: no
+        #: answer after :data:`INTERVAL_TRIES` requests
+        self.interval_results: dict[str, int | None] = {}
+        # the requests (receive thread only): still to ask, being asked, sent and not yet answered
+        self._to_ask: deque[str] = deque(["ODOMETRY"])
+        self._asking: str | None = None
+        self._tries = 0
+        self._asked_wall = -math.inf
+        self._in_flight: deque[tuple[str, float]] = deque()  # (message, wall time sent), oldest first
+        self._uav_lost = False
+        self._logged: set[tuple[str, int | None]] = set()
         link.add_handler(self._on_msg)
+        link.add_service(self._service)
 
     def pose(self) -> tuple[float, FloatArray, tuple[float, float, float]]:
         with self._lock:
@@ -177,11 +218,78 @@ class MavlinkPose:
     def link_ok(self) -> bool:
         return self._link.alive(self._link.uav)
 
+    # ------------------------------------------------------------------ message intervals
+    def _service(self, now: float) -> None:
+        """Ask for the pose messages' rate, one message at a time (receive thread)."""
+        link = self._link
+        uav = link.uav
+        if uav is None:
+            return
+        if not link.alive(uav):
+            self._uav_lost = True
+            return
+        if self._uav_lost:  # back after a link loss: ask again
+            self._uav_lost = False
+            if self.interval_results or self._asking is not None:
+                self._to_ask = deque(["ODOMETRY"])
+                self._asking, self._in_flight = None, deque()
+        if self._asking is None:
+            if not self._to_ask:
+                return
+            self._asking, self._tries, self._asked_wall = self._to_ask.popleft(), 0, -math.inf
+        if now - self._asked_wall < link.params.setup_retry_s:
+            return
+        name = self._asking
+        if self._tries >= INTERVAL_TRIES:
+            self._answered(name, None)
+            return
+        self._tries += 1
+        self._asked_wall = now
+        while self._in_flight and now - self._in_flight[0][1] > ANSWER_WAIT_RETRIES * link.params.setup_retry_s:
+            self._in_flight.popleft()  # lost, or its answer was: no answer will come now
+        self._in_flight.append((name, now))
+        link.command_long(uav, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"),
+                          round(1e6 / self.rate_hz))
+
+    def _on_interval_ack(self, msg: Any) -> None:
+        m = mavlink
+        result = int(msg.result)
+        if result == m.MAV_RESULT_IN_PROGRESS or not self._in_flight:
+            return
+        name, _ = self._in_flight.popleft()
+        if name != self._asking:
+            return  # a late answer to an earlier message's repeated request
+        if result == m.MAV_RESULT_TEMPORARILY_REJECTED:
+            return  # asked again at the next retry
+        self._answered(name, result)
+
+    def _answered(self, name: str, result: int | None) -> None:
+        m = mavlink
+        self.interval_results[name] = result
+        self._asking = None  # the repeated requests still in flight get their answers matched and dropped
+        if result == m.MAV_RESULT_ACCEPTED:
+            log.debug("the autopilot sends %s at %g Hz", name, self.rate_hz)
+            return
+        if result is None:
+            self._to_ask.clear()  # an autopilot that does not answer one will not answer the others
+        elif name == "ODOMETRY":
+            self._to_ask.extend(FALLBACK_MESSAGES)  # the other pose path
+        if (name, result) not in self._logged:
+            self._logged.add((name, result))
+            why = (f"no answer after {INTERVAL_TRIES} requests" if result is None
+                   else m.enums["MAV_RESULT"][result].name if result in m.enums["MAV_RESULT"] else f"result {result}")
+            log.warning("the autopilot did not take a %g Hz interval for %s (%s): going on with the rate it "
+                        "streams", self.rate_hz, name, why)
+
     def _on_msg(self, msg: Any) -> None:
         link = self._link
         if link.uav is None or (msg.get_srcSystem(), msg.get_srcComponent()) != (link.uav.sysid, link.uav.compid):
             return
         mtype = msg.get_type()
+        if mtype == "COMMAND_ACK":
+            if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and link.is_for_us(msg):
+                self._on_interval_ack(msg)
+            return
         if mtype == "ODOMETRY":
             if msg.frame_id != mavlink.MAV_FRAME_LOCAL_NED:
                 log.debug("ODOMETRY in frame %d ignored (LOCAL_NED expected)", msg.frame_id)
@@ -207,4 +315,4 @@ class MavlinkPose:
                 self._att = ned_to_enu_attitude(msg.roll, msg.pitch, msg.yaw)
 
 
-__all__ = ["MavlinkDatalink", "MavlinkLaser", "MavlinkPose"]
+__all__ = ["FALLBACK_MESSAGES", "INTERVAL_TRIES", "POSE_RATE_HZ", "MavlinkDatalink", "MavlinkLaser", "MavlinkPose"]

@@ -20,6 +20,57 @@ USV                2      1       MAV_TYPE_SURFACE_BOAT; NAMED_VALUE_FLOAT usv_r
                                   NAMED_VALUE_INT usv_lidar; takes SET_POSITION_TARGET_LOCAL_NED
 =================  =====  ======  ===============================================================
 
+Rates are in vehicle (simulated) time, so at ``speed`` N a message goes out N times as often per
+wall second; the world steps every ``dt_s`` (10 Hz by default) and nothing is sent faster than
+that, except the ArduPilot style's 20 Hz attitude (the held state again half a step later; a
+message at the step rate or slower goes out at the steps only, stamped with its step's time).
+The streamed messages have the defaults of ``vehicle_commands.DEFAULT_RATES_HZ`` (and
+``ARDUPILOT_RATES_HZ``), which MAV_CMD_SET_MESSAGE_INTERVAL changes (``vehicle_commands``):
+
+=============================  ======  =========  ============================================
+message                        auslun  ardupilot  why this rate (Hz)
+=============================  ======  =========  ============================================
+ATTITUDE                       10      20         every world step; ArduPilot streams it at
+                                                  20 Hz (SRx_EXTRA1)
+ATTITUDE_QUATERNION            10      asked      the same attitude for GCSs that read
+                                                  quaternions (MAVSDK); ArduPilot has it in
+                                                  none of its stream groups
+ODOMETRY                       10      10         the VIO pose the GCS pairs with each 10 Hz
+                                                  camera frame (our GCS asks for 10 Hz too)
+LOCAL_POSITION_NED             5       5          the same position again, for GCSs without
+                                                  ODOMETRY (maps); a hover moves centimetres
+GIMBAL_MANAGER_STATUS          5       5          who holds the gimbal, which changes only on
+                                                  a CONFIGURE; the rate MAVLink suggests
+GIMBAL_DEVICE_ATTITUDE_STATUS  10      20         the pod angles, every step (the GCS pairs
+                                                  frames with them; ArduPilot: with ATTITUDE)
+CAMERA_FOV_STATUS              2 + Δ   2 + Δ      the FOV and pointing; at once (at most each
+                                                  step) while the pod turns or zooms (Δ)
+CAMERA_SETTINGS                2 + Δ   2 + Δ      the zoom level; at once while it zooms (Δ)
+=============================  ======  =========  ============================================
+
+"Δ": also sent at the step where what it reports changed (the pod's true angles or HFOV, the
+zoom level: the feedback's noise is no change), which restarts its period; only at the default
+rate, an interval a GCS sets is that rate exactly.  The other messages are events:
+
+=================================  ==============================================================
+message                            when
+=================================  ==============================================================
+HEARTBEAT (each component)         1 Hz of wall time (a GCS's link timeout is wall time)
+SYS_STATUS                         1 Hz of wall time, with the autopilot's heartbeat
+NAMED_VALUE_INT ``pod_chi``        after each GIMBAL_DEVICE_ATTITUDE_STATUS (its at-command
+                                   flags; the GCS takes them only when newer than its last
+                                   command, which changes every frame while tracking); not in
+                                   the ArduPilot style
+DEBUG_FLOAT_ARRAY ``auslun_det``   one per camera frame (each step), empty ones too
+DISTANCE_SENSOR / RANGEFINDER      one per laser return (``LASER_RATE``, 1 Hz)
+NAMED_VALUE_FLOAT ``usv_range``,   one per datalink report (``DL_RATE``, 1 Hz), from the USV
+NAMED_VALUE_INT ``usv_lidar``
+COMMAND_ACK and answers            to each command or request (``vehicle_commands``,
+                                   ``vehicle_info``)
+=================================  ==============================================================
+
+:attr:`SimulatedVehicle.sent_counts` counts what went out, by message name.
+
 Time on the wire is the world's simulated time (``time_boot_ms = 1000 t``).  The USV's
 heartbeat stops while the world has a datalink gap.  The camera sends the world's detections of
 each frame as onboard detections (DEBUG_FLOAT_ARRAY ``auslun_det``, ``docs/mavlink.md``)
@@ -75,6 +126,9 @@ from auslun_core.sim.world import World
 log = logging.getLogger(__name__)
 
 DISTANCE_SENSOR_MAX_CM = 65534  # uint16; 65535 is "unknown"
+#: a change of the pod's true angles (rad) or HFOV (rad), or of the zoom level (%), beyond this
+#: is a change for the messages sent on change (only rounding is below it)
+CHANGE_EPS = 1e-9
 
 
 class _SimDetector:
@@ -130,7 +184,11 @@ class SimulatedVehicle:
         #: steps (10 Hz) the vehicle sends the held state once more, half a step later
         self.attitude_between_ticks = autopilot == "ardupilot"
         self._stream_t_s = world.t_s  # the vehicle time of what is being sent (half a step on between steps)
-        self._last_stream: dict[str, float] = {}
+        self._between_steps = False  # sending the held state between two steps (ArduPilot's 20 Hz attitude)
+        self._fov_sent: tuple[float, float, float] | None = None  # the pod's true state in the last CAMERA_FOV_STATUS
+        self._zoom_sent: float | None = None  # the zoom level in the last CAMERA_SETTINGS
+        #: messages sent, by name (what the vehicle put on the wire)
+        self.sent_counts: dict[str, int] = {}
         self.frame: tuple[float, tuple[Detection, ...]] = (world.t_s, world.detections)
         self._laser_seq = 0
         self._datalink_seq = 0
@@ -216,7 +274,11 @@ class SimulatedVehicle:
             if not half_sent and now >= half_due:  # the attitude streams at twice the tick rate
                 half_sent = True
                 self._stream_t_s = self.world.t_s + 0.5 * self.dt_s
-                self._send_attitudes(self._t_ms() + int(round(500 * self.dt_s)))
+                self._between_steps = True
+                try:
+                    self._send_attitudes(self._t_ms() + int(round(500 * self.dt_s)))
+                finally:
+                    self._between_steps = False
                 continue
             next_event = due if half_sent else half_due
             try:
@@ -236,18 +298,30 @@ class SimulatedVehicle:
                 except OSError:
                     msg = None
 
-    def _send(self, who: str, method: str, *args: Any) -> None:
+    def _send(self, who: str, method: str, *args: Any) -> bool:
+        """Send one message from component ``who``; False while the link is down."""
         if self.link_down:
-            return
+            return False
         name = method.removesuffix("_send").upper()
-        if name in STREAMED:
-            if not self.commands.stream_due(name, self._stream_t_s, self._last_stream.get(name)):
-                return
-            self._last_stream[name] = self._stream_t_s
+        self.sent_counts[name] = self.sent_counts.get(name, 0) + 1
         try:
             getattr(self._enc[who], method)(*args)
         except OSError as exc:
             log.debug("send failed: %s", exc)
+        return True
+
+    def _stream(self, who: str, method: str, *args: Any, changed: bool = False) -> bool:
+        """Send a streamed message if it is due now (its rate, an interval a GCS set, a request,
+        or ``changed`` for one sent on change; ``VehicleCommands.stream_due``); True if it was."""
+        name = method.removesuffix("_send").upper()
+        assert name in STREAMED, name
+        if self._between_steps:  # only what streams faster than the steps goes out between them, so
+            period = self.commands.interval_s(name)  # a message at the step rate carries its step's time
+            if period is None or period >= self.dt_s - 1e-6:
+                return False
+        if self.link_down or not self.commands.stream_due(name, self._stream_t_s, changed):
+            return False
+        return self._send(who, method, *args)
 
     def _t_ms(self) -> int:
         return world_time_ms(self.world)
@@ -269,20 +343,24 @@ class SimulatedVehicle:
         self.commands.info.sys_status()
 
     def _send_attitudes(self, t_ms: int) -> Any:
-        """ATTITUDE, ATTITUDE_QUATERNION and GIMBAL_DEVICE_ATTITUDE_STATUS of the world as it is
-        now, stamped ``t_ms``; the gimbal's quaternion (the camera's FOV status uses it too)."""
+        """ATTITUDE, ATTITUDE_QUATERNION and GIMBAL_DEVICE_ATTITUDE_STATUS (with the pod's chi
+        flags after it) of the world as it is now, those that are due, stamped ``t_ms``; the
+        gimbal's quaternion (the camera's FOV status uses it too)."""
         w, m = self.world, mavlink
         att_enu = w.uav_attitude_rad
         roll, pitch_up, yaw_ned = enu_to_ned_attitude(*att_enu)
         q = euler_to_quat(roll, pitch_up, yaw_ned)
-        self._send("autopilot", "attitude_send", t_ms, roll, pitch_up, yaw_ned, 0.0, 0.0, 0.0)
-        self._send("autopilot", "attitude_quaternion_send", t_ms, *q, 0.0, 0.0, 0.0)
+        self._stream("autopilot", "attitude_send", t_ms, roll, pitch_up, yaw_ned, 0.0, 0.0, 0.0)
+        self._stream("autopilot", "attitude_quaternion_send", t_ms, *q, 0.0, 0.0, 0.0)
         # gimbal device: body-relative feedback -> horizon pitch, vehicle-frame yaw quaternion
         fb = w.pod_feedback
         gq = pod_to_gimbal_status(fb.pitch_rad, fb.yaw_rad, att_enu)
-        self._send("gimbal", "gimbal_device_attitude_status_send", 0, 0, t_ms,
-                   m.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, gq, 0.0, -self._rates[0], -self._rates[1], 0, 0.0, 0.0,
-                   0)  # gimbal_device_id: 0 for a gimbal device with its own component id
+        sent = self._stream("gimbal", "gimbal_device_attitude_status_send", 0, 0, t_ms,
+                            m.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, gq, 0.0, -self._rates[0], -self._rates[1], 0,
+                            0.0, 0.0, 0)  # gimbal_device_id: 0 for a gimbal device with its own component id
+        if sent and self.commands.autopilot != "ardupilot":  # our own extension: ArduPilot sends no chi flags
+            chi = int(fb.at_pitch) | int(fb.at_yaw) << 1 | int(fb.at_zoom) << 2  # the pod's own at-command flags
+            self._send("gimbal", "named_value_int_send", t_ms, POD_CHI_NAME.encode(), chi)
         return gq
 
     def _tick(self) -> None:
@@ -303,23 +381,27 @@ class SimulatedVehicle:
         x, y, z = enu_to_ned_position(w.uav_position_m)
         q = euler_to_quat(roll, pitch_up, yaw_ned)
         nan21 = [math.nan] * 21
-        self._send("autopilot", "odometry_send", int(round(w.t_s * 1e6)), m.MAV_FRAME_LOCAL_NED, m.MAV_FRAME_BODY_FRD,
-                   x, y, z, q, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, nan21, nan21, 0, m.MAV_ESTIMATOR_TYPE_VIO, 100)
-        self._send("autopilot", "local_position_ned_send", t_ms, x, y, z, 0.0, 0.0, 0.0)
-        self._send("autopilot", "gimbal_manager_status_send", t_ms, 0, GIMBAL_COMPID, *self.primary_control, 0, 0)
+        self._stream("autopilot", "odometry_send", int(round(w.t_s * 1e6)), m.MAV_FRAME_LOCAL_NED,
+                     m.MAV_FRAME_BODY_FRD, x, y, z, q, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, nan21, nan21, 0,
+                     m.MAV_ESTIMATOR_TYPE_VIO, 100)
+        self._stream("autopilot", "local_position_ned_send", t_ms, x, y, z, 0.0, 0.0, 0.0)
+        self._stream("autopilot", "gimbal_manager_status_send", t_ms, 0, GIMBAL_COMPID, *self.primary_control, 0, 0)
         gq = self._send_attitudes(t_ms)
         fb = w.pod_feedback
         cam = self.commands
         fov_hfov = cam.lens.hfov_wide_rad if cam.autopilot == "ardupilot" else fb.hfov_rad  # ArduPilot: CAMx_HFOV
         vfov = 2 * math.atan(math.tan(fov_hfov / 2) / w.scenario.mission.pod.aspect_ratio)
         unknown = 0x7FFFFFFF  # INT32_MAX: no geodetic position (GNSS-denied)
-        self._send("camera", "camera_fov_status_send", t_ms, unknown, unknown, unknown, unknown, unknown, unknown, gq,
-                   math.degrees(fov_hfov),
-                   math.degrees(vfov), 0)
-        self._send("camera", "camera_settings_send", t_ms, m.CAMERA_MODE_VIDEO, cam.zoom_level_percent(), math.nan)
-        if cam.autopilot != "ardupilot":  # our own extension: ArduPilot sends no at-command flags
-            chi = int(fb.at_pitch) | int(fb.at_yaw) << 1 | int(fb.at_zoom) << 2  # the pod's own at-command flags
-            self._send("gimbal", "named_value_int_send", t_ms, POD_CHI_NAME.encode(), chi)
+        # on change: the pod turned or zoomed (its true state: the feedback's noise is no change)
+        pod = w.pod_true
+        moved = self._fov_sent is None or any(abs(a - b) > CHANGE_EPS for a, b in zip(pod, self._fov_sent, strict=True))
+        if self._stream("camera", "camera_fov_status_send", t_ms, unknown, unknown, unknown, unknown, unknown, unknown,
+                        gq, math.degrees(fov_hfov), math.degrees(vfov), 0, changed=moved):
+            self._fov_sent = pod
+        level = cam.zoom_level_percent()
+        zoomed = self._zoom_sent is None or abs(level - self._zoom_sent) > CHANGE_EPS
+        if self._stream("camera", "camera_settings_send", t_ms, m.CAMERA_MODE_VIDEO, level, math.nan, changed=zoomed):
+            self._zoom_sent = level
         if self.onboard_detections:
             self._send("camera", "debug_float_array_send", int(round(w.t_s * 1e6)), DETECTIONS_NAME.encode(),
                        0, encode_detections(w.detections, self.frames_sent))  # array_id: the instance

@@ -6,9 +6,15 @@ messages addressed to the vehicle's components (the table of :data:`COMPONENT_ID
 and USV commands of the :class:`~auslun_core.sim.world.World` and answers through the vehicle's
 ``send(component, encoder method, *args)``.
 
-MAV_CMD_SET_MESSAGE_INTERVAL is honoured for the streamed messages (:data:`STREAMED`): an
-interval sets their rate (at most the rate the vehicle produces them: its step, 20 Hz for the
-ArduPilot attitude), -1 stops them, 0 restores the default; any other message is UNSUPPORTED.
+The streamed messages (:data:`STREAMED`) go out at the default rates of :data:`DEFAULT_RATES_HZ`
+(:data:`ARDUPILOT_RATES_HZ` for the ArduPilot style; the table and its reasons are in
+:mod:`~auslun_core.drivers.vehicle_sim.mavlink_vehicle`), in vehicle time.
+MAV_CMD_SET_MESSAGE_INTERVAL is honoured for them: an interval sets the rate (at most the rate
+the vehicle produces them: its step, 20 Hz for the ArduPilot attitude; a period that is not a
+whole number of steps keeps its average rate), -1 stops them, 0 restores the default; any other
+message is UNSUPPORTED (and those of :attr:`VehicleCommands.refused_intervals` get the result
+given there).  MAV_CMD_REQUEST_MESSAGE for a streamed message, sent to the component that
+streams it, sends one at the next step.
 The gimbal manager accepts pitch/yaw from whoever holds primary control (anyone before a
 CONFIGURE), as GIMBAL_MANAGER_SET_PITCHYAW, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW and
 GIMBAL_MANAGER_SET_ATTITUDE (the pitch and yaw of its quaternion), and reads the rates as the slew
@@ -82,7 +88,7 @@ COMPONENT_IDS: dict[str, tuple[int, int]] = {
     "usv": (USV_SYSID, USV_COMPID)}
 
 #: ``send(component, encoder method, *args)``: a message from one of :data:`COMPONENT_IDS`.
-Send = Callable[..., None]
+Send = Callable[..., object]
 
 
 def world_time_ms(world: World) -> int:
@@ -120,9 +126,27 @@ def pod_lens(world: World, zoom_step: float = 0.0) -> LensModel:
     return pinhole_lens("simulated pod", pod.zoom.hfov_max_rad, pod.zoom.hfov_min_rad, zoom_step=zoom_step)
 
 
-#: The messages the vehicle streams, whose rate MAV_CMD_SET_MESSAGE_INTERVAL sets.
-STREAMED = frozenset({"ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ODOMETRY", "GIMBAL_MANAGER_STATUS",
-                      "GIMBAL_DEVICE_ATTITUDE_STATUS", "CAMERA_FOV_STATUS", "CAMERA_SETTINGS"})
+#: The default rate (Hz of vehicle time; 0: only when asked) of each message the vehicle
+#: streams, whose rate MAV_CMD_SET_MESSAGE_INTERVAL sets; the reasons are in the table of
+#: :mod:`~auslun_core.drivers.vehicle_sim.mavlink_vehicle`.
+DEFAULT_RATES_HZ: dict[str, float] = {
+    "ATTITUDE": 10.0, "ATTITUDE_QUATERNION": 10.0, "ODOMETRY": 10.0, "LOCAL_POSITION_NED": 5.0,
+    "GIMBAL_MANAGER_STATUS": 5.0, "GIMBAL_DEVICE_ATTITUDE_STATUS": 10.0, "CAMERA_FOV_STATUS": 2.0,
+    "CAMERA_SETTINGS": 2.0}
+#: The ArduPilot style's: ATTITUDE and the gimbal's attitude at 20 Hz (between two 10 Hz world
+#: steps the vehicle sends the held state once more), ATTITUDE_QUATERNION only when asked (it is
+#: in none of ArduPilot's SRx_ stream groups).
+ARDUPILOT_RATES_HZ: dict[str, float] = {**DEFAULT_RATES_HZ, "ATTITUDE": 20.0, "ATTITUDE_QUATERNION": 0.0,
+                                        "GIMBAL_DEVICE_ATTITUDE_STATUS": 20.0}
+#: The messages the vehicle streams.
+STREAMED = frozenset(DEFAULT_RATES_HZ)
+#: Streamed at their default rate and also at once on a change of what they report (at most
+#: once per world step); not under an interval a GCS set, which is that rate exactly.
+ON_CHANGE = frozenset({"CAMERA_FOV_STATUS", "CAMERA_SETTINGS"})
+#: The component each streamed message comes from (MAV_CMD_REQUEST_MESSAGE for one of them,
+#: sent to that component, is answered at the next step).
+STREAM_COMPONENT: dict[str, str] = dict.fromkeys(STREAMED, "autopilot") | {
+    "GIMBAL_DEVICE_ATTITUDE_STATUS": "gimbal", "CAMERA_FOV_STATUS": "camera", "CAMERA_SETTINGS": "camera"}
 
 
 class VehicleCommands:
@@ -157,8 +181,15 @@ class VehicleCommands:
         self.navigation: deque[ReceivedNavigation] = deque(maxlen=1000)
         self._pitch_cmd: tuple[float, float, float] | None = None  # pitch down, yaw left, rate (rad, rad/s)
         self._rate_cmd: tuple[float, float] | None = None  # rate control: pitch down, yaw left (rad/s)
+        #: the default rate of each streamed message (Hz of vehicle time, 0: only when asked)
+        self.default_rates_hz = dict(ARDUPILOT_RATES_HZ if autopilot == "ardupilot" else DEFAULT_RATES_HZ)
         #: MAV_CMD_SET_MESSAGE_INTERVAL: message name -> interval (s; < 0: not sent)
         self.intervals: dict[str, float] = {}
+        #: streamed messages whose SET_MESSAGE_INTERVAL is refused with this MAV_RESULT (as a
+        #: vehicle that cannot change them does); they keep their default rate
+        self.refused_intervals: dict[str, int] = {}
+        self._next_due_s: dict[str, float] = {}  # vehicle time each streamed message is next due at
+        self._requested: set[str] = set()  # MAV_CMD_REQUEST_MESSAGE: sent at the next step whatever the rate
         self._hfov_cmd: float | None = None
         self._laser_on = False
 
@@ -247,16 +278,14 @@ class VehicleCommands:
             if requested == m.MAVLINK_MSG_ID_CAMERA_INFORMATION or c == m.MAV_CMD_REQUEST_CAMERA_INFORMATION:
                 self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
                 self._camera_information()
-            elif requested == m.MAVLINK_MSG_ID_CAMERA_FOV_STATUS:  # streamed every tick anyway
-                self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
             else:
-                self._ack("camera", msg, m.MAV_RESULT_UNSUPPORTED)
+                self._ack("camera", msg, self._request_streamed("camera", requested))
         elif tgt[1] == GIMBAL_COMPID:
             if requested == m.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION:
                 self._ack("gimbal", msg, m.MAV_RESULT_ACCEPTED)
                 self._gimbal_device_information()
             else:
-                self._ack("gimbal", msg, m.MAV_RESULT_UNSUPPORTED)
+                self._ack("gimbal", msg, self._request_streamed("gimbal", requested))
         elif tgt[1] == RANGEFINDER_COMPID:
             self._ack("rangefinder", msg, m.MAV_RESULT_UNSUPPORTED)
         elif tgt[1] not in (0, AUTOPILOT_COMPID):
@@ -294,7 +323,10 @@ class VehicleCommands:
             wanted = {m.MAV_CMD_GET_HOME_POSITION: m.MAVLINK_MSG_ID_HOME_POSITION,
                       m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: m.MAVLINK_MSG_ID_AUTOPILOT_VERSION}.get(c, requested)
             known = wanted is not None and self.info.request(int(wanted))
-            self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED if known else m.MAV_RESULT_UNSUPPORTED)
+            if not known and c == m.MAV_CMD_REQUEST_MESSAGE:
+                self._ack("autopilot", msg, self._request_streamed("autopilot", requested))
+            else:
+                self._ack("autopilot", msg, m.MAV_RESULT_ACCEPTED if known else m.MAV_RESULT_UNSUPPORTED)
         else:
             self._ack("autopilot", msg, m.MAV_RESULT_UNSUPPORTED)
 
@@ -310,6 +342,16 @@ class VehicleCommands:
                    int(v.bitrate_bps), 0, hfov_deg, v.name.encode()[:32], v.uri.encode()[:160], v.mavlink_encoding)
         self._ack("camera", msg, m.MAV_RESULT_ACCEPTED)
 
+    def _request_streamed(self, who: str, message_id: int | None) -> int:
+        """MAV_CMD_REQUEST_MESSAGE for a streamed message of component ``who``: sent at the next
+        step (ACCEPTED); UNSUPPORTED for any other."""
+        m = mavlink
+        name = m.mavlink_map[message_id].msgname if message_id in m.mavlink_map else None
+        if name not in STREAMED or STREAM_COMPONENT[name] != who:
+            return int(m.MAV_RESULT_UNSUPPORTED)
+        self._requested.add(name)
+        return int(m.MAV_RESULT_ACCEPTED)
+
     def _message_interval(self, msg: Any) -> int:
         """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval (us; -1 off, 0 default)."""
         m = mavlink
@@ -318,6 +360,8 @@ class VehicleCommands:
         name = m.mavlink_map[int(msg.param1)].msgname if int(msg.param1) in m.mavlink_map else None
         if name not in STREAMED:
             return int(m.MAV_RESULT_UNSUPPORTED)
+        if name in self.refused_intervals:
+            return int(self.refused_intervals[name])
         us = float(msg.param2)
         if us == 0:
             self.intervals.pop(name, None)
@@ -325,17 +369,47 @@ class VehicleCommands:
             self.intervals[name] = -1.0
         else:
             self.intervals[name] = us / 1e6
+        self._next_due_s.pop(name, None)  # the new rate starts at the next step
         return int(m.MAV_RESULT_ACCEPTED)
 
-    def stream_due(self, name: str, t_s: float, last_s: float | None) -> bool:
-        """Whether a streamed message ``name`` goes out at vehicle time ``t_s`` (last sent at
-        ``last_s``), after the intervals set by MAV_CMD_SET_MESSAGE_INTERVAL."""
-        interval = self.intervals.get(name)
-        if interval is None:
+    def interval_s(self, name: str) -> float | None:
+        """The period of streamed message ``name`` now (s of vehicle time; None: not streamed):
+        the interval a GCS set, else the default rate's."""
+        asked = self.intervals.get(name)
+        if asked is not None:
+            return None if asked < 0 else asked
+        hz = self.default_rates_hz[name]
+        return 1.0 / hz if hz > 0 else None
+
+    def stream_due(self, name: str, t_s: float, changed: bool = False) -> bool:
+        """Whether streamed message ``name`` goes out at vehicle time ``t_s`` (and if so, it is
+        counted as sent): requested, due by its period (the schedule keeps the average rate when
+        the period is not a whole number of steps, at most one message per call), or, for an
+        :data:`ON_CHANGE` message at its default rate, ``changed``."""
+        if name in self._requested:
+            self._requested.discard(name)
+            self._schedule(name, t_s)
             return True
-        if interval < 0:
+        period = self.interval_s(name)
+        if period is None:
             return False
-        return last_s is None or t_s - last_s >= interval - 1e-6
+        due = self._next_due_s.get(name)
+        if (changed and name in ON_CHANGE and name not in self.intervals) or due is None \
+                or t_s >= due - 1e-6:
+            self._schedule(name, t_s)
+            return True
+        return False
+
+    def _schedule(self, name: str, t_s: float) -> None:
+        """``name`` went out at ``t_s``: the next one is due a period after the one scheduled
+        (a period after ``t_s`` when that is past or the message went out off schedule)."""
+        period = self.interval_s(name)
+        if period is None:
+            self._next_due_s.pop(name, None)
+            return
+        due = self._next_due_s.get(name)
+        nxt = (due if due is not None and t_s >= due - 1e-6 else t_s) + period
+        self._next_due_s[name] = nxt if nxt > t_s + 1e-6 else t_s + period
 
     def _flag_pose(self, flags: int) -> bool:
         """NEUTRAL or RETRACT: the pod level along the nose (no retracted position); True if so."""
@@ -454,4 +528,5 @@ class VehicleCommands:
                                                   float(msg.x), float(msg.y), float(msg.yaw), cmd))
 
 
-__all__ = ["COMPONENT_IDS", "ReceivedNavigation", "VehicleCommands", "world_time_ms"]
+__all__ = ["ARDUPILOT_RATES_HZ", "COMPONENT_IDS", "DEFAULT_RATES_HZ", "ON_CHANGE", "STREAMED", "ReceivedNavigation",
+           "VehicleCommands", "world_time_ms"]

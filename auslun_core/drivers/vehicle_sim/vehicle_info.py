@@ -54,7 +54,7 @@ from auslun_core.sim.world import World
 
 log = logging.getLogger(__name__)
 
-Send = Callable[..., None]
+Send = Callable[..., object]
 
 #: MAVFTP opcodes and error codes used here
 FTP_OPEN_FILE_RO = 4
