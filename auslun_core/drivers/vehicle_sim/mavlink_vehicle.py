@@ -89,7 +89,7 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from auslun_core.drivers.mavlink import (
@@ -158,16 +158,30 @@ class SimulatedVehicle:
         autopilot: ``auslun`` (the zoom takes an HFOV) or ``ardupilot`` (ArduPilot with a SIYI
             pod: HFOV zoom DENIED, RANGE onto the zoom multiplier, zoomLevel in CAMERA_SETTINGS,
             a fixed CAMERA_FOV_STATUS hfov; :mod:`~auslun_core.drivers.vehicle_sim.vehicle_commands`).
+        rates_hz: default rates (Hz of vehicle time, 0: only when asked) in place of the table's
+            for these streamed messages, e.g. ``{"ODOMETRY": 0.0}`` for a vehicle without ODOMETRY.
+        refused_intervals: streamed messages whose MAV_CMD_SET_MESSAGE_INTERVAL the vehicle
+            refuses, with the MAV_RESULT it answers (they keep their default rate).
     """
 
     def __init__(self, world: World, device: str, *, dt_s: float = 0.1, speed: float = 1.0,
                  laser_messages: tuple[str, ...] = ("DISTANCE_SENSOR", "RANGEFINDER"),
                  onboard_detections: bool = True, on_frame: Callable[[World], None] | None = None,
-                 video: VideoStreamInfo | None = None, autopilot: str = "auslun") -> None:
+                 video: VideoStreamInfo | None = None, autopilot: str = "auslun",
+                 rates_hz: Mapping[str, float] | None = None, refused_intervals: Mapping[str, int] | None = None
+                 ) -> None:
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise ValueError(f"dt_s: must be a finite number > 0, got {dt_s!r}")
         if not (speed > 0 and math.isfinite(speed)):
             raise ValueError(f"speed: must be a finite number > 0, got {speed!r}")
+        for arg, names in (("rates_hz", rates_hz), ("refused_intervals", refused_intervals)):
+            unknown = sorted(set(names or ()) - STREAMED)
+            if unknown:
+                raise ValueError(f"{arg}: not streamed messages: {', '.join(unknown)} (streamed: "
+                                 f"{', '.join(sorted(STREAMED))})")
+        for name, hz in (rates_hz or {}).items():
+            if not (math.isfinite(hz) and hz >= 0):
+                raise ValueError(f"rates_hz[{name!r}]: must be a finite number >= 0, got {hz!r}")
         self.world = world
         self.dt_s = dt_s
         self.speed = speed
@@ -180,6 +194,8 @@ class SimulatedVehicle:
         self._enc = {name: self._encoder(sysid, compid) for name, (sysid, compid) in COMPONENT_IDS.items()}
         self.link_down = False
         self.commands = VehicleCommands(world, self._send, video, autopilot)
+        self.commands.default_rates_hz.update(rates_hz or {})
+        self.commands.refused_intervals.update(refused_intervals or {})
         #: ArduPilot streams ATTITUDE (and the gimbal's attitude) at 20 Hz: between two world
         #: steps (10 Hz) the vehicle sends the held state once more, half a step later
         self.attitude_between_ticks = autopilot == "ardupilot"
