@@ -9,6 +9,7 @@ as on the simulated drivers) against a MAVLink harness.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import sys
 import time
@@ -21,7 +22,17 @@ import pytest
 from contracts.drivers import CHECKS, Harness, contract_world_params
 from support import until as _until
 
-from auslun_core.drivers.mavlink import USV_NAV_TYPE_MASK, LinkParams, MavlinkLink, mavlink, mavlink_driver_set
+from auslun_core.drivers.mavlink import (
+    DIALECT,
+    USV_NAV_TYPE_MASK,
+    LinkParams,
+    MavlinkLink,
+    MavlinkPose,
+    mavlink,
+    mavlink_driver_set,
+    mavutil,
+    message_name,
+)
 from auslun_core.drivers.mavlink.frames import (
     enu_to_ned_attitude,
     gimbal_status_to_pod,
@@ -744,3 +755,190 @@ def test_the_vehicle_answers_what_every_gcs_asks_first() -> None:
         assert link.wait(lambda: "FILE_TRANSFER_PROTOCOL" in got, 3.0)
         nak = bytes(got["FILE_TRANSFER_PROTOCOL"][0].payload)
         assert (nak[3], nak[5], nak[12]) == (129, 4, 10)  # NAK of OpenFileRO: FileNotFound
+
+
+# --------------------------------------------------------------------------- message rates
+def _vehicle_time_s(msg: Any) -> float | None:
+    """The vehicle time a message carries (s): ``time_usec``, else ``time_boot_ms``; None: none."""
+    if hasattr(msg, "time_usec"):
+        return float(msg.time_usec) / 1e6
+    return float(msg.time_boot_ms) / 1e3 if hasattr(msg, "time_boot_ms") else None
+
+
+def _key(msg: Any) -> str:
+    """The message's type, with its name for NAMED_VALUE_* and DEBUG_FLOAT_ARRAY."""
+    mtype = msg.get_type()
+    return f"{mtype} {message_name(msg)}" if mtype.startswith(("NAMED_VALUE", "DEBUG_FLOAT")) else mtype
+
+
+def _counts(stamps: dict[str, list[float]], t0_s: float, t1_s: float) -> dict[str, int]:
+    """Messages per key with a vehicle time in [t0_s, t1_s)."""
+    return {k: sum(t0_s <= t < t1_s for t in ts) for k, ts in list(stamps.items())}
+
+
+@contextmanager
+def _listened(world: World, **vehicle_kw: Any) -> Iterator[tuple[Callable[[float], None], SimulatedVehicle,
+                                                             dict[str, list[float]], Any]]:
+    """A vehicle at x SPEED toward a bare pymavlink socket that asks for nothing: ``run(t_s)``
+    reads until the vehicle time reaches ``t_s`` (bounded), stamps collects the vehicle times of
+    each key, the connection sends."""
+    conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect=DIALECT, source_system=250, source_component=190)
+    stamps: dict[str, list[float]] = {}
+    vehicle = SimulatedVehicle(world, f"udpout:127.0.0.1:{conn.port.getsockname()[1]}", speed=SPEED, **vehicle_kw)
+
+    def run(t_s: float) -> None:
+        deadline = time.monotonic() + 2.0 + (t_s - world.t_s) / SPEED * 3
+        while world.t_s < t_s:
+            assert time.monotonic() < deadline, f"vehicle time {world.t_s:.1f} s, {t_s:.1f} s awaited"
+            msg = conn.recv_match(blocking=True, timeout=0.05)
+            while msg is not None:
+                t = _vehicle_time_s(msg)
+                if t is not None and msg.get_srcSystem() == 1:
+                    stamps.setdefault(_key(msg), []).append(t)
+                msg = conn.recv_match(blocking=False)
+
+    try:
+        vehicle.start()
+        yield run, vehicle, stamps, conn
+    finally:
+        vehicle.close()
+        conn.close()
+
+
+@pytest.mark.parametrize("autopilot", ["auslun", "ardupilot"])
+def test_the_vehicle_streams_at_its_default_rates_and_the_camera_also_on_change(autopilot: str) -> None:
+    """Nobody asks for a rate: every streamed message comes at the rate of the table (per second of
+    vehicle time; x10 sends ten times as many per wall second), the per-frame ones as the world
+    produces them, in all 74 a second where one per step was 100 (120 for ArduPilot); CAMERA_FOV_STATUS
+    and CAMERA_SETTINGS come at every step while the pod turns and zooms and at 2 Hz again after."""
+    from auslun_core.drivers.vehicle_sim.vehicle_commands import ARDUPILOT_RATES_HZ, DEFAULT_RATES_HZ
+
+    rates = ARDUPILOT_RATES_HZ if autopilot == "ardupilot" else DEFAULT_RATES_HZ
+    world = _world(params=WorldParams(**STILL))
+    with _listened(world, autopilot=autopilot) as (run, vehicle, stamps, conn):
+        run(1.0)
+        t0, wall0 = world.t_s + 0.025, time.monotonic()  # window edges between the (half) steps
+        run(t0 + 4.1)
+        wall_s = time.monotonic() - wall0
+        got = _counts(stamps, t0, t0 + 4.0)
+        for name, hz in rates.items():
+            assert got.get(name, 0) == pytest.approx(4.0 * hz, abs=1), (name, got)
+        assert got["DEBUG_FLOAT_ARRAY auslun_det"] == pytest.approx(40, abs=1)  # one per camera frame
+        assert got.get("NAMED_VALUE_INT pod_chi", 0) == (0 if autopilot == "ardupilot" else got[
+            "GIMBAL_DEVICE_ATTITUDE_STATUS"])  # with each gimbal attitude
+        total_hz = sum(got.values()) / 4.0
+        assert total_hz <= 76, got  # 74 in both styles; one of each per step was 100 and 120 a second
+        assert (world.t_s - t0) / wall_s == pytest.approx(SPEED, rel=0.3)  # the wall rate is x SPEED
+        # turn the pod 40 deg (20 deg/s, 2 s) and zoom: the camera reports every step meanwhile
+        conn.mav.gimbal_manager_set_pitchyaw_send(1, 1, mavlink.GIMBAL_MANAGER_FLAGS_YAW_IN_VEHICLE_FRAME, 0,
+                                                  -5 * DEG, 40 * DEG, math.nan, math.nan)
+        conn.mav.command_long_send(1, 100, mavlink.MAV_CMD_SET_CAMERA_ZOOM, 0, mavlink.ZOOM_TYPE_RANGE, 50.0,
+                                   0, 0, 0, 0, 0)
+        assert _until(lambda: abs(world.pod_true[1]) > 1 * DEG, 2.0)
+        t1 = world.t_s + 0.025
+        run(t1 + 1.2)
+        moving = _counts(stamps, t1, t1 + 1.0)
+        assert abs(world.pod_true[1]) < 39 * DEG  # still turning through the window
+        assert moving["CAMERA_FOV_STATUS"] == pytest.approx(10, abs=1)
+        assert moving["CAMERA_SETTINGS"] == pytest.approx(10, abs=1)
+        assert _until(lambda: world.pod_feedback.settled and abs(world.pod_true[1] + 40 * DEG) < 0.01 * DEG, 5.0)
+        run(world.t_s + 0.6)
+        t2 = world.t_s + 0.025
+        run(t2 + 3.1)
+        still = _counts(stamps, t2, t2 + 3.0)
+        assert still["CAMERA_FOV_STATUS"] == pytest.approx(6, abs=1)
+        assert still["CAMERA_SETTINGS"] == pytest.approx(6, abs=1)
+        assert vehicle.sent_counts["CAMERA_FOV_STATUS"] >= len(stamps["CAMERA_FOV_STATUS"])
+
+
+def _link_stamps(link: MavlinkLink) -> dict[str, list[float]]:
+    """The vehicle times of the UAV's messages by key, from now on (a handler of ``link``)."""
+    stamps: dict[str, list[float]] = {}
+
+    def on(msg: Any) -> None:
+        t = _vehicle_time_s(msg)
+        if t is not None and link.from_uav(msg):
+            stamps.setdefault(_key(msg), []).append(t)
+
+    link.add_handler(on)
+    return stamps
+
+
+def _measure(link: MavlinkLink, stamps: dict[str, list[float]], seconds: float) -> dict[str, float]:
+    """Rates (Hz of vehicle time) over the next ``seconds`` of vehicle time, window edges between steps."""
+    t0 = link.clock_s + 0.125
+    assert link.wait(lambda: link.clock_s >= t0 + seconds + 0.1, 3.0 + seconds / SPEED * 3)
+    return {k: n / seconds for k, n in _counts(stamps, t0, t0 + seconds).items()}
+
+
+def test_the_gcs_asks_a_slow_vehicle_for_the_rates_it_needs() -> None:
+    """Against a vehicle that streams slowly by default, the pose's and the pod's
+    SET_MESSAGE_INTERVAL requests set the rates they need (pose 10 Hz; pod 5 and 10 Hz, cameras
+    10 Hz), measured over 4 s of vehicle time (0.4 s wall at x10); the wall rate is ten times."""
+    world = _world(params=WorldParams(**STILL))
+    slow = {"ODOMETRY": 1.0, "GIMBAL_DEVICE_ATTITUDE_STATUS": 2.0, "GIMBAL_MANAGER_STATUS": 1.0,
+            "CAMERA_FOV_STATUS": 1.0, "CAMERA_SETTINGS": 1.0}
+    with _connected(world, rates_hz=slow) as (link, vehicle, d):
+        stamps = _link_stamps(link)
+        pose = d.pose
+        assert isinstance(pose, MavlinkPose)
+        assert link.wait(lambda: pose.interval_results == {"ODOMETRY": mavlink.MAV_RESULT_ACCEPTED}
+                         and len(vehicle.commands.intervals) == 5, 5.0)
+        assert vehicle.commands.intervals["ODOMETRY"] == pytest.approx(0.1)
+        wall0 = time.monotonic()
+        rates = _measure(link, stamps, 4.0)
+        wall_s = time.monotonic() - wall0
+        asked = {"ODOMETRY": 10.0, "GIMBAL_DEVICE_ATTITUDE_STATUS": 10.0, "GIMBAL_MANAGER_STATUS": 5.0,
+                 "CAMERA_FOV_STATUS": 10.0, "CAMERA_SETTINGS": 10.0}
+        for name, hz in asked.items():
+            assert rates[name] == pytest.approx(hz, abs=0.25), (name, rates)  # one message in 4 s
+        assert rates["ODOMETRY"] * 4.0 * (1.0 / wall_s) == pytest.approx(10.0 * SPEED, rel=0.35)  # per wall s
+        assert rates["LOCAL_POSITION_NED"] == pytest.approx(5.0, abs=0.25)  # not asked: the default
+        assert link.odometry_estimator_type == mavlink.MAV_ESTIMATOR_TYPE_VIO  # the pose from ODOMETRY
+
+
+@pytest.mark.parametrize("fallback_refused", [False, True], ids=["fallback", "all_refused"])
+def test_a_vehicle_refusing_the_odometry_rate_gets_the_other_pose_path_asked_for(
+        fallback_refused: bool, caplog: pytest.LogCaptureFixture) -> None:
+    """A vehicle without ODOMETRY that refuses its interval (UNSUPPORTED): the pose asks for
+    LOCAL_POSITION_NED and ATTITUDE at 10 Hz instead and gets them; when those are refused too
+    (DENIED) it goes on with what streams (their defaults), each refusal logged once, asking no more."""
+    caplog.set_level(logging.WARNING, logger="auslun_core.drivers.mavlink.sensors")
+    m = mavlink
+    refused = {"ODOMETRY": int(m.MAV_RESULT_UNSUPPORTED)}
+    if fallback_refused:
+        refused |= {"LOCAL_POSITION_NED": int(m.MAV_RESULT_DENIED), "ATTITUDE": int(m.MAV_RESULT_DENIED)}
+    world = _world(params=WorldParams(**STILL))
+    link_params = LinkParams(setup_retry_s=0.2)
+    with _connected(world, link_params, rates_hz={"ODOMETRY": 0.0, "LOCAL_POSITION_NED": 2.0, "ATTITUDE": 2.0},
+                    refused_intervals=refused) as (link, vehicle, d):
+        stamps = _link_stamps(link)
+        pose = d.pose
+        assert isinstance(pose, MavlinkPose)
+        assert link.wait(lambda: len(pose.interval_results) == 3, 5.0), pose.interval_results
+        fallback_result = m.MAV_RESULT_DENIED if fallback_refused else m.MAV_RESULT_ACCEPTED
+        expected = {"ODOMETRY": m.MAV_RESULT_UNSUPPORTED} | dict.fromkeys(("LOCAL_POSITION_NED", "ATTITUDE"),
+                                                                          fallback_result)
+        assert pose.interval_results == expected
+        requests: list[int] = []
+        handle = vehicle.commands.handle
+
+        def counting(msg: Any) -> None:
+            if msg.get_type() == "COMMAND_LONG" and msg.command == m.MAV_CMD_SET_MESSAGE_INTERVAL:
+                requests.append(int(msg.param1))
+            handle(msg)
+
+        vehicle.commands.handle = counting  # type: ignore[method-assign]
+        rates = _measure(link, stamps, 4.0)
+        hz = 2.0 if fallback_refused else 10.0
+        assert rates["LOCAL_POSITION_NED"] == pytest.approx(hz, abs=0.25), rates
+        assert rates["ATTITUDE"] == pytest.approx(hz, abs=0.25), rates
+        assert "ODOMETRY" not in rates
+        t_pose = pose.pose()[0]
+        assert link.wait(lambda: pose.pose()[0] > t_pose, 2.0)  # the pose goes on
+        assert link.odometry_estimator_type is None
+        time.sleep(3 * link_params.setup_retry_s)  # bounded: three retry periods more
+        assert requests == []  # answered: not asked again
+    warned = [r.getMessage() for r in caplog.records]
+    assert len(warned) == (3 if fallback_refused else 1), warned
+    assert "ODOMETRY" in warned[0] and "UNSUPPORTED" in warned[0]
