@@ -822,7 +822,9 @@ def test_the_vehicle_streams_at_its_default_rates_and_the_camera_also_on_change(
         wall_s = time.monotonic() - wall0
         got = _counts(stamps, t0, t0 + 4.0)
         for name, hz in rates.items():
-            assert got.get(name, 0) == pytest.approx(4.0 * hz, abs=1), (name, got)
+            # the ArduPilot style's between-step sends are skipped when the vehicle runs a step late
+            slack = 4 if hz > 1 / 0.1 else 1
+            assert 4.0 * hz - slack <= got.get(name, 0) <= 4.0 * hz + 1, (name, got)
         assert got["DEBUG_FLOAT_ARRAY auslun_det"] == pytest.approx(40, abs=1)  # one per camera frame
         assert got.get("NAMED_VALUE_INT pod_chi", 0) == (0 if autopilot == "ardupilot" else got[
             "GIMBAL_DEVICE_ATTITUDE_STATUS"])  # with each gimbal attitude

@@ -279,9 +279,18 @@ class SimulatedVehicle:
                 next_hb = now + 1.0
                 self._heartbeats()
             due = t0 + (ticks + 1) * self.dt_s / self.speed
+            if now >= due:
+                ticks += 1
+                self._tick()
+                half_sent = not self.attitude_between_ticks
+                if time.monotonic() - due > 1.0:  # fell far behind: do not try to catch up
+                    t0, ticks = time.monotonic(), 0
+                continue
+            # the attitude streams at twice the tick rate, half a step after each step (skipped
+            # when the vehicle runs a whole step late: sending it just before the next step put
+            # the GCS's clock half a step ahead of each frame, which the ArduPilot-style mission
+            # is sensitive to, 545 s to handoff instead of 233 s in bench link)
             half_due = due - 0.5 * self.dt_s / self.speed
-            # the attitude streams at twice the tick rate: the half step before the next step,
-            # also when the vehicle is catching up (a step late)
             if not half_sent and now >= half_due:
                 half_sent = True
                 self._stream_t_s = self.world.t_s + 0.5 * self.dt_s
@@ -290,13 +299,6 @@ class SimulatedVehicle:
                     self._send_attitudes(self._t_ms() + int(round(500 * self.dt_s)))
                 finally:
                     self._between_steps = False
-                continue
-            if now >= due:
-                ticks += 1
-                self._tick()
-                half_sent = not self.attitude_between_ticks
-                if time.monotonic() - due > 1.0:  # fell far behind: do not try to catch up
-                    t0, ticks = time.monotonic(), 0
                 continue
             next_event = due if half_sent else half_due
             try:
