@@ -14,6 +14,7 @@ import logging
 import os
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -95,6 +96,49 @@ class LinkParams:
                 raise ValueError(f"{name}: must be an integer 1-255, got {v!r}")
 
 
+class IntervalRequests:
+    """The MAV_CMD_SET_MESSAGE_INTERVAL requests sent over a link and their answers.
+
+    COMMAND_ACK does not say which message an answer is for, so the answers of a component are
+    matched in order to the requests sent to it (a component answers its commands in order); a
+    request unanswered for ``answer_timeout_s`` is taken as lost.  A lost request whose answer
+    never comes shifts the matching by one only until it times out.  Not thread-safe: the link
+    calls it under its lock; wall times are passed in.
+    """
+
+    def __init__(self, answer_timeout_s: float = 5.0) -> None:
+        self.answer_timeout_s = answer_timeout_s
+        self._pending: dict[tuple[int, int], deque[tuple[int, float]]] = {}  # target -> (message id, sent)
+        self._answers: dict[tuple[tuple[int, int], int], tuple[int, float]] = {}
+
+    def sent(self, target: tuple[int, int], message_id: int, now: float) -> None:
+        """A request for ``message_id`` went to ``target`` (sysid, compid) at ``now``."""
+        q = self._pending.setdefault(target, deque())
+        self._drop_lost(q, now)
+        q.append((message_id, now))
+
+    def acked(self, source: tuple[int, int], result: int, now: float) -> int | None:
+        """A COMMAND_ACK of MAV_CMD_SET_MESSAGE_INTERVAL from ``source`` arrived at ``now``: the
+        message id it answers (None: no request is pending there; IN_PROGRESS: not an answer)."""
+        q = self._pending.get(source)
+        if not q or result == mavlink.MAV_RESULT_IN_PROGRESS:
+            return None
+        self._drop_lost(q, now)
+        if not q:
+            return None
+        message_id, _ = q.popleft()
+        self._answers[(source, message_id)] = (result, now)
+        return message_id
+
+    def answer(self, target: tuple[int, int], message_id: int) -> tuple[int, float] | None:
+        """The last answer (MAV_RESULT, wall time it arrived) of ``target`` about ``message_id``."""
+        return self._answers.get((target, message_id))
+
+    def _drop_lost(self, q: deque[tuple[int, float]], now: float) -> None:
+        while q and now - q[0][1] > self.answer_timeout_s:
+            q.popleft()
+
+
 class MavlinkLink:
     """A MAVLink 2 connection as a GCS, with discovery, heartbeats and a receive thread.
 
@@ -119,6 +163,7 @@ class MavlinkLink:
         self.usv: Component | None = None
         self._last: dict[str, Any] = {}
         self._acks: dict[int, int] = {}
+        self._intervals = IntervalRequests()
         self._clock = 0.0  # UAV autopilot time (s)
         self._handlers: list[Callable[[Any], None]] = []
         self._services: list[Callable[[float], None]] = []
@@ -179,7 +224,17 @@ class MavlinkLink:
 
     def command_long(self, target: Component, command: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))
+        if command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:  # noted before it goes, so its answer finds it
+            with self._cond:
+                self._intervals.sent((target.sysid, target.compid), int(p[0]), time.monotonic())
         self.send(lambda m: m.command_long_send(target.sysid, target.compid, command, 0, *p))
+
+    def interval_answer(self, target: Component, message_id: int) -> tuple[int, float] | None:
+        """The last answer of ``target`` to a MAV_CMD_SET_MESSAGE_INTERVAL for ``message_id``
+        sent with :meth:`command_long`: (MAV_RESULT, wall time it arrived), None before one
+        (answers matched in order, :class:`IntervalRequests`)."""
+        with self._cond:
+            return self._intervals.answer((target.sysid, target.compid), message_id)
 
     def add_handler(self, fn: Callable[[Any], None]) -> None:
         """Call ``fn(msg)`` in the receive thread for every message."""
@@ -242,6 +297,8 @@ class MavlinkLink:
             elif mtype == "COMMAND_ACK":
                 if self.is_for_us(msg):
                     self._acks[int(msg.command)] = int(msg.result)
+                    if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+                        self._intervals.acked(src, int(msg.result), time.monotonic())
                 else:
                     self.foreign_acks += 1
             if self.uav is not None and src == (self.uav.sysid, self.uav.compid):
@@ -320,6 +377,7 @@ __all__ = [
     "USV_NAV_TYPE_MASK",
     "USV_RANGE_NAME",
     "Component",
+    "IntervalRequests",
     "LinkClock",
     "LinkParams",
     "MavlinkLink",

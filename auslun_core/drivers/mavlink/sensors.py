@@ -161,8 +161,6 @@ POSE_RATE_HZ = 10.0
 #: SET_MESSAGE_INTERVAL requests for one message sent without an answer before the pose stops
 #: asking (and says so once), going on with what the autopilot streams.
 INTERVAL_TRIES = 10
-#: a request unanswered for this many retry periods is taken as lost (its answer is not waited for)
-ANSWER_WAIT_RETRIES = 3
 #: the pose messages asked for when the autopilot refuses an interval for ODOMETRY
 FALLBACK_MESSAGES = ("LOCAL_POSITION_NED", "ATTITUDE")
 
@@ -175,10 +173,9 @@ class MavlinkPose:
     times); if that is refused (UNSUPPORTED, DENIED, FAILED) it asks for LOCAL_POSITION_NED and
     ATTITUDE the same way.  A refusal is logged once and the pose goes on with what streams.
     The answers are in :attr:`interval_results`; after a link loss (an autopilot that rebooted
-    forgets its intervals) it asks again.  COMMAND_ACK does not name the message it answers, so
-    one request is in flight at a time and the answers from the autopilot are matched in order;
-    one to another SET_MESSAGE_INTERVAL sent to it over this link at the same moment (the pod's,
-    once at its set-up) can be taken for the pose's, and the message then keeps the vehicle's rate.
+    forgets its intervals) it asks again.  COMMAND_ACK does not name the message it answers: the
+    link matches the answers to all the requests sent over it in order
+    (:meth:`MavlinkLink.interval_answer`), the pod's too.
     """
 
     def __init__(self, link: MavlinkLink, rate_hz: float = POSE_RATE_HZ) -> None:
@@ -196,12 +193,12 @@ class MavlinkPose:
         #: the autopilot's answer (MAV_RESULT) to the interval asked for each message; None: no
         #: answer after :data:`INTERVAL_TRIES` requests
         self.interval_results: dict[str, int | None] = {}
-        # the requests (receive thread only): still to ask, being asked, sent and not yet answered
+        # the requests (receive thread only): still to ask, being asked (since, last sent, how often)
         self._to_ask: deque[str] = deque(["ODOMETRY"])
         self._asking: str | None = None
         self._tries = 0
         self._asked_wall = -math.inf
-        self._in_flight: deque[tuple[str, float]] = deque()  # (message, wall time sent), oldest first
+        self._asked_since = math.inf
         self._uav_lost = False
         self._logged: set[tuple[str, int | None]] = set()
         link.add_handler(self._on_msg)
@@ -231,42 +228,34 @@ class MavlinkPose:
         if self._uav_lost:  # back after a link loss: ask again
             self._uav_lost = False
             if self.interval_results or self._asking is not None:
-                self._to_ask = deque(["ODOMETRY"])
-                self._asking, self._in_flight = None, deque()
+                self._to_ask, self._asking = deque(["ODOMETRY"]), None
         if self._asking is None:
             if not self._to_ask:
                 return
             self._asking, self._tries, self._asked_wall = self._to_ask.popleft(), 0, -math.inf
+            self._asked_since = math.inf
+        name = self._asking
+        mid = int(getattr(mavlink, f"MAVLINK_MSG_ID_{name}"))
+        answer = link.interval_answer(uav, mid)
+        if answer is not None and answer[1] >= self._asked_since \
+                and answer[0] != mavlink.MAV_RESULT_TEMPORARILY_REJECTED:  # that one: asked again below
+            self._answered(name, answer[0])
+            self._service(now)  # the next message at once (at most the three pose messages deep)
+            return
         if now - self._asked_wall < link.params.setup_retry_s:
             return
-        name = self._asking
         if self._tries >= INTERVAL_TRIES:
             self._answered(name, None)
             return
         self._tries += 1
         self._asked_wall = now
-        while self._in_flight and now - self._in_flight[0][1] > ANSWER_WAIT_RETRIES * link.params.setup_retry_s:
-            self._in_flight.popleft()  # lost, or its answer was: no answer will come now
-        self._in_flight.append((name, now))
-        link.command_long(uav, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"),
-                          round(1e6 / self.rate_hz))
-
-    def _on_interval_ack(self, msg: Any) -> None:
-        m = mavlink
-        result = int(msg.result)
-        if result == m.MAV_RESULT_IN_PROGRESS or not self._in_flight:
-            return
-        name, _ = self._in_flight.popleft()
-        if name != self._asking:
-            return  # a late answer to an earlier message's repeated request
-        if result == m.MAV_RESULT_TEMPORARILY_REJECTED:
-            return  # asked again at the next retry
-        self._answered(name, result)
+        self._asked_since = min(self._asked_since, now)
+        link.command_long(uav, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mid, round(1e6 / self.rate_hz))
 
     def _answered(self, name: str, result: int | None) -> None:
         m = mavlink
         self.interval_results[name] = result
-        self._asking = None  # the repeated requests still in flight get their answers matched and dropped
+        self._asking = None
         if result == m.MAV_RESULT_ACCEPTED:
             log.debug("the autopilot sends %s at %g Hz", name, self.rate_hz)
             return
@@ -286,10 +275,6 @@ class MavlinkPose:
         if link.uav is None or (msg.get_srcSystem(), msg.get_srcComponent()) != (link.uav.sysid, link.uav.compid):
             return
         mtype = msg.get_type()
-        if mtype == "COMMAND_ACK":
-            if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and link.is_for_us(msg):
-                self._on_interval_ack(msg)
-            return
         if mtype == "ODOMETRY":
             if msg.frame_id != mavlink.MAV_FRAME_LOCAL_NED:
                 log.debug("ODOMETRY in frame %d ignored (LOCAL_NED expected)", msg.frame_id)

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from auslun_core.drivers.mavlink import Component, LinkParams, MavlinkLink, MavlinkPose, mavlink
+from auslun_core.drivers.mavlink.link import IntervalRequests
 from auslun_core.drivers.mavlink.sensors import FALLBACK_MESSAGES, INTERVAL_TRIES
 from auslun_core.drivers.vehicle_sim.vehicle_commands import (
     ARDUPILOT_RATES_HZ,
@@ -141,10 +142,57 @@ def test_a_requested_streamed_message_goes_out_at_the_next_step_even_when_off() 
     assert _acks(sent)[-1] == m.MAV_RESULT_ACCEPTED
 
 
+# --------------------------------------------------------------------------- the link's answers
+def test_interval_answers_are_matched_in_order_per_component() -> None:
+    """COMMAND_ACK does not name the message: the answers of each component are matched to the
+    requests sent to it in order, whoever sent them (the pod and the pose share the link)."""
+    req = IntervalRequests(answer_timeout_s=5.0)
+    ap, cam = (1, 1), (1, 100)
+    gms, gdas, odo, fov = (int(getattr(m, f"MAVLINK_MSG_ID_{n}")) for n in (
+        "GIMBAL_MANAGER_STATUS", "GIMBAL_DEVICE_ATTITUDE_STATUS", "ODOMETRY", "CAMERA_FOV_STATUS"))
+    req.sent(ap, gms, 0.0)  # the pod's two
+    req.sent(ap, gdas, 0.0)
+    req.sent(cam, fov, 0.0)
+    req.sent(ap, odo, 0.01)  # the pose's
+    assert req.acked(cam, m.MAV_RESULT_ACCEPTED, 0.02) == fov
+    assert req.acked(ap, m.MAV_RESULT_IN_PROGRESS, 0.02) is None  # not an answer: the final one follows
+    assert req.acked(ap, m.MAV_RESULT_ACCEPTED, 0.02) == gms
+    assert req.acked(ap, m.MAV_RESULT_ACCEPTED, 0.03) == gdas
+    assert req.answer(ap, odo) is None
+    assert req.acked(ap, m.MAV_RESULT_DENIED, 0.04) == odo
+    assert req.answer(ap, odo) == (m.MAV_RESULT_DENIED, 0.04)
+    assert req.answer(ap, gms) == (m.MAV_RESULT_ACCEPTED, 0.02)
+    assert req.acked(ap, m.MAV_RESULT_ACCEPTED, 0.05) is None  # nothing pending: nobody's
+    assert req.acked((1, 154), m.MAV_RESULT_ACCEPTED, 0.05) is None
+    # a request whose answer never came is dropped after the timeout and shifts nothing after it
+    req.sent(ap, gms, 1.0)
+    req.sent(ap, odo, 7.0)
+    assert req.acked(ap, m.MAV_RESULT_ACCEPTED, 7.1) == odo
+
+
+def test_the_link_notes_its_interval_requests_and_matches_their_answers() -> None:
+    with MavlinkLink("udpin:127.0.0.1:0") as link:  # no peer: the sends go nowhere
+        uav = Component(1, 1, int(m.MAV_TYPE_QUADROTOR), int(m.MAV_AUTOPILOT_GENERIC), 0.0)
+        link.uav = uav
+        link.command_long(uav, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS, 200_000)
+        link.command_long(uav, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ODOMETRY, 100_000)
+        link.command_long(uav, m.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 250, 190)  # not an interval request
+        for result, target in ((m.MAV_RESULT_ACCEPTED, (255, 190)),  # another GCS's: not ours
+                               (m.MAV_RESULT_ACCEPTED, GCS), (m.MAV_RESULT_UNSUPPORTED, GCS)):
+            link._dispatch(_from(1, 1, m.MAVLink_command_ack_message(m.MAV_CMD_SET_MESSAGE_INTERVAL, result, 0, 0,
+                                                                    *target)))
+        gms = link.interval_answer(uav, m.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS)
+        odo = link.interval_answer(uav, m.MAVLINK_MSG_ID_ODOMETRY)
+        assert gms is not None and gms[0] == m.MAV_RESULT_ACCEPTED
+        assert odo is not None and odo[0] == m.MAV_RESULT_UNSUPPORTED
+        assert link.foreign_acks == 1
+
+
 # --------------------------------------------------------------------------- the pose's requests
 class FakeLink:
     """What :class:`MavlinkPose` uses of a :class:`MavlinkLink`, driven by hand: ``service(now)``
-    runs its services at wall time ``now``, ``ack(result)`` delivers a COMMAND_ACK."""
+    runs its services at wall time ``now``, ``ack(result)`` answers the oldest interval request
+    (the link's own :class:`IntervalRequests` matches them)."""
 
     def __init__(self, retry_s: float = 1.0) -> None:
         self.params = LinkParams(setup_retry_s=retry_s)
@@ -155,6 +203,8 @@ class FakeLink:
         self.odometry_reset_counter: int | None = None
         self.odometry_estimator_type: int | None = None
         self.requests: list[tuple[str, float]] = []  # (message name, interval us) sent
+        self.now = 0.0
+        self._intervals = IntervalRequests()
         self._handlers: list[Callable[[Any], None]] = []
         self._services: list[Callable[[float], None]] = []
 
@@ -167,22 +217,21 @@ class FakeLink:
     def alive(self, comp: Component | None) -> bool:
         return self.up and comp is not None
 
-    def is_for_us(self, msg: Any) -> bool:
-        return MavlinkLink.is_for_us(self, msg)  # type: ignore[arg-type]
-
     def command_long(self, target: Component, command: int, *params: float) -> None:
         assert (target.sysid, target.compid) == (1, 1) and command == m.MAV_CMD_SET_MESSAGE_INTERVAL
         self.requests.append((m.mavlink_map[int(params[0])].msgname, float(params[1])))
+        self._intervals.sent((1, 1), int(params[0]), self.now)
+
+    def interval_answer(self, target: Component, message_id: int) -> tuple[int, float] | None:
+        return self._intervals.answer((target.sysid, target.compid), message_id)
 
     def service(self, now: float) -> None:
+        self.now = now
         for fn in self._services:
             fn(now)
 
-    def ack(self, result: int, src: tuple[int, int] = (1, 1), target: tuple[int, int] = GCS,
-            command: int = int(m.MAV_CMD_SET_MESSAGE_INTERVAL)) -> None:
-        msg = _from(*src, m.MAVLink_command_ack_message(command, result, 0, 0, *target))
-        for fn in self._handlers:
-            fn(msg)
+    def ack(self, result: int) -> None:
+        self._intervals.acked((1, 1), result, self.now)
 
 
 def _pose(retry_s: float = 1.0) -> tuple[MavlinkPose, FakeLink]:
@@ -220,24 +269,23 @@ def test_a_refused_odometry_interval_makes_the_pose_ask_for_the_other_path(caplo
     assert len(warned) == 2 and "ODOMETRY" in warned[0] and "UNSUPPORTED" in warned[0] and "DENIED" in warned[1]
 
 
-def test_answers_are_matched_in_order_and_others_are_not_taken() -> None:
+def test_a_temporary_rejection_is_asked_again_and_late_answers_are_not_taken_for_the_next() -> None:
     pose, link = _pose()
     for now in (0.0, 1.0, 2.0):
         link.service(now)  # ODOMETRY asked three times: three answers will come
-    link.ack(m.MAV_RESULT_ACCEPTED, src=(1, 100))  # the camera's answer (to the pod)
-    link.ack(m.MAV_RESULT_ACCEPTED, target=(255, 190))  # an answer to another GCS
-    link.ack(m.MAV_RESULT_ACCEPTED, command=int(m.MAV_CMD_SET_CAMERA_ZOOM))
-    assert pose.interval_results == {}
-    link.ack(m.MAV_RESULT_TEMPORARILY_REJECTED)  # the first: asked again at the next retry
-    assert pose.interval_results == {}
+    link.ack(m.MAV_RESULT_TEMPORARILY_REJECTED)  # the first
+    link.service(2.5)
+    assert pose.interval_results == {} and len(link.requests) == 3  # asked again at the next retry
     link.ack(m.MAV_RESULT_FAILED)  # the second
+    link.service(2.6)
     assert pose.interval_results == {"ODOMETRY": m.MAV_RESULT_FAILED}
-    link.service(2.1)  # LOCAL_POSITION_NED asked at once
-    assert link.requests[-1] == ("LOCAL_POSITION_NED", 100_000.0)
+    assert link.requests[-1] == ("LOCAL_POSITION_NED", 100_000.0)  # the other path, at once
     link.ack(m.MAV_RESULT_ACCEPTED)  # ... but this answers ODOMETRY's third request (in order)
+    link.service(2.7)
     assert "LOCAL_POSITION_NED" not in pose.interval_results
     assert pose.interval_results["ODOMETRY"] == m.MAV_RESULT_FAILED  # nor taken for a new answer
     link.ack(m.MAV_RESULT_ACCEPTED)
+    link.service(2.8)
     assert pose.interval_results["LOCAL_POSITION_NED"] == m.MAV_RESULT_ACCEPTED
 
 
@@ -268,7 +316,8 @@ def test_the_pose_asks_again_after_a_link_loss_and_logs_a_refusal_once(caplog: p
     link.up = True
     link.service(9.0)  # back (a rebooted autopilot forgot its intervals): from the start
     link.ack(m.MAV_RESULT_UNSUPPORTED)
-    assert [n for n, _ in link.requests] == ["ODOMETRY", *FALLBACK_MESSAGES, "ODOMETRY"]
+    link.service(9.1)
+    assert [n for n, _ in link.requests] == ["ODOMETRY", *FALLBACK_MESSAGES, "ODOMETRY", "LOCAL_POSITION_NED"]
     assert len(caplog.records) == 1  # the same refusal is logged once
 
 
