@@ -4,7 +4,9 @@ the autopilot's clock, and the names and masks of the messages AUSLUN adds to co
 The drivers (:mod:`~auslun_core.drivers.mavlink.pod`, :mod:`~auslun_core.drivers.mavlink.sensors`,
 :mod:`~auslun_core.drivers.mavlink.detections`) sit on top of one :class:`MavlinkLink`; the
 rules it follows (our ids, discovery by HEARTBEAT type, link loss, time stamps) are in
-``docs/mavlink.md``, section "Link".  Importing this module sets ``MAVLINK20=1`` before
+``docs/mavlink.md``, section "Link".  The link also matches the answers to the
+MAV_CMD_SET_MESSAGE_INTERVAL requests sent over it (:class:`IntervalRequests`), since
+COMMAND_ACK does not name the message.  Importing this module sets ``MAVLINK20=1`` before
 pymavlink is loaded: take ``mavlink`` and ``mavutil`` from here.
 """
 
