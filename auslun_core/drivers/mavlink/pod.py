@@ -46,6 +46,8 @@ FEEDBACK_HISTORY_LEN = 100
 SMALL_STEP_RAD = math.radians(2.0)
 #: a reported chi counts for a command sent at least this long (wall s) before it arrived
 CHI_LATENCY_S = 0.005
+#: a SET_MESSAGE_INTERVAL is sent this many times (one per set-up round) before its answer is given up on
+INTERVAL_TRIES = 10
 
 
 @dataclass(frozen=True)
@@ -96,8 +98,10 @@ class MavlinkPod:
         self._device_id = 0
         self._info = False
         self._configured = False
-        self._intervals_sent = False
-        self._camera_interval_sent = False
+        self._camera_interval_sent = False  # asked for the camera's rates (at least once)
+        self._camera_intervals_done = False  # and each answered (or given up on)
+        self._interval_tries: dict[tuple[int, int, int], int] = {}
+        self._interval_refused: set[tuple[int, int, int]] = set()
         self._last_setup = -math.inf
         self._pitch = 0.0
         self._yaw = 0.0
@@ -333,6 +337,29 @@ class MavlinkPod:
             with self._lock:  # our own zoom loop's view: the pod's chi flags follow whoever commanded last
                 self.watch.on_hfov(fb.hfov_rad, self.zoom.settled, time.monotonic())
 
+    def _ask_intervals(self, comp: Component, wants: tuple[tuple[int, int], ...]) -> bool:
+        """MAV_CMD_SET_MESSAGE_INTERVAL for each (message id, period us) of ``wants`` not yet
+        answered by ``comp``, at most :data:`INTERVAL_TRIES` times each; True when every one
+        has its answer (or was given up on).  A refusal is logged once: the message then comes
+        at the vehicle's own rate (or is polled, CAMERA_FOV_STATUS)."""
+        link, done = self._link, True
+        for mid, period_us in wants:
+            key = (comp.sysid, comp.compid, mid)
+            answer = link.interval_answer(comp, mid)
+            if answer is not None:
+                if answer[0] != mavlink.MAV_RESULT_ACCEPTED and key not in self._interval_refused:
+                    self._interval_refused.add(key)
+                    log.info("component %d/%d refused the interval of message %d (result %d): its own rate",
+                             comp.sysid, comp.compid, mid, answer[0])
+                continue
+            tries = self._interval_tries.get(key, 0)
+            if tries >= INTERVAL_TRIES:
+                continue
+            self._interval_tries[key] = tries + 1
+            link.command_long(comp, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mid, period_us)
+            done = False
+        return done
+
     def _service(self, now: float) -> None:
         link = self._link
         if link.uav is None:
@@ -342,24 +369,22 @@ class MavlinkPod:
             self.watch.service(now)
         manager = self._manager or link.uav
         camera = link.component_of_type(mavlink.MAV_TYPE_CAMERA)
-        setup_done = self._configured and self._camera_interval_sent
+        setup_done = self._configured and self._camera_intervals_done
         if now - self._last_setup >= link.params.setup_retry_s and not setup_done:
             self._last_setup = now
             if not self._info:
                 link.command_long(link.uav, mavlink.MAV_CMD_REQUEST_MESSAGE,
                                   mavlink.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION)
             else:
-                if not self._intervals_sent:
-                    for mid, period_us in ((mavlink.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS, 200_000),
-                                           (mavlink.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS, 100_000)):
-                        link.command_long(manager, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mid, period_us)
-                    self._intervals_sent = True
+                self._ask_intervals(manager, ((mavlink.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS, 200_000),
+                                              (mavlink.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS, 100_000)))
                 if not self._configured:
                     link.command_long(manager, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
                                       self._link.sysid, self._link.compid, -1, -1, 0, 0, self._device_id)
-            if camera is not None and not self._camera_interval_sent:
-                for mid in (mavlink.MAVLINK_MSG_ID_CAMERA_FOV_STATUS, mavlink.MAVLINK_MSG_ID_CAMERA_SETTINGS):
-                    link.command_long(camera, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 100_000)
+            if camera is not None:
+                self._camera_intervals_done = self._ask_intervals(
+                    camera, ((mavlink.MAVLINK_MSG_ID_CAMERA_FOV_STATUS, 100_000),
+                             (mavlink.MAVLINK_MSG_ID_CAMERA_SETTINGS, 100_000)))
                 self._camera_interval_sent = True
         if (camera is not None and self._camera_interval_sent and now - self._fov_wall >= p.fov_request_s
                 and now - self._fov_requested >= p.fov_request_s):  # no stream: poll
@@ -408,4 +433,4 @@ class MavlinkPod:
             link.send(lambda m: m.named_value_int_send(t_ms, LASER_ON_NAME.encode(), on))
 
 
-__all__ = ["CHI_LATENCY_S", "FEEDBACK_HISTORY_LEN", "MavlinkPod", "MavlinkPodParams"]
+__all__ = ["CHI_LATENCY_S", "FEEDBACK_HISTORY_LEN", "INTERVAL_TRIES", "MavlinkPod", "MavlinkPodParams"]
