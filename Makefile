@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: run test lint bench clean video-deps
+.PHONY: run test lint bench clean video-deps mavproxy-deps
 
 include web/web.mk
 
@@ -24,7 +24,7 @@ $(TEST_STAMP): pyproject.toml | $(BIN)/python
 run: $(STAMP) web-vendor
 	$(BIN)/auslun serve
 
-test: lint web-vendor browser-deps video-deps
+test: lint web-vendor browser-deps video-deps mavproxy-deps
 	$(BIN)/python -m pytest
 
 lint: $(TEST_STAMP)
@@ -47,8 +47,26 @@ video-deps:
 	  && apt-get install -y -q --no-install-recommends $(VIDEO_DEBS); \
 	fi
 
+# MAVProxy, the router of the interop test (tests/integration/test_mavproxy_router.py), in a venv of
+# its own. --no-deps: MAVProxy's wheel declares the GUI/map stack (wxPython modules' vtk,
+# opencv-python, matplotlib, quantized-mesh-tile) that a headless router (--non-interactive, no
+# modules loaded) never imports, and its opencv-python would clash with our opencv-python-headless;
+# only what the router imports is installed before it. The tests find it at
+# .venv-mavproxy/bin/mavproxy.py (or $$AUSLUN_MAVPROXY) and skip loudly without it.
+MAVPROXY_VERSION := 1.8.75
+MAVPROXY_VENV := .venv-mavproxy
+MAVPROXY_STAMP := $(MAVPROXY_VENV)/.installed-$(MAVPROXY_VERSION)
+mavproxy-deps: $(MAVPROXY_STAMP)
+$(MAVPROXY_STAMP):
+	rm -rf $(MAVPROXY_VENV)
+	$(PYTHON) -m venv $(MAVPROXY_VENV)
+	$(MAVPROXY_VENV)/bin/pip install --quiet pymavlink defusedxml pyserial numpy pynmeagps
+	$(MAVPROXY_VENV)/bin/pip install --quiet --no-deps MAVProxy==$(MAVPROXY_VERSION)
+	$(MAVPROXY_VENV)/bin/mavproxy.py --version
+	touch $@
+
 bench: $(STAMP)
 	$(BIN)/auslun bench plan
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) $(MAVPROXY_VENV) build *.egg-info
