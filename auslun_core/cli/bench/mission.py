@@ -12,7 +12,9 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 from auslun_core.cli.common import CliError, emit, machine_description
@@ -57,8 +59,9 @@ def cmd_bench_mission(args: argparse.Namespace) -> int:
 
 
 def _link_table(rows: list[dict[str, Any]]) -> None:
-    emit(f"{'transport':<10} {'autopilot':<10} {'speed':>5} {'outcome':<8} {'handoff_s':>9} {'target_err_m':>12} "
-         f"{'wall_s':>7} {'frames':>7} {'det_fps':>8} {'lost':>5} {'latency_ms':>10} {'timing':>7}")
+    emit(f"{'transport':<10} {'autopilot':<10} {'route':<8} {'speed':>5} {'outcome':<8} {'handoff_s':>9} "
+         f"{'target_err_m':>12} {'wall_s':>7} {'frames':>7} {'msgs_rx':>8} {'msgs_lost':>9} {'det_fps':>8} "
+         f"{'lost':>5} {'latency_ms':>10} {'timing':>7}")
     for r in rows:
         hand = "-" if r["time_to_handoff_s"] is None else f"{r['time_to_handoff_s']:.1f}"
         err = "-" if r["target_error_m"] is None else f"{r['target_error_m']:.2f}"
@@ -66,8 +69,10 @@ def _link_table(rows: list[dict[str, Any]]) -> None:
         v = r.get("video") or {}
         lost = str(v.get("frames_lost", "-"))
         lat = f"{v['latency_ms']:.1f}" if v.get("latency_measured") else "-"
-        emit(f"{r['transport']:<10} {r['autopilot']:<10} {r['speed']:>5g} {r['outcome']:<8} {hand:>9} {err:>12} "
-             f"{r['wall_s']:>7.1f} {r['frames']:>7} {fps:>8} {lost:>5} {lat:>10} {v.get('timing', '-'):>7}")
+        m = r["mavlink"]
+        emit(f"{r['transport']:<10} {r['autopilot']:<10} {r['route']:<8} {r['speed']:>5g} {r['outcome']:<8} "
+             f"{hand:>9} {err:>12} {r['wall_s']:>7.1f} {r['frames']:>7} {m['received']:>8} {m['lost']:>9} {fps:>8} "
+             f"{lost:>5} {lat:>10} {v.get('timing', '-'):>7}")
     for r in rows:
         if r.get("video"):
             emit(f"{r['transport']}: 1280 px H.264 at 2 Mbit/s, 5 frames per simulated s; render "
@@ -78,6 +83,35 @@ def _link_table(rows: list[dict[str, Any]]) -> None:
 
 #: ``bench link``'s transports: the camera's onboard detections over MAVLink, or video.
 LINK_TRANSPORTS = ("onboard", "udp", "rtp", "rtsp")
+#: ``bench link --router``: none (vehicle and GCS direct), or each mission also flown through MAVProxy
+LINK_ROUTERS = ("none", "mavproxy")
+
+
+def _routed_vs_direct(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per transport and autopilot with both a direct and a routed row: routed time to handoff
+    over direct (None unless both reached it)."""
+    out = []
+    for r in rows:
+        if r["route"] == "direct":
+            continue
+        d = next((x for x in rows if x["route"] == "direct" and x["transport"] == r["transport"]
+                  and x["autopilot"] == r["autopilot"]), None)
+        if d is None:
+            continue
+        a, b = d["time_to_handoff_s"], r["time_to_handoff_s"]
+        out.append({"transport": r["transport"], "autopilot": r["autopilot"], "route": r["route"],
+                    "direct_handoff_s": a, "routed_handoff_s": b,
+                    "handoff_ratio": b / a if a and b is not None else None,
+                    "direct_loss": d["mavlink"]["loss"], "routed_loss": r["mavlink"]["loss"]})
+    return out
+
+
+def _mavproxy_factory(exe: Any, workdir: Path) -> Any:
+    """A router factory for :func:`~auslun_core.drivers.vehicle_sim.loopback.run_mavlink_mission`:
+    MAVProxy with one output, in ``workdir``."""
+    from auslun_core.drivers.vehicle_sim.mavproxy import mavproxy_router
+
+    return lambda: mavproxy_router(workdir, 1, executable=exe)
 
 
 def cmd_bench_link(args: argparse.Namespace) -> int:
@@ -102,33 +136,51 @@ def cmd_bench_link(args: argparse.Namespace) -> int:
             raise CliError(f"--autopilots: {a!r} is not auslun or ardupilot")
     if args.no_video:
         transports = ["onboard"]
+    exe = None
+    if args.router == "mavproxy":
+        from auslun_core.drivers.vehicle_sim.mavproxy import find_mavproxy
+
+        exe = find_mavproxy(args.mavproxy)
+        if exe is None:
+            raise CliError(f"--router mavproxy: no mavproxy.py at {args.mavproxy or 'the default place'} "
+                           "(make mavproxy-deps, or --mavproxy PATH / $AUSLUN_MAVPROXY)")
     scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
     rows: list[dict[str, Any]] = []
     skipped: list[dict[str, str]] = []
-    for transport in transports:
-        if transport == "rtsp":
-            ok, why = rtsp_available()
-            if not ok:
-                skipped.append({"transport": "rtsp", "reason": why})
-                emit(f"RTSP row skipped: {why}", err=True)
-                continue
-        for autopilot in autopilots:
-            speed = args.speed if transport == "onboard" else args.video_speed
-            if not args.json:
-                emit(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {transport}, "
-                     f"{autopilot} autopilot ...", err=True, flush=True)
-            res = run_mavlink_mission(scenario, args.seed, speed=speed, autopilot=autopilot,
-                                      video=None if transport == "onboard" else transport)
-            rows.append({"transport": transport, "autopilot": autopilot, "detections": res.link["detections"],
-                         "speed": speed, "outcome": res.outcome, "time_to_handoff_s": res.time_to_handoff_s,
-                         "target_error_m": res.target_error_m,
-                         "laser_updates": res.estimator["target"]["bearing_range"], **res.link})
+    with tempfile.TemporaryDirectory(prefix="auslun-bench-link-") as tmp:
+        for transport in transports:
+            if transport == "rtsp":
+                ok, why = rtsp_available()
+                if not ok:
+                    skipped.append({"transport": "rtsp", "reason": why})
+                    emit(f"RTSP row skipped: {why}", err=True)
+                    continue
+            for autopilot in autopilots:
+                speed = args.speed if transport == "onboard" else args.video_speed
+                for route in ("direct",) if exe is None else ("direct", "mavproxy"):
+                    if not args.json:
+                        via = "" if route == "direct" else f", through {route}"
+                        emit(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {transport}, "
+                             f"{autopilot} autopilot{via} ...", err=True, flush=True)
+                    router = None if route == "direct" else _mavproxy_factory(exe, Path(tmp) / f"mavproxy-{len(rows)}")
+                    res = run_mavlink_mission(scenario, args.seed, speed=speed, autopilot=autopilot,
+                                              video=None if transport == "onboard" else transport, router=router)
+                    rows.append({"transport": transport, "autopilot": autopilot, "route": route,
+                                 "detections": res.link["detections"], "speed": speed, "outcome": res.outcome,
+                                 "time_to_handoff_s": res.time_to_handoff_s, "target_error_m": res.target_error_m,
+                                 "laser_updates": res.estimator["target"]["bearing_range"], **res.link})
+    compared = _routed_vs_direct(rows)
     if args.json:
         emit(json.dumps({"scenario": scenario.name, "seed": args.seed, "machine": machine_description(),
-                         "rows": rows, "skipped": skipped}, indent=2, default=float))
+                         "rows": rows, "routed_vs_direct": compared, "skipped": skipped}, indent=2, default=float))
         return 0
     _link_table(rows)
-    emit(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; machine: {machine_description()}")
+    for c in compared:
+        ratio = "-" if c["handoff_ratio"] is None else f"{c['handoff_ratio']:.3f}"
+        emit(f"{c['transport']}, {c['autopilot']}: through {c['route']} / direct time to handoff = {ratio}; "
+             f"MAVLink loss {100 * c['routed_loss']:.2f} % / {100 * c['direct_loss']:.2f} %")
+    emit(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; msgs_rx/msgs_lost: MAVLink messages the "
+         f"GCS received from the vehicle and lost by sequence number; machine: {machine_description()}")
     return 0
 
 
@@ -139,8 +191,10 @@ def add_parsers(bench_sub: Any) -> None:
                                           "vehicle once per transport (the camera's onboard detections; rendered "
                                           "1280 px H.264 video over MPEG-TS/UDP, RTP and RTSP with the GCS's "
                                           "template detector) and autopilot style (auslun, ardupilot). Prints the "
-                                          "outcome, time to handoff, target error, wall time, the detector's rate, "
-                                          "frames lost and the measured video latency.")
+                                          "outcome, time to handoff, target error, wall time, the MAVLink messages "
+                                          "received and lost, the detector's rate, frames lost and the measured "
+                                          "video latency. With --router mavproxy each mission is also flown "
+                                          "through MAVProxy as a router.")
     lk.add_argument("--scenario", default="corridor", help="scenario name or file (default corridor)")
     lk.add_argument("--seed", type=int, default=3)
     lk.add_argument("--speed", type=float, default=10.0, help="vehicle speed with onboard detections (default 10)")
@@ -149,6 +203,12 @@ def add_parsers(bench_sub: Any) -> None:
     lk.add_argument("--transports", default=",".join(LINK_TRANSPORTS),
                     help=f"comma-separated, of {', '.join(LINK_TRANSPORTS)} (default all)")
     lk.add_argument("--autopilots", default="auslun,ardupilot", help="comma-separated (default auslun,ardupilot)")
+    lk.add_argument("--router", choices=LINK_ROUTERS, default="none",
+                    help="mavproxy: fly each mission twice, direct and through MAVProxy as a router "
+                         "(make mavproxy-deps), and compare the times to handoff (default none)")
+    lk.add_argument("--mavproxy", metavar="PATH",
+                    help="with --router mavproxy: the mavproxy.py to run (default $AUSLUN_MAVPROXY, "
+                         "else .venv-mavproxy/bin/mavproxy.py of the checkout)")
     lk.add_argument("--json", action="store_true")
     lk.set_defaults(func=cmd_bench_link)
 

@@ -298,6 +298,55 @@ def message_name(msg: Any) -> str:
     return str(n).rstrip("\x00")
 
 
+class MessageCounter:
+    """Counts what a link receives from some systems, and what was lost on the way by the
+    MAVLink sequence numbers (each sender numbers its messages 0-255 in turn: a gap is loss, as
+    pymavlink, MAVProxy and QGroundControl count it).  Add it with
+    :meth:`MavlinkLink.add_handler`; it runs in the receive thread.
+
+    Args:
+        sysids: the senders' system ids to count (None: every sender).
+
+    Attributes:
+        received: messages received (BAD_DATA is not dispatched, so not counted).
+        lost: sequence numbers skipped (a message lost after a sender's last one is not seen).
+        out_of_order: messages that came back in sequence (a gap of 128 or more: reordered or
+            duplicated), not counted as loss.
+    """
+
+    def __init__(self, sysids: set[int] | frozenset[int] | None = None) -> None:
+        self.sysids = None if sysids is None else frozenset(sysids)
+        self.received = 0
+        self.lost = 0
+        self.out_of_order = 0
+        self._last_seq: dict[tuple[int, int], int] = {}
+
+    def __call__(self, msg: Any) -> None:
+        sysid = msg.get_srcSystem()
+        if self.sysids is not None and sysid not in self.sysids:
+            return
+        src, seq = (sysid, msg.get_srcComponent()), int(msg.get_seq())
+        last = self._last_seq.get(src)
+        self._last_seq[src] = seq
+        self.received += 1
+        if last is None:
+            return
+        gap = (seq - last - 1) % 256
+        if gap >= 128:
+            self.out_of_order += 1
+        else:
+            self.lost += gap
+
+    @property
+    def loss(self) -> float:
+        """Lost over received + lost (0 before anything came)."""
+        total = self.received + self.lost
+        return self.lost / total if total else 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"received": self.received, "lost": self.lost, "out_of_order": self.out_of_order, "loss": self.loss}
+
+
 class LinkClock:
     """Monotone stamps on the link clock (the UAV autopilot's time, s): one per driver."""
 
@@ -323,6 +372,7 @@ __all__ = [
     "LinkClock",
     "LinkParams",
     "MavlinkLink",
+    "MessageCounter",
     "mavlink",
     "mavutil",
     "message_name",

@@ -22,11 +22,13 @@ from __future__ import annotations
 
 import socket
 import time
-from contextlib import ExitStack
-from typing import Any
+from collections.abc import Callable
+from contextlib import AbstractContextManager, ExitStack
+from typing import Any, Protocol
 
-from auslun_core.drivers.mavlink import MavlinkLink, mavlink_driver_set
+from auslun_core.drivers.mavlink import MavlinkLink, MessageCounter, mavlink_driver_set
 from auslun_core.drivers.vehicle_sim.stack import VehicleStack
+from auslun_core.drivers.vehicle_sim.vehicle_commands import UAV_SYSID, USV_SYSID
 from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher
 from auslun_core.drivers.video import StreamSource, VisionDetector, request_video_stream
 from auslun_core.drivers.video.sender import StreamSender
@@ -38,33 +40,64 @@ from auslun_core.sim.scenario import Scenario
 from auslun_core.supervision.run import MissionResult, MissionRun
 
 
+class Router(Protocol):
+    """A MAVLink router between the vehicle and the GCS (e.g.
+    :class:`~auslun_core.drivers.vehicle_sim.mavproxy.MavproxyRouter`)."""
+
+    @property
+    def vehicle_port(self) -> int: ...  # the vehicle sends to udpout:127.0.0.1:vehicle_port
+
+    @property
+    def gcs_ports(self) -> tuple[int, ...]: ...  # the GCS listens on udpin:127.0.0.1:gcs_ports[0]
+
+
+#: the systems of the simulated vehicle, whose messages the link counts
+VEHICLE_SYSIDS = frozenset({UAV_SYSID, USV_SYSID})
+
+
 def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, frame_rate_hz: float = 10.0,
                         wall_timeout_s: float | None = None, video: str | None = None, video_rate_hz: float = 5.0,
                         video_width_px: int = 1280, autopilot: str = "auslun", video_codec: str = "h264",
-                        video_bitrate_bps: int = 2_000_000) -> MissionResult:
+                        video_bitrate_bps: int = 2_000_000,
+                        router: Callable[[], AbstractContextManager[Router]] | None = None) -> MissionResult:
     """Fly ``scenario`` over MAVLink/UDP on 127.0.0.1 until HANDOFF completes, an abort, the
     scenario's time limit, or ``wall_timeout_s`` of wall time (module docstring for ``video``).
     ``autopilot="ardupilot"``: the vehicle refuses HFOV zoom as ArduPilot does, and the GCS's pod
     zooms by RANGE through the mission pod's lens (``pod.lens``, else a pinhole zoom between its
-    HFOV limits)."""
-    link = MavlinkLink("udpin:127.0.0.1:0")
+    HFOV limits).  ``router``: a context manager factory (e.g. ``lambda: mavproxy_router(dir)``):
+    the vehicle sends to the router's vehicle port and the GCS listens on its first GCS port,
+    for the whole mission; the router is started first and stopped last.  The result's ``link``
+    dict counts the MAVLink messages the vehicle sent and the GCS received from it, and the
+    loss by sequence numbers (``mavlink``, :class:`~auslun_core.drivers.mavlink.MessageCounter`)."""
     stack = ExitStack()
-    sim = stack.enter_context(VehicleStack(scenario, seed))  # entered first, closed last: publisher, server
+    try:
+        gcs_device = "udpin:127.0.0.1:0"
+        if router is not None:
+            r = stack.enter_context(router())  # entered first, stopped last
+            gcs_device = f"udpin:127.0.0.1:{r.gcs_ports[0]}"
+        sim = stack.enter_context(VehicleStack(scenario, seed))  # before the link, closed after it: publisher, server
+        link = MavlinkLink(gcs_device)
+    except BaseException:
+        stack.close()
+        raise
+    counter = MessageCounter(VEHICLE_SYSIDS)
+    link.add_handler(counter)
     world = sim.world
     detector: VisionDetector | None = None
     source: StreamSource | None = None
-    if video is not None:
-        send_uri = loopback_video_uri("udp" if video == "auto" else video)
-        sim.serve_video(send_uri, rate_hz=video_rate_hz, width_px=video_width_px, codec=video_codec,
-                        bitrate_bps=video_bitrate_bps)
-        assert sim.renderer is not None and sim.sender is not None
-        templates: dict[Identity, Any] = {k: v for k, v in sim.renderer.templates().items()
-                                          if k is not Identity.OTHER}
-    vehicle = sim.connect(f"udpout:127.0.0.1:{link.local_port}", speed=speed,
-                          autopilot=autopilot)  # onboard detections without video
     limit = wall_timeout_s if wall_timeout_s is not None else 2.0 * scenario.duration_s / speed + 30.0
     poll_s = 0.25 / (frame_rate_hz * speed)
     try:
+        if video is not None:
+            send_uri = loopback_video_uri("udp" if video == "auto" else video)
+            sim.serve_video(send_uri, rate_hz=video_rate_hz, width_px=video_width_px, codec=video_codec,
+                            bitrate_bps=video_bitrate_bps)
+            assert sim.renderer is not None and sim.sender is not None
+            templates: dict[Identity, Any] = {k: v for k, v in sim.renderer.templates().items()
+                                              if k is not Identity.OTHER}
+        vehicle_port = link.local_port if router is None else r.vehicle_port
+        vehicle = sim.connect(f"udpout:127.0.0.1:{vehicle_port}", speed=speed,
+                              autopilot=autopilot)  # onboard detections without video
         vehicle.start()
         if video is not None:
             assert sim.sender is not None
@@ -95,11 +128,26 @@ def run_mavlink_mission(scenario: Scenario, seed: int, *, speed: float = 10.0, f
         wall_s = time.monotonic() - wall0
     finally:
         sim.close_vehicle()
+        _drain(counter)
         link.close()
-        stack.close()  # the detector, the source, then the stack's publisher and sender
+        stack.close()  # the detector, the source, the stack's publisher and sender, then the router
     res = mission.result()
     res.link = _link_figures(wall_s, mission, detector, sim.publisher, source, sim.sender)
+    res.link["mavlink"] = {"sent": vehicle.messages_sent, **counter.as_dict()}
     return res
+
+
+def _drain(counter: MessageCounter, quiet_s: float = 0.2, timeout_s: float = 2.0) -> None:
+    """Wait (at most ``timeout_s``) until the link has received nothing more for ``quiet_s``:
+    what the vehicle sent before it closed is counted (in flight, or in a router)."""
+    deadline = time.monotonic() + timeout_s
+    n, since = counter.received, time.monotonic()
+    while time.monotonic() < deadline:
+        time.sleep(0.02)
+        if counter.received != n:
+            n, since = counter.received, time.monotonic()
+        elif time.monotonic() - since >= quiet_s:
+            return
 
 
 def _free_udp_port_pair() -> int:

@@ -173,6 +173,11 @@ class SimulatedVehicle:
     def local_port(self) -> int:
         return int(self._conn.port.getsockname()[1])
 
+    @property
+    def messages_sent(self) -> int:
+        """MAVLink messages sent so far, all components together (each numbers its own in sequence)."""
+        return sum(int(enc.total_packets_sent) for enc in self._enc.values())
+
     def detector(self) -> _SimDetector:
         """A DetectorDriver over the world's detections (stamped with the world time)."""
         return _SimDetector(self)
