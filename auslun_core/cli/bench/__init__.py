@@ -3,7 +3,7 @@ benchmark, each with its command and its parser.
 
     auslun bench plan [MISSION ...] [--repeat N] [--json] [--markdown] [--plot-dir DIR]
     auslun bench estimate [--runs N] [--seed S] [--json] [--write-logs DIR] [--plot FILE.png]
-    auslun bench link [--scenario S] [--seed N] [--transports T,..] [--autopilots A,..] [--json]
+    auslun bench link [--scenario S] [--seed N] [--transports T,..] [--autopilots A,..] [--router mavproxy] [--json]
     auslun bench mission [SCENARIO ...] [--repeat N] [--seed N] [--json]
     auslun bench serve [--clients N ...] [--duration S] [--rest-requests N] [--json]
     auslun bench vision [--frames N] [--seed S] [--codec h264|h265|none] [--bitrate BPS] [--json]

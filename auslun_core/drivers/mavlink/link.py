@@ -310,8 +310,8 @@ class MessageCounter:
     Attributes:
         received: messages received (BAD_DATA is not dispatched, so not counted).
         lost: sequence numbers skipped (a message lost after a sender's last one is not seen).
-        out_of_order: messages that came back in sequence (a gap of 128 or more: reordered or
-            duplicated), not counted as loss.
+        out_of_order: messages that went back in sequence (a gap of 128 or more: late or
+            repeated), not counted as loss (a late one was counted lost when it was skipped).
     """
 
     def __init__(self, sysids: set[int] | frozenset[int] | None = None) -> None:
