@@ -13,12 +13,15 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from gcs_server.api.deps import RuntimeDep
 from gcs_server.schemas import StateMessage
+
+log = logging.getLogger(__name__)
 
 router = APIRouter(tags=["stream"])
 
@@ -40,12 +43,21 @@ class Broadcaster:
         self._task = asyncio.get_running_loop().create_task(self._run(), name="broadcaster")
 
     async def stop(self) -> None:
-        if self._task is not None:
-            self._task.cancel()
-            try:
-                await self._task
-            except asyncio.CancelledError:
-                pass
+        """Cancel the loop and wait for it; cancelled again (each second) if a cancellation was
+        lost, so the server's shutdown cannot hang on it."""
+        task = self._task
+        if task is None:
+            return
+        task.cancel()
+        while not task.done():
+            done, _ = await asyncio.wait({task}, timeout=1.0)
+            if not done:
+                log.warning("broadcaster still running 1 s after its cancellation: cancelled again")
+                task.cancel()
+        try:
+            await task
+        except asyncio.CancelledError:
+            pass
 
     def current(self) -> str:
         return json.dumps(self.get_state(), default=float)
@@ -55,7 +67,10 @@ class Broadcaster:
         next_slot = loop.time()
         while True:
             try:
-                await asyncio.wait_for(self._new.wait(), timeout=1.0)
+                # asyncio.timeout, not wait_for: Python 3.11's wait_for returns normally when it is
+                # cancelled just as the event is set, and the server's shutdown then waited forever
+                async with asyncio.timeout(1.0):
+                    await self._new.wait()
             except TimeoutError:
                 pass  # idle: send the (unchanged) state as a heartbeat
             self._new.clear()

@@ -5,8 +5,8 @@
 * the router helper of ``tests/support_mavproxy.py``: it routes to every output, says why when
   MAVProxy fails, and always stops it;
 * a whole served mission through the router reaches HANDOFF at x5, and so does the same mission
-  (scenario, seed, start time on the vehicle's clock) flown direct; the routed mission time to
-  handoff is within 10 % of the direct one, and the router loses almost no MAVLink message;
+  (scenario, seed, started as soon as the vehicle is ready) flown direct; the routed mission time
+  to handoff is within 10 % of the direct one, and the router loses almost no MAVLink message;
 * MAVProxy's telemetry log decodes with pymavlink and holds our GCS's heartbeats with our own
   address (250/190) next to the vehicle's.
 
@@ -39,8 +39,14 @@ pytestmark = requires_mavproxy
 
 CASES = Path(__file__).resolve().parents[2] / "auslun_core" / "cases"
 SPEED = 5.0
-#: both missions start when the vehicle's clock passes this (s): the same world at the start
-START_AT_S = 20.0
+#: corridor, seed 13: the scan finds the target at 25.6 s of mission every time (139.6-139.7 s to
+#: handoff in 3 direct runs).  Not seed 3 (``bench link``'s default): there the target may be
+#: seen in passing on the pod's first slew, or not, which a real link's timing decides (140 or
+#: 164 s to handoff, direct alike: 1 run in 7 took the other branch).
+SEED = 13
+#: both missions start as soon as the vehicle is ready, before its clock passes this (s): the
+#: same world at the start.
+START_BEFORE_S = 3.0
 
 
 def _wait(pred: Any, timeout_s: float, step_s: float = 0.1, what: str = "condition") -> Any:
@@ -86,6 +92,8 @@ def test_router_routes_to_every_output_and_is_stopped(tmp_path: Path) -> None:
         finally:
             for c in (*gcs, veh):
                 c.close()
+        cpu = r.cpu_s()
+        assert cpu is not None and cpu > 0
         pid = r.pid
     with pytest.raises(ProcessLookupError):  # stopped and reaped
         os.kill(pid, 0)
@@ -104,9 +112,9 @@ def test_router_failure_carries_mavproxy_output(tmp_path: Path) -> None:
 
 # ------------------------------------------------------------------ whole missions
 def _served_mission(tmp: Path, gcs_device: str, vehicle_port: int) -> dict[str, Any]:
-    """One served mission (corridor, seed 3, vehicle at x5) on ``gcs_device`` with a sim-vehicle
-    sending to ``vehicle_port``, started when the vehicle's clock passes START_AT_S: the run's
-    record, its mission time to handoff, the MAVLink count from the vehicle, wall times."""
+    """One served mission (corridor, seed SEED, vehicle at x5) on ``gcs_device`` with a sim-vehicle
+    sending to ``vehicle_port``, started as soon as the vehicle is ready: the run's record, its
+    mission time to handoff, the MAVLink count from the vehicle, wall times."""
     settings = Settings(data_dir=tmp / "var", link="mavlink", mavlink=gcs_device, viser_port=0, scene=False)
     with TestClient(create_app(settings)) as c:
         hdr = {"Authorization": f"Bearer {c.app.state.token}"}
@@ -116,9 +124,8 @@ def _served_mission(tmp: Path, gcs_device: str, vehicle_port: int) -> dict[str, 
         mission = json.loads((CASES / "corridor.json").read_text())
         mid = c.post("/api/missions", json={"mission": mission}, headers=hdr).json()["id"]
         wall0 = time.monotonic()
-        with sim_vehicle(vehicle_port, speed=SPEED, duration_s=150.0) as proc:
-            _wait(lambda: c.get("/api/health").json()["vehicle"]["ready"], 30.0, what="vehicle ready")
-            _wait(lambda: link.clock_s >= START_AT_S, 30.0, 0.01, what=f"vehicle clock at {START_AT_S} s")
+        with sim_vehicle(vehicle_port, seed=SEED, speed=SPEED, duration_s=150.0) as proc:
+            _wait(lambda: c.get("/api/health").json()["vehicle"]["ready"], 30.0, 0.02, what="vehicle ready")
             r = c.post("/api/runs", json={"mission_id": mid}, headers=hdr)
             assert r.status_code == 201, r.text
             rid = r.json()["id"]
@@ -142,11 +149,13 @@ def test_served_mission_through_mavproxy_reaches_handoff_as_fast_as_direct(
     direct = _served_mission(tmp_path / "direct", f"udpin:127.0.0.1:{port}", port)
     with mavproxy_router(tmp_path, n_outputs=1) as r:
         routed = _served_mission(tmp_path / "routed", r.gcs_device(0), r.vehicle_port)
-    report = {k: {"mission_s": v["mission_s"], "start_t": v["start_t"], "run_wall_s": v["run_wall_s"],
-                  "messages": v["messages"]} for k, v in (("direct", direct), ("routed", routed))}
+        router_cpu_s = r.cpu_s()
+    report: dict[str, Any] = {k: {"mission_s": v["mission_s"], "start_t": v["start_t"], "run_wall_s": v["run_wall_s"],
+                                  "messages": v["messages"]} for k, v in (("direct", direct), ("routed", routed))}
+    report["router_cpu_s"] = router_cpu_s
     logging.getLogger(__name__).info("direct vs routed: %s", report)
     for v in (direct, routed):
-        assert START_AT_S <= v["start_t"] <= START_AT_S + 2.0, report  # the same world at the start
+        assert v["start_t"] <= START_BEFORE_S, report  # the same world at the start
         for mode in ("SEARCH", "TRACK_TARGET", "CONFIRM", "ACQUIRE_USV", "GUIDE", "HANDOFF", "DONE"):
             assert mode in [m["mode"] for m in v["run"]["modes"]], report
     assert abs(routed["mission_s"] - direct["mission_s"]) <= 0.10 * direct["mission_s"], report

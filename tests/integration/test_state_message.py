@@ -89,3 +89,26 @@ def test_get_state_idle_then_running_and_in_openapi(tmp_path) -> None:
         run = c.get(f"/api/runs/{rid}").json()
         assert run["snapshot"] is None or run["snapshot"]["run_id"] == rid
         c.post(f"/api/runs/{rid}/abort", headers=hdr)
+
+
+def test_broadcaster_stops_when_cancelled_as_a_state_arrives() -> None:
+    """The server's shutdown once hung: Python 3.11's ``asyncio.wait_for`` swallows a
+    cancellation that comes just as the awaited event is set, and the broadcaster ran on."""
+    import asyncio
+
+    from gcs_server.api.ws import Broadcaster
+
+    async def main() -> bool:
+        b = Broadcaster(lambda: {"t": 0}, rate_hz=10.0)
+        b.start()
+        await asyncio.sleep(0.05)
+        b.notify()  # the event set, and the cancellation in the same loop iteration
+        stop = asyncio.get_running_loop().create_task(b.stop())
+        done, _ = await asyncio.wait({stop}, timeout=0.5)
+        if not done:  # pragma: no cover - the bug: leave nothing running
+            assert b._task is not None
+            b._task.cancel()
+            await asyncio.wait({stop}, timeout=2.0)
+        return bool(done) and b._task is not None and b._task.done()
+
+    assert asyncio.run(main())

@@ -14,6 +14,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -102,16 +104,26 @@ def _routed_vs_direct(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         out.append({"transport": r["transport"], "autopilot": r["autopilot"], "route": r["route"],
                     "direct_handoff_s": a, "routed_handoff_s": b,
                     "handoff_ratio": b / a if a and b is not None else None,
-                    "direct_loss": d["mavlink"]["loss"], "routed_loss": r["mavlink"]["loss"]})
+                    "direct_loss": d["mavlink"]["loss"], "routed_loss": r["mavlink"]["loss"],
+                    "router_cpu_s": r.get("router_cpu_s")})
     return out
 
 
-def _mavproxy_factory(exe: Any, workdir: Path) -> Any:
+def _mavproxy_factory(exe: Any, workdir: Path, figures: dict[str, Any]) -> Any:
     """A router factory for :func:`~auslun_core.drivers.vehicle_sim.loopback.run_mavlink_mission`:
-    MAVProxy with one output, in ``workdir``."""
+    MAVProxy with one output, in ``workdir``; its start-up time and the CPU time it used go
+    into ``figures`` (``router_startup_s``, ``router_cpu_s``) before it is stopped."""
     from auslun_core.drivers.vehicle_sim.mavproxy import mavproxy_router
 
-    return lambda: mavproxy_router(workdir, 1, executable=exe)
+    @contextmanager
+    def factory() -> Iterator[Any]:
+        with mavproxy_router(workdir, 1, executable=exe) as r:
+            try:
+                yield r
+            finally:
+                figures.update(router_startup_s=r.startup_s, router_cpu_s=r.cpu_s())
+
+    return factory
 
 
 def cmd_bench_link(args: argparse.Namespace) -> int:
@@ -162,13 +174,15 @@ def cmd_bench_link(args: argparse.Namespace) -> int:
                         via = "" if route == "direct" else f", through {route}"
                         emit(f"flying {scenario.name} (seed {args.seed}) over MAVLink at x{speed:g}, {transport}, "
                              f"{autopilot} autopilot{via} ...", err=True, flush=True)
-                    router = None if route == "direct" else _mavproxy_factory(exe, Path(tmp) / f"mavproxy-{len(rows)}")
+                    figures: dict[str, Any] = {}
+                    router = (None if route == "direct"
+                              else _mavproxy_factory(exe, Path(tmp) / f"mavproxy-{len(rows)}", figures))
                     res = run_mavlink_mission(scenario, args.seed, speed=speed, autopilot=autopilot,
                                               video=None if transport == "onboard" else transport, router=router)
                     rows.append({"transport": transport, "autopilot": autopilot, "route": route,
                                  "detections": res.link["detections"], "speed": speed, "outcome": res.outcome,
                                  "time_to_handoff_s": res.time_to_handoff_s, "target_error_m": res.target_error_m,
-                                 "laser_updates": res.estimator["target"]["bearing_range"], **res.link})
+                                 "laser_updates": res.estimator["target"]["bearing_range"], **res.link, **figures})
     compared = _routed_vs_direct(rows)
     if args.json:
         emit(json.dumps({"scenario": scenario.name, "seed": args.seed, "machine": machine_description(),
@@ -177,8 +191,9 @@ def cmd_bench_link(args: argparse.Namespace) -> int:
     _link_table(rows)
     for c in compared:
         ratio = "-" if c["handoff_ratio"] is None else f"{c['handoff_ratio']:.3f}"
+        cpu = "" if c["router_cpu_s"] is None else f"; MAVProxy used {c['router_cpu_s']:.1f} s of CPU"
         emit(f"{c['transport']}, {c['autopilot']}: through {c['route']} / direct time to handoff = {ratio}; "
-             f"MAVLink loss {100 * c['routed_loss']:.2f} % / {100 * c['direct_loss']:.2f} %")
+             f"MAVLink loss {100 * c['routed_loss']:.2f} % / {100 * c['direct_loss']:.2f} %{cpu}")
     emit(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; msgs_rx/msgs_lost: MAVLink messages the "
          f"GCS received from the vehicle and lost by sequence number; machine: {machine_description()}")
     return 0

@@ -105,6 +105,15 @@ class MavproxyRouter:
     def output_path(self) -> Path:
         return self.workdir / "mavproxy.out"
 
+    def cpu_s(self) -> float | None:
+        """CPU time (user + system, s) MAVProxy has used so far, from ``/proc`` (None where that
+        cannot be read, e.g. after it stopped or off Linux)."""
+        try:
+            fields = Path(f"/proc/{self.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, IndexError, ValueError):
+            return None
+
     def output(self) -> str:
         """What MAVProxy printed so far (stdout and stderr)."""
         try:
