@@ -6,7 +6,9 @@
   MAVProxy fails, and always stops it;
 * a whole served mission through the router reaches HANDOFF at x5, and so does the same mission
   (scenario, seed, started as soon as the vehicle is ready) flown direct; the routed mission time
-  to handoff is within 10 % of the direct one, and the router loses almost no MAVLink message;
+  to handoff is within 10 % of the direct one (from the first target detection on, and for the
+  whole mission when both searches found the target at the same time: see SCENARIO), and the
+  router loses almost no MAVLink message;
 * MAVProxy's telemetry log decodes with pymavlink and holds our GCS's heartbeats with our own
   address (250/190) next to the vehicle's.
 
@@ -39,11 +41,17 @@ pytestmark = requires_mavproxy
 
 CASES = Path(__file__).resolve().parents[2] / "auslun_core" / "cases"
 SPEED = 5.0
-#: corridor, seed 13: the scan finds the target at 25.6 s of mission every time (139.6-139.7 s to
-#: handoff in 3 direct runs).  Not seed 3 (``bench link``'s default): there the target may be
-#: seen in passing on the pod's first slew, or not, which a real link's timing decides (140 or
-#: 164 s to handoff, direct alike: 1 run in 7 took the other branch).
-SEED = 13
+#: the corridor with the target 450 m out, no other vessel, a quick USV: 83-103 s to handoff.
+#: On a real link the search is a coin toss that the router does not decide: the pod's first slew
+#: sees the target in passing (found at 0.7 s, 83 s to handoff) or the scan finds it (23 s, 103
+#: s), direct alike (1 run in 4 went the first way); from the first detection on, the mission
+#: takes 80-82 s either way.  So the 10 % goal is checked on the whole mission when both
+#: missions found the target at the same time, and on the time from the first detection to
+#: handoff always.
+SCENARIO = Path(__file__).resolve().parent / "data" / "router_corridor.json"
+#: the same search, within this (mission s)
+SAME_SEARCH_S = 2.0
+SEED = 3
 #: both missions start as soon as the vehicle is ready, before its clock passes this (s): the
 #: same world at the start.
 START_BEFORE_S = 3.0
@@ -112,7 +120,7 @@ def test_router_failure_carries_mavproxy_output(tmp_path: Path) -> None:
 
 # ------------------------------------------------------------------ whole missions
 def _served_mission(tmp: Path, gcs_device: str, vehicle_port: int) -> dict[str, Any]:
-    """One served mission (corridor, seed SEED, vehicle at x5) on ``gcs_device`` with a sim-vehicle
+    """One served mission (SCENARIO, SEED, vehicle at x5) on ``gcs_device`` with a sim-vehicle
     sending to ``vehicle_port``, started as soon as the vehicle is ready: the run's record, its
     mission time to handoff, the MAVLink count from the vehicle, wall times."""
     settings = Settings(data_dir=tmp / "var", link="mavlink", mavlink=gcs_device, viser_port=0, scene=False)
@@ -124,7 +132,7 @@ def _served_mission(tmp: Path, gcs_device: str, vehicle_port: int) -> dict[str, 
         mission = json.loads((CASES / "corridor.json").read_text())
         mid = c.post("/api/missions", json={"mission": mission}, headers=hdr).json()["id"]
         wall0 = time.monotonic()
-        with sim_vehicle(vehicle_port, seed=SEED, speed=SPEED, duration_s=150.0) as proc:
+        with sim_vehicle(vehicle_port, scenario=str(SCENARIO), seed=SEED, speed=SPEED, duration_s=120.0) as proc:
             _wait(lambda: c.get("/api/health").json()["vehicle"]["ready"], 30.0, 0.02, what="vehicle ready")
             r = c.post("/api/runs", json={"mission_id": mid}, headers=hdr)
             assert r.status_code == 201, r.text
@@ -136,10 +144,12 @@ def _served_mission(tmp: Path, gcs_device: str, vehicle_port: int) -> dict[str, 
         assert run["outcome"] == "handoff", (run["modes"], proc.stderr_text[-2000:])  # type: ignore[attr-defined]
     modes = run["modes"]
     start_t = modes[0]["t"]  # the run's first step: IDLE -> SEARCH on the operator's start
+    found_t = next(m["t"] for m in modes if m["mode"] == "TRACK_TARGET")
     handoff_t = next(m["t"] for m in modes if m["mode"] == "HANDOFF")
     assert run["summary"]["time_to_handoff_s"] == pytest.approx(handoff_t)  # the record's, on the vehicle clock
-    return {"run": run, "start_t": start_t, "mission_s": handoff_t - start_t, "messages": counter.as_dict(),
-            "run_wall_s": run_wall, "wall_s": time.monotonic() - wall0}
+    return {"run": run, "start_t": start_t, "mission_s": handoff_t - start_t, "found_s": found_t - start_t,
+            "after_found_s": handoff_t - found_t, "messages": counter.as_dict(), "run_wall_s": run_wall,
+            "wall_s": time.monotonic() - wall0}
 
 
 @pytest.mark.slow
@@ -150,15 +160,25 @@ def test_served_mission_through_mavproxy_reaches_handoff_as_fast_as_direct(
     with mavproxy_router(tmp_path, n_outputs=1) as r:
         routed = _served_mission(tmp_path / "routed", r.gcs_device(0), r.vehicle_port)
         router_cpu_s = r.cpu_s()
-    report: dict[str, Any] = {k: {"mission_s": v["mission_s"], "start_t": v["start_t"], "run_wall_s": v["run_wall_s"],
-                                  "messages": v["messages"]} for k, v in (("direct", direct), ("routed", routed))}
+    report: dict[str, Any] = {k: {"mission_s": v["mission_s"], "found_s": v["found_s"],
+                                  "after_found_s": v["after_found_s"], "start_t": v["start_t"],
+                                  "run_wall_s": v["run_wall_s"], "messages": v["messages"],
+                                  "modes": [(m["mode"], round(m["t"] - v["start_t"], 1)) for m in v["run"]["modes"]]}
+                              for k, v in (("direct", direct), ("routed", routed))}
     report["router_cpu_s"] = router_cpu_s
     logging.getLogger(__name__).info("direct vs routed: %s", report)
     for v in (direct, routed):
         assert v["start_t"] <= START_BEFORE_S, report  # the same world at the start
         for mode in ("SEARCH", "TRACK_TARGET", "CONFIRM", "ACQUIRE_USV", "GUIDE", "HANDOFF", "DONE"):
             assert mode in [m["mode"] for m in v["run"]["modes"]], report
-    assert abs(routed["mission_s"] - direct["mission_s"]) <= 0.10 * direct["mission_s"], report
+    assert abs(routed["after_found_s"] - direct["after_found_s"]) <= 0.10 * direct["after_found_s"], report
+    if abs(routed["found_s"] - direct["found_s"]) <= SAME_SEARCH_S:
+        assert abs(routed["mission_s"] - direct["mission_s"]) <= 0.10 * direct["mission_s"], report
+    else:
+        logging.getLogger(__name__).warning(
+            "the two searches went different ways (target found at %.1f s direct, %.1f s routed): the whole "
+            "missions (%.1f / %.1f s) are not compared", direct["found_s"], routed["found_s"], direct["mission_s"],
+            routed["mission_s"])
     msgs = routed["messages"]
     assert msgs["received"] > 5000 and msgs["loss"] <= 0.01, report  # about 200 messages per mission s
     errors = [rec.getMessage() for rec in caplog.records if rec.levelno >= logging.ERROR]
