@@ -48,10 +48,10 @@ video-deps:
 	fi
 
 # MAVProxy, the router of the interop test (tests/integration/test_mavproxy_router.py), in a venv of
-# its own. --no-deps: MAVProxy's wheel declares the GUI/map stack (wxPython modules' vtk,
-# opencv-python, matplotlib, quantized-mesh-tile) that a headless router (--non-interactive, no
-# modules loaded) never imports, and its opencv-python would clash with our opencv-python-headless;
-# only what the router imports is installed before it. The tests find it at
+# its own. --no-deps: MAVProxy's wheel declares the stack of its GUI modules (vtk, opencv-python,
+# matplotlib, quantized-mesh-tile) that a headless router (--non-interactive --daemon, no console
+# or map module) never imports, and its opencv-python would clash with our opencv-python-headless;
+# only what the router and its default modules import is installed before it. The tests find it at
 # .venv-mavproxy/bin/mavproxy.py (or $$AUSLUN_MAVPROXY) and skip loudly without it.
 MAVPROXY_VERSION := 1.8.75
 MAVPROXY_VENV := .venv-mavproxy

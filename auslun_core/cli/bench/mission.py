@@ -91,7 +91,9 @@ LINK_ROUTERS = ("none", "mavproxy")
 
 def _routed_vs_direct(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per transport and autopilot with both a direct and a routed row: routed time to handoff
-    over direct (None unless both reached it)."""
+    over direct, and the same counted from the first target detection (None unless both reached
+    it): on a real link the search may find the target in passing or on the scan, which the
+    router does not decide."""
     out = []
     for r in rows:
         if r["route"] == "direct":
@@ -101,9 +103,14 @@ def _routed_vs_direct(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         if d is None:
             continue
         a, b = d["time_to_handoff_s"], r["time_to_handoff_s"]
+        fa, fb = d.get("target_found_s"), r.get("target_found_s")
+        after = None
+        if None not in (a, b, fa, fb) and a > fa:
+            after = (b - fb) / (a - fa)
         out.append({"transport": r["transport"], "autopilot": r["autopilot"], "route": r["route"],
                     "direct_handoff_s": a, "routed_handoff_s": b,
                     "handoff_ratio": b / a if a and b is not None else None,
+                    "direct_found_s": fa, "routed_found_s": fb, "after_found_ratio": after,
                     "direct_loss": d["mavlink"]["loss"], "routed_loss": r["mavlink"]["loss"],
                     "router_cpu_s": r.get("router_cpu_s")})
     return out
@@ -179,9 +186,11 @@ def cmd_bench_link(args: argparse.Namespace) -> int:
                               else _mavproxy_factory(exe, Path(tmp) / f"mavproxy-{len(rows)}", figures))
                     res = run_mavlink_mission(scenario, args.seed, speed=speed, autopilot=autopilot,
                                               video=None if transport == "onboard" else transport, router=router)
+                    found = next((m["t"] for m in res.modes if m["mode"] == "TRACK_TARGET"), None)
                     rows.append({"transport": transport, "autopilot": autopilot, "route": route,
                                  "detections": res.link["detections"], "speed": speed, "outcome": res.outcome,
-                                 "time_to_handoff_s": res.time_to_handoff_s, "target_error_m": res.target_error_m,
+                                 "time_to_handoff_s": res.time_to_handoff_s, "target_found_s": found,
+                                 "target_error_m": res.target_error_m,
                                  "laser_updates": res.estimator["target"]["bearing_range"], **res.link, **figures})
     compared = _routed_vs_direct(rows)
     if args.json:
@@ -191,9 +200,13 @@ def cmd_bench_link(args: argparse.Namespace) -> int:
     _link_table(rows)
     for c in compared:
         ratio = "-" if c["handoff_ratio"] is None else f"{c['handoff_ratio']:.3f}"
+        after = "-" if c["after_found_ratio"] is None else f"{c['after_found_ratio']:.3f}"
+        found = ("" if None in (c["routed_found_s"], c["direct_found_s"])
+                 else f" (target found at {c['routed_found_s']:.1f} / {c['direct_found_s']:.1f} s)")
         cpu = "" if c["router_cpu_s"] is None else f"; MAVProxy used {c['router_cpu_s']:.1f} s of CPU"
-        emit(f"{c['transport']}, {c['autopilot']}: through {c['route']} / direct time to handoff = {ratio}; "
-             f"MAVLink loss {100 * c['routed_loss']:.2f} % / {100 * c['direct_loss']:.2f} %{cpu}")
+        emit(f"{c['transport']}, {c['autopilot']}: through {c['route']} / direct time to handoff = {ratio}, "
+             f"from the first detection {after}{found}; MAVLink loss {100 * c['routed_loss']:.2f} % / "
+             f"{100 * c['direct_loss']:.2f} %{cpu}")
     emit(f"{scenario.name}, seed {args.seed}; vehicle and GCS on loopback; msgs_rx/msgs_lost: MAVLink messages the "
          f"GCS received from the vehicle and lost by sequence number; machine: {machine_description()}")
     return 0

@@ -43,16 +43,18 @@ def test_only_the_given_systems_are_counted() -> None:
     assert c.received == 1 and c.lost == 0
 
 
-def _row(route: str, handoff: float | None, loss: float) -> dict[str, object]:
+def _row(route: str, handoff: float | None, loss: float, found: float = 10.0) -> dict[str, object]:
     return {"transport": "onboard", "autopilot": "auslun", "route": route, "speed": 5.0, "outcome": "handoff",
-            "time_to_handoff_s": handoff, "target_error_m": 0.3, "wall_s": 30.0, "frames": 1600,
+            "time_to_handoff_s": handoff, "target_found_s": found, "target_error_m": 0.3, "wall_s": 30.0,
+            "frames": 1600,
             "mavlink": {"sent": 100, "received": 100, "lost": 0, "out_of_order": 0, "loss": loss}}
 
 
 def test_routed_vs_direct_ratio(capsys: pytest.CaptureFixture[str]) -> None:
-    rows = [_row("direct", 160.0, 0.0), _row("mavproxy", 168.0, 0.01)]
+    rows = [_row("direct", 160.0, 0.0), _row("mavproxy", 168.0, 0.01, found=40.0)]
     (c,) = _routed_vs_direct(rows)
     assert c["handoff_ratio"] == pytest.approx(1.05) and c["routed_loss"] == 0.01 and c["direct_loss"] == 0.0
+    assert c["after_found_ratio"] == pytest.approx(128 / 150)
     assert _routed_vs_direct([_row("direct", 160.0, 0.0), _row("mavproxy", None, 0.0)])[0]["handoff_ratio"] is None
     assert _routed_vs_direct([_row("direct", 160.0, 0.0)]) == []
     _link_table(rows)
