@@ -13,8 +13,8 @@
   address (250/190) next to the vehicle's.
 
 Without MAVProxy (``make mavproxy-deps``, which ``make test`` runs) every test here is skipped
-with a loud reason.  The x1 routed mission is not flown here (about 140 s of wall time): it is
-``auslun bench link --router mavproxy --speed 1``.
+with a loud reason.  The x1 routed mission is not flown here (two missions of 85-105 s of wall
+time): it is ``auslun bench link --router mavproxy --speed 1``.
 """
 
 from __future__ import annotations
@@ -185,7 +185,8 @@ def test_served_mission_through_mavproxy_reaches_handoff_as_fast_as_direct(
     assert not errors, errors
 
     tlog = read_tlog(r.tlog)
-    assert len(tlog) > msgs["received"] / 2, (len(tlog), msgs)  # the vehicle's stream, and ours
+    from_vehicle = sum(m.get_srcSystem() in (UAV_SYSID, USV_SYSID) for m in tlog)
+    assert from_vehicle >= 0.99 * msgs["received"], (from_vehicle, msgs)  # all it forwarded to us, logged
     assert sum(m.get_type() == "BAD_DATA" for m in tlog) == 0
     heartbeats = {(m.get_srcSystem(), m.get_srcComponent()): m for m in tlog if m.get_type() == "HEARTBEAT"}
     ours = heartbeats.get((GCS_SYSID, GCS_COMPID))
