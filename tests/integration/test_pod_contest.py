@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-import socket
 import time
 from pathlib import Path
 from typing import Any
@@ -16,6 +15,7 @@ import numpy as np
 from fastapi.testclient import TestClient
 from support import until
 from support_mavlink import STILL, connected, sim_world
+from support_mavproxy import mavproxy_router
 
 from auslun_core.drivers.mavlink import mavlink
 from auslun_core.drivers.vehicle_sim.stack import VehicleStack
@@ -120,74 +120,78 @@ def _event_within(c: Any, rid: str, pred: Any, since: float, timeout_s: float = 
         time.sleep(0.02)
 
 
-def test_a_second_gcs_during_a_served_run_is_an_event_within_a_second_and_the_run_still_hands_off(
+def test_a_second_gcs_behind_mavproxy_is_an_event_within_a_second_and_the_run_still_hands_off(
         tmp_path: Path) -> None:
-    """The server on a MAVLink link and a second GCS (255/190) on the same vehicle: its zoom, its
-    denied pitch/yaw and its take-over of the gimbal are each a ``pod_contest`` event within 1 s;
-    the take-over holds the mission (``pod_fault``) until the operator takes the gimbal back from
-    the console's endpoint; the run then reaches HANDOFF."""
+    """The field set-up: the vehicle, MAVProxy routing it to two GCSs, the server on one and a
+    second GCS (QGroundControl's 255/190, a pymavlink peer) on the other.  Its zoom, its denied
+    pitch/yaw and its take-over of the gimbal are each a ``pod_contest`` event within 1 s; the
+    take-over holds the mission (``pod_fault``) until the operator takes the gimbal back from the
+    console's endpoint; the run then reaches HANDOFF."""
     from pymavlink import mavutil  # after our link module chose MAVLink 2 and the dialect
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = int(s.getsockname()[1])
-    settings = Settings(data_dir=tmp_path / "var", link="mavlink", mavlink=f"udpin:127.0.0.1:{port}", viser_port=0,
-                        scene=False)
     scenario = load_scenario("corridor", rng=np.random.default_rng([3, 1]))
-    with TestClient(create_app(settings)) as c, VehicleStack(scenario, 3) as stack:
-        hdr = {"Authorization": f"Bearer {c.app.state.token}"}
-        assert c.post("/api/vehicle/pod/take-control").status_code == 401  # a control endpoint
-        vehicle = stack.connect(f"udpout:127.0.0.1:{port}", speed=5.0)
-        stack.start()
-        mission = json.loads((CASES / "corridor.json").read_text())
-        mid = c.post("/api/missions", json={"mission": mission}, headers=hdr).json()["id"]
-        assert until(lambda: c.get("/api/health").json()["vehicle"]["ready"], 30.0)
-        assert c.get("/api/vehicle/pod").json()["control"] == "ours"
-        rid = c.post("/api/runs", json={"mission_id": mid}, headers=hdr).json()["id"]
-        other = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.local_port}", source_system=255,
-                                           source_component=190, dialect="ardupilotmega")
-        try:
-            assert until(lambda: len(_events(c, rid)) >= 1, 10.0)
-            time.sleep(1.0)
-            lat = []
-            t0 = time.monotonic()
-            other.mav.command_long_send(1, 100, mavlink.MAV_CMD_SET_CAMERA_ZOOM, 0,
-                                        mavlink.ZOOM_TYPE_HORIZONTAL_FOV, 60.0, 0, 0, 0, 0, 0)
-            ev, dt = _event_within(c, rid, lambda e: e["kind"] == "pod_contest" and e.get("command")
-                                   == "MAV_CMD_SET_CAMERA_ZOOM", t0)
-            assert ev["by"] == "255/190" and ev["result"] == "ACCEPTED"
-            lat.append(dt)
-            t0 = time.monotonic()
-            other.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0,
-                                        -1.2, 30.0, math.nan, math.nan, 0, 0, 0)
-            ev, dt = _event_within(c, rid, lambda e: e["kind"] == "pod_contest" and e.get("result") == "DENIED", t0)
-            lat.append(dt)
-            t0 = time.monotonic()
-            other.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 0, -2, -2, -1, -1, 0, 0, 0)
-            _, dt = _event_within(c, rid, lambda e: e["kind"] == "pod_contest" and e["what"] == "control", t0)
-            lat.append(dt)
-            held, dt = _event_within(c, rid, lambda e: e["kind"] == "pod_fault" and "255/190" in e["reason"], t0)
-            lat.append(dt)
-            assert "held" in held["reason"]
-            assert until(lambda: (c.get("/api/state").json().get("link") or {}).get("pod_fault") is not None, 2.0)
-            time.sleep(1.0)  # the mission holds: the run goes on, nothing moves the USV
-            assert c.get(f"/api/runs/{rid}").json()["status"] == "running"
-            r = c.post("/api/vehicle/pod/take-control", headers=hdr)
-            assert r.status_code == 200 and r.json()["sent"] is True
-            _event_within(c, rid, lambda e: e["kind"] == "pod_fault" and "ours again" in e["reason"],
-                          time.monotonic(), 5.0)
-            assert vehicle.commands.primary_control == (250, 190)
-            assert max(lat) < 1.0, lat
-            run = None
-            deadline = time.monotonic() + 240.0
-            while time.monotonic() < deadline:
-                run = c.get(f"/api/runs/{rid}").json()
-                if run["status"] != "running":
-                    break
-                time.sleep(0.5)
-            assert run is not None and run["outcome"] == "handoff", run
-        finally:
-            other.close()
+    with mavproxy_router(tmp_path, n_outputs=2) as router, VehicleStack(scenario, 3) as stack:
+        settings = Settings(data_dir=tmp_path / "var", link="mavlink", mavlink=router.gcs_device(0), viser_port=0,
+                            scene=False)
+        with TestClient(create_app(settings)) as c:
+            _second_gcs_run(c, stack, router, mavutil)
+
+
+def _second_gcs_run(c: Any, stack: VehicleStack, router: Any, mavutil: Any) -> None:
+    hdr = {"Authorization": f"Bearer {c.app.state.token}"}
+    assert c.post("/api/vehicle/pod/take-control").status_code == 401  # a control endpoint
+    vehicle = stack.connect(router.vehicle_device, speed=5.0)
+    stack.start()
+    mission = json.loads((CASES / "corridor.json").read_text())
+    mid = c.post("/api/missions", json={"mission": mission}, headers=hdr).json()["id"]
+    assert until(lambda: c.get("/api/health").json()["vehicle"]["ready"], 30.0)
+    assert c.get("/api/vehicle/pod").json()["control"] == "ours"
+    rid = c.post("/api/runs", json={"mission_id": mid}, headers=hdr).json()["id"]
+    other = mavutil.mavlink_connection(router.gcs_device(1), source_system=255, source_component=190,
+                                       dialect="ardupilotmega")
+    try:
+        assert other.wait_heartbeat(timeout=10) is not None  # through the router: it knows where to send
+        assert until(lambda: len(_events(c, rid)) >= 1, 10.0)
+        time.sleep(1.0)
+        lat = []
+        t0 = time.monotonic()
+        other.mav.command_long_send(1, 100, mavlink.MAV_CMD_SET_CAMERA_ZOOM, 0,
+                                    mavlink.ZOOM_TYPE_HORIZONTAL_FOV, 60.0, 0, 0, 0, 0, 0)
+        ev, dt = _event_within(c, rid, lambda e: e["kind"] == "pod_contest" and e.get("command")
+                               == "MAV_CMD_SET_CAMERA_ZOOM", t0)
+        assert ev["by"] == "255/190" and ev["result"] == "ACCEPTED"
+        lat.append(dt)
+        t0 = time.monotonic()
+        other.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 0,
+                                    -1.2, 30.0, math.nan, math.nan, 0, 0, 0)
+        ev, dt = _event_within(c, rid, lambda e: e["kind"] == "pod_contest" and e.get("result") == "DENIED", t0)
+        lat.append(dt)
+        t0 = time.monotonic()
+        other.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 0, -2, -2, -1, -1, 0, 0, 0)
+        _, dt = _event_within(c, rid, lambda e: e["kind"] == "pod_contest" and e["what"] == "control", t0)
+        lat.append(dt)
+        held, dt = _event_within(c, rid, lambda e: e["kind"] == "pod_fault" and "255/190" in e["reason"], t0)
+        lat.append(dt)
+        assert "held" in held["reason"]
+        assert until(lambda: (c.get("/api/state").json().get("link") or {}).get("pod_fault") is not None, 2.0)
+        time.sleep(1.0)  # the mission holds: the run goes on, nothing moves the USV
+        assert c.get(f"/api/runs/{rid}").json()["status"] == "running"
+        r = c.post("/api/vehicle/pod/take-control", headers=hdr)
+        assert r.status_code == 200 and r.json()["sent"] is True
+        _event_within(c, rid, lambda e: e["kind"] == "pod_fault" and "ours again" in e["reason"],
+                      time.monotonic(), 5.0)
+        assert vehicle.commands.primary_control == (250, 190)
+        assert max(lat) < 1.0, lat
+        run = None
+        deadline = time.monotonic() + 240.0
+        while time.monotonic() < deadline:
+            run = c.get(f"/api/runs/{rid}").json()
+            if run["status"] != "running":
+                break
+            time.sleep(0.5)
+        assert run is not None and run["outcome"] == "handoff", run
+    finally:
+        other.close()
 
 
 def test_the_pod_endpoints_say_why_on_the_embedded_simulator(tmp_path: Path) -> None:
