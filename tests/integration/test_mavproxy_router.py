@@ -29,6 +29,7 @@ from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
+from support import wait_for as _wait
 from support_mavproxy import RouterError, mavproxy_router, read_tlog, requires_mavproxy, sim_vehicle
 
 from auslun_core.drivers.mavlink import GCS_COMPID, GCS_SYSID, MessageCounter, mavlink, mavutil
@@ -55,16 +56,6 @@ SEED = 3
 #: both missions start as soon as the vehicle is ready, before its clock passes this (s): the
 #: same world at the start.
 START_BEFORE_S = 3.0
-
-
-def _wait(pred: Any, timeout_s: float, step_s: float = 0.1, what: str = "condition") -> Any:
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout_s:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step_s)
-    raise AssertionError(f"{what} not reached in {timeout_s} s")
 
 
 def _free_udp_port() -> int:

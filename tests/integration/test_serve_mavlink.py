@@ -9,12 +9,12 @@ import logging
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
+from support import wait_for as _wait
 
 from gcs_server.app import create_app
 from gcs_server.settings import Settings, SettingsError
@@ -26,16 +26,6 @@ def _free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def _wait(pred: Any, timeout_s: float, step_s: float = 0.1) -> Any:
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout_s:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step_s)
-    raise AssertionError(f"condition not reached in {timeout_s} s")
 
 
 def test_settings_reject_a_bad_connection_string() -> None:
