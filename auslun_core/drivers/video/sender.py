@@ -15,7 +15,11 @@ encodes the newest frame (a frame replaced before it was encoded is counted in
   with GStreamer's introspection bindings).  :func:`rtsp_available` says whether this machine
   has them (Debian: ``gir1.2-gst-rtsp-server-1.0 python3-gi gstreamer1.0-plugins-good``).
 
-Timestamps: pts = capture time on the vehicle clock in 1/90000 s, strictly increasing.
+Timestamps: pts = the sender's own wall clock at hand-over (:meth:`StreamSender.publish`) in
+1/90000 s, strictly increasing, as a camera's RTP clock runs; the capture time on the vehicle
+clock travels in the SEI frame stamp.  (With pts on the vehicle clock, a simulated vehicle at x2
+made the RTP timestamps run at twice the wall rate, and GStreamer's RTSP relay, which paces its
+output on them, delayed frames by 430 ms median, up to 1 s; on wall time it adds ~30 ms.)
 """
 
 from __future__ import annotations
@@ -111,7 +115,7 @@ class StreamSender:
         self._last_pts = -1
         self._t0: float | None = None
         self._cond = threading.Condition()
-        self._raw: tuple[float, Image, FrameStamp | None] | None = None
+        self._raw: tuple[float, Image, FrameStamp | None, float] | None = None  # ..., wall time of hand-over
         self._stop = False
         self._out: Any = None
         self._stream: Any = None
@@ -205,7 +209,7 @@ class StreamSender:
         with self._cond:
             if self._raw is not None:
                 self.frames_replaced += 1
-            self._raw = (float(t_s), frame_bgr, stamp)
+            self._raw = (float(t_s), frame_bgr, stamp, time.monotonic())
             self.frames_published += 1
             self._cond.notify()
 
@@ -217,17 +221,17 @@ class StreamSender:
                 if self._stop:
                     return
                 assert self._raw is not None
-                (t_s, frame, stamp), self._raw = self._raw, None
+                (t_s, frame, stamp, wall_s), self._raw = self._raw, None
             try:
-                self._send(t_s, frame, stamp or FrameStamp(self.frames_encoded, t_s))
+                self._send(t_s, frame, stamp or FrameStamp(self.frames_encoded, t_s), wall_s)
             except Exception:  # a bad frame or a send error: count it, keep serving
                 self.send_errors += 1
                 log.exception("video frame at t=%.3f s not sent", t_s)
 
-    def _send(self, t_s: float, frame: Image, stamp: FrameStamp) -> None:
+    def _send(self, t_s: float, frame: Image, stamp: FrameStamp, wall_s: float) -> None:
         if self._t0 is None:
-            self._t0 = t_s
-        pts = max(self._last_pts + 1, round((t_s - self._t0) * 90000))
+            self._t0 = wall_s
+        pts = max(self._last_pts + 1, round((wall_s - self._t0) * 90000))
         self._last_pts = pts
         t0 = time.perf_counter()
         units = self._encoder.encode(frame, stamp if self.stamp_frames else None, pts)

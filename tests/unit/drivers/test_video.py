@@ -59,18 +59,23 @@ def _free_udp_port() -> int:
 class _Feeder:
     """Publishes numbered frames at ``rate_hz`` of wall time in a thread (the camera)."""
 
-    def __init__(self, sender: StreamSender, rate_hz: float = 20.0) -> None:
+    def __init__(self, sender: StreamSender, rate_hz: float = 20.0, speed: float = 1.0) -> None:
         self.sender = sender
         self.period = 1.0 / rate_hz
-        self.sent: dict[int, float] = {}
+        self.speed = speed  # vehicle seconds per wall second (a simulated vehicle at xN)
+        self.sent: dict[int, float] = {}  # frame -> capture time on the vehicle clock
+        self.sent_wall: dict[float, float] = {}  # capture time -> wall time it was handed over
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _run(self) -> None:
         k = 0
+        wall0 = time.monotonic()
         while not self._stop.is_set():
-            t = time.monotonic()
+            wall = time.monotonic()
+            t = wall0 + self.speed * (wall - wall0)
             self.sent[k] = t
+            self.sent_wall[round(t, 6)] = wall
             self.sender.publish(t, _frame(k), FrameStamp(k, t, 0.1, -0.2, 0.5))
             k += 1
             self._stop.wait(self.period)
@@ -226,6 +231,27 @@ def test_rtsp_through_gst_rtsp_server_delivers_stamped_frames() -> None:
         assert sender.uri.port != 0 and sender.advert().stream_type == 0
         status, lat = _stream_once(sender, sender.address)
     assert len(lat) >= 15 and status["timing"] == "sei", status
+
+
+@needs_rtsp
+def test_rtsp_stays_fast_when_the_vehicle_clock_runs_faster_than_the_wall() -> None:
+    """A simulated vehicle at x2 stamps its frames with its own clock; the RTP clock still runs at
+    the wall rate (the sender's pts), so GStreamer's relay, which paces on it, adds no delay (with
+    pts on the vehicle clock: 430 ms median, up to 1 s)."""
+    wall_lat: list[float] = []
+    with StreamSender("rtsp://127.0.0.1:0/main.264", W, H, rate_hz=10.0).start() as sender, \
+            StreamSource(sender.address, backoff_min_s=0.05).start() as src, _Feeder(sender, 10.0, 2.0) as feeder:
+        seen, deadline = 0, time.monotonic() + 15.0
+        while len(wall_lat) < 40 and time.monotonic() < deadline:
+            got = src.wait_newer(seen, 1.0)
+            if got is None:
+                continue
+            seen, t_s, _, _ = got
+            sent = feeder.sent_wall.get(round(t_s, 6))
+            if sent is not None:
+                wall_lat.append(1e3 * (time.monotonic() - sent))
+    assert len(wall_lat) >= 40, src.status()
+    assert float(np.median(wall_lat[10:])) < 200.0, wall_lat  # ~30 ms on loopback
 
 
 # --------------------------------------------------------------------------- third-party tools
