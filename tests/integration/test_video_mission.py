@@ -46,7 +46,8 @@ def test_a_mission_on_h264_video_against_the_ardupilot_vehicle_reaches_handoff(t
     assert res.link["detections"] == "video" and res.link["frames_processed"] > 200
     assert video["timing"] == "sei" and video["decode_errors"] == 0 and video["latency_measured"]
     assert video["frames_lost"] <= 0.02 * video["frames"], video
-    # the 1.5x-of-in-process error goal is NOT a gate here: over RTSP it failed in CI (5.4 m against
-    # 1.09 m in process) and twice under load; it is measured by `auslun bench link` (issue 13 open)
+    # the 1.5x-of-in-process error goal is measured by `auslun bench link` (0.66-0.91 m on UDP and
+    # RTSP, both vehicle styles, after the RTP-clock and tracking fixes); it is no CI gate until CI
+    # has shown it holds (before those fixes, RTSP gave 5.4 m once in CI, and twice under load)
     assert res.target_error_m is not None and res.target_error_m < 10.0, (res.target_error_m, in_process_error_m)
     assert res.estimator["target"]["bearing_range"] >= 10  # laser-gated updates on what the detector found
