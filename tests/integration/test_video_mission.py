@@ -37,9 +37,10 @@ def in_process_error_m() -> float:
 def test_a_mission_on_h264_video_against_the_ardupilot_vehicle_reaches_handoff(transport: str,
                                                                                in_process_error_m: float) -> None:
     scenario = load_scenario("corridor", rng=np.random.default_rng([SEED, 1]))
-    # x1.5: on two cores the camera's 1280 px rendering, the encoder, the RTSP relay and the detector
-    # share the CPU with the vehicle and the GCS; faster, the frames the supervisor acts on grow old
-    res = run_mavlink_mission(scenario, SEED, speed=1.5, video=transport, autopilot="ardupilot",
+    # x2, as `bench link` (HANDOFF at 503 s of mission, 252 s wall, on a quiet machine): 330 s of wall
+    # leave 660 s of mission.  (At x1.5 the ArduPilot-style mission, 495-503 s since the RTP-clock
+    # and tracking fixes, ran out of wall time in CI.)
+    res = run_mavlink_mission(scenario, SEED, speed=2.0, video=transport, autopilot="ardupilot",
                               wall_timeout_s=330.0)
     video = res.link["video"]
     assert res.outcome == "handoff", (res.outcome, res.modes if hasattr(res, "modes") else None, video)

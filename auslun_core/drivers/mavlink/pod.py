@@ -102,6 +102,7 @@ class MavlinkPod:
         self._camera_intervals_done = False  # and each answered (or given up on)
         self._interval_tries: dict[tuple[int, int, int], int] = {}
         self._interval_refused: set[tuple[int, int, int]] = set()
+        self._interval_sent_at: dict[tuple[int, int, int], float] = {}
         self._last_setup = -math.inf
         self._pitch = 0.0
         self._yaw = 0.0
@@ -354,10 +355,14 @@ class MavlinkPod:
                 continue
             tries = self._interval_tries.get(key, 0)
             if tries >= INTERVAL_TRIES:
-                continue
-            self._interval_tries[key] = tries + 1
-            link.command_long(comp, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mid, period_us)
+                continue  # given up on: counts as done
             done = False
+            now = time.monotonic()
+            if now - self._interval_sent_at.get(key, -math.inf) < 0.5 * link.params.setup_retry_s:
+                continue  # asked less than a round ago (a set-up round run early): wait for its answer
+            self._interval_tries[key] = tries + 1
+            self._interval_sent_at[key] = now
+            link.command_long(comp, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mid, period_us)
         return done
 
     def _service(self, now: float) -> None:
