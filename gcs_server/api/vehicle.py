@@ -24,8 +24,7 @@ def _pod(request: Request) -> Any:
 def pod_status(request: Request) -> dict[str, Any]:
     """Who holds the gimbal (``ours``, ``taken`` with ``taken_by``, ``not yet``), the contests seen,
     the pod fault and the last notices (another GCS's commands, moves, zooms)."""
-    status_: dict[str, Any] = _pod(request).status()
-    return status_
+    return dict(_pod(request).status())
 
 
 @router.post("/pod/take-control", dependencies=[Auth])

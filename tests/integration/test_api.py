@@ -13,6 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 from fastapi.testclient import TestClient
+from support import wait_for as _wait_for
 
 from gcs_server.app import create_app
 from gcs_server.settings import Settings
@@ -36,14 +37,8 @@ def auth(client):
     return {"Authorization": f"Bearer {client.app.state.token}"}
 
 
-def wait_for(pred, timeout=20.0, step=0.05):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step)
-    raise AssertionError("condition not reached")
+def wait_for(pred, timeout=20.0):
+    return _wait_for(pred, timeout, 0.05)
 
 
 def test_health_plan_and_validation(make_client):
