@@ -86,14 +86,22 @@ class CVFilter:
         self.t_s = float(t_s)
 
     def innovation(
-        self, z: FloatArray, rows: tuple[int, ...], p_u: FloatArray, R_L_C: FloatArray, R: FloatArray
+        self, z: FloatArray, rows: tuple[int, ...], p_u: FloatArray, R_L_C: FloatArray, R: FloatArray,
+        range_variance_m2: float | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
-        """Residual y, S^-1, P H^T and the normalised innovation squared y^T S^-1 y."""
+        """Residual y, S^-1, P H^T and the normalised innovation squared y^T S^-1 y.
+        ``range_variance_m2`` replaces R's range variance for this call (the rows must start
+        with the range)."""
         rc = self._rows.get(rows)
         if rc is None:
             idx = list(rows)
             rc = self._rows[rows] = (_selector(rows), R[np.ix_(idx, idx)])
         sel, Rs = rc
+        if range_variance_m2 is not None:
+            if rows[0] != 0:
+                raise ValueError("range_variance_m2: the measurement has no range row")
+            Rs = Rs.copy()
+            Rs[0, 0] = range_variance_m2
         hz, Hp_full = model.measure_and_jacobian(self.x, p_u, R_L_C)
         Hp = Hp_full[sel]
         y = model.residual(z[sel], hz[sel], rows)

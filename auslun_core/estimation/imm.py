@@ -216,14 +216,15 @@ class IMMFilter:
         return M
 
     def innovation(
-        self, z: FloatArray, rows: tuple[int, ...], p_u: FloatArray, R_L_C: FloatArray, R: FloatArray
+        self, z: FloatArray, rows: tuple[int, ...], p_u: FloatArray, R_L_C: FloatArray, R: FloatArray,
+        range_variance_m2: float | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
         """The combined innovation (what the gate judges), as CVFilter's; each model's own is
         kept for :meth:`update`."""
-        pending = [m.innovation(z, rows, p_u, R_L_C, R) for m in self.models]
+        pending = [m.innovation(z, rows, p_u, R_L_C, R, range_variance_m2) for m in self.models]
         combined = self._combined  # the mixture as one filter (its row cache kept between calls)
         combined.x, combined.P, combined.t_s = self._x, self._P, self.t_s
-        out = combined.innovation(z, rows, p_u, R_L_C, R)
+        out = combined.innovation(z, rows, p_u, R_L_C, R, range_variance_m2)
         self._pending = pending
         self._pending_y = out[0]
         return out

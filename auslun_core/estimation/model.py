@@ -187,3 +187,52 @@ def conversion_jacobian(rho_m: float, alpha_rad: float, epsilon_rad: float, R_L_
     dd_dte = (np.array([0.0, 0.0, -1.0]) - d * (te / n)) / n
     J_C = np.column_stack([d, rho_m * dd_dta * dta, rho_m * dd_dte * dte])
     return R_L_C @ J_C
+
+
+_SQRT2 = math.sqrt(2.0)
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+def quantized_range_equivalent(predicted_m: float, predicted_var_m2: float, reading_m: float, quantum_m: float,
+                               sensor_var_m2: float) -> tuple[float, float] | None:
+    """A quantized range as the linear-Gaussian measurement that moves the filter as the bin does.
+
+    The reading says that the noisy range w = rho + n (n: the sensor's own noise) lies in
+    [reading - q/2, reading + q/2].  With the prediction w ~ N(m, S), S = H P H^T + sigma_rho^2,
+    the posterior of w is that normal truncated to the bin (mean mu, variance v).  The
+    equivalent measurement of w, z_eq with variance R_w, gives the same posterior moments:
+
+        R_w = S v / (S - v),     z_eq = m + (mu - m) (S + R_w) / S,
+
+    and is fused as a range of variance sigma_rho^2 + R_w.  When the prediction is much wider
+    than the bin this is the usual model, the reading with variance q^2 / 12 (plus the
+    sensor's); when it is narrower, a reading that stays in the same bin tells little (R_w
+    grows) and a change of bin tells much: readings repeated while the range barely moves are
+    not counted as independent evidence.  None: the bin adds nothing (or the prediction
+    lies so far out of it that the moments are numerically meaningless; the gate handles
+    those).
+
+    Args:
+        predicted_m, predicted_var_m2: m and H P H^T (m, m^2), without the sensor's noise.
+        reading_m: the quantized reading (the bin's centre), m.
+        quantum_m: q, the bin width, m.
+        sensor_var_m2: sigma_rho^2 of the range before quantization, m^2.
+    """
+    S = predicted_var_m2 + sensor_var_m2
+    if not (S > 0 and quantum_m > 0):
+        return None
+    s = math.sqrt(S)
+    a = (reading_m - 0.5 * quantum_m - predicted_m) / s
+    b = (reading_m + 0.5 * quantum_m - predicted_m) / s
+    Z = 0.5 * (math.erf(b / _SQRT2) - math.erf(a / _SQRT2))
+    if Z < 1e-9:
+        return None
+    pa = _INV_SQRT_2PI * math.exp(-0.5 * a * a)
+    pb = _INV_SQRT_2PI * math.exp(-0.5 * b * b)
+    shift = (pa - pb) / Z
+    v = S * (1.0 + (a * pa - b * pb) / Z - shift * shift)
+    if not 0.0 < v < S * (1.0 - 1e-6):
+        return None
+    mu = predicted_m + s * shift
+    R_w = S * v / (S - v)
+    return predicted_m + (mu - predicted_m) * (S + R_w) / S, sensor_var_m2 + R_w

@@ -65,6 +65,12 @@ class TrackerParams:
         source: range modality of the track.
         schedule: ``paper`` or ``async``.
         model_quantization: add q^2/12 to the datalink range variance.
+        quantized_bins: with ``model_quantization``, a datalink range that passed the gate (on
+            the q^2/12 variance) is fused as what its bin says given the prediction
+            (:func:`~auslun_core.estimation.model.quantized_range_equivalent`): while the range
+            barely moves, 10 m bins repeat the same reading and their errors are one error, not
+            independent ones; counted as independent, they made the radial velocity look known
+            when it was not, and a datalink outage in a turn then carried it off (harsh-far).
         innovation_gate: chi-square test (p = 0.999) on the normalised innovation.
         max_consecutive_rejects: frames in a row with nothing fused after which a confirmed
             track is re-initialised from the next gated bearing-range frame.
@@ -123,6 +129,7 @@ class TrackerParams:
     source: RangeSource = RangeSource.DATALINK
     schedule: Schedule = "async"
     model_quantization: bool = True
+    quantized_bins: bool = True
     innovation_gate: bool = True
     max_consecutive_rejects: int = 20
     max_bearing_rejects: int = 50
@@ -171,7 +178,7 @@ class TrackerParams:
         """The paper's estimator: pairs only, the datalink as a sigma_rho sensor, no
         innovation gate, a track started on the first gated frame, no integrity checks (the
         measurement gates are kept as configured)."""
-        return replace(self, schedule="paper", model_quantization=False, innovation_gate=False, init_frames=1,
+        return replace(self, schedule="paper", model_quantization=False, quantized_bins=False, innovation_gate=False, init_frames=1,
                        bearing_reinit=False, divergence_ranges=0, reacquire_gap_s=0.0, nis_window=0,
                        speed_constraint=False)
 

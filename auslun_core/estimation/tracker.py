@@ -88,6 +88,7 @@ class VesselTracker:
         self._updates_since_init = 0
         self._init_s = -math.inf  # when the track was (re-)initialised
         self._R_full = p.noise.R(p.quantized)
+        self._bin_update = p.quantized and p.quantized_bins and p.noise.datalink_quantum_m > 0
         self._R_conv = self._R_full[:3, :3]
         self._initiator = PairInitiator(p.init_frames, p.init_window_s, p.max_speed_m_s, p.init_separation_s)
         self._divergence = DivergenceMonitor(p.divergence_ranges, 2.0 * p.init_window_s, p.reinit_holdoff_s,
@@ -466,6 +467,17 @@ class VesselTracker:
         y, S_inv, PHt, nis = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full)
         if self.params.innovation_gate and nis > CHI2_999[len(rows)]:
             return False
+        if rows[0] == 0 and self._bin_update:
+            # gated on the bin's variance, fused as the bin's information given the prediction
+            hz, Hp = model.measure_and_jacobian(f.x, obs.uav_position_m, obs.R_L_C)
+            h = Hp[0]
+            noise = self.params.noise
+            eq = model.quantized_range_equivalent(float(hz[0]), float(h @ f.P[:3, :3] @ h), float(z[0]),
+                                                  noise.datalink_quantum_m, noise.range_sigma_m**2)
+            if eq is not None:
+                z = z.copy()
+                z[0], var = eq
+                y, S_inv, PHt, _ = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full, var)
         f.update(y, S_inv, PHt)
         self._watch_nis(nis / len(rows))
         return True

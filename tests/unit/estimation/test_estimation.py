@@ -322,6 +322,59 @@ def test_quantization_is_a_datalink_property():
     assert VesselTracker(TrackerParams(source=RangeSource.LASER))._R_full[0, 0] == 1.0
 
 
+def _truncated_moments(m, S, lo, hi):
+    """Mean and variance of N(m, S) truncated to [lo, hi], by quadrature."""
+    w = np.linspace(lo, hi, 200_001)
+    p = np.exp(-0.5 * (w - m) ** 2 / S)
+    mu = np.trapezoid(w * p, w) / np.trapezoid(p, w)
+    return mu, np.trapezoid((w - mu) ** 2 * p, w) / np.trapezoid(p, w)
+
+
+@pytest.mark.parametrize("m, hph", [(1054.0, 4.0), (1047.0, 9.0), (1050.0, 25.0), (1058.0, 6.0)])
+def test_quantized_bin_equivalent_reproduces_the_truncated_normal_posterior(m, hph):
+    z_eq, var = model.quantized_range_equivalent(m, hph, 1050.0, 10.0, 1.0)
+    S = hph + 1.0
+    R_w = var - 1.0  # fused as a range of sigma_rho^2 + R_w: a measurement of w = rho + n of variance R_w
+    post_mu = m + S / (S + R_w) * (z_eq - m)
+    post_var = S * R_w / (S + R_w)
+    mu, v = _truncated_moments(m, S, 1045.0, 1055.0)
+    assert post_mu == pytest.approx(mu, abs=1e-6)
+    assert post_var == pytest.approx(v, rel=1e-6)
+
+
+def test_quantized_bin_equivalent_limits():
+    # a prediction much wider than the bin: the usual model, the reading with q^2/12 plus the sensor's
+    z_eq, var = model.quantized_range_equivalent(990.0, 1e6, 1000.0, 10.0, 1.0)
+    assert z_eq == pytest.approx(1000.0, abs=0.05)
+    assert var == pytest.approx(1.0 + 100.0 / 12.0, rel=0.02)
+    # a narrow prediction in the middle of the bin: the reading adds next to nothing
+    _, var = model.quantized_range_equivalent(1050.0, 1.0, 1050.0, 10.0, 1.0)
+    assert var > 100.0
+    # a prediction far outside the bin (the gate's business) or no bin at all: nothing to fuse
+    assert model.quantized_range_equivalent(1200.0, 1.0, 1050.0, 10.0, 1.0) is None
+    assert model.quantized_range_equivalent(1050.0, 1.0, 1050.0, 0.0, 1.0) is None
+
+
+@pytest.mark.parametrize("bins", [True, False])
+def test_repeated_datalink_bins_are_not_counted_as_independent_evidence(bins):
+    """A still vessel 2 m from its bin's centre reads the same 10 m bin 60 times: one error,
+    not 60.  Fused as bins the track stays honest about it; counted as independent readings it
+    claims a range sigma that puts the truth beyond 2 sigma."""
+    p = TrackerParams(quantized_bins=bins, noise=NoiseParams(accel_sigma_m_s2=0.05))
+    tr = VesselTracker(p)
+    p_u, R = np.array([0.0, 0.0, 7.5]), np.eye(3)
+    truth = np.array([1052.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    z = model.measure(truth, p_u, R)
+    for k in range(600):
+        est = tr.step(BearingObservation(k * 0.1, p_u, R, float(z[1]), float(z[2]), True, 1.0, 0.0, 0.0, True,
+                                         None, 1050.0 if k % 10 == 0 else None))
+    z_score = abs(est.x[0] - truth[0]) / math.sqrt(est.P[0, 0])
+    if bins:
+        assert z_score < 1.5
+    else:
+        assert z_score > 2.0
+
+
 @pytest.mark.parametrize("kw", [{"range_sigma_m": 0.0}, {"azimuth_sigma_rad": -1.0},
                                 {"accel_sigma_m_s2": math.nan}, {"datalink_quantum_m": -1.0}])
 def test_noise_params_refuse_bad_values(kw):
