@@ -38,14 +38,20 @@ from __future__ import annotations
 
 import argparse
 import logging
+import sys
 
 from auslun_core import __version__
 from auslun_core.cli.common import EXIT_BAD_INPUT, CliError, emit
 from auslun_core.mission import MissionError
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``auslun`` parser with every sub-command (in the order ``--help`` lists them)."""
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The ``auslun`` parser with every sub-command (in the order ``--help`` lists them).
+
+    The benchmarks' own parsers (and the video, vision and server stacks their modules
+    import, a tenth of a second) are built only when ``argv`` names ``bench``, or when no
+    ``argv`` is given: ``auslun simulate``, run hundreds of times by campaigns and timed by
+    ``bench mission``, does not pay for them."""
     from auslun_core.cli import bench, estimate, mission, plan, serve
 
     ap = argparse.ArgumentParser(
@@ -62,13 +68,15 @@ def build_parser() -> argparse.ArgumentParser:
     estimate.add_parsers(sub)
     mission.add_parsers(sub)
     serve.add_parsers(sub)
-    bench.add_parsers(bench_sub)
+    if argv is None or "bench" in argv:
+        bench.add_parsers(bench_sub)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command in ``argv`` (default: the process's arguments); its exit code."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")

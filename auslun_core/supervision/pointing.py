@@ -72,6 +72,11 @@ class SupervisorParams:
         min_width_fraction: gamma_w, the target's least box width fraction for detection.
         target_in_passing: in GUIDE, a target detection near the target's prediction (the pod
             on the USV) gives the target a bearing-only update.
+        guide_refresh_s: in GUIDE, how often the intercept command is recomputed and whether the
+            USV and the target fit one view is judged (the tracks fuse every frame; once both are
+            held in one view, that view follows every frame).  2 Hz: what a guidance datalink
+            carries, with the USV moving 1.5 m between commands hundreds of metres long; at
+            every frame this made the mission loop about 1.2 times slower.
     """
 
     dock_xy_m: tuple[float, float] = (60.0, -30.0)
@@ -105,12 +110,15 @@ class SupervisorParams:
     hold_both_in_view: bool = True
     min_width_fraction: float = P.MIN_WIDTH_FRACTION
     target_in_passing: bool = True
+    guide_refresh_s: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s", "confirm_sigma_m",
                      "target_range_timeout_s", "false_target_radius_rad", "usv_cruise_speed_m_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        if not self.guide_refresh_s >= 0:
+            raise ValueError(f"guide_refresh_s: must be >= 0, got {self.guide_refresh_s!r}")
         if not 0 < self.alignment_gain <= 1:
             raise ValueError(f"alignment_gain: must be in (0, 1], got {self.alignment_gain!r}")
         for name in ("target_box_band", "usv_box_band"):

@@ -124,6 +124,7 @@ class Supervisor:
         self._revisit_since = math.inf  # when GUIDE started or the last revisit ended
         self.laser_ambiguous = 0  # laser returns dropped: another vessel on the optical axis
         self.target_seen_in_passing = 0  # target bearing updates in GUIDE, the pod on the USV
+        self._guide_refresh_t = -math.inf  # when GUIDE last refreshed the intercept (guide_refresh_s)
         self._holding_both = False  # GUIDE holds the USV and the target in one view
         self._revisits_missed = 0  # revisits in a row that did not find the target
         self._R_frame: tuple[Observation, FloatArray] | None = None  # this frame's R_L_C
@@ -378,7 +379,9 @@ class Supervisor:
             self.usv_estimate = est
         self._target_in_passing(obs)
         tgt = self.target_estimate
-        if tgt is not None and tgt.valid and est.valid:
+        due = self.mode is not Mode.GUIDE or obs.t_s - self._guide_refresh_t >= self.params.guide_refresh_s - 1e-9
+        if due and tgt is not None and tgt.valid and est.valid:
+            self._guide_refresh_t = obs.t_s
             nav, self.intercept = intercept_command(obs.t_s, tgt.x, tgt.P, est.x, est.P,
                                                     self.params.usv_cruise_speed_m_s)
             self.usv_command = UsvCommand(obs.t_s, nav.vector_m, nav.heading_rad, nav.heading_sigma_rad,
@@ -443,6 +446,8 @@ class Supervisor:
         """The command that holds the USV and the target in one view, if the zoom allows
         (:attr:`SupervisorParams.hold_both_in_view`); an event when that starts and ends."""
         p = self.params
+        if not self._holding_both and obs.t_s - self._guide_refresh_t > 1e-9:
+            return None  # whether both fit is judged when the intercept is refreshed (guide_refresh_s)
         tgt, usv = self.target_estimate, self.usv_estimate
         view = None
         if p.hold_both_in_view and tgt is not None and tgt.valid and usv is not None and usv.valid:

@@ -98,3 +98,24 @@ def test_a_stationary_mission_records_its_revisits():
     for r in res.revisits:
         assert r["t_back"] is not None and r["t_back"] >= r["t_start"]
         assert r["outcome"] in ("updated", "no update", "not found", "interrupted")
+
+
+@pytest.mark.parametrize("refresh_s", [0.5, 0.0])
+def test_the_intercept_command_is_refreshed_at_the_guidance_rate(refresh_s):
+    """In GUIDE the USV's command is recomputed every ``guide_refresh_s`` (2 Hz by default; 0:
+    every frame), while both tracks fuse every frame."""
+    sim = Simulator(drifting(1), 1)
+    sup = sim.supervisor
+    sup.params = replace(sup.params, guide_refresh_s=refresh_s)
+    stamps: list[float] = []
+    while not sim.done and len(stamps) < 60:
+        sim.tick()
+        cmd = sup.usv_command
+        if sup.mode is Mode.GUIDE and cmd is not None and (not stamps or cmd.t_s != stamps[-1]):
+            stamps.append(cmd.t_s)
+    gaps = np.diff(stamps[1:])  # the first one may date from before GUIDE
+    assert len(gaps) > 20
+    if refresh_s:
+        assert gaps.min() >= refresh_s - 1e-6 and np.median(gaps) == pytest.approx(refresh_s, abs=1e-6)
+    else:
+        assert np.median(gaps) == pytest.approx(0.1, abs=1e-6)
