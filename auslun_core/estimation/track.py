@@ -178,8 +178,8 @@ class TrackerParams:
         """The paper's estimator: pairs only, the datalink as a sigma_rho sensor, no
         innovation gate, a track started on the first gated frame, no integrity checks (the
         measurement gates are kept as configured)."""
-        return replace(self, schedule="paper", model_quantization=False, quantized_bins=False, innovation_gate=False, init_frames=1,
-                       bearing_reinit=False, divergence_ranges=0, reacquire_gap_s=0.0, nis_window=0,
+        return replace(self, schedule="paper", model_quantization=False, quantized_bins=False, innovation_gate=False,
+                       init_frames=1, bearing_reinit=False, divergence_ranges=0, reacquire_gap_s=0.0, nis_window=0,
                        speed_constraint=False)
 
     @property
