@@ -59,6 +59,8 @@ class CVFilter:
         self._FQ: dict[float, tuple[FloatArray, FloatArray]] = {}
         # per measurement kind: its rows of z and H, and its block of R
         self._rows: dict[tuple[int, ...], tuple[slice | list[int], FloatArray]] = {}
+        #: S[0, 0] of the last :meth:`innovation`: the variance of its first residual row
+        self.first_innovation_variance = math.nan
 
     def _transition(self, dt: float) -> tuple[FloatArray, FloatArray]:
         key = round(dt, 9)
@@ -106,7 +108,9 @@ class CVFilter:
         Hp = Hp_full[sel]
         y = model.residual(z[sel], hz[sel], rows)
         PHt = self.P[:, :3] @ Hp.T  # 6 x m
-        S_inv = _inv_small(Hp @ PHt[:3] + Rs)
+        S = Hp @ PHt[:3] + Rs
+        self.first_innovation_variance = float(S[0, 0])
+        S_inv = _inv_small(S)
         nis = float(y @ (S_inv @ y))
         return y, S_inv, PHt, nis
 

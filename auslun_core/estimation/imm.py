@@ -159,6 +159,11 @@ class IMMFilter:
             m.t_s = float(value)
 
     @property
+    def first_innovation_variance(self) -> float:
+        """S[0, 0] of the last combined :meth:`innovation` (what the gate judged)."""
+        return self._combined.first_innovation_variance
+
+    @property
     def moving_probability(self) -> float:
         return float(self.mu[1])
 

@@ -38,6 +38,9 @@ INTEGRITY_COUNTERS = ("reinitialisations", "reinit_divergence", "reinit_reverted
                       "nis_inflations", "speed_constrained")
 #: the filter of a track: one constant-velocity model, or the stationary + CV IMM
 TrackFilter = CVFilter | IMMFilter
+
+#: the reasons :func:`range_gate` gives only after the bearing terms passed
+_RANGE_TERMS = frozenset({Reason.ACCEPTED, Reason.OFF_CENTRE, Reason.NO_RANGE})
 _NAN6 = np.full(6, np.nan)
 _NAN66 = np.full((6, 6), np.nan)
 
@@ -221,7 +224,10 @@ class VesselTracker:
         f.predict(obs.t_s)
         if ranged and rho is not None:
             return self._ranged_step(obs, rho)
-        if p.schedule == "async" and bearing_gate(cue, p.gates) is Reason.ACCEPTED:
+        # the range condition failed on a range term (or passed without a track): the bearing
+        # terms, which it checks first, passed; else ask the bearing gate
+        bearing_ok = full in _RANGE_TERMS or bearing_gate(cue, p.gates) is Reason.ACCEPTED
+        if p.schedule == "async" and bearing_ok:
             if rho is not None:
                 self._extra[f"range_{full.value}"] += 1
             z = np.array([np.nan, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
@@ -468,19 +474,40 @@ class VesselTracker:
         if self.params.innovation_gate and nis > CHI2_999[len(rows)]:
             return False
         if rows[0] == 0 and self._bin_update:
-            # gated on the bin's variance, fused as the bin's information given the prediction
-            hz, Hp = model.measure_and_jacobian(f.x, obs.uav_position_m, obs.R_L_C)
-            h = Hp[0]
-            noise = self.params.noise
-            eq = model.quantized_range_equivalent(float(hz[0]), float(h @ f.P[:3, :3] @ h), float(z[0]),
-                                                  noise.datalink_quantum_m, noise.range_sigma_m**2)
-            if eq is not None:
-                z = z.copy()
-                z[0], var = eq
-                y, S_inv, PHt, _ = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full, var)
+            y, S_inv, PHt = self._as_bin(obs, z, rows, y, S_inv, PHt)
         f.update(y, S_inv, PHt)
         self._watch_nis(nis / len(rows))
         return True
+
+    def _as_bin(self, obs: BearingObservation, z: FloatArray, rows: tuple[int, ...], y: FloatArray,
+                S_inv: FloatArray, PHt: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The innovation of a datalink range that passed the gate (on the bin's q^2/12
+        variance), turned into the bin's information given the prediction
+        (:func:`~auslun_core.estimation.model.quantized_range_equivalent`): the range row's
+        residual and variance replaced.  On the constant-velocity filter S^-1 is corrected by
+        Sherman-Morrison (R changes in one diagonal entry, P H^T not at all); the IMM's models
+        take the measurement again."""
+        f = self.filter
+        assert f is not None
+        noise = self.params.noise
+        r00 = float(self._R_full[0, 0])
+        reading = float(z[0])
+        eq = model.quantized_range_equivalent(reading - float(y[0]), f.first_innovation_variance - r00, reading,
+                                              noise.datalink_quantum_m, noise.range_sigma_m**2)
+        if eq is None:
+            return y, S_inv, PHt
+        z_eq, var = eq
+        if not isinstance(f, CVFilter):
+            z = z.copy()
+            z[0] = z_eq
+            y, S_inv, PHt, _ = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full, var)
+            return y, S_inv, PHt
+        y = y.copy()
+        y[0] += z_eq - reading
+        d = var - r00
+        col = S_inv[:, 0]
+        S_inv = S_inv - np.outer(col, col) * (d / (1.0 + d * float(S_inv[0, 0])))
+        return y, S_inv, PHt
 
     def _watch_nis(self, nis_per_dof: float) -> None:
         """Windowed NIS: a consistent track averages 1 per degree of freedom; far above it the
