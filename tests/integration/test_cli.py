@@ -115,3 +115,16 @@ def test_bench_link_refuses_a_bad_speed_and_has_help(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["bench", "link", "--help"])
     assert exc.value.code == 0 and "rendered" in capsys.readouterr().out
+
+
+def test_simulate_does_not_import_the_benchmarks_video_stack():
+    """``auslun simulate``, run hundreds of times by campaigns, builds no benchmark parser and so
+    imports neither PyAV nor the vision benchmark; ``auslun bench ...`` still has them all."""
+    code = ("import sys\nfrom auslun_core.cli import main\ntry:\n    main(['simulate', '--help'])\n"
+            "except SystemExit:\n    pass\nprint('av' in sys.modules, 'auslun_core.cli.bench.vision' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert r.returncode == 0 and "--scenario" in r.stdout
+    assert r.stdout.strip().splitlines()[-1] == "False False"
+    r = subprocess.run([sys.executable, "-m", "auslun_core.cli", "bench", "vision", "--help"],
+                       capture_output=True, text=True, check=False)
+    assert r.returncode == 0 and "--codec" in r.stdout
