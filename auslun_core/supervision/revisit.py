@@ -13,7 +13,11 @@ guidance, or at the latest every ``max_interval_s``:
   test (the scheduler runs in GUIDE only, and not while USV detections are masked); once the
   USV is within ``close_m`` of the target only the uncertainty rule applies (its floor
   ``sigma_min_m`` then decides): the USV's LiDAR is about to take over, unless the target is
-  not where it is thought to be.
+  not where it is thought to be.  60 m: at 120 m, a target drifting in a slow turn was last
+  ranged up to 90 s before the handoff, while a constant-velocity prediction drifts off a
+  turn unseen by its own sigma (Yas, drifting 0.3-1 m/s and turning 0.2 deg/s, 60 seeds:
+  handoff error p95 11.8 m at 120 m, 9.3 m at 60 m, the same median mission time, 0.1 more
+  revisits per mission).
 
 A revisit is sized so that the USV's absence from view does not start a USV recovery: at most
 ``find_s`` to find the target at its predicted bearing, ``search_s`` of local search around
@@ -61,7 +65,7 @@ class RevisitParams:
     min_interval_s: float = 20.0
     sigma_fraction: float = 0.05
     sigma_min_m: float = 10.0
-    close_m: float = 120.0
+    close_m: float = 60.0
     find_s: float = 6.0
     search_s: float = 20.0
     updates: int = 3

@@ -90,9 +90,12 @@ def test_never_twice_within_the_least_interval_nor_when_disabled():
 
 
 def test_close_in_only_the_uncertainty_rule_applies_with_its_floor():
-    assert revisit_due(100.0, 0.0, 5.0, 80.0, P) is None  # interval passed, but close and sure
-    why = revisit_due(100.0, 0.0, 25.0, 80.0, P)  # close, but the target is not where it is thought
+    close = 0.75 * P.close_m
+    assert revisit_due(100.0, 0.0, 5.0, close, P) is None  # interval passed, but close and sure
+    why = revisit_due(100.0, 0.0, 25.0, close, P)  # close, but the target is not where it is thought
     assert why is not None and "exceeds 10 m" in why
+    # just outside close_m the interval rule still applies
+    assert "T_revisit" in (revisit_due(100.0, 0.0, 5.0, 1.25 * P.close_m, P) or "")
 
 
 @pytest.mark.parametrize("kw, field", [({"max_interval_s": 0.0}, "revisit.max_interval_s"),
