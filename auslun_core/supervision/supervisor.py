@@ -140,6 +140,8 @@ class Supervisor:
         self._last_bearing_fused = -math.inf
         self._datalink_range_m: float | None = None
         self._usv_track_healthy = False
+        #: in a USV recovery, (position, velocity, time) the spiral follows instead of the track
+        self._dead_reckoning: tuple[FloatArray, FloatArray, float] | None = None
         self._link_ok = True
         self._pod_fault: str | None = None
         self._t = 0.0
@@ -663,6 +665,17 @@ class Supervisor:
         p = self.params
         base = self._last_cmd or self._hold(obs)
         self._usv_track_healthy = follow_track
+        self._dead_reckoning = None
+        est, cmd = self.usv_estimate, self.usv_command
+        if follow_track and est is not None and est.valid and cmd is not None:
+            speed_sigma = math.sqrt(max(float(est.P[3, 3] + est.P[4, 4]), 0.0))
+            if speed_sigma > RECOVERY_TRACK_SPEED_SIGMA_M_S:
+                # a track restarted just before the loss has its prior for a velocity (zero):
+                # the USV sails on along the heading it was last sent, at its cruise speed
+                v = p.usv_cruise_speed_m_s * np.array([math.cos(cmd.heading_rad), math.sin(cmd.heading_rad), 0.0])
+                self._dead_reckoning = (est.x[:3].copy(), v, est.t_s)
+                self._event(obs.t_s, "recovery", f"USV track restarted {speed_sigma:.1f} m/s unsure of its speed: "
+                                                 "the spiral follows the last navigation command instead")
         self._recovery = RecoveryScan(obs.t_s, base.pitch_rad, base.yaw_rad, base.hfov_rad, p.hfov_max_rad,
                                       p.recovery)
         self.recoveries.append(Recovery(obs.t_s, "usv"))
@@ -704,7 +717,9 @@ class Supervisor:
             return self._acquire_usv(obs)
         centre = None
         if est.valid and self._usv_track_healthy:
-            d = est.x[:3] - obs.uav_position_m
+            dr = self._dead_reckoning
+            at = est.x[:3] if dr is None else dr[0] + dr[1] * (obs.t_s - dr[2])
+            d = at - obs.uav_position_m
             yaw_rel = math.atan2(float(d[1]), float(d[0])) - obs.uav_attitude_rad[2]
             yaw_rel = rec.yaw0_rad + math.remainder(yaw_rel - rec.yaw0_rad, 2 * math.pi)
             centre = (math.atan2(-float(d[2]), float(np.hypot(d[0], d[1]))), yaw_rel)
@@ -722,6 +737,13 @@ class Supervisor:
             self._go(Trigger.HANDOFF_COMPLETE, obs.t_s, "USV has taken over the final approach")
         return self._hold(obs)
 
+
+#: a USV track whose horizontal speed sigma exceeds this (m/s) when the USV is lost does not
+#: steer the recovery's spiral: it was restarted just before the loss and its velocity is still
+#: its prior (0 within 4 m/s); the last navigation command does instead (corridor seed 30: a
+#: bearing re-initialisation 0.6 s before the forced visual loss, a spiral that stood still for
+#: 60 s while the USV sailed on)
+RECOVERY_TRACK_SPEED_SIGMA_M_S = 1.5
 
 #: the target's process acceleration (m/s^2): a vessel adrift or slow, whose velocity changes
 #: with the current and the wind over minutes; a 1 m/s drift turning 0.5 deg/s accelerates at

@@ -128,3 +128,23 @@ def test_dask_engine_matches_the_local_pool():
     local, _ = run_campaign("corridor", 3, base_seed=21, workers=1)
     dask, _ = run_campaign("corridor", 3, base_seed=21, engine="dask")  # a LocalCluster on loopback
     assert dask == local
+
+
+@pytest.mark.parametrize("follow_command", [True, False])
+def test_a_usv_lost_just_after_its_track_restarted_is_found_along_its_last_command(monkeypatch, follow_command):
+    """Corridor seed 30 (found by the campaign): the USV's track is re-initialised on bearings
+    0.6 s before the forced visual loss, so its velocity is still the prior (zero).  The
+    recovery's spiral follows the last navigation command instead of that track, and finds the
+    USV within seconds; following the standing track, it searched the wrong place for 60 s."""
+    import auslun_core.supervision.supervisor as sup_mod
+
+    if not follow_command:
+        monkeypatch.setattr(sup_mod, "RECOVERY_TRACK_SPEED_SIGMA_M_S", math.inf)
+    sc = load_scenario("corridor", rng=np.random.default_rng([30, 1]))
+    res = run_mission(sc, 30, recovery_test_after_guide_s=20.0)
+    first = res.recoveries[0]
+    said = [e for e in res.events if e["kind"] == "recovery" and "last navigation command" in str(e.get("reason"))]
+    if follow_command:
+        assert first["success"] and first["t_end"] - first["t_start"] < 10.0 and said
+    else:
+        assert not first["success"] and not said
