@@ -55,6 +55,12 @@ class SupervisorParams:
         confirm_updates, confirm_sigma_m: what confirms the target.
         recovery: FOV expansion and spiral parameters.
         recovery_timeout_s: local recovery gives up after this long.
+        recovery_track_speed_sigma_m_s: a USV track whose horizontal speed sigma exceeds this
+            (m/s) when the USV is lost does not steer the recovery's spiral: it was restarted
+            just before the loss and its velocity is still its prior (0 within 4 m/s); the
+            last navigation command (its heading at the cruise speed) does instead (corridor
+            seed 30: a bearing re-initialisation 0.6 s before the forced visual loss, a spiral
+            that stood still for 60 s while the USV sailed on).
         handoff_hold_s: HANDOFF lasts this long before DONE.
         pod_rate_rad_s: pod slew rate.
         acquire_point_s: ACQUIRE_USV points at the dock / predicted USV for this long, then
@@ -96,6 +102,7 @@ class SupervisorParams:
     confirm_sigma_m: float = 3.0
     recovery: RecoveryParams = field(default_factory=RecoveryParams)
     recovery_timeout_s: float = 60.0
+    recovery_track_speed_sigma_m_s: float = 1.5
     handoff_hold_s: float = 2.0
     pod_rate_rad_s: float = math.radians(20.0)
     acquire_point_s: float = 10.0
@@ -113,8 +120,9 @@ class SupervisorParams:
     guide_refresh_s: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s", "confirm_sigma_m",
-                     "target_range_timeout_s", "false_target_radius_rad", "usv_cruise_speed_m_s"):
+        for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s",
+                     "recovery_track_speed_sigma_m_s", "confirm_sigma_m", "target_range_timeout_s",
+                     "false_target_radius_rad", "usv_cruise_speed_m_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         if not self.guide_refresh_s >= 0:

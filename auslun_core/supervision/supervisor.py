@@ -669,7 +669,7 @@ class Supervisor:
         est, cmd = self.usv_estimate, self.usv_command
         if follow_track and est is not None and est.valid and cmd is not None:
             speed_sigma = math.sqrt(max(float(est.P[3, 3] + est.P[4, 4]), 0.0))
-            if speed_sigma > RECOVERY_TRACK_SPEED_SIGMA_M_S:
+            if speed_sigma > p.recovery_track_speed_sigma_m_s:
                 # a track restarted just before the loss has its prior for a velocity (zero):
                 # the USV sails on along the heading it was last sent, at its cruise speed
                 v = p.usv_cruise_speed_m_s * np.array([math.cos(cmd.heading_rad), math.sin(cmd.heading_rad), 0.0])
@@ -737,13 +737,6 @@ class Supervisor:
             self._go(Trigger.HANDOFF_COMPLETE, obs.t_s, "USV has taken over the final approach")
         return self._hold(obs)
 
-
-#: a USV track whose horizontal speed sigma exceeds this (m/s) when the USV is lost does not
-#: steer the recovery's spiral: it was restarted just before the loss and its velocity is still
-#: its prior (0 within 4 m/s); the last navigation command does instead (corridor seed 30: a
-#: bearing re-initialisation 0.6 s before the forced visual loss, a spiral that stood still for
-#: 60 s while the USV sailed on)
-RECOVERY_TRACK_SPEED_SIGMA_M_S = 1.5
 
 #: the target's process acceleration (m/s^2): a vessel adrift or slow, whose velocity changes
 #: with the current and the wind over minutes; a 1 m/s drift turning 0.5 deg/s accelerates at

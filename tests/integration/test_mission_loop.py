@@ -3,6 +3,7 @@ campaign statistics and the commands."""
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,8 +11,9 @@ import pytest
 from auslun_core.cli import main
 from auslun_core.cli.campaign_exec import run_campaign
 from auslun_core.sim.campaign import summarise, wilson_interval
-from auslun_core.sim.runner import run_mission
+from auslun_core.sim.runner import Simulator, run_mission
 from auslun_core.sim.scenario import load_scenario
+from auslun_core.supervision.modes import Mode, OperatorCommand, OperatorKind
 
 
 def scenario(name, seed):
@@ -131,17 +133,23 @@ def test_dask_engine_matches_the_local_pool():
 
 
 @pytest.mark.parametrize("follow_command", [True, False])
-def test_a_usv_lost_just_after_its_track_restarted_is_found_along_its_last_command(monkeypatch, follow_command):
+def test_a_usv_lost_just_after_its_track_restarted_is_found_along_its_last_command(follow_command):
     """Corridor seed 30 (found by the campaign): the USV's track is re-initialised on bearings
     0.6 s before the forced visual loss, so its velocity is still the prior (zero).  The
     recovery's spiral follows the last navigation command instead of that track, and finds the
     USV within seconds; following the standing track, it searched the wrong place for 60 s."""
-    import auslun_core.supervision.supervisor as sup_mod
-
-    if not follow_command:
-        monkeypatch.setattr(sup_mod, "RECOVERY_TRACK_SPEED_SIGMA_M_S", math.inf)
     sc = load_scenario("corridor", rng=np.random.default_rng([30, 1]))
-    res = run_mission(sc, 30, recovery_test_after_guide_s=20.0)
+    sim = Simulator(sc, 30)
+    if not follow_command:
+        sim.supervisor.params = replace(sim.supervisor.params, recovery_track_speed_sigma_m_s=math.inf)
+    test_at = None  # the campaign's forced visual loss: 8 s, 20 s after GUIDE starts
+    while not sim.done:
+        if test_at is None and sim.supervisor.mode is Mode.GUIDE:
+            test_at = sim.t_s + sim.dt_s + 20.0
+        if test_at is not None and test_at <= sim.t_s + sim.dt_s < test_at + sim.dt_s:
+            sim.command(OperatorCommand(OperatorKind.RECOVERY_TEST, 8.0))
+        sim.tick()
+    res = sim.result()
     first = res.recoveries[0]
     said = [e for e in res.events if e["kind"] == "recovery" and "last navigation command" in str(e.get("reason"))]
     if follow_command:
