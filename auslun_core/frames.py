@@ -46,14 +46,24 @@ def R_L_B(roll_rad: float, pitch_down_rad: float, yaw_left_rad: float) -> Mat3:
     """Body (FLU) to local (ENU) rotation from UAV attitude, Z-Y-X order.
 
     ``R_L_B = Rz(yaw) @ Ry(pitch) @ Rx(roll)``; pitch positive nose-down (positive rotation
-    about body +y in FLU), yaw counter-clockwise from east.
+    about body +y in FLU), yaw counter-clockwise from east.  Written out (a test holds it to
+    the product): every frame needs it several times, and three small matrix products cost
+    more in numpy's call overhead than in arithmetic.
     """
-    return rot_z(yaw_left_rad) @ rot_y(pitch_down_rad) @ rot_x(roll_rad)
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_down_rad), math.sin(pitch_down_rad)
+    cy, sy = math.cos(yaw_left_rad), math.sin(yaw_left_rad)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
 
 
 def R_B_C(pod_pitch_down_rad: float, pod_yaw_left_rad: float) -> Mat3:
-    """Camera to body rotation from the pod angles: ``R_B_C = Rz(yaw) @ Ry(pitch)``."""
-    return rot_z(pod_yaw_left_rad) @ rot_y(pod_pitch_down_rad)
+    """Camera to body rotation from the pod angles: ``R_B_C = Rz(yaw) @ Ry(pitch)`` (written
+    out, as :func:`R_L_B`)."""
+    cp, sp = math.cos(pod_pitch_down_rad), math.sin(pod_pitch_down_rad)
+    cy, sy = math.cos(pod_yaw_left_rad), math.sin(pod_yaw_left_rad)
+    return np.array([[cy * cp, -sy, cy * sp], [sy * cp, cy, sy * sp], [-sp, 0.0, cp]])
 
 
 def R_L_C(

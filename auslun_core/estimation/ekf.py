@@ -57,8 +57,9 @@ class CVFilter:
         self.t_s = float(t_s)
         self.accel_sigma_m_s2 = accel_sigma_m_s2
         self._FQ: dict[float, tuple[FloatArray, FloatArray]] = {}
-        # per measurement kind: its rows of z and H, and its block of R
-        self._rows: dict[tuple[int, ...], tuple[slice | list[int], FloatArray]] = {}
+        # per measurement kind and R (a bearing averaged over frames has its own): its rows of
+        # z and H, and its block of R
+        self._rows: dict[tuple[tuple[int, ...], bytes], tuple[slice | list[int], FloatArray]] = {}
         #: S[0, 0] of the last :meth:`innovation`: the variance of its first residual row
         self.first_innovation_variance = math.nan
 
@@ -94,10 +95,13 @@ class CVFilter:
         """Residual y, S^-1, P H^T and the normalised innovation squared y^T S^-1 y.
         ``range_variance_m2`` replaces R's range variance for this call (the rows must start
         with the range)."""
-        rc = self._rows.get(rows)
+        key = (rows, R.tobytes())
+        rc = self._rows.get(key)
         if rc is None:
             idx = list(rows)
-            rc = self._rows[rows] = (_selector(rows), R[np.ix_(idx, idx)])
+            rc = (_selector(rows), R[np.ix_(idx, idx)])
+            if len(self._rows) < 32:
+                self._rows[key] = rc
         sel, Rs = rc
         if range_variance_m2 is not None:
             if rows[0] != 0:

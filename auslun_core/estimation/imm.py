@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auslun_core.estimation import model
 from auslun_core.estimation.ekf import CVFilter, velocity_forgotten
 from auslun_core.types import FloatArray
 
@@ -64,15 +65,24 @@ class IMMParams:
         stationary_position_q_m2_s: q_p, the still model's position random walk (m^2/s):
             0.01 is 0.1 m per root second, an anchored hull swinging on its chain.
         stationary_speed_sigma_m_s: s_v, how still the still model is (m/s).
+        moving_accel_psd_m2_s3: when set, the moving model's process noise is the continuous
+            white-noise acceleration of this power spectral density (m^2/s^3,
+            :func:`~auslun_core.estimation.model.process_noise_continuous`), the same whatever
+            the prediction steps; None: the estimator's discrete model with its sigma_a, whose
+            noise per second depends on the step (the paper's, at its frame rate).
     """
 
     mean_sojourn_s: float = 600.0
     moving_prior: float = 0.5
     stationary_position_q_m2_s: float = 0.01
     stationary_speed_sigma_m_s: float = 0.01
+    moving_accel_psd_m2_s3: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("mean_sojourn_s", "stationary_position_q_m2_s", "stationary_speed_sigma_m_s"):
+        names = ["mean_sojourn_s", "stationary_position_q_m2_s", "stationary_speed_sigma_m_s"]
+        if self.moving_accel_psd_m2_s3 is not None:
+            names.append("moving_accel_psd_m2_s3")
+        for name in names:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
@@ -104,6 +114,18 @@ class StationaryFilter(CVFilter):
         return F, Q
 
 
+class ContinuousCVFilter(CVFilter):
+    """The constant-velocity model with continuous white-noise acceleration of power spectral
+    density ``accel_psd_m2_s3`` (its noise per second independent of the prediction steps)."""
+
+    def __init__(self, x: FloatArray, P: FloatArray, t_s: float, accel_psd_m2_s3: float) -> None:
+        super().__init__(x, P, t_s, 0.0)
+        self.accel_psd_m2_s3 = accel_psd_m2_s3
+
+    def _make_transition(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        return model.transition(dt), model.process_noise_continuous(dt, self.accel_psd_m2_s3)
+
+
 def _mix2(x0: FloatArray, P0: FloatArray, x1: FloatArray, P1: FloatArray, w0: float, w1: float,
           ddT: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Moment-matched mean and covariance of two Gaussians with weights w0 + w1 = 1:
@@ -125,7 +147,9 @@ class IMMFilter:
     def __init__(self, x: FloatArray, P: FloatArray, t_s: float, accel_sigma_m_s2: float, params: IMMParams) -> None:
         self.params = params
         self.accel_sigma_m_s2 = accel_sigma_m_s2
-        self.models: list[CVFilter] = [StationaryFilter(x, P, t_s, params), CVFilter(x, P, t_s, accel_sigma_m_s2)]
+        psd = params.moving_accel_psd_m2_s3
+        moving = CVFilter(x, P, t_s, accel_sigma_m_s2) if psd is None else ContinuousCVFilter(x, P, t_s, psd)
+        self.models: list[CVFilter] = [StationaryFilter(x, P, t_s, params), moving]
         self.mu = params.prior
         self._M: dict[float, FloatArray] = {}  # M per frame interval
         self._pending: list[tuple[FloatArray, FloatArray, FloatArray, float]] | None = None
@@ -275,4 +299,4 @@ class IMMFilter:
         return np.sqrt(np.maximum(np.diagonal(self._P)[:3], 0.0))
 
 
-__all__ = ["IMMFilter", "IMMParams", "MODES", "StationaryFilter"]
+__all__ = ["ContinuousCVFilter", "IMMFilter", "IMMParams", "MODES", "StationaryFilter"]

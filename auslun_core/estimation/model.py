@@ -90,6 +90,20 @@ def process_noise(dt_s: float, accel_sigma_m_s2: float) -> FloatArray:
     return np.block([[pp * eye, pv * eye], [pv * eye, vv * eye]])
 
 
+def process_noise_continuous(dt_s: float, accel_psd_m2_s3: float) -> FloatArray:
+    """Continuous white-noise acceleration Q over ``dt_s``, state ordered as
+    :func:`process_noise`: q [[dt^3/3, dt^2/2], [dt^2/2, dt]] per axis, with q the
+    acceleration's power spectral density (m^2/s^3).  Unlike the discrete model, whose
+    velocity variance grows by sigma_a^2 dt per second of steps dt, this one grows by q per
+    second whatever the steps: the model of a track predicted at varying intervals (filterpy's
+    ``Q_continuous_white_noise(dim=2, dt, spectral_density, block_size=3,
+    order_by_dim=False)``; a test asserts they agree)."""
+    q = accel_psd_m2_s3
+    pp, pv, vv = q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s
+    eye = np.eye(3)
+    return np.block([[pp * eye, pv * eye], [pv * eye, vv * eye]])
+
+
 def measure(x: FloatArray, p_u: FloatArray, R_L_C: FloatArray) -> FloatArray:
     """h(x): [rho, alpha, epsilon, h] of state ``x`` seen from the camera at ``p_u``."""
     pc = R_L_C.T @ (x[:3] - p_u)

@@ -35,6 +35,10 @@ class BearingObservation:
             tracking point; NaN without a detection.
         cue: what the gates need (detection, confidence, image point, settled, range).
         laser_range_m, datalink_range_m: ranges that arrived with this frame (None: none).
+        angle_frames: how many frames the bearing averages (1: one frame's).  A mean of n
+            frames' independent bearings and UAV heights has 1/n of one frame's angle and
+            height variances, and the estimator fuses it so (:func:`mean_bearing`): the n
+            frames' information in one update.
     """
 
     t_s: float
@@ -49,12 +53,49 @@ class BearingObservation:
     settled: bool = True
     laser_range_m: float | None = None
     datalink_range_m: float | None = None
+    angle_frames: int = 1
 
     def range_for(self, source: RangeSource) -> float | None:
         return self.laser_range_m if source is RangeSource.LASER else self.datalink_range_m
 
     def cue(self, source: RangeSource) -> FrameCue:
         return FrameCue(self.detected, self.confidence, self.u, self.v, self.settled, self.range_for(source))
+
+
+def mean_bearing(frames: list[BearingObservation]) -> BearingObservation:
+    """One bearing-only observation standing for several frames' bearings of one vessel: the
+    mean of their lines of sight in L, expressed in the newest frame's camera, from the mean
+    of the frames' UAV positions (whose height is the water-plane pseudo-measurement's), at
+    the mean of the frames' times (where a vessel moving steadily is on that mean line of
+    sight; at the newest frame's time the estimate would lag its motion by half the
+    window), with ``angle_frames`` = n: the estimator gives its angles and
+    its height 1/n of one frame's variances, the n frames' information in one update.  No
+    ranges (they are fused frame by frame).
+
+    Meant for a short window (a fraction of a second) of a slow vessel seen from a hovering
+    UAV: over 0.5 s a 1 m/s target moves 0.5 m, 0.03 deg at 1 km against the 0.71 deg
+    bearing sigma, so that the mean stands for the line of sight at the mean time.  The frames
+    must be in time order, each with a detection."""
+    if not frames:
+        raise ValueError("frames: at least one observation is needed")
+    if len(frames) == 1:
+        return frames[0]
+    los = np.zeros(3)
+    p_u = np.zeros(3)
+    for o in frames:
+        if not o.detected:
+            raise ValueError("frames: every observation must have a detection")
+        d = o.R_L_C @ np.array([1.0, math.tan(o.alpha_rad), -math.tan(o.epsilon_rad)])
+        los += d / float(np.linalg.norm(d))
+        p_u += o.uav_position_m
+    newest = frames[-1]
+    pc = newest.R_L_C.T @ los
+    t_mean = sum(o.t_s for o in frames) / len(frames)
+    return replace(newest, t_s=t_mean, uav_position_m=p_u / len(frames),
+                   alpha_rad=math.atan2(float(pc[1]), float(pc[0])),
+                   epsilon_rad=-math.atan2(float(pc[2]), float(pc[0])),
+                   laser_range_m=None, datalink_range_m=None,
+                   angle_frames=sum(o.angle_frames for o in frames))
 
 
 @dataclass(frozen=True)
@@ -217,7 +258,7 @@ class TrackEstimate:
 
     @property
     def valid(self) -> bool:
-        return bool(np.isfinite(self.x[0]))
+        return math.isfinite(self.x[0])
 
     @property
     def position_sigma_m(self) -> float:
@@ -228,4 +269,4 @@ class TrackEstimate:
         return ellipse_xy(self.P, k_sigma)
 
 
-__all__ = ["BearingObservation", "Schedule", "TrackEstimate", "TrackerParams"]
+__all__ = ["BearingObservation", "Schedule", "TrackEstimate", "TrackerParams", "mean_bearing"]

@@ -93,6 +93,7 @@ class VesselTracker:
         self._R_full = p.noise.R(p.quantized)
         self._bin_update = p.quantized and p.quantized_bins and p.noise.datalink_quantum_m > 0
         self._R_conv = self._R_full[:3, :3]
+        self._R_mean: dict[int, FloatArray] = {1: self._R_full}  # R of a bearing averaged over n frames
         self._initiator = PairInitiator(p.init_frames, p.init_window_s, p.max_speed_m_s, p.init_separation_s)
         self._divergence = DivergenceMonitor(p.divergence_ranges, 2.0 * p.init_window_s, p.reinit_holdoff_s,
                                              p.max_speed_m_s)
@@ -447,7 +448,7 @@ class VesselTracker:
             return None
         prev.predict(obs.t_s)
         z = np.array([np.nan, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
-        _, _, _, nis = prev.innovation(z, model.BEARING_ONLY, obs.uav_position_m, obs.R_L_C, self._R_full)
+        _, _, _, nis = prev.innovation(z, model.BEARING_ONLY, obs.uav_position_m, obs.R_L_C, self._R_of(obs))
         if nis > CHI2_999[len(model.BEARING_ONLY)]:
             self._before_accepts = 0
             return None
@@ -470,7 +471,7 @@ class VesselTracker:
     def _try_update(self, obs: BearingObservation, z: FloatArray, rows: tuple[int, ...]) -> bool:
         f = self.filter
         assert f is not None
-        y, S_inv, PHt, nis = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full)
+        y, S_inv, PHt, nis = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_of(obs))
         if self.params.innovation_gate and nis > CHI2_999[len(rows)]:
             return False
         if rows[0] == 0 and self._bin_update:
@@ -478,6 +479,20 @@ class VesselTracker:
         f.update(y, S_inv, PHt)
         self._watch_nis(nis / len(rows))
         return True
+
+    def _R_of(self, obs: BearingObservation) -> FloatArray:
+        """R of the frame: a bearing averaged over n frames (``angle_frames``) has 1/n of the
+        angle and height variances."""
+        n = obs.angle_frames
+        R = self._R_mean.get(n)
+        if R is None:
+            if n < 1:
+                raise ValueError(f"angle_frames: must be >= 1, got {n!r}")
+            R = self._R_full.copy()
+            R[1:, 1:] /= n
+            if len(self._R_mean) < 64:
+                self._R_mean[n] = R
+        return R
 
     def _as_bin(self, obs: BearingObservation, z: FloatArray, rows: tuple[int, ...], y: FloatArray,
                 S_inv: FloatArray, PHt: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -500,7 +515,7 @@ class VesselTracker:
         if not isinstance(f, CVFilter):
             z = z.copy()
             z[0] = z_eq
-            y, S_inv, PHt, _ = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_full, var)
+            y, S_inv, PHt, _ = f.innovation(z, rows, obs.uav_position_m, obs.R_L_C, self._R_of(obs), var)
             return y, S_inv, PHt
         y = y.copy()
         y[0] += z_eq - reading

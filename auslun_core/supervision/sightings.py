@@ -50,14 +50,18 @@ def usv_in_beam(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, 
 
 
 def target_near(obs: Observation, R_L_C: FloatArray, est: TrackEstimate, p: SupervisorParams,
-                noise: NoiseParams) -> Detection | None:
+                noise: NoiseParams, *, carry: bool = False) -> Detection | None:
     """The confident target detection nearest the estimate's image position, within its
     3-sigma region plus half the target's length and 3 bearing sigmas (None if there is
-    none)."""
+    none).  ``carry``: the estimate is first carried to the frame's time at its velocity
+    (an estimate a fraction of a second old; its sigma is kept)."""
     dets = [d for d in obs.detections if d.identity is Identity.TARGET and d.confidence >= p.confidence_min]
     if not dets:
         return None
-    pc = R_L_C.T @ (est.x[:3] - obs.uav_position_m)
+    x = est.x
+    dt = obs.t_s - est.t_s
+    at = x[:3] + x[3:6] * dt if carry and dt > 0 else x[:3]
+    pc = R_L_C.T @ (at - obs.uav_position_m)
     if pc[0] <= 0:
         return None
     hfov = obs.pod.hfov_rad

@@ -43,7 +43,7 @@ import numpy as np
 from auslun_core.camera import widest_hfov_rad
 from auslun_core.estimation import BearingObservation, NoiseParams, RangeSource, TrackerParams, VesselTracker
 from auslun_core.estimation.imm import IMMParams
-from auslun_core.estimation.track import TrackEstimate
+from auslun_core.estimation.track import TrackEstimate, mean_bearing
 from auslun_core.mission import VesselParams
 from auslun_core.observation import Actions, Detection, Event, Identity, Observation, PodCommand, UsvCommand
 from auslun_core.planning.rings import ScanPlan
@@ -125,6 +125,7 @@ class Supervisor:
         self.laser_ambiguous = 0  # laser returns dropped: another vessel on the optical axis
         self.target_seen_in_passing = 0  # target bearing updates in GUIDE, the pod on the USV
         self._guide_refresh_t = -math.inf  # when GUIDE last refreshed the intercept (guide_refresh_s)
+        self._passing: list[BearingObservation] = []  # target bearings seen in GUIDE, not yet fused
         self._holding_both = False  # GUIDE holds the USV and the target in one view
         self._revisits_missed = 0  # revisits in a row that did not find the target
         self._R_frame: tuple[Observation, FloatArray] | None = None  # this frame's R_L_C
@@ -308,6 +309,8 @@ class Supervisor:
         """One frame of the target track (TRACK_TARGET, CONFIRM, a revisit on the target): its
         detection and the laser range, unless another vessel sits on the optical axis too
         (the return may be its range); the track's event, and the estimate kept if valid."""
+        if self._passing:
+            self._fuse_passing(obs.t_s)
         bobs = self._bearing(obs, self._any(obs, Identity.TARGET))
         if bobs.laser_range_m is not None and self._laser_ambiguous(obs, bobs):
             self.laser_ambiguous += 1
@@ -379,9 +382,9 @@ class Supervisor:
             self._last_bearing_fused = obs.t_s
         if est.valid:
             self.usv_estimate = est
-        self._target_in_passing(obs)
-        tgt = self.target_estimate
         due = self.mode is not Mode.GUIDE or obs.t_s - self._guide_refresh_t >= self.params.guide_refresh_s - 1e-9
+        self._target_in_passing(obs, due)
+        tgt = self.target_estimate
         if due and tgt is not None and tgt.valid and est.valid:
             self._guide_refresh_t = obs.t_s
             nav, self.intercept = intercept_command(obs.t_s, tgt.x, tgt.P, est.x, est.P,
@@ -390,20 +393,45 @@ class Supervisor:
                                           nav.distance_m)
         return est
 
-    def _target_in_passing(self, obs: Observation) -> None:
+    def _target_in_passing(self, obs: Observation, due: bool) -> None:
         """While the pod is on the USV the target is predicted forward (its covariance grows
-        with its motion model); in GUIDE, while that prediction is tight (:meth:`_track_tight`),
-        a target detection in the same frame near it also gives it a bearing-only update (no
-        laser: the pod is not centred on it), the tracker's gates judging it as any other.  A
-        USV approaching along the line of sight has the target in view for minutes."""
-        est = self.target.predict(obs.t_s)
-        if self.mode is Mode.GUIDE and est.valid and self.params.target_in_passing and self._track_tight(est):
-            det = self._target_near(obs, est)
-            if det is not None:
-                bobs = replace(self._bearing(obs, det), laser_range_m=None, datalink_range_m=None)
-                est = self.target.step(bobs)
-                self._track_event(est, "target")
-                self.target_seen_in_passing += int(est.updated)
+        with its motion model).  In GUIDE, while that prediction is tight (:meth:`_track_tight`),
+        a target detection in the same frame near it is also a bearing of the target (no laser:
+        the pod is not centred on it).  A USV approaching along the line of sight has the
+        target in view for minutes.
+
+        The bearings are fused at the guidance refresh (``guide_refresh_s``), as their mean
+        (:func:`~auslun_core.estimation.track.mean_bearing`, 1/n of one bearing's angle
+        variances), the tracker's gates judging it as any other; between refreshes the
+        target is neither predicted nor updated, and each frame's detection is matched against
+        the estimate carried to the frame at its velocity.  The n frames' information in one
+        filter cycle instead of n: fused one by one, the in-passing bearings made the target's
+        IMM (two models and their mixture) half of the mission loop's time, and fused at the
+        refresh rate without averaging they left a drifting target 2.3 times less accurate
+        (sqrt 5: the information of one frame in five)."""
+        tight = False
+        if self.mode is Mode.GUIDE and self.params.target_in_passing:
+            est = self.target_estimate
+            if est is not None and est.valid and (tight := self._track_tight(est)):
+                det = target_near(obs, self._rotation(obs), est, self.params, self.target.params.noise, carry=True)
+                if det is not None:
+                    self._passing.append(self._bearing(obs, det))
+        if due or not tight:
+            self._fuse_passing(obs.t_s)
+
+    def _fuse_passing(self, t_s: float) -> None:
+        """The target bearings seen in passing since the last fusion, as their mean, or the
+        target's prediction to ``t_s`` if there are none; every path that steps the target
+        track calls this first (the frames must reach the tracker in time order)."""
+        frames, self._passing = self._passing, []
+        if frames:
+            est = self.target.step(replace(mean_bearing(frames), laser_range_m=None, datalink_range_m=None))
+            self._track_event(est, "target")
+            self.target_seen_in_passing += len(frames) if est.updated else 0
+            if t_s > est.t_s:
+                est = self.target.predict(t_s)
+        else:
+            est = self.target.predict(t_s)
         if est.valid:
             self.target_estimate = est
 
@@ -642,6 +670,7 @@ class Supervisor:
         self._end_revisit(rv, t, "not found")
         self._revisits_missed = 0
         self.target = VesselTracker(self.target.params)
+        self._passing = []
         self.target_estimate = None
         self.intercept = None
         self.usv_command = None
@@ -738,11 +767,16 @@ class Supervisor:
         return self._hold(obs)
 
 
-#: the target's process acceleration (m/s^2): a vessel adrift or slow, whose velocity changes
-#: with the current and the wind over minutes; a 1 m/s drift turning 0.5 deg/s accelerates at
-#: 0.009 m/s^2.  Its prediction is carried for minutes between revisits (in steps of one frame,
-#: the discrete white-noise model's velocity variance grows by q dt per second)
+#: the target's process acceleration (m/s^2, the discrete model's sigma_a of the estimator's
+#: noise parameters; the IMM's moving mode uses :data:`TARGET_ACCEL_PSD_M2_S3`)
 TARGET_ACCEL_SIGMA_M_S2 = 0.02
+#: the power spectral density of the target's acceleration in the IMM's moving mode
+#: (m^2/s^3): a vessel adrift or slow, whose velocity changes with the current and the wind
+#: over minutes.  Continuous white noise, so that its prediction, carried for minutes
+#: between revisits in steps of one frame or of a guidance refresh, grows by the same amount
+#: per second whatever the steps.  4e-5: what the discrete model with sigma_a 0.02 m/s^2 gave
+#: in steps of one 10 Hz frame (sigma_a^2 dt per second)
+TARGET_ACCEL_PSD_M2_S3 = 4e-5
 
 
 def tracker_params(vessels: VesselParams) -> tuple[TrackerParams, TrackerParams]:
@@ -750,6 +784,7 @@ def tracker_params(vessels: VesselParams) -> tuple[TrackerParams, TrackerParams]
     laser-ranged target with the stationary + constant-velocity IMM (it is still or drifting;
     the moving mode's model is quiet) and its drift bound, the datalink-ranged USV with its top speed."""
     target = TrackerParams(source=RangeSource.LASER, noise=NoiseParams(accel_sigma_m_s2=TARGET_ACCEL_SIGMA_M_S2),
-                           max_speed_m_s=vessels.target_max_speed_m_s, imm=IMMParams())
+                           max_speed_m_s=vessels.target_max_speed_m_s,
+                           imm=IMMParams(moving_accel_psd_m2_s3=TARGET_ACCEL_PSD_M2_S3))
     usv = TrackerParams(source=RangeSource.DATALINK, max_speed_m_s=vessels.usv_max_speed_m_s)
     return target, usv

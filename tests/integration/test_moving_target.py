@@ -60,19 +60,24 @@ def test_without_revisits_the_drifting_target_is_missed():
     assert res.min_usv_target_distance_m > 50.0 and sup.target_seen_in_passing == 0
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_sightings_in_passing_add_bearings_between_revisits(seed):
-    # the USV approaches along the line of sight: the target is in its view for minutes
-    sim = Simulator(drifting(seed), seed)
-    while not sim.done:
-        sim.tick()
-    full, sup = sim.result(), sim.supervisor
-    off, _ = _without(target_in_passing=False, hold_both_in_view=False, seed=seed)
-    assert full.outcome == off.outcome == "handoff"
-    assert sup.target_seen_in_passing > 100
-    assert full.estimator["target"]["seen_in_passing"] == sup.target_seen_in_passing
-    assert full.target_error_m is not None and off.target_error_m is not None
-    assert full.target_error_m <= off.target_error_m
+def test_sightings_in_passing_add_bearings_between_revisits():
+    # the USV approaches along the line of sight: the target is in its view for minutes; its
+    # bearings, fused as their mean at each guidance refresh, make the handoff more accurate
+    # on average (one seed may go either way: the error at handoff is one draw)
+    with_errors, without_errors = [], []
+    for seed in range(1, 7):
+        sim = Simulator(drifting(seed), seed)
+        while not sim.done:
+            sim.tick()
+        full, sup = sim.result(), sim.supervisor
+        off, _ = _without(target_in_passing=False, hold_both_in_view=False, seed=seed)
+        assert full.outcome == off.outcome == "handoff"
+        assert sup.target_seen_in_passing > 100
+        assert full.estimator["target"]["seen_in_passing"] == sup.target_seen_in_passing
+        assert full.target_error_m is not None and off.target_error_m is not None
+        with_errors.append(full.target_error_m)
+        without_errors.append(off.target_error_m)
+    assert np.mean(with_errors) < 0.9 * np.mean(without_errors)
 
 
 def test_no_revisit_starts_while_the_recovery_test_masks_the_usv():

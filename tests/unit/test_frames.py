@@ -213,3 +213,11 @@ def test_wrap_angle_deg_property(x):
 def test_wrap_just_below_lower_bound_stays_half_open(fn, x, half):
     w = fn(x)
     assert -half <= w < half
+
+
+def test_written_out_rotations_equal_their_products():
+    # R_L_B and R_B_C are written out on floats: held to the rotation products they stand for
+    rng = np.random.default_rng(11)
+    for roll, pitch, yaw in rng.uniform(-math.pi, math.pi, (200, 3)):
+        np.testing.assert_allclose(R_L_B(roll, pitch, yaw), rot_z(yaw) @ rot_y(pitch) @ rot_x(roll), atol=1e-14)
+        np.testing.assert_allclose(R_B_C(pitch, yaw), rot_z(yaw) @ rot_y(pitch), atol=1e-14)
