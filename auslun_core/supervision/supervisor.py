@@ -774,9 +774,13 @@ TARGET_ACCEL_SIGMA_M_S2 = 0.02
 #: (m^2/s^3): a vessel adrift or slow, whose velocity changes with the current and the wind
 #: over minutes.  Continuous white noise, so that its prediction, carried for minutes
 #: between revisits in steps of one frame or of a guidance refresh, grows by the same amount
-#: per second whatever the steps.  4e-5: what the discrete model with sigma_a 0.02 m/s^2 gave
-#: in steps of one 10 Hz frame (sigma_a^2 dt per second)
-TARGET_ACCEL_PSD_M2_S3 = 4e-5
+#: per second whatever the steps.  1e-4: its velocity sigma grows by 0.08 m/s a minute, what
+#: a 1 m/s drift turning 0.1 deg/s changes by.  Against 4e-5 (what sigma_a 0.02 m/s^2 gave
+#: in steps of one 10 Hz frame) on 30 seeds each, the handoff error p95 went from 8.1 to
+#: 7.1 m (Yas turning 0.2 deg/s), 14.9 to 12.6 m (corridor, 0.25 deg/s) and about 30 to
+#: 15.8 m (bay, 0.3 deg/s), and from 3.96 to 4.14 m on straight drifts; 2.5e-4 gave 5.4 and
+#: 13.6 m on the turning Yas and bay but 6.3 m on straight drifts
+TARGET_ACCEL_PSD_M2_S3 = 1e-4
 
 
 def tracker_params(vessels: VesselParams) -> tuple[TrackerParams, TrackerParams]:
