@@ -9,7 +9,10 @@ models on the estimator's state ``x = [x, y, z, vx, vy, vz]`` (local ENU, m, m/s
   Q_S = blockdiag(q_p dt I3, s_v^2 I3): the position walks by ``q_p`` (m^2/s, an anchored hull
   swinging) and the velocity is zero within ``s_v``;
 * **constant velocity**: the estimator's own F and Q (eq. process_model) with the vessel's
-  sigma_a.
+  sigma_a, or a continuous white-noise acceleration (``moving_accel_psd_m2_s3``);
+* optionally **manoeuvring** (``manoeuvre_accel_psd_m2_s3``): constant velocity with a larger
+  continuous white-noise acceleration, for a vessel in a slow turn, which the quiet moving
+  mode lags between looks at it while its sigma does not show it.
 
 One cycle per frame, after Blom and Bar-Shalom's IMM (Bar-Shalom, Li and Kirubarajan,
 *Estimation with Applications to Tracking and Navigation*, 2001, sec. 11.6.6), with mode
@@ -24,8 +27,8 @@ probabilities ``mu`` and the Markov matrix ``M`` (``M[i, j]``: from mode i to mo
    ``P = sum mu_j (P_j + (x_j - x)(x_j - x)^T)``.
 
 The chain runs in continuous time: a mode lasts ``mean_sojourn_s`` on average, so over a step
-of dt the probability of switching is ``(1 - exp(-2 dt / tau)) / 2`` (two symmetric modes), and
-``M = I`` for dt = 0.  filterpy's ``IMMEstimator`` computes the same mixing and output, but with
+of dt the probability of switching is ``(1 - exp(-2 dt / tau)) / 2`` for two symmetric modes
+(:meth:`IMMParams.markov` for n), and ``M = I`` for dt = 0.  filterpy's ``IMMEstimator`` computes the same mixing and output, but with
 one fixed M per cycle, ``predict(u)`` without a time, ``update(z)`` without the measurement's
 Jacobian, and mode probabilities that move only in ``update``.  The tracker predicts at varying
 intervals, and for minutes without any update while the vessel is out of view, so the cycle
@@ -48,8 +51,9 @@ from auslun_core.estimation import model
 from auslun_core.estimation.ekf import CVFilter, velocity_forgotten
 from auslun_core.types import FloatArray
 
-#: the models, in the order of :attr:`IMMFilter.mu`
-MODES = ("stationary", "moving")
+#: the models, in the order of :attr:`IMMFilter.mu` (the third with
+#: :attr:`IMMParams.manoeuvre_accel_psd_m2_s3` only)
+MODES = ("stationary", "moving", "manoeuvring")
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,12 @@ class IMMParams:
             :func:`~auslun_core.estimation.model.process_noise_continuous`), the same whatever
             the prediction steps; None: the estimator's discrete model with its sigma_a, whose
             noise per second depends on the step (the paper's, at its frame rate).
+        manoeuvre_accel_psd_m2_s3: when set, a third mode, ``manoeuvring``: constant velocity
+            with continuous white-noise acceleration of this (larger) density, for a vessel
+            whose velocity changes by more than a drift's in a minute (a slow turn).  The
+            quiet moving mode keeps a straight drift's prediction tight; this one follows the
+            turn, and the mode probabilities say which.  The moving prior is shared by the two
+            moving modes.  None: two modes.
     """
 
     mean_sojourn_s: float = 600.0
@@ -77,11 +87,13 @@ class IMMParams:
     stationary_position_q_m2_s: float = 0.01
     stationary_speed_sigma_m_s: float = 0.01
     moving_accel_psd_m2_s3: float | None = None
+    manoeuvre_accel_psd_m2_s3: float | None = None
 
     def __post_init__(self) -> None:
         names = ["mean_sojourn_s", "stationary_position_q_m2_s", "stationary_speed_sigma_m_s"]
-        if self.moving_accel_psd_m2_s3 is not None:
-            names.append("moving_accel_psd_m2_s3")
+        for name in ("moving_accel_psd_m2_s3", "manoeuvre_accel_psd_m2_s3"):
+            if getattr(self, name) is not None:
+                names.append(name)
         for name in names:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -90,13 +102,23 @@ class IMMParams:
             raise ValueError(f"moving_prior: must be in (0, 1), got {self.moving_prior!r}")
 
     @property
+    def modes(self) -> tuple[str, ...]:
+        """The models, in the order of :attr:`IMMFilter.mu`."""
+        return MODES if self.manoeuvre_accel_psd_m2_s3 is not None else MODES[:2]
+
+    @property
     def prior(self) -> FloatArray:
-        return np.array([1.0 - self.moving_prior, self.moving_prior])
+        n_moving = len(self.modes) - 1
+        return np.array([1.0 - self.moving_prior] + [self.moving_prior / n_moving] * n_moving)
 
     def markov(self, dt_s: float) -> FloatArray:
-        """M over a step of ``dt_s`` (rows: from, columns: to)."""
-        p = 0.5 * (1.0 - math.exp(-2.0 * dt_s / self.mean_sojourn_s))
-        return np.array([[1.0 - p, p], [p, 1.0 - p]])
+        """M over a step of ``dt_s`` (rows: from, columns: to): each mode is left at the rate
+        1 / ``mean_sojourn_s``, towards the others alike, so that M = J/n + (I - J/n)
+        exp(-n dt / ((n - 1) tau)) (J all ones); for two modes the switch probability is
+        (1 - exp(-2 dt / tau)) / 2."""
+        n = len(self.modes)
+        stay = math.exp(-n * dt_s / ((n - 1) * self.mean_sojourn_s))
+        return np.full((n, n), (1.0 - stay) / n) + np.eye(n) * stay
 
 
 class StationaryFilter(CVFilter):
@@ -126,13 +148,12 @@ class ContinuousCVFilter(CVFilter):
         return model.transition(dt), model.process_noise_continuous(dt, self.accel_psd_m2_s3)
 
 
-def _mix2(x0: FloatArray, P0: FloatArray, x1: FloatArray, P1: FloatArray, w0: float, w1: float,
-          ddT: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Moment-matched mean and covariance of two Gaussians with weights w0 + w1 = 1:
-    x = w0 x0 + w1 x1, P = w0 P0 + w1 P1 + w0 w1 d d^T with d = x0 - x1 (``ddT``, shared by
-    every mixture of the same pair).  Two models, so written out: a few array operations
-    instead of a loop of outer products (the target is predicted on every frame in GUIDE)."""
-    return w0 * x0 + w1 * x1, w0 * P0 + w1 * P1 + (w0 * w1) * ddT
+def _mixture(xs: FloatArray, Ps: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Moment-matched mean and covariance of Gaussians ``(xs[i], Ps[i])`` with weights ``w``
+    (summing to 1): x = sum w_i x_i, P = sum w_i (P_i + d_i d_i^T) with d_i = x_i - x."""
+    x = w @ xs
+    d = xs - x
+    return x, np.tensordot(w, Ps, axes=1) + (d.T * w) @ d
 
 
 class IMMFilter:
@@ -150,6 +171,8 @@ class IMMFilter:
         psd = params.moving_accel_psd_m2_s3
         moving = CVFilter(x, P, t_s, accel_sigma_m_s2) if psd is None else ContinuousCVFilter(x, P, t_s, psd)
         self.models: list[CVFilter] = [StationaryFilter(x, P, t_s, params), moving]
+        if params.manoeuvre_accel_psd_m2_s3 is not None:
+            self.models.append(ContinuousCVFilter(x, P, t_s, params.manoeuvre_accel_psd_m2_s3))
         self.mu = params.prior
         self._M: dict[float, FloatArray] = {}  # M per frame interval
         self._pending: list[tuple[FloatArray, FloatArray, FloatArray, float]] | None = None
@@ -189,7 +212,8 @@ class IMMFilter:
 
     @property
     def moving_probability(self) -> float:
-        return float(self.mu[1])
+        """The probability that the vessel moves (any mode but the still one)."""
+        return float(1.0 - self.mu[0])
 
     def _collapse(self, x: FloatArray, P: FloatArray) -> None:
         """Every model takes the state ``(x, P)``; the still one with its velocity zero within
@@ -199,16 +223,15 @@ class IMMFilter:
         Ps[3:, :] = 0.0
         Ps[:, 3:] = 0.0
         Ps[3:, 3:] = np.eye(3) * self.params.stationary_speed_sigma_m_s**2
-        for m, (xm, Pm) in zip(self.models, ((xs, Ps), (x.copy(), P.copy())), strict=True):
-            m.x, m.P = xm, Pm
+        self.models[0].x, self.models[0].P = xs, Ps
+        for m in self.models[1:]:
+            m.x, m.P = x.copy(), P.copy()
         self._pending = None
         self._combine()
 
     def _combine(self) -> None:
-        a, b = self.models
-        d = a.x - b.x
-        w0 = float(self.mu[0])
-        self._x, self._P = _mix2(a.x, a.P, b.x, b.P, w0, 1.0 - w0, np.outer(d, d))
+        self._x, self._P = _mixture(np.array([m.x for m in self.models]), np.array([m.P for m in self.models]),
+                                    self.mu)
 
     # -- the IMM cycle ---------------------------------------------------------------------
     def predict(self, t_s: float) -> None:
@@ -222,15 +245,12 @@ class IMMFilter:
         M = self._markov(dt)
         mu = self.mu
         c = mu @ M
-        (a, b) = self.models
-        d = a.x - b.x
-        ddT = np.outer(d, d)
-        mixed = [_mix2(a.x, a.P, b.x, b.P, w0, 1.0 - w0, ddT)
-                 for w0 in (float(M[0, j] * mu[0] / c[j]) for j in (0, 1))]  # both from the states before
-        for m, (xm, Pm) in zip(self.models, mixed, strict=True):
-            m.x, m.P = xm, Pm
-        a.predict(t_s)
-        b.predict(t_s)
+        W = M * mu[:, None] / c  # W[i, j]: the weight of model i in model j's start
+        xs = np.array([m.x for m in self.models])
+        Ps = np.array([m.P for m in self.models])
+        for j, m in enumerate(self.models):  # every start from the states before
+            m.x, m.P = _mixture(xs, Ps, W[:, j])
+            m.predict(t_s)
         self.mu = c / c.sum()
         self._pending = None
         self._combine()
@@ -277,9 +297,11 @@ class IMMFilter:
         self._combine()
 
     def constrain_speed(self, max_speed_m_s: float, sigma_m_s: float) -> bool:
-        """The velocity pseudo-measurement on the moving model (the still one is still); it is
+        """The velocity pseudo-measurement on the moving models (the still one is still); it is
         not evidence for or against a mode, so ``mu`` is kept."""
-        applied = self.models[1].constrain_speed(max_speed_m_s, sigma_m_s)
+        applied = False
+        for m in self.models[1:]:
+            applied = m.constrain_speed(max_speed_m_s, sigma_m_s) or applied
         if applied:
             self._combine()
         return applied
