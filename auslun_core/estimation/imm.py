@@ -29,9 +29,10 @@ probabilities ``mu`` and the Markov matrix ``M`` (``M[i, j]``: from mode i to mo
 The chain runs in continuous time: a mode lasts ``mean_sojourn_s`` on average, so over a step
 of dt the probability of switching is ``(1 - exp(-2 dt / tau)) / 2`` for two symmetric modes
 (:meth:`IMMParams.markov` for n), and ``M = I`` for dt = 0.  filterpy's ``IMMEstimator``
-computes the same mixing and output, but with one fixed M per cycle, ``predict(u)`` without a time, ``update(z)`` without the measurement's
-Jacobian, and mode probabilities that move only in ``update``.  The tracker predicts at varying
-intervals, and for minutes without any update while the vessel is out of view, so the cycle
+computes the same mixing and output, but with one fixed M per cycle, ``predict(u)`` without a
+time, ``update(z)`` without the measurement's Jacobian, and mode probabilities that move only
+in ``update``.  The tracker predicts at varying intervals, and for minutes without any update
+while the vessel is out of view, so the cycle
 is written here; a test holds it to ``IMMEstimator`` on a linear case with a fixed step.
 
 :class:`IMMFilter` has the interface of :class:`~auslun_core.estimation.ekf.CVFilter`, so the
