@@ -9,6 +9,12 @@ guidance, or at the latest every ``max_interval_s``:
   3 deg, small against the USV's own heading noise, and it shrinks as the USV closes in;
 * ``max_interval_s`` (T_revisit) since GUIDE started or the last revisit ended: 60 s, in
   which a 0.5 m/s drift estimated to 0.3 m/s moves the prediction about 20 m off;
+* or sooner, when the last revisit found the target further from its prediction than
+  ``sigma_min_m`` (:func:`next_interval_s`): a correction c after a prediction of T s says the
+  motion model lags the vessel (a turn its sigma does not show), and the next interval is
+  T sqrt(sigma_min_m / c), so that a correction growing with the square of time, as a turn's
+  does, stays within ``sigma_min_m``; it grows back the same way when the corrections are
+  small;
 * never twice within ``min_interval_s`` (hysteresis), never during a recovery or a recovery
   test (the scheduler runs in GUIDE only, and not while USV detections are masked); once the
   USV is within ``close_m`` of the target only the uncertainty rule applies (its floor
@@ -52,6 +58,7 @@ class RevisitParams:
         lost_s: a target out of view this long while tracked is looked for at its prediction
             again (within ``track_s``).
         return_s: time to find the USV again before its recovery starts.
+        adaptive_interval: shorten the interval after a large correction (:func:`next_interval_s`).
         give_up_after: revisits in a row that do not find the target (its prediction and the
             local search around it) after which the target is lost: the track is dropped, the
             USV waits, and the remaining search plan resumes (the paper's target-loss branch
@@ -72,6 +79,7 @@ class RevisitParams:
     track_s: float = 15.0
     lost_s: float = 2.0
     return_s: float = 8.0
+    adaptive_interval: bool = True
     give_up_after: int = 2
 
     def __post_init__(self) -> None:
@@ -90,8 +98,21 @@ class RevisitParams:
                              f"got {self.min_interval_s!r}")
 
 
+def next_interval_s(interval_s: float, horizon_s: float, correction_m: float, p: RevisitParams) -> float:
+    """The interval to the next revisit after one that moved the target's estimate by
+    ``correction_m`` after ``horizon_s`` of prediction (module docstring): ``horizon_s``
+    sqrt(``sigma_min_m`` / correction) when the correction exceeds ``sigma_min_m``, else the
+    current ``interval_s`` grown by that factor; within [``min_interval_s``,
+    ``max_interval_s``].  Unchanged without ``adaptive_interval``."""
+    if not p.adaptive_interval or not (math.isfinite(correction_m) and horizon_s > 0):
+        return interval_s
+    factor = math.sqrt(p.sigma_min_m / max(correction_m, 1e-6))
+    base = horizon_s if correction_m > p.sigma_min_m else interval_s
+    return min(max(base * factor, p.min_interval_s), p.max_interval_s)
+
+
 def revisit_due(t_s: float, since_s: float, target_sigma_m: float, distance_m: float,
-                p: RevisitParams) -> str | None:
+                p: RevisitParams, interval_s: float | None = None) -> str | None:
     """Why a revisit is due now (the reason for the event), or None.
 
     Args:
@@ -99,7 +120,10 @@ def revisit_due(t_s: float, since_s: float, target_sigma_m: float, distance_m: f
         since_s: when GUIDE started or the last revisit ended.
         target_sigma_m: the predicted target's horizontal sigma.
         distance_m: the estimated USV-to-target distance.
+        interval_s: the interval rule's current interval (:func:`next_interval_s`); None:
+            ``max_interval_s``.
     """
+    interval = p.max_interval_s if interval_s is None else interval_s
     if not p.enabled:
         return None
     elapsed = t_s - since_s
@@ -110,7 +134,10 @@ def revisit_due(t_s: float, since_s: float, target_sigma_m: float, distance_m: f
         return (f"predicted target sigma {target_sigma_m:.0f} m exceeds {need:.0f} m "
                 f"({100 * p.sigma_fraction:.0f} % of the USV's {distance_m:.0f} m to go, at least "
                 f"{p.sigma_min_m:g} m)")
-    if elapsed >= p.max_interval_s and distance_m >= p.close_m:
+    if elapsed >= interval and distance_m >= p.close_m:
+        if interval < p.max_interval_s:
+            return (f"{elapsed:.0f} s since the target was last seen (T_revisit {interval:.0f} s, shortened from "
+                    f"{p.max_interval_s:g} s: the last revisit found it off its prediction)")
         return f"{elapsed:.0f} s since the target was last seen (T_revisit {p.max_interval_s:g} s)"
     return None
 
@@ -134,4 +161,4 @@ class RevisitRecord:
         return None if self.t_back is None else self.t_back - self.t_start
 
 
-__all__ = ["RevisitParams", "RevisitRecord", "revisit_due"]
+__all__ = ["RevisitParams", "RevisitRecord", "next_interval_s", "revisit_due"]

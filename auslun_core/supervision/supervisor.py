@@ -72,7 +72,7 @@ from auslun_core.supervision.pointing import (
     ring_sweep_command,
 )
 from auslun_core.supervision.recovery import RecoveryScan
-from auslun_core.supervision.revisit import RevisitRecord, revisit_due
+from auslun_core.supervision.revisit import RevisitRecord, next_interval_s, revisit_due
 from auslun_core.supervision.sightings import target_near, usv_in_beam
 from auslun_core.types import FloatArray
 
@@ -122,6 +122,7 @@ class Supervisor:
         self.intercept: Intercept | None = None  # the USV's meeting point with the target
         self._rv: _RevisitState | None = None
         self._revisit_since = math.inf  # when GUIDE started or the last revisit ended
+        self._revisit_interval_s = self.params.revisit.max_interval_s  # the interval rule's (next_interval_s)
         self.laser_ambiguous = 0  # laser returns dropped: another vessel on the optical axis
         self.target_seen_in_passing = 0  # target bearing updates in GUIDE, the pod on the USV
         self._guide_refresh_t = -math.inf  # when GUIDE last refreshed the intercept (guide_refresh_s)
@@ -158,6 +159,7 @@ class Supervisor:
         self._events.append(Event(t, "mode", reason, data))
         if nxt is Mode.GUIDE and self.mode is Mode.ACQUIRE_USV:
             self._revisit_since = t
+            self._revisit_interval_s = self.params.revisit.max_interval_s
         self.mode = nxt
         self._mode_t0 = t
 
@@ -511,7 +513,8 @@ class Supervisor:
         if tgt is None or not tgt.valid or usv is None or not usv.valid:
             return None
         distance = float(np.hypot(*(tgt.x[:2] - usv.x[:2])))
-        return revisit_due(obs.t_s, self._revisit_since, tgt.position_sigma_m, distance, self.params.revisit)
+        return revisit_due(obs.t_s, self._revisit_since, tgt.position_sigma_m, distance, self.params.revisit,
+                           self._revisit_interval_s)
 
     def _start_revisit(self, obs: Observation, reason: str) -> PodCommand:
         rec = RevisitRecord(obs.t_s, reason)
@@ -649,6 +652,9 @@ class Supervisor:
         tgt = self.target_estimate
         if outcome == "updated" and tgt is not None and rv.predicted_xy_m is not None:
             rec.correction_m = float(np.hypot(*(tgt.x[:2] - rv.predicted_xy_m)))
+            horizon = (rec.t_found if rec.t_found is not None else rec.t_start) - self._revisit_since
+            self._revisit_interval_s = next_interval_s(self._revisit_interval_s, horizon, rec.correction_m,
+                                                       self.params.revisit)
         moved = "" if rec.correction_m is None else f", the estimate moved {rec.correction_m:.1f} m"
         what = {"updated": f"{rec.updates} laser-gated updates{moved}",
                 "no update": "target seen but no laser-gated update",

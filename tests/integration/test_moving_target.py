@@ -124,3 +124,26 @@ def test_the_intercept_command_is_refreshed_at_the_guidance_rate(refresh_s):
         assert gaps.min() >= refresh_s - 1e-6 and np.median(gaps) == pytest.approx(refresh_s, abs=1e-6)
     else:
         assert np.median(gaps) == pytest.approx(0.1, abs=1e-6)
+
+
+def test_a_turning_target_is_revisited_sooner_after_a_large_correction():
+    # a target drifting 0.3-1 m/s in a 0.2 deg/s turn: the revisit that finds it 39 m off its
+    # prediction shortens the interval rule (RevisitParams.adaptive_interval); the same
+    # mission with T_revisit fixed is handed off further from the target
+    turning = {"mission": "yas", "target": {"drift_m_s": [0.3, 1.0], "turn_deg_s": 0.2}, "traffic": {"count": 5}}
+    sc = scenario_from_dict(turning, rng=np.random.default_rng([2, 1]))
+    res = run_mission(sc, 2)
+    assert res.outcome == "handoff"
+    large = [k for k, r in enumerate(res.revisits) if (r["correction_m"] or 0.0) > 20.0]
+    assert large, "no revisit found the turning target far off its prediction"
+    after = res.revisits[large[0] + 1]
+    assert "shortened" in after["reason"]
+    sim = Simulator(scenario_from_dict(turning, rng=np.random.default_rng([2, 1])), 2)
+    sim.supervisor.params = replace(sim.supervisor.params,
+                                    revisit=replace(sim.supervisor.params.revisit, adaptive_interval=False))
+    while not sim.done:
+        sim.tick()
+    fixed = sim.result()
+    assert not any("shortened" in r["reason"] for r in fixed.revisits)
+    assert res.target_error_m is not None and fixed.target_error_m is not None
+    assert res.target_error_m < fixed.target_error_m

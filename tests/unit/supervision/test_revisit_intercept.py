@@ -11,7 +11,7 @@ import pytest
 from auslun_core.estimation import RangeSource, TrackerParams, VesselTracker
 from auslun_core.estimation.tracker import BearingObservation
 from auslun_core.supervision.guidance import intercept, intercept_command, navigation_command, time_to_intercept_s
-from auslun_core.supervision.revisit import RevisitParams, revisit_due
+from auslun_core.supervision.revisit import RevisitParams, next_interval_s, revisit_due
 
 S = 3.0  # USV cruise speed (m/s)
 
@@ -96,6 +96,25 @@ def test_close_in_only_the_uncertainty_rule_applies_with_its_floor():
     assert why is not None and "exceeds 10 m" in why
     # just outside close_m the interval rule still applies
     assert "T_revisit" in (revisit_due(100.0, 0.0, 5.0, 1.25 * P.close_m, P) or "")
+
+
+def test_a_large_correction_shortens_the_interval_and_small_ones_grow_it_back():
+    # a revisit that moved the target 40 m after 60 s of prediction: a turn's error grows with
+    # the square of time, so 10 m is reached after 60 * sqrt(10 / 40) = 30 s
+    short = next_interval_s(P.max_interval_s, 60.0, 40.0, P)
+    assert short == pytest.approx(30.0)
+    why = revisit_due(100.0, 100.0 - 31.0, 1.0, 600.0, P, short)
+    assert why is not None and "shortened" in why and "T_revisit 30 s" in why
+    assert revisit_due(100.0, 100.0 - 29.0, 1.0, 600.0, P, short) is None
+    # never below the least interval, never above T_revisit
+    assert next_interval_s(P.max_interval_s, 60.0, 1e4, P) == P.min_interval_s
+    assert next_interval_s(P.max_interval_s, 60.0, 1.0, P) == P.max_interval_s
+    # a correction within sigma_min_m grows the current interval back by sqrt(10 / c)
+    assert next_interval_s(30.0, 30.0, 2.5, P) == pytest.approx(min(60.0, 30.0 * 2.0))
+    assert next_interval_s(30.0, 30.0, 10.0, P) == pytest.approx(30.0)
+    # off: T_revisit stays
+    off = RevisitParams(adaptive_interval=False)
+    assert next_interval_s(off.max_interval_s, 60.0, 40.0, off) == off.max_interval_s
 
 
 @pytest.mark.parametrize("kw, field", [({"max_interval_s": 0.0}, "revisit.max_interval_s"),
