@@ -776,25 +776,31 @@ class Supervisor:
 #: the target's process acceleration (m/s^2, the discrete model's sigma_a of the estimator's
 #: noise parameters; the IMM's moving mode uses :data:`TARGET_ACCEL_PSD_M2_S3`)
 TARGET_ACCEL_SIGMA_M_S2 = 0.02
-#: the power spectral density of the target's acceleration in the IMM's moving mode
-#: (m^2/s^3): a vessel adrift or slow, whose velocity changes with the current and the wind
-#: over minutes.  Continuous white noise, so that its prediction, carried for minutes
-#: between revisits in steps of one frame or of a guidance refresh, grows by the same amount
-#: per second whatever the steps.  1e-4: its velocity sigma grows by 0.08 m/s a minute, what
-#: a 1 m/s drift turning 0.1 deg/s changes by.  Against 4e-5 (what sigma_a 0.02 m/s^2 gave
-#: in steps of one 10 Hz frame) on 30 seeds each, the handoff error p95 went from 8.1 to
-#: 7.1 m (Yas turning 0.2 deg/s), 14.9 to 12.6 m (corridor, 0.25 deg/s) and about 30 to
-#: 15.8 m (bay, 0.3 deg/s), and from 3.96 to 4.14 m on straight drifts; 2.5e-4 gave 5.4 and
-#: 13.6 m on the turning Yas and bay but 6.3 m on straight drifts
-TARGET_ACCEL_PSD_M2_S3 = 1e-4
+#: the power spectral density of the target's acceleration in the IMM's quiet moving mode
+#: (m^2/s^3): a vessel adrift, whose velocity changes with the current and the wind over
+#: minutes.  Continuous white noise, so that its prediction, carried for minutes between
+#: revisits in steps of one frame or of a guidance refresh, grows by the same amount per
+#: second whatever the steps.  4e-5 (velocity sigma +0.05 m/s a minute) is what the discrete
+#: model with sigma_a 0.02 m/s^2 gave in steps of one 10 Hz frame
+TARGET_ACCEL_PSD_M2_S3 = 4e-5
+#: ... and in its manoeuvring mode: a vessel in a slow turn (velocity sigma +0.17 m/s a
+#: minute; a 1 m/s drift turning 0.2 deg/s changes its velocity by 0.2 m/s a minute).  With
+#: the adaptive revisit interval, on 30 seeds each (handoff error mean / p95, m): straight
+#: drift Yas 1.86 / 3.65 and bay 1.88 / 3.30, against 2.15 / 4.16 and 2.45 / 5.52 with two
+#: modes and one moving mode of 1e-4; turning Yas (0.2 deg/s) 3.77 / 7.77, corridor (0.25)
+#: 3.70 / 8.72, bay (0.3) 5.73 / 13.84, against 3.48 / 6.90, 3.25 / 8.56, 4.83 / 13.40;
+#: manoeuvring at 1e-3 lost the bay's turning p95 (23.0 m, with the fixed interval)
+TARGET_MANOEUVRE_PSD_M2_S3 = 5e-4
 
 
 def tracker_params(vessels: VesselParams) -> tuple[TrackerParams, TrackerParams]:
     """The target's and the USV's estimator parameters for the mission's vessel classes: the
-    laser-ranged target with the stationary + constant-velocity IMM (it is still or drifting;
-    the moving mode's model is quiet) and its drift bound, the datalink-ranged USV with its top speed."""
+    laser-ranged target with the IMM of a still, a drifting and a manoeuvring vessel (the
+    drifting mode's model is quiet, the manoeuvring one follows a slow turn) and its drift
+    bound, the datalink-ranged USV with its top speed."""
     target = TrackerParams(source=RangeSource.LASER, noise=NoiseParams(accel_sigma_m_s2=TARGET_ACCEL_SIGMA_M_S2),
                            max_speed_m_s=vessels.target_max_speed_m_s,
-                           imm=IMMParams(moving_accel_psd_m2_s3=TARGET_ACCEL_PSD_M2_S3))
+                           imm=IMMParams(moving_accel_psd_m2_s3=TARGET_ACCEL_PSD_M2_S3,
+                                         manoeuvre_accel_psd_m2_s3=TARGET_MANOEUVRE_PSD_M2_S3))
     usv = TrackerParams(source=RangeSource.DATALINK, max_speed_m_s=vessels.usv_max_speed_m_s)
     return target, usv
