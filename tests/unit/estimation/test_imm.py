@@ -4,6 +4,7 @@ likelihoods, and its mode probabilities on synthetic still, drifting and startin
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -160,3 +161,74 @@ def test_a_target_that_starts_drifting_switches_mode() -> None:
 def test_a_cv_track_has_no_mode_probability() -> None:
     tr = VesselTracker(TrackerParams())
     assert tr.predict(1.0).moving_probability is None
+
+
+# ---------------------------------------------------------------- three modes: a manoeuvring one
+THREE = IMMParams(moving_accel_psd_m2_s3=4e-5, manoeuvre_accel_psd_m2_s3=5e-4)
+
+
+def test_three_modes_mix_as_filterpys_imm_estimator() -> None:
+    rng = np.random.default_rng(8)
+    x = np.array([800.0, 200.0, 0.0, 0.3, -0.2, 0.0])
+    A = rng.normal(size=(6, 6))
+    f = IMMFilter(x, A @ A.T + np.eye(6), 0.0, 0.02, replace(THREE, mean_sojourn_s=30.0))
+    for m in f.models[1:]:
+        m.x = x + rng.normal(0, 2.0, 6)
+    f.mu = np.array([0.2, 0.5, 0.3])
+    f._combine()
+    dt = 0.5
+    M = f.params.markov(dt)
+    assert M.shape == (3, 3)
+    np.testing.assert_allclose(M.sum(axis=1), 1.0)
+    ref = IMMEstimator([_filterpy_model(m, dt) for m in f.models], f.mu.copy(), M)
+    ref.predict()
+    f.predict(dt)
+    for mine, theirs in zip(f.models, ref.filters, strict=True):
+        np.testing.assert_allclose(mine.x, theirs.x, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(mine.P, theirs.P, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(f.mu, ref.cbar, rtol=1e-12)
+    assert f.params.modes == ("stationary", "moving", "manoeuvring")
+    assert f.moving_probability == pytest.approx(1.0 - f.mu[0])
+
+
+def test_the_markov_chain_of_n_modes_leaves_each_at_the_sojourn_rate() -> None:
+    p = replace(THREE, mean_sojourn_s=100.0)
+    M = p.markov(1.0)
+    # leaving a mode in a short step: about dt / tau, shared alike by the two others
+    assert 1.0 - M[0, 0] == pytest.approx(0.01, rel=0.01)
+    assert M[0, 1] == pytest.approx(M[0, 2])
+    np.testing.assert_allclose(p.markov(0.0), np.eye(3))
+    np.testing.assert_allclose(p.markov(1e6), 1.0 / 3.0, atol=1e-9)
+    np.testing.assert_allclose(THREE.prior, [0.5, 0.25, 0.25])
+
+
+def _turning(seconds: float, turn_deg_s: float, seed: int = 4) -> tuple[list, np.ndarray]:
+    """A target 820 m out drifting 0.8 m/s and turning at ``turn_deg_s``, seen as in
+    :func:`_track`, with a range every 5 s only (as from revisits): the estimates and the
+    final mode probabilities."""
+    rng = np.random.default_rng(seed)
+    p = TrackerParams(source=RangeSource.LASER, noise=model.NoiseParams(accel_sigma_m_s2=0.02),
+                      max_speed_m_s=2.0, imm=THREE)
+    tr = VesselTracker(p)
+    ests = []
+    pos = np.array([800.0, 200.0, 0.0])
+    heading = 0.3
+    for k in range(int(seconds * 10)):
+        t = 0.1 * k
+        heading += math.radians(turn_deg_s) * 0.1
+        pos = pos + 0.1 * 0.8 * np.array([math.cos(heading), math.sin(heading), 0.0])
+        h, R = _seen(pos)
+        ranged = k < 20 or k % 50 == 0
+        obs = BearingObservation(t, P_U, R, h[1] + rng.normal(0, 1e-3), h[2] + rng.normal(0, 1e-3), True, 0.95,
+                                 0.0, 0.0, True, h[0] + rng.normal(0, 1.0) if ranged else None, None)
+        ests.append(tr.step(obs))
+    assert isinstance(tr.filter, IMMFilter)
+    return ests, tr.filter.mu.copy()
+
+
+def test_a_turning_target_is_given_to_the_manoeuvring_mode_and_a_straight_drift_is_not() -> None:
+    turning, mu_turning = _turning(240.0, 1.0)
+    straight, mu_straight = _turning(240.0, 0.0)
+    for ests in (turning, straight):
+        assert ests[-1].moving_probability is not None and ests[-1].moving_probability > 0.95
+    assert mu_turning[2] > 0.5 > mu_straight[2]
