@@ -149,12 +149,17 @@ class ContinuousCVFilter(CVFilter):
         return model.transition(dt), model.process_noise_continuous(dt, self.accel_psd_m2_s3)
 
 
-def _mixture(xs: FloatArray, Ps: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _mixture(xs: FloatArray, Ps: list[FloatArray], w: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Moment-matched mean and covariance of Gaussians ``(xs[i], Ps[i])`` with weights ``w``
-    (summing to 1): x = sum w_i x_i, P = sum w_i (P_i + d_i d_i^T) with d_i = x_i - x."""
+    (summing to 1): x = sum w_i x_i, P = sum w_i (P_i + d_i d_i^T) with d_i = x_i - x.  The
+    sum over two or three models is a Python loop: at 6 x 6 numpy's stacked products cost more
+    in call overhead than in arithmetic (the target is mixed at every prediction)."""
     x = w @ xs
     d = xs - x
-    return x, np.tensordot(w, Ps, axes=1) + (d.T * w) @ d
+    P = (d.T * w) @ d
+    for wi, Pi in zip(w.tolist(), Ps, strict=True):
+        P += wi * Pi
+    return x, P
 
 
 class IMMFilter:
@@ -231,8 +236,7 @@ class IMMFilter:
         self._combine()
 
     def _combine(self) -> None:
-        self._x, self._P = _mixture(np.array([m.x for m in self.models]), np.array([m.P for m in self.models]),
-                                    self.mu)
+        self._x, self._P = _mixture(np.array([m.x for m in self.models]), [m.P for m in self.models], self.mu)
 
     # -- the IMM cycle ---------------------------------------------------------------------
     def predict(self, t_s: float) -> None:
@@ -248,7 +252,7 @@ class IMMFilter:
         c = mu @ M
         W = M * mu[:, None] / c  # W[i, j]: the weight of model i in model j's start
         xs = np.array([m.x for m in self.models])
-        Ps = np.array([m.P for m in self.models])
+        Ps = [m.P for m in self.models]
         for j, m in enumerate(self.models):  # every start from the states before
             m.x, m.P = _mixture(xs, Ps, W[:, j])
             m.predict(t_s)

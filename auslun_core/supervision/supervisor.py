@@ -127,6 +127,7 @@ class Supervisor:
         self.target_seen_in_passing = 0  # target bearing updates in GUIDE, the pod on the USV
         self._guide_refresh_t = -math.inf  # when GUIDE last refreshed the intercept (guide_refresh_s)
         self._passing: list[BearingObservation] = []  # target bearings seen in GUIDE, not yet fused
+        self._passing_t = -math.inf  # when they were last fused (or the target predicted)
         self._holding_both = False  # GUIDE holds the USV and the target in one view
         self._revisits_missed = 0  # revisits in a row that did not find the target
         self._R_frame: tuple[Observation, FloatArray] | None = None  # this frame's R_L_C
@@ -402,7 +403,8 @@ class Supervisor:
         the pod is not centred on it).  A USV approaching along the line of sight has the
         target in view for minutes.
 
-        The bearings are fused at the guidance refresh (``guide_refresh_s``), as their mean
+        The bearings are fused at the guidance refresh (``guide_refresh_s``, the rate at which
+        the prediction is refreshed in the other modes with the pod on the USV too), as their mean
         (:func:`~auslun_core.estimation.track.mean_bearing`, 1/n of one bearing's angle
         variances), the tracker's gates judging it as any other; between refreshes the
         target is neither predicted nor updated, and each frame's detection is matched against
@@ -418,7 +420,10 @@ class Supervisor:
                 det = target_near(obs, self._rotation(obs), est, self.params, self.target.params.noise, carry=True)
                 if det is not None:
                     self._passing.append(self._bearing(obs, det))
-        if due or not tight:
+        if self.mode is not Mode.GUIDE:  # the pod on the USV elsewhere (the return from a revisit,
+            # a recovery): the prediction is refreshed at the same rate
+            due = obs.t_s - self._passing_t >= self.params.guide_refresh_s - 1e-9
+        if due or (self._passing and not tight):
             self._fuse_passing(obs.t_s)
 
     def _fuse_passing(self, t_s: float) -> None:
@@ -426,6 +431,7 @@ class Supervisor:
         target's prediction to ``t_s`` if there are none; every path that steps the target
         track calls this first (the frames must reach the tracker in time order)."""
         frames, self._passing = self._passing, []
+        self._passing_t = t_s
         if frames:
             est = self.target.step(replace(mean_bearing(frames), laser_range_m=None, datalink_range_m=None))
             self._track_event(est, "target")
