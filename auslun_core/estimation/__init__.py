@@ -4,8 +4,10 @@ the measurement condition holds, come from the laser (target) or the datalink (U
 
 Split along the math: :mod:`.model` (transition and measurement models, direct conversion,
 the paper's noise), :mod:`.gating` (measurement conditions C_t / C_v and the chi-square
-gate), :mod:`.ekf` (the filter step), :mod:`.initiation` (track integrity: how a track
-starts, when it has run away), :mod:`.track` (the frame, the options and the estimate of a track),
+gate), :mod:`.ekf` (the filter step), :mod:`.turn` (the same filter with the vessel's turn
+rate as a seventh state, the default without an IMM), :mod:`.imm` (the stationary +
+constant-velocity IMM), :mod:`.initiation` (track integrity: how a track starts, when it has
+run away), :mod:`.track` (the frame, the options and the estimate of a track),
 :mod:`.tracker` (the track lifecycle that composes them),
 :mod:`.baselines` (the two non-recursive baselines), :mod:`.pcrlb` (the posterior
 Cramer-Rao bound).

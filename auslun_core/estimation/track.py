@@ -18,6 +18,7 @@ from auslun_core.estimation import model
 from auslun_core.estimation.ekf import ellipse_xy
 from auslun_core.estimation.gating import FrameCue, GateParams, RangeSource
 from auslun_core.estimation.imm import IMMParams
+from auslun_core.estimation.turn import TurnParams
 from auslun_core.types import FloatArray
 
 Schedule = Literal["paper", "async"]
@@ -123,7 +124,11 @@ class TrackerParams:
         gates: measurement-condition terms.
         imm: the stationary + constant-velocity IMM (:mod:`auslun_core.estimation.imm`) in
             place of the one constant-velocity model, whose sigma_a (``noise``) it keeps for
-            its moving mode; None: constant velocity only (the paper's model, the USV's).
+            its moving mode; None: the one constant-velocity filter (with ``turn``: the USV's).
+        turn: without ``imm``, the turn rate as a seventh state of the constant-velocity
+            filter (:mod:`auslun_core.estimation.turn`): a vessel turning while only its
+            bearings are fused is predicted along its turn, not along the tangent; None: the
+            paper's constant-velocity model.
     """
 
     source: RangeSource = RangeSource.DATALINK
@@ -153,6 +158,7 @@ class TrackerParams:
     noise: model.NoiseParams = field(default_factory=model.NoiseParams)
     gates: GateParams = field(default_factory=GateParams)
     imm: IMMParams | None = None
+    turn: TurnParams | None = field(default_factory=TurnParams)
 
     def __post_init__(self) -> None:
         if self.schedule not in ("paper", "async"):
@@ -180,7 +186,7 @@ class TrackerParams:
         measurement gates are kept as configured)."""
         return replace(self, schedule="paper", model_quantization=False, quantized_bins=False, innovation_gate=False,
                        init_frames=1, bearing_reinit=False, divergence_ranges=0, reacquire_gap_s=0.0, nis_window=0,
-                       speed_constraint=False)
+                       speed_constraint=False, turn=None)
 
     @property
     def quantized(self) -> bool:

@@ -10,7 +10,9 @@ schedule, the chi-square innovation gate with a re-initialisation after too many
 rejections, and track integrity (:mod:`auslun_core.estimation.initiation`): a track starts only
 on mutually consistent bearing-range frames, is started again when the ranges it refuses agree
 with each other (or, while it is tentative, when the bearings it refuses do), and its speed is
-held to the vessel class's by a pseudo-measurement.
+held to the vessel class's by a pseudo-measurement.  The filter is the constant-velocity EKF
+with the vessel's turn rate as a seventh state (:mod:`auslun_core.estimation.turn`; the paper's
+plain constant-velocity model with ``turn=None``), or the stationary + constant-velocity IMM.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from auslun_core.estimation.gating import CHI2_999, Reason, bearing_gate, range_
 from auslun_core.estimation.imm import IMMFilter
 from auslun_core.estimation.initiation import Conversion, DivergenceMonitor, PairInitiator, agree, convert
 from auslun_core.estimation.track import BearingObservation, TrackerParams, TrackEstimate
+from auslun_core.estimation.turn import TurnFilter
 from auslun_core.types import FloatArray
 
 BEARING_ONLY = "bearing_only"
@@ -37,12 +40,26 @@ INTEGRITY_COUNTERS = ("reinitialisations", "reinit_divergence", "reinit_reverted
                       "reinit_bearings_undone", "range_rolled_back", "range_held_back", "range_unconfirmed",
                       "nis_inflations", "speed_constrained")
 #: the filter of a track: one constant-velocity model, or the stationary + CV IMM
-TrackFilter = CVFilter | IMMFilter
+TrackFilter = CVFilter | IMMFilter  # TurnFilter is a CVFilter
 
 #: the reasons :func:`range_gate` gives only after the bearing terms passed
 _RANGE_TERMS = frozenset({Reason.ACCEPTED, Reason.OFF_CENTRE, Reason.NO_RANGE})
 _NAN6 = np.full(6, np.nan)
 _NAN66 = np.full((6, 6), np.nan)
+
+
+def _snapshot(f: TrackFilter) -> tuple[FloatArray, FloatArray, float]:
+    """The filter's state, to be put back by :func:`_restore` (the turn filter's with its turn rate)."""
+    if isinstance(f, TurnFilter):
+        return f.snapshot()
+    return f.x.copy(), f.P.copy(), f.t_s
+
+
+def _restore(f: TrackFilter, snap: tuple[FloatArray, FloatArray, float]) -> None:
+    if isinstance(f, TurnFilter):
+        f.restore(snap)
+    else:
+        f.x, f.P, f.t_s = snap
 
 
 def _moving(f: TrackFilter) -> float | None:
@@ -150,8 +167,13 @@ class VesselTracker:
         p = self.params
         self._initiator.clear()
         x, P = initial_state(obs, rho, p, range_variance_m2)
-        self.filter = (CVFilter(x, P, obs.t_s, p.noise.accel_sigma_m_s2) if p.imm is None
-                       else IMMFilter(x, P, obs.t_s, p.noise.accel_sigma_m_s2, p.imm))
+        sa = p.noise.accel_sigma_m_s2
+        if p.imm is not None:
+            self.filter = IMMFilter(x, P, obs.t_s, sa, p.imm)
+        elif p.turn is not None:
+            self.filter = TurnFilter(x, P, obs.t_s, sa, p.turn)
+        else:
+            self.filter = CVFilter(x, P, obs.t_s, sa)
         # the conversion did not use the water-plane component: fuse it now
         z = np.array([rho, obs.alpha_rad, obs.epsilon_rad, float(obs.uav_position_m[2])])
         y, S_inv, PHt, _ = self.filter.innovation(z, (3,), obs.uav_position_m, obs.R_L_C, self._R_full)
@@ -334,8 +356,7 @@ class VesselTracker:
             if d * d <= CHI2_999[1] * (2.0 * float(self._R_full[0, 0]) + motion * motion):
                 return False  # confirmed (a held-back one: this range is fused in its place)
             if fused:
-                x, P, t = self._held_state
-                f.x, f.P, f.t_s = x, P, t
+                _restore(f, self._held_state)
                 f.predict(obs.t_s)
                 self._last_range_s = self._held_last_range_s
                 self._extra["range_rolled_back"] += 1
@@ -355,7 +376,7 @@ class VesselTracker:
         fuse = float(y[0]) ** 2 <= (9.0 if contradicted else 4.0) * s_rr
         self._held = (obs.t_s, rho, fuse)
         if fuse:
-            self._held_state = (f.x.copy(), f.P.copy(), f.t_s)
+            self._held_state = _snapshot(f)
             self._held_last_range_s = self._last_range_s
             return False
         self._extra["range_held_back"] += 1
