@@ -39,7 +39,46 @@ def _inv_small(S: FloatArray) -> FloatArray:
         return np.array([[c0 * r, (c * h - b * i) * r, (b * f - c * e) * r],
                          [c1 * r, (a * i - c * g) * r, (c * d - a * f) * r],
                          [c2 * r, (b * g - a * h) * r, (a * e - b * d) * r]])
+    if m == 4:
+        return _inv4(S)
     return np.asarray(np.linalg.inv(S), dtype=np.float64)
+
+
+def _inv4(S: FloatArray) -> FloatArray:
+    """Inverse of a 4 x 4 innovation covariance (a bearing-range frame) on plain floats, by
+    its Cholesky factor S = L L^T: S^-1 = L^-T L^-1, backward stable on a symmetric positive
+    definite S (cofactors are not, with rows that mix m^2 and rad^2) and symmetric by
+    construction.  numpy's general inverse costs several times as much at this size (a test
+    holds the two together)."""
+    (s00, _, _, _), (s10, s11, _, _), (s20, s21, s22, _), (s30, s31, s32, s33) = S.tolist()
+    l00 = math.sqrt(s00)
+    l10, l20, l30 = s10 / l00, s20 / l00, s30 / l00
+    l11 = math.sqrt(s11 - l10 * l10)
+    l21 = (s21 - l20 * l10) / l11
+    l31 = (s31 - l30 * l10) / l11
+    l22 = math.sqrt(s22 - l20 * l20 - l21 * l21)
+    l32 = (s32 - l30 * l20 - l31 * l21) / l22
+    l33 = math.sqrt(s33 - l30 * l30 - l31 * l31 - l32 * l32)
+    # N = L^-1 (lower triangular), by forward substitution
+    n00, n11, n22, n33 = 1.0 / l00, 1.0 / l11, 1.0 / l22, 1.0 / l33
+    n10 = -l10 * n00 * n11
+    n21 = -l21 * n11 * n22
+    n20 = -(l20 * n00 + l21 * n10) * n22
+    n32 = -l32 * n22 * n33
+    n31 = -(l31 * n11 + l32 * n21) * n33
+    n30 = -(l30 * n00 + l31 * n10 + l32 * n20) * n33
+    # S^-1 = N^T N
+    i00 = n00 * n00 + n10 * n10 + n20 * n20 + n30 * n30
+    i01 = n10 * n11 + n20 * n21 + n30 * n31
+    i02 = n20 * n22 + n30 * n32
+    i03 = n30 * n33
+    i11 = n11 * n11 + n21 * n21 + n31 * n31
+    i12 = n21 * n22 + n31 * n32
+    i13 = n31 * n33
+    i22 = n22 * n22 + n32 * n32
+    i23 = n32 * n33
+    i33 = n33 * n33
+    return np.array([[i00, i01, i02, i03], [i01, i11, i12, i13], [i02, i12, i22, i23], [i03, i13, i23, i33]])
 
 
 class CVFilter:

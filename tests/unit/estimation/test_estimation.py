@@ -916,3 +916,25 @@ def test_process_noise_is_filterpys_discrete_white_noise(dt, sigma):
 
     want = Q_discrete_white_noise(dim=2, dt=dt, var=sigma**2, block_size=3, order_by_dim=False)
     assert np.allclose(model.process_noise(dt, sigma), want, rtol=1e-12, atol=0)
+
+
+def test_the_4x4_innovation_inverse_on_floats_is_numpys_and_symmetric():
+    """The bearing-range frame's S^-1 by its Cholesky factor on plain floats: as accurate as
+    numpy's general inverse on realistic, badly scaled S (m^2 against rad^2), and exactly
+    symmetric."""
+    from auslun_core.estimation.ekf import _inv_small
+
+    rng = np.random.default_rng(11)
+    R = NoiseParams().R(True)
+    for _ in range(500):
+        p_u, Rc = random_pose(rng)
+        x = state_at(p_u, Rc, np.array([rng.uniform(100, 2000), rng.uniform(-100, 100), rng.uniform(-100, 100)]))
+        H = model.jacobian(x, p_u, Rc)[:, :3]
+        A = rng.standard_normal((3, 3))
+        S = H @ (A @ A.T * rng.uniform(0.1, 1e4)) @ H.T + R
+        S_inv = _inv_small(S)
+        assert np.array_equal(S_inv, S_inv.T)
+        D = np.diag(np.sqrt(np.diag(S)))  # judged on the unit-diagonal scaling
+        err = np.abs(D @ S_inv @ D @ (np.linalg.inv(D) @ S @ np.linalg.inv(D)) - np.eye(4)).max()
+        assert err < 1e-9
+        np.testing.assert_allclose(S_inv, np.linalg.inv(S), rtol=1e-6, atol=1e-12 * np.abs(S_inv).max())
