@@ -48,7 +48,8 @@ def test_turn_rate_uncertainty_only_adds_to_the_constant_velocity_covariance():
     tf.predict(5.0)
     extra = np.linalg.eigvalsh(tf.P - cv.P)
     assert extra.min() > -1e-9
-    assert extra.max() > 1.0  # a 1.5 deg/s sigma at 3.6 m/s over 5 s: metres, not nothing
+    # a 1 deg/s sigma at 3.6 m/s over 5 s: (v sigma T^2 / 2)^2 = 0.6 m^2 across the track, not nothing
+    assert extra.max() > 0.4
 
 
 def test_a_known_turn_is_predicted_along_the_circle():
@@ -197,7 +198,7 @@ def _outage_errors(params: TrackerParams, omega_rad_s: float, seed: int) -> tupl
 def test_a_usv_turning_through_range_outages_stays_on_its_turn(seed, omega_deg_s):
     """On bearings alone the constant-velocity model keeps the radial velocity of the last
     range and runs off the turn; with the turn rate the error in the outages is less than
-    half of it (2-6 m against 7-12 m RMSE here), and stays within 2.5 sigma."""
+    half of it (2-7 m against 7-12 m RMSE here), and stays within 2.5 sigma."""
     ours = TrackerParams()
     err, sigma = _outage_errors(ours, D(omega_deg_s), seed)
     err_cv, _ = _outage_errors(replace(ours, turn=None), D(omega_deg_s), seed)
@@ -210,11 +211,11 @@ def test_a_usv_turning_through_range_outages_stays_on_its_turn(seed, omega_deg_s
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_a_straight_run_through_range_outages_pays_a_bounded_price_for_the_turn_rate(seed):
     """The price of the turn rate: on a straight run its estimate wanders (a few tenths of a
-    deg/s) and the prediction through an outage curves a little (here 20-30 % more RMSE in the
-    outages than the constant-velocity model's, 7-10 m against 5-8 m); the track stays
+    deg/s) and the prediction through an outage curves a little (here 15-20 % more RMSE in the
+    outages than the constant-velocity model's, 6-9 m against 5-8 m); the track stays
     consistent."""
     ours = TrackerParams()
     err, sigma = _outage_errors(ours, 0.0, seed)
     err_cv, _ = _outage_errors(replace(ours, turn=None), 0.0, seed)
-    assert math.sqrt(np.mean(err**2)) < 1.35 * math.sqrt(np.mean(err_cv**2))
+    assert math.sqrt(np.mean(err**2)) < 1.3 * math.sqrt(np.mean(err_cv**2))
     assert np.max(err / sigma) < 2.5
