@@ -54,7 +54,8 @@ class TurnParams:
             exp(-t / tau), with the process noise that keeps its sigma stationary
             (2 sigma^2 / tau per second: at 120 s, omega can move by about 0.6 deg/s in 20 s).
         max_step_s: the mean is integrated in steps of at most this (s) over a long
-            prediction (a vessel predicted out of view), where omega relaxes on the way.
+            prediction (a vessel predicted out of view), where omega relaxes on the way (in
+            at most 1000 steps: longer gaps take longer steps).
     """
 
     turn_rate_sigma_rad_s: float = math.radians(1.0)
@@ -85,6 +86,10 @@ def _turn_coefficients(w: float, T: float) -> tuple[float, float, float, float, 
     B = (1.0 - c) / w
     return s, c, A, B, (T * c - A) / w, (T * s - B) / w
 
+
+#: the most steps the mean is integrated in over one prediction (a vessel predicted out of view
+#: for hours): 1000 steps of max_step_s cover eight correlation times at the defaults
+_MAX_STEPS = 1000
 
 #: flat indices (row * 7 + column) of the turn step's Jacobian entries that differ from the
 #: identity, in the order :meth:`TurnFilter.predict` fills them
@@ -189,7 +194,8 @@ class TurnFilter(CVFilter):
             self.PX = Fk @ self.PX @ Fk.T + Q
             self.t_s = float(t_s)
             return
-        n = math.ceil(dt / self.turn.max_step_s - 1e-9)
+        # at most _MAX_STEPS steps: omega has relaxed long before a longer gap ends
+        n = min(math.ceil(dt / self.turn.max_step_s - 1e-9), _MAX_STEPS)
         h = dt / n
         phi = math.exp(-h / self.turn.correlation_s)
         F = np.eye(7)

@@ -219,3 +219,21 @@ def test_a_straight_run_through_range_outages_pays_a_bounded_price_for_the_turn_
     err_cv, _ = _outage_errors(replace(ours, turn=None), 0.0, seed)
     assert math.sqrt(np.mean(err**2)) < 1.3 * math.sqrt(np.mean(err_cv**2))
     assert np.max(err / sigma) < 2.5
+
+
+def test_a_prediction_over_hours_is_bounded_in_cost_and_ends_straight():
+    """A vessel out of view for ten days: the mean is integrated in at most 1000 steps, omega
+    has relaxed to nothing, and the track moves on as a constant-velocity one from where the
+    turn left it (finite, and its covariance still symmetric)."""
+    import time
+
+    f = TurnFilter(np.array([500.0, 0.0, 0.0, 4.0, 0.0, 0.0]), np.eye(6), 0.0, 1.0)
+    f.X[6] = D(1.0)
+    t0 = time.process_time()
+    f.predict(864_000.0)  # ten days: 864,000 steps of max_step_s uncapped
+    assert time.process_time() - t0 < 0.5
+    assert abs(f.turn_rate_rad_s) < 1e-12
+    assert np.all(np.isfinite(f.PX)) and np.allclose(f.PX, f.PX.T, rtol=1e-9, atol=1e-12 * np.abs(f.PX).max())
+    x_then = f.x.copy()
+    f.predict(864_000.0 + 100.0)
+    np.testing.assert_allclose(f.x[:2], x_then[:2] + 100.0 * x_then[3:5], rtol=1e-9)
