@@ -115,7 +115,8 @@ class TurnFilter(CVFilter):
         self._Q7: dict[float, tuple[FloatArray, float]] = {}
         self._last_dt = math.nan
         self._last_q: tuple[FloatArray, float] = (np.zeros((7, 7)), 1.0)
-        self._bearing_R: tuple[float, ...] | None = None  # R's bearing-only block, as floats
+        # per measurement kind and R: its rows of z and H, and its block of R (the general path)
+        self._rows7: dict[tuple[tuple[int, ...], bytes], tuple[slice | list[int], FloatArray]] = {}
         self._Fk = np.eye(7)  # the step's Jacobian, filled in place (see _F_ENTRIES)
 
     # -- the six kinematic states, as CVFilter's attributes --------------------------------
@@ -220,10 +221,13 @@ class TurnFilter(CVFilter):
         """As :meth:`CVFilter.innovation`, P H^T with omega's row (7 x m)."""
         if (rows is model.BEARING_ONLY or rows == model.BEARING_ONLY) and range_variance_m2 is None:
             return self._bearing_innovation(z, p_u, R_L_C, R)
-        rc = self._rows.get(rows)
+        key = (rows, R.tobytes())  # R varies between frames (a bearing averaged over frames)
+        rc = self._rows7.get(key)
         if rc is None:
             idx = list(rows)
-            rc = self._rows[rows] = (_selector(rows), R[np.ix_(idx, idx)])
+            rc = (_selector(rows), R[np.ix_(idx, idx)])
+            if len(self._rows7) < 32:
+                self._rows7[key] = rc
         sel, Rs = rc
         if range_variance_m2 is not None:
             if rows[0] != 0:
@@ -271,16 +275,13 @@ class TurnFilter(CVFilter):
         q10 = h10 * p00 + h11 * p01 + h12 * p02
         q11 = h10 * p01 + h11 * p11 + h12 * p12
         q12 = h10 * p02 + h11 * p12 + h12 * p22
-        r = self._bearing_R
-        if r is None:
-            r = self._bearing_R = (float(R[1, 1]), float(R[1, 2]), float(R[1, 3]), float(R[2, 2]), float(R[2, 3]),
-                                   float(R[3, 3]))
-        s00 = q00 * h00 + q01 * h01 + q02 * h02 + r[0]
-        s01 = q00 * h10 + q01 * h11 + q02 * h12 + r[1]
-        s02 = -q02 + r[2]
-        s11 = q10 * h10 + q11 * h11 + q12 * h12 + r[3]
-        s12 = -q12 + r[4]
-        s22 = p22 + r[5]
+        (r11, r12, r13), (_, r22, r23), (_, _, r33) = R[1:, 1:].tolist()  # R may vary between frames
+        s00 = q00 * h00 + q01 * h01 + q02 * h02 + r11
+        s01 = q00 * h10 + q01 * h11 + q02 * h12 + r12
+        s02 = -q02 + r13
+        s11 = q10 * h10 + q11 * h11 + q12 * h12 + r22
+        s12 = -q12 + r23
+        s22 = p22 + r33
         self.first_innovation_variance = s00
         # the symmetric 3 x 3 inverse
         c00 = s11 * s22 - s12 * s12

@@ -237,3 +237,23 @@ def test_a_prediction_over_hours_is_bounded_in_cost_and_ends_straight():
     x_then = f.x.copy()
     f.predict(864_000.0 + 100.0)
     np.testing.assert_allclose(f.x[:2], x_then[:2] + 100.0 * x_then[3:5], rtol=1e-9)
+
+
+def test_the_innovation_follows_a_measurement_noise_that_changes_between_frames():
+    """R is the caller's on every call (a bearing averaged over n frames has 1/n of the angle
+    variances): neither path may keep the first one it saw."""
+    rng = np.random.default_rng(8)
+    R1 = model.NoiseParams().R(True)
+    R4 = R1.copy()
+    R4[1:, 1:] /= 4.0
+    x = np.array([900.0, 50.0, 0.0, 2.0, -3.0, 0.0])
+    p_u = np.array([0.0, 0.0, 7.5])
+    Rc = R_L_C(D(0.5), math.atan2(x[1], x[0]))
+    zb = np.array([np.nan, 0.01, 0.002, 7.5])
+    zf = np.array([905.0, 0.01, 0.002, 7.5])
+    f = TurnFilter(x, _spd(6, rng), 0.0, 1.0)
+    for rows, z in ((model.BEARING_ONLY, zb), (model.FULL, zf)):
+        n1 = f.innovation(z, rows, p_u, Rc, R1)[3]
+        n4 = f.innovation(z, rows, p_u, Rc, R4)[3]
+        assert f.innovation(z, rows, p_u, Rc, R1)[3] == pytest.approx(n1)
+        assert n4 != pytest.approx(n1, rel=1e-3)
