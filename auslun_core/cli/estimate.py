@@ -32,7 +32,9 @@ def _params(args: argparse.Namespace) -> TrackerParams:
         if not (math.isfinite(args.accel_sigma) and args.accel_sigma > 0):
             raise CliError(f"--accel-sigma: must be a number > 0, got {args.accel_sigma}")
         p = replace(p, noise=replace(p.noise, accel_sigma_m_s2=args.accel_sigma))
-    if args.motion == "imm":
+    if args.motion == "cv":
+        p = replace(p, turn=None)
+    elif args.motion == "imm":
         p = replace(p, imm=IMMParams())
     return p
 
@@ -129,9 +131,10 @@ def add_parsers(sub: Any) -> None:
     e.add_argument("--paper-gates", action="store_true", help="require centring on datalink frames too")
     e.add_argument("--accel-sigma", type=float, metavar="M_S2",
                    help="process noise sigma_a (default 1.0 m/s^2, the paper's; smaller suits a stationary target)")
-    e.add_argument("--motion", choices=["cv", "imm"], default="cv",
-                   help="motion model: cv = one constant-velocity model (default, the paper's); imm = the "
-                        "stationary + constant-velocity IMM the mission uses for the target")
+    e.add_argument("--motion", choices=["ct", "cv", "imm"], default="ct",
+                   help="motion model: ct = constant velocity with the turn rate as a seventh state (default, "
+                        "the USV's in the mission); cv = the paper's 6-state constant-velocity model; imm = a "
+                        "stationary + constant-velocity IMM (the mission's target adds a manoeuvring mode)")
     e.add_argument("--json", action="store_true", help="print the counters as JSON")
     e.set_defaults(func=cmd_estimate)
 

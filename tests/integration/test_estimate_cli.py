@@ -248,3 +248,20 @@ def test_the_imm_tells_a_still_target_from_a_moving_one(tmp_path, capsys, motion
     assert code == 0 and "moving with probability" in out
     code, out, _ = run(capsys, "estimate", path, "--target", "laser", "--json")
     assert json.loads(out)["final"]["moving_probability"] is None  # one model: no mode probability
+
+
+def test_motion_picks_the_turn_state_or_the_papers_six_states(tmp_path, capsys):
+    # ct (default) and cv are different filters on a curved run: their estimates differ
+    r = simulate_run(np.random.default_rng(9), motion="curved", params=replace(ChainParams(), duration_s=40.0))
+    path = tmp_path / "curved.csv"
+    write_log(path, r.columns)
+    outs = {}
+    for motion in ("ct", "cv"):
+        est = tmp_path / f"{motion}.csv"
+        code, _, _ = run(capsys, "estimate", path, "--motion", motion, "-o", est)
+        assert code == 0
+        outs[motion] = est.read_text()
+    assert outs["ct"] != outs["cv"]
+    with pytest.raises(SystemExit) as exc:
+        run(capsys, "estimate", path, "--motion", "ca")
+    assert exc.value.code == 2 and "--motion" in capsys.readouterr().err
