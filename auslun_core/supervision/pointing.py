@@ -77,10 +77,13 @@ class SupervisorParams:
             view needs at most 90 % of the widest allowed HFOV, left beyond it (hysteresis).
         min_width_fraction: gamma_w, the target's least box width fraction for detection.
         target_in_passing: in GUIDE, a target detection near the target's prediction (the pod
-            on the USV) gives the target a bearing-only update.
-        guide_refresh_s: in GUIDE, how often the intercept command is recomputed and whether the
-            USV and the target fit one view is judged (the tracks fuse every frame; once both are
-            held in one view, that view follows every frame).  2 Hz: what a guidance datalink
+            on the USV) is a bearing of the target; they are fused as their mean at each
+            guidance refresh.
+        guide_refresh_s: in GUIDE, how often the intercept command is recomputed, whether the
+            USV and the target fit one view is judged, and the target's bearings seen in
+            passing are fused as their mean (with the pod on the USV, the target's prediction
+            is refreshed at this rate; the USV's track fuses every frame; once both are held in
+            one view, that view follows every frame).  2 Hz: what a guidance datalink
             carries, with the USV moving 1.5 m between commands hundreds of metres long; at
             every frame this made the mission loop about 1.2 times slower.
     """

@@ -17,16 +17,23 @@ from auslun_core.types import FloatArray
 
 
 def usv_in_beam(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, target: TrackEstimate | None,
-                tol: float, p: SupervisorParams) -> bool:
-    """The USV's estimate, carried to this frame at its velocity, falls within ``tol`` of
-    the image centre widened by its 3-sigma position and half its length, and is nearer
-    than the target's estimate: the laser spot may be on the USV.  Found on a drifting
-    target the USV approached along the line of sight: its detection flickered, the
-    returns from it passed the "no other vessel at the centre" test on the frames it was
-    missed, and four of them in a row restarted the target track on the USV.  Not when the
-    USV would show at twice the detectable width: a USV 250 m out, on the azimuth of a
-    target 2 km out, is not in the narrow view when it is not seen, and taking it for being
-    there dropped every laser return of three revisits (bay, seed 97)."""
+                tol: float, p: SupervisorParams, laser_range_m: float | None = None,
+                noise: NoiseParams | None = None) -> bool:
+    """The laser spot may be on the USV: its estimate, carried to this frame at its
+    velocity, nearer than the target's, falls within ``tol`` of the image centre widened by
+    its 3-sigma position, half its length and 3 bearing sigmas (the frame's camera rotation
+    comes from the pod-angle feedback, whose noise at a narrow zoom is a good part of the
+    view; ``noise``: the target track's), and the return is at its range (within the same
+    region and 3 range sigmas).
+
+    Found on a drifting target the USV approached along the line of sight: its detection
+    flickered, the returns from it passed the "no other vessel at the centre" test on the
+    frames it was missed, and four of them in a row restarted the target track on the USV
+    (Yas, seed 74; drifting bay, seed 97: 2.9 km out, the handoff 55 m off).  The range
+    keeps what the direction alone would drop: a USV 250 m out on the azimuth of a target
+    2 km out is not where the return comes from (taking it for being there dropped every
+    laser return of three revisits: bay, seed 97).  Without ``laser_range_m`` a USV that
+    would show at twice the detectable width is taken for not there (not seen)."""
     e = usv
     if e is None or not e.valid or obs.t_s - e.t_s > p.usv_loss_timeout_s:
         return False  # none, or not tracked lately (a stale estimate says nothing of where it is)
@@ -41,12 +48,16 @@ def usv_in_beam(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, 
     if t is not None and t.valid and rng > float(np.linalg.norm(t.x[:3] - obs.uav_position_m)) + 3 * sigma:
         return False  # behind the target: the spot reaches the target first
     hfov = obs.pod.hfov_rad
-    if width_fraction(p.usv_length_m, rng, hfov) >= 2.0 * p.min_width_fraction:
-        return False  # it would show at twice the detectable size: not seen, it is not there
     vfov = vfov_from_hfov(hfov, p.aspect_ratio)
     u, v = angles_to_pixel(math.atan2(pc[1], pc[0]), -math.atan2(pc[2], pc[0]), hfov, vfov)
-    margin = (3 * sigma + 0.5 * p.usv_length_m) / rng / math.tan(0.5 * hfov)
-    return math.hypot(u, v) <= tol + margin
+    region = 3 * sigma + 0.5 * p.usv_length_m
+    bearing_sigma = 0.0 if noise is None else max(noise.azimuth_sigma_rad, noise.elevation_sigma_rad)
+    if math.hypot(u, v) > tol + math.tan(region / rng + 3.0 * bearing_sigma) / math.tan(0.5 * hfov):
+        return False  # not on the beam's direction
+    if laser_range_m is not None:
+        return abs(laser_range_m - rng) <= region + 3.0 * (0.0 if noise is None else noise.range_sigma_m)
+    # it would show at twice the detectable size: not seen, it is not there
+    return width_fraction(p.usv_length_m, rng, hfov) < 2.0 * p.min_width_fraction
 
 
 def target_near(obs: Observation, R_L_C: FloatArray, est: TrackEstimate, p: SupervisorParams,

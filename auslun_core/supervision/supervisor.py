@@ -283,7 +283,8 @@ class Supervisor:
         return self._usv_in_beam(obs, bobs, tol)
 
     def _usv_in_beam(self, obs: Observation, bobs: BearingObservation, tol: float) -> bool:
-        return usv_in_beam(obs, bobs.R_L_C, self.usv_estimate, self.target_estimate, tol, self.params)
+        return usv_in_beam(obs, bobs.R_L_C, self.usv_estimate, self.target_estimate, tol, self.params,
+                           bobs.laser_range_m, self.target.params.noise)
 
     # ------------------------------------------------------------------ modes
     def _search(self, obs: Observation) -> PodCommand:

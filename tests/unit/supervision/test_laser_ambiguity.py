@@ -96,3 +96,19 @@ def test_a_stale_usv_estimate_says_nothing_of_the_beam() -> None:
     on_axis = TARGET[:2] * (2420.0 / float(np.hypot(*TARGET[:2])))
     sup.usv_estimate = _estimate(on_axis, 3.0, t_s=-10.0)
     assert not _ambiguous(sup, _frame(None, 2420.0))
+
+
+def test_a_return_at_the_usv_predicted_range_is_the_usvs_even_when_the_feedback_puts_it_off_centre() -> None:
+    # drifting bay, seed 97: the USV 70 m short of the target on its line of sight, missed by
+    # the detector; the frame's camera rotation comes from the pod-angle feedback, which puts
+    # the USV's prediction about 1 deg off the centre of a 2.4 deg view.  A return at the USV's
+    # range is the USV's; a return at the target's range is the target's
+    sup = _supervisor()
+    sup.target_estimate = _estimate(TARGET[:2], 3.0)
+    along = TARGET[:2] / float(np.hypot(*TARGET[:2]))
+    side = np.array([-along[1], along[0]])
+    usv_xy = along * 2450.0 + side * 2450.0 * math.radians(1.0)
+    sup.usv_estimate = _estimate(usv_xy, 4.0)
+    usv_range = float(np.linalg.norm(np.r_[usv_xy, 0.0] - UAV))
+    assert _ambiguous(sup, _frame(None, usv_range + 2.0))
+    assert not _ambiguous(sup, _frame(None, float(np.linalg.norm(TARGET - UAV))))
