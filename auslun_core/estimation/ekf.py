@@ -134,7 +134,15 @@ class CVFilter:
         """Residual y, S^-1, P H^T and the normalised innovation squared y^T S^-1 y.
         ``range_variance_m2`` replaces R's range variance for this call (the rows must start
         with the range)."""
-        key = (rows, R.tobytes())
+        return self._innovation(self.x, self.P, z, rows, p_u, R_L_C, R, range_variance_m2)
+
+    def _innovation(
+        self, x: FloatArray, P: FloatArray, z: FloatArray, rows: tuple[int, ...], p_u: FloatArray,
+        R_L_C: FloatArray, R: FloatArray, range_variance_m2: float | None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+        """:meth:`innovation` of the state ``(x, P)``, whose first three components are the
+        position (a filter with more states passes its own: P H^T gets a row per state)."""
+        key = (rows, R.tobytes())  # R may vary between frames (a bearing averaged over frames)
         rc = self._rows.get(key)
         if rc is None:
             idx = list(rows)
@@ -147,10 +155,10 @@ class CVFilter:
                 raise ValueError("range_variance_m2: the measurement has no range row")
             Rs = Rs.copy()
             Rs[0, 0] = range_variance_m2
-        hz, Hp_full = model.measure_and_jacobian(self.x, p_u, R_L_C)
+        hz, Hp_full = model.measure_and_jacobian(x, p_u, R_L_C)
         Hp = Hp_full[sel]
         y = model.residual(z[sel], hz[sel], rows)
-        PHt = self.P[:, :3] @ Hp.T  # 6 x m
+        PHt = P[:, :3] @ Hp.T  # n x m
         S = Hp @ PHt[:3] + Rs
         self.first_innovation_variance = float(S[0, 0])
         S_inv = _inv_small(S)

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auslun_core.estimation import model
-from auslun_core.estimation.ekf import CVFilter, _inv_small, _selector, velocity_forgotten
+from auslun_core.estimation.ekf import CVFilter, _inv_small, velocity_forgotten
 from auslun_core.frames import wrap_angle_rad
 from auslun_core.types import FloatArray
 
@@ -115,8 +115,6 @@ class TurnFilter(CVFilter):
         self._Q7: dict[float, tuple[FloatArray, float]] = {}
         self._last_dt = math.nan
         self._last_q: tuple[FloatArray, float] = (np.zeros((7, 7)), 1.0)
-        # per measurement kind and R: its rows of z and H, and its block of R (the general path)
-        self._rows7: dict[tuple[tuple[int, ...], bytes], tuple[slice | list[int], FloatArray]] = {}
         self._Fk = np.eye(7)  # the step's Jacobian, filled in place (see _F_ENTRIES)
 
     # -- the six kinematic states, as CVFilter's attributes --------------------------------
@@ -221,28 +219,7 @@ class TurnFilter(CVFilter):
         """As :meth:`CVFilter.innovation`, P H^T with omega's row (7 x m)."""
         if (rows is model.BEARING_ONLY or rows == model.BEARING_ONLY) and range_variance_m2 is None:
             return self._bearing_innovation(z, p_u, R_L_C, R)
-        key = (rows, R.tobytes())  # R varies between frames (a bearing averaged over frames)
-        rc = self._rows7.get(key)
-        if rc is None:
-            idx = list(rows)
-            rc = (_selector(rows), R[np.ix_(idx, idx)])
-            if len(self._rows7) < 32:
-                self._rows7[key] = rc
-        sel, Rs = rc
-        if range_variance_m2 is not None:
-            if rows[0] != 0:
-                raise ValueError("range_variance_m2: the measurement has no range row")
-            Rs = Rs.copy()
-            Rs[0, 0] = range_variance_m2
-        hz, Hp_full = model.measure_and_jacobian(self.X, p_u, R_L_C)
-        Hp = Hp_full[sel]
-        y = model.residual(z[sel], hz[sel], rows)
-        PHt = self.PX[:, :3] @ Hp.T  # 7 x m
-        S = Hp @ PHt[:3] + Rs
-        self.first_innovation_variance = float(S[0, 0])
-        S_inv = _inv_small(S)
-        nis = float(y @ (S_inv @ y))
-        return y, S_inv, PHt, nis
+        return self._innovation(self.X, self.PX, z, rows, p_u, R_L_C, R, range_variance_m2)
 
     def _bearing_innovation(self, z: FloatArray, p_u: FloatArray, R_L_C: FloatArray,
                             R: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, float]:
