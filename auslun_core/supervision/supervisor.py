@@ -703,12 +703,20 @@ class Supervisor:
 
     def _start_usv_recovery(self, obs: Observation, follow_track: bool) -> PodCommand:
         """RECOVER_USV begins (the mode change is the caller's): FOV expansion and the spiral
-        around the last command, moved with the USV track's prediction if ``follow_track``."""
+        around the last command, moved with the USV track's prediction if ``follow_track``
+        (it was fusing bearings up to the loss) or if that prediction is tight: its 3-sigma
+        region within the view's half width at its range.  Back from a target revisit the pod once
+        took a USV detection made while it slewed and then saw nothing; centred on that
+        direction, the spiral missed for 60 s a USV its prediction had within 5 m (drifting
+        bay, seed 16)."""
         p = self.params
         base = self._last_cmd or self._hold(obs)
-        self._usv_track_healthy = follow_track
         self._dead_reckoning = None
         est, cmd = self.usv_estimate, self.usv_command
+        if not follow_track and est is not None and est.valid:
+            rng = float(np.linalg.norm(est.x[:3] - obs.uav_position_m))
+            follow_track = 3.0 * est.position_sigma_m <= rng * math.tan(0.5 * base.hfov_rad)
+        self._usv_track_healthy = follow_track
         if follow_track and est is not None and est.valid and cmd is not None:
             speed_sigma = math.sqrt(max(float(est.P[3, 3] + est.P[4, 4]), 0.0))
             if speed_sigma > p.recovery_track_speed_sigma_m_s:

@@ -147,3 +147,17 @@ def test_a_turning_target_is_revisited_sooner_after_a_large_correction():
     assert not any("shortened" in r["reason"] for r in fixed.revisits)
     assert res.target_error_m is not None and fixed.target_error_m is not None
     assert res.target_error_m < fixed.target_error_m
+
+
+def test_a_recovery_centres_on_a_tight_prediction_whatever_its_last_bearing():
+    # drifting bay, seed 16: back from a revisit the pod took one USV detection made while it
+    # slewed and then saw nothing for 5 s; no bearing had been fused for 8 s, but the USV's
+    # prediction was within 5 m of it, well inside the view: the spiral is centred on it and
+    # finds the USV (centred on the slewing detection's direction, it missed for 60 s)
+    sc = load_scenario("bay", rng=np.random.default_rng([16, 1]), target_drift_m_s=1.0)
+    res = run_mission(sc, 16, recovery_test_after_guide_s=20.0)
+    assert res.outcome == "handoff"
+    late = [r for r in res.recoveries if r["t_start"] > 500.0]
+    assert late, "the natural USV loss after the revisit did not happen"
+    assert all(r["success"] for r in res.recoveries)
+    assert all(r["t_end"] - r["t_start"] < 30.0 for r in late)
