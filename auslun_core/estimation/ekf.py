@@ -165,13 +165,21 @@ class CVFilter:
         nis = float(y @ (S_inv @ y))
         return y, S_inv, PHt, nis
 
+    def _full(self) -> tuple[FloatArray, FloatArray]:
+        """The whole state and covariance the updates act on (a filter with more states than
+        the six kinematic ones returns its own)."""
+        return self.x, self.P
+
+    def _set_full(self, x: FloatArray, P: FloatArray) -> None:
+        self.x, self.P = x, P
+
     def update(self, y: FloatArray, S_inv: FloatArray, PHt: FloatArray) -> None:
         """Kalman update with a precomputed innovation (eq. estimator_update):
         K = P H^T S^-1, x += K y, P -= K H P (symmetrised)."""
+        x, P = self._full()
         K = PHt @ S_inv
-        self.x = self.x + K @ y
-        P = self.P - K @ PHt.T
-        self.P = 0.5 * (P + P.T)
+        P = P - K @ PHt.T
+        self._set_full(x + K @ y, 0.5 * (P + P.T))
 
     def constrain_speed(self, max_speed_m_s: float, sigma_m_s: float) -> bool:
         """Velocity sanity as a pseudo-measurement, not a clamp: when the horizontal speed
@@ -179,12 +187,13 @@ class CVFilter:
         H = [0 I2 0] (the horizontal velocity) and R = sigma^2 I2.  The correction reaches the
         position through the covariance, and P shrinks as for any measurement.  True if it
         applied."""
-        vx, vy = float(self.x[3]), float(self.x[4])
+        x, P = self._full()
+        vx, vy = float(x[3]), float(x[4])
         speed = math.hypot(vx, vy)
         if speed <= max_speed_m_s:
             return False
         z = np.array([vx, vy]) * (max_speed_m_s / speed)
-        PHt = self.P[:, 3:5]  # 6 x 2
+        PHt = P[:, 3:5]  # n x 2
         S_inv = _inv_small(PHt[3:5] + np.eye(2) * sigma_m_s**2)
         self.update(z - np.array([vx, vy]), S_inv, PHt)
         return True

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auslun_core.estimation import model
-from auslun_core.estimation.ekf import CVFilter, _inv_small, velocity_forgotten
+from auslun_core.estimation.ekf import CVFilter, velocity_forgotten
 from auslun_core.frames import wrap_angle_rad
 from auslun_core.types import FloatArray
 
@@ -278,22 +278,11 @@ class TurnFilter(CVFilter):
         S_inv = np.array(((i00, i01, i02), (i01, i11, i12), (i02, i12, i22)))
         return np.array((y0, y1, y2)), S_inv, self.PX[:, :3] @ Ht, nis
 
-    def update(self, y: FloatArray, S_inv: FloatArray, PHt: FloatArray) -> None:
-        K = PHt @ S_inv
-        self.X = self.X + K @ y
-        P = self.PX - K @ PHt.T
-        self.PX = 0.5 * (P + P.T)
+    def _full(self) -> tuple[FloatArray, FloatArray]:
+        return self.X, self.PX
 
-    def constrain_speed(self, max_speed_m_s: float, sigma_m_s: float) -> bool:
-        vx, vy = float(self.X[3]), float(self.X[4])
-        speed = math.hypot(vx, vy)
-        if speed <= max_speed_m_s:
-            return False
-        zv = np.array([vx, vy]) * (max_speed_m_s / speed)
-        PHt = self.PX[:, 3:5]  # 7 x 2
-        S_inv = _inv_small(PHt[3:5] + np.eye(2) * sigma_m_s**2)
-        self.update(zv - np.array([vx, vy]), S_inv, PHt)
-        return True
+    def _set_full(self, x: FloatArray, P: FloatArray) -> None:
+        self.X, self.PX = x, P
 
     def forget_velocity(self, sigma_m_s: float) -> None:
         """The velocity and the turn rate start again from their priors (a turn rate read off
