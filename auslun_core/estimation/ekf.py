@@ -22,7 +22,7 @@ def _selector(rows: tuple[int, ...]) -> slice | list[int]:
     return list(rows)
 
 
-def _inv_small(S: FloatArray) -> FloatArray:
+def inv_small(S: FloatArray) -> FloatArray:
     """Inverse of an innovation covariance (1 x 1 to 4 x 4): closed form up to 3 x 3, where
     numpy's general routine costs more in call overhead than in arithmetic."""
     m = S.shape[0]
@@ -142,6 +142,21 @@ class CVFilter:
     ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
         """:meth:`innovation` of the state ``(x, P)``, whose first three components are the
         position (a filter with more states passes its own: P H^T gets a row per state)."""
+        sel, Rs = self._rows_of(rows, R, range_variance_m2)
+        hz, Hp_full = model.measure_and_jacobian(x, p_u, R_L_C)
+        Hp = Hp_full[sel]
+        y = model.residual(z[sel], hz[sel], rows)
+        PHt = P[:, :3] @ Hp.T  # n x m
+        S = Hp @ PHt[:3] + Rs
+        self.first_innovation_variance = float(S[0, 0])
+        S_inv = inv_small(S)
+        nis = float(y @ (S_inv @ y))
+        return y, S_inv, PHt, nis
+
+    def _rows_of(self, rows: tuple[int, ...], R: FloatArray,
+                 range_variance_m2: float | None) -> tuple[slice | list[int], FloatArray]:
+        """The selector of the measurement's ``rows`` in z and H, and its block of R (the range
+        variance replaced by ``range_variance_m2`` when given), cached per kind and R."""
         key = (rows, R.tobytes())  # R may vary between frames (a bearing averaged over frames)
         rc = self._rows.get(key)
         if rc is None:
@@ -155,15 +170,7 @@ class CVFilter:
                 raise ValueError("range_variance_m2: the measurement has no range row")
             Rs = Rs.copy()
             Rs[0, 0] = range_variance_m2
-        hz, Hp_full = model.measure_and_jacobian(x, p_u, R_L_C)
-        Hp = Hp_full[sel]
-        y = model.residual(z[sel], hz[sel], rows)
-        PHt = P[:, :3] @ Hp.T  # n x m
-        S = Hp @ PHt[:3] + Rs
-        self.first_innovation_variance = float(S[0, 0])
-        S_inv = _inv_small(S)
-        nis = float(y @ (S_inv @ y))
-        return y, S_inv, PHt, nis
+        return sel, Rs
 
     def _full(self) -> tuple[FloatArray, FloatArray]:
         """The whole state and covariance the updates act on (a filter with more states than
@@ -194,7 +201,7 @@ class CVFilter:
             return False
         z = np.array([vx, vy]) * (max_speed_m_s / speed)
         PHt = P[:, 3:5]  # n x 2
-        S_inv = _inv_small(PHt[3:5] + np.eye(2) * sigma_m_s**2)
+        S_inv = inv_small(PHt[3:5] + np.eye(2) * sigma_m_s**2)
         self.update(z - np.array([vx, vy]), S_inv, PHt)
         return True
 

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auslun_core.estimation import model
-from auslun_core.estimation.ekf import CVFilter, velocity_forgotten
+from auslun_core.estimation.ekf import CVFilter, inv_small, velocity_forgotten
 from auslun_core.types import FloatArray
 
 #: the models, in the order of :attr:`IMMFilter.mu` (the third with
@@ -149,17 +149,27 @@ class ContinuousCVFilter(CVFilter):
         return model.transition(dt), model.process_noise_continuous(dt, self.accel_psd_m2_s3)
 
 
-def _mixture(xs: FloatArray, Ps: list[FloatArray], w: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Moment-matched mean and covariance of Gaussians ``(xs[i], Ps[i])`` with weights ``w``
-    (summing to 1): x = sum w_i x_i, P = sum w_i (P_i + d_i d_i^T) with d_i = x_i - x.  The
-    sum over two or three models is a Python loop: at 6 x 6 numpy's stacked products cost more
-    in call overhead than in arithmetic (the target is mixed at every prediction)."""
+def _mixture(xs: FloatArray, Ps: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Moment-matched mean and covariance of Gaussians ``(xs[i], Ps[i])`` (stacked: n x 6 and
+    n x 6 x 6) with weights ``w`` (summing to 1): x = sum w_i x_i, P = sum w_i (P_i + d_i d_i^T)
+    with d_i = x_i - x."""
     x = w @ xs
     d = xs - x
-    P = (d.T * w) @ d
-    for wi, Pi in zip(w.tolist(), Ps, strict=True):
-        P += wi * Pi
+    P = (d.T * w) @ d + (w @ Ps.reshape(len(w), -1)).reshape(Ps.shape[1:])
     return x, P
+
+
+def _mix_all(xs: FloatArray, Ps: FloatArray, W: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Every model's mixed start at once (step 1): column j of ``W`` weighs the models in model
+    j's start, x0_j = sum_i W_ij x_i and P0_j = sum_i W_ij (P_i + d_ij d_ij^T), d_ij = x_i - x0_j.
+    Stacked (n x 6, n x 6 x 6) in a few numpy calls: at 6 x 6 each call costs more in overhead
+    than in arithmetic, so one per model and term would make the mixing most of the cycle."""
+    n = len(W)
+    x0 = W.T @ xs  # row j: model j's start
+    d = xs[None, :, :] - x0[:, None, :]  # d[j, i] = x_i - x0_j
+    A = d * np.sqrt(W.T)[:, :, None]  # rows weighted by sqrt(W_ij) (W >= 0)
+    P0 = A.transpose(0, 2, 1) @ A + (W.T @ Ps.reshape(n, -1)).reshape(Ps.shape)
+    return x0, P0
 
 
 class IMMFilter:
@@ -181,7 +191,8 @@ class IMMFilter:
             self.models.append(ContinuousCVFilter(x, P, t_s, params.manoeuvre_accel_psd_m2_s3))
         self.mu = params.prior
         self._M: dict[float, FloatArray] = {}  # M per frame interval
-        self._pending: list[tuple[FloatArray, FloatArray, FloatArray, float]] | None = None
+        self._FQ: dict[float, tuple[FloatArray, FloatArray]] = {}  # stacked F, Q per interval
+        self._pending: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
         self._combined = CVFilter(x, P, t_s, accel_sigma_m_s2)
         self._collapse(np.array(x, dtype=float), np.array(P, dtype=float))
 
@@ -236,7 +247,7 @@ class IMMFilter:
         self._combine()
 
     def _combine(self) -> None:
-        self._x, self._P = _mixture(np.array([m.x for m in self.models]), [m.P for m in self.models], self.mu)
+        self._x, self._P = _mixture(np.array([m.x for m in self.models]), np.array([m.P for m in self.models]), self.mu)
 
     # -- the IMM cycle ---------------------------------------------------------------------
     def predict(self, t_s: float) -> None:
@@ -251,14 +262,28 @@ class IMMFilter:
         mu = self.mu
         c = mu @ M
         W = M * mu[:, None] / c  # W[i, j]: the weight of model i in model j's start
-        xs = np.array([m.x for m in self.models])
-        Ps = [m.P for m in self.models]
-        for j, m in enumerate(self.models):  # every start from the states before
-            m.x, m.P = _mixture(xs, Ps, W[:, j])
-            m.predict(t_s)
+        x0, P0 = _mix_all(np.array([m.x for m in self.models]), np.array([m.P for m in self.models]), W)
+        F, Q = self._transitions(dt)  # the models' F and Q, stacked
+        xp = (F @ x0[:, :, None])[:, :, 0]
+        Pp = F @ P0 @ F.transpose(0, 2, 1) + Q
+        t = float(t_s)
+        for j, m in enumerate(self.models):
+            m.x, m.P, m.t_s = xp[j], Pp[j], t
         self.mu = c / c.sum()
         self._pending = None
-        self._combine()
+        self._x, self._P = _mixture(xp, Pp, self.mu)
+
+    def _transitions(self, dt_s: float) -> tuple[FloatArray, FloatArray]:
+        """The models' F and Q over ``dt_s`` stacked (n x 6 x 6 each), cached per interval:
+        each model's own (:meth:`CVFilter._transition`)."""
+        key = round(dt_s, 9)
+        fq = self._FQ.get(key)
+        if fq is None:
+            pairs = [m._transition(dt_s) for m in self.models]
+            fq = (np.array([f for f, _ in pairs]), np.array([q for _, q in pairs]))
+            if len(self._FQ) < 64:  # frame intervals repeat
+                self._FQ[key] = fq
+        return fq
 
     def _markov(self, dt_s: float) -> FloatArray:
         key = round(dt_s, 9)
@@ -274,12 +299,25 @@ class IMMFilter:
         range_variance_m2: float | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
         """The combined innovation (what the gate judges), as CVFilter's; each model's own is
-        kept for :meth:`update`."""
-        pending = [m.innovation(z, rows, p_u, R_L_C, R, range_variance_m2) for m in self.models]
+        kept for :meth:`update`, computed stacked (the models share the measurement's rows)."""
         combined = self._combined  # the mixture as one filter (its row cache kept between calls)
         combined.x, combined.P, combined.t_s = self._x, self._P, self.t_s
         out = combined.innovation(z, rows, p_u, R_L_C, R, range_variance_m2)
-        self._pending = pending
+        sel, Rs = combined._rows_of(rows, R, range_variance_m2)
+        zs = z[sel]
+        ys, Hs = [], []
+        for m in self.models:
+            hz, Hp = model.measure_and_jacobian(m.x, p_u, R_L_C)
+            ys.append(model.residual(zs, hz[sel], rows))
+            Hs.append(Hp[sel])
+        Hp = np.array(Hs)  # n x m x 3
+        Ps = np.array([m.P for m in self.models])
+        PHt = Ps[:, :, :3] @ Hp.transpose(0, 2, 1)  # n x 6 x m
+        S = Hp @ PHt[:, :3] + Rs
+        S_inv = np.array([inv_small(Sj) for Sj in S])
+        y = np.array(ys)
+        nis = (y[:, None, :] @ S_inv @ y[:, :, None])[:, 0, 0]
+        self._pending = (y, S_inv, PHt, nis)
         self._pending_y = out[0]
         return out
 
@@ -290,16 +328,21 @@ class IMMFilter:
         if pending is None or y is not self._pending_y:
             raise RuntimeError("IMMFilter.update: call innovation() for this measurement first")
         self._pending = None
-        log_l = np.empty(len(self.models))
-        for j, (m, (yj, Sj_inv, PHtj, nis_j)) in enumerate(zip(self.models, pending, strict=True)):
-            m.update(yj, Sj_inv, PHtj)
-            det_inv = float(np.linalg.det(Sj_inv))
-            log_l[j] = -0.5 * nis_j + 0.5 * math.log(max(det_inv, 1e-300)) - 0.5 * len(yj) * math.log(2.0 * math.pi)
+        ys, S_invs, PHts, nis = pending
+        K = PHts @ S_invs  # n x 6 x m
+        xs = np.array([m.x for m in self.models]) + (K @ ys[:, :, None])[:, :, 0]
+        Ps = np.array([m.P for m in self.models]) - K @ PHts.transpose(0, 2, 1)
+        Ps = 0.5 * (Ps + Ps.transpose(0, 2, 1))
+        for j, m in enumerate(self.models):
+            m.x, m.P = xs[j], Ps[j]
+        sign, logdet_inv = np.linalg.slogdet(S_invs)
+        logdet_inv = np.where(sign > 0, logdet_inv, math.log(1e-300))
+        log_l = -0.5 * nis + 0.5 * logdet_inv - 0.5 * ys.shape[1] * math.log(2.0 * math.pi)
         log_mu = np.log(np.maximum(self.mu, 1e-300)) + log_l
         log_mu -= log_mu.max()
         mu = np.exp(log_mu)
         self.mu = mu / mu.sum()
-        self._combine()
+        self._x, self._P = _mixture(xs, Ps, self.mu)
 
     def constrain_speed(self, max_speed_m_s: float, sigma_m_s: float) -> bool:
         """The velocity pseudo-measurement on the moving models (the still one is still); it is

@@ -922,7 +922,7 @@ def test_the_4x4_innovation_inverse_on_floats_is_numpys_and_symmetric():
     """The bearing-range frame's S^-1 by its Cholesky factor on plain floats: as accurate as
     numpy's general inverse on realistic, badly scaled S (m^2 against rad^2), and exactly
     symmetric."""
-    from auslun_core.estimation.ekf import _inv_small
+    from auslun_core.estimation.ekf import inv_small
 
     rng = np.random.default_rng(11)
     R = NoiseParams().R(True)
@@ -932,7 +932,7 @@ def test_the_4x4_innovation_inverse_on_floats_is_numpys_and_symmetric():
         H = model.jacobian(x, p_u, Rc)[:, :3]
         A = rng.standard_normal((3, 3))
         S = H @ (A @ A.T * rng.uniform(0.1, 1e4)) @ H.T + R
-        S_inv = _inv_small(S)
+        S_inv = inv_small(S)
         assert np.array_equal(S_inv, S_inv.T)
         D = np.diag(np.sqrt(np.diag(S)))  # judged on the unit-diagonal scaling
         err = np.abs(D @ S_inv @ D @ (np.linalg.inv(D) @ S @ np.linalg.inv(D)) - np.eye(4)).max()
