@@ -39,8 +39,9 @@ def stabilised_gimbal(attitude_rad: tuple[float, float, float], heading_rad: flo
     R_LB = R_L_B(roll, pitch_b, yaw_b)
     yaw_l = heading_rad + yaw_rad
     cp = math.cos(pitch_rad)
-    los_L = np.array([math.cos(yaw_l) * cp, math.sin(yaw_l) * cp, -math.sin(pitch_rad)])
-    bx, by, bz = R_LB.T @ los_L
+    lx, ly, lz = math.cos(yaw_l) * cp, math.sin(yaw_l) * cp, -math.sin(pitch_rad)
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = R_LB.tolist()
+    bx, by, bz = a0 * lx + b0 * ly + c0 * lz, a1 * lx + b1 * ly + c1 * lz, a2 * lx + b2 * ly + c2 * lz  # R_LB^T los
     horiz = math.hypot(bx, by)
     pitch_g = math.atan2(-bz, horiz)
     # within ~0.6 deg of nadir the gimbal yaw is singular: hold it, compensating the body yaw only
@@ -57,33 +58,35 @@ def detect_frame(pc: FloatArray, hfov: float, aspect_ratio: float, lengths: Floa
     USV, are suppressed."""
     th = math.tan(0.5 * hfov)
     tv = th / aspect_ratio
-    x = pc[:, 0]
-    front = x > 1e-3
-    xs = np.where(front, x, 1.0)
-    u = -pc[:, 1] / (xs * th)
-    v = -pc[:, 2] / (xs * tv)
-    w = lengths / (2.0 * xs * th)
-    prob = np.minimum(1.0 / (1.0 + np.exp((p.detect_width_mid_fraction - w) / p.detect_width_scale_fraction)),
-                      p.detect_prob_max)
-    hit = front & (np.abs(u) <= 1.0) & (np.abs(v) <= 1.0) & (un[0] < prob)
+    mid, scale, p_max = p.detect_width_mid_fraction, p.detect_width_scale_fraction, p.detect_prob_max
     visual_loss = visual_loss_index is not None
-    if visual_loss:
-        hit[visual_loss_index] = False
+    # per vessel on plain floats: a handful of vessels, where numpy's per-call overhead on
+    # arrays of that size costs more than the arithmetic
+    un0, un1, un2, un3 = un.tolist()
     out: list[Detection] = []
-    for i in np.flatnonzero(hit).tolist():
+    for i, ((x, y, zc), length) in enumerate(zip(pc.tolist(), lengths.tolist(), strict=True)):
+        if x <= 1e-3 or i == visual_loss_index:
+            continue
+        u = -y / (x * th)
+        v = -zc / (x * tv)
+        if abs(u) > 1.0 or abs(v) > 1.0:
+            continue
+        w = length / (2.0 * x * th)
+        if un0[i] >= min(1.0 / (1.0 + math.exp((mid - w) / scale)), p_max):
+            continue
         ident = identities[i]
-        if un[1, i] < p.identity_confusion_prob:
-            ident = _CONFUSED_AS[ident][0 if un[2, i] < 0.5 else 1]
-            conf = p.confused_confidence_min + (p.confused_confidence_max - p.confused_confidence_min) * un[3, i]
+        if un1[i] < p.identity_confusion_prob:
+            ident = _CONFUSED_AS[ident][0 if un2[i] < 0.5 else 1]
+            conf = p.confused_confidence_min + (p.confused_confidence_max - p.confused_confidence_min) * un3[i]
             if visual_loss and ident is Identity.USV:
                 continue
         else:
-            conf = min(max(p.confidence_mean + p.confidence_sigma * zn[0, i], 0.0), 1.0)
+            conf = min(max(p.confidence_mean + p.confidence_sigma * float(zn[0, i]), 0.0), 1.0)
         out.append(Detection(
             identity=ident, confidence=float(conf),
-            u=min(max(float(u[i] + p.box_center_sigma * zn[1, i]), -1.0), 1.0),
-            v=min(max(float(v[i] + p.box_center_sigma * zn[2, i]), -1.0), 1.0),
-            width=min(max(float(w[i] * (1.0 + p.box_width_sigma_fraction * zn[3, i])), 1e-4), 1.0),
+            u=min(max(u + p.box_center_sigma * float(zn[1, i]), -1.0), 1.0),
+            v=min(max(v + p.box_center_sigma * float(zn[2, i]), -1.0), 1.0),
+            width=min(max(w * (1.0 + p.box_width_sigma_fraction * float(zn[3, i])), 1e-4), 1.0),
         ))
     if fa[0] < p.false_alarm_prob:
         out.append(_false_alarm(p, fa))

@@ -118,6 +118,7 @@ class World:
         self._p0[TARGET_INDEX] = scenario.target_xy_m
         self._vel[TARGET_INDEX] = scenario.target_velocity_m_s
         self._target_turn = scenario.target_turn_rate_rad_s
+        self._target_at: tuple[float, FloatArray] = (math.nan, np.zeros(2))  # (t, xy): _target_xy
         for k, v in enumerate(traffic, start=2):
             self._p0[k] = (v.x_m, v.y_m)
             self._vel[k] = (v.vx_m_s, v.vy_m_s)
@@ -313,7 +314,12 @@ class World:
 
     # ----------------------------------------------------------------------- models
     def _target_xy(self, t: float) -> FloatArray:
-        return target_arc_xy_m(self._p0[TARGET_INDEX], self._vel[TARGET_INDEX], self._target_turn, t)
+        """The target's position at ``t`` (asked several times per tick: kept for the last t)."""
+        cached = self._target_at
+        if cached[0] != t:
+            cached = self._target_at = (t, target_arc_xy_m(self._p0[TARGET_INDEX], self._vel[TARGET_INDEX],
+                                                           self._target_turn, t))
+        return cached[1]
 
     def _add_fault(self, f: FaultSpec) -> None:
         self._faults.append(f)

@@ -69,17 +69,24 @@ def target_near(obs: Observation, R_L_C: FloatArray, est: TrackEstimate, p: Supe
     dets = [d for d in obs.detections if d.identity is Identity.TARGET and d.confidence >= p.confidence_min]
     if not dets:
         return None
-    x = est.x
+    x0, x1, x2, v0, v1, v2 = est.x.tolist()
     dt = obs.t_s - est.t_s
-    at = x[:3] + x[3:6] * dt if carry and dt > 0 else x[:3]
-    pc = R_L_C.T @ (at - obs.uav_position_m)
-    if pc[0] <= 0:
+    if carry and dt > 0:
+        x0, x1, x2 = x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt
+    px, py, pz = obs.uav_position_m.tolist()
+    dx, dy, dz = x0 - px, x1 - py, x2 - pz
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = R_L_C.tolist()
+    xc = a0 * dx + b0 * dy + c0 * dz  # p_C = R_L_C^T (at - p_u), on floats (every frame in GUIDE)
+    if xc <= 0:
         return None
+    yc = a1 * dx + b1 * dy + c1 * dz
+    zc = a2 * dx + b2 * dy + c2 * dz
     hfov = obs.pod.hfov_rad
     vfov = vfov_from_hfov(hfov, p.aspect_ratio)
-    u, v = angles_to_pixel(math.atan2(pc[1], pc[0]), -math.atan2(pc[2], pc[0]), hfov, vfov)
+    u, v = angles_to_pixel(math.atan2(yc, xc), -math.atan2(zc, xc), hfov, vfov)
     n = noise  # the pod-angle feedback carries the bearing noise
-    angle = math.atan((3.0 * est.position_sigma_m + 0.5 * p.target_length_m) / float(np.linalg.norm(pc))) \
+    rng = math.sqrt(xc * xc + yc * yc + zc * zc)
+    angle = math.atan((3.0 * est.position_sigma_m + 0.5 * p.target_length_m) / rng) \
         + 3.0 * max(n.azimuth_sigma_rad, n.elevation_sigma_rad)
     radius = math.tan(angle) / math.tan(0.5 * hfov)
     best = min(dets, key=lambda d: math.hypot(d.u - u, d.v - v))

@@ -452,8 +452,8 @@ class Supervisor:
         if usv is None or not usv.valid:
             return False
         rp = self.params.revisit
-        distance = float(np.hypot(*(tgt.x[:2] - usv.x[:2])))
-        return tgt.position_sigma_m <= max(rp.sigma_min_m, rp.sigma_fraction * distance)
+        (tx, ty), (ux, uy) = tgt.x[:2].tolist(), usv.x[:2].tolist()
+        return tgt.position_sigma_m <= max(rp.sigma_min_m, rp.sigma_fraction * math.hypot(tx - ux, ty - uy))
 
     def _target_near(self, obs: Observation, est: TrackEstimate) -> Detection | None:
         return target_near(obs, self._rotation(obs), est, self.params, self.target.params.noise)
