@@ -73,8 +73,24 @@ def R_L_C(
     pitch_down_rad: float = 0.0,
     yaw_left_rad: float = 0.0,
 ) -> Mat3:
-    """Camera to local rotation ``R_L_B @ R_B_C`` (the paper's R_B^I R_C^B)."""
-    return R_L_B(roll_rad, pitch_down_rad, yaw_left_rad) @ R_B_C(pod_pitch_down_rad, pod_yaw_left_rad)
+    """Camera to local rotation ``R_L_B @ R_B_C`` (the paper's R_B^I R_C^B), the product written
+    out on floats (every frame needs it; a test holds it to the product)."""
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_down_rad), math.sin(pitch_down_rad)
+    cy, sy = math.cos(yaw_left_rad), math.sin(yaw_left_rad)
+    a00, a01, a02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+    a10, a11, a12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    a20, a21, a22 = -sp, cp * sr, cp * cr
+    gp, hp = math.cos(pod_pitch_down_rad), math.sin(pod_pitch_down_rad)
+    gy, hy = math.cos(pod_yaw_left_rad), math.sin(pod_yaw_left_rad)
+    b00, b01, b02 = gy * gp, -hy, gy * hp  # R_B_C
+    b10, b11, b12 = hy * gp, gy, hy * hp
+    b20, b22 = -hp, gp
+    return np.array([
+        [a00 * b00 + a01 * b10 + a02 * b20, a00 * b01 + a01 * b11, a00 * b02 + a01 * b12 + a02 * b22],
+        [a10 * b00 + a11 * b10 + a12 * b20, a10 * b01 + a11 * b11, a10 * b02 + a11 * b12 + a12 * b22],
+        [a20 * b00 + a21 * b10 + a22 * b20, a20 * b01 + a21 * b11, a20 * b02 + a21 * b12 + a22 * b22],
+    ])
 
 
 def wrap_angle_rad(angle_rad: float | NDArray[np.float64]) -> float | NDArray[np.float64]:

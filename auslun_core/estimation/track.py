@@ -8,6 +8,7 @@ Pure: numpy and the estimation model and gates only.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
@@ -81,20 +82,24 @@ def mean_bearing(frames: list[BearingObservation]) -> BearingObservation:
         raise ValueError("frames: at least one observation is needed")
     if len(frames) == 1:
         return frames[0]
-    los = np.zeros(3)
+    lx = ly = lz = 0.0  # the sum of the unit lines of sight in L, on floats (a few per refresh)
     p_u = np.zeros(3)
     for o in frames:
         if not o.detected:
             raise ValueError("frames: every observation must have a detection")
-        d = o.R_L_C @ np.array([1.0, math.tan(o.alpha_rad), -math.tan(o.epsilon_rad)])
-        los += d / float(np.linalg.norm(d))
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = o.R_L_C.tolist()
+        ta, te = math.tan(o.alpha_rad), -math.tan(o.epsilon_rad)
+        dx, dy, dz = a0 + a1 * ta + a2 * te, b0 + b1 * ta + b2 * te, c0 + c1 * ta + c2 * te  # R_L_C [1, ta, te]
+        r = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
+        lx, ly, lz = lx + dx * r, ly + dy * r, lz + dz * r
         p_u += o.uav_position_m
     newest = frames[-1]
-    pc = newest.R_L_C.T @ los
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = newest.R_L_C.tolist()
+    px, py, pz = a0 * lx + b0 * ly + c0 * lz, a1 * lx + b1 * ly + c1 * lz, a2 * lx + b2 * ly + c2 * lz  # R^T los
     t_mean = sum(o.t_s for o in frames) / len(frames)
     return replace(newest, t_s=t_mean, uav_position_m=p_u / len(frames),
-                   alpha_rad=math.atan2(float(pc[1]), float(pc[0])),
-                   epsilon_rad=-math.atan2(float(pc[2]), float(pc[0])),
+                   alpha_rad=math.atan2(py, px),
+                   epsilon_rad=-math.atan2(pz, px),
                    laser_range_m=None, datalink_range_m=None,
                    angle_frames=sum(o.angle_frames for o in frames))
 
@@ -266,13 +271,26 @@ class TrackEstimate:
     def valid(self) -> bool:
         return math.isfinite(self.x[0])
 
-    @property
+    @functools.cached_property
     def position_sigma_m(self) -> float:
-        """Horizontal position sigma sqrt(P_xx + P_yy) (m): the confidence shown to guidance."""
+        """Horizontal position sigma sqrt(P_xx + P_yy) (m): the confidence shown to guidance
+        (asked several times per frame: computed once)."""
         return math.sqrt(max(float(self.P[0, 0] + self.P[1, 1]), 0.0)) if self.valid else math.inf
 
     def ellipse(self, k_sigma: float = 1.0) -> tuple[float, float, float]:
         return ellipse_xy(self.P, k_sigma)
 
 
-__all__ = ["BearingObservation", "Schedule", "TrackEstimate", "TrackerParams", "mean_bearing"]
+def carried(est: TrackEstimate, t_s: float) -> FloatArray:
+    """The estimate's state with its position carried from its time to ``t_s`` at its velocity
+    (an estimate a fraction of a second old, compared or steered on at ``t_s``; its velocity
+    and covariance kept)."""
+    dt = t_s - est.t_s
+    if dt == 0.0:
+        return est.x
+    x = est.x.copy()
+    x[:3] += x[3:6] * dt
+    return x
+
+
+__all__ = ["BearingObservation", "Schedule", "TrackEstimate", "TrackerParams", "carried", "mean_bearing"]

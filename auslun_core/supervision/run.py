@@ -27,7 +27,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from auslun_core.estimation.track import TrackEstimate
+from auslun_core.estimation.track import TrackEstimate, carried
 from auslun_core.estimation.tracker import INTEGRITY_COUNTERS
 from auslun_core.interfaces import DriverSet
 from auslun_core.observation import Event, Observation
@@ -349,11 +349,13 @@ class MissionRun:
         return "handoff" if mode is Mode.DONE else "aborted" if mode is Mode.ABORTED else "timeout"
 
     def target_error_m(self) -> float | None:
-        """Horizontal error of the target estimate against the truth (None without either)."""
+        """Horizontal error of the target estimate against the truth (None without either), the
+        estimate carried to the truth's time at its velocity (it may date from a fraction of a
+        second before)."""
         tgt = self.supervisor.target_estimate
         if self.truth is None or tgt is None or not tgt.valid:
             return None
-        return float(np.hypot(*(tgt.x[:2] - np.asarray(self.truth.target_position_m)[:2])))
+        return float(np.hypot(*(carried(tgt, self.truth.t_s)[:2] - np.asarray(self.truth.target_position_m)[:2])))
 
     def result(self) -> MissionResult:
         """The run's record so far (complete once :attr:`done`)."""

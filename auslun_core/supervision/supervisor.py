@@ -43,7 +43,7 @@ import numpy as np
 from auslun_core.camera import widest_hfov_rad
 from auslun_core.estimation import BearingObservation, NoiseParams, RangeSource, TrackerParams, VesselTracker
 from auslun_core.estimation.imm import IMMParams
-from auslun_core.estimation.track import TrackEstimate, mean_bearing
+from auslun_core.estimation.track import TrackEstimate, carried, mean_bearing
 from auslun_core.mission import VesselParams
 from auslun_core.observation import Actions, Detection, Event, Identity, Observation, PodCommand, UsvCommand
 from auslun_core.planning.rings import ScanPlan
@@ -391,8 +391,8 @@ class Supervisor:
         tgt = self.target_estimate
         if due and tgt is not None and tgt.valid and est.valid:
             self._guide_refresh_t = obs.t_s
-            nav, self.intercept = intercept_command(obs.t_s, tgt.x, tgt.P, est.x, est.P,
-                                                    self.params.usv_cruise_speed_m_s)
+            nav, self.intercept = intercept_command(obs.t_s, carried(tgt, obs.t_s), tgt.P, carried(est, obs.t_s),
+                                                    est.P, self.params.usv_cruise_speed_m_s)
             self.usv_command = UsvCommand(obs.t_s, nav.vector_m, nav.heading_rad, nav.heading_sigma_rad,
                                           nav.distance_m)
         return est
@@ -433,12 +433,11 @@ class Supervisor:
         track calls this first (the frames must reach the tracker in time order)."""
         frames, self._passing = self._passing, []
         self._passing_t = t_s
-        if frames:
+        if frames:  # the estimate stays at the frames' mean time (a fraction of a refresh before
+            # t_s): its users carry it to their frame at its velocity, and one cycle of the IMM fewer
             est = self.target.step(replace(mean_bearing(frames), laser_range_m=None, datalink_range_m=None))
             self._track_event(est, "target")
             self.target_seen_in_passing += len(frames) if est.updated else 0
-            if t_s > est.t_s:
-                est = self.target.predict(t_s)
         else:
             est = self.target.predict(t_s)
         if est.valid:

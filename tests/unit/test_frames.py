@@ -216,8 +216,11 @@ def test_wrap_just_below_lower_bound_stays_half_open(fn, x, half):
 
 
 def test_written_out_rotations_equal_their_products():
-    # R_L_B and R_B_C are written out on floats: held to the rotation products they stand for
+    # R_L_B, R_B_C and R_L_C are written out on floats: held to the rotation products they stand for
     rng = np.random.default_rng(11)
     for roll, pitch, yaw in rng.uniform(-math.pi, math.pi, (200, 3)):
         np.testing.assert_allclose(R_L_B(roll, pitch, yaw), rot_z(yaw) @ rot_y(pitch) @ rot_x(roll), atol=1e-14)
         np.testing.assert_allclose(R_B_C(pitch, yaw), rot_z(yaw) @ rot_y(pitch), atol=1e-14)
+    # and R_L_C, the product of the two, written out as well
+    for roll, pitch, yaw, pp, py in rng.uniform(-math.pi, math.pi, (200, 5)):
+        np.testing.assert_allclose(R_L_C(pp, py, roll, pitch, yaw), R_L_B(roll, pitch, yaw) @ R_B_C(pp, py), atol=1e-14)
