@@ -407,9 +407,10 @@ class Supervisor:
         The bearings are fused at the guidance refresh (``guide_refresh_s``, the rate at which
         the prediction is refreshed in the other modes with the pod on the USV too), as their mean
         (:func:`~auslun_core.estimation.track.mean_bearing`, 1/n of one bearing's angle
-        variances), the tracker's gates judging it as any other; between refreshes the
-        target is neither predicted nor updated, and each frame's detection is matched against
-        the estimate carried to the frame at its velocity.  The n frames' information in one
+        variances), the tracker's gates judging it as any other, and the estimate stays at their
+        mean time (a quarter of a refresh back; the intercept carries it to its frame); between
+        refreshes the target is neither predicted nor updated, and each frame's detection is
+        matched against the estimate carried to the frame at its velocity.  The n frames' information in one
         filter cycle instead of n: fused one by one, the in-passing bearings made the target's
         IMM (two models and their mixture) half of the mission loop's time, and fused at the
         refresh rate without averaging they left a drifting target 2.3 times less accurate

@@ -113,3 +113,16 @@ def test_the_moving_mode_grows_alike_in_any_steps():
     assert isinstance(imm.models[1], ContinuousCVFilter)
     with pytest.raises(ValueError, match="moving_accel_psd_m2_s3"):
         IMMParams(moving_accel_psd_m2_s3=0.0)
+
+
+def test_an_estimate_is_carried_to_a_later_frame_at_its_velocity():
+    # the target's estimate stays at its in-passing bearings' mean time; the intercept and the
+    # handoff error carry it to their own time (track.carried), its velocity and P kept
+    from auslun_core.estimation.track import TrackEstimate, carried
+
+    x = np.array([100.0, -50.0, 0.0, 0.4, -0.3, 0.0])
+    est = TrackEstimate(10.0, x, np.eye(6), True, "bearing_only")
+    at = carried(est, 10.25)
+    np.testing.assert_allclose(at, [100.1, -50.075, 0.0, 0.4, -0.3, 0.0])
+    assert est.x[0] == 100.0  # the estimate itself is not moved
+    assert carried(est, 10.0) is est.x
