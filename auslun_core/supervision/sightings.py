@@ -34,12 +34,10 @@ def usv_in_beam(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, 
     2 km out is not where the return comes from (taking it for being there dropped every
     laser return of three revisits: bay, seed 97).  Without ``laser_range_m`` a USV that
     would show at twice the detectable width is taken for not there (not seen)."""
-    e = usv
-    if e is None or not e.valid or obs.t_s - e.t_s > p.usv_loss_timeout_s:
+    carried = _usv_now(obs, usv, p)
+    if carried is None:
         return False  # none, or not tracked lately (a stale estimate says nothing of where it is)
-    dt = max(obs.t_s - e.t_s, 0.0)
-    at = np.array([e.x[0] + e.x[3] * dt, e.x[1] + e.x[4] * dt, 0.0])
-    sigma = e.position_sigma_m + dt * math.sqrt(max(float(e.P[3, 3] + e.P[4, 4]), 0.0))
+    at, sigma = carried
     pc = R_L_C.T @ (at - obs.uav_position_m)
     if pc[0] <= 0:
         return False
@@ -58,6 +56,48 @@ def usv_in_beam(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, 
         return abs(laser_range_m - rng) <= region + 3.0 * (0.0 if noise is None else noise.range_sigma_m)
     # it would show at twice the detectable size: not seen, it is not there
     return width_fraction(p.usv_length_m, rng, hfov) < 2.0 * p.min_width_fraction
+
+
+def _usv_now(obs: Observation, usv: TrackEstimate | None, p: SupervisorParams) -> tuple[FloatArray, float] | None:
+    """The USV's estimate carried to the frame at its velocity (on the water) and its sigma
+    grown by its velocity's over that time; None without a recent estimate."""
+    e = usv
+    if e is None or not e.valid or obs.t_s - e.t_s > p.usv_loss_timeout_s:
+        return None
+    dt = max(obs.t_s - e.t_s, 0.0)
+    at = np.array([e.x[0] + e.x[3] * dt, e.x[1] + e.x[4] * dt, 0.0])
+    return at, e.position_sigma_m + dt * math.sqrt(max(float(e.P[3, 3] + e.P[4, 4]), 0.0))
+
+
+def return_beyond_usv(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, det: Detection,
+                      laser_range_m: float, p: SupervisorParams, noise: NoiseParams) -> bool:
+    """The USV detected near the image centre did not return ``laser_range_m``: its track
+    (recent, carried to the frame) projects onto that detection (within its 3-sigma region,
+    half its length and 3 bearing sigmas) and puts it at a range the return misses by more than
+    that region and 3 range sigmas.  A return from the USV would be at the USV's range; one
+    from beyond it is the vessel behind (a USV guided along the line of sight to the target sits
+    in front of it for the last minutes of the approach, and every revisit's return was dropped
+    for it: turning bay, seed 602, the handoff 16 m off).  False when that cannot be told: no
+    recent track, or one that does not place the USV at this detection."""
+    carried = _usv_now(obs, usv, p)
+    if carried is None:
+        return False
+    at, sigma = carried
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = R_L_C.tolist()
+    dx, dy, dz = (at - obs.uav_position_m).tolist()
+    xc = a0 * dx + b0 * dy + c0 * dz
+    if xc <= 0:
+        return False
+    yc = a1 * dx + b1 * dy + c1 * dz
+    zc = a2 * dx + b2 * dy + c2 * dz
+    rng = math.sqrt(xc * xc + yc * yc + zc * zc)
+    hfov = obs.pod.hfov_rad
+    u, v = angles_to_pixel(math.atan2(yc, xc), -math.atan2(zc, xc), hfov, vfov_from_hfov(hfov, p.aspect_ratio))
+    region = 3.0 * sigma + 0.5 * p.usv_length_m
+    bearing_sigma = max(noise.azimuth_sigma_rad, noise.elevation_sigma_rad)
+    if math.hypot(det.u - u, det.v - v) > math.tan(region / rng + 3.0 * bearing_sigma) / math.tan(0.5 * hfov):
+        return False  # the track does not say this detection is the USV
+    return abs(laser_range_m - rng) > region + 3.0 * noise.range_sigma_m
 
 
 def target_near(obs: Observation, R_L_C: FloatArray, est: TrackEstimate, p: SupervisorParams,
@@ -93,4 +133,4 @@ def target_near(obs: Observation, R_L_C: FloatArray, est: TrackEstimate, p: Supe
     return best if math.hypot(best.u - u, best.v - v) <= radius else None
 
 
-__all__ = ["target_near", "usv_in_beam"]
+__all__ = ["return_beyond_usv", "target_near", "usv_in_beam"]

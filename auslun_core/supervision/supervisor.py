@@ -73,7 +73,7 @@ from auslun_core.supervision.pointing import (
 )
 from auslun_core.supervision.recovery import RecoveryScan
 from auslun_core.supervision.revisit import RevisitRecord, next_interval_s, revisit_due
-from auslun_core.supervision.sightings import target_near, usv_in_beam
+from auslun_core.supervision.sightings import return_beyond_usv, target_near, usv_in_beam
 from auslun_core.types import FloatArray
 
 
@@ -275,10 +275,17 @@ class Supervisor:
 
     def _laser_ambiguous(self, obs: Observation, bobs: BearingObservation) -> bool:
         """Another vessel may be on the optical axis, so that the laser return may be its
-        range: a detection of another vessel near the image centre, or the USV's track
-        (:meth:`_usv_in_beam`) when its detection is missed on this frame."""
+        range: a detection of another vessel near the image centre (the USV's not, when its
+        track says the return comes from beyond it: :func:`return_beyond_usv`), or the USV's
+        track (:meth:`_usv_in_beam`) when its detection is missed on this frame."""
         tol = 2.0 * self.target.params.gates.centre_tolerance
-        if any(d.identity is not Identity.TARGET and math.hypot(d.u, d.v) <= tol for d in obs.detections):
+        rng = bobs.laser_range_m
+        for d in obs.detections:
+            if d.identity is Identity.TARGET or math.hypot(d.u, d.v) > tol:
+                continue
+            if d.identity is Identity.USV and rng is not None and return_beyond_usv(
+                    obs, bobs.R_L_C, self.usv_estimate, d, rng, self.params, self.target.params.noise):
+                continue
             return True
         return self._usv_in_beam(obs, bobs, tol)
 
