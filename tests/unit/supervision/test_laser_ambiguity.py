@@ -112,3 +112,32 @@ def test_a_return_at_the_usv_predicted_range_is_the_usvs_even_when_the_feedback_
     usv_range = float(np.linalg.norm(np.r_[usv_xy, 0.0] - UAV))
     assert _ambiguous(sup, _frame(None, usv_range + 2.0))
     assert not _ambiguous(sup, _frame(None, float(np.linalg.norm(TARGET - UAV))))
+
+
+def test_a_usv_seen_at_the_centre_does_not_hold_a_return_from_beyond_it() -> None:
+    # turning bay, seed 602: the USV guided along the line of sight sits in front of the
+    # target, 200 m short of it, its detection near the centre of every revisit's frame; the
+    # returns come from 200 m beyond the USV's tracked range: the target's, not the USV's
+    sup = _supervisor()
+    sup.target_estimate = _estimate(TARGET[:2], 3.0)
+    along = TARGET[:2] / float(np.hypot(*TARGET[:2]))
+    usv_xy = along * 2320.0
+    sup.usv_estimate = _estimate(usv_xy, 3.0)
+    usv_range = float(np.linalg.norm(np.r_[usv_xy, 0.0] - UAV))
+    target_range = float(np.linalg.norm(TARGET - UAV))
+    assert not _ambiguous(sup, _frame((0.01, 0.0), target_range))
+    # a return at the USV's range is the USV's
+    assert _ambiguous(sup, _frame((0.01, 0.0), usv_range + 1.0))
+    # without a recent track the USV's detection there keeps the return ambiguous
+    sup.usv_estimate = None
+    assert _ambiguous(sup, _frame((0.01, 0.0), target_range))
+    # nor when the track does not place the USV at that detection (another vessel taken for it)
+    sup.usv_estimate = _estimate(usv_xy + np.array([-along[1], along[0]]) * 400.0, 3.0)
+    assert _ambiguous(sup, _frame((0.01, 0.0), target_range))
+    # another vessel at the centre keeps it ambiguous whatever the USV's track says
+    sup.usv_estimate = _estimate(usv_xy, 3.0)
+    obs = _frame((0.01, 0.0), target_range)
+    other = Observation(obs.t_s, obs.uav_position_m, obs.uav_attitude_rad, obs.pod,
+                        obs.detections + (Detection(Identity.OTHER, 0.9, -0.01, 0.0, 0.05),), obs.laser_range_m,
+                        None, False, True)
+    assert _ambiguous(sup, other)
