@@ -1,6 +1,7 @@
 """The laser return on the target is dropped when the USV may be in the beam: by its detection
-near the image centre, or by its track when its detection is missed on that frame (a drifting
-target the USV approached along the line of sight was restarted on the USV's returns)."""
+near the image centre (unless its track says the return comes from beyond it), or by its track
+when its detection is missed on that frame (a drifting target the USV approached along the line
+of sight was restarted on the USV's returns)."""
 
 from __future__ import annotations
 
