@@ -161,3 +161,18 @@ def test_a_recovery_centres_on_a_tight_prediction_whatever_its_last_bearing():
     assert late, "the natural USV loss after the revisit did not happen"
     assert all(r["success"] for r in res.recoveries)
     assert all(r["t_end"] - r["t_start"] < 30.0 for r in late)
+
+
+def test_revisits_range_the_target_behind_a_usv_on_its_line_of_sight():
+    # turning bay, seed 602: the USV guided along the line of sight sits in front of the target
+    # for the last minutes, its detection near the centre of every revisit's frame.  The laser
+    # returns come from 200 m beyond its tracked range, the target's; all were dropped as
+    # maybe the USV's, the last revisit found the target and took no range, and the handoff
+    # was 16 m off (the along-line error of the turn growing unseen)
+    turning = {"mission": "bay", "target": {"drift_m_s": [0.3, 1.0], "turn_deg_s": 0.3}, "traffic": {"count": 6}}
+    sc = scenario_from_dict(turning, rng=np.random.default_rng([602, 1]))
+    res = run_mission(sc, 602, recovery_test_after_guide_s=20.0)
+    assert res.outcome == "handoff"
+    late = [r for r in res.revisits if r["t_start"] > 650.0]
+    assert late and all(r["outcome"] == "updated" for r in late)
+    assert res.target_error_m is not None and res.target_error_m < 8.0
