@@ -59,6 +59,10 @@ class DetectorParams:
         score_zero, score_full: NCC mapped to confidence 0 and 1.
         identity_margin: NCC margin over the best other identity below which the confidence
             is scaled down proportionally.
+        margin_rescore_confidence_min: the rivals are scored again at a hit (plain and masked,
+            at their own widths) only when its confidence before the margin's scaling is at least
+            this; below, the margin comes from the refinement's scores (the hit cannot reach the
+            supervisor's tau_c = 0.9 whatever its margin).
         nms_overlap: intersection over the smaller box's area above which the weaker box is suppressed.
         contained_width_ratio, contained_confidence_slack: a box mostly (60 %) inside a box this
             many times as wide, itself at confidence 0.5 or more and no more than the slack below
@@ -96,6 +100,7 @@ class DetectorParams:
     score_zero: float = 0.35
     score_full: float = 0.87
     identity_margin: float = 0.10
+    margin_rescore_confidence_min: float = 0.8
     nms_overlap: float = 0.3
     contained_width_ratio: float = 1.5
     contained_confidence_slack: float = 0.15
@@ -119,7 +124,7 @@ class DetectorParams:
             raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
         for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
                      "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
-                     "identity_margin", "nms_overlap"):
+                     "identity_margin", "nms_overlap", "margin_rescore_confidence_min"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")

@@ -62,6 +62,7 @@ from auslun_core.drivers.video.match_parts import (
     ImageF32,
     ImageU8,
     Pyramid,
+    SpectralImage,
     Template,
     background_mask,
     box_overlap,
@@ -109,6 +110,7 @@ class TemplateDetector:
         self._coarse_templates = [(k, False) for k in range(len(self._templates))]
         self._coarse_templates += [(k, True) for k, t in enumerate(self._templates) if t.neutral is not None]
         self._cache: dict[tuple[int, int, int, bool], tuple[ImageU8, ImageU8 | None]] = {}
+        self._spectra: dict[tuple[int, int, int, bool, int, int], tuple[ImageF32, float]] = {}
 
     # ------------------------------------------------------------------ public
     def detect(self, frame_bgr: NDArray[np.generic], roi: Roi | None = None) -> tuple[Detection, ...]:
@@ -142,7 +144,7 @@ class TemplateDetector:
         if w_lo >= w_hi:
             return ()
         pyramid = Pyramid(to_gray(frame_bgr))
-        candidates = self._coarse(pyramid, W, w_lo, w_hi, per_identity, max_candidates)
+        candidates = self._coarse(pyramid, W, w_lo, w_hi, per_identity, max_candidates, fft=roi is None)
         hits: list[Hit] = []
         for c in candidates:
             # a vessel is refined once: every identity is scored there whichever found it
@@ -161,10 +163,15 @@ class TemplateDetector:
         out.sort(key=lambda d: -d.confidence)
         return tuple(out)
 
+    def _unscaled_confidence(self, h: Hit) -> float:
+        """A hit's score mapped linearly to [0, 1] (its confidence before the margin's scaling)."""
+        p = self.params
+        return float(np.clip((h.score - p.score_zero) / (p.score_full - p.score_zero), 0.0, 1.0))
+
     def _confidence(self, h: Hit) -> float:
         """Confidence of a hit: its score mapped linearly, scaled down by a small identity margin."""
         p = self.params
-        conf = float(np.clip((h.score - p.score_zero) / (p.score_full - p.score_zero), 0.0, 1.0))
+        conf = self._unscaled_confidence(h)
         if h.margin < p.identity_margin:
             conf *= max(h.margin, 0.0) / p.identity_margin
         return conf
@@ -209,11 +216,15 @@ class TemplateDetector:
         return got
 
     def _coarse(self, pyramid: Pyramid, frame_w: int, w_lo: float, w_hi: float, per_identity: int,
-                max_candidates: int) -> list[Hit]:
+                max_candidates: int, fft: bool = False) -> list[Hit]:
+        """Candidates of the coarse search (module docstring); ``fft``: the correlations by FFT
+        (:class:`SpectralImage`; the full frame, whose levels keep their sizes from frame to frame,
+        so that the templates' spectra are reused)."""
         p = self.params
         n = max(1, math.ceil(math.log(w_hi / w_lo) / math.log(p.scale_step)) + 1)
         widths = [w_lo * (w_hi / w_lo) ** (i / max(1, n - 1)) for i in range(n)]
         hits: list[Hit] = []
+        spectral: dict[int, SpectralImage] = {}
         for w in widths:
             w_px = w * frame_w
             want = max(0, math.floor(math.log2(w_px / p.coarse_template_px))) if w_px > p.coarse_template_px else 0
@@ -229,7 +240,21 @@ class TemplateDetector:
                 th = tpl.shape[0]
                 if tw >= img.shape[1] or th >= img.shape[0]:
                     continue
-                res = cv2.matchTemplate(img, tpl, cv2.TM_CCOEFF_NORMED)
+                if fft:
+                    # one transform of the level for all its templates and widths, the templates'
+                    # spectra cached: the same scores as matchTemplate at a fraction of the cost
+                    lv = spectral.get(level)
+                    if lv is None:
+                        lv = spectral[level] = SpectralImage(img)
+                    key = (k, tw, th, neutral, *lv.dft_shape)
+                    got = self._spectra.get(key)
+                    if got is None:
+                        got = lv.template_spectrum(tpl)
+                        if len(self._spectra) < 1024:
+                            self._spectra[key] = got
+                    res = lv.ncc(got[0], got[1], tw, th)
+                else:
+                    res = cv2.matchTemplate(img, tpl, cv2.TM_CCOEFF_NORMED)
                 hits.extend(self._peaks(res, tw, th, s, k))
         # over the union and among similar widths only: a strong partial match at a smaller width
         # (a vessel's detail) must not suppress the candidate at the vessel's own width;
@@ -332,9 +357,16 @@ class TemplateDetector:
                     by_identity[self._templates[k].identity] = (h, j)
 
         if best.score >= p.refine_others_score_min:
-            for k in range(len(self._templates)):
-                if k != c.template:
-                    consider(k, (j_best - 1, j_best, j_best + 1))
+            # the other templates at the best width; their neighbouring widths only for those
+            # within twice the identity margin of the best score so far (a rival that matters)
+            at_best = {k: h for k in range(len(self._templates)) if k != c.template and (h := match(k, j_best))}
+            top_score = max([best.score, *(h.score for h in at_best.values())])
+            for k, h in at_best.items():
+                prev = by_identity.get(self._templates[k].identity)
+                if prev is None or h.score > prev[0].score:
+                    by_identity[self._templates[k].identity] = (h, j_best)
+                if h.score >= top_score - 2.0 * p.identity_margin:
+                    consider(k, (j_best - 1, j_best + 1))
         ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
         top, j_top = ranked[0]
         if self._templates[top.template].identity is Identity.TARGET and top.score >= p.verify_score_min:
@@ -375,6 +407,13 @@ class TemplateDetector:
         was rescored masked or at a grown width, so are the rivals, so that the margin compares
         like with like."""
         p = self.params
+        if self._unscaled_confidence(top) < p.margin_rescore_confidence_min:
+            # a hit that cannot be confirmed whatever its margin: the margin from the scores the
+            # refinement has (no rescoring of the rivals, the costly part of a refinement)
+            rivals = [h.score for h, _ in ranked if box_overlap(h, top) > 0.0
+                      and self._templates[h.template].identity is not self._templates[top.template].identity]
+            return Hit(top.score, top.cx, top.cy, top.w, top.h, top.template,
+                       top.score - max(rivals) if rivals else 1.0)
         grown = top.w > 1.1 * plain_top.w
         # only a hit that can become confident is worth the rivals' rescoring
         rescored = top is not plain_top and top.score >= p.verify_score_min
