@@ -25,6 +25,9 @@ class DetectorParams:
             width; a vessel half the frame wide is then still 80 px wide, 20 px high).
         coarse_score_min: NCC a coarse peak needs to become a candidate.
         coarse_peaks: peaks taken from each coarse correlation (per width and template).
+        coarse_line_drop: a coarse peak whose score half its box width to the left and to the
+            right is still within this of its own is a straight edge (the horizon), not a vessel,
+            and no candidate (0: off).
         coarse_nms_width_ratio: coarse candidates suppress one another only when their widths
             are within this ratio (a vessel's detail does not hide the vessel).
         max_candidates: candidates refined per frame (full-frame search).
@@ -78,6 +81,7 @@ class DetectorParams:
     coarse_level_max: int = 3
     coarse_score_min: float = 0.4
     coarse_peaks: int = 3
+    coarse_line_drop: float = 0.25
     coarse_nms_width_ratio: float = 1.4
     max_candidates: int = 16
     candidates_per_identity: int = 4
@@ -124,7 +128,7 @@ class DetectorParams:
             raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
         for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
                      "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
-                     "identity_margin", "nms_overlap", "margin_rescore_confidence_min"):
+                     "identity_margin", "nms_overlap", "margin_rescore_confidence_min", "coarse_line_drop"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")

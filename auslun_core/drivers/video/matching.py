@@ -284,10 +284,21 @@ class TemplateDetector:
         """Up to ``coarse_peaks`` peaks of ``res`` above ``coarse_score_min``, each blanking a box-sized area."""
         p = self.params
         out: list[Hit] = []
-        for _ in range(p.coarse_peaks):
+        for _ in range(3 * p.coarse_peaks):
+            if len(out) >= p.coarse_peaks:
+                break
             _, score, _, (x, y) = cv2.minMaxLoc(res)
             if score < p.coarse_score_min:
                 break
+            if p.coarse_line_drop > 0.0:
+                # a straight edge (the horizon) scores about as well half a box to either side
+                # (sides already blanked do not count); a vessel does not: no candidate, the
+                # area blanked
+                half = max(1, tw // 2)
+                sides = [v for xs in (x - half, x + half) if 0 <= xs < res.shape[1] and (v := float(res[y, xs])) > -1.0]
+                if sides and min(sides) >= score - p.coarse_line_drop:
+                    res[max(0, y - th // 2):y + th // 2 + 1, max(0, x - tw):x + tw + 1] = -1.0
+                    continue
             # a pyrDown level's pixel i is centred on the full-resolution pixel i / s
             out.append(Hit(score=float(score), cx=(x + 0.5 * (tw - 1)) / s, cy=(y + 0.5 * (th - 1)) / s,
                             w=tw / s, h=th / s, template=k))
