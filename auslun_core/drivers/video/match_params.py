@@ -30,6 +30,14 @@ class DetectorParams:
             and no candidate (0: off).
         coarse_nms_width_ratio: coarse candidates suppress one another only when their widths
             are within this ratio (a vessel's detail does not hide the vessel).
+        coarse_whole_width_ratio: a coarse candidate with no candidate of its identity this many
+            times as wide over it brings the best such peak along (the whole vessel of a detail).
+        screen_candidates_per_identity: a full-frame search takes this many coarse candidates
+            per identity (and the whole vessels of their details) to the screening.
+        screen_template_px, screen_score_min: the screening scores each coarse candidate with its
+            template about this wide (px; twice the coarse search's), within a tenth of its width,
+            and drops it below this score; per identity the best ``candidates_per_identity``
+            are refined.
         max_candidates: candidates refined per frame (full-frame search).
         candidates_per_identity: of those, at most this many per identity (the best coarse peaks
             of each identity's templates).
@@ -83,6 +91,10 @@ class DetectorParams:
     coarse_peaks: int = 3
     coarse_line_drop: float = 0.25
     coarse_nms_width_ratio: float = 1.4
+    coarse_whole_width_ratio: float = 1.5
+    screen_candidates_per_identity: int = 10
+    screen_template_px: int = 28
+    screen_score_min: float = 0.45
     max_candidates: int = 16
     candidates_per_identity: int = 4
     roi_max_candidates: int = 4
@@ -118,7 +130,8 @@ class DetectorParams:
             if not (math.isfinite(value) and 1.0 < value < 2.0):
                 raise ValueError(f"{name}: must be in (1, 2), got {value!r}")
         for name in ("coarse_template_px", "refine_template_px", "max_candidates", "candidates_per_identity",
-                     "roi_max_candidates", "roi_candidates_per_identity", "coarse_peaks", "min_width_px"):
+                     "roi_max_candidates", "roi_candidates_per_identity", "coarse_peaks", "min_width_px",
+                     "screen_candidates_per_identity", "screen_template_px"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
@@ -128,7 +141,7 @@ class DetectorParams:
             raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
         for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
                      "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
-                     "identity_margin", "nms_overlap", "margin_rescore_confidence_min", "coarse_line_drop"):
+                     "identity_margin", "nms_overlap", "margin_rescore_confidence_min", "coarse_line_drop", "screen_score_min"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")
@@ -137,6 +150,8 @@ class DetectorParams:
         small = self.coarse_small_width_fraction
         if not (math.isfinite(small) and 0.0 <= small <= 1.0):
             raise ValueError(f"coarse_small_width_fraction: must be in [0, 1], got {small!r}")
+        if not (math.isfinite(self.coarse_whole_width_ratio) and self.coarse_whole_width_ratio > 1.0):
+            raise ValueError(f"coarse_whole_width_ratio: must be > 1, got {self.coarse_whole_width_ratio!r}")
         if not (math.isfinite(self.contained_width_ratio) and self.contained_width_ratio > 1.0):
             raise ValueError(f"contained_width_ratio: must be > 1, got {self.contained_width_ratio!r}")
         if not (math.isfinite(self.min_contrast_dn) and 0.0 <= self.min_contrast_dn <= 128.0):

@@ -40,6 +40,7 @@ class Hit:
     h: float
     template: int
     margin: float = 1.0
+    neutral: bool = False  # found with the template's neutral-background version (coarse search)
 
 
 def to_gray(img: NDArray[np.generic]) -> ImageU8:

@@ -144,7 +144,16 @@ class TemplateDetector:
         if w_lo >= w_hi:
             return ()
         pyramid = Pyramid(to_gray(frame_bgr))
-        candidates = self._coarse(pyramid, W, w_lo, w_hi, per_identity, max_candidates, fft=roi is None)
+        if roi is None:
+            # many coarse candidates, screened at twice the coarse resolution, the best refined
+            ranked = self._coarse(pyramid, W, w_lo, w_hi, p.screen_candidates_per_identity, fft=True)
+            ranked = [self._screen(pyramid, lst)[:per_identity] for lst in ranked]
+        else:
+            ranked = self._coarse(pyramid, W, w_lo, w_hi, per_identity)
+        # every identity's best first, then every identity's second best, ...: a frame full of
+        # strong matches of one identity cannot take the others' places
+        candidates = [lst[i] for i in range(max(map(len, ranked), default=0)) for lst in ranked
+                      if i < len(lst)][:max_candidates]
         hits: list[Hit] = []
         for c in candidates:
             # a vessel is refined once: every identity is scored there whichever found it
@@ -216,8 +225,8 @@ class TemplateDetector:
         return got
 
     def _coarse(self, pyramid: Pyramid, frame_w: int, w_lo: float, w_hi: float, per_identity: int,
-                max_candidates: int, fft: bool = False) -> list[Hit]:
-        """Candidates of the coarse search (module docstring); ``fft``: the correlations by FFT
+                fft: bool = False) -> list[list[Hit]]:
+        """Candidates of the coarse search per identity, best first (module docstring); ``fft``: the correlations by FFT
         (:class:`SpectralImage`; the full frame, whose levels keep their sizes from frame to frame,
         so that the templates' spectra are reused)."""
         p = self.params
@@ -255,7 +264,7 @@ class TemplateDetector:
                     res = lv.ncc(got[0], got[1], tw, th)
                 else:
                     res = cv2.matchTemplate(img, tpl, cv2.TM_CCOEFF_NORMED)
-                hits.extend(self._peaks(res, tw, th, s, k))
+                hits.extend(self._peaks(res, tw, th, s, k, neutral))
         # over the union and among similar widths only: a strong partial match at a smaller width
         # (a vessel's detail) must not suppress the candidate at the vessel's own width;
         # per identity: a scene full of other vessels must not crowd the target's candidates out
@@ -274,13 +283,47 @@ class TemplateDetector:
                 if octave(h) not in have and all(box_overlap(h, k, True) <= p.nms_overlap for k in kept):
                     kept.append(h)
                     have.add(octave(h))
-            ranked.append(kept)
-        # every identity's best first, then every identity's second best, ...: a frame full of
-        # strong matches of one identity cannot take the others' places
-        out = [lst[i] for i in range(max(map(len, ranked), default=0)) for lst in ranked if i < len(lst)]
-        return out[:max_candidates]
+            # the whole vessel of a detail: for each candidate the best one of its identity at
+            # least coarse_whole_width_ratio times as wide over it, when no candidate of about
+            # that width is there yet (a hull or a superstructure can outscore the vessel at the
+            # coarse level)
+            with_whole: list[Hit] = []
+            for small in kept:
+                with_whole.append(small)
+                if any(k.w >= p.coarse_whole_width_ratio * small.w and box_overlap(small, k) >= 0.5 for k in kept):
+                    continue
+                whole = next((h for h in sorted(mine, key=lambda x: -x.score)
+                              if h.w >= p.coarse_whole_width_ratio * small.w and box_overlap(small, h) >= 0.5
+                              and all(max(h.w, k.w) >= p.coarse_whole_width_ratio * min(h.w, k.w)
+                                      or box_overlap(h, k, True) <= p.nms_overlap for k in kept)), None)
+                if whole is not None and whole not in with_whole:
+                    with_whole.append(whole)  # right after its detail, ahead of weaker candidates
+            ranked.append(with_whole)
+        return ranked
 
-    def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int) -> list[Hit]:
+    def _screen(self, pyramid: Pyramid, cands: list[Hit]) -> list[Hit]:
+        """Coarse candidates of one identity rescored with the template they came from (plain
+        or neutral) at twice the coarse resolution (at least ``screen_template_px`` wide, at most
+        ``refine_template_px``) and within a tenth of their width, best
+        first; those below ``screen_score_min`` dropped.  Glint, whitecaps and a vessel's
+        details that pass at the coarse level's few pixels mostly fail here, where a vessel
+        keeps its score, so the costly refinement gets the candidates that matter."""
+        p = self.params
+        scored: list[tuple[float, Hit]] = []
+        for c in cands:
+            # twice the coarse level's resolution (a quarter of the width on the coarsest level)
+            px = min(p.refine_template_px, max(p.screen_template_px, round(c.w / 4)))
+            win = self._window(pyramid, c, px, span=1.1)
+            if win is None:
+                continue
+            best = max((h.score for j in (-2, 0, 2) if (h := win.match(c.template, j, masked=False,
+                                                                         neutral=c.neutral))), default=-1.0)
+            if best >= p.screen_score_min:
+                scored.append((best, c))
+        scored.sort(key=lambda sc: -sc[0])
+        return [c for _, c in scored]
+
+    def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int, neutral: bool = False) -> list[Hit]:
         """Up to ``coarse_peaks`` peaks of ``res`` above ``coarse_score_min``, each blanking a box-sized area."""
         p = self.params
         out: list[Hit] = []
@@ -301,19 +344,20 @@ class TemplateDetector:
                     continue
             # a pyrDown level's pixel i is centred on the full-resolution pixel i / s
             out.append(Hit(score=float(score), cx=(x + 0.5 * (tw - 1)) / s, cy=(y + 0.5 * (th - 1)) / s,
-                            w=tw / s, h=th / s, template=k))
+                            w=tw / s, h=th / s, template=k, neutral=neutral))
             res[max(0, y - th // 2):y + th // 2 + 1, max(0, x - tw // 2):x + tw // 2 + 1] = -1.0
         return out
 
-    def _window(self, pyramid: Pyramid, c: Hit, template_px: int) -> _Window | None:
+    def _window(self, pyramid: Pyramid, c: Hit, template_px: int, span: float | None = None) -> _Window | None:
         """The refinement window around candidate ``c`` at a resolution where its width is about
-        ``template_px`` (never upsampled), taken from the nearest finer pyramid level."""
+        ``template_px`` (never upsampled), taken from the nearest finer pyramid level, for
+        widths up to ``span`` (``refine_scale_span`` by default) times the candidate's."""
         p = self.params
         s = min(1.0, template_px / c.w)
         src, level = pyramid.level(max(0, math.floor(math.log2(1.0 / s) + 1e-9)))
         f_level = 0.5**level  # a pyrDown level's pixel i is centred on the full-resolution pixel i / f_level
         H, W = src.shape[:2]
-        span = p.refine_scale_span
+        span = p.refine_scale_span if span is None else span
         aspect_max = max(t.aspect for t in self._templates)
         aspect_min = min(t.aspect for t in self._templates)
         half_w = (0.5 * c.w * span + 0.3 * c.w) * f_level + 2.0
@@ -516,14 +560,16 @@ class _Window:
             return 0.0
         return float(np.std(self.win[y0:y1, x0:x1]))
 
-    def match(self, k: int, j: int, near: Hit | None = None, masked: bool = True) -> Hit | None:
+    def match(self, k: int, j: int, near: Hit | None = None, masked: bool = True,
+              neutral: bool = False) -> Hit | None:
         """Template ``k`` at refinement ladder step ``j`` (width ``tw_c * refine_scale_step**j``)
         over the window; ``near``: only where the box stays within a fifth of its size of that
-        hit's box, and with the template's background masked (``masked``)."""
+        hit's box, and with the template's background masked (``masked``); ``neutral``: its
+        neutral-background version."""
         step = self.det.params.refine_scale_step
         win, sx, sy, f = self.win, self.sx, self.sy, self.f_level
         tw = max(4, round(self.tw_c * step**j))
-        tpl, mask = self.det._scaled(k, tw)
+        tpl, mask = self.det._scaled(k, tw, neutral=neutral)
         th = tpl.shape[0]
         if not masked:
             mask = None
