@@ -34,10 +34,11 @@ class DetectorParams:
             times as wide over it brings the best such peak along (the whole vessel of a detail).
         screen_candidates_per_identity: a full-frame search takes this many coarse candidates
             per identity (and the whole vessels of their details) to the screening.
-        screen_template_px, screen_score_min: the screening scores each coarse candidate with its
-            template about this wide (px; twice the coarse search's), within a tenth of its width,
-            and drops it below this score; per identity the best ``candidates_per_identity``
-            are refined.
+        screen_template_px, screen_steps, screen_score_min: the screening scores each coarse
+            candidate with its template at twice the coarse resolution (at least this many px
+            wide, at most ``refine_template_px``), at these steps of the refinement's width ladder
+            (``refine_scale_step``), moves it to the best, and drops it below this score; per
+            identity the best ``candidates_per_identity`` are refined.
         max_candidates: candidates refined per frame (full-frame search).
         candidates_per_identity: of those, at most this many per identity (the best coarse peaks
             of each identity's templates).
@@ -51,8 +52,9 @@ class DetectorParams:
         min_contrast_dn: a hit whose box has a grey-level standard deviation below this (0..255)
             is dropped: NCC is blind to contrast, and finds vessels in the codec's blocks on a
             flat sky.
-        coarse_neutral_identities: identities whose templates also run in the coarse search with
-            their background set to the vessel's mean grey (a vessel over haze or the sky).
+        coarse_neutral_identities: identities whose templates run in the coarse search and the
+            screening with their background set to the vessel's mean grey instead of as they are
+            (a vessel over haze, glint or the sky scores on its own pixels).
         coarse_small_width_fraction, coarse_small_identities: below this width the coarse search
             runs only these identities' templates (the finest pyramid level is the costly one; a
             small other vessel is found by the target's templates and told apart in refinement,
@@ -94,6 +96,7 @@ class DetectorParams:
     coarse_whole_width_ratio: float = 1.5
     screen_candidates_per_identity: int = 10
     screen_template_px: int = 28
+    screen_steps: tuple[int, ...] = (-4, -2, 0, 2, 4)
     screen_score_min: float = 0.45
     max_candidates: int = 16
     candidates_per_identity: int = 4
@@ -147,6 +150,8 @@ class DetectorParams:
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")
         if not all(math.isfinite(f) and 1.0 < f <= 4.0 for f in self.grow_factors):
             raise ValueError(f"grow_factors: each must be in (1, 4], got {self.grow_factors!r}")
+        if not (self.screen_steps and all(isinstance(j, int) and abs(j) <= 12 for j in self.screen_steps)):
+            raise ValueError(f"screen_steps: need integers within +-12, got {self.screen_steps!r}")
         small = self.coarse_small_width_fraction
         if not (math.isfinite(small) and 0.0 <= small <= 1.0):
             raise ValueError(f"coarse_small_width_fraction: must be in [0, 1], got {small!r}")

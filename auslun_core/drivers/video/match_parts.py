@@ -135,8 +135,9 @@ class SpectralImage:
         pad[:t.shape[0], :t.shape[1]] = t
         return cv2.dft(pad), float(np.sqrt(np.sum(t * t, dtype=np.float64)))
 
-    def _deviation(self, tw: int, th: int) -> ImageF32:
-        """sqrt(sum over each tw x th window of (pixel - window mean)^2), floored at 0.5 DN rms."""
+    def _inverse_deviation(self, tw: int, th: int) -> ImageF32:
+        """1 / sqrt(sum over each tw x th window of (pixel - window mean)^2), the window's
+        standard deviation floored at 0.5 DN (cached per size)."""
         got = self._den.get((tw, th))
         if got is None:
             if self._sq is None:
@@ -146,17 +147,17 @@ class SpectralImage:
             mean_sq = cv2.boxFilter(self._sq, -1, (tw, th), anchor=(0, 0), borderType=cv2.BORDER_CONSTANT)[:oh, :ow]
             var = mean_sq - mean * mean
             np.maximum(var, 0.25, out=var)  # a flat window (std below 0.5 DN) correlates with nothing
-            got = cv2.sqrt(var) * np.float32(math.sqrt(tw * th))
+            got = cv2.pow(var, -0.5) * np.float32(1.0 / math.sqrt(tw * th))
             self._den[(tw, th)] = got
         return got
 
     def ncc(self, spectrum: ImageF32, norm: float, tw: int, th: int) -> ImageF32:
-        """TM_CCOEFF_NORMED of a tw x th template (its :meth:`template_spectrum`) over the image."""
+        """TM_CCOEFF_NORMED of a tw x th template (its :meth:`template_spectrum`) over the image
+        (to float rounding: a score may exceed 1 by a few 1e-7)."""
         num = cv2.idft(cv2.mulSpectrums(self._spectrum, spectrum, 0, conjB=True),
                        flags=cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE)
-        res = num[:self.shape[0] - th + 1, :self.shape[1] - tw + 1] / (self._deviation(tw, th) * np.float32(norm))
-        np.clip(res, -1.0, 1.0, out=res)
-        return res
+        inv = self._inverse_deviation(tw, th)
+        return cv2.multiply(num[:inv.shape[0], :inv.shape[1]], inv, scale=1.0 / norm)
 
 
 class Pyramid:

@@ -105,10 +105,9 @@ class TemplateDetector:
                 self._templates.append(Template(Identity(identity), g, mask, neutral))
         if not any(t.identity is Identity.TARGET for t in self._templates):
             raise ValueError("templates: a TARGET template is required")
-        # the coarse search runs every template as it is, and the neutral-background version of
-        # those of ``coarse_neutral_identities`` besides (module docstring)
-        self._coarse_templates = [(k, False) for k in range(len(self._templates))]
-        self._coarse_templates += [(k, True) for k, t in enumerate(self._templates) if t.neutral is not None]
+        # the coarse search runs the neutral-background version of the templates of
+        # ``coarse_neutral_identities``, the others as they are (module docstring)
+        self._coarse_templates = [(k, t.neutral is not None) for k, t in enumerate(self._templates)]
         self._cache: dict[tuple[int, int, int, bool], tuple[ImageU8, ImageU8 | None]] = {}
         self._spectra: dict[tuple[int, int, int, bool, int, int], tuple[ImageF32, float]] = {}
 
@@ -304,7 +303,8 @@ class TemplateDetector:
     def _screen(self, pyramid: Pyramid, cands: list[Hit]) -> list[Hit]:
         """Coarse candidates of one identity rescored with the template they came from (plain
         or neutral) at twice the coarse resolution (at least ``screen_template_px`` wide, at most
-        ``refine_template_px``) and within a tenth of their width, best
+        ``refine_template_px``) at ``screen_steps`` of the refinement's width ladder, moved to the
+        best place and width, best
         first; those below ``screen_score_min`` dropped.  Glint, whitecaps and a vessel's
         details that pass at the coarse level's few pixels mostly fail here, where a vessel
         keeps its score, so the costly refinement gets the candidates that matter."""
@@ -313,13 +313,15 @@ class TemplateDetector:
         for c in cands:
             # twice the coarse level's resolution (a quarter of the width on the coarsest level)
             px = min(p.refine_template_px, max(p.screen_template_px, round(c.w / 4)))
-            win = self._window(pyramid, c, px, span=1.1)
+            win = self._window(pyramid, c, px, span=p.refine_scale_step ** max(map(abs, p.screen_steps)))
             if win is None:
                 continue
-            best = max((h.score for j in (-2, 0, 2) if (h := win.match(c.template, j, masked=False,
-                                                                         neutral=c.neutral))), default=-1.0)
-            if best >= p.screen_score_min:
-                scored.append((best, c))
+            got = [h for j in p.screen_steps if (h := win.match(c.template, j, masked=False, neutral=c.neutral))]
+            best = max(got, key=lambda h: h.score, default=None)
+            if best is not None and best.score >= p.screen_score_min:
+                # the refinement starts from the screened place and width
+                scored.append((best.score, Hit(c.score, best.cx, best.cy, best.w, best.h, c.template,
+                                               neutral=c.neutral)))
         scored.sort(key=lambda sc: -sc[0])
         return [c for _, c in scored]
 
