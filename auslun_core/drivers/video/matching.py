@@ -475,7 +475,7 @@ class TemplateDetector:
         # only a hit that can become confident is worth the rivals' rescoring
         rescored = top is not plain_top and top.score >= p.verify_score_min
         if rescored and self._templates[top.template].identity is Identity.TARGET:
-            return self._target_margin(pyramid, top)
+            return self._part_of_rival(pyramid, self._target_margin(pyramid, top))
         ref = self._window(pyramid, top, p.refine_template_px) if grown else win
         rivals: list[float] = []
         for h, j in ranked:
@@ -494,7 +494,37 @@ class TemplateDetector:
             if scores:
                 rivals.append(max(scores))
         margin = top.score - max(rivals) if rivals else 1.0
-        return Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
+        hit = Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
+        return self._part_of_rival(pyramid, hit) if self._templates[top.template].identity is Identity.TARGET else hit
+
+    def _part_of_rival(self, pyramid: Pyramid, hit: Hit) -> Hit:
+        """A confirmable target hit may be a part of a larger other vessel (its bow, its
+        superstructure): every other template at ``grow_factors`` times the hit's width (and two
+        ladder steps either side), wherever its box holds the hit (60 % of it), plain and at the
+        middle width also masked; the margin becomes at most the hit's score less the best."""
+        p = self.params
+        best_rival = -1.0
+        for factor in p.grow_factors:
+            big = Hit(hit.score, hit.cx, hit.cy, hit.w * factor, hit.h * factor, hit.template)
+            win = self._window(pyramid, big, p.refine_template_px)
+            if win is None:
+                continue
+            for k, t in enumerate(self._templates):
+                if t.identity is Identity.TARGET:
+                    continue
+                for j in (-2, 0, 2):
+                    g = win.match(k, j, masked=False)
+                    if g is None or box_overlap(hit, g) < 0.6:
+                        continue
+                    best_rival = max(best_rival, g.score)
+                    if j == 0:
+                        # and masked where it is, as the hit may have been (like with like)
+                        m = win.match(k, j, near=g)
+                        if m is not None and box_overlap(hit, m) >= 0.6:
+                            best_rival = max(best_rival, m.score)
+        if best_rival <= -1.0 or hit.score - best_rival >= hit.margin:
+            return hit
+        return Hit(hit.score, hit.cx, hit.cy, hit.w, hit.h, hit.template, hit.score - best_rival)
 
     def _target_margin(self, pyramid: Pyramid, top: Hit) -> Hit:
         """A target hit rescored masked or at a grown width against every other template, plain
