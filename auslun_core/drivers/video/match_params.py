@@ -55,6 +55,9 @@ class DetectorParams:
         coarse_neutral_identities: identities whose templates run in the coarse search and the
             screening with their background set to the vessel's mean grey instead of as they are
             (a vessel over haze, glint or the sky scores on its own pixels).
+        coarse_plain_identities: identities whose templates run in the coarse search as they are
+            (as well as neutral if they are in ``coarse_neutral_identities``): the water around a
+            small vessel (the USV) is what tells it from glint at the coarse level.
         coarse_small_width_fraction, coarse_small_identities: below this width the coarse search
             runs only these identities' templates (the finest pyramid level is the costly one; a
             small other vessel is found by the target's templates and told apart in refinement,
@@ -108,6 +111,7 @@ class DetectorParams:
     mask_background_dn: float = 12.0
     min_contrast_dn: float = 5.0
     coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
+    coarse_plain_identities: tuple[Identity, ...] = (Identity.USV, Identity.OTHER)
     coarse_small_width_fraction: float = 0.09
     coarse_small_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
     masked_check_score_min: float = 0.5
@@ -144,7 +148,8 @@ class DetectorParams:
             raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
         for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
                      "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
-                     "identity_margin", "nms_overlap", "margin_rescore_confidence_min", "coarse_line_drop", "screen_score_min"):
+                     "identity_margin", "nms_overlap", "margin_rescore_confidence_min", "coarse_line_drop",
+                     "screen_score_min"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")

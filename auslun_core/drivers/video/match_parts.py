@@ -174,5 +174,5 @@ class Pyramid:
         return self.levels[k], k
 
 
-__all__ = ["Hit", "ImageF32", "ImageU8", "Pyramid", "SpectralImage", "Template", "background_mask", "box_overlap", "nms",
-           "subpixel", "to_gray"]
+__all__ = ["Hit", "ImageF32", "ImageU8", "Pyramid", "SpectralImage", "Template", "background_mask", "box_overlap",
+           "nms", "subpixel", "to_gray"]

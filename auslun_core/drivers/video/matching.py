@@ -106,8 +106,12 @@ class TemplateDetector:
         if not any(t.identity is Identity.TARGET for t in self._templates):
             raise ValueError("templates: a TARGET template is required")
         # the coarse search runs the neutral-background version of the templates of
-        # ``coarse_neutral_identities``, the others as they are (module docstring)
-        self._coarse_templates = [(k, t.neutral is not None) for k, t in enumerate(self._templates)]
+        # ``coarse_neutral_identities`` and those of ``coarse_plain_identities`` (and any without
+        # a neutral version) as they are (module docstring)
+        plain = self.params.coarse_plain_identities
+        self._coarse_templates = [(k, False) for k, t in enumerate(self._templates)
+                                  if t.neutral is None or t.identity in plain]
+        self._coarse_templates += [(k, True) for k, t in enumerate(self._templates) if t.neutral is not None]
         self._cache: dict[tuple[int, int, int, bool], tuple[ImageU8, ImageU8 | None]] = {}
         self._spectra: dict[tuple[int, int, int, bool, int, int], tuple[ImageF32, float]] = {}
 
@@ -384,25 +388,20 @@ class TemplateDetector:
             return None
         match = win.match
         n = math.ceil(math.log(p.refine_scale_span) / math.log(p.refine_scale_step))
-        # the own template's width ladder: every other step, then the neighbours of the best,
-        # then on along the ladder while the score still rises (the peak beyond the span)
-        own = {j: h for j in range(-n + 1, n, 2) if (h := match(c.template, j)) is not None}
+        # the own template's width ladder from the candidate's width (the screened one in a
+        # full-frame search): a climb to the best step, the neighbours of the best tried until
+        # neither is better, at most twice the span away (the peak beyond the span)
+        own = {j: h for j in (-1, 1) if (h := match(c.template, j)) is not None}
         if not own:
             return None
-        j_best = max(own, key=lambda j: own[j].score)
-        for j in (j_best - 1, j_best + 1):
-            if j not in own and (h := match(c.template, j)) is not None:
-                own[j] = h
-        j_best = max(own, key=lambda j: own[j].score)
-        while abs(j_best) >= n - 1 and abs(j_best) < 2 * n:
-            j_next = j_best + (1 if j_best > 0 else -1)
-            if j_next in own:
+        while True:
+            j_best = max(own, key=lambda j: own[j].score)
+            fresh = [j for j in (j_best - 1, j_best + 1) if j not in own and abs(j) <= 2 * n]
+            for j in fresh:
+                if (h := match(c.template, j)) is not None:
+                    own[j] = h
+            if not fresh or max(own, key=lambda j: own[j].score) == j_best:
                 break
-            h = match(c.template, j_next)
-            if h is None or h.score <= own[j_best].score:
-                break
-            own[j_next] = h
-            j_best = j_next
         best = own[j_best]
         by_identity: dict[Identity, tuple[Hit, int]] = {self._templates[c.template].identity: (best, j_best)}
 
@@ -447,7 +446,10 @@ class TemplateDetector:
                 top, j_top = ranked[0]
         plain_top = top
         if p.mask_background_dn > 0.0 and p.masked_check_score_min <= top.score < p.score_full:
-            masked = [h for j in (j_top - 1, j_top, j_top + 1) if (h := match(top.template, j, near=top))]
+            # masked at the winner's width, and at its neighbours if that gains
+            masked = [h for h in (match(top.template, j_top, near=top),) if h is not None]
+            if masked and masked[0].score > top.score:
+                masked += [h for j in (j_top - 1, j_top + 1) if (h := match(top.template, j, near=top))]
             mbest = max(masked, key=lambda h: h.score, default=None)
             if mbest is not None and mbest.score > top.score:
                 top = mbest
@@ -467,10 +469,10 @@ class TemplateDetector:
         if self._unscaled_confidence(top) < p.margin_rescore_confidence_min:
             # a hit that cannot be confirmed whatever its margin: the margin from the scores the
             # refinement has (no rescoring of the rivals, the costly part of a refinement)
-            rivals = [h.score for h, _ in ranked if box_overlap(h, top) > 0.0
-                      and self._templates[h.template].identity is not self._templates[top.template].identity]
+            near = [h.score for h, _ in ranked if box_overlap(h, top) > 0.0
+                    and self._templates[h.template].identity is not self._templates[top.template].identity]
             return Hit(top.score, top.cx, top.cy, top.w, top.h, top.template,
-                       top.score - max(rivals) if rivals else 1.0)
+                       top.score - max(near) if near else 1.0)
         grown = top.w > 1.1 * plain_top.w
         # only a hit that can become confident is worth the rivals' rescoring
         rescored = top is not plain_top and top.score >= p.verify_score_min

@@ -1,0 +1,150 @@
+"""The template detector's coarse-to-fine pipeline (drivers.video.matching): the coarse search's
+FFT correlation against OpenCV's, the horizon rejected as a straight edge, the screening that
+moves a candidate to the vessel's width and drops clutter, a target hit that is a part of a
+larger other vessel, the new parameters' validation."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from auslun_core.cli.bench.vision import TAU_C, _match, centre_error_fraction
+from auslun_core.drivers.vehicle_sim import FrameRenderer, PodPose, RenderVessel
+from auslun_core.drivers.video import DetectorParams, TemplateDetector
+from auslun_core.drivers.video.codec import compress_roundtrip
+from auslun_core.drivers.video.match_parts import Hit, Pyramid, SpectralImage, to_gray
+from auslun_core.observation import Identity
+
+ASPECT = 1280 / 720
+
+
+@pytest.fixture(scope="module")
+def renderer() -> FrameRenderer:
+    return FrameRenderer(rng=np.random.default_rng(2718))
+
+
+@pytest.fixture(scope="module")
+def detector(renderer: FrameRenderer) -> TemplateDetector:
+    return TemplateDetector(renderer.templates())
+
+
+def _sea(rng: np.random.Generator, shape: tuple[int, int] = (720, 1280)) -> np.ndarray:
+    """Grey sea: noise around the renderer's deep-sea grey, smoothed a little."""
+    sea = rng.normal(70.0, 6.0, shape).astype(np.float32)
+    return np.clip(cv2.GaussianBlur(sea, (5, 5), 1.0), 0, 255).astype(np.uint8)
+
+
+def _paste(frame: np.ndarray, tpl_bgr: np.ndarray, cx: int, cy: int, width_px: int) -> tuple[int, int]:
+    """Paste a template (grey) centred at (cx, cy), ``width_px`` wide; its height."""
+    g = cv2.cvtColor(tpl_bgr, cv2.COLOR_BGR2GRAY)
+    h = max(4, round(width_px * g.shape[0] / g.shape[1]))
+    small = cv2.resize(g, (width_px, h), interpolation=cv2.INTER_AREA)
+    x0, y0 = cx - width_px // 2, cy - h // 2
+    frame[y0:y0 + h, x0:x0 + width_px] = small
+    return width_px, h
+
+
+@pytest.mark.parametrize("shape", [(180, 320), (90, 160), (77, 203)])
+def test_fft_correlation_equals_opencv(shape: tuple[int, int]) -> None:
+    rng = np.random.default_rng(shape[1])
+    img = _sea(rng, shape)
+    img[10:30, 20:60] = 200  # some structure, and a flat patch
+    img[40:60, 80:140] = 70
+    spec = SpectralImage(img)
+    for tw, th in ((14, 4), (22, 6), (45, 11)):
+        tpl = rng.integers(0, 255, (th, tw)).astype(np.uint8)
+        ref = cv2.matchTemplate(img, tpl, cv2.TM_CCOEFF_NORMED)
+        got = spec.ncc(*spec.template_spectrum(tpl), tw, th)
+        assert got.shape == ref.shape
+        # the same everywhere the window is not flat (OpenCV's value there is arbitrary)
+        std = cv2.sqrt(cv2.boxFilter((img.astype(np.float32) - 70.0) ** 2, -1, (tw, th), anchor=(0, 0),
+                                     borderType=cv2.BORDER_CONSTANT))[:ref.shape[0], :ref.shape[1]]
+        busy = std > 2.0
+        assert np.abs(got - ref)[busy].max() < 1e-3
+
+
+def _horizon_frame(renderer: FrameRenderer, rng: np.random.Generator) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """A bright flat sky over the sea (the horizon at row 60, a straight edge right across the
+    frame) and a small target (64 px) well below it, through H.264 at 2 Mbit/s."""
+    frame = _sea(rng)
+    frame[:60] = 205
+    w, _ = _paste(frame, renderer.template("target"), 700, 420, 64)
+    bgr = cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
+    out = compress_roundtrip([bgr], bitrate_bps=2_000_000)[0]
+    return out, (700.0, 420.0, float(w))
+
+
+def test_the_horizon_is_no_candidate_and_the_target_is_one(renderer: FrameRenderer) -> None:
+    frame, (cx, cy, w) = _horizon_frame(renderer, np.random.default_rng(44))
+    gray = to_gray(frame)
+    for drop, horizon_expected in ((0.0, True), (DetectorParams().coarse_line_drop, False)):
+        det = TemplateDetector(renderer.templates(), DetectorParams(coarse_line_drop=drop))
+        p = det.params
+        ranked = det._coarse(Pyramid(gray), 1280, max(p.width_min_fraction, p.min_width_px / 1280),
+                             p.width_max_fraction, p.screen_candidates_per_identity, fft=True)
+        targets = next(lst for lst in ranked if lst and det._templates[lst[0].template].identity is Identity.TARGET)
+        on_horizon = [c for c in targets if abs(c.cy - 60.0) < 0.5 * c.h + 4.0]
+        assert bool(on_horizon) is horizon_expected, (drop, [(c.cx, c.cy, c.w) for c in targets])
+        if not horizon_expected:
+            assert any(abs(c.cx - cx) < 0.5 * w and abs(c.cy - cy) < 0.25 * w for c in targets)
+    found = [d for d in TemplateDetector(renderer.templates()).detect(frame)
+             if d.identity is Identity.TARGET and d.confidence >= TAU_C]
+    assert found and abs((found[0].u + 1.0) * 640.0 - cx) < 0.25 * w
+
+
+def test_screening_moves_a_candidate_to_the_vessel_width_and_drops_clutter(renderer: FrameRenderer,
+                                                                           detector: TemplateDetector) -> None:
+    rng = np.random.default_rng(5)
+    frame = _sea(rng)
+    w, h = _paste(frame, renderer.template("target"), 400, 300, 80)
+    k = next(i for i, t in enumerate(detector._templates) if t.identity is Identity.TARGET)
+    off = Hit(0.7, 404.0, 302.0, 96.0, 96.0 * h / w, k, neutral=True)  # 20 % too wide, a little off
+    clutter = Hit(0.7, 900.0, 500.0, 80.0, 80.0 * h / w, k, neutral=True)  # plain sea
+    got = detector._screen(Pyramid(frame), [clutter, off])
+    assert len(got) == 1
+    assert got[0].w == pytest.approx(80.0, rel=0.08)
+    assert abs(got[0].cx - 400.0) < 4.0 and abs(got[0].cy - 300.0) < 4.0
+
+
+def test_a_target_hit_on_a_part_of_a_larger_other_vessel_loses_its_margin(renderer: FrameRenderer,
+                                                                          detector: TemplateDetector) -> None:
+    rng = np.random.default_rng(9)
+    frame = _sea(rng)
+    ow, oh = _paste(frame, renderer.template("other"), 500, 300, 240)
+    tw, th = _paste(frame, renderer.template("target"), 950, 500, 160)
+    pyramid = Pyramid(frame)
+    k = next(i for i, t in enumerate(detector._templates) if t.identity is Identity.TARGET)
+    # a claim on the other vessel's left 60 % (as a target template fits a bow), and one on the target
+    part = Hit(0.85, 500.0 - 0.2 * ow, 300.0, 0.6 * ow, 0.6 * ow * th / tw, k, margin=0.3)
+    whole = Hit(0.85, 950.0, 500.0, float(tw), float(th), k, margin=0.3)
+    assert detector._part_of_rival(pyramid, part).margin < detector.params.identity_margin
+    assert detector._part_of_rival(pyramid, whole).margin == pytest.approx(0.3)
+
+
+def test_a_small_target_on_the_horizon_scene_keeps_its_place(renderer: FrameRenderer,
+                                                             detector: TemplateDetector) -> None:
+    """A rendered scene: pod 1.5 deg down, the target (0.05 of the width) below the horizon."""
+    hfov = math.radians(12.0)
+    pose = PodPose(math.radians(1.5), 0.0, hfov, (0.0, 0.0, 100.0))
+    x = 100.0 / math.tan(math.radians(3.0))
+    vessels = [RenderVessel((x, 0.0, 0.0), 0.05 * 2.0 * x * math.tan(0.5 * hfov), "target")]
+    truth = renderer.project(pose, vessels)[0]
+    frame = compress_roundtrip([renderer.render(pose, vessels, np.random.default_rng(3))], bitrate_bps=2_000_000)[0]
+    got = [d for d in detector.detect(frame) if d.identity is Identity.TARGET and d.confidence >= TAU_C
+           and _match(d, [truth]) == 0]
+    assert got and centre_error_fraction(got[0], truth, ASPECT) <= 0.02
+
+
+def test_pipeline_params_are_validated() -> None:
+    for kwargs, name in (({"coarse_line_drop": 1.5}, "coarse_line_drop"),
+                         ({"screen_candidates_per_identity": 0}, "screen_candidates_per_identity"),
+                         ({"screen_template_px": 0}, "screen_template_px"),
+                         ({"screen_score_min": -0.1}, "screen_score_min"),
+                         ({"screen_steps": ()}, "screen_steps"), ({"screen_steps": (0, 40)}, "screen_steps"),
+                         ({"coarse_whole_width_ratio": 1.0}, "coarse_whole_width_ratio"),
+                         ({"margin_rescore_confidence_min": 2.0}, "margin_rescore_confidence_min")):
+        with pytest.raises(ValueError, match=name):
+            DetectorParams(**kwargs)
