@@ -40,8 +40,9 @@ class DetectorParams:
             (``refine_scale_step``), moves it to the best, and drops it below this score; per
             identity the best ``candidates_per_identity`` are refined.
         max_candidates: candidates refined per frame (full-frame search).
-        candidates_per_identity: of those, at most this many per identity (the best coarse peaks
-            of each identity's templates).
+        candidates_per_identity: of those, at most this many per identity (the best screened
+            candidates of each identity's templates; in a region of interest the best coarse
+            peaks).
         roi_max_candidates, roi_candidates_per_identity: the same in a region of interest.
         refine_template_px: template width in the refinement window (px; never upsampled).
         refine_scale_step, refine_scale_span: width ratio between refinement steps, and the

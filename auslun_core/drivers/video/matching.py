@@ -9,31 +9,47 @@ apparent widths (fraction of the image width), coarse to fine, on 8-bit grayscal
    coarsest level at which the template is still ``coarse_template_px`` wide, but never coarser
    than ``coarse_level_max``, so a large vessel (the final approach, half the frame wide) keeps
    enough rows to be told from another, while every width costs about the same correlation.
+   On the full frame the correlations run by FFT (:class:`SpectralImage`: one transform per
+   level, the templates' spectra cached, the windows' deviations shared per template size).
    Below ``coarse_small_width_fraction`` only the target's and the USV's templates run (the
-   finest level is the costly one).  The target's and the USV's templates run a second time
-   with their flat background set to the vessel's mean grey ("neutral"), so a vessel over haze,
-   in sun glint or against the sky, whose surroundings do not look like the template's water,
-   still becomes a candidate.
-   Local maxima above ``coarse_score_min`` become candidates.  Per identity the best
-   ``candidates_per_identity`` survive non-maximum suppression (over the union, and only among
+   finest level is the costly one).  The target's and the USV's templates run with their flat
+   background set to the vessel's mean grey ("neutral", ``coarse_neutral_identities``), so a
+   vessel over haze, in sun glint or against the sky, whose surroundings do not look like the
+   template's water, still becomes a candidate; the USV's also as they are
+   (``coarse_plain_identities``: the water around a small boat tells it from glint).
+   Local maxima above ``coarse_score_min`` become candidates, but not a straight edge (the
+   horizon), which scores within ``coarse_line_drop`` of its peak half a box to both sides.  Per
+   identity the best candidates survive non-maximum suppression (over the union, and only among
    similar widths, so a vessel's detail does not hide the vessel), then the best of every octave
    of width not represented yet (many strong small matches on whitecaps or on details cannot
-   take the place of a large vessel's candidate); the identities take turns up to
-   ``max_candidates``, so a frame full of other vessels cannot crowd out the target's.
-2. **Refinement.**  Around each candidate a window is resampled from the nearest finer pyramid
-   level so the template is about ``refine_template_px`` wide.  The candidate's own template is
-   matched along a width ladder (``refine_scale_step``, within ``refine_scale_span`` and on
-   while the score still rises); the other templates at the best width and its neighbours; a
-   TARGET winner is checked against every other template over twice the span (another vessel's
-   template fits it best at a width of its own aspect ratio).  Two identities within
-   ``identity_margin`` on a vessel seen at half its resolution or less are decided again at
-   twice the resolution.  The peak is located to sub-pixel by a parabola through the score map.
-3. **Masked check.**  Where a template has a flat background (an operator's crop over open
+   take the place of a large vessel's candidate), and with each candidate the best one at least
+   ``coarse_whole_width_ratio`` times as wide over it (the whole vessel of a detail).
+2. **Screening** (full frame).  ``screen_candidates_per_identity`` such candidates per identity
+   are scored again with the template they came from at twice the coarse resolution, at
+   ``screen_steps`` of the refinement's width ladder, moved to the best place and width and
+   dropped below ``screen_score_min``; per identity the best ``candidates_per_identity`` go on,
+   the identities taking turns up to ``max_candidates`` (a frame full of other vessels cannot
+   crowd out the target's).  In a region of interest the coarse candidates go on directly.
+3. **Refinement.**  Around each candidate a window is resampled from the nearest finer pyramid
+   level so the template is about ``refine_template_px`` wide.  The candidate's own template
+   climbs its width ladder (``refine_scale_step``) from the candidate's width to the best step
+   (at most twice ``refine_scale_span`` away); the other templates are scored at that width,
+   and at its neighbours those within twice ``identity_margin`` of the best; a TARGET winner is
+   checked against every other template over twice the span (another vessel's template fits it
+   best at a width of its own aspect ratio).  Two identities within ``identity_margin`` on a
+   vessel seen at half its resolution or less are decided again at twice the resolution.  The
+   peak is located to sub-pixel by a parabola through the score map.
+4. **Masked check.**  Where a template has a flat background (an operator's crop over open
    water; the renderer's templates), that background is masked out when an imperfect winner is
    scored again near its peak, so a vessel on the horizon (sky behind its superstructure) or
    over glint scores on its own pixels; an imperfect TARGET winner is also tried at 1.35 and 1.7
    times its width (it may be the target's hull alone).
-4. **Decision.**  A box mostly inside a larger, about as confident box is a detail of that
+5. **Margin.**  A hit that can be confirmed (confidence before the margin's scaling at least
+   ``margin_rescore_confidence_min``) has its rivals scored again near it, plain and masked as
+   it was; a confirmable TARGET hit is also checked for being a part of a larger other vessel
+   (the other templates at ``grow_factors`` times its width over it).  Other hits take their
+   margin from the refinement's scores.
+6. **Decision.**  A box mostly inside a larger, about as confident box is a detail of that
    vessel and dropped, as is the narrower of two hits of one template on one vessel; then
    non-maximum suppression.  The score s is mapped to a confidence
    c = clip((s - score_zero) / (score_full - score_zero), 0, 1), scaled down when the margin
@@ -163,7 +179,7 @@ class TemplateDetector:
             if any(box_overlap(c, h, union=True) >= p.refine_once_overlap and max(c.w, h.w) < 1.3 * min(c.w, h.w)
                    for h in hits):
                 continue
-            h = self._refine(pyramid, c)
+            h = self._refine(pyramid, c, screened=roi is None)
             if h is not None:
                 hits.append(h)
         hits = nms(self._explained(hits), p.nms_overlap, max_candidates)
@@ -380,18 +396,21 @@ class TemplateDetector:
                              interpolation=cv2.INTER_AREA)
         return _Window(self, win, x0, y0, win.shape[1] / (x1 - x0), win.shape[0] / (y1 - y0), f_level, c.w)
 
-    def _refine(self, pyramid: Pyramid, c: Hit) -> Hit | None:
-        """Best match of the templates at fine widths in a window around candidate ``c``."""
+    def _refine(self, pyramid: Pyramid, c: Hit, screened: bool = False) -> Hit | None:
+        """Best match of the templates at fine widths in a window around candidate ``c``
+        (``screened``: its width is the screening's)."""
         p = self.params
         win = self._window(pyramid, c, p.refine_template_px)
         if win is None:
             return None
         match = win.match
         n = math.ceil(math.log(p.refine_scale_span) / math.log(p.refine_scale_step))
-        # the own template's width ladder from the candidate's width (the screened one in a
-        # full-frame search): a climb to the best step, the neighbours of the best tried until
-        # neither is better, at most twice the span away (the peak beyond the span)
-        own = {j: h for j in (-1, 1) if (h := match(c.template, j)) is not None}
+        # the own template's width ladder: from the screened width's neighbours (a full-frame
+        # search) or every other step of the span (a coarse width, in a region of interest), a
+        # climb to the best step, the neighbours of the best tried until neither is better, at
+        # most twice the span away (the peak beyond the span)
+        start = (-1, 1) if screened else range(-n + 1, n, 2)  # a coarse width: every other step of the span
+        own = {j: h for j in start if (h := match(c.template, j)) is not None}
         if not own:
             return None
         while True:
