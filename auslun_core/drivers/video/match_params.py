@@ -73,6 +73,10 @@ class DetectorParams:
             template over twice the refinement span, and below ``score_full`` tried at
             ``grow_factors`` times its width (it may be a part of the target), kept if that
             scores ``grow_score_gain`` better.
+        part_check_margin_max: a confirmable target hit whose margin is below this is checked for
+            being a part of a larger other vessel (the other templates at ``grow_factors`` times
+            its width over it); the hits on other vessels' parts had margins near
+            ``identity_margin``, the real targets' 0.25 and more.
         score_zero, score_full: NCC mapped to confidence 0 and 1.
         identity_margin: NCC margin over the best other identity below which the confidence
             is scaled down proportionally.
@@ -121,6 +125,7 @@ class DetectorParams:
     grow_score_gain: float = 0.03
     refine_others_score_min: float = 0.6
     refine_once_overlap: float = 0.6
+    part_check_margin_max: float = 0.2
     score_zero: float = 0.35
     score_full: float = 0.87
     identity_margin: float = 0.10
@@ -150,7 +155,7 @@ class DetectorParams:
         for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
                      "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
                      "identity_margin", "nms_overlap", "margin_rescore_confidence_min", "coarse_line_drop",
-                     "screen_score_min"):
+                     "screen_score_min", "part_check_margin_max"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")

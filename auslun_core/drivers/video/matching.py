@@ -522,8 +522,11 @@ class TemplateDetector:
         """A confirmable target hit may be a part of a larger other vessel (its bow, its
         superstructure): every other template at ``grow_factors`` times the hit's width (and two
         ladder steps either side), wherever its box holds the hit (60 % of it), plain and at the
-        middle width also masked; the margin becomes at most the hit's score less the best."""
+        middle width also masked; the margin becomes at most the hit's score less the best.  A
+        hit whose margin is already ``part_check_margin_max`` or more is not examined."""
         p = self.params
+        if hit.margin >= p.part_check_margin_max:
+            return hit  # the other templates fit nothing about as well here: not examined
         best_rival = -1.0
         for factor in p.grow_factors:
             big = Hit(hit.score, hit.cx, hit.cy, hit.w * factor, hit.h * factor, hit.template)

@@ -118,8 +118,10 @@ def test_a_target_hit_on_a_part_of_a_larger_other_vessel_loses_its_margin(render
     pyramid = Pyramid(frame)
     k = next(i for i, t in enumerate(detector._templates) if t.identity is Identity.TARGET)
     # a claim on the other vessel's left 60 % (as a target template fits a bow), and one on the target
-    part = Hit(0.85, 500.0 - 0.2 * ow, 300.0, 0.6 * ow, 0.6 * ow * th / tw, k, margin=0.3)
+    part = Hit(0.85, 500.0 - 0.2 * ow, 300.0, 0.6 * ow, 0.6 * ow * th / tw, k, margin=0.15)
     assert detector._part_of_rival(pyramid, part).margin < detector.params.identity_margin
+    # a margin of part_check_margin_max or more is not examined
+    assert detector._part_of_rival(pyramid, Hit(0.85, part.cx, part.cy, part.w, part.h, k, margin=0.25)).margin == 0.25
     # the target itself stays confident (the other templates around it fit nothing as well), and
     # no confident target is claimed on the other vessel
     dets = [d for d in detector.detect(frame) if d.confidence >= TAU_C]
@@ -148,6 +150,7 @@ def test_pipeline_params_are_validated() -> None:
                          ({"screen_score_min": -0.1}, "screen_score_min"),
                          ({"screen_steps": ()}, "screen_steps"), ({"screen_steps": (0, 40)}, "screen_steps"),
                          ({"coarse_whole_width_ratio": 1.0}, "coarse_whole_width_ratio"),
-                         ({"margin_rescore_confidence_min": 2.0}, "margin_rescore_confidence_min")):
+                         ({"margin_rescore_confidence_min": 2.0}, "margin_rescore_confidence_min"),
+                         ({"part_check_margin_max": -1.0}, "part_check_margin_max")):
         with pytest.raises(ValueError, match=name):
             DetectorParams(**kwargs)
