@@ -25,11 +25,24 @@ class DetectorParams:
             width; a vessel half the frame wide is then still 80 px wide, 20 px high).
         coarse_score_min: NCC a coarse peak needs to become a candidate.
         coarse_peaks: peaks taken from each coarse correlation (per width and template).
+        coarse_line_drop: a coarse peak whose score half its box width to the left and to the
+            right is still within this of its own is a straight edge (the horizon), not a vessel,
+            and no candidate (0: off).
         coarse_nms_width_ratio: coarse candidates suppress one another only when their widths
             are within this ratio (a vessel's detail does not hide the vessel).
+        coarse_whole_width_ratio: a coarse candidate with no candidate of its identity this many
+            times as wide over it brings the best such peak along (the whole vessel of a detail).
+        screen_candidates_per_identity: a full-frame search takes this many coarse candidates
+            per identity (and the whole vessels of their details) to the screening.
+        screen_template_px, screen_steps, screen_score_min: the screening scores each coarse
+            candidate with its template at twice the coarse resolution (at least this many px
+            wide, at most ``refine_template_px``), at these steps of the refinement's width ladder
+            (``refine_scale_step``), moves it to the best, and drops it below this score; per
+            identity the best ``candidates_per_identity`` are refined.
         max_candidates: candidates refined per frame (full-frame search).
-        candidates_per_identity: of those, at most this many per identity (the best coarse peaks
-            of each identity's templates).
+        candidates_per_identity: of those, at most this many per identity (the best screened
+            candidates of each identity's templates; in a region of interest the best coarse
+            peaks).
         roi_max_candidates, roi_candidates_per_identity: the same in a region of interest.
         refine_template_px: template width in the refinement window (px; never upsampled).
         refine_scale_step, refine_scale_span: width ratio between refinement steps, and the
@@ -40,8 +53,12 @@ class DetectorParams:
         min_contrast_dn: a hit whose box has a grey-level standard deviation below this (0..255)
             is dropped: NCC is blind to contrast, and finds vessels in the codec's blocks on a
             flat sky.
-        coarse_neutral_identities: identities whose templates also run in the coarse search with
-            their background set to the vessel's mean grey (a vessel over haze or the sky).
+        coarse_neutral_identities: identities whose templates run in the coarse search and the
+            screening with their background set to the vessel's mean grey instead of as they are
+            (a vessel over haze, glint or the sky scores on its own pixels).
+        coarse_plain_identities: identities whose templates run in the coarse search as they are
+            (as well as neutral if they are in ``coarse_neutral_identities``): the water around a
+            small vessel (the USV) is what tells it from glint at the coarse level.
         coarse_small_width_fraction, coarse_small_identities: below this width the coarse search
             runs only these identities' templates (the finest pyramid level is the costly one; a
             small other vessel is found by the target's templates and told apart in refinement,
@@ -56,9 +73,17 @@ class DetectorParams:
             template over twice the refinement span, and below ``score_full`` tried at
             ``grow_factors`` times its width (it may be a part of the target), kept if that
             scores ``grow_score_gain`` better.
+        part_check_margin_max: a confirmable target hit whose margin is below this is checked for
+            being a part of a larger other vessel (the other templates at ``grow_factors`` times
+            its width over it); the hits on other vessels' parts had margins near
+            ``identity_margin``, the real targets' 0.25 and more.
         score_zero, score_full: NCC mapped to confidence 0 and 1.
         identity_margin: NCC margin over the best other identity below which the confidence
             is scaled down proportionally.
+        margin_rescore_confidence_min: the rivals are scored again at a hit (plain and masked,
+            at their own widths) only when its confidence before the margin's scaling is at least
+            this; below, the margin comes from the refinement's scores (the hit cannot reach the
+            supervisor's tau_c = 0.9 whatever its margin).
         nms_overlap: intersection over the smaller box's area above which the weaker box is suppressed.
         contained_width_ratio, contained_confidence_slack: a box mostly (60 %) inside a box this
             many times as wide, itself at confidence 0.5 or more and no more than the slack below
@@ -74,7 +99,13 @@ class DetectorParams:
     coarse_level_max: int = 3
     coarse_score_min: float = 0.4
     coarse_peaks: int = 3
+    coarse_line_drop: float = 0.25
     coarse_nms_width_ratio: float = 1.4
+    coarse_whole_width_ratio: float = 1.5
+    screen_candidates_per_identity: int = 10
+    screen_template_px: int = 28
+    screen_steps: tuple[int, ...] = (-4, -2, 0, 2, 4)
+    screen_score_min: float = 0.45
     max_candidates: int = 16
     candidates_per_identity: int = 4
     roi_max_candidates: int = 4
@@ -85,6 +116,7 @@ class DetectorParams:
     mask_background_dn: float = 12.0
     min_contrast_dn: float = 5.0
     coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
+    coarse_plain_identities: tuple[Identity, ...] = (Identity.USV, Identity.OTHER)
     coarse_small_width_fraction: float = 0.09
     coarse_small_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
     masked_check_score_min: float = 0.5
@@ -93,9 +125,11 @@ class DetectorParams:
     grow_score_gain: float = 0.03
     refine_others_score_min: float = 0.6
     refine_once_overlap: float = 0.6
+    part_check_margin_max: float = 0.2
     score_zero: float = 0.35
     score_full: float = 0.87
     identity_margin: float = 0.10
+    margin_rescore_confidence_min: float = 0.8
     nms_overlap: float = 0.3
     contained_width_ratio: float = 1.5
     contained_confidence_slack: float = 0.15
@@ -109,7 +143,8 @@ class DetectorParams:
             if not (math.isfinite(value) and 1.0 < value < 2.0):
                 raise ValueError(f"{name}: must be in (1, 2), got {value!r}")
         for name in ("coarse_template_px", "refine_template_px", "max_candidates", "candidates_per_identity",
-                     "roi_max_candidates", "roi_candidates_per_identity", "coarse_peaks", "min_width_px"):
+                     "roi_max_candidates", "roi_candidates_per_identity", "coarse_peaks", "min_width_px",
+                     "screen_candidates_per_identity", "screen_template_px"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
@@ -119,15 +154,20 @@ class DetectorParams:
             raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
         for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
                      "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
-                     "identity_margin", "nms_overlap"):
+                     "identity_margin", "nms_overlap", "margin_rescore_confidence_min", "coarse_line_drop",
+                     "screen_score_min", "part_check_margin_max"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"{name}: must be in [0, 1], got {value!r}")
         if not all(math.isfinite(f) and 1.0 < f <= 4.0 for f in self.grow_factors):
             raise ValueError(f"grow_factors: each must be in (1, 4], got {self.grow_factors!r}")
+        if not (self.screen_steps and all(isinstance(j, int) and abs(j) <= 12 for j in self.screen_steps)):
+            raise ValueError(f"screen_steps: need integers within +-12, got {self.screen_steps!r}")
         small = self.coarse_small_width_fraction
         if not (math.isfinite(small) and 0.0 <= small <= 1.0):
             raise ValueError(f"coarse_small_width_fraction: must be in [0, 1], got {small!r}")
+        if not (math.isfinite(self.coarse_whole_width_ratio) and self.coarse_whole_width_ratio > 1.0):
+            raise ValueError(f"coarse_whole_width_ratio: must be > 1, got {self.coarse_whole_width_ratio!r}")
         if not (math.isfinite(self.contained_width_ratio) and self.contained_width_ratio > 1.0):
             raise ValueError(f"contained_width_ratio: must be > 1, got {self.contained_width_ratio!r}")
         if not (math.isfinite(self.min_contrast_dn) and 0.0 <= self.min_contrast_dn <= 128.0):

@@ -9,31 +9,47 @@ apparent widths (fraction of the image width), coarse to fine, on 8-bit grayscal
    coarsest level at which the template is still ``coarse_template_px`` wide, but never coarser
    than ``coarse_level_max``, so a large vessel (the final approach, half the frame wide) keeps
    enough rows to be told from another, while every width costs about the same correlation.
+   On the full frame the correlations run by FFT (:class:`SpectralImage`: one transform per
+   level, the templates' spectra cached, the windows' deviations shared per template size).
    Below ``coarse_small_width_fraction`` only the target's and the USV's templates run (the
-   finest level is the costly one).  The target's and the USV's templates run a second time
-   with their flat background set to the vessel's mean grey ("neutral"), so a vessel over haze,
-   in sun glint or against the sky, whose surroundings do not look like the template's water,
-   still becomes a candidate.
-   Local maxima above ``coarse_score_min`` become candidates.  Per identity the best
-   ``candidates_per_identity`` survive non-maximum suppression (over the union, and only among
+   finest level is the costly one).  The target's and the USV's templates run with their flat
+   background set to the vessel's mean grey ("neutral", ``coarse_neutral_identities``), so a
+   vessel over haze, in sun glint or against the sky, whose surroundings do not look like the
+   template's water, still becomes a candidate; the USV's also as they are
+   (``coarse_plain_identities``: the water around a small boat tells it from glint).
+   Local maxima above ``coarse_score_min`` become candidates, but not a straight edge (the
+   horizon), which scores within ``coarse_line_drop`` of its peak half a box to both sides.  Per
+   identity the best candidates survive non-maximum suppression (over the union, and only among
    similar widths, so a vessel's detail does not hide the vessel), then the best of every octave
    of width not represented yet (many strong small matches on whitecaps or on details cannot
-   take the place of a large vessel's candidate); the identities take turns up to
-   ``max_candidates``, so a frame full of other vessels cannot crowd out the target's.
-2. **Refinement.**  Around each candidate a window is resampled from the nearest finer pyramid
-   level so the template is about ``refine_template_px`` wide.  The candidate's own template is
-   matched along a width ladder (``refine_scale_step``, within ``refine_scale_span`` and on
-   while the score still rises); the other templates at the best width and its neighbours; a
-   TARGET winner is checked against every other template over twice the span (another vessel's
-   template fits it best at a width of its own aspect ratio).  Two identities within
-   ``identity_margin`` on a vessel seen at half its resolution or less are decided again at
-   twice the resolution.  The peak is located to sub-pixel by a parabola through the score map.
-3. **Masked check.**  Where a template has a flat background (an operator's crop over open
+   take the place of a large vessel's candidate), and with each candidate the best one at least
+   ``coarse_whole_width_ratio`` times as wide over it (the whole vessel of a detail).
+2. **Screening** (full frame).  ``screen_candidates_per_identity`` such candidates per identity
+   are scored again with the template they came from at twice the coarse resolution, at
+   ``screen_steps`` of the refinement's width ladder, moved to the best place and width and
+   dropped below ``screen_score_min``; per identity the best ``candidates_per_identity`` go on,
+   the identities taking turns up to ``max_candidates`` (a frame full of other vessels cannot
+   crowd out the target's).  In a region of interest the coarse candidates go on directly.
+3. **Refinement.**  Around each candidate a window is resampled from the nearest finer pyramid
+   level so the template is about ``refine_template_px`` wide.  The candidate's own template
+   climbs its width ladder (``refine_scale_step``) from the candidate's width to the best step
+   (at most twice ``refine_scale_span`` away); the other templates are scored at that width,
+   and at its neighbours those within twice ``identity_margin`` of the best; a TARGET winner is
+   checked against every other template over twice the span (another vessel's template fits it
+   best at a width of its own aspect ratio).  Two identities within ``identity_margin`` on a
+   vessel seen at half its resolution or less are decided again at twice the resolution.  The
+   peak is located to sub-pixel by a parabola through the score map.
+4. **Masked check.**  Where a template has a flat background (an operator's crop over open
    water; the renderer's templates), that background is masked out when an imperfect winner is
    scored again near its peak, so a vessel on the horizon (sky behind its superstructure) or
    over glint scores on its own pixels; an imperfect TARGET winner is also tried at 1.35 and 1.7
    times its width (it may be the target's hull alone).
-4. **Decision.**  A box mostly inside a larger, about as confident box is a detail of that
+5. **Margin.**  A hit that can be confirmed (confidence before the margin's scaling at least
+   ``margin_rescore_confidence_min``) has its rivals scored again near it, plain and masked as
+   it was; a confirmable TARGET hit is also checked for being a part of a larger other vessel
+   (the other templates at ``grow_factors`` times its width over it).  Other hits take their
+   margin from the refinement's scores.
+6. **Decision.**  A box mostly inside a larger, about as confident box is a detail of that
    vessel and dropped, as is the narrower of two hits of one template on one vessel; then
    non-maximum suppression.  The score s is mapped to a confidence
    c = clip((s - score_zero) / (score_full - score_zero), 0, 1), scaled down when the margin
@@ -62,6 +78,7 @@ from auslun_core.drivers.video.match_parts import (
     ImageF32,
     ImageU8,
     Pyramid,
+    SpectralImage,
     Template,
     background_mask,
     box_overlap,
@@ -104,11 +121,15 @@ class TemplateDetector:
                 self._templates.append(Template(Identity(identity), g, mask, neutral))
         if not any(t.identity is Identity.TARGET for t in self._templates):
             raise ValueError("templates: a TARGET template is required")
-        # the coarse search runs every template as it is, and the neutral-background version of
-        # those of ``coarse_neutral_identities`` besides (module docstring)
-        self._coarse_templates = [(k, False) for k in range(len(self._templates))]
+        # the coarse search runs the neutral-background version of the templates of
+        # ``coarse_neutral_identities`` and those of ``coarse_plain_identities`` (and any without
+        # a neutral version) as they are (module docstring)
+        plain = self.params.coarse_plain_identities
+        self._coarse_templates = [(k, False) for k, t in enumerate(self._templates)
+                                  if t.neutral is None or t.identity in plain]
         self._coarse_templates += [(k, True) for k, t in enumerate(self._templates) if t.neutral is not None]
         self._cache: dict[tuple[int, int, int, bool], tuple[ImageU8, ImageU8 | None]] = {}
+        self._spectra: dict[tuple[int, int, int, bool, int, int], tuple[ImageF32, float]] = {}
 
     # ------------------------------------------------------------------ public
     def detect(self, frame_bgr: NDArray[np.generic], roi: Roi | None = None) -> tuple[Detection, ...]:
@@ -142,14 +163,23 @@ class TemplateDetector:
         if w_lo >= w_hi:
             return ()
         pyramid = Pyramid(to_gray(frame_bgr))
-        candidates = self._coarse(pyramid, W, w_lo, w_hi, per_identity, max_candidates)
+        if roi is None:
+            # many coarse candidates, screened at twice the coarse resolution, the best refined
+            ranked = self._coarse(pyramid, W, w_lo, w_hi, p.screen_candidates_per_identity, fft=True)
+            ranked = [self._screen(pyramid, lst)[:per_identity] for lst in ranked]
+        else:
+            ranked = self._coarse(pyramid, W, w_lo, w_hi, per_identity)
+        # every identity's best first, then every identity's second best, ...: a frame full of
+        # strong matches of one identity cannot take the others' places
+        candidates = [lst[i] for i in range(max(map(len, ranked), default=0)) for lst in ranked
+                      if i < len(lst)][:max_candidates]
         hits: list[Hit] = []
         for c in candidates:
             # a vessel is refined once: every identity is scored there whichever found it
             if any(box_overlap(c, h, union=True) >= p.refine_once_overlap and max(c.w, h.w) < 1.3 * min(c.w, h.w)
                    for h in hits):
                 continue
-            h = self._refine(pyramid, c)
+            h = self._refine(pyramid, c, screened=roi is None)
             if h is not None:
                 hits.append(h)
         hits = nms(self._explained(hits), p.nms_overlap, max_candidates)
@@ -161,10 +191,15 @@ class TemplateDetector:
         out.sort(key=lambda d: -d.confidence)
         return tuple(out)
 
+    def _unscaled_confidence(self, h: Hit) -> float:
+        """A hit's score mapped linearly to [0, 1] (its confidence before the margin's scaling)."""
+        p = self.params
+        return float(np.clip((h.score - p.score_zero) / (p.score_full - p.score_zero), 0.0, 1.0))
+
     def _confidence(self, h: Hit) -> float:
         """Confidence of a hit: its score mapped linearly, scaled down by a small identity margin."""
         p = self.params
-        conf = float(np.clip((h.score - p.score_zero) / (p.score_full - p.score_zero), 0.0, 1.0))
+        conf = self._unscaled_confidence(h)
         if h.margin < p.identity_margin:
             conf *= max(h.margin, 0.0) / p.identity_margin
         return conf
@@ -209,11 +244,15 @@ class TemplateDetector:
         return got
 
     def _coarse(self, pyramid: Pyramid, frame_w: int, w_lo: float, w_hi: float, per_identity: int,
-                max_candidates: int) -> list[Hit]:
+                fft: bool = False) -> list[list[Hit]]:
+        """Candidates of the coarse search per identity, best first (module docstring); ``fft``: the correlations by FFT
+        (:class:`SpectralImage`; the full frame, whose levels keep their sizes from frame to frame,
+        so that the templates' spectra are reused)."""
         p = self.params
         n = max(1, math.ceil(math.log(w_hi / w_lo) / math.log(p.scale_step)) + 1)
         widths = [w_lo * (w_hi / w_lo) ** (i / max(1, n - 1)) for i in range(n)]
         hits: list[Hit] = []
+        spectral: dict[int, SpectralImage] = {}
         for w in widths:
             w_px = w * frame_w
             want = max(0, math.floor(math.log2(w_px / p.coarse_template_px))) if w_px > p.coarse_template_px else 0
@@ -229,8 +268,22 @@ class TemplateDetector:
                 th = tpl.shape[0]
                 if tw >= img.shape[1] or th >= img.shape[0]:
                     continue
-                res = cv2.matchTemplate(img, tpl, cv2.TM_CCOEFF_NORMED)
-                hits.extend(self._peaks(res, tw, th, s, k))
+                if fft:
+                    # one transform of the level for all its templates and widths, the templates'
+                    # spectra cached: the same scores as matchTemplate at a fraction of the cost
+                    lv = spectral.get(level)
+                    if lv is None:
+                        lv = spectral[level] = SpectralImage(img)
+                    key = (k, tw, th, neutral, *lv.dft_shape)
+                    got = self._spectra.get(key)
+                    if got is None:
+                        got = lv.template_spectrum(tpl)
+                        if len(self._spectra) < 1024:
+                            self._spectra[key] = got
+                    res = lv.ncc(got[0], got[1], tw, th)
+                else:
+                    res = cv2.matchTemplate(img, tpl, cv2.TM_CCOEFF_NORMED)
+                hits.extend(self._peaks(res, tw, th, s, k, neutral))
         # over the union and among similar widths only: a strong partial match at a smaller width
         # (a vessel's detail) must not suppress the candidate at the vessel's own width;
         # per identity: a scene full of other vessels must not crowd the target's candidates out
@@ -249,35 +302,84 @@ class TemplateDetector:
                 if octave(h) not in have and all(box_overlap(h, k, True) <= p.nms_overlap for k in kept):
                     kept.append(h)
                     have.add(octave(h))
-            ranked.append(kept)
-        # every identity's best first, then every identity's second best, ...: a frame full of
-        # strong matches of one identity cannot take the others' places
-        out = [lst[i] for i in range(max(map(len, ranked), default=0)) for lst in ranked if i < len(lst)]
-        return out[:max_candidates]
+            # the whole vessel of a detail: for each candidate the best one of its identity at
+            # least coarse_whole_width_ratio times as wide over it, when no candidate of about
+            # that width is there yet (a hull or a superstructure can outscore the vessel at the
+            # coarse level)
+            with_whole: list[Hit] = []
+            for small in kept:
+                with_whole.append(small)
+                if any(k.w >= p.coarse_whole_width_ratio * small.w and box_overlap(small, k) >= 0.5 for k in kept):
+                    continue
+                whole = next((h for h in sorted(mine, key=lambda x: -x.score)
+                              if h.w >= p.coarse_whole_width_ratio * small.w and box_overlap(small, h) >= 0.5
+                              and all(max(h.w, k.w) >= p.coarse_whole_width_ratio * min(h.w, k.w)
+                                      or box_overlap(h, k, True) <= p.nms_overlap for k in kept)), None)
+                if whole is not None and whole not in with_whole:
+                    with_whole.append(whole)  # right after its detail, ahead of weaker candidates
+            ranked.append(with_whole)
+        return ranked
 
-    def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int) -> list[Hit]:
+    def _screen(self, pyramid: Pyramid, cands: list[Hit]) -> list[Hit]:
+        """Coarse candidates of one identity rescored with the template they came from (plain
+        or neutral) at twice the coarse resolution (at least ``screen_template_px`` wide, at most
+        ``refine_template_px``) at ``screen_steps`` of the refinement's width ladder, moved to the
+        best place and width, best
+        first; those below ``screen_score_min`` dropped.  Glint, whitecaps and a vessel's
+        details that pass at the coarse level's few pixels mostly fail here, where a vessel
+        keeps its score, so the costly refinement gets the candidates that matter."""
+        p = self.params
+        scored: list[tuple[float, Hit]] = []
+        for c in cands:
+            # twice the coarse level's resolution (a quarter of the width on the coarsest level)
+            px = min(p.refine_template_px, max(p.screen_template_px, round(c.w / 4)))
+            win = self._window(pyramid, c, px, span=p.refine_scale_step ** max(map(abs, p.screen_steps)))
+            if win is None:
+                continue
+            got = [h for j in p.screen_steps if (h := win.match(c.template, j, masked=False, neutral=c.neutral))]
+            best = max(got, key=lambda h: h.score, default=None)
+            if best is not None and best.score >= p.screen_score_min:
+                # the refinement starts from the screened place and width
+                scored.append((best.score, Hit(c.score, best.cx, best.cy, best.w, best.h, c.template,
+                                               neutral=c.neutral)))
+        scored.sort(key=lambda sc: -sc[0])
+        return [c for _, c in scored]
+
+    def _peaks(self, res: ImageF32, tw: int, th: int, s: float, k: int, neutral: bool = False) -> list[Hit]:
         """Up to ``coarse_peaks`` peaks of ``res`` above ``coarse_score_min``, each blanking a box-sized area."""
         p = self.params
         out: list[Hit] = []
-        for _ in range(p.coarse_peaks):
+        for _ in range(3 * p.coarse_peaks):
+            if len(out) >= p.coarse_peaks:
+                break
             _, score, _, (x, y) = cv2.minMaxLoc(res)
             if score < p.coarse_score_min:
                 break
+            if p.coarse_line_drop > 0.0:
+                # a straight edge (the horizon) scores about as well half a box to either side
+                # (sides already blanked do not count); a vessel does not: no candidate, the
+                # area blanked
+                half = max(1, tw // 2)
+                sides = [v for xs in (x - half, x + half) if 0 <= xs < res.shape[1] and (v := float(res[y, xs])) > -1.0]
+                if sides and min(sides) >= score - p.coarse_line_drop:
+                    res[max(0, y - th // 2):y + th // 2 + 1, max(0, x - tw):x + tw + 1] = -1.0
+                    continue
             # a pyrDown level's pixel i is centred on the full-resolution pixel i / s
             out.append(Hit(score=float(score), cx=(x + 0.5 * (tw - 1)) / s, cy=(y + 0.5 * (th - 1)) / s,
-                            w=tw / s, h=th / s, template=k))
+                            w=tw / s, h=th / s, template=k, neutral=neutral))
             res[max(0, y - th // 2):y + th // 2 + 1, max(0, x - tw // 2):x + tw // 2 + 1] = -1.0
         return out
 
-    def _window(self, pyramid: Pyramid, c: Hit, template_px: int) -> _Window | None:
+    def _window(self, pyramid: Pyramid, c: Hit, template_px: int, span: float | None = None) -> _Window | None:
         """The refinement window around candidate ``c`` at a resolution where its width is about
-        ``template_px`` (never upsampled), taken from the nearest finer pyramid level."""
+        ``template_px`` (never upsampled), taken from the nearest finer pyramid level, for
+        widths up to ``span`` (``refine_scale_span`` by default) times the candidate's."""
         p = self.params
         s = min(1.0, template_px / c.w)
         src, level = pyramid.level(max(0, math.floor(math.log2(1.0 / s) + 1e-9)))
         f_level = 0.5**level  # a pyrDown level's pixel i is centred on the full-resolution pixel i / f_level
         H, W = src.shape[:2]
-        span = p.refine_scale_span
+        span = p.refine_scale_span if span is None else span
         aspect_max = max(t.aspect for t in self._templates)
         aspect_min = min(t.aspect for t in self._templates)
         half_w = (0.5 * c.w * span + 0.3 * c.w) * f_level + 2.0
@@ -294,33 +396,31 @@ class TemplateDetector:
                              interpolation=cv2.INTER_AREA)
         return _Window(self, win, x0, y0, win.shape[1] / (x1 - x0), win.shape[0] / (y1 - y0), f_level, c.w)
 
-    def _refine(self, pyramid: Pyramid, c: Hit) -> Hit | None:
-        """Best match of the templates at fine widths in a window around candidate ``c``."""
+    def _refine(self, pyramid: Pyramid, c: Hit, screened: bool = False) -> Hit | None:
+        """Best match of the templates at fine widths in a window around candidate ``c``
+        (``screened``: its width is the screening's)."""
         p = self.params
         win = self._window(pyramid, c, p.refine_template_px)
         if win is None:
             return None
         match = win.match
         n = math.ceil(math.log(p.refine_scale_span) / math.log(p.refine_scale_step))
-        # the own template's width ladder: every other step, then the neighbours of the best,
-        # then on along the ladder while the score still rises (the peak beyond the span)
-        own = {j: h for j in range(-n + 1, n, 2) if (h := match(c.template, j)) is not None}
+        # the own template's width ladder: from the screened width's neighbours (a full-frame
+        # search) or every other step of the span (a coarse width, in a region of interest), a
+        # climb to the best step, the neighbours of the best tried until neither is better, at
+        # most twice the span away (the peak beyond the span)
+        start = (-1, 1) if screened else range(-n + 1, n, 2)  # a coarse width: every other step of the span
+        own = {j: h for j in start if (h := match(c.template, j)) is not None}
         if not own:
             return None
-        j_best = max(own, key=lambda j: own[j].score)
-        for j in (j_best - 1, j_best + 1):
-            if j not in own and (h := match(c.template, j)) is not None:
-                own[j] = h
-        j_best = max(own, key=lambda j: own[j].score)
-        while abs(j_best) >= n - 1 and abs(j_best) < 2 * n:
-            j_next = j_best + (1 if j_best > 0 else -1)
-            if j_next in own:
+        while True:
+            j_best = max(own, key=lambda j: own[j].score)
+            fresh = [j for j in (j_best - 1, j_best + 1) if j not in own and abs(j) <= 2 * n]
+            for j in fresh:
+                if (h := match(c.template, j)) is not None:
+                    own[j] = h
+            if not fresh or max(own, key=lambda j: own[j].score) == j_best:
                 break
-            h = match(c.template, j_next)
-            if h is None or h.score <= own[j_best].score:
-                break
-            own[j_next] = h
-            j_best = j_next
         best = own[j_best]
         by_identity: dict[Identity, tuple[Hit, int]] = {self._templates[c.template].identity: (best, j_best)}
 
@@ -332,9 +432,16 @@ class TemplateDetector:
                     by_identity[self._templates[k].identity] = (h, j)
 
         if best.score >= p.refine_others_score_min:
-            for k in range(len(self._templates)):
-                if k != c.template:
-                    consider(k, (j_best - 1, j_best, j_best + 1))
+            # the other templates at the best width; their neighbouring widths only for those
+            # within twice the identity margin of the best score so far (a rival that matters)
+            at_best = {k: h for k in range(len(self._templates)) if k != c.template and (h := match(k, j_best))}
+            top_score = max([best.score, *(h.score for h in at_best.values())])
+            for k, h in at_best.items():
+                prev = by_identity.get(self._templates[k].identity)
+                if prev is None or h.score > prev[0].score:
+                    by_identity[self._templates[k].identity] = (h, j_best)
+                if h.score >= top_score - 2.0 * p.identity_margin:
+                    consider(k, (j_best - 1, j_best + 1))
         ranked = sorted(by_identity.values(), key=lambda hj: -hj[0].score)
         top, j_top = ranked[0]
         if self._templates[top.template].identity is Identity.TARGET and top.score >= p.verify_score_min:
@@ -358,7 +465,10 @@ class TemplateDetector:
                 top, j_top = ranked[0]
         plain_top = top
         if p.mask_background_dn > 0.0 and p.masked_check_score_min <= top.score < p.score_full:
-            masked = [h for j in (j_top - 1, j_top, j_top + 1) if (h := match(top.template, j, near=top))]
+            # masked at the winner's width, and at its neighbours if that gains
+            masked = [h for h in (match(top.template, j_top, near=top),) if h is not None]
+            if masked and masked[0].score > top.score:
+                masked += [h for j in (j_top - 1, j_top + 1) if (h := match(top.template, j, near=top))]
             mbest = max(masked, key=lambda h: h.score, default=None)
             if mbest is not None and mbest.score > top.score:
                 top = mbest
@@ -375,11 +485,18 @@ class TemplateDetector:
         was rescored masked or at a grown width, so are the rivals, so that the margin compares
         like with like."""
         p = self.params
+        if self._unscaled_confidence(top) < p.margin_rescore_confidence_min:
+            # a hit that cannot be confirmed whatever its margin: the margin from the scores the
+            # refinement has (no rescoring of the rivals, the costly part of a refinement)
+            near = [h.score for h, _ in ranked if box_overlap(h, top) > 0.0
+                    and self._templates[h.template].identity is not self._templates[top.template].identity]
+            return Hit(top.score, top.cx, top.cy, top.w, top.h, top.template,
+                       top.score - max(near) if near else 1.0)
         grown = top.w > 1.1 * plain_top.w
         # only a hit that can become confident is worth the rivals' rescoring
         rescored = top is not plain_top and top.score >= p.verify_score_min
         if rescored and self._templates[top.template].identity is Identity.TARGET:
-            return self._target_margin(pyramid, top)
+            return self._part_of_rival(pyramid, self._target_margin(pyramid, top))
         ref = self._window(pyramid, top, p.refine_template_px) if grown else win
         rivals: list[float] = []
         for h, j in ranked:
@@ -398,7 +515,40 @@ class TemplateDetector:
             if scores:
                 rivals.append(max(scores))
         margin = top.score - max(rivals) if rivals else 1.0
-        return Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
+        hit = Hit(top.score, top.cx, top.cy, top.w, top.h, top.template, margin)
+        return self._part_of_rival(pyramid, hit) if self._templates[top.template].identity is Identity.TARGET else hit
+
+    def _part_of_rival(self, pyramid: Pyramid, hit: Hit) -> Hit:
+        """A confirmable target hit may be a part of a larger other vessel (its bow, its
+        superstructure): every other template at ``grow_factors`` times the hit's width (and two
+        ladder steps either side), wherever its box holds the hit (60 % of it), plain and at the
+        middle width also masked; the margin becomes at most the hit's score less the best.  A
+        hit whose margin is already ``part_check_margin_max`` or more is not examined."""
+        p = self.params
+        if hit.margin >= p.part_check_margin_max:
+            return hit  # the other templates fit nothing about as well here: not examined
+        best_rival = -1.0
+        for factor in p.grow_factors:
+            big = Hit(hit.score, hit.cx, hit.cy, hit.w * factor, hit.h * factor, hit.template)
+            win = self._window(pyramid, big, p.refine_template_px)
+            if win is None:
+                continue
+            for k, t in enumerate(self._templates):
+                if t.identity is Identity.TARGET:
+                    continue
+                for j in (-2, 0, 2):
+                    g = win.match(k, j, masked=False)
+                    if g is None or box_overlap(hit, g) < 0.6:
+                        continue
+                    best_rival = max(best_rival, g.score)
+                    if j == 0:
+                        # and masked where it is, as the hit may have been (like with like)
+                        m = win.match(k, j, near=g)
+                        if m is not None and box_overlap(hit, m) >= 0.6:
+                            best_rival = max(best_rival, m.score)
+        if best_rival <= -1.0 or hit.score - best_rival >= hit.margin:
+            return hit
+        return Hit(hit.score, hit.cx, hit.cy, hit.w, hit.h, hit.template, hit.score - best_rival)
 
     def _target_margin(self, pyramid: Pyramid, top: Hit) -> Hit:
         """A target hit rescored masked or at a grown width against every other template, plain
@@ -466,14 +616,16 @@ class _Window:
             return 0.0
         return float(np.std(self.win[y0:y1, x0:x1]))
 
-    def match(self, k: int, j: int, near: Hit | None = None, masked: bool = True) -> Hit | None:
+    def match(self, k: int, j: int, near: Hit | None = None, masked: bool = True,
+              neutral: bool = False) -> Hit | None:
         """Template ``k`` at refinement ladder step ``j`` (width ``tw_c * refine_scale_step**j``)
         over the window; ``near``: only where the box stays within a fifth of its size of that
-        hit's box, and with the template's background masked (``masked``)."""
+        hit's box, and with the template's background masked (``masked``); ``neutral``: its
+        neutral-background version."""
         step = self.det.params.refine_scale_step
         win, sx, sy, f = self.win, self.sx, self.sy, self.f_level
         tw = max(4, round(self.tw_c * step**j))
-        tpl, mask = self.det._scaled(k, tw)
+        tpl, mask = self.det._scaled(k, tw, neutral=neutral)
         th = tpl.shape[0]
         if not masked:
             mask = None
