@@ -88,7 +88,10 @@ class DetectorParams:
         contained_width_ratio, contained_confidence_slack: a box mostly (60 %) inside a box this
             many times as wide, itself at confidence 0.5 or more and no more than the slack below
             the smaller box's, is a detail of that vessel and dropped (as is one inside a box of the
-            same template at least 1.1 times as wide that scores within 0.01 of it).
+            same template at least 1.1 times as wide that scores within 0.01 of it); for a TARGET
+            box inside another identity's box, the larger box's confidence is taken before the
+            margin's scaling (its score: a vessel whose identity is close between two templates is
+            still a vessel).
     """
 
     width_min_fraction: float = 0.045

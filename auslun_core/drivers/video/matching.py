@@ -50,8 +50,10 @@ apparent widths (fraction of the image width), coarse to fine, on 8-bit grayscal
    (the other templates at ``grow_factors`` times its width over it).  Other hits take their
    margin from the refinement's scores.
 6. **Decision.**  A box mostly inside a larger, about as confident box is a detail of that
-   vessel and dropped, as is the narrower of two hits of one template on one vessel; then
-   non-maximum suppression.  The score s is mapped to a confidence
+   vessel and dropped (a target box inside another identity's by that box's score, before the
+   margin's scaling, so that a large vessel of an uncertain identity still explains the target
+   template's claim on a part of it), as is the narrower of two hits of one template on one
+   vessel; then non-maximum suppression.  The score s is mapped to a confidence
    c = clip((s - score_zero) / (score_full - score_zero), 0, 1), scaled down when the margin
    over the best other identity at the same place is below ``identity_margin``.
 
@@ -208,16 +210,25 @@ class TemplateDetector:
         """The hits that are not a detail of a larger vessel: a box mostly (60 %) inside a box at
         least ``contained_width_ratio`` times as wide is dropped when the larger one is about as
         confident (at least 0.5, and at most ``contained_confidence_slack`` below it): a hull or a
-        superstructure alone matches a small template well."""
+        superstructure alone matches a small template well.  A TARGET box inside a larger box of
+        another identity is judged against that box's score (its confidence before the margin's
+        scaling): a large vessel whose identity is close between two templates (a small margin)
+        is still a vessel, and the target's template claiming a part of it is no target."""
         p = self.params
         conf = [self._confidence(h) for h in hits]
+        unscaled = [self._unscaled_confidence(h) for h in hits]
+        ids = [self._templates[h.template].identity for h in hits]
 
         def explains(b: Hit, j: int, a: Hit, i: int) -> bool:
             if b.w < 1.1 * a.w or box_overlap(a, b) < 0.6:
                 return False
             if b.template == a.template and b.score >= a.score - 0.01:
                 return True  # the same vessel at two widths, as good: the whole, not a part of it
-            return b.w >= p.contained_width_ratio * a.w and conf[j] >= max(0.5, conf[i] - p.contained_confidence_slack)
+            if b.w < p.contained_width_ratio * a.w:
+                return False
+            # a target claim inside another vessel's box: that box by its score
+            big = unscaled[j] if ids[i] is Identity.TARGET and ids[j] is not Identity.TARGET else conf[j]
+            return big >= max(0.5, conf[i] - p.contained_confidence_slack)
 
         return [a for i, a in enumerate(hits) if not any(explains(b, j, a, i) for j, b in enumerate(hits))]
 

@@ -1,7 +1,8 @@
 """The template detector's coarse-to-fine pipeline (drivers.video.matching): the coarse search's
 FFT correlation against OpenCV's, the horizon rejected as a straight edge, the screening that
 moves a candidate to the vessel's width and drops clutter, a target hit that is a part of a
-larger other vessel, the new parameters' validation."""
+larger other vessel, a target claim inside a large well-scoring other vessel dropped, the new
+parameters' validation."""
 
 from __future__ import annotations
 
@@ -127,6 +128,29 @@ def test_a_target_hit_on_a_part_of_a_larger_other_vessel_loses_its_margin(render
     dets = [d for d in detector.detect(frame) if d.confidence >= TAU_C]
     targets = [d for d in dets if d.identity is Identity.TARGET]
     assert len(targets) == 1 and abs((targets[0].u + 1.0) * 640.0 - 950.0) < 0.1 * tw
+
+
+def test_a_target_claim_inside_a_large_well_scoring_vessel_of_a_small_margin_is_dropped(
+        detector: TemplateDetector) -> None:
+    """A USV filling 0.4 of the frame whose identity is close between two templates (margin
+    0.03, so its confidence is small), and the target's template claiming a part of it (132 px,
+    margin 0.245, past the part-of-vessel check): the claim is a detail of the USV, judged by
+    the USV box's score, not by its margin-scaled confidence (seed 4242's false alarm)."""
+    idx = {t.identity: i for i, t in enumerate(detector._templates)}
+    usv = Hit(0.783, 426.0, 474.0, 500.0, 116.0, idx[Identity.USV], margin=0.03)
+    part = Hit(0.857, 495.0, 481.0, 132.0, 32.0, idx[Identity.TARGET], margin=0.245)
+    assert detector._confidence(part) >= TAU_C > detector._confidence(usv)
+    kept = detector._explained([usv, part])
+    assert [detector._templates[h.template].identity for h in kept] == [Identity.USV]
+    # a target beside the USV (not inside its box) stays, as does one inside a poorly scoring box
+    beside = Hit(0.857, 900.0, 481.0, 132.0, 32.0, idx[Identity.TARGET], margin=0.245)
+    assert beside in detector._explained([usv, beside])
+    weak = Hit(0.55, 426.0, 474.0, 500.0, 116.0, idx[Identity.USV], margin=0.03)
+    assert part in detector._explained([weak, part])
+    # a USV claim inside a large target box of a small margin is still judged by its confidence
+    big_target = Hit(0.783, 426.0, 474.0, 500.0, 116.0, idx[Identity.TARGET], margin=0.03)
+    usv_part = Hit(0.857, 495.0, 481.0, 132.0, 32.0, idx[Identity.USV], margin=0.245)
+    assert usv_part in detector._explained([big_target, usv_part])
 
 
 def test_a_small_target_on_the_horizon_scene_keeps_its_place(renderer: FrameRenderer,
