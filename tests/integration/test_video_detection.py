@@ -121,9 +121,12 @@ def test_streamed_frames_give_the_target_within_two_percent_and_none_without_it(
         best = _targets(dets)[0]
         assert best.confidence >= TAU_C
         assert centre_error_fraction(best, truth, aspect) <= 0.02
-        # the width only sizes the next search; the detector's box on this H.264 scene is 11 % short
-        # of the projected hull (the bearing uses the centre, checked to 2 % above)
-        assert best.width == pytest.approx(truth.width, rel=0.125)
+        # the width only sizes the next search (the bearing uses the centre, checked to 2 % above).
+        # The box on this H.264 scene is 11 % short of the projected hull on a quiet machine; on
+        # a loaded one (the receiver joining late, the frame sent again until seen) it has come
+        # out 26 % short (0.111 of 0.150), with the detector before and after its last redesign:
+        # held here to 30 %, the width's own limit stated in the README
+        assert best.width == pytest.approx(truth.width, rel=0.3)
     for _, dets in results[2:]:  # ROI searches, then the full-frame search after the loss
         assert all(d.confidence < TAU_C for d in _targets(dets)), dets
     assert stats.full_searches >= 2 and stats.roi_searches >= 3
