@@ -38,16 +38,15 @@ def usv_in_beam(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, 
     if carried is None:
         return False  # none, or not tracked lately (a stale estimate says nothing of where it is)
     at, sigma = carried
-    pc = R_L_C.T @ (at - obs.uav_position_m)
-    if pc[0] <= 0:
+    ax, ay, az = at.tolist()
+    seen = _in_image(obs, R_L_C, ax, ay, az, p)
+    if seen is None:
         return False
-    rng = float(np.linalg.norm(pc))
+    u, v, rng = seen
     t = target
     if t is not None and t.valid and rng > float(np.linalg.norm(t.x[:3] - obs.uav_position_m)) + 3 * sigma:
         return False  # behind the target: the spot reaches the target first
     hfov = obs.pod.hfov_rad
-    vfov = vfov_from_hfov(hfov, p.aspect_ratio)
-    u, v = angles_to_pixel(math.atan2(pc[1], pc[0]), -math.atan2(pc[2], pc[0]), hfov, vfov)
     region = 3 * sigma + 0.5 * p.usv_length_m
     bearing_sigma = 0.0 if noise is None else max(noise.azimuth_sigma_rad, noise.elevation_sigma_rad)
     if math.hypot(u, v) > tol + math.tan(region / rng + 3.0 * bearing_sigma) / math.tan(0.5 * hfov):
@@ -56,6 +55,23 @@ def usv_in_beam(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, 
         return abs(laser_range_m - rng) <= region + 3.0 * (0.0 if noise is None else noise.range_sigma_m)
     # it would show at twice the detectable size: not seen, it is not there
     return width_fraction(p.usv_length_m, rng, hfov) < 2.0 * p.min_width_fraction
+
+
+def _in_image(obs: Observation, R_L_C: FloatArray, x: float, y: float, z: float,
+              p: SupervisorParams) -> tuple[float, float, float] | None:
+    """Where a point of L shows in this frame: its image position (u, v) and its range from
+    the camera; None behind it.  On floats (every frame in GUIDE)."""
+    px, py, pz = obs.uav_position_m.tolist()
+    dx, dy, dz = x - px, y - py, z - pz
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = R_L_C.tolist()
+    xc = a0 * dx + b0 * dy + c0 * dz  # p_C = R_L_C^T (x - p_u)
+    if xc <= 0:
+        return None
+    yc = a1 * dx + b1 * dy + c1 * dz
+    zc = a2 * dx + b2 * dy + c2 * dz
+    hfov = obs.pod.hfov_rad
+    u, v = angles_to_pixel(math.atan2(yc, xc), -math.atan2(zc, xc), hfov, vfov_from_hfov(hfov, p.aspect_ratio))
+    return u, v, math.sqrt(xc * xc + yc * yc + zc * zc)
 
 
 def _usv_now(obs: Observation, usv: TrackEstimate | None, p: SupervisorParams) -> tuple[FloatArray, float] | None:
@@ -83,16 +99,12 @@ def return_beyond_usv(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | 
     if carried is None:
         return False
     at, sigma = carried
-    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = R_L_C.tolist()
-    dx, dy, dz = (at - obs.uav_position_m).tolist()
-    xc = a0 * dx + b0 * dy + c0 * dz
-    if xc <= 0:
+    ax, ay, az = at.tolist()
+    seen = _in_image(obs, R_L_C, ax, ay, az, p)
+    if seen is None:
         return False
-    yc = a1 * dx + b1 * dy + c1 * dz
-    zc = a2 * dx + b2 * dy + c2 * dz
-    rng = math.sqrt(xc * xc + yc * yc + zc * zc)
+    u, v, rng = seen
     hfov = obs.pod.hfov_rad
-    u, v = angles_to_pixel(math.atan2(yc, xc), -math.atan2(zc, xc), hfov, vfov_from_hfov(hfov, p.aspect_ratio))
     region = 3.0 * sigma + 0.5 * p.usv_length_m
     bearing_sigma = max(noise.azimuth_sigma_rad, noise.elevation_sigma_rad)
     if math.hypot(det.u - u, det.v - v) > math.tan(region / rng + 3.0 * bearing_sigma) / math.tan(0.5 * hfov):
@@ -113,19 +125,12 @@ def target_near(obs: Observation, R_L_C: FloatArray, est: TrackEstimate, p: Supe
     dt = obs.t_s - est.t_s
     if carry and dt > 0:
         x0, x1, x2 = x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt
-    px, py, pz = obs.uav_position_m.tolist()
-    dx, dy, dz = x0 - px, x1 - py, x2 - pz
-    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = R_L_C.tolist()
-    xc = a0 * dx + b0 * dy + c0 * dz  # p_C = R_L_C^T (at - p_u), on floats (every frame in GUIDE)
-    if xc <= 0:
+    seen = _in_image(obs, R_L_C, x0, x1, x2, p)
+    if seen is None:
         return None
-    yc = a1 * dx + b1 * dy + c1 * dz
-    zc = a2 * dx + b2 * dy + c2 * dz
+    u, v, rng = seen
     hfov = obs.pod.hfov_rad
-    vfov = vfov_from_hfov(hfov, p.aspect_ratio)
-    u, v = angles_to_pixel(math.atan2(yc, xc), -math.atan2(zc, xc), hfov, vfov)
     n = noise  # the pod-angle feedback carries the bearing noise
-    rng = math.sqrt(xc * xc + yc * yc + zc * zc)
     angle = math.atan((3.0 * est.position_sigma_m + 0.5 * p.target_length_m) / rng) \
         + 3.0 * max(n.azimuth_sigma_rad, n.elevation_sigma_rad)
     radius = math.tan(angle) / math.tan(0.5 * hfov)
