@@ -1,4 +1,4 @@
-"""Interacting multiple models (IMM) of one vessel: stationary, or moving at a constant velocity.
+"""Interacting multiple models (IMM) of one vessel: stationary, moving at a constant velocity, or turning.
 
 A vessel to be found is either still (anchored, moored, disabled in calm water) or drifting
 with the current and the wind.  One constant-velocity model cannot be both: quiet enough that
@@ -12,7 +12,16 @@ models on the estimator's state ``x = [x, y, z, vx, vy, vz]`` (local ENU, m, m/s
   sigma_a, or a continuous white-noise acceleration (``moving_accel_psd_m2_s3``);
 * optionally **manoeuvring** (``manoeuvre_accel_psd_m2_s3``): constant velocity with a larger
   continuous white-noise acceleration, for a vessel in a slow turn, which the quiet moving
-  mode lags between looks at it while its sigma does not show it.
+  mode lags between looks at it while its sigma does not show it;
+* optionally **turning** at fixed rates (``turn_rates_rad_s``, :class:`FixedTurnFilter`): the
+  coordinated turn with its rate known, linear in the state, so that it mixes with the others
+  as they are.  A constant-velocity prediction of a turning vessel carries off the velocity it
+  last saw, and its error grows with the square of the time between looks (a 1 m/s drift turning
+  0.35 deg/s: about 11 m after a minute), which no noise level mends: quiet, it lags; loud, its
+  sigma hides the target among look-alikes.  A small bank of rates, left and right, follows a
+  turn between its rates by the modes' mixture (the estimator's own state stays six-dimensional;
+  an estimated rate, as :mod:`~auslun_core.estimation.turn` has for the USV, would need a
+  seventh state in every model).
 
 One cycle per frame, after Blom and Bar-Shalom's IMM (Bar-Shalom, Li and Kirubarajan,
 *Estimation with Applications to Tracking and Navigation*, 2001, sec. 11.6.6), with mode
@@ -49,7 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auslun_core.estimation import model
-from auslun_core.estimation.ekf import CVFilter, inv_small, velocity_forgotten
+from auslun_core.estimation.ekf import CVFilter, velocity_forgotten
 from auslun_core.types import FloatArray
 
 #: the models, in the order of :attr:`IMMFilter.mu` (the third with
@@ -79,8 +88,11 @@ class IMMParams:
             with continuous white-noise acceleration of this (larger) density, for a vessel
             whose velocity changes by more than a drift's in a minute (a slow turn).  The
             quiet moving mode keeps a straight drift's prediction tight; this one follows the
-            turn, and the mode probabilities say which.  The moving prior is shared by the two
-            moving modes.  None: two modes.
+            turn, and the mode probabilities say which.  The moving prior is shared by the
+            moving modes.  None: no such mode.
+        turn_rates_rad_s: one turning mode per rate (rad/s, counter-clockwise > 0), each the
+            coordinated turn at that rate with the moving mode's process noise; named
+            ``turning +0.30 deg/s`` and so on in :attr:`modes`.  Empty: none.
     """
 
     mean_sojourn_s: float = 600.0
@@ -89,6 +101,7 @@ class IMMParams:
     stationary_speed_sigma_m_s: float = 0.01
     moving_accel_psd_m2_s3: float | None = None
     manoeuvre_accel_psd_m2_s3: float | None = None
+    turn_rates_rad_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         names = ["mean_sojourn_s", "stationary_position_q_m2_s", "stationary_speed_sigma_m_s"]
@@ -99,13 +112,19 @@ class IMMParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
+        for w in self.turn_rates_rad_s:
+            if not (math.isfinite(w) and w != 0.0):
+                raise ValueError(f"turn_rates_rad_s: each must be a finite rate other than 0 (rad/s), got {w!r}")
         if not 0.0 < self.moving_prior < 1.0:
             raise ValueError(f"moving_prior: must be in (0, 1), got {self.moving_prior!r}")
 
     @property
     def modes(self) -> tuple[str, ...]:
         """The models, in the order of :attr:`IMMFilter.mu`."""
-        return MODES if self.manoeuvre_accel_psd_m2_s3 is not None else MODES[:2]
+        out = MODES[:2]
+        if self.manoeuvre_accel_psd_m2_s3 is not None:
+            out += MODES[2:3]
+        return out + tuple(f"turning {math.degrees(w):+.2f} deg/s" for w in self.turn_rates_rad_s)
 
     @property
     def prior(self) -> FloatArray:
@@ -149,6 +168,30 @@ class ContinuousCVFilter(CVFilter):
         return model.transition(dt), model.process_noise_continuous(dt, self.accel_psd_m2_s3)
 
 
+class FixedTurnFilter(ContinuousCVFilter):
+    """A vessel turning at the fixed rate ``turn_rate_rad_s`` (counter-clockwise > 0): the
+    coordinated-turn transition (Bar-Shalom, Li and Kirubarajan 2001, sec. 11.7.1) with the
+    rate known, linear in the state, and the continuous white-noise acceleration of the moving
+    model:
+
+        [vx, vy] <- Rot(w T) [vx, vy],
+        [x, y]   <- [x, y] + (sin(w T) / w) [vx, vy] + ((1 - cos(w T)) / w) [-vy, vx]."""
+
+    def __init__(self, x: FloatArray, P: FloatArray, t_s: float, accel_psd_m2_s3: float,
+                 turn_rate_rad_s: float) -> None:
+        super().__init__(x, P, t_s, accel_psd_m2_s3)
+        self.turn_rate_rad_s = turn_rate_rad_s
+
+    def _make_transition(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        F, Q = super()._make_transition(dt)
+        wt = self.turn_rate_rad_s * dt
+        s, c = math.sin(wt), math.cos(wt)
+        a, b = s / self.turn_rate_rad_s, (1.0 - c) / self.turn_rate_rad_s
+        F[0, 3], F[0, 4], F[1, 3], F[1, 4] = a, -b, b, a
+        F[3, 3], F[3, 4], F[4, 3], F[4, 4] = c, -s, s, c
+        return F, Q
+
+
 def _mixture(xs: FloatArray, Ps: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Moment-matched mean and covariance of Gaussians ``(xs[i], Ps[i])`` (stacked: n x 6 and
     n x 6 x 6) with weights ``w`` (summing to 1): x = sum w_i x_i, P = sum w_i (P_i + d_i d_i^T)
@@ -173,11 +216,11 @@ def _mix_all(xs: FloatArray, Ps: FloatArray, W: FloatArray) -> tuple[FloatArray,
 
 
 class IMMFilter:
-    """Stationary + constant-velocity IMM with the interface of
+    """The IMM of :class:`IMMParams`'s modes with the interface of
     :class:`~auslun_core.estimation.ekf.CVFilter`.
 
     Attributes:
-        models: the stationary and the constant-velocity filter (:data:`MODES` order).
+        models: one filter per mode, in the order of :attr:`IMMParams.modes`.
         mu: their probabilities.
     """
 
@@ -189,6 +232,8 @@ class IMMFilter:
         self.models: list[CVFilter] = [StationaryFilter(x, P, t_s, params), moving]
         if params.manoeuvre_accel_psd_m2_s3 is not None:
             self.models.append(ContinuousCVFilter(x, P, t_s, params.manoeuvre_accel_psd_m2_s3))
+        q = params.moving_accel_psd_m2_s3 if params.moving_accel_psd_m2_s3 is not None else accel_sigma_m_s2**2
+        self.models += [FixedTurnFilter(x, P, t_s, q, w) for w in params.turn_rates_rad_s]
         self.mu = params.prior
         self._M: dict[float, FloatArray] = {}  # M per frame interval
         self._FQ: dict[float, tuple[FloatArray, FloatArray]] = {}  # stacked F, Q per interval
@@ -305,17 +350,13 @@ class IMMFilter:
         out = combined.innovation(z, rows, p_u, R_L_C, R, range_variance_m2)
         sel, Rs = combined._rows_of(rows, R, range_variance_m2)
         zs = z[sel]
-        ys, Hs = [], []
-        for m in self.models:
-            hz, Hp = model.measure_and_jacobian(m.x, p_u, R_L_C)
-            ys.append(model.residual(zs, hz[sel], rows))
-            Hs.append(Hp[sel])
-        Hp = np.array(Hs)  # n x m x 3
+        hz, Hp = model.measure_and_jacobian_many(np.array([m.x[:3] for m in self.models]), p_u, R_L_C)
+        y = model.residual_many(zs, hz[:, sel], rows)
+        Hp = Hp[:, sel]  # n x m x 3
         Ps = np.array([m.P for m in self.models])
         PHt = Ps[:, :, :3] @ Hp.transpose(0, 2, 1)  # n x 6 x m
         S = Hp @ PHt[:, :3] + Rs
-        S_inv = np.array([inv_small(Sj) for Sj in S])
-        y = np.array(ys)
+        S_inv = np.linalg.inv(S)
         nis = (y[:, None, :] @ S_inv @ y[:, :, None])[:, 0, 0]
         self._pending = (y, S_inv, PHt, nis)
         self._pending_y = out[0]
@@ -369,4 +410,4 @@ class IMMFilter:
         return np.sqrt(np.maximum(np.diagonal(self._P)[:3], 0.0))
 
 
-__all__ = ["ContinuousCVFilter", "IMMFilter", "IMMParams", "MODES", "StationaryFilter"]
+__all__ = ["ContinuousCVFilter", "FixedTurnFilter", "IMMFilter", "IMMParams", "MODES", "StationaryFilter"]

@@ -160,6 +160,44 @@ def measure_and_jacobian(x: FloatArray, p_u: FloatArray, R_L_C: FloatArray) -> t
     return hz, Hp
 
 
+def measure_and_jacobian_many(positions_m: FloatArray, p_u: FloatArray,
+                              R_L_C: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """:func:`measure_and_jacobian` of n positions at once (n x 3): h (n x 4) and the position
+    blocks of H (n x 4 x 3), in a fixed number of numpy calls whatever n (the models of an IMM).
+    H's rows are those of J_C R_L_C^T written out on the columns c_j of R_L_C: the range row is
+    the line of sight's unit vector in L, the azimuth row (-y c_0 + x c_1) / (x^2 + y^2) and the
+    elevation row (z c_0 - x c_2) / (x^2 + z^2), with (x, y, z) = p_C."""
+    pos = np.asarray(positions_m, dtype=float)
+    d = pos - p_u
+    pc = d @ R_L_C  # row i: R_L_C^T (p_i - p_u)
+    xc, yc, zc = pc[:, 0:1], pc[:, 1:2], pc[:, 2:3]  # n x 1 each
+    dxy = xc * xc + yc * yc
+    dxz = xc * xc + zc * zc
+    rho = np.sqrt(dxy + zc * zc)
+    c0, c1, c2 = R_L_C[:, 0], R_L_C[:, 1], R_L_C[:, 2]
+    n = len(pos)
+    hz = np.empty((n, 4))
+    hz[:, 0:1] = rho
+    hz[:, 1:2] = np.arctan2(yc, xc)
+    hz[:, 2:3] = -np.arctan2(zc, xc)
+    hz[:, 3] = float(p_u[2]) - pos[:, 2]
+    Hp = np.empty((n, 4, 3))
+    Hp[:, 0] = d / rho
+    Hp[:, 1] = (xc * c1 - yc * c0) / dxy
+    Hp[:, 2] = (zc * c0 - xc * c2) / dxz
+    Hp[:, 3] = (0.0, 0.0, -1.0)
+    return hz, Hp
+
+
+def residual_many(z: FloatArray, hz: FloatArray, rows: tuple[int, ...]) -> FloatArray:
+    """:func:`residual` of n predictions (rows of ``hz``) against one ``z``."""
+    y = z[None, :] - hz
+    angles = _ANGLES.get(rows)
+    for k in _angle_positions(rows) if angles is None else angles:
+        y[:, k] = wrap_angle_rad(y[:, k])
+    return y
+
+
 def _angle_positions(rows: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(k for k, r in enumerate(rows) if r in (1, 2))
 

@@ -813,16 +813,27 @@ TARGET_ACCEL_PSD_M2_S3 = 4e-5
 #: 3.70 / 8.72, bay (0.3) 5.73 / 13.84, against 3.48 / 6.90, 3.25 / 8.56, 4.83 / 13.40;
 #: manoeuvring at 1e-3 lost the bay's turning p95 (23.0 m, with the fixed interval)
 TARGET_MANOEUVRE_PSD_M2_S3 = 5e-4
+#: ... and its turning modes (rad/s; :class:`~auslun_core.estimation.imm.FixedTurnFilter`):
+#: left and right at 0.2, 0.5 and 1 deg/s, a factor 2.5 apart, for a vessel in a slow turn,
+#: which the constant-velocity modes lag by a quarter of the turn's square law between
+#: revisits.  Handoff error p95 (m) over 100 seeds each, before / after: turning bay 0.3 deg/s
+#: 9.1 / 5.6, Yas 0.2 6.5 / 2.7, corridor 0.25 8.4 / 4.2; held-out files written before the
+#: choice, Yas 0.55 deg/s 12.6 / 3.0, bay -0.12 5.3 / 3.9, corridor 0.9 16.7 / 3.7; a straight
+#: drift unchanged (bay 3.8 / 3.3, Yas 2.9 / 2.9).  Two rates a factor 3 apart (0.25, 0.75)
+#: missed a turn between them (Yas 0.55 deg/s: 10.7), a single rate fits only its own turn.
+TARGET_TURN_RATES_RAD_S = tuple(math.radians(w) for w in (0.2, -0.2, 0.5, -0.5, 1.0, -1.0))
 
 
 def tracker_params(vessels: VesselParams) -> tuple[TrackerParams, TrackerParams]:
     """The target's and the USV's estimator parameters for the mission's vessel classes: the
-    laser-ranged target with the IMM of a still, a drifting and a manoeuvring vessel (the
-    drifting mode's model is quiet, the manoeuvring one follows a slow turn) and its drift
-    bound, the datalink-ranged USV with its top speed."""
+    laser-ranged target with the IMM of a still, a drifting, a manoeuvring and a turning vessel
+    (the drifting mode's model is quiet, the manoeuvring one follows a change of velocity, the
+    turning ones a turn at their rates) and its drift bound, the datalink-ranged USV with its
+    top speed."""
     target = TrackerParams(source=RangeSource.LASER, noise=NoiseParams(accel_sigma_m_s2=TARGET_ACCEL_SIGMA_M_S2),
                            max_speed_m_s=vessels.target_max_speed_m_s,
                            imm=IMMParams(moving_accel_psd_m2_s3=TARGET_ACCEL_PSD_M2_S3,
-                                         manoeuvre_accel_psd_m2_s3=TARGET_MANOEUVRE_PSD_M2_S3))
+                                         manoeuvre_accel_psd_m2_s3=TARGET_MANOEUVRE_PSD_M2_S3,
+                                         turn_rates_rad_s=TARGET_TURN_RATES_RAD_S))
     usv = TrackerParams(source=RangeSource.DATALINK, max_speed_m_s=vessels.usv_max_speed_m_s)
     return target, usv

@@ -14,7 +14,7 @@ from scipy.stats import multivariate_normal
 from auslun_core.estimation import model
 from auslun_core.estimation.ekf import CVFilter
 from auslun_core.estimation.gating import RangeSource
-from auslun_core.estimation.imm import IMMFilter, IMMParams
+from auslun_core.estimation.imm import FixedTurnFilter, IMMFilter, IMMParams
 from auslun_core.estimation.track import BearingObservation, TrackerParams
 from auslun_core.estimation.tracker import VesselTracker
 from auslun_core.frames import R_L_C
@@ -232,3 +232,103 @@ def test_a_turning_target_is_given_to_the_manoeuvring_mode_and_a_straight_drift_
     for ests in (turning, straight):
         assert ests[-1].moving_probability is not None and ests[-1].moving_probability > 0.95
     assert mu_turning[2] > 0.5 > mu_straight[2]
+
+
+# ---------------------------------------------------------------- fixed-rate turning modes
+#: a bank of turning modes as the mission's target has (values of this test's own)
+BANK = replace(THREE, turn_rates_rad_s=tuple(math.radians(w) for w in (0.3, -0.3, 0.9, -0.9)))
+
+
+def test_a_fixed_turn_model_predicts_a_circle_exactly() -> None:
+    """The coordinated-turn transition carries a vessel on its circle: 1 m/s turning 0.5 deg/s
+    for 200 s, in one step and in 400, lands where the circle says (centre at the velocity's
+    left, radius v / w), its velocity rotated by w t."""
+    w = math.radians(0.5)
+    x = np.array([100.0, 50.0, 0.0, 1.0, 0.0, 0.0])
+    f = FixedTurnFilter(x, np.eye(6), 0.0, 1e-9, w)
+    F, _ = f._transition(200.0)
+    r = 1.0 / w
+    expected = [100.0 + r * math.sin(w * 200.0), 50.0 + r * (1.0 - math.cos(w * 200.0))]
+    np.testing.assert_allclose((F @ x)[:2], expected, atol=1e-9)
+    np.testing.assert_allclose((F @ x)[3:5], [math.cos(w * 200.0), math.sin(w * 200.0)], atol=1e-12)
+    F_step, _ = f._transition(0.5)
+    np.testing.assert_allclose(np.linalg.matrix_power(F_step, 400) @ x, F @ x, atol=1e-8)
+    # a right turn mirrors it
+    F_right, _ = FixedTurnFilter(x, np.eye(6), 0.0, 1e-9, -w)._transition(200.0)
+    np.testing.assert_allclose((F_right @ x)[1], 50.0 - (expected[1] - 50.0), atol=1e-9)
+
+
+def test_turning_modes_mix_and_predict_as_filterpys_imm_estimator() -> None:
+    rng = np.random.default_rng(9)
+    x = np.array([800.0, 200.0, 0.0, 0.6, -0.4, 0.0])
+    A = rng.normal(size=(6, 6))
+    f = IMMFilter(x, A @ A.T + np.eye(6), 0.0, 0.02, replace(BANK, mean_sojourn_s=30.0))
+    assert len(f.models) == 7
+    assert f.params.modes[3:] == ("turning +0.30 deg/s", "turning -0.30 deg/s", "turning +0.90 deg/s",
+                                  "turning -0.90 deg/s")
+    for m in f.models[1:]:
+        m.x = x + rng.normal(0, 2.0, 6)
+    f.mu = rng.dirichlet(np.ones(7))
+    f._combine()
+    M = f.params.markov(2.0)
+    ref = IMMEstimator([_filterpy_model(m, 2.0) for m in f.models], f.mu.copy(), M)
+    ref.predict()
+    f.predict(2.0)
+    for mine, theirs in zip(f.models, ref.filters, strict=True):
+        np.testing.assert_allclose(mine.x, theirs.x, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(mine.P, theirs.P, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(f.mu, ref.cbar, rtol=1e-12)
+
+
+def _turning_track(imm: IMMParams, turn_deg_s: float, seconds: float = 300.0, seed: int = 5,
+                   ahead_s: float = 60.0) -> tuple[float, np.ndarray]:
+    """A target 820 m out at 0.8 m/s turning at ``turn_deg_s``, its bearings at 10 Hz and a
+    range every 5 s; returns how far its prediction ``ahead_s`` after the last frame lands from
+    where it is then, and the final mode probabilities."""
+    rng = np.random.default_rng(seed)
+    p = TrackerParams(source=RangeSource.LASER, noise=model.NoiseParams(accel_sigma_m_s2=0.02),
+                      max_speed_m_s=2.0, imm=imm)
+    tr = VesselTracker(p)
+    pos, heading, w, dt = np.array([800.0, 200.0, 0.0]), 0.3, math.radians(turn_deg_s), 0.1
+    t = 0.0
+    for k in range(int(seconds / dt)):
+        t = dt * k
+        h, R = _seen(pos)
+        ranged = k < 20 or k % 50 == 0
+        tr.step(BearingObservation(t, P_U, R, h[1] + rng.normal(0, 1e-3), h[2] + rng.normal(0, 1e-3), True, 0.95,
+                                   0.0, 0.0, True, h[0] + rng.normal(0, 1.0) if ranged else None, None))
+        heading += w * dt
+        pos = pos + dt * 0.8 * np.array([math.cos(heading), math.sin(heading), 0.0])
+    for _ in range(int(ahead_s / dt) - 1):
+        heading += w * dt
+        pos = pos + dt * 0.8 * np.array([math.cos(heading), math.sin(heading), 0.0])
+    pred = tr.predict(t + ahead_s)
+    assert isinstance(tr.filter, IMMFilter)
+    return float(np.hypot(*(pred.x[:2] - pos[:2]))), tr.filter.mu.copy()
+
+
+@pytest.mark.parametrize("turn_deg_s", [0.5, -0.5, 0.2])
+def test_turning_modes_follow_a_turn_the_constant_velocity_modes_lag(turn_deg_s: float) -> None:
+    """A minute's prediction of a turning vessel: the constant-velocity modes alone lag the turn
+    (the velocity they carry is the mean of the last minute's), the bank's turning modes follow
+    it, including a rate between its own (0.5 deg/s between 0.3 and 0.9) and one below them."""
+    without, _ = _turning_track(THREE, turn_deg_s)
+    with_bank, mu = _turning_track(BANK, turn_deg_s)
+    assert with_bank < 0.5 * without
+    # the turn's direction is found: the modes turning its way hold most of the probability
+    left = mu[3] + mu[5]
+    right = mu[4] + mu[6]
+    assert (left > 0.6) if turn_deg_s > 0 else (right > 0.6)
+
+
+def test_turning_modes_leave_a_straight_drift_straight() -> None:
+    without, _ = _turning_track(THREE, 0.0)
+    with_bank, mu = _turning_track(BANK, 0.0)
+    assert with_bank < max(2.0 * without, 3.0)
+    assert mu[3:].sum() < 0.5
+
+
+def test_turn_rates_must_be_finite_and_not_zero() -> None:
+    for bad in ((0.0,), (math.inf,), (math.nan,)):
+        with pytest.raises(ValueError, match="turn_rates_rad_s"):
+            IMMParams(turn_rates_rad_s=bad)
