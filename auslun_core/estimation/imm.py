@@ -121,7 +121,7 @@ class IMMParams:
     @property
     def modes(self) -> tuple[str, ...]:
         """The models, in the order of :attr:`IMMFilter.mu`."""
-        out = MODES[:2]
+        out: tuple[str, ...] = MODES[:2]
         if self.manoeuvre_accel_psd_m2_s3 is not None:
             out += MODES[2:3]
         return out + tuple(f"turning {math.degrees(w):+.2f} deg/s" for w in self.turn_rates_rad_s)
@@ -356,7 +356,7 @@ class IMMFilter:
         Ps = np.array([m.P for m in self.models])
         PHt = Ps[:, :, :3] @ Hp.transpose(0, 2, 1)  # n x 6 x m
         S = Hp @ PHt[:, :3] + Rs
-        S_inv = np.linalg.inv(S)
+        S_inv: FloatArray = np.linalg.inv(S)
         nis = (y[:, None, :] @ S_inv @ y[:, :, None])[:, 0, 0]
         self._pending = (y, S_inv, PHt, nis)
         self._pending_y = out[0]
