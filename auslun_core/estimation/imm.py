@@ -356,7 +356,7 @@ class IMMFilter:
         Ps = np.array([m.P for m in self.models])
         PHt = Ps[:, :, :3] @ Hp.transpose(0, 2, 1)  # n x 6 x m
         S = Hp @ PHt[:, :3] + Rs
-        S_inv: FloatArray = np.linalg.inv(S)
+        S_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
         nis = (y[:, None, :] @ S_inv @ y[:, :, None])[:, 0, 0]
         self._pending = (y, S_inv, PHt, nis)
         self._pending_y = out[0]
