@@ -126,19 +126,34 @@ class IMMParams:
             out += MODES[2:3]
         return out + tuple(f"turning {math.degrees(w):+.2f} deg/s" for w in self.turn_rates_rad_s)
 
+    def _kind_shares(self) -> tuple[int, FloatArray]:
+        """How many kinds of motion there are (still, moving, manoeuvring, turning: the turning
+        modes are one kind, whatever their number of rates) and each mode's share of its kind."""
+        n_plain = len(self.modes) - len(self.turn_rates_rad_s)
+        n_turns = len(self.turn_rates_rad_s)
+        share = np.array([1.0] * n_plain + [1.0 / max(n_turns, 1)] * n_turns)
+        return n_plain + (1 if n_turns else 0), share
+
     @property
     def prior(self) -> FloatArray:
-        n_moving = len(self.modes) - 1
-        return np.array([1.0 - self.moving_prior] + [self.moving_prior / n_moving] * n_moving)
+        """The still mode has 1 - ``moving_prior``; the moving kinds share the rest alike, and
+        the turning modes their kind's share (a turn is one kind of motion: six rates are not
+        six times as likely as a straight drift)."""
+        n_kinds, share = self._kind_shares()
+        out = share * (self.moving_prior / (n_kinds - 1))
+        out[0] = 1.0 - self.moving_prior
+        return out
 
     def markov(self, dt_s: float) -> FloatArray:
-        """M over a step of ``dt_s`` (rows: from, columns: to): each mode is left at the rate
-        1 / ``mean_sojourn_s``, towards the others alike, so that M = J/n + (I - J/n)
-        exp(-n dt / ((n - 1) tau)) (J all ones); for two modes the switch probability is
-        (1 - exp(-2 dt / tau)) / 2."""
-        n = len(self.modes)
-        stay = math.exp(-n * dt_s / ((n - 1) * self.mean_sojourn_s))
-        return np.full((n, n), (1.0 - stay) / n) + np.eye(n) * stay
+        """M over a step of ``dt_s`` (rows: from, columns: to): each kind of motion is left at
+        the rate 1 / ``mean_sojourn_s``, towards the others alike, so that with k kinds
+        M = stay I + (1 - stay) 1 pi^T, stay = exp(-k dt / ((k - 1) tau)), pi_j = 1/k times
+        mode j's share of its kind (J/n + (I - J/n) stay when every mode is a kind of its own);
+        for two modes the switch probability is (1 - exp(-2 dt / tau)) / 2."""
+        n_kinds, share = self._kind_shares()
+        n = len(share)
+        stay = math.exp(-n_kinds * dt_s / ((n_kinds - 1) * self.mean_sojourn_s))
+        return np.tile((1.0 - stay) * share / n_kinds, (n, 1)) + np.eye(n) * stay
 
 
 class StationaryFilter(CVFilter):

@@ -332,3 +332,20 @@ def test_turn_rates_must_be_finite_and_not_zero() -> None:
     for bad in ((0.0,), (math.inf,), (math.nan,)):
         with pytest.raises(ValueError, match="turn_rates_rad_s"):
             IMMParams(turn_rates_rad_s=bad)
+
+
+def test_the_turning_modes_are_one_kind_of_motion_in_the_prior_and_the_chain() -> None:
+    """Four turning rates are not four times as likely as a straight drift: the prior gives
+    the still mode 1 - moving_prior and the moving kinds (moving, manoeuvring, turning) a third
+    of the rest each, the turning kind's third shared by its rates; the chain leaves each kind
+    at the sojourn rate towards the kinds alike."""
+    p = replace(BANK, mean_sojourn_s=100.0)
+    np.testing.assert_allclose(p.prior, [0.5, 1 / 6, 1 / 6] + [1 / 24] * 4)
+    M = p.markov(1.0)
+    np.testing.assert_allclose(M.sum(axis=1), 1.0)
+    # leaving the still mode in a short step: about dt / tau, shared by the three other kinds
+    assert 1.0 - M[0, 0] == pytest.approx(0.01, rel=0.01)
+    assert M[0, 1] == pytest.approx(M[0, 2]) == pytest.approx(M[0, 3:].sum())
+    # a long time on, the chain forgets where it was: every row is the kinds' shares
+    np.testing.assert_allclose(p.markov(1e6), np.tile([0.25, 0.25, 0.25] + [1 / 16] * 4, (7, 1)), atol=1e-9)
+    np.testing.assert_allclose(p.markov(0.0), np.eye(7))
