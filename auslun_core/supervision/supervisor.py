@@ -815,12 +815,13 @@ TARGET_ACCEL_PSD_M2_S3 = 4e-5
 TARGET_MANOEUVRE_PSD_M2_S3 = 5e-4
 #: ... and its turning modes (rad/s; :class:`~auslun_core.estimation.imm.FixedTurnFilter`):
 #: left and right at 0.2, 0.5 and 1 deg/s, a factor 2.5 apart, for a vessel in a slow turn,
-#: which the constant-velocity modes lag by a quarter of the turn's square law between
-#: revisits.  Handoff error p95 (m) over 100 seeds each, before / after: turning bay 0.3 deg/s
-#: 9.1 / 5.6, Yas 0.2 6.5 / 2.7, corridor 0.25 8.4 / 4.2; held-out files written before the
-#: choice, Yas 0.55 deg/s 12.6 / 3.0, bay -0.12 5.3 / 3.9, corridor 0.9 16.7 / 3.7; a straight
-#: drift unchanged (bay 3.8 / 3.3, Yas 2.9 / 2.9).  Two rates a factor 3 apart (0.25, 0.75)
-#: missed a turn between them (Yas 0.55 deg/s: 10.7), a single rate fits only its own turn.
+#: which the constant-velocity modes lag by an error growing with the square of the time
+#: between revisits.  Handoff error p95 (m) over 100 seeds each, before / after (README,
+#: moving-target scenarios): turning bay 0.3 deg/s 9.1 / 5.7, Yas 0.2 6.5 / 2.8, corridor 0.25
+#: 8.4 / 3.5; held-out files written before the choice, Yas 0.55 deg/s 12.6 / 4.4, bay -0.12
+#: 5.3 / 4.0, corridor 0.9 16.7 / 4.2; a straight drift (200 seeds) 2.90 / 3.01 (Yas),
+#: 2.40 / 2.70 (corridor), 3.80 / 3.43 (bay).  Two rates a factor 3 apart (0.25, 0.75) missed
+#: a turn between them (Yas 0.55 deg/s: 10.7); a single rate fits only its own turn.
 TARGET_TURN_RATES_RAD_S = tuple(math.radians(w) for w in (0.2, -0.2, 0.5, -0.5, 1.0, -1.0))
 
 
