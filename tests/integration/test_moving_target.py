@@ -176,3 +176,18 @@ def test_revisits_range_the_target_behind_a_usv_on_its_line_of_sight():
     late = [r for r in res.revisits if r["t_start"] > 650.0]
     assert late and all(r["outcome"] == "updated" for r in late)
     assert res.target_error_m is not None and res.target_error_m < 8.0
+
+
+def test_a_turning_target_is_predicted_along_its_turn_between_revisits():
+    # turning Yas, seed 75: a target drifting in a 0.2 deg/s turn.  With constant-velocity
+    # modes only, the last revisit found it 8.4 m off its prediction and the handoff was 8.3 m
+    # off (the turn's error growing with the square of the time since that revisit); the
+    # turning modes predict along the turn (the last revisits 2.9 and 3.2 m off, 1.8 m)
+    turning = {"mission": "yas", "target": {"drift_m_s": [0.3, 1.0], "turn_deg_s": 0.2}, "traffic": {"count": 5}}
+    sc = scenario_from_dict(turning, rng=np.random.default_rng([75, 1]))
+    res = run_mission(sc, 75, recovery_test_after_guide_s=20.0)
+    assert res.outcome == "handoff"
+    updated = [r for r in res.revisits if r["outcome"] == "updated"]
+    assert len(updated) >= 3
+    assert all(r["correction_m"] < 5.0 for r in updated[-2:])
+    assert res.target_error_m is not None and res.target_error_m < 4.0
