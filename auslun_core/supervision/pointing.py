@@ -61,6 +61,10 @@ class SupervisorParams:
             last navigation command (its heading at the cruise speed) does instead (corridor
             seed 30: a bearing re-initialisation 0.6 s before the forced visual loss, a spiral
             that stood still for 60 s while the USV sailed on).
+        recovery_refused_detections: a USV track that refused this many of the USV's
+            detections since it last fused one does not steer the recovery (the pod, aligned
+            on them, knew better): half a second at 10 Hz, more than a detection taken while
+            slewing and fewer than a track dragged off by an outlier burst refuses.
         handoff_hold_s: HANDOFF lasts this long before DONE.
         pod_rate_rad_s: pod slew rate.
         acquire_point_s: ACQUIRE_USV points at the dock / predicted USV for this long, then
@@ -106,6 +110,7 @@ class SupervisorParams:
     recovery: RecoveryParams = field(default_factory=RecoveryParams)
     recovery_timeout_s: float = 60.0
     recovery_track_speed_sigma_m_s: float = 1.5
+    recovery_refused_detections: int = 5
     handoff_hold_s: float = 2.0
     pod_rate_rad_s: float = math.radians(20.0)
     acquire_point_s: float = 10.0
@@ -128,6 +133,9 @@ class SupervisorParams:
                      "false_target_radius_rad", "usv_cruise_speed_m_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        if not (isinstance(self.recovery_refused_detections, int) and self.recovery_refused_detections >= 1):
+            raise ValueError(f"recovery_refused_detections: must be an integer >= 1, got "
+                             f"{self.recovery_refused_detections!r}")
         if not self.guide_refresh_s >= 0:
             raise ValueError(f"guide_refresh_s: must be >= 0, got {self.guide_refresh_s!r}")
         if not 0 < self.alignment_gain <= 1:

@@ -141,6 +141,7 @@ class Supervisor:
         self._recovery: RecoveryScan | None = None
         self._mask_usv_until = -math.inf
         self._last_bearing_fused = -math.inf
+        self._usv_refused = 0  # USV detections the track refused since it last fused a bearing
         self._datalink_range_m: float | None = None
         self._usv_track_healthy = False
         #: in a USV recovery, (position, velocity, time) the spiral follows instead of the track
@@ -391,6 +392,9 @@ class Supervisor:
         self._track_event(est, "usv")
         if est.updated and est.reason in ("accepted", "bearing_only"):
             self._last_bearing_fused = obs.t_s
+            self._usv_refused = 0
+        elif est.reason == "outlier":
+            self._usv_refused += 1
         if est.valid:
             self.usv_estimate = est
         due = self.mode is not Mode.GUIDE or obs.t_s - self._guide_refresh_t >= self.params.guide_refresh_s - 1e-9
@@ -715,12 +719,24 @@ class Supervisor:
         region within the view's half width at its range.  Back from a target revisit the pod once
         took a USV detection made while it slewed and then saw nothing; centred on that
         direction, the spiral missed for 60 s a USV its prediction had within 5 m (drifting
-        bay, seed 16)."""
+        bay, seed 16).
+
+        Neither, when the track refused ``recovery_refused_detections`` or more of the USV's
+        detections since it last fused one: the pod, aligned on those detections, knew better
+        than the track where the USV was.  An outlier-bearing burst had dragged the track's
+        velocity off a USV 90 m from the UAV, the track then refused every true bearing, and the
+        spiral followed its tight but wrong prediction away from the USV for 60 s (held-out bay
+        turning -0.12 deg/s, seed 1294)."""
         p = self.params
         base = self._last_cmd or self._hold(obs)
         self._dead_reckoning = None
         est, cmd = self.usv_estimate, self.usv_command
-        if not follow_track and est is not None and est.valid:
+        if self._usv_refused >= p.recovery_refused_detections:
+            self._event(obs.t_s, "recovery", f"the USV track refused its last {self._usv_refused} detections: the "
+                                             "spiral centres on where the pod last saw the USV, not on the track")
+            follow_track = False
+            est = None
+        elif not follow_track and est is not None and est.valid:
             rng = float(np.linalg.norm(est.x[:3] - obs.uav_position_m))
             follow_track = 3.0 * est.position_sigma_m <= rng * math.tan(0.5 * base.hfov_rad)
         self._usv_track_healthy = follow_track

@@ -191,3 +191,17 @@ def test_a_turning_target_is_predicted_along_its_turn_between_revisits():
     assert len(updated) >= 3
     assert all(r["correction_m"] < 5.0 for r in updated[-2:])
     assert res.target_error_m is not None and res.target_error_m < 4.0
+
+
+def test_a_recovery_does_not_follow_a_track_that_refused_the_usv_detections():
+    # bay, target turning -0.12 deg/s, seed 1294: an outlier-bearing burst dragged the USV
+    # track's velocity off a USV 90 m from the UAV; the track then refused every true bearing
+    # while the pod stayed on the USV, and at the forced visual loss the spiral followed the
+    # track's tight but wrong prediction away from the USV for 60 s
+    turning = {"mission": "bay", "target": {"drift_m_s": [0.2, 0.9], "turn_deg_s": -0.12}, "traffic": {"count": 6}}
+    sc = scenario_from_dict(turning, rng=np.random.default_rng([1294, 1]))
+    res = run_mission(sc, 1294, recovery_test_after_guide_s=20.0)
+    first = res.recoveries[0]
+    assert 150.0 < first["t_start"] < 170.0
+    assert first["success"] and first["t_end"] - first["t_start"] < 20.0
+    assert any("refused its last" in e["reason"] for e in res.events if e["kind"] == "recovery")
