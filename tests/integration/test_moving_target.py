@@ -127,9 +127,11 @@ def test_the_intercept_command_is_refreshed_at_the_guidance_rate(refresh_s):
 
 
 def test_a_turning_target_is_revisited_sooner_after_a_large_correction():
-    # a target drifting 0.3-1 m/s in a 0.2 deg/s turn: the revisit that finds it 39 m off its
-    # prediction shortens the interval rule (RevisitParams.adaptive_interval); the same
-    # mission with T_revisit fixed is handed off further from the target
+    # a target drifting 0.3-1 m/s in a 0.2 deg/s turn: the revisit that finds it far off its
+    # prediction shortens the interval rule (RevisitParams.adaptive_interval), and the next
+    # revisit comes before T_revisit; with T_revisit fixed none is shortened.  (Before the
+    # target's turning modes the fixed mission was also handed off further from the target;
+    # with them both are within 2 m, so the comparison of errors is left to the campaigns.)
     turning = {"mission": "yas", "target": {"drift_m_s": [0.3, 1.0], "turn_deg_s": 0.2}, "traffic": {"count": 5}}
     sc = scenario_from_dict(turning, rng=np.random.default_rng([2, 1]))
     res = run_mission(sc, 2)
@@ -138,6 +140,7 @@ def test_a_turning_target_is_revisited_sooner_after_a_large_correction():
     assert large, "no revisit found the turning target far off its prediction"
     after = res.revisits[large[0] + 1]
     assert "shortened" in after["reason"]
+    assert after["t_start"] - res.revisits[large[0]]["t_back"] < RevisitParams().max_interval_s - 1.0
     sim = Simulator(scenario_from_dict(turning, rng=np.random.default_rng([2, 1])), 2)
     sim.supervisor.params = replace(sim.supervisor.params,
                                     revisit=replace(sim.supervisor.params.revisit, adaptive_interval=False))
@@ -145,19 +148,20 @@ def test_a_turning_target_is_revisited_sooner_after_a_large_correction():
         sim.tick()
     fixed = sim.result()
     assert not any("shortened" in r["reason"] for r in fixed.revisits)
-    assert res.target_error_m is not None and fixed.target_error_m is not None
-    assert res.target_error_m < fixed.target_error_m
+    assert fixed.outcome == "handoff"
 
 
 def test_a_recovery_centres_on_a_tight_prediction_whatever_its_last_bearing():
-    # drifting bay, seed 16: back from a revisit the pod took one USV detection made while it
-    # slewed and then saw nothing for 5 s; no bearing had been fused for 8 s, but the USV's
-    # prediction was within 5 m of it, well inside the view: the spiral is centred on it and
-    # finds the USV (centred on the slewing detection's direction, it missed for 60 s)
-    sc = load_scenario("bay", rng=np.random.default_rng([16, 1]), target_drift_m_s=1.0)
-    res = run_mission(sc, 16, recovery_test_after_guide_s=20.0)
+    # drifting bay: back from a revisit the pod took one USV detection made while it slewed
+    # and then saw nothing for 5 s; no bearing had been fused for seconds, but the USV's
+    # prediction was well inside the view: the spiral is centred on it and finds the USV
+    # (centred on the slewing detection's direction, it missed for 60 s).  Found on seed 16;
+    # since the target's turning modes that mission no longer loses the USV there, and seed 81
+    # does (at 367 s: found in 0.6 s; 60 s and a failure with the tight-prediction rule off)
+    sc = load_scenario("bay", rng=np.random.default_rng([81, 1]), target_drift_m_s=1.0)
+    res = run_mission(sc, 81, recovery_test_after_guide_s=20.0)
     assert res.outcome == "handoff"
-    late = [r for r in res.recoveries if r["t_start"] > 500.0]
+    late = [r for r in res.recoveries if r["t_start"] > 300.0]
     assert late, "the natural USV loss after the revisit did not happen"
     assert all(r["success"] for r in res.recoveries)
     assert all(r["t_end"] - r["t_start"] < 30.0 for r in late)
