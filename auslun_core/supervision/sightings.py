@@ -34,15 +34,10 @@ def usv_in_beam(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, 
     2 km out is not where the return comes from (taking it for being there dropped every
     laser return of three revisits: bay, seed 97).  Without ``laser_range_m`` a USV that
     would show at twice the detectable width is taken for not there (not seen)."""
-    carried = _usv_now(obs, usv, p)
-    if carried is None:
-        return False  # none, or not tracked lately (a stale estimate says nothing of where it is)
-    at, sigma = carried
-    ax, ay, az = at.tolist()
-    seen = _in_image(obs, R_L_C, ax, ay, az, p)
+    seen = _usv_seen(obs, R_L_C, usv, p)
     if seen is None:
-        return False
-    u, v, rng = seen
+        return False  # none, not tracked lately (a stale estimate says nothing of where it is), or not in view
+    u, v, rng, sigma = seen
     t = target
     if t is not None and t.valid and rng > float(np.linalg.norm(t.x[:3] - obs.uav_position_m)) + 3 * sigma:
         return False  # behind the target: the spot reaches the target first
@@ -85,6 +80,19 @@ def _usv_now(obs: Observation, usv: TrackEstimate | None, p: SupervisorParams) -
     return at, e.position_sigma_m + dt * math.sqrt(max(float(e.P[3, 3] + e.P[4, 4]), 0.0))
 
 
+def _usv_seen(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None,
+              p: SupervisorParams) -> tuple[float, float, float, float] | None:
+    """Where the USV's recent estimate, carried to the frame (:func:`_usv_now`), shows in it:
+    (u, v, range, its sigma); None without one, or behind the camera."""
+    carried = _usv_now(obs, usv, p)
+    if carried is None:
+        return None
+    at, sigma = carried
+    ax, ay, az = at.tolist()
+    seen = _in_image(obs, R_L_C, ax, ay, az, p)
+    return None if seen is None else (*seen, sigma)
+
+
 def return_beyond_usv(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | None, det: Detection,
                       laser_range_m: float, p: SupervisorParams, noise: NoiseParams) -> bool:
     """The USV detected near the image centre did not return ``laser_range_m``: its track
@@ -95,15 +103,10 @@ def return_beyond_usv(obs: Observation, R_L_C: FloatArray, usv: TrackEstimate | 
     in front of it for the last minutes of the approach, and every revisit's return was dropped
     for it: turning bay, seed 602, the handoff 16 m off).  False when that cannot be told: no
     recent track, or one that does not place the USV at this detection."""
-    carried = _usv_now(obs, usv, p)
-    if carried is None:
-        return False
-    at, sigma = carried
-    ax, ay, az = at.tolist()
-    seen = _in_image(obs, R_L_C, ax, ay, az, p)
+    seen = _usv_seen(obs, R_L_C, usv, p)
     if seen is None:
         return False
-    u, v, rng = seen
+    u, v, rng, sigma = seen
     hfov = obs.pod.hfov_rad
     region = 3.0 * sigma + 0.5 * p.usv_length_m
     bearing_sigma = max(noise.azimuth_sigma_rad, noise.elevation_sigma_rad)

@@ -201,6 +201,19 @@ def test_measure_and_jacobian_agrees_with_measure_and_jacobian():
         np.testing.assert_allclose(Hp, H_fd[:, :3], rtol=0, atol=1e-6 * np.abs(H_fd).max() + 1e-9)
 
 
+def test_measure_and_jacobian_many_agrees_with_measure_and_jacobian_per_position():
+    """The IMM's stacked form: each row of n positions as the single-position function."""
+    cases = jacobian_cases_cached()
+    for x, p_u, R in cases:
+        xs = np.array([x[:3], x[:3] + [30.0, -20.0, 0.0], x[:3] + [-15.0, 40.0, 1.0]])
+        hz, Hp = model.measure_and_jacobian_many(xs, p_u, R)
+        assert hz.shape == (3, 4) and Hp.shape == (3, 4, 3)
+        for k, pos in enumerate(xs):
+            h1, H1 = model.measure_and_jacobian(np.r_[pos, 0.0, 0.0, 0.0], p_u, R)
+            np.testing.assert_allclose(hz[k], h1, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(Hp[k], H1, rtol=1e-10, atol=1e-14)
+
+
 def test_conversion_jacobian_matches_finite_differences():
     rng = np.random.default_rng(303)
     for _ in range(200):
