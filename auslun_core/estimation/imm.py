@@ -234,9 +234,17 @@ class IMMFilter:
     """The IMM of :class:`IMMParams`'s modes with the interface of
     :class:`~auslun_core.estimation.ekf.CVFilter`.
 
+    The models' states are held stacked, so that each step of the cycle is a few numpy calls
+    on n x 6 and n x 6 x 6 arrays whatever the number of modes (at 6 x 6 a call costs more in
+    overhead than in arithmetic).
+
     Attributes:
-        models: one filter per mode, in the order of :attr:`IMMParams.modes`.
+        models: one filter per mode, in the order of :attr:`IMMParams.modes`: their motion
+            models (:meth:`CVFilter._transition`); their own ``x`` and ``P`` are not used.
+        xs: the models' states (n x 6), row j that of ``models[j]``.
+        Ps: their covariances (n x 6 x 6).
         mu: their probabilities.
+        t_s: the time of the states.
     """
 
     def __init__(self, x: FloatArray, P: FloatArray, t_s: float, accel_sigma_m_s2: float, params: IMMParams) -> None:
@@ -249,11 +257,18 @@ class IMMFilter:
             self.models.append(ContinuousCVFilter(x, P, t_s, params.manoeuvre_accel_psd_m2_s3))
         q = params.moving_accel_psd_m2_s3 if params.moving_accel_psd_m2_s3 is not None else accel_sigma_m_s2**2
         self.models += [FixedTurnFilter(x, P, t_s, q, w) for w in params.turn_rates_rad_s]
+        n = len(self.models)
         self.mu = params.prior
+        self.t_s = float(t_s)
+        self.xs = np.empty((n, 6))
+        self.Ps = np.empty((n, 6, 6))
         self._M: dict[float, FloatArray] = {}  # M per frame interval
         self._FQ: dict[float, tuple[FloatArray, FloatArray]] = {}  # stacked F, Q per interval
-        self._pending: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
-        self._combined = CVFilter(x, P, t_s, accel_sigma_m_s2)
+        # the last innovation's, for update: each model's residual, S^-1, P H^T, NIS and S's log
+        # determinant, and the combined residual
+        self._pending: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        self._rows = CVFilter(x, P, t_s, accel_sigma_m_s2)  # its cache of the measurements' rows
+        self.first_innovation_variance = math.nan  #: S[0, 0] of the last combined innovation
         self._collapse(np.array(x, dtype=float), np.array(P, dtype=float))
 
     # -- the combined state, as CVFilter's attributes ------------------------------------
@@ -274,20 +289,6 @@ class IMMFilter:
         self._collapse(self._x, np.array(value, dtype=float))
 
     @property
-    def t_s(self) -> float:
-        return self.models[0].t_s
-
-    @t_s.setter
-    def t_s(self, value: float) -> None:
-        for m in self.models:
-            m.t_s = float(value)
-
-    @property
-    def first_innovation_variance(self) -> float:
-        """S[0, 0] of the last combined :meth:`innovation` (what the gate judged)."""
-        return self._combined.first_innovation_variance
-
-    @property
     def moving_probability(self) -> float:
         """The probability that the vessel moves (any mode but the still one)."""
         return float(1.0 - self.mu[0])
@@ -295,19 +296,17 @@ class IMMFilter:
     def _collapse(self, x: FloatArray, P: FloatArray) -> None:
         """Every model takes the state ``(x, P)``; the still one with its velocity zero within
         ``s_v`` (uncorrelated).  The mode probabilities are kept."""
-        xs, Ps = x.copy(), P.copy()
-        xs[3:] = 0.0
-        Ps[3:, :] = 0.0
-        Ps[:, 3:] = 0.0
-        Ps[3:, 3:] = np.eye(3) * self.params.stationary_speed_sigma_m_s**2
-        self.models[0].x, self.models[0].P = xs, Ps
-        for m in self.models[1:]:
-            m.x, m.P = x.copy(), P.copy()
+        self.xs[:] = x
+        self.Ps[:] = P
+        self.xs[0, 3:] = 0.0
+        self.Ps[0, 3:, :] = 0.0
+        self.Ps[0, :, 3:] = 0.0
+        self.Ps[0, 3:, 3:] = np.eye(3) * self.params.stationary_speed_sigma_m_s**2
         self._pending = None
         self._combine()
 
     def _combine(self) -> None:
-        self._x, self._P = _mixture(np.array([m.x for m in self.models]), np.array([m.P for m in self.models]), self.mu)
+        self._x, self._P = _mixture(self.xs, self.Ps, self.mu)
 
     # -- the IMM cycle ---------------------------------------------------------------------
     def predict(self, t_s: float) -> None:
@@ -322,16 +321,14 @@ class IMMFilter:
         mu = self.mu
         c = mu @ M
         W = M * mu[:, None] / c  # W[i, j]: the weight of model i in model j's start
-        x0, P0 = _mix_all(np.array([m.x for m in self.models]), np.array([m.P for m in self.models]), W)
+        x0, P0 = _mix_all(self.xs, self.Ps, W)
         F, Q = self._transitions(dt)  # the models' F and Q, stacked
-        xp = (F @ x0[:, :, None])[:, :, 0]
-        Pp = F @ P0 @ F.transpose(0, 2, 1) + Q
-        t = float(t_s)
-        for j, m in enumerate(self.models):
-            m.x, m.P, m.t_s = xp[j], Pp[j], t
+        self.xs = (F @ x0[:, :, None])[:, :, 0]
+        self.Ps = F @ P0 @ F.transpose(0, 2, 1) + Q
+        self.t_s = float(t_s)
         self.mu = c / c.sum()
         self._pending = None
-        self._x, self._P = _mixture(xp, Pp, self.mu)
+        self._combine()
 
     def _transitions(self, dt_s: float) -> tuple[FloatArray, FloatArray]:
         """The models' F and Q over ``dt_s`` stacked (n x 6 x 6 each), cached per interval:
@@ -339,7 +336,7 @@ class IMMFilter:
         key = round(dt_s, 9)
         fq = self._FQ.get(key)
         if fq is None:
-            pairs = [m._transition(dt_s) for m in self.models]
+            pairs = [m._make_transition(dt_s) for m in self.models]
             fq = (np.array([f for f, _ in pairs]), np.array([q for _, q in pairs]))
             if len(self._FQ) < 64:  # frame intervals repeat
                 self._FQ[key] = fq
@@ -358,57 +355,63 @@ class IMMFilter:
         self, z: FloatArray, rows: tuple[int, ...], p_u: FloatArray, R_L_C: FloatArray, R: FloatArray,
         range_variance_m2: float | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
-        """The combined innovation (what the gate judges), as CVFilter's; each model's own is
-        kept for :meth:`update`, computed stacked (the models share the measurement's rows)."""
-        combined = self._combined  # the mixture as one filter (its row cache kept between calls)
-        combined.x, combined.P, combined.t_s = self._x, self._P, self.t_s
-        out = combined.innovation(z, rows, p_u, R_L_C, R, range_variance_m2)
-        sel, Rs = combined._rows_of(rows, R, range_variance_m2)
-        zs = z[sel]
-        hz, Hp = model.measure_and_jacobian_many(np.array([m.x[:3] for m in self.models]), p_u, R_L_C)
-        y = model.residual_many(zs, hz[:, sel], rows)
-        Hp = Hp[:, sel]  # n x m x 3
-        Ps = np.array([m.P for m in self.models])
-        PHt = Ps[:, :, :3] @ Hp.transpose(0, 2, 1)  # n x 6 x m
+        """The combined innovation (what the gate judges: the mixture's residual, S^-1,
+        P H^T and NIS, as CVFilter's); each model's own is kept for :meth:`update`.  The
+        models and the mixture are innovated in one stacked pass (the mixture as row n): they
+        share the measurement's rows."""
+        sel, Rs = self._rows._rows_of(rows, R, range_variance_m2)
+        n = len(self.xs)
+        pos = np.empty((n + 1, 3))
+        pos[:n] = self.xs[:, :3]
+        pos[n] = self._x[:3]
+        hz, Hp = model.measure_and_jacobian_many(pos, p_u, R_L_C)
+        y = model.residual_many(z[sel], hz[:, sel], rows)
+        Hp = Hp[:, sel]  # (n + 1) x m x 3
+        Ppos = np.empty((n + 1, 6, 3))  # the columns of P on the position
+        Ppos[:n] = self.Ps[:, :, :3]
+        Ppos[n] = self._P[:, :3]
+        PHt = Ppos @ Hp.transpose(0, 2, 1)  # (n + 1) x 6 x m
         S = Hp @ PHt[:, :3] + Rs
-        S_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
+        S_inv: FloatArray = np.asarray(np.linalg.inv(S), dtype=np.float64)
         nis = (y[:, None, :] @ S_inv @ y[:, :, None])[:, 0, 0]
-        self._pending = (y, S_inv, PHt, nis)
-        self._pending_y = out[0]
-        return out
+        self.first_innovation_variance = float(S[n, 0, 0])
+        y_combined = y[n]
+        self._pending = (y[:n], S_inv[:n], PHt[:n], nis[:n], S, y_combined)
+        return y_combined, S_inv[n], PHt[n], float(nis[n])
 
     def update(self, y: FloatArray, S_inv: FloatArray, PHt: FloatArray) -> None:
         """Fuse the frame of the last :meth:`innovation` into each model (step 3) and move the
         mode probabilities by the models' likelihoods.  ``y`` must be that call's residual."""
         pending = self._pending
-        if pending is None or y is not self._pending_y:
+        if pending is None or y is not pending[5]:
             raise RuntimeError("IMMFilter.update: call innovation() for this measurement first")
         self._pending = None
-        ys, S_invs, PHts, nis = pending
+        ys, S_invs, PHts, nis, S, _ = pending
         K = PHts @ S_invs  # n x 6 x m
-        xs = np.array([m.x for m in self.models]) + (K @ ys[:, :, None])[:, :, 0]
-        Ps = np.array([m.P for m in self.models]) - K @ PHts.transpose(0, 2, 1)
-        Ps = 0.5 * (Ps + Ps.transpose(0, 2, 1))
-        for j, m in enumerate(self.models):
-            m.x, m.P = xs[j], Ps[j]
-        sign, logdet_inv = np.linalg.slogdet(S_invs)
-        logdet_inv = np.where(sign > 0, logdet_inv, math.log(1e-300))
-        log_l = -0.5 * nis + 0.5 * logdet_inv - 0.5 * ys.shape[1] * math.log(2.0 * math.pi)
+        self.xs = self.xs + (K @ ys[:, :, None])[:, :, 0]
+        Ps = self.Ps - K @ PHts.transpose(0, 2, 1)
+        self.Ps = 0.5 * (Ps + Ps.transpose(0, 2, 1))
+        sign, logdet = np.linalg.slogdet(S[:-1])
+        logdet = np.where(sign > 0, logdet, -math.log(1e-300))
+        log_l = -0.5 * (nis + logdet)  # the models' common -m/2 log(2 pi) cancels in mu
         log_mu = np.log(np.maximum(self.mu, 1e-300)) + log_l
-        log_mu -= log_mu.max()
-        mu = np.exp(log_mu)
+        mu = np.exp(log_mu - log_mu.max())
         self.mu = mu / mu.sum()
-        self._x, self._P = _mixture(xs, Ps, self.mu)
+        self._combine()
 
     def constrain_speed(self, max_speed_m_s: float, sigma_m_s: float) -> bool:
         """The velocity pseudo-measurement on the moving models (the still one is still); it is
         not evidence for or against a mode, so ``mu`` is kept."""
-        applied = False
-        for m in self.models[1:]:
-            applied = m.constrain_speed(max_speed_m_s, sigma_m_s) or applied
-        if applied:
+        v = self.xs[1:, 3:5]
+        over = np.flatnonzero(v[:, 0] ** 2 + v[:, 1] ** 2 > max_speed_m_s**2) + 1
+        one = self._rows
+        for j in over.tolist():  # CVFilter's pseudo-measurement, on the models above the bound
+            one.x, one.P = self.xs[j], self.Ps[j]
+            one.constrain_speed(max_speed_m_s, sigma_m_s)
+            self.xs[j], self.Ps[j] = one.x, one.P
+        if len(over):
             self._combine()
-        return applied
+        return bool(len(over))
 
     def forget_velocity(self, sigma_m_s: float) -> None:
         """As :meth:`CVFilter.forget_velocity`, and the modes start again from the prior."""
@@ -416,8 +419,7 @@ class IMMFilter:
         self._collapse(*velocity_forgotten(self._x, self._P, sigma_m_s))
 
     def inflate(self, factor: float) -> None:
-        for m in self.models:
-            m.inflate(factor)
+        self.Ps = self.Ps * factor
         self._combine()
 
     @property

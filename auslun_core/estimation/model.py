@@ -85,9 +85,15 @@ def process_noise(dt_s: float, accel_sigma_m_s2: float) -> FloatArray:
     in scipy.stats, half a second that every simulated mission process would pay.
     """
     q = accel_sigma_m_s2**2
-    pp, pv, vv = q * dt_s**4 / 4.0, q * dt_s**3 / 2.0, q * dt_s**2
-    eye = np.eye(3)
-    return np.block([[pp * eye, pv * eye], [pv * eye, vv * eye]])
+    return _per_axis(q * dt_s**4 / 4.0, q * dt_s**3 / 2.0, q * dt_s**2)
+
+
+def _per_axis(pp: float, pv: float, vv: float) -> FloatArray:
+    """The 6 x 6 Q of three independent axes, each [[pp, pv], [pv, vv]] (position, velocity)."""
+    Q = np.zeros((6, 6))
+    for k in range(3):
+        Q[k, k], Q[k, k + 3], Q[k + 3, k], Q[k + 3, k + 3] = pp, pv, pv, vv
+    return Q
 
 
 def process_noise_continuous(dt_s: float, accel_psd_m2_s3: float) -> FloatArray:
@@ -99,9 +105,7 @@ def process_noise_continuous(dt_s: float, accel_psd_m2_s3: float) -> FloatArray:
     ``Q_continuous_white_noise(dim=2, dt, spectral_density, block_size=3,
     order_by_dim=False)``; a test asserts they agree)."""
     q = accel_psd_m2_s3
-    pp, pv, vv = q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s
-    eye = np.eye(3)
-    return np.block([[pp * eye, pv * eye], [pv * eye, vv * eye]])
+    return _per_axis(q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s)
 
 
 def measure(x: FloatArray, p_u: FloatArray, R_L_C: FloatArray) -> FloatArray:
@@ -193,8 +197,11 @@ def residual_many(z: FloatArray, hz: FloatArray, rows: tuple[int, ...]) -> Float
     """:func:`residual` of n predictions (rows of ``hz``) against one ``z``."""
     y = z[None, :] - hz
     angles = _ANGLES.get(rows)
-    for k in _angle_positions(rows) if angles is None else angles:
-        y[:, k] = wrap_angle_rad(y[:, k])
+    if angles is None:
+        angles = _angle_positions(rows)
+    if angles:  # the angle columns in one call (they are adjacent in every measurement kind)
+        cols = slice(angles[0], angles[-1] + 1) if angles[-1] - angles[0] == len(angles) - 1 else list(angles)
+        y[:, cols] = wrap_angle_rad(y[:, cols])
     return y
 
 

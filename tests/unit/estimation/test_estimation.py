@@ -214,6 +214,19 @@ def test_measure_and_jacobian_many_agrees_with_measure_and_jacobian_per_position
             np.testing.assert_allclose(Hp[k], H1, rtol=1e-10, atol=1e-14)
 
 
+@pytest.mark.parametrize("rows", [model.FULL, model.BEARING_ONLY, model.RANGE_ONLY, (1, 3), (0, 2)])
+def test_residual_many_is_the_residual_of_each_row_with_its_angles_wrapped(rows):
+    """The stacked residual, on predictions whose angles lie across the +-pi cut from z's."""
+    rng = np.random.default_rng(11)
+    z = np.array([900.0, math.pi - 0.01, -(math.pi - 0.02), 50.0])[list(rows)]
+    hz = np.column_stack([rng.uniform(800, 1000, 5), rng.uniform(-math.pi, math.pi, 5),
+                          rng.uniform(-math.pi, math.pi, 5), rng.uniform(40, 60, 5)])[:, list(rows)]
+    y = model.residual_many(z, hz, rows)
+    for k in range(len(hz)):
+        np.testing.assert_allclose(y[k], model.residual(z, hz[k], rows), rtol=0, atol=1e-12)
+    angle_cols = [k for k, r in enumerate(rows) if r in (1, 2)]
+    assert np.all(np.abs(y[:, angle_cols]) <= math.pi)
+
 def test_conversion_jacobian_matches_finite_differences():
     rng = np.random.default_rng(303)
     for _ in range(200):

@@ -23,12 +23,16 @@ P_U = np.array([0.0, 0.0, 50.0])
 R4 = np.diag([1.0, 1e-6, 1e-6, 0.01])
 
 
-def _filterpy_model(f: CVFilter, dt: float) -> KalmanFilter:
-    kf = KalmanFilter(dim_x=6, dim_z=1)
-    kf.x = f.x.copy()
-    kf.P = f.P.copy()
-    kf.F, kf.Q = f._transition(dt)
-    return kf
+def _filterpy_models(f: IMMFilter, dt: float) -> list[KalmanFilter]:
+    """filterpy's filters of the IMM's models, with their states and motion models."""
+    out = []
+    for m, x, P in zip(f.models, f.xs, f.Ps, strict=True):
+        kf = KalmanFilter(dim_x=6, dim_z=1)
+        kf.x = x.copy()
+        kf.P = P.copy()
+        kf.F, kf.Q = m._transition(dt)
+        out.append(kf)
+    return out
 
 
 def _seen(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -45,7 +49,7 @@ def _imm(rng: np.random.Generator) -> IMMFilter:
     P = A @ A.T + np.eye(6)
     f = IMMFilter(x, P, 0.0, 0.05, IMMParams(mean_sojourn_s=30.0))
     # make the models differ, as after a few frames
-    f.models[1].x = x + rng.normal(0, 2.0, 6)
+    f.xs[1] = x + rng.normal(0, 2.0, 6)
     f.mu = np.array([0.3, 0.7])
     f._combine()
     return f
@@ -57,15 +61,15 @@ def test_mixing_and_prediction_match_filterpys_imm_estimator() -> None:
     f = _imm(np.random.default_rng(3))
     dt = 0.5
     M = f.params.markov(dt)
-    ref = IMMEstimator([_filterpy_model(m, dt) for m in f.models], f.mu.copy(), M)
+    ref = IMMEstimator(_filterpy_models(f, dt), f.mu.copy(), M)
     ref.predict()
     f.predict(dt)
-    for ours, theirs in zip(f.models, ref.filters, strict=True):
-        np.testing.assert_allclose(ours.x, theirs.x, rtol=1e-10, atol=1e-9)
-        np.testing.assert_allclose(ours.P, theirs.P, rtol=1e-10, atol=1e-9)
+    for x, P, theirs in zip(f.xs, f.Ps, ref.filters, strict=True):
+        np.testing.assert_allclose(x, theirs.x, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(P, theirs.P, rtol=1e-10, atol=1e-9)
     np.testing.assert_allclose(f.mu, ref.cbar, rtol=1e-12)
     # the output is the mixture of the models under the predicted probabilities
-    mean = sum(mu * m.x for mu, m in zip(f.mu, f.models, strict=True))
+    mean = f.mu @ f.xs
     np.testing.assert_allclose(f.x, mean, rtol=1e-12)
 
 
@@ -74,13 +78,13 @@ def test_update_moves_the_modes_by_each_models_gaussian_likelihood() -> None:
     f = _imm(np.random.default_rng(4))
     f.predict(1.0)
     c = f.mu.copy()
-    truth = f.models[1].x.copy()
+    truth = f.xs[1].copy()
     truth[:2] += [3.0, -2.0]
     h, R = _seen(truth)
     z = np.array([h[0], h[1], h[2], P_U[2]])
     expected = []
-    for m in f.models:
-        y, S_inv, _, _ = m.innovation(z, model.FULL, P_U, R, R4)
+    for x, P in zip(f.xs, f.Ps, strict=True):
+        y, S_inv, _, _ = CVFilter(x, P, f.t_s, 0.0).innovation(z, model.FULL, P_U, R, R4)
         expected.append(multivariate_normal(mean=np.zeros(4), cov=np.linalg.inv(S_inv)).pdf(y))
     y, S_inv, PHt, _ = f.innovation(z, model.FULL, P_U, R, R4)
     f.update(y, S_inv, PHt)
@@ -140,7 +144,7 @@ def test_a_still_target_is_found_still_and_its_prediction_stays_put() -> None:
     pred = tr.predict(ests[-1].t_s + 120.0)
     assert np.hypot(*(pred.x[:2] - truth[-1][:2])) < 1.0
     # the mixture is less uncertain than the moving model alone would be
-    assert pred.position_sigma_m < math.hypot(*tr.filter.models[1].position_sigma_m[:2])  # type: ignore[union-attr]
+    assert pred.position_sigma_m < math.hypot(*np.sqrt(np.diagonal(tr.filter.Ps[1])[:2]))  # type: ignore[union-attr]
 
 
 def test_a_drifting_target_is_found_moving_with_its_drift() -> None:
@@ -172,20 +176,19 @@ def test_three_modes_mix_as_filterpys_imm_estimator() -> None:
     x = np.array([800.0, 200.0, 0.0, 0.3, -0.2, 0.0])
     A = rng.normal(size=(6, 6))
     f = IMMFilter(x, A @ A.T + np.eye(6), 0.0, 0.02, replace(THREE, mean_sojourn_s=30.0))
-    for m in f.models[1:]:
-        m.x = x + rng.normal(0, 2.0, 6)
+    f.xs[1:] = x + rng.normal(0, 2.0, (len(f.xs) - 1, 6))
     f.mu = np.array([0.2, 0.5, 0.3])
     f._combine()
     dt = 0.5
     M = f.params.markov(dt)
     assert M.shape == (3, 3)
     np.testing.assert_allclose(M.sum(axis=1), 1.0)
-    ref = IMMEstimator([_filterpy_model(m, dt) for m in f.models], f.mu.copy(), M)
+    ref = IMMEstimator(_filterpy_models(f, dt), f.mu.copy(), M)
     ref.predict()
     f.predict(dt)
-    for mine, theirs in zip(f.models, ref.filters, strict=True):
-        np.testing.assert_allclose(mine.x, theirs.x, rtol=1e-10, atol=1e-9)
-        np.testing.assert_allclose(mine.P, theirs.P, rtol=1e-10, atol=1e-9)
+    for x, P, theirs in zip(f.xs, f.Ps, ref.filters, strict=True):
+        np.testing.assert_allclose(x, theirs.x, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(P, theirs.P, rtol=1e-10, atol=1e-9)
     np.testing.assert_allclose(f.mu, ref.cbar, rtol=1e-12)
     assert f.params.modes == ("stationary", "moving", "manoeuvring")
     assert f.moving_probability == pytest.approx(1.0 - f.mu[0])
@@ -266,17 +269,16 @@ def test_turning_modes_mix_and_predict_as_filterpys_imm_estimator() -> None:
     assert len(f.models) == 7
     assert f.params.modes[3:] == ("turning +0.30 deg/s", "turning -0.30 deg/s", "turning +0.90 deg/s",
                                   "turning -0.90 deg/s")
-    for m in f.models[1:]:
-        m.x = x + rng.normal(0, 2.0, 6)
+    f.xs[1:] = x + rng.normal(0, 2.0, (len(f.xs) - 1, 6))
     f.mu = rng.dirichlet(np.ones(7))
     f._combine()
     M = f.params.markov(2.0)
-    ref = IMMEstimator([_filterpy_model(m, 2.0) for m in f.models], f.mu.copy(), M)
+    ref = IMMEstimator(_filterpy_models(f, 2.0), f.mu.copy(), M)
     ref.predict()
     f.predict(2.0)
-    for mine, theirs in zip(f.models, ref.filters, strict=True):
-        np.testing.assert_allclose(mine.x, theirs.x, rtol=1e-10, atol=1e-9)
-        np.testing.assert_allclose(mine.P, theirs.P, rtol=1e-10, atol=1e-9)
+    for x, P, theirs in zip(f.xs, f.Ps, ref.filters, strict=True):
+        np.testing.assert_allclose(x, theirs.x, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(P, theirs.P, rtol=1e-10, atol=1e-9)
     np.testing.assert_allclose(f.mu, ref.cbar, rtol=1e-12)
 
 
@@ -349,3 +351,28 @@ def test_the_turning_modes_are_one_kind_of_motion_in_the_prior_and_the_chain() -
     # a long time on, the chain forgets where it was: every row is the kinds' shares
     np.testing.assert_allclose(p.markov(1e6), np.tile([0.25, 0.25, 0.25] + [1 / 16] * 4, (7, 1)), atol=1e-9)
     np.testing.assert_allclose(p.markov(0.0), np.eye(7))
+
+
+def test_the_speed_bound_constrains_each_moving_model_above_it_and_no_other() -> None:
+    """The velocity pseudo-measurement reaches the moving models whose speed exceeds the bound,
+    as CVFilter's on each; the still model, the models within the bound and mu are kept."""
+    rng = np.random.default_rng(12)
+    x = np.array([800.0, 200.0, 0.0, 0.0, 0.0, 0.0])
+    A = rng.normal(size=(6, 6))
+    f = IMMFilter(x, A @ A.T + np.eye(6), 0.0, 0.02, replace(BANK, mean_sojourn_s=30.0))
+    f.xs[1:, 3:5] = [[0.5, 0.0], [3.0, 1.0], [0.0, -0.9], [2.5, 2.5], [0.1, 0.1], [-4.0, 0.0]]
+    f.mu = rng.dirichlet(np.ones(7))
+    f._combine()
+    before_xs, before_Ps, mu = f.xs.copy(), f.Ps.copy(), f.mu.copy()
+    assert f.constrain_speed(1.5, 0.1)
+    for j in range(7):
+        expected = CVFilter(before_xs[j], before_Ps[j], 0.0, 0.0)
+        applied = j > 0 and expected.constrain_speed(1.5, 0.1)
+        assert applied == (j in (2, 4, 6))
+        np.testing.assert_allclose(f.xs[j], expected.x, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f.Ps[j], expected.P, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(f.mu, mu)
+    np.testing.assert_allclose(f.x, mu @ f.xs, rtol=1e-12)
+    # all within the bound now (or still): nothing more to do
+    f.xs[1:, 3:5] = 0.2
+    assert not f.constrain_speed(1.5, 0.1)
