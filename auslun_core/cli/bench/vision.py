@@ -129,11 +129,17 @@ def random_scene(renderer: FrameRenderer, rng: np.random.Generator, target_width
 
 
 def _match(det: Detection, truth: list[ProjectedVessel]) -> int | None:
-    """Index of the vessel whose box centre is within half its width of the detection's."""
+    """Index of the vessel a detection is on: the one whose box holds the detection's centre
+    (within half its width across and half its height up and down), the nearest relative to
+    its box where boxes overlap.  Half the vessel's width as a radius in every direction gave a
+    part of a vessel behind a large one (a cargo ship's stern above a large target's bow) to
+    the large one, and an OTHER box on the cargo ship counted as an identity confusion."""
     best, best_d = None, math.inf
     for i, t in enumerate(truth):
-        d = math.hypot(det.u - t.u, (det.v - t.v) / params.ASPECT_RATIO)
-        if d < t.width and d < best_d:  # u spans 2: half a width is w in u units
+        du = abs(det.u - t.u) / t.width  # u spans 2: half a box's width is its width in u units
+        dv = abs(det.v - t.v) / max(t.height, 1e-9)  # likewise half its height in v units
+        d = max(du, dv)
+        if d < 1.0 and d < best_d:
             best, best_d = i, d
     return best
 

@@ -24,7 +24,11 @@ class DetectorParams:
         coarse_level_max: the coarsest pyramid level searched (3: an eighth of the frame's
             width; a vessel half the frame wide is then still 80 px wide, 20 px high).
         coarse_score_min: NCC a coarse peak needs to become a candidate.
-        coarse_peaks: peaks taken from each coarse correlation (per width and template).
+        coarse_peaks: peaks taken from each coarse correlation (per width and template).  5:
+            with 3, a target 0.05 wide in sun glint scored 0.77 at the coarse level and came
+            fourth behind a smaller vessel and two peaks on the horizon, and was missed (one frame
+            in 40 at that width on seeds 6464, 31337 and 9191 of ``auslun bench vision``); the
+            screening drops the extra peaks on glint at about the same frame rate.
         coarse_line_drop: a coarse peak whose score half its box width to the left and to the
             right is still within this of its own is a straight edge (the horizon), not a vessel,
             and no candidate (0: off).
@@ -43,7 +47,11 @@ class DetectorParams:
         candidates_per_identity: of those, at most this many per identity (the best screened
             candidates of each identity's templates; in a region of interest the best coarse
             peaks).
-        roi_max_candidates, roi_candidates_per_identity: the same in a region of interest.
+        roi_max_candidates, roi_candidates_per_identity: the same in a region of interest.  6
+            and 3: with 4 and 2 a target 0.2 wide next to the USV lost its place to two target
+            candidates on the USV and one of the USV's on the target, whose refinement at the
+            USV's width gave a weak USV hit there (ROI tracking missed it in one frame of 40 at
+            that width on seeds 2222, 4242 and 8675 of ``auslun bench vision``).
         refine_template_px: template width in the refinement window (px; never upsampled).
         refine_scale_step, refine_scale_span: width ratio between refinement steps, and the
             largest ratio searched either side of the candidate width.
@@ -63,6 +71,12 @@ class DetectorParams:
             runs only these identities' templates (the finest pyramid level is the costly one; a
             small other vessel is found by the target's templates and told apart in refinement,
             and has no details that a small template could take for a vessel).
+        coarse_small_template_px: below ``coarse_small_width_fraction`` the coarse search runs
+            on the coarsest level at which the template is still this wide (instead of
+            ``coarse_template_px``).  24: a target 0.045-0.06 of the frame wide is then searched
+            at half resolution (29-36 px, 7-9 rows) instead of a quarter (14-18 px, 4 rows),
+            where in sun glint it scored 0.64 against the glint's 0.71 and was missed (seed 8675
+            of ``auslun bench vision``); at half resolution it is the best peak by 0.19.
         masked_check_score_min: a refined winner at least this good (and below ``score_full``)
             is scored again with its template's background masked out.
         refine_once_overlap: a candidate overlapping a refined hit this much (over the union)
@@ -92,6 +106,11 @@ class DetectorParams:
             box inside another identity's box, the larger box's confidence is taken before the
             margin's scaling (its score: a vessel whose identity is close between two templates is
             still a vessel).
+        detail_width_ratio, detail_confidence_slack: for a box mostly inside one at least this
+            many times as wide the slack is this larger one.  3 and 0.3: a 41 px OTHER hit at
+            confidence 1.0 on a USV's bow in sun glint (seed 5151 of ``auslun bench vision`` at
+            width 0.3), inside the USV's box at 0.81 (the glint over its bow), was no detail by
+            the 0.15 slack and counted as an identity confusion.
     """
 
     width_min_fraction: float = 0.045
@@ -101,7 +120,7 @@ class DetectorParams:
     coarse_template_px: int = 14
     coarse_level_max: int = 3
     coarse_score_min: float = 0.4
-    coarse_peaks: int = 3
+    coarse_peaks: int = 5
     coarse_line_drop: float = 0.25
     coarse_nms_width_ratio: float = 1.4
     coarse_whole_width_ratio: float = 1.5
@@ -111,8 +130,8 @@ class DetectorParams:
     screen_score_min: float = 0.45
     max_candidates: int = 16
     candidates_per_identity: int = 4
-    roi_max_candidates: int = 4
-    roi_candidates_per_identity: int = 2
+    roi_max_candidates: int = 6
+    roi_candidates_per_identity: int = 3
     refine_template_px: int = 48
     refine_scale_step: float = 1.05
     refine_scale_span: float = 1.16
@@ -121,6 +140,7 @@ class DetectorParams:
     coarse_neutral_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
     coarse_plain_identities: tuple[Identity, ...] = (Identity.USV, Identity.OTHER)
     coarse_small_width_fraction: float = 0.09
+    coarse_small_template_px: int = 24
     coarse_small_identities: tuple[Identity, ...] = (Identity.TARGET, Identity.USV)
     masked_check_score_min: float = 0.5
     verify_score_min: float = 0.7
@@ -136,6 +156,8 @@ class DetectorParams:
     nms_overlap: float = 0.3
     contained_width_ratio: float = 1.5
     contained_confidence_slack: float = 0.15
+    detail_width_ratio: float = 3.0
+    detail_confidence_slack: float = 0.3
 
     def __post_init__(self) -> None:
         if not (0.0 < self.width_min_fraction < self.width_max_fraction <= 1.0):
@@ -145,7 +167,8 @@ class DetectorParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and 1.0 < value < 2.0):
                 raise ValueError(f"{name}: must be in (1, 2), got {value!r}")
-        for name in ("coarse_template_px", "refine_template_px", "max_candidates", "candidates_per_identity",
+        for name in ("coarse_template_px", "coarse_small_template_px", "refine_template_px", "max_candidates",
+                     "candidates_per_identity",
                      "roi_max_candidates", "roi_candidates_per_identity", "coarse_peaks", "min_width_px",
                      "screen_candidates_per_identity", "screen_template_px"):
             value = getattr(self, name)
@@ -156,7 +179,8 @@ class DetectorParams:
         if self.coarse_template_px < 4:
             raise ValueError(f"coarse_template_px: must be >= 4, got {self.coarse_template_px!r}")
         for name in ("coarse_score_min", "masked_check_score_min", "verify_score_min", "refine_others_score_min",
-                     "refine_once_overlap", "grow_score_gain", "contained_confidence_slack", "score_zero", "score_full",
+                     "refine_once_overlap", "grow_score_gain", "contained_confidence_slack",
+                     "detail_confidence_slack", "score_zero", "score_full",
                      "identity_margin", "nms_overlap", "margin_rescore_confidence_min", "coarse_line_drop",
                      "screen_score_min", "part_check_margin_max"):
             value = getattr(self, name)
@@ -171,8 +195,9 @@ class DetectorParams:
             raise ValueError(f"coarse_small_width_fraction: must be in [0, 1], got {small!r}")
         if not (math.isfinite(self.coarse_whole_width_ratio) and self.coarse_whole_width_ratio > 1.0):
             raise ValueError(f"coarse_whole_width_ratio: must be > 1, got {self.coarse_whole_width_ratio!r}")
-        if not (math.isfinite(self.contained_width_ratio) and self.contained_width_ratio > 1.0):
-            raise ValueError(f"contained_width_ratio: must be > 1, got {self.contained_width_ratio!r}")
+        for name in ("contained_width_ratio", "detail_width_ratio"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 1.0):
+                raise ValueError(f"{name}: must be > 1, got {getattr(self, name)!r}")
         if not (math.isfinite(self.min_contrast_dn) and 0.0 <= self.min_contrast_dn <= 128.0):
             raise ValueError(f"min_contrast_dn: must be in [0, 128], got {self.min_contrast_dn!r}")
         if not (math.isfinite(self.mask_background_dn) and 0.0 <= self.mask_background_dn <= 255.0):

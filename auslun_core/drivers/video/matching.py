@@ -6,7 +6,8 @@ apparent widths (fraction of the image width), coarse to fine, on 8-bit grayscal
 
 1. **Coarse search.**  The frame is reduced to an image pyramid (``cv2.pyrDown``; level k is
    2^-k of the frame).  Each width of a geometric ladder (``scale_step``) is searched on the
-   coarsest level at which the template is still ``coarse_template_px`` wide, but never coarser
+   coarsest level at which the template is still ``coarse_template_px`` wide (a small vessel's
+   ``coarse_small_template_px``: at a quarter resolution it has four rows, glint as many), but never coarser
    than ``coarse_level_max``, so a large vessel (the final approach, half the frame wide) keeps
    enough rows to be told from another, while every width costs about the same correlation.
    On the full frame the correlations run by FFT (:class:`SpectralImage`: one transform per
@@ -30,10 +31,12 @@ apparent widths (fraction of the image width), coarse to fine, on 8-bit grayscal
    dropped below ``screen_score_min``; per identity the best ``candidates_per_identity`` go on,
    the identities taking turns up to ``max_candidates`` (a frame full of other vessels cannot
    crowd out the target's).  In a region of interest the coarse candidates go on directly.
-3. **Refinement.**  Around each candidate a window is resampled from the nearest finer pyramid
-   level so the template is about ``refine_template_px`` wide.  The candidate's own template
-   climbs its width ladder (``refine_scale_step``) from the candidate's width to the best step
-   (at most twice ``refine_scale_span`` away); the other templates are scored at that width,
+3. **Refinement.**  Each vessel once (a candidate on a hit that is confirmable and sure of its
+   identity is skipped, :meth:`TemplateDetector._settled`).  Around each candidate a window is
+   resampled from the nearest finer pyramid level so the template is about
+   ``refine_template_px`` wide.  The candidate's own template climbs its width ladder
+   (``refine_scale_step``) from the candidate's width to the best step (at most twice
+   ``refine_scale_span`` away); the other templates are scored at that width,
    and at its neighbours those within twice ``identity_margin`` of the best; a TARGET winner is
    checked against every other template over twice the span (another vessel's template fits it
    best at a width of its own aspect ratio).  Two identities within ``identity_margin`` on a
@@ -174,16 +177,21 @@ class TemplateDetector:
         # every identity's best first, then every identity's second best, ...: a frame full of
         # strong matches of one identity cannot take the others' places
         candidates = [lst[i] for i in range(max(map(len, ranked), default=0)) for lst in ranked
-                      if i < len(lst)][:max_candidates]
+                      if i < len(lst)]
         hits: list[Hit] = []
+        found_by: list[Identity] = []  # the identity of the candidate each hit was refined from
+        refined = 0
         for c in candidates:
-            # a vessel is refined once: every identity is scored there whichever found it
-            if any(box_overlap(c, h, union=True) >= p.refine_once_overlap and max(c.w, h.w) < 1.3 * min(c.w, h.w)
-                   for h in hits):
-                continue
+            if refined >= max_candidates:
+                break
+            if self._settled(c, hits, found_by):
+                continue  # a candidate on a vessel already refined does not take another's place
+            refined += 1
+            ident = self._templates[c.template].identity
             h = self._refine(pyramid, c, screened=roi is None)
             if h is not None:
                 hits.append(h)
+                found_by.append(ident)
         hits = nms(self._explained(hits), p.nms_overlap, max_candidates)
         out = []
         for h in hits:
@@ -192,6 +200,22 @@ class TemplateDetector:
                                  width=h.w / W))
         out.sort(key=lambda d: -d.confidence)
         return tuple(out)
+
+    def _settled(self, c: Hit, hits: Sequence[Hit], found_by: Sequence[Identity]) -> bool:
+        """Whether candidate ``c`` lies on a vessel already refined (``hits``, each refined from
+        a candidate of identity ``found_by``): a vessel is refined once, since every identity is
+        scored there whichever found it.  But only the candidate's own template climbs its width
+        ladder, so a hit refined from another identity's candidate settles the place only when
+        it can be confirmed (``margin_rescore_confidence_min``), and no hit whose identity is in
+        doubt does (its margin below ``identity_margin``: at another width of the same vessel
+        the margin was twice as large, and a weak USV hit on a target next to the USV took the
+        target's place in a region of interest)."""
+        p = self.params
+        ident = self._templates[c.template].identity
+        return any(box_overlap(c, h, union=True) >= p.refine_once_overlap and max(c.w, h.w) < 1.3 * min(c.w, h.w)
+                   and h.margin >= p.identity_margin
+                   and (by is ident or self._unscaled_confidence(h) >= p.margin_rescore_confidence_min)
+                   for h, by in zip(hits, found_by, strict=True))
 
     def _unscaled_confidence(self, h: Hit) -> float:
         """A hit's score mapped linearly to [0, 1] (its confidence before the margin's scaling)."""
@@ -209,7 +233,8 @@ class TemplateDetector:
     def _explained(self, hits: list[Hit]) -> list[Hit]:
         """The hits that are not a detail of a larger vessel: a box mostly (60 %) inside a box at
         least ``contained_width_ratio`` times as wide is dropped when the larger one is about as
-        confident (at least 0.5, and at most ``contained_confidence_slack`` below it): a hull or a
+        confident (at least 0.5, and at most ``contained_confidence_slack`` below it, or
+        ``detail_confidence_slack`` for a box ``detail_width_ratio`` times as wide): a hull or a
         superstructure alone matches a small template well.  A TARGET box inside a larger box of
         another identity is judged against that box's score (its confidence before the margin's
         scaling): a large vessel whose identity is close between two templates (a small margin)
@@ -228,7 +253,8 @@ class TemplateDetector:
                 return False
             # a target claim inside another vessel's box: that box by its score
             big = unscaled[j] if ids[i] is Identity.TARGET and ids[j] is not Identity.TARGET else conf[j]
-            return big >= max(0.5, conf[i] - p.contained_confidence_slack)
+            slack = p.detail_confidence_slack if b.w >= p.detail_width_ratio * a.w else p.contained_confidence_slack
+            return big >= max(0.5, conf[i] - slack)
 
         return [a for i, a in enumerate(hits) if not any(explains(b, j, a, i) for j, b in enumerate(hits))]
 
@@ -266,12 +292,13 @@ class TemplateDetector:
         spectral: dict[int, SpectralImage] = {}
         for w in widths:
             w_px = w * frame_w
-            want = max(0, math.floor(math.log2(w_px / p.coarse_template_px))) if w_px > p.coarse_template_px else 0
+            small = w < p.coarse_small_width_fraction
+            least_px = p.coarse_small_template_px if small else p.coarse_template_px
+            want = max(0, math.floor(math.log2(w_px / least_px))) if w_px > least_px else 0
             want = min(want, p.coarse_level_max)  # a large vessel keeps enough rows to tell
             img, level = pyramid.level(want)
             s = 0.5**level
             tw = max(4, round(w_px * s))
-            small = w < p.coarse_small_width_fraction
             for k, neutral in self._coarse_templates:
                 if small and self._templates[k].identity not in p.coarse_small_identities:
                     continue

@@ -165,3 +165,19 @@ def test_new_params_are_validated() -> None:
                          ({"refine_once_overlap": 2.0}, "refine_once_overlap")):
         with pytest.raises(ValueError, match=name):
             DetectorParams(**kwargs)
+
+
+def test_a_detection_is_scored_on_the_vessel_whose_box_holds_it() -> None:
+    """bench vision's truth matching: a box on the stern of a cargo ship that lies above a large
+    target's bow is the cargo ship's, not the target's (its centre is within half the target's
+    width but above its box); overlapping boxes go to the nearer relative to its box."""
+    from auslun_core.drivers.vehicle_sim.render import ProjectedVessel
+
+    target = ProjectedVessel(0.034, -0.136, 0.5, 0.12, 900.0, Identity.TARGET, "target")
+    cargo = ProjectedVessel(-0.181, -0.605, 0.45, 0.10, 1500.0, Identity.OTHER, "other")
+    truth = [target, cargo]
+    stern = Detection(Identity.OTHER, 0.95, 0.193, -0.632, 0.077)
+    assert _match(stern, truth) == 1
+    assert _match(Detection(Identity.TARGET, 0.95, 0.05, -0.12, 0.5), truth) == 0
+    assert _match(Detection(Identity.OTHER, 0.95, 0.05, 0.4, 0.1), truth) is None  # below both boxes
+    assert _match(Detection(Identity.OTHER, 0.95, 0.7, -0.136, 0.1), truth) is None  # right of both

@@ -178,3 +178,65 @@ def test_pipeline_params_are_validated() -> None:
                          ({"part_check_margin_max": -1.0}, "part_check_margin_max")):
         with pytest.raises(ValueError, match=name):
             DetectorParams(**kwargs)
+
+
+def test_a_small_box_on_a_vessel_many_times_as_wide_is_a_detail_of_it(detector: TemplateDetector) -> None:
+    """Seed 5151's confusion: a 41 px OTHER hit at confidence 1.0 on a USV's bow in sun glint,
+    inside the USV's box (265 px) at 0.81: a detail of the USV (the larger slack for a box three
+    times as wide), while the same box inside one only twice its width stays (the 0.15 slack)."""
+    idx = {t.identity: i for i, t in enumerate(detector._templates)}
+    usv = Hit(0.773, 612.0, 596.0, 265.0, 50.0, idx[Identity.USV], margin=0.2)
+    bow = Hit(0.884, 690.0, 600.0, 41.0, 10.0, idx[Identity.OTHER], margin=0.172)
+    assert detector._confidence(bow) == pytest.approx(1.0)
+    assert 0.8 < detector._confidence(usv) < 0.85
+    assert detector._explained([usv, bow]) == [usv]
+    near_size = Hit(0.773, 690.0, 600.0, 82.0, 16.0, idx[Identity.USV], margin=0.2)
+    assert bow in detector._explained([near_size, bow])
+    # a confident small vessel beside the large one is no detail of it
+    beside = Hit(0.884, 900.0, 600.0, 41.0, 10.0, idx[Identity.OTHER], margin=0.172)
+    assert beside in detector._explained([usv, beside])
+
+
+def test_a_weak_or_doubtful_hit_does_not_settle_a_vessel_for_another_candidate(detector: TemplateDetector) -> None:
+    """A vessel is refined once, unless the hit there came from another identity's candidate and
+    cannot be confirmed, or its identity is in doubt (margin below identity_margin): seeds 6464
+    and 2222 (a target refined at a width where its margin was 0.08, 0.20 at the next candidate's
+    width) and 2222's region of interest (a weak USV hit on the target)."""
+    idx = {t.identity: i for i, t in enumerate(detector._templates)}
+    T, U = Identity.TARGET, Identity.USV
+    cand = Hit(0.67, 869.0, 475.0, 72.0, 16.0, idx[T])
+    sure = Hit(0.97, 867.0, 475.0, 66.0, 15.0, idx[T], margin=0.28)
+    doubtful = Hit(0.886, 867.0, 475.0, 59.0, 13.0, idx[T], margin=0.085)
+    weak_usv = Hit(0.62, 867.0, 475.0, 66.0, 15.0, idx[U], margin=1.0)
+    strong_usv = Hit(0.93, 867.0, 475.0, 66.0, 15.0, idx[U], margin=0.3)
+    assert detector._settled(cand, [sure], [T])
+    assert not detector._settled(cand, [doubtful], [T])
+    assert not detector._settled(cand, [weak_usv], [U])  # refined from a USV candidate, unconfirmable
+    assert detector._settled(cand, [strong_usv], [U])
+    far = Hit(0.97, 300.0, 475.0, 66.0, 15.0, idx[T], margin=0.28)
+    assert not detector._settled(cand, [far], [T])
+    wider = Hit(0.97, 867.0, 475.0, 120.0, 26.0, idx[T], margin=0.28)  # another width: the whole vessel
+    assert not detector._settled(cand, [wider], [T])
+
+
+def test_small_widths_are_searched_at_half_resolution(detector: TemplateDetector) -> None:
+    """Below coarse_small_width_fraction the coarse search takes the level on which the template
+    is still coarse_small_template_px wide: half resolution for a target 0.045-0.06 of the frame
+    wide (a quarter, with 4 rows, lost it in sun glint on seed 8675)."""
+    levels: list[int] = []
+    original = Pyramid.level
+
+    def spy(self: Pyramid, k: int) -> tuple[np.ndarray, int]:
+        levels.append(k)
+        return original(self, k)
+
+    frame = cv2.cvtColor(_sea(np.random.default_rng(1)), cv2.COLOR_GRAY2BGR)
+    for params, want in ((DetectorParams(), 1), (DetectorParams(coarse_small_template_px=14), 2)):
+        levels.clear()
+        d = TemplateDetector({t.identity: t.gray for t in detector._templates}, params)
+        Pyramid.level = spy  # type: ignore[method-assign]
+        try:
+            d._coarse(Pyramid(to_gray(frame)), 1280, 0.045, 0.06, 4, fft=True)
+        finally:
+            Pyramid.level = original  # type: ignore[method-assign]
+        assert levels and set(levels) == {want}
