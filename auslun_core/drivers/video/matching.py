@@ -56,9 +56,11 @@ apparent widths (fraction of the image width), coarse to fine, on 8-bit grayscal
    vessel and dropped (a target box inside another identity's by that box's score, before the
    margin's scaling, so that a large vessel of an uncertain identity still explains the target
    template's claim on a part of it), as is the narrower of two hits of one template on one
-   vessel; then non-maximum suppression.  The score s is mapped to a confidence
-   c = clip((s - score_zero) / (score_full - score_zero), 0, 1), scaled down when the margin
-   over the best other identity at the same place is below ``identity_margin``.
+   vessel; then non-maximum suppression, most confident first.  The score s is mapped to a
+   confidence c = clip((s - score_zero) / (score_full - score_zero), 0, 1), scaled down when
+   the margin over the best other identity at the same place is below ``identity_margin``
+   (ranked by score, a hit in doubt of its identity suppressed a sure one of the same target at
+   another width: seed 1029).
 
 Outputs are :class:`~auslun_core.observation.Detection`: box centre ``u`` right / ``v`` down
 in [-1, 1], width as a fraction of the image width.  A region of interest (:class:`Roi`, e.g.
@@ -192,7 +194,7 @@ class TemplateDetector:
             if h is not None:
                 hits.append(h)
                 found_by.append(ident)
-        hits = nms(self._explained(hits), p.nms_overlap, max_candidates)
+        hits = self._decided(hits, max_candidates)
         out = []
         for h in hits:
             out.append(Detection(identity=self._templates[h.template].identity, confidence=self._confidence(h),
@@ -200,6 +202,14 @@ class TemplateDetector:
                                  width=h.w / W))
         out.sort(key=lambda d: -d.confidence)
         return tuple(out)
+
+    def _decided(self, hits: list[Hit], keep: int) -> list[Hit]:
+        """The refined hits that are reported (step 6): those that are no detail of a larger
+        vessel (:meth:`_explained`), then non-maximum suppression, best confidence first (the
+        margin's scaling included: a hit in doubt of its identity does not suppress a sure one
+        of the same vessel at another width), then best score."""
+        kept = sorted(self._explained(hits), key=lambda h: (-self._confidence(h), -h.score))
+        return nms(kept, self.params.nms_overlap, keep, ordered=True)
 
     def _settled(self, c: Hit, hits: Sequence[Hit], found_by: Sequence[Identity]) -> bool:
         """Whether candidate ``c`` lies on a vessel already refined (``hits``, each refined from

@@ -240,3 +240,17 @@ def test_small_widths_are_searched_at_half_resolution(detector: TemplateDetector
         finally:
             Pyramid.level = original  # type: ignore[method-assign]
         assert levels and set(levels) == {want}
+
+
+def test_a_sure_hit_is_not_suppressed_by_a_better_scoring_one_in_doubt(detector: TemplateDetector) -> None:
+    """Seed 1029: the target at 59 px scored 0.915 with a margin of 0.09 over the next identity
+    (confidence 0.90, just below tau_c) and at 77 px 0.872 with a margin of 0.26 (confidence
+    1.0); ranked by score the first suppressed the second and the target was missed."""
+    idx = {t.identity: i for i, t in enumerate(detector._templates)}
+    doubtful = Hit(0.915, 108.0, 382.0, 59.0, 13.0, idx[Identity.TARGET], margin=0.09)
+    sure = Hit(0.872, 110.0, 382.0, 77.0, 17.0, idx[Identity.TARGET], margin=0.263)
+    assert detector._confidence(doubtful) < TAU_C <= detector._confidence(sure)
+    assert detector._decided([doubtful, sure], 16) == [sure]
+    # two sure hits of one vessel: the better score stays
+    better = Hit(0.95, 110.0, 382.0, 70.0, 16.0, idx[Identity.TARGET], margin=0.3)
+    assert detector._decided([sure, better], 16) == [better]
