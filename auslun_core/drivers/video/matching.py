@@ -373,7 +373,9 @@ class TemplateDetector:
         or neutral) at twice the coarse resolution (at least ``screen_template_px`` wide, at most
         ``refine_template_px``) at ``screen_steps`` of the refinement's width ladder, moved to the
         best place and width, best
-        first; those below ``screen_score_min`` dropped.  Glint, whitecaps and a vessel's
+        first; those below ``screen_score_min`` dropped, and flat patches (below
+        ``min_contrast_dn``: five candidates on a plain sky came before a target on the horizon,
+        seed 6021 at width 0.3).  Glint, whitecaps and a vessel's
         details that pass at the coarse level's few pixels mostly fail here, where a vessel
         keeps its score, so the costly refinement gets the candidates that matter."""
         p = self.params
@@ -386,7 +388,9 @@ class TemplateDetector:
                 continue
             got = [h for j in p.screen_steps if (h := win.match(c.template, j, masked=False, neutral=c.neutral))]
             best = max(got, key=lambda h: h.score, default=None)
-            if best is not None and best.score >= p.screen_score_min:
+            # a flat patch (the sky, the codec's blocks on it) is no vessel, whatever its NCC: it
+            # would take the place of a vessel's candidate, to be dropped after its refinement
+            if best is not None and best.score >= p.screen_score_min and win.box_std_dn(best) >= p.min_contrast_dn:
                 # the refinement starts from the screened place and width
                 scored.append((best.score, Hit(c.score, best.cx, best.cy, best.w, best.h, c.template,
                                                neutral=c.neutral)))

@@ -254,3 +254,28 @@ def test_a_sure_hit_is_not_suppressed_by_a_better_scoring_one_in_doubt(detector:
     # two sure hits of one vessel: the better score stays
     better = Hit(0.95, 110.0, 382.0, 70.0, 16.0, idx[Identity.TARGET], margin=0.3)
     assert detector._decided([sure, better], 16) == [better]
+
+
+def test_screening_drops_a_flat_patch_whatever_its_correlation(renderer: FrameRenderer) -> None:
+    """A faint copy of the target (2-3 DN of contrast, as the codec's blocks on a plain sky)
+    correlates with the template as well as the target does, but is no vessel: the screening
+    drops it (seed 6021: five such candidates on the sky came before a target on the horizon)."""
+    rng = np.random.default_rng(6)
+    frame = _sea(rng)
+    g = cv2.cvtColor(renderer.template("target"), cv2.COLOR_BGR2GRAY).astype(np.float32)
+    h = max(4, round(80 * g.shape[0] / g.shape[1]))
+    small = cv2.resize(g, (80, h), interpolation=cv2.INTER_AREA)
+    faint = np.clip(200.0 + 0.06 * (small - small.mean()), 0, 255).astype(np.uint8)
+    assert faint.std() < 5.0
+    frame[:200] = 200  # a plain sky, the faint copy in it
+    frame[100:100 + h, 560:640] = faint
+    _paste(frame, renderer.template("target"), 400, 300, 80)
+    templates = renderer.templates()
+    k = next(i for i, t in enumerate(TemplateDetector(templates)._templates) if t.identity is Identity.TARGET)
+    sky = Hit(0.9, 600.0, 100.0 + h / 2, 80.0, float(h), k)
+    vessel = Hit(0.9, 400.0, 300.0, 80.0, float(h), k)
+    got = TemplateDetector(templates)._screen(Pyramid(frame), [sky, vessel])
+    assert len(got) == 1 and abs(got[0].cx - 400.0) < 4.0
+    # without the contrast floor the faint copy passes, scoring as the vessel does
+    loose = TemplateDetector(templates, DetectorParams(min_contrast_dn=0.0))._screen(Pyramid(frame), [sky, vessel])
+    assert len(loose) == 2
