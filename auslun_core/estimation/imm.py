@@ -267,7 +267,9 @@ class IMMFilter:
         # the last innovation's, for update: each model's residual, S^-1, P H^T, NIS and S's log
         # determinant, and the combined residual
         self._pending: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
-        self._rows = CVFilter(x, P, t_s, accel_sigma_m_s2)  # its cache of the measurements' rows
+        # one plain filter: its cache of the measurements' rows, and the model that the speed
+        # bound's pseudo-measurement is applied to (constrain_speed)
+        self._one = CVFilter(x, P, t_s, accel_sigma_m_s2)
         self.first_innovation_variance = math.nan  #: S[0, 0] of the last combined innovation
         self._collapse(np.array(x, dtype=float), np.array(P, dtype=float))
 
@@ -359,7 +361,7 @@ class IMMFilter:
         P H^T and NIS, as CVFilter's); each model's own is kept for :meth:`update`.  The
         models and the mixture are innovated in one stacked pass (the mixture as row n): they
         share the measurement's rows."""
-        sel, Rs = self._rows._rows_of(rows, R, range_variance_m2)
+        sel, Rs = self._one._rows_of(rows, R, range_variance_m2)
         n = len(self.xs)
         pos = np.empty((n + 1, 3))
         pos[:n] = self.xs[:, :3]
@@ -404,7 +406,7 @@ class IMMFilter:
         not evidence for or against a mode, so ``mu`` is kept."""
         v = self.xs[1:, 3:5]
         over = np.flatnonzero(v[:, 0] ** 2 + v[:, 1] ** 2 > max_speed_m_s**2) + 1
-        one = self._rows
+        one = self._one
         for j in over.tolist():  # CVFilter's pseudo-measurement, on the models above the bound
             one.x, one.P = self.xs[j], self.Ps[j]
             one.constrain_speed(max_speed_m_s, sigma_m_s)

@@ -186,10 +186,10 @@ class TemplateDetector:
         for c in candidates:
             if refined >= max_candidates:
                 break
-            if self._settled(c, hits, found_by):
+            ident = self._templates[c.template].identity
+            if self._settled(c, ident, hits, found_by):
                 continue  # a candidate on a vessel already refined does not take another's place
             refined += 1
-            ident = self._templates[c.template].identity
             h = self._refine(pyramid, c, screened=roi is None)
             if h is not None:
                 hits.append(h)
@@ -211,8 +211,8 @@ class TemplateDetector:
         kept = sorted(self._explained(hits), key=lambda h: (-self._confidence(h), -h.score))
         return nms(kept, self.params.nms_overlap, keep, ordered=True)
 
-    def _settled(self, c: Hit, hits: Sequence[Hit], found_by: Sequence[Identity]) -> bool:
-        """Whether candidate ``c`` lies on a vessel already refined (``hits``, each refined from
+    def _settled(self, c: Hit, ident: Identity, hits: Sequence[Hit], found_by: Sequence[Identity]) -> bool:
+        """Whether candidate ``c`` (of identity ``ident``) lies on a vessel already refined (``hits``, each refined from
         a candidate of identity ``found_by``): a vessel is refined once, since every identity is
         scored there whichever found it.  But only the candidate's own template climbs its width
         ladder, so a hit refined from another identity's candidate settles the place only when
@@ -221,7 +221,6 @@ class TemplateDetector:
         the margin was twice as large, and a weak USV hit on a target next to the USV took the
         target's place in a region of interest)."""
         p = self.params
-        ident = self._templates[c.template].identity
         return any(box_overlap(c, h, union=True) >= p.refine_once_overlap and max(c.w, h.w) < 1.3 * min(c.w, h.w)
                    and h.margin >= p.identity_margin
                    and (by is ident or self._unscaled_confidence(h) >= p.margin_rescore_confidence_min)

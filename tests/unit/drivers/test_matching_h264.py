@@ -13,6 +13,7 @@ import pytest
 
 from auslun_core.cli.bench.vision import TAU_C, BenchFrame, _match, bench_frames, centre_error_fraction
 from auslun_core.drivers.vehicle_sim import FrameRenderer, PodPose, RenderVessel
+from auslun_core.drivers.vehicle_sim.render import ProjectedVessel
 from auslun_core.drivers.video import DetectorParams, Roi, TemplateDetector
 from auslun_core.drivers.video.codec import compress_roundtrip
 from auslun_core.drivers.video.match_parts import background_mask as _background_mask
@@ -171,8 +172,6 @@ def test_a_detection_is_scored_on_the_vessel_whose_box_holds_it() -> None:
     """bench vision's truth matching: a box on the stern of a cargo ship that lies above a large
     target's bow is the cargo ship's, not the target's (its centre is within half the target's
     width but above its box); overlapping boxes go to the nearer relative to its box."""
-    from auslun_core.drivers.vehicle_sim.render import ProjectedVessel
-
     target = ProjectedVessel(0.034, -0.136, 0.5, 0.12, 900.0, Identity.TARGET, "target")
     cargo = ProjectedVessel(-0.181, -0.605, 0.45, 0.10, 1500.0, Identity.OTHER, "other")
     truth = [target, cargo]

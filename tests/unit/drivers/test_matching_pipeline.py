@@ -209,14 +209,14 @@ def test_a_weak_or_doubtful_hit_does_not_settle_a_vessel_for_another_candidate(d
     doubtful = Hit(0.886, 867.0, 475.0, 59.0, 13.0, idx[T], margin=0.085)
     weak_usv = Hit(0.62, 867.0, 475.0, 66.0, 15.0, idx[U], margin=1.0)
     strong_usv = Hit(0.93, 867.0, 475.0, 66.0, 15.0, idx[U], margin=0.3)
-    assert detector._settled(cand, [sure], [T])
-    assert not detector._settled(cand, [doubtful], [T])
-    assert not detector._settled(cand, [weak_usv], [U])  # refined from a USV candidate, unconfirmable
-    assert detector._settled(cand, [strong_usv], [U])
+    assert detector._settled(cand, T, [sure], [T])
+    assert not detector._settled(cand, T, [doubtful], [T])
+    assert not detector._settled(cand, T, [weak_usv], [U])  # refined from a USV candidate, unconfirmable
+    assert detector._settled(cand, T, [strong_usv], [U])
     far = Hit(0.97, 300.0, 475.0, 66.0, 15.0, idx[T], margin=0.28)
-    assert not detector._settled(cand, [far], [T])
+    assert not detector._settled(cand, T, [far], [T])
     wider = Hit(0.97, 867.0, 475.0, 120.0, 26.0, idx[T], margin=0.28)  # another width: the whole vessel
-    assert not detector._settled(cand, [wider], [T])
+    assert not detector._settled(cand, T, [wider], [T])
 
 
 def test_small_widths_are_searched_at_half_resolution(detector: TemplateDetector) -> None:
