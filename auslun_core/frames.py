@@ -50,12 +50,18 @@ def R_L_B(roll_rad: float, pitch_down_rad: float, yaw_left_rad: float) -> Mat3:
     the product): every frame needs it several times, and three small matrix products cost
     more in numpy's call overhead than in arithmetic.
     """
+    a = R_L_B_entries(roll_rad, pitch_down_rad, yaw_left_rad)
+    return np.array([a[0:3], a[3:6], a[6:9]])
+
+
+def R_L_B_entries(roll_rad: float, pitch_down_rad: float, yaw_left_rad: float) -> tuple[float, ...]:
+    """:func:`R_L_B`'s nine entries, row by row, as floats (for arithmetic written out)."""
     cr, sr = math.cos(roll_rad), math.sin(roll_rad)
     cp, sp = math.cos(pitch_down_rad), math.sin(pitch_down_rad)
     cy, sy = math.cos(yaw_left_rad), math.sin(yaw_left_rad)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    return (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+            -sp, cp * sr, cp * cr)
 
 
 def R_B_C(pod_pitch_down_rad: float, pod_yaw_left_rad: float) -> Mat3:
@@ -75,12 +81,7 @@ def R_L_C(
 ) -> Mat3:
     """Camera to local rotation ``R_L_B @ R_B_C`` (the paper's R_B^I R_C^B), the product written
     out on floats (every frame needs it; a test holds it to the product)."""
-    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
-    cp, sp = math.cos(pitch_down_rad), math.sin(pitch_down_rad)
-    cy, sy = math.cos(yaw_left_rad), math.sin(yaw_left_rad)
-    a00, a01, a02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
-    a10, a11, a12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
-    a20, a21, a22 = -sp, cp * sr, cp * cr
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = R_L_B_entries(roll_rad, pitch_down_rad, yaw_left_rad)
     gp, hp = math.cos(pod_pitch_down_rad), math.sin(pod_pitch_down_rad)
     gy, hy = math.cos(pod_yaw_left_rad), math.sin(pod_yaw_left_rad)
     b00, b01, b02 = gy * gp, -hy, gy * hp  # R_B_C

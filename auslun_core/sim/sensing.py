@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from auslun_core.frames import R_B_C, R_L_B
+from auslun_core.frames import R_L_C, R_L_B_entries
 from auslun_core.observation import Detection, Identity
 from auslun_core.sim.world_params import WorldParams
 from auslun_core.types import FloatArray
@@ -36,17 +36,16 @@ def stabilised_gimbal(attitude_rad: tuple[float, float, float], heading_rad: flo
     the nominal heading) whatever the body ``attitude_rad`` (roll, pitch, yaw), and the true
     R_L_C = R_L_B R_B_C (:func:`auslun_core.frames.R_L_C`)."""
     roll, pitch_b, yaw_b = attitude_rad
-    R_LB = R_L_B(roll, pitch_b, yaw_b)
     yaw_l = heading_rad + yaw_rad
     cp = math.cos(pitch_rad)
     lx, ly, lz = math.cos(yaw_l) * cp, math.sin(yaw_l) * cp, -math.sin(pitch_rad)
-    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = R_LB.tolist()
+    a0, a1, a2, b0, b1, b2, c0, c1, c2 = R_L_B_entries(roll, pitch_b, yaw_b)
     bx, by, bz = a0 * lx + b0 * ly + c0 * lz, a1 * lx + b1 * ly + c1 * lz, a2 * lx + b2 * ly + c2 * lz  # R_LB^T los
     horiz = math.hypot(bx, by)
     pitch_g = math.atan2(-bz, horiz)
     # within ~0.6 deg of nadir the gimbal yaw is singular: hold it, compensating the body yaw only
     yaw_g = math.atan2(by, bx) if horiz > 1e-2 else yaw_rad - (yaw_b - heading_rad)
-    return pitch_g, yaw_g, R_LB @ R_B_C(pitch_g, yaw_g)
+    return pitch_g, yaw_g, R_L_C(pitch_g, yaw_g, roll, pitch_b, yaw_b)
 
 
 def detect_frame(pc: FloatArray, hfov: float, aspect_ratio: float, lengths: FloatArray,

@@ -271,7 +271,7 @@ class World:
     @property
     def distance_usv_target_m(self) -> float:
         """Horizontal distance from the USV to the target (m)."""
-        tx, ty = self._target_xy(self._t)
+        tx, ty = self._target_xy(self._t).tolist()
         return math.hypot(self._usv_x - tx, self._usv_y - ty)
 
     @property

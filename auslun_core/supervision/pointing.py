@@ -81,8 +81,10 @@ class SupervisorParams:
             view needs at most 90 % of the widest allowed HFOV, left beyond it (hysteresis).
         min_width_fraction: gamma_w, the target's least box width fraction for detection.
         target_in_passing: in GUIDE, a target detection near the target's prediction (the pod
-            on the USV) is a bearing of the target; they are fused as their mean at each
-            guidance refresh.
+            on the USV) is a bearing of the target; they are fused as their mean every
+            ``passing_fusion_s``, at a guidance refresh.
+        passing_fusion_s: how often those bearings are fused (1 s: as accurate as at every
+            0.5 s refresh on the drifting campaigns, at half the target filter's cycles).
         guide_refresh_s: in GUIDE, how often the intercept command is recomputed, whether the
             USV and the target fit one view is judged, and the target's bearings seen in
             passing are fused as their mean (with the pod on the USV, the target's prediction
@@ -126,6 +128,7 @@ class SupervisorParams:
     min_width_fraction: float = P.MIN_WIDTH_FRACTION
     target_in_passing: bool = True
     guide_refresh_s: float = 0.5
+    passing_fusion_s: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s",
@@ -138,6 +141,8 @@ class SupervisorParams:
                              f"{self.recovery_refused_detections!r}")
         if not self.guide_refresh_s >= 0:
             raise ValueError(f"guide_refresh_s: must be >= 0, got {self.guide_refresh_s!r}")
+        if not self.passing_fusion_s >= 0:
+            raise ValueError(f"passing_fusion_s: must be >= 0, got {self.passing_fusion_s!r}")
         if not 0 < self.alignment_gain <= 1:
             raise ValueError(f"alignment_gain: must be in (0, 1], got {self.alignment_gain!r}")
         for name in ("target_box_band", "usv_box_band"):

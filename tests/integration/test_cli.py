@@ -1,6 +1,7 @@
 """The ``auslun`` command as a user meets it: tables, JSON, figures, exit codes."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -128,3 +129,15 @@ def test_simulate_does_not_import_the_benchmarks_video_stack():
     r = subprocess.run([sys.executable, "-m", "auslun_core.cli", "bench", "vision", "--help"],
                        capture_output=True, text=True, check=False)
     assert r.returncode == 0 and "--codec" in r.stdout
+
+
+def test_bench_mission_splits_start_up_from_the_mission_loop(capsys):
+    code, out, _ = run(capsys, "bench", "mission", "corridor", "--repeat", "1", "--json")
+    assert code == 0
+    doc = json.loads(out)
+    row = doc["rows"][0]
+    assert row["scenario"] == "corridor" and row["mission_time_s"] > 60.0
+    assert 0.0 < row["startup_s"] < row["wall_s"]
+    assert row["loop_s"] == pytest.approx(row["wall_s"] - row["startup_s"])
+    assert doc["bytecode_cached"] is (not os.environ.get("PYTHONDONTWRITEBYTECODE"))
+    assert doc["machine"]

@@ -156,12 +156,13 @@ def test_a_recovery_centres_on_a_tight_prediction_whatever_its_last_bearing():
     # and then saw nothing for 5 s; no bearing had been fused for seconds, but the USV's
     # prediction was well inside the view: the spiral is centred on it and finds the USV
     # (centred on the slewing detection's direction, it missed for 60 s).  Found on seed 16;
-    # since the target's turning modes that mission no longer loses the USV there, and seed 81
-    # does (at 367 s: found in 0.6 s; 60 s and a failure with the tight-prediction rule off)
-    sc = load_scenario("bay", rng=np.random.default_rng([81, 1]), target_drift_m_s=1.0)
-    res = run_mission(sc, 81, recovery_test_after_guide_s=20.0)
+    # since the target's turning modes that mission no longer loses the USV there; seed 81 did
+    # until the bearings seen in passing were fused each second, and seed 257 does (at 677 s, 5 s
+    # after a revisit: found in 0.9 s; 60 s and a failure with the tight-prediction rule off)
+    sc = load_scenario("bay", rng=np.random.default_rng([257, 1]), target_drift_m_s=1.0)
+    res = run_mission(sc, 257, recovery_test_after_guide_s=20.0)
     assert res.outcome == "handoff"
-    late = [r for r in res.recoveries if r["t_start"] > 300.0]
+    late = [r for r in res.recoveries if r["t_start"] > 600.0]
     assert late, "the natural USV loss after the revisit did not happen"
     assert all(r["success"] for r in res.recoveries)
     assert all(r["t_end"] - r["t_start"] < 30.0 for r in late)

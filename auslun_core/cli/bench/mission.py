@@ -22,6 +22,9 @@ from typing import Any
 from auslun_core.cli.common import CliError, emit, machine_description
 from auslun_core.sim.scenario import load_scenario
 
+_STARTUP_CODE = ("import sys; from auslun_core.cli import main; import auslun_core.sim.runner; "
+                 "from auslun_core.sim.scenario import load_scenario; load_scenario(sys.argv[1])")
+
 
 def _mission_wall(scenario: str, seed: int) -> tuple[float, float]:
     """Wall time of ``auslun simulate`` in a fresh process, and its mission time (s)."""
@@ -34,28 +37,47 @@ def _mission_wall(scenario: str, seed: int) -> tuple[float, float]:
     return wall, float(json.loads(out.stdout).get("sim_time_s") or 0.0)
 
 
+def _startup_wall(scenario: str) -> float:
+    """Wall time of a fresh process that imports what ``auslun simulate`` imports and loads the
+    scenario, but flies nothing: the start-up part of :func:`_mission_wall`."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", _STARTUP_CODE, scenario], capture_output=True, check=True,
+                   env={**os.environ, "PYTHONHASHSEED": "0"})
+    return time.perf_counter() - t0
+
+
 def cmd_bench_mission(args: argparse.Namespace) -> int:
-    """Wall time of whole simulated missions in fresh processes (start-up included)."""
+    """Wall time of whole simulated missions in fresh processes (start-up included), and of the
+    start-up alone (the same imports and scenario, no mission): the mission loop is their
+    difference.  Where bytecode is not cached (``PYTHONDONTWRITEBYTECODE``), every fresh process
+    compiles the modules it imports, and the start-up says so."""
     rows = []
     for scen in args.scenarios:
         load_scenario(scen)
-        walls, sims = [], []
+        walls, sims, starts = [], [], []
         for k in range(args.repeat):
             wall_k, sim_k = _mission_wall(scen, args.seed + k)
             walls.append(wall_k)
             sims.append(sim_k)
+            starts.append(_startup_wall(scen))
         wall = statistics.median(walls)
         sim = statistics.median(sims)
+        start = statistics.median(starts)
+        loop = statistics.median(w - s for w, s in zip(walls, starts, strict=True))
         speedup = sim / wall if wall else math.nan
-        rows.append({"scenario": scen, "wall_s": wall, "mission_time_s": sim, "speedup": speedup,
-                     "runs": args.repeat})
+        rows.append({"scenario": scen, "wall_s": wall, "startup_s": start, "loop_s": loop, "mission_time_s": sim,
+                     "speedup": speedup, "runs": args.repeat})
+    cached = not os.environ.get("PYTHONDONTWRITEBYTECODE")
     if args.json:
-        emit(json.dumps({"machine": machine_description(), "rows": rows}, indent=2))
+        emit(json.dumps({"machine": machine_description(), "bytecode_cached": cached, "rows": rows}, indent=2))
         return 0
-    emit(f"{'scenario':<10} {'mission_s':>10} {'wall_s':>8} {'x real time':>12}")
+    emit(f"{'scenario':<10} {'mission_s':>10} {'wall_s':>8} {'startup_s':>10} {'loop_s':>8} {'x real time':>12}")
     for r in rows:
-        emit(f"{r['scenario']:<10} {r['mission_time_s']:>10.1f} {r['wall_s']:>8.2f} {r['speedup']:>12.0f}")
-    emit(f"medians of {args.repeat} missions per scenario, each in a fresh process (start-up counted); "
+        emit(f"{r['scenario']:<10} {r['mission_time_s']:>10.1f} {r['wall_s']:>8.2f} {r['startup_s']:>10.2f} "
+             f"{r['loop_s']:>8.2f} {r['speedup']:>12.0f}")
+    emit(f"medians of {args.repeat} missions per scenario, each in a fresh process (start-up counted in wall_s; "
+         f"startup_s: the same imports and scenario without the mission; loop_s: their difference); "
+         f"bytecode {'cached' if cached else 'NOT cached (PYTHONDONTWRITEBYTECODE): each process compiles'}; "
          f"machine: {machine_description()}")
     return 0
 
