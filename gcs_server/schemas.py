@@ -67,6 +67,13 @@ class RunPublic(BaseModel):
     started_at: float
     ended_at: float | None = None
     seed: int | None = None
+    mission_name: str | None = Field(default=None, description="the run's mission's name (None if it was deleted)")
+    time_to_handoff_s: float | None = Field(default=None, description="mission time to the handoff (finished runs)")
+    target_error_m: float | None = Field(default=None, description="target error at the handoff against the "
+                                         "simulator's truth (simulated runs)")
+    recoveries: int | None = Field(default=None, description="USV recoveries in the run (finished runs)")
+    recoveries_succeeded: int | None = Field(default=None, description="of which the USV was found again")
+    mission_time_s: float | None = Field(default=None, description="mission time the run lasted (finished runs)")
     modes: list[dict[str, Any]] = []
     summary: dict[str, Any] | None = None
     snapshot: StateMessage | None = Field(default=None, description="the live state, while the run is active")
@@ -85,6 +92,8 @@ class ModeInfo(BaseModel):
     name: str = Field(description="the mode's name, as events, runs and the state stream carry it")
     colour: str = Field(description="CSS hex colour of the mode badge, timeline and legend")
     terminal: bool = Field(description="a run ends in this mode (DONE, ABORTED)")
+    label: str = Field("", description="the mode in plain words, as the console shows it")
+    description: str = Field("", description="what the system does in this mode, in one sentence")
 
 
 class UavDefaults(BaseModel):
@@ -145,6 +154,15 @@ class PodOut(BaseModel):
     hfov_deg: float
 
 
+class AttitudeOut(BaseModel):
+    """The UAV's attitude (degrees): roll, pitch (positive nose down), yaw counter-clockwise from
+    east (the local frame's convention; the console shows it as a compass heading)."""
+
+    roll_deg: float
+    pitch_deg: float
+    yaw_deg: float
+
+
 class PositionOut(BaseModel):
     """A position in the local ENU frame (metres)."""
 
@@ -173,6 +191,9 @@ class TrackOut(BaseModel):
         default=None, ge=0.0, le=1.0,
         description="the probability that the vessel moves (the target's stationary + constant-velocity IMM); "
                     "null for a one-model track")
+    measured_t_s: float | None = Field(default=None, description="mission time of the track's last measurement, s")
+    age_s: float | None = Field(default=None, ge=0, description="mission time since that measurement, s (how "
+                                "old what the estimate knows is; it is predicted since)")
 
 
 class NavigationOut(BaseModel):
@@ -219,8 +240,9 @@ class StateMessage(BaseModel):
     units, radians) at this edge (degrees, metres, seconds)."""
 
     type: Literal["state"] = "state"
-    status: Literal["idle", "running", "completed", "aborted"] = Field(
-        description="idle: no run; running; completed or aborted: the run's last state")
+    status: Literal["idle", "running", "completed", "aborted", "interrupted"] = Field(
+        description="idle: no run; running; completed, aborted or interrupted (the server stopped it): the "
+                    "run's last state")
     run_id: str | None = None
     t_s: float | None = Field(default=None, description="mission time on the drivers' clock, s")
     wall_time: float = Field(description="server time of the message, Unix s")
@@ -228,6 +250,7 @@ class StateMessage(BaseModel):
     plan_progress: float | None = Field(default=None, ge=0, le=1, description="fraction of the scan plan flown")
     pod: PodOut | None = None
     uav: PositionOut | None = None
+    uav_attitude: AttitudeOut | None = None
     target: TrackOut | None = None
     usv: TrackOut | None = None
     usv_target_distance_m: float | None = None
@@ -250,6 +273,9 @@ class StateMessage(BaseModel):
                                                  hfov_deg=math.degrees(st.pod.hfov_rad))
         uav = None if st.uav_position_m is None else PositionOut(
             x_m=st.uav_position_m[0], y_m=st.uav_position_m[1], z_m=st.uav_position_m[2])
+        att = None if st.uav_attitude_rad is None else AttitudeOut(
+            roll_deg=math.degrees(st.uav_attitude_rad[0]), pitch_deg=math.degrees(st.uav_attitude_rad[1]),
+            yaw_deg=math.degrees(st.uav_attitude_rad[2]))
         n = st.navigation
         nav = None if n is None else NavigationOut(
             heading_deg=math.degrees(n.heading_rad), heading_sigma_deg=math.degrees(n.heading_sigma_rad),
@@ -259,20 +285,23 @@ class StateMessage(BaseModel):
                                                        usv_xy_m=list(st.truth.usv_xy_m))
         link = None if st.link is None else LinkOut(ok=st.link.ok, frames=st.link.frames, pod_fault=st.link.pod_fault)
         return cls(status=status, run_id=run_id, t_s=st.t_s, wall_time=wall_time,  # type: ignore[arg-type]
-                   mode=st.mode, plan_progress=st.plan_progress, pod=pod, uav=uav, target=_track(st.target),
-                   usv=_track(st.usv), usv_target_distance_m=st.usv_target_distance_m, navigation=nav,
+                   mode=st.mode, plan_progress=st.plan_progress, pod=pod, uav=uav, uav_attitude=att,
+                   target=_track(st.target, st.t_s), usv=_track(st.usv, st.t_s),
+                   usv_target_distance_m=st.usv_target_distance_m, navigation=nav,
                    truth=truth, link=link, events=[RecentEvent(**e) for e in events])
 
 
-def _track(t: TrackState | None) -> TrackOut | None:
+def _track(t: TrackState | None, now_s: float) -> TrackOut | None:
     if t is None:
         return None
+    m = t.measured_t_s
     return TrackOut(x_m=t.position_m[0], y_m=t.position_m[1], z_m=t.position_m[2], vx_m_s=t.velocity_m_s[0],
                     vy_m_s=t.velocity_m_s[1], sigma_xy_m=t.sigma_xy_m, ellipse_m=list(t.ellipse_axes_m),
                     ellipse_angle_deg=math.degrees(t.ellipse_angle_rad),
                     cov_xy_m2=[list(row) for row in t.cov_xy_m2], predicted=t.predicted,
                     velocity_sigma_m_s=t.velocity_sigma_m_s if math.isfinite(t.velocity_sigma_m_s) else None,
-                    moving_probability=t.moving_probability)
+                    moving_probability=t.moving_probability, measured_t_s=m,
+                    age_s=None if m is None else max(now_s - m, 0.0))
 
 
 RunPublic.model_rebuild()  # its snapshot is a StateMessage, defined after it

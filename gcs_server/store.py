@@ -189,14 +189,33 @@ class Store:
         modes = [{"t": e["t_s"], "mode": json.loads(e["data"]).get("to"), "reason": e["reason"]}
                  for e in self._q("SELECT t_s, reason, data FROM events WHERE run_id=? AND kind='mode' ORDER BY seq",
                                   (rid,))]
-        return {"id": r["id"], "mission_id": r["mission_id"], "seed": r["seed"], "status": r["status"],
-                "outcome": r["outcome"], "mode": r["mode"], "started_at": r["started_at"], "ended_at": r["ended_at"],
-                "modes": modes, "summary": json.loads(r["summary"]) if r["summary"] else None}
+        summary = json.loads(r["summary"]) if r["summary"] else None
+        return {**self._run_row(r, summary), "modes": modes, "summary": summary}
 
     def list_runs(self) -> list[dict[str, Any]]:
-        return [{"id": r["id"], "mission_id": r["mission_id"], "status": r["status"], "outcome": r["outcome"],
-                 "mode": r["mode"], "started_at": r["started_at"], "ended_at": r["ended_at"]}
-                for r in self._q("SELECT * FROM runs ORDER BY started_at")]
+        """Every run, oldest first, with its seed, its mission's name and the figures of its summary."""
+        return [self._run_row(r, json.loads(r["summary"]) if r["summary"] else None)
+                for r in self._q("SELECT runs.*, missions.name AS mission_name FROM runs LEFT JOIN missions "
+                                 "ON missions.id = runs.mission_id ORDER BY runs.started_at")]
+
+    def _run_row(self, r: sqlite3.Row, summary: dict[str, Any] | None) -> dict[str, Any]:
+        """A run's columns and the figures an operator compares runs by (None where the run has none)."""
+        keys = r.keys()
+        name = r["mission_name"] if "mission_name" in keys else self._mission_name(r["mission_id"])
+        s = summary if isinstance(summary, dict) else {}
+        rec = s.get("recoveries") if isinstance(s.get("recoveries"), list) else None
+        return {"id": r["id"], "mission_id": r["mission_id"], "mission_name": name, "seed": r["seed"],
+                "status": r["status"], "outcome": r["outcome"], "mode": r["mode"], "started_at": r["started_at"],
+                "ended_at": r["ended_at"], "time_to_handoff_s": _number(s.get("time_to_handoff_s")),
+                "target_error_m": _number(s.get("target_error_m")),
+                "recoveries": None if rec is None else len(rec),
+                "recoveries_succeeded": None if rec is None else sum(1 for x in rec if isinstance(x, dict)
+                                                                     and x.get("success")),
+                "mission_time_s": _number(s.get("sim_time_s"))}
+
+    def _mission_name(self, mid: str) -> str | None:
+        rows = self._q("SELECT name FROM missions WHERE id=?", (mid,))
+        return rows[0]["name"] if rows else None
 
     # ------------------------------------------------------------------ events and telemetry
     def add_events(self, rid: str, first_seq: int, events: list[dict[str, Any]]) -> None:
@@ -217,3 +236,9 @@ class Store:
     def telemetry(self, rid: str) -> list[tuple[Any, ...]]:
         return [tuple(r) for r in self._q(f"SELECT {', '.join(TELEMETRY_COLUMNS)} FROM telemetry WHERE run_id=? "
                                           "ORDER BY t_s", (rid,))]
+
+
+def _number(v: Any) -> float | None:
+    """A finite number of a stored summary, else None."""
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and v == v and abs(v) != float("inf") \
+        else None

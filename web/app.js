@@ -6,7 +6,7 @@
  * gcs_server: REST under api/ (GET api/config once at start-up: modes, colours, defaults), the
  * live state on ws/state, the 3D scene under viser/.  Every API failure ends up in #message.
  */
-import { sleep } from './js/util.js';
+import { $, sleep } from './js/util.js';
 import { api, getToken, initToken } from './js/api.js';
 import { initFieldMarks, reportError, showMessage } from './js/messages.js';
 import { config, defaultMission, loadConfig } from './js/config.js';
@@ -17,11 +17,13 @@ import { buildAdvancedFields, buildMission, drawSector, initMissionForm, loadMis
 import { initPlanPreview } from './js/plan_preview.js';
 import { initMissions, refreshMissions } from './js/missions.js';
 import { initTemplates } from './js/templates.js';
-import { applyState, followActiveRun, initRuns } from './js/runs.js';
+import { applyState, followActiveRun, initRuns, restoreLastRun, updateControls } from './js/runs.js';
 import { setMode } from './js/live_panel.js';
 import { connectStream } from './js/state_stream.js';
-import { checkHealth } from './js/health.js';
+import { checkHealth, checkToken } from './js/health.js';
 import { initViser } from './js/scene_frame.js';
+import { initAlarms, alarmStatus } from './js/alarms.js';
+import { initLiveness } from './js/liveness.js';
 
 const CONFIG_RETRY_MS = 3000;
 
@@ -39,14 +41,31 @@ async function loadConfigWhenServed() {
   }
 }
 
+// The drawing toolbar's buttons are links with an icon only: give each its name (its tooltip)
+// for screen readers.
+function labelMapButtons() {
+  for (const a of document.querySelectorAll('#map .leaflet-buttons-control-button')) {
+    const title = a.closest('[title]');
+    if (title && !a.getAttribute('aria-label')) a.setAttribute('aria-label', title.getAttribute('title'));
+  }
+}
+
 async function main() {
   initFieldMarks();
   initToken();
+  initAlarms();
+  initLiveness();
+  let tokenTimer = null;
+  $('token').addEventListener('input', () => {
+    clearTimeout(tokenTimer);
+    tokenTimer = setTimeout(async () => { await checkToken(getToken()); updateControls(); }, 300);
+  });
   if (typeof window.L === 'undefined' || !window.L.PM) {
     showMessage('The map libraries are missing (web/vendor/): run `make web-vendor` and reload.', 'error');
     return;
   }
   createMap({ polygonChanged });
+  labelMapButtons();
   initMissionForm();
   initPlanPreview({ buildMission, afterPlan: drawSector });
   initMissions();
@@ -59,16 +78,21 @@ async function main() {
   updatePolygonInfo();
   setMode('IDLE');
   const ok = await checkHealth();
-  if (!ok) showMessage('The server does not answer GET /api/health: is `auslun serve` running?', 'error');
+  if (!ok) showMessage('The server does not answer GET /api/health: is `auslun serve` running?', 'error', { key: 'server' });
   else if (!getToken()) showMessage('Enter the operator token (top right) to save missions and control runs.', 'info');
+  await checkToken(getToken());
   refreshMissions();
   followActiveRun();
-  connectStream(applyState);
-  setInterval(checkHealth, 15000);
-  setTimeout(initViser, 200);
+  // after a reconnection: the run and mission the server has (it may have restarted)
+  connectStream(applyState, () => { checkHealth(); checkToken(getToken()); refreshMissions(); restoreLastRun(); });
+  setInterval(checkHealth, 5000);
+  // the 3D scene loads only when its panel is opened: the console stays fast without it
+  const scene = $('scene-box');
+  scene.addEventListener('toggle', () => { if (scene.open && !state.viserStarted) { state.viserStarted = true; initViser(); } });
+  updateControls();
 
-  // for debugging from the devtools console
-  window.auslun = { state, map, config, buildMission, api };
+  // for debugging from the devtools console, and for the browser tests
+  window.auslun = { state, map, config, buildMission, api, alarmStatus };
 }
 
 main();

@@ -14,6 +14,7 @@ sim/, drivers/, cli/, gcs_server, nor threads, sockets, clocks or I/O.
 from auslun_core.supervision.modes import (
     INITIAL_MODE,
     MODE_COLOURS,
+    MODE_LABELS,
     TERMINAL_MODES,
     TRANSITIONS,
     Mode,
@@ -22,5 +23,5 @@ from auslun_core.supervision.modes import (
     Trigger,
 )
 
-__all__ = ["INITIAL_MODE", "MODE_COLOURS", "TERMINAL_MODES", "TRANSITIONS", "Mode", "OperatorCommand", "OperatorKind",
-           "Trigger"]
+__all__ = ["INITIAL_MODE", "MODE_COLOURS", "MODE_LABELS", "TERMINAL_MODES", "TRANSITIONS", "Mode", "OperatorCommand",
+           "OperatorKind", "Trigger"]

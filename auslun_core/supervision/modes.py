@@ -78,6 +78,22 @@ MODE_COLOURS: dict[Mode, str] = {
     Mode.DONE: "#1b5e20", Mode.ABORTED: "#b71c1c",
 }
 
+#: each mode in plain words for an operator (label, what the system is doing); the console
+#: shows the label, with the mode's name in its tooltip
+MODE_LABELS: dict[Mode, tuple[str, str]] = {
+    Mode.IDLE: ("Idle", "no mission running"),
+    Mode.SEARCH: ("Searching", "the pod sweeps the search rings for the target"),
+    Mode.TRACK_TARGET: ("Tracking target", "the pod centres a target detection and ranges it with the laser"),
+    Mode.CONFIRM: ("Confirming target", "laser-ranged fixes of the target until its position is sure"),
+    Mode.ACQUIRE_USV: ("Finding the USV", "the pod looks for the USV where its datalink range puts it"),
+    Mode.GUIDE: ("Guiding the USV", "the USV is steered to meet the target; the pod follows the USV"),
+    Mode.REVISIT_TARGET: ("Re-checking target", "the pod leaves the USV briefly to fix the moving target again"),
+    Mode.RECOVER_USV: ("Recovering the USV", "the USV was lost from view: the pod widens its view and spirals"),
+    Mode.HANDOFF: ("Handing off", "the USV's own LiDAR has the target; the handoff is being held"),
+    Mode.DONE: ("Done", "the USV has the target: mission complete"),
+    Mode.ABORTED: ("Aborted", "the operator aborted the mission"),
+}
+
 
 class OperatorKind(StrEnum):
     """What the operator can ask of a run."""

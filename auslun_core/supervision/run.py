@@ -67,7 +67,8 @@ class TrackState:
     """A valid track estimate in L: position (m), horizontal velocity (m/s), the horizontal
     position sigma (m), the 1-sigma ellipse (semi-axes in m, orientation in rad from +x) and the
     horizontal covariance (m^2).  ``moving_probability``: with the target's stationary +
-    constant-velocity IMM, the probability that it moves (None for a one-model track)."""
+    constant-velocity IMM, the probability that it moves (None for a one-model track);
+    ``measured_t_s``: when the track last took a measurement (None: not known)."""
 
     position_m: tuple[float, float, float]
     velocity_m_s: tuple[float, float]
@@ -78,11 +79,13 @@ class TrackState:
     predicted: bool = False
     velocity_sigma_m_s: float = math.nan
     moving_probability: float | None = None
+    measured_t_s: float | None = None
 
     @classmethod
-    def of(cls, e: TrackEstimate | None) -> TrackState | None:
+    def of(cls, e: TrackEstimate | None, measured_t_s: float | None = None) -> TrackState | None:
         """The state of an estimate; None if there is none or it is not valid.  ``predicted``:
-        carried forward out of view, not updated by this frame's measurements."""
+        carried forward out of view, not updated by this frame's measurements; ``measured_t_s``:
+        when the track last took a measurement (the age of what it knows)."""
         if e is None or not e.valid:
             return None
         a, b, ang = e.ellipse()
@@ -93,7 +96,7 @@ class TrackState:
                    cov_xy_m2=((float(P[0, 0]), float(P[0, 1])), (float(P[1, 0]), float(P[1, 1]))),
                    predicted=e.reason == "predicted",
                    velocity_sigma_m_s=math.sqrt(max(float(P[3, 3] + P[4, 4]), 0.0)),
-                   moving_probability=e.moving_probability)
+                   moving_probability=e.moving_probability, measured_t_s=measured_t_s)
 
 
 @dataclass(frozen=True)
@@ -143,6 +146,8 @@ class RunState:
         navigation: the latest command sent to the USV.
         truth: ground truth (simulated runs only).
         link: the link's health (real links only).
+        uav_attitude_rad: the UAV's (roll, pitch down, yaw counter-clockwise from east) of the
+            latest observation (None before the first).
     """
 
     t_s: float
@@ -156,6 +161,7 @@ class RunState:
     navigation: NavigationState | None
     truth: TruthState | None
     link: LinkState | None
+    uav_attitude_rad: tuple[float, float, float] | None = None
 
 
 # ------------------------------------------------------------------------------ the record
@@ -394,16 +400,19 @@ class MissionRun:
     def state(self) -> RunState:
         """The live state (SI units, radians)."""
         sup = self.supervisor
-        tgt, usv = TrackState.of(sup.target_estimate), TrackState.of(sup.usv_estimate)
+        tgt = TrackState.of(sup.target_estimate, sup.measured_t_s.get("target"))
+        usv = TrackState.of(sup.usv_estimate, sup.measured_t_s.get("usv"))
         dist = None
         if tgt is not None and usv is not None:
             dist = math.hypot(tgt.position_m[0] - usv.position_m[0], tgt.position_m[1] - usv.position_m[1])
         obs = self._obs
-        pod = uav = None
+        pod = uav = att = None
         if obs is not None:
             pod = PodState(obs.pod.pitch_rad, obs.pod.yaw_rad, obs.pod.hfov_rad)
             p = np.asarray(obs.uav_position_m, dtype=float)
             uav = (float(p[0]), float(p[1]), float(p[2]))
+            r, pt, y = obs.uav_attitude_rad
+            att = (float(r), float(pt), float(y))
         nav = sup.usv_command
         truth = None
         if self.truth is not None:
@@ -413,6 +422,7 @@ class MissionRun:
                           None if obs is None else obs.pod_fault) if self.real_link else None)
         return RunState(
             t_s=self.t_s, mode=sup.mode, plan_progress=float(sup.scan.progress), pod=pod, uav_position_m=uav,
+            uav_attitude_rad=att,
             target=tgt, usv=usv, usv_target_distance_m=dist,
             navigation=None if nav is None else self._navigation(nav.heading_rad, nav.heading_sigma_rad,
                                                                  nav.distance_m),

@@ -118,6 +118,8 @@ class Supervisor:
         self.usv_estimate: TrackEstimate | None = None
         self.usv_command: UsvCommand | None = None
         self.recoveries: list[Recovery] = []
+        #: when each track ("target", "usv") last took a measurement (mission s): the age of its estimate
+        self.measured_t_s: dict[str, float] = {}
         self.revisits: list[RevisitRecord] = []
         self.intercept: Intercept | None = None  # the USV's meeting point with the target
         self._rv: _RevisitState | None = None
@@ -202,6 +204,8 @@ class Supervisor:
     def _track_event(self, est: TrackEstimate, track: str) -> None:
         """A track's lifecycle event (initialised, re-initialised with its reason) as a
         supervisor event of kind ``track``."""
+        if est.updated:
+            self.measured_t_s[track] = est.t_s
         if est.event is not None:
             self._event(est.t_s, "track", f"{track} track {est.event}", track=track,
                         reinitialised=est.event.startswith("re-initialised"))
@@ -415,8 +419,9 @@ class Supervisor:
         the pod is not centred on it).  A USV approaching along the line of sight has the
         target in view for minutes.
 
-        The bearings are fused at the guidance refresh (``guide_refresh_s``, the rate at which
-        the prediction is refreshed in the other modes with the pod on the USV too), as their mean
+        The bearings are fused at a guidance refresh (``guide_refresh_s``, the rate at which
+        the prediction is refreshed in the other modes with the pod on the USV too) once
+        ``passing_fusion_s`` has passed since the last fusion, as their mean
         (:func:`~auslun_core.estimation.track.mean_bearing`, 1/n of one bearing's angle
         variances), the tracker's gates judging it as any other, and the estimate stays at their
         mean time (a quarter of a refresh back; the intercept carries it to its frame); between
@@ -425,7 +430,10 @@ class Supervisor:
         filter cycle instead of n: fused one by one, the in-passing bearings made the target's
         IMM (two models and their mixture) half of the mission loop's time, and fused at the
         refresh rate without averaging they left a drifting target 2.3 times less accurate
-        (sqrt 5: the information of one frame in five)."""
+        (sqrt 5: the information of one frame in five).  Averaged over 1 s instead of 0.5 s
+        they leave the drifting campaigns' target error where it was (seeds 1-100, 0-1 m/s: p95
+        3.10 / 2.16 m on Yas and the corridor against 3.08 / 2.44 m) at half the filter cycles,
+        the loop's largest cost in GUIDE; over 2 s the p95 grows by a quarter."""
         tight = False
         if self.mode is Mode.GUIDE and self.params.target_in_passing:
             est = self.target_estimate
@@ -436,6 +444,8 @@ class Supervisor:
         if self.mode is not Mode.GUIDE:  # the pod on the USV elsewhere (the return from a revisit,
             # a recovery): the prediction is refreshed at the same rate
             due = obs.t_s - self._passing_t >= self.params.guide_refresh_s - 1e-9
+        elif due and tight and self._passing:  # the bearings seen in passing: at their own period
+            due = obs.t_s - self._passing_t >= self.params.passing_fusion_s - 1e-9
         if due or (self._passing and not tight):
             self._fuse_passing(obs.t_s)
 
@@ -530,7 +540,8 @@ class Supervisor:
         tgt, usv = self.target_estimate, self.usv_estimate
         if tgt is None or not tgt.valid or usv is None or not usv.valid:
             return None
-        distance = float(np.hypot(*(tgt.x[:2] - usv.x[:2])))
+        (tx, ty), (ux, uy) = tgt.x[:2].tolist(), usv.x[:2].tolist()
+        distance = math.hypot(tx - ux, ty - uy)
         return revisit_due(obs.t_s, self._revisit_since, tgt.position_sigma_m, distance, self.params.revisit,
                            self._revisit_interval_s)
 

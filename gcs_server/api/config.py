@@ -14,7 +14,7 @@ from fastapi import APIRouter, Request
 
 from auslun_core import __version__, params
 from auslun_core.mission import PodParams, SearchParams
-from auslun_core.supervision import MODE_COLOURS, TERMINAL_MODES, Mode
+from auslun_core.supervision import MODE_COLOURS, MODE_LABELS, TERMINAL_MODES, Mode
 from gcs_server.schemas import ConsoleConfig, MissionDefaults, ModeInfo, PodDefaults, SearchDefaults, UavDefaults
 
 router = APIRouter(prefix="/api", tags=["config"])
@@ -43,7 +43,8 @@ def mission_defaults() -> MissionDefaults:
 
 
 def console_config(link: str) -> ConsoleConfig:
-    modes = [ModeInfo(name=m.value, colour=MODE_COLOURS[m], terminal=m in TERMINAL_MODES) for m in Mode]
+    modes = [ModeInfo(name=m.value, colour=MODE_COLOURS[m], terminal=m in TERMINAL_MODES, label=MODE_LABELS[m][0],
+                      description=MODE_LABELS[m][1]) for m in Mode]
     return ConsoleConfig(version=__version__, link=link, modes=modes, confidence_min=params.CONFIDENCE_MIN,
                          defaults=mission_defaults())
 

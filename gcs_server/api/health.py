@@ -5,6 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 
 from auslun_core import __version__
+from gcs_server.api.deps import Auth
 from gcs_server.schemas import Health
 
 router = APIRouter(prefix="/api", tags=["health"])
@@ -17,3 +18,10 @@ def health(request: Request) -> Health:
     vehicle = getattr(request.app.state, "vehicle", None)
     return Health(status="ok", version=__version__, link=request.app.state.settings.link,
                   vehicle=vehicle.status() if vehicle is not None else None)
+
+
+@router.get("/auth", dependencies=[Auth])
+def auth_check() -> dict[str, str]:
+    """Whether the bearer token is the operator's: 200 if it is, 401 otherwise (the console's
+    token field says at once whether the token is right, not at the first action)."""
+    return {"status": "ok", "role": "operator"}

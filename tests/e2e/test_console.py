@@ -146,14 +146,19 @@ def _mode_colours(page: Any) -> tuple[tuple[str, str], list[tuple[str, str]]]:
     """(mode badge text, its background) and each legend entry's (mode, swatch background)."""
     badge, legend = page.evaluate(
         "() => { const m = document.getElementById('mode');"
-        " return [[m.textContent, getComputedStyle(m).backgroundColor],"
+        " return [[m.dataset.mode, getComputedStyle(m).backgroundColor],"
         " [...document.querySelectorAll('#timeline-legend span')].map((s) =>"
-        " [s.textContent, getComputedStyle(s.querySelector('i')).backgroundColor])]; }")
+        " [s.title, getComputedStyle(s.querySelector('i')).backgroundColor])]; }")
     return (badge[0], badge[1]), [(m, c) for m, c in legend]
 
 
 def _press_recovery_test(page: Any, expect: Any) -> bool:
-    """Press the button; True if the server accepted it, else the refusal must be a clear 409 naming GUIDE."""
+    """Press the button; True if the server accepted it.  Outside GUIDE the button is disabled and
+    the line under the controls says when it is possible; a press that races a mode change must
+    be refused with a clear 409 naming GUIDE."""
+    if page.locator("#recovery-test").is_disabled():
+        expect(page.locator("#controls-why")).to_contain_text("while guiding the USV")
+        return False
     page.evaluate("document.getElementById('message').textContent = ''")
     page.click("#recovery-test")
     msg = page.locator("#message")
@@ -191,7 +196,7 @@ def test_console_end_to_end(browser_stack: None, server: dict[str, Any]) -> None
             page.fill("#uav-x", "0")
             page.fill("#uav-y", "0")
             page.fill("#uav-z", "7.5")
-            page.fill("#yaw-center", "0")
+            page.fill("#yaw-center", "90")  # a compass bearing: east
             page.fill("#yaw-span", "180")
 
             # draw the polygon: four clicks, then the first vertex again to finish the shape
@@ -257,10 +262,13 @@ def test_console_end_to_end(browser_stack: None, server: dict[str, Any]) -> None
 
             # start a run and see SEARCH (at 20x it may already have moved on: the timeline keeps it)
             page.fill("#seed", str(SEED))
+            expect(page.locator("#token-status")).to_have_text("token accepted")
+            expect(page.locator("#start")).to_be_enabled()
+            expect(page.locator("#abort")).to_be_disabled()
             page.click("#start")
             expect(page.locator("#message")).to_contain_text("started")
-            expect(page.locator("#timeline-legend")).to_contain_text("SEARCH")
-            expect(page.locator("#mode")).not_to_have_text("IDLE")
+            expect(page.locator("#timeline-legend")).to_contain_text("Searching")
+            expect(page.locator("#mode")).not_to_have_attribute("data-mode", "IDLE")
             # the badge and the legend take their colours from the served mode list
             colours = {m["name"]: _rgb(m["colour"]) for m in _get_json(server["url"] + "api/config")["modes"]}
             (badge_mode, badge_colour), legend = _mode_colours(page)
@@ -271,27 +279,39 @@ def test_console_end_to_end(browser_stack: None, server: dict[str, Any]) -> None
             msg = page.locator("#message")
             triggered = _press_recovery_test(page, expect)
 
-            # a second start is refused while the run is active
-            page.click("#start")
-            expect(msg).to_contain_text("409")
-            expect(msg).to_contain_text("already active")
+            # a second start is not possible while the run is active (and the server refuses it)
+            expect(page.locator("#start")).to_be_disabled()
+            expect(page.locator("#abort")).to_be_enabled()
+            second = page.evaluate("async (t) => (await fetch('api/runs', {method: 'POST', headers: {"
+                                   "'Content-Type': 'application/json', Authorization: 'Bearer ' + t}, body: "
+                                   "JSON.stringify({mission_id: window.auslun.state.missionId, seed: 1})})).status",
+                                   server["token"])
+            assert second == 409, second
 
             # ... and during GUIDE: accepted, and the supervisor goes to RECOVER_USV
             deadline = time.monotonic() + GUIDE_WAIT_S
             while not triggered and time.monotonic() < deadline:
                 try:
-                    expect(page.locator("#mode")).to_have_text("GUIDE", timeout=1_000)
+                    expect(page.locator("#mode")).to_have_attribute("data-mode", "GUIDE", timeout=1_000)
+                    expect(page.locator("#recovery-test")).to_be_enabled(timeout=1_000)
                 except AssertionError:
                     continue
                 triggered = _press_recovery_test(page, expect)
             assert triggered, (f"the run did not reach GUIDE in {GUIDE_WAIT_S} s (modes seen: "
                                f"{page.inner_text('#timeline-legend')!r}, mode {page.inner_text('#mode')!r})")
-            expect(page.locator("#timeline-legend")).to_contain_text("RECOVER_USV", timeout=20_000)
+            expect(page.locator("#timeline-legend")).to_contain_text("Recovering the USV", timeout=20_000)
 
-            # abort
+            # abort asks first, saying what the USV will do; "keep running" keeps it running
             page.click("#abort")
+            expect(page.locator("#abort-dialog")).to_be_visible()
+            expect(page.locator("#abort-text")).to_contain_text("USV")
+            page.click("#abort-cancel")
+            expect(page.locator("#abort-dialog")).to_be_hidden()
+            assert _get_json(server["url"] + "api/runs")[-1]["status"] == "running"
+            page.click("#abort")
+            page.click("#abort-confirm")
             expect(msg).to_contain_text("Abort sent")
-            expect(page.locator("#mode")).to_have_text("ABORTED")
+            expect(page.locator("#mode")).to_have_text("Aborted")
             expect(page.locator("#events")).not_to_be_empty()
             runs = _get_json(server["url"] + "api/runs")
             assert runs and runs[-1]["status"] in ("aborted", "running"), runs
@@ -330,10 +350,12 @@ def test_console_takes_modes_and_defaults_from_the_server(browser_stack: None, s
             page.route("**/api/config", lambda route: route.fulfill(json=altered))
             page.goto(server["url"], wait_until="domcontentloaded")
             page.wait_for_function("window.auslun !== undefined && window.auslun.config.modes.length > 0")
-            expect(page.locator("#mode")).to_have_text("IDLE")
+            expect(page.locator("#mode")).to_have_text("Idle")
             assert _mode_colours(page)[0] == ("IDLE", _rgb("#123456"))
             expect(page.locator("#uav-z")).to_have_value("9.25")
             expect(page.locator("#yaw-span")).to_have_value(f"{served['defaults']['search']['yaw_span_deg']:g}")
+            centre_ccw = served["defaults"]["search"]["yaw_center_deg"]  # the form shows it as a compass bearing
+            expect(page.locator("#yaw-center")).to_have_value(f"{(90.0 - centre_ccw) % 360.0:g}")
             expect(page.locator("#adv-pod-hfov_max_deg")).to_have_attribute("placeholder", "55.5")
             expect(page.locator("#adv-pod-hfov_min_deg")).to_have_attribute(
                 "placeholder", f"{served['defaults']['pod']['hfov_min_deg']:g}")

@@ -318,3 +318,54 @@ def test_console_modules_are_served_as_javascript(make_client):
             assert r.status_code == 200 and r.headers["content-type"].startswith("text/javascript"), path
         assert c.get("/js/no-such-module.js").status_code == 404
         assert c.get("/js/README.md").status_code == 404
+
+
+def test_the_run_list_carries_seed_mission_and_figures_and_the_token_can_be_checked(make_client):
+    with make_client(speed=400.0) as c:
+        assert c.get("/api/auth").status_code == 401
+        assert c.get("/api/auth", headers={"Authorization": "Bearer wrong"}).status_code == 401
+        assert c.get("/api/auth", headers=auth(c)).json() == {"status": "ok", "role": "operator"}
+        mid = c.post("/api/missions", json={"mission": corridor()}, headers=auth(c)).json()["id"]
+        rid = c.post("/api/runs", json={"mission_id": mid, "seed": 4}, headers=auth(c)).json()["id"]
+        listed = c.get("/api/runs").json()
+        assert listed[-1]["seed"] == 4 and listed[-1]["status"] == "running"
+        assert listed[-1]["mission_name"] == corridor()["name"] and listed[-1]["time_to_handoff_s"] is None
+        run = wait_for(lambda: (lambda j: j if j["status"] != "running" else None)(c.get(f"/api/runs/{rid}").json()),
+                       timeout=60.0)
+        assert run["status"] == "completed", run["status"]
+        row = c.get("/api/runs").json()[-1]
+        s = run["summary"]
+        assert row["id"] == rid and row["seed"] == 4
+        assert row["time_to_handoff_s"] == pytest.approx(s["time_to_handoff_s"])
+        assert row["target_error_m"] == pytest.approx(s["target_error_m"])
+        assert row["recoveries"] == len(s["recoveries"])
+        assert row["recoveries_succeeded"] == sum(1 for r in s["recoveries"] if r["success"])
+        assert row["mission_time_s"] == pytest.approx(s["sim_time_s"])
+
+
+def test_the_state_says_how_old_each_estimate_is_and_the_uav_attitude(make_client):
+    with make_client(speed=60.0) as c:
+        mid = c.post("/api/missions", json={"mission": corridor()}, headers=auth(c)).json()["id"]
+        c.post("/api/runs", json={"mission_id": mid, "seed": 3}, headers=auth(c))
+        st = wait_for(lambda: (lambda j: j if j.get("usv") and j.get("target") else None)(c.get("/api/state").json()))
+        att = st["uav_attitude"]
+        assert set(att) == {"roll_deg", "pitch_deg", "yaw_deg"} and abs(att["roll_deg"]) < 5.0
+        for track in ("target", "usv"):
+            e = st[track]
+            assert e["measured_t_s"] is not None and e["measured_t_s"] <= st["t_s"] + 1e-9
+            assert e["age_s"] == pytest.approx(st["t_s"] - e["measured_t_s"])
+        # the target is predicted while the pod is on the USV: its age grows between its fixes
+        ages = []
+        for _ in range(40):
+            j = c.get("/api/state").json()
+            if j.get("target") and j["status"] == "running":
+                ages.append(j["target"]["age_s"])
+            time.sleep(0.05)
+        assert max(ages) > 0.5, ages
+
+
+def test_modes_come_with_plain_words(make_client):
+    with make_client() as c:
+        modes = {m["name"]: m for m in c.get("/api/config").json()["modes"]}
+        assert modes["ACQUIRE_USV"]["label"] == "Finding the USV"
+        assert all(m["label"] and m["description"] and "_" not in m["label"] for m in modes.values())

@@ -194,11 +194,11 @@ def test_console_says_whether_the_target_moves(tmp_path: Path) -> None:
                        timeout=60, check=False)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert out["words"] == ["moving (p 0.93)", "still (p 0.07 moving)", "moving (p 0.50)", "", "", ""]
-    assert "· moving (p 0.93)" in out["target"][0] and "predicted" not in out["target"][0]
-    assert out["target"][1].endswith("· still (p 0.07 moving) · predicted (out of view)")
+    assert out["words"] == ["moving (93 % sure)", "still (93 % sure)", "moving (50 % sure)", "", "", ""]
+    assert "· moving (93 % sure)" in out["target"][0] and "predicted" not in out["target"][0]
+    assert "· still (93 % sure) · predicted" in out["target"][1]
     assert "moving" not in out["target"][2] and "still" not in out["target"][2]
     assert all("moving" not in t and "still" not in t for t in out["usv"])  # a one-model track: null
-    assert out["tooltip"][0].endswith("m, moving (p 0.93)")
-    assert out["tooltip"][1].endswith(", still (p 0.07 moving) (predicted: out of view)")
+    assert out["tooltip"][0].endswith("m, moving (93 % sure)")
+    assert out["tooltip"][1].endswith(", still (93 % sure) (predicted: out of view)")
     assert "moving" not in out["tooltip"][2] and "still" not in out["tooltip"][2]

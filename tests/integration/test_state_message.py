@@ -32,6 +32,11 @@ def _guided_sim() -> Simulator:
 def test_run_state_to_message_converts_radians_to_degrees_only_at_the_edge() -> None:
     sim = _guided_sim()
     st = sim.run.state()
+    for _ in range(20):  # a frame between the fusions of the target's bearings seen in passing
+        if st.target is not None and st.target.predicted:
+            break
+        sim.tick()
+        st = sim.run.state()
     assert st.pod is not None and st.target is not None and st.usv is not None and st.navigation is not None
     msg = StateMessage.of_run(st, status="running", run_id="r1", wall_time=1.0,
                               events=[{"t_s": 1.0, "kind": "mode", "reason": "x"}])
@@ -49,6 +54,9 @@ def test_run_state_to_message_converts_radians_to_degrees_only_at_the_edge() -> 
     assert msg.truth.target_xy_m == list(st.truth.target_xy_m)  # type: ignore[union-attr]
     # in GUIDE the target is out of view: predicted, and the USV aims at the intercept point
     assert msg.target.predicted and not msg.usv.predicted  # type: ignore[union-attr]
+    # its last measurement is older than the frame; the USV's is this frame's
+    assert msg.target.age_s is not None and msg.target.age_s > 0
+    assert msg.usv.age_s == pytest.approx(0.0)  # type: ignore[union-attr]
     assert st.navigation.intercept_xy_m is not None and msg.navigation.intercept_xy_m == list(
         st.navigation.intercept_xy_m)
     assert msg.navigation.time_to_go_s is not None and msg.navigation.time_to_go_s > 0

@@ -2,6 +2,8 @@
 // link, whether the vehicle is ready and, with a video stream, its state, rate, timing and latency.
 import { setPill } from './util.js';
 import { api } from './api.js';
+import { state } from './state.js';
+import { clearMessage } from './messages.js';
 
 // The video link, for an operator: streaming or not, frames/s, how frames are timed, the latency.
 export function videoText(video) {
@@ -19,6 +21,8 @@ function videoOk(video) {
 export async function checkHealth() {
   try {
     const h = await api('GET', 'api/health', { what: 'Health check' });
+    state.health = h;
+    clearMessage('server');
     const v = h.vehicle;
     const link = h.link === 'mavlink' && v
       ? ` · MAVLink ${v.device}: ${v.ready ? 'vehicle ready' : 'waiting (' + v.missing.join('; ') + ')'}`
@@ -30,4 +34,24 @@ export async function checkHealth() {
     setPill('server-status', 'server: unreachable', false);
     return false;
   }
+}
+
+// Whether the server takes the token in the field (GET /api/auth): said at once, not at the
+// first action.
+let tokenSeq = 0;
+export async function checkToken(token) {
+  const seq = ++tokenSeq;
+  if (!token) { setPill('token-status', 'no token', false); state.tokenOk = false; return false; }
+  let ok = false;
+  let text = 'token: cannot check';
+  try {
+    const resp = await fetch('api/auth', { headers: { Authorization: `Bearer ${token}`, Accept: 'application/json' },
+      cache: 'no-store' });
+    ok = resp.ok;
+    text = ok ? 'token accepted' : (resp.status === 401 ? 'token rejected' : `token: HTTP ${resp.status}`);
+  } catch (_) { /* the server is down: said by the server pill */ }
+  if (seq !== tokenSeq) return ok; // a newer check is under way
+  state.tokenOk = ok;
+  setPill('token-status', text, ok);
+  return ok;
 }

@@ -1,7 +1,7 @@
 // The mission form <-> the mission-file object (degrees, metres): name, hover point, yaw
 // sector, the advanced search and pod parameters (placeholders: the server's defaults), and
 // the yaw sector drawn on the map.
-import { $, deg2rad, round2, setValue } from './util.js';
+import { $, ccwFromCompass, compassFromCcw, deg2rad, round2, setValue, tidy } from './util.js';
 import { state } from './state.js';
 import { defaultMission, fieldDefault } from './config.js';
 import { clearFieldMarks } from './messages.js';
@@ -11,35 +11,37 @@ import { refreshTemplates } from './templates.js';
 
 // The "advanced" block: [section, key, label]; the placeholder is the served default.
 const ADVANCED = [
-  ['search', 'target_length_m', 'target length L_tar (m)'],
-  ['search', 'min_width_fraction', 'min. width fraction γ_w'],
-  ['search', 'ring_overlap', 'ring overlap η'],
-  ['search', 'in_view_time_s', 'in-view time T_s (s)'],
-  ['search', 'pointing_margin_deg', 'pointing margin (deg)'],
-  ['search', 'pitch_max_deg', 'max. pitch (deg)'],
-  ['pod', 'hfov_min_deg', 'HFOV min (deg)'],
-  ['pod', 'hfov_max_deg', 'HFOV max (deg)'],
-  ['pod', 'aspect_ratio', 'aspect ratio (w/h)'],
-  ['pod', 'max_rate_deg_s', 'slew rate (deg/s)'],
-  ['pod', 'zoom_full_range_s', 'full zoom time (s)'],
-  ['pod', 'zoom_step_count', 'zoom steps (empty = continuous)'],
+  ['search', 'target_length_m', 'target length (m)', 'L_tar: the length of the vessel searched for'],
+  ['search', 'min_width_fraction', 'least target width in the image', 'γ_w: the target must fill at least this fraction of the image width to be detected'],
+  ['search', 'ring_overlap', 'overlap of the search rings', 'η: the fraction by which neighbouring rings overlap'],
+  ['search', 'in_view_time_s', 'time each point stays in view (s)', 'T_s: the sweep is slow enough that every point stays this long in the image'],
+  ['search', 'pointing_margin_deg', 'pointing margin (°)', 'the pod points this much inside the polygon edges'],
+  ['search', 'pitch_max_deg', 'steepest look down (°)', 'the largest pod pitch below the horizon'],
+  ['pod', 'hfov_min_deg', 'narrowest view (°)', 'the pod zoom\'s smallest horizontal field of view (HFOV)'],
+  ['pod', 'hfov_max_deg', 'widest view (°)', 'the pod zoom\'s largest horizontal field of view (HFOV)'],
+  ['pod', 'aspect_ratio', 'image width / height', 'the camera image\'s aspect ratio'],
+  ['pod', 'max_rate_deg_s', 'pod turn rate (°/s)', 'the pod\'s largest pitch and yaw rate'],
+  ['pod', 'zoom_full_range_s', 'zoom time, widest to narrowest (s)', 'how long the zoom takes across its whole range'],
+  ['pod', 'zoom_step_count', 'zoom steps (empty = continuous)', 'a lens with discrete zoom steps: how many'],
 ];
 const FILE_SECTIONS = ['name', 'polygon', 'uav', 'search', 'pod'];
 
-const placeholder = (v) => (typeof v === 'number' ? String(Number(v.toPrecision(6))) : '');
+const placeholder = (v) => tidy(v, 4);
 
 export function buildAdvancedFields() {
   const box = $('advanced-fields');
-  for (const [sec, key, label] of ADVANCED) {
+  for (const [sec, key, label, tip] of ADVANCED) {
     const id = `adv-${sec}-${key}`;
     const lab = document.createElement('label');
     lab.htmlFor = id;
     lab.textContent = label;
+    lab.title = tip;
     const inp = document.createElement('input');
     inp.type = 'number';
     inp.step = 'any';
     inp.id = id;
     inp.placeholder = placeholder(fieldDefault(sec, key));
+    inp.title = tip;
     inp.dataset.field = `${sec}.${key}`;
     inp.addEventListener('input', () => { markDirty(); schedulePreview(); });
     box.append(lab, inp);
@@ -73,7 +75,10 @@ export function buildMission() {
     x: readNumber('uav-x', 'uav.x', errors), y: readNumber('uav-y', 'uav.y', errors), z: readNumber('uav-z', 'uav.z', errors),
   };
   m.search = Object.assign({}, base.search || {});
-  m.search.yaw_center_deg = readNumber('yaw-center', 'search.yaw_center_deg', errors);
+  // the form shows the sector's centre as a compass bearing; the mission file keeps it
+  // counter-clockwise from +x (east)
+  const centre = readNumber('yaw-center', 'search.yaw_center_deg', errors);
+  m.search.yaw_center_deg = centre === undefined ? undefined : ccwFromCompass(centre);
   m.search.yaw_span_deg = readNumber('yaw-span', 'search.yaw_span_deg', errors);
   m.pod = Object.assign({}, base.pod || {});
   for (const [sec, key] of ADVANCED) {
@@ -103,7 +108,7 @@ export function loadMissionIntoEditor(mission, { id = null, fit = true } = {}) {
   setValue('uav-x', m.uav.x ?? defaults.uav.x);
   setValue('uav-y', m.uav.y ?? defaults.uav.y);
   setValue('uav-z', m.uav.z ?? defaults.uav.z);
-  setValue('yaw-center', m.search.yaw_center_deg ?? defaults.search.yaw_center_deg);
+  setValue('yaw-center', tidy(compassFromCcw(Number(m.search.yaw_center_deg ?? defaults.search.yaw_center_deg)), 10));
   setValue('yaw-span', m.search.yaw_span_deg ?? defaults.search.yaw_span_deg);
   for (const [sec, key] of ADVANCED) setValue(`adv-${sec}-${key}`, m[sec][key]);
   if (Array.isArray(m.pod.zoom_steps_deg)) {
@@ -153,7 +158,7 @@ export function drawSector() {
   const sector = layers.sector;
   sector.clearLayers();
   const u = uavXY();
-  const c = Number($('yaw-center').value);
+  const c = ccwFromCompass(Number($('yaw-center').value));
   const s = Number($('yaw-span').value);
   if (!u || !isFinite(c) || !isFinite(s) || s <= 0) return;
   const r = sectorRadius();

@@ -156,8 +156,12 @@ async function importFile(ev) {
 
 export function initMissions() {
   $('save').addEventListener('click', saveMission);
-  $('mission-load').addEventListener('click', loadSelected);
+  $('mission-load').addEventListener('click', () => {
+    if (state.dirty && !window.confirm('Load another mission and discard the unsaved changes of this one?')) return;
+    loadSelected();
+  });
   $('mission-new').addEventListener('click', () => {
+    if (state.dirty && !window.confirm('Start a new mission and discard the unsaved changes of this one?')) return;
     loadMissionIntoEditor(defaultMission(), { fit: false });
     showMessage('New mission: draw its polygon.', 'info');
   });

@@ -19,4 +19,9 @@ export const state = {
   ws: null,
   wsOpen: false,
   wsRetry: 500,
+  everLive: false,       // a state message has arrived since the page opened
+  health: null,          // latest GET /api/health
+  tokenOk: false,        // the server accepts the token in the field
+  runs: [],              // GET /api/runs (oldest first)
+  restoring: false,      // the last run and its mission are being restored
 };
