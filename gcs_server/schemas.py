@@ -8,7 +8,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from auslun_core.supervision.modes import Mode
-from auslun_core.supervision.run import RunState, TrackState
+from auslun_core.supervision.run import RunState, ScanProgressState, TrackState
 
 
 class Origin(BaseModel):
@@ -136,6 +136,38 @@ class ConsoleConfig(BaseModel):
     defaults: MissionDefaults
 
 
+# ------------------------------------------------------------------------------ the plan
+class FootprintOut(BaseModel):
+    """One plan segment's footprint on the water, as the map draws it: the annular sector between
+    the ground ranges of the image's bottom and top edge centres (``near_m`` .. ``far_m``, from
+    the segment's pitch, its vertical FOV and the UAV altitude: the planner's band) over the yaws
+    the optical axis sweeps (degrees counter-clockwise from +x, east, in flown order).  Every
+    point of it is seen by the image's centre column during the sweep."""
+
+    segment: int = Field(ge=0, description="index of the segment in flown order (the live state's scan.segment)")
+    ring: int = Field(ge=0, description="index of the ring in the plan's rings (far to near)")
+    chain: int = Field(ge=0, description="index of the continuous sweep within the ring")
+    near_m: float = Field(ge=0, description="ground range of the image's bottom edge centre, m")
+    far_m: float = Field(ge=0, description="ground range of the image's top edge centre, m (capped: far_capped)")
+    far_capped: bool = Field(description="the top edge reaches the horizon or beyond the cap (1.05 times the "
+                                         "polygon's farthest range from the UAV, + 1 m): far_m is the cap")
+    yaw_start_deg: float = Field(description="optical-axis yaw where the sweep starts, deg CCW from +x")
+    yaw_end_deg: float = Field(description="optical-axis yaw where the sweep ends, deg CCW from +x (unwrapped)")
+    pitch_deg: float
+    hfov_deg: float
+    vfov_deg: float
+    polygon_xy_m: list[list[float]] = Field(description="outline of the sector in the local frame (x east, y "
+                                                        "north, m): outer arc start -> end, inner arc back")
+
+
+class PlanOut(BaseModel):
+    """The plan document of ``auslun plan --json --baseline`` (README "Plan output"; every
+    field of it is kept) with the footprints of the plan's segments for the map."""
+
+    model_config = ConfigDict(extra="allow")
+    footprints: list[FootprintOut] = Field(description="one per segment of the plan, in flown order")
+
+
 # ------------------------------------------------------------------------------ the live state
 class PodOut(BaseModel):
     """Pod feedback: pitch positive down, yaw positive left of the UAV's nose, HFOV (degrees)."""
@@ -205,6 +237,17 @@ class LinkOut(BaseModel):
                                   "controller took, moved or zoomed it); the supervisor holds meanwhile")
 
 
+class ScanProgressOut(BaseModel):
+    """Where the scan plan stands: the segment being flown (an index into the plan's segments
+    in flown order, the ``segment`` of ``POST /api/plan``'s ``footprints``; their count once the
+    pass is complete), the fraction of its yaw span swept from its start yaw (0..1, the
+    nominal sweep yaw), and the complete passes flown before this one."""
+
+    segment: int = Field(ge=0)
+    swept_fraction: float = Field(ge=0, le=1)
+    passes: int = Field(ge=0)
+
+
 class RecentEvent(BaseModel):
     """An event of the run since the previous state message (mission time in s)."""
 
@@ -226,6 +269,7 @@ class StateMessage(BaseModel):
     wall_time: float = Field(description="server time of the message, Unix s")
     mode: Mode | None = None
     plan_progress: float | None = Field(default=None, ge=0, le=1, description="fraction of the scan plan flown")
+    scan: ScanProgressOut | None = Field(default=None, description="the segment flown and how far it is swept")
     pod: PodOut | None = None
     uav: PositionOut | None = None
     target: TrackOut | None = None
@@ -261,7 +305,12 @@ class StateMessage(BaseModel):
         return cls(status=status, run_id=run_id, t_s=st.t_s, wall_time=wall_time,  # type: ignore[arg-type]
                    mode=st.mode, plan_progress=st.plan_progress, pod=pod, uav=uav, target=_track(st.target),
                    usv=_track(st.usv), usv_target_distance_m=st.usv_target_distance_m, navigation=nav,
-                   truth=truth, link=link, events=[RecentEvent(**e) for e in events])
+                   truth=truth, link=link, scan=_scan(st.scan), events=[RecentEvent(**e) for e in events])
+
+
+def _scan(s: ScanProgressState | None) -> ScanProgressOut | None:
+    return None if s is None else ScanProgressOut(segment=s.segment, swept_fraction=s.swept_fraction,
+                                                  passes=s.passes)
 
 
 def _track(t: TrackState | None) -> TrackOut | None:

@@ -31,6 +31,7 @@ from auslun_core.estimation.track import TrackEstimate, carried
 from auslun_core.estimation.tracker import INTEGRITY_COUNTERS
 from auslun_core.interfaces import DriverSet
 from auslun_core.observation import Event, Observation
+from auslun_core.supervision.executor import ScanExecutor
 from auslun_core.supervision.modes import TERMINAL_MODES, Mode, OperatorCommand, OperatorKind
 from auslun_core.supervision.supervisor import Supervisor
 from auslun_core.types import FloatArray
@@ -129,6 +130,33 @@ class LinkState:
 
 
 @dataclass(frozen=True)
+class ScanProgressState:
+    """Where the scan plan stands, finer than ``plan_progress`` (which counts only finished
+    segments' time): ``segment`` indexes the plan's segments in flown order
+    (:attr:`~auslun_core.planning.plan.ScanPlan.segments`; their count once the pass is
+    complete), ``swept_fraction`` is the part of that segment's yaw span swept so far from its
+    start yaw (the executor's nominal sweep yaw; while slewing, 0 or the point an interrupted
+    sweep resumes from), ``passes`` the complete passes flown before this one."""
+
+    segment: int
+    swept_fraction: float
+    passes: int
+
+    @classmethod
+    def of(cls, scan: ScanExecutor, t_s: float) -> ScanProgressState:
+        """The progress of ``scan`` at time ``t_s`` (s, the drivers' clock)."""
+        if scan.complete:
+            return cls(len(scan.segments), 1.0, scan.passes)
+        index = scan.cursor.index
+        seg = scan.segments[index]
+        here = scan.pointing(t_s, 0.0)  # body yaw 0: the absolute yaw
+        yaw = here[1] if here is not None else scan.cursor.resume_yaw_rad
+        span = seg.yaw_end_rad - seg.yaw_start_rad
+        frac = 0.0 if yaw is None or span == 0.0 else (yaw - seg.yaw_start_rad) / span
+        return cls(index, min(max(frac, 0.0), 1.0), scan.passes)
+
+
+@dataclass(frozen=True)
 class RunState:
     """The live state of a run, in SI units and radians.
 
@@ -143,6 +171,7 @@ class RunState:
         navigation: the latest command sent to the USV.
         truth: ground truth (simulated runs only).
         link: the link's health (real links only).
+        scan: where the scan plan stands (segment and how far it is swept).
     """
 
     t_s: float
@@ -156,6 +185,7 @@ class RunState:
     navigation: NavigationState | None
     truth: TruthState | None
     link: LinkState | None
+    scan: ScanProgressState | None = None
 
 
 # ------------------------------------------------------------------------------ the record
@@ -416,8 +446,8 @@ class MissionRun:
             target=tgt, usv=usv, usv_target_distance_m=dist,
             navigation=None if nav is None else self._navigation(nav.heading_rad, nav.heading_sigma_rad,
                                                                  nav.distance_m),
-            truth=truth, link=link)
+            truth=truth, link=link, scan=ScanProgressState.of(sup.scan, self.t_s))
 
 
 __all__ = ["GroundTruth", "LinkState", "MissionResult", "MissionRun", "NavigationState", "PodState", "RunState",
-           "TrackState", "TruthState", "counters", "handoff_time", "record_events"]
+           "ScanProgressState", "TrackState", "TruthState", "counters", "handoff_time", "record_events"]

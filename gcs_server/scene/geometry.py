@@ -169,3 +169,31 @@ def ring_drawing(ring: Mapping[str, Any], uav_xyz: Sequence[float], *, aspect: f
                                                  z_m=arc_z_m)))
     mesh = (np.vstack(verts), np.vstack(faces).astype(np.uint32)) if verts else None
     return mesh, arcs
+
+
+# ------------------------------------------------------------------------------ footprints on the map
+def footprint_band_m(h_m: float, pitch_rad: float, vfov_rad: float, cap_m: float) -> tuple[float, float, bool]:
+    """Near and far ground range of the band an image at ``pitch_rad`` (positive down) with the
+    vertical FOV ``vfov_rad`` shows from height ``h_m``: the ground hits of its bottom and top
+    edges' centres (:func:`ground_range_m` at pitch + V/2 and pitch - V/2), the planner's band.
+
+    Returns:
+        ``(near_m, far_m, capped)``: both at most ``cap_m``; ``capped`` when the far edge was cut
+        there (the top edge at or above the horizon, or beyond ``cap_m``).
+    """
+    near = capped_range_m(h_m, pitch_rad + vfov_rad / 2, cap_m)
+    far_true = ground_range_m(h_m, pitch_rad - vfov_rad / 2)
+    far = min(far_true, cap_m)
+    return near, max(far, near), far_true > cap_m
+
+
+def sector_outline_xy(center_xy: Sequence[float], r0_m: float, r1_m: float, a0_rad: float, a1_rad: float, *,
+                      step_rad: float = math.radians(1.0)) -> FloatArray:
+    """(n, 2) outline of the annular sector r0..r1, a0..a1 (CCW from +x) around ``center_xy``:
+    the outer arc from a0 to a1, then the inner arc back (not closed: the last point is not the
+    first).  The same sector :func:`annular_sector` meshes."""
+    n = max(1, math.ceil(abs(a1_rad - a0_rad) / step_rad))
+    ang = np.linspace(a0_rad, a1_rad, n + 1)
+    outer = np.column_stack([center_xy[0] + r1_m * np.cos(ang), center_xy[1] + r1_m * np.sin(ang)])
+    inner = np.column_stack([center_xy[0] + r0_m * np.cos(ang), center_xy[1] + r0_m * np.sin(ang)])[::-1]
+    return np.vstack([outer, inner])
