@@ -41,10 +41,11 @@ JS_MEDIA_TYPE = "text/javascript; charset=utf-8"
 
 
 def is_console_file(path: str) -> bool:
-    """The console's own files (the page, its style, its ES modules) and the vendored libraries."""
+    """The console's own files (the page, its styles, its ES modules) and the vendored libraries."""
     p = path.strip("/")
     is_module = p.startswith("js/") and p.endswith(".js") and "/" not in p[3:]
-    return p in CONSOLE_FILES or is_module or p.startswith("vendor/")
+    is_style = p.startswith("css/") and p.endswith(".css") and "/" not in p[4:]
+    return p in CONSOLE_FILES or is_module or is_style or p.startswith("vendor/")
 
 
 class ConsoleFiles(StaticFiles):

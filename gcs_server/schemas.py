@@ -149,6 +149,7 @@ class FootprintOut(BaseModel):
     chain: int = Field(ge=0, description="index of the continuous sweep within the ring")
     near_m: float = Field(ge=0, description="ground range of the image's bottom edge centre, m")
     far_m: float = Field(ge=0, description="ground range of the image's top edge centre, m (capped: far_capped)")
+    axis_m: float = Field(ge=0, description="ground range of the image centre (the optical axis), m, at most the cap")
     far_capped: bool = Field(description="the top edge reaches the horizon or beyond the cap (1.05 times the "
                                          "polygon's farthest range from the UAV, + 1 m): far_m is the cap")
     yaw_start_deg: float = Field(description="optical-axis yaw where the sweep starts, deg CCW from +x")

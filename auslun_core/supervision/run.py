@@ -153,7 +153,7 @@ class ScanProgressState:
         yaw = here[1] if here is not None else scan.cursor.resume_yaw_rad
         span = seg.yaw_end_rad - seg.yaw_start_rad
         frac = 0.0 if yaw is None or span == 0.0 else (yaw - seg.yaw_start_rad) / span
-        return cls(index, min(max(frac, 0.0), 1.0), scan.passes)
+        return cls(index, min(max(float(frac), 0.0), 1.0), scan.passes)
 
 
 @dataclass(frozen=True)

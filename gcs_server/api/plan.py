@@ -14,7 +14,7 @@ from auslun_core.mission import MissionError
 from auslun_core.planning.plan import ScanPlan
 from auslun_core.planning.report import jsonable, plan_report
 from gcs_server.api.deps import unprocessable, validated_mission
-from gcs_server.scene.geometry import footprint_band_m, sector_outline_xy
+from gcs_server.scene.geometry import capped_range_m, footprint_band_m, sector_outline_xy
 from gcs_server.schemas import FootprintOut, PlanOut
 
 router = APIRouter(prefix="/api", tags=["plan"])
@@ -42,6 +42,7 @@ def footprints(plan: ScanPlan) -> list[FootprintOut]:
                                             step_rad=OUTLINE_STEP_RAD)
                 out.append(FootprintOut(
                     segment=len(out), ring=i, chain=k, near_m=near, far_m=far, far_capped=capped,
+                    axis_m=min(max(capped_range_m(m.altitude_m, seg.pitch_rad, cap_m), near), far),
                     yaw_start_deg=math.degrees(seg.yaw_start_rad), yaw_end_deg=math.degrees(seg.yaw_end_rad),
                     pitch_deg=math.degrees(seg.pitch_rad), hfov_deg=math.degrees(seg.hfov_rad),
                     vfov_deg=math.degrees(vfov), polygon_xy_m=np.round(outline, 2).tolist()))

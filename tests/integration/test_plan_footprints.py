@@ -80,6 +80,9 @@ def test_footprints_are_the_plan_segments_bands(client: Any, body: dict[str, Any
         else:
             assert top <= 0 or h / math.tan(top) > f["far_m"]
         assert 0 < f["near_m"] < f["far_m"]
+        assert f["near_m"] < f["axis_m"] <= f["far_m"]
+        if not f["far_capped"]:
+            assert f["axis_m"] == pytest.approx(h / math.tan(math.radians(sw["pitch_deg"])))
         # the outline lies in the band and within the swept yaws
         lo, hi = sorted((f["yaw_start_deg"], f["yaw_end_deg"]))
         for x, y in f["polygon_xy_m"]:
@@ -160,3 +163,10 @@ def test_scan_progress_at_an_interruption_resumes_half_an_image_back() -> None:
     assert after.segment == st.segment
     back = 0.5 * seg.hfov_rad / seg.span_rad
     assert after.swept_fraction == pytest.approx(st.swept_fraction - back, abs=1e-9)
+
+
+def test_console_serves_the_map_stylesheet_and_nothing_else_under_css(client: Any) -> None:
+    r = client.get("/css/map.css")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/css") and ".auslun-ctl" in r.text
+    for path in ("/css/", "/css/missing.css", "/css/sub/map.css", "/css/map.txt"):
+        assert client.get(path).status_code == 404, path
