@@ -15,6 +15,7 @@ import { createMap, map, updatePolygonInfo } from './js/map.js';
 import { buildAdvancedFields, buildMission, drawSector, initMissionForm, loadMissionIntoEditor,
   polygonChanged } from './js/mission_form.js';
 import { initPlanPreview } from './js/plan_preview.js';
+import { initMapControls } from './js/map_controls.js';
 import { initMissions, refreshMissions } from './js/missions.js';
 import { initTemplates } from './js/templates.js';
 import { applyState, followActiveRun, initRuns } from './js/runs.js';
@@ -47,6 +48,7 @@ async function main() {
     return;
   }
   createMap({ polygonChanged });
+  initMapControls();
   initMissionForm();
   initPlanPreview({ buildMission, afterPlan: drawSector });
   initMissions();

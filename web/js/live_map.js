@@ -1,11 +1,17 @@
 // The live state on the map: the pod's line of sight and HFOV wedge, the target and USV
 // estimates with their 1σ ellipses (dashed when predicted out of view; the target's tooltip
-// says whether it moves), the USV track, the navigation vector and, in a simulated
-// run, the truth as hollow grey circles.  The glyphs are made once per run and then moved.
+// says whether it moves), the USV track, the navigation vector, the searched area
+// (footprints.js) and, in a simulated run, the truth as labelled hollow grey circles (its own
+// layer, shown by the "simulator truth" toggle).  Headings and courses are shown as compass
+// bearings (° true); the state keeps the core's angles (CCW from east).  The glyphs are made
+// once per run and then moved.
 import { deg2rad, fmt } from './util.js';
 import { state } from './state.js';
 import { ignore, layers } from './map.js';
 import { movingText } from './live_panel.js';
+import { bearingText, courseText } from './compass.js';
+import { drawRunCoverage, resetRunCoverage } from './footprints.js';
+import { followUsv, setTruthAvailable } from './map_controls.js';
 
 const MAX_RANGE_M = 8000; // the line of sight at or above the horizon is drawn this long
 let glyphs = null;
@@ -27,35 +33,46 @@ function ensureGlyphs() {
   if (glyphs) return glyphs;
   const o = (extra) => Object.assign({}, ignore, extra);
   glyphs = {
-    podAxis: L.polyline([], o({ color: '#f08c00', weight: 2, dashArray: '8 4' })),
+    podAxis: L.polyline([], o({ color: '#f08c00', weight: 2, dashArray: '8 4', interactive: true })),
     podFov: L.polygon([], o({ color: '#f08c00', weight: 1, fillOpacity: 0.08 })),
     track: L.polyline([], o({ color: '#1971c2', weight: 2, opacity: 0.6 })),
     usvEll: L.polygon([], o({ color: '#1971c2', weight: 1, fillOpacity: 0.15 })),
-    usv: L.circleMarker([0, 0], o({ radius: 6, color: '#1971c2', fillColor: '#4dabf7', fillOpacity: 1, interactive: true })),
+    usv: L.circleMarker([0, 0], o({ radius: 6, color: '#1971c2', fillColor: '#4dabf7', fillOpacity: 1, interactive: true,
+      className: 'auslun-usv' })),
     tgtEll: L.polygon([], o({ color: '#c92a2a', weight: 1, fillOpacity: 0.15 })),
     tgt: L.circleMarker([0, 0], o({ radius: 6, color: '#c92a2a', fillColor: '#ff8787', fillOpacity: 1, interactive: true })),
-    nav: L.polyline([], o({ color: '#2b8a3e', weight: 3 })),
+    nav: L.polyline([], o({ color: '#2b8a3e', weight: 3, interactive: true })),
     // where the USV at cruise speed meets a moving target, with a 1σ circle
     icpt: L.circleMarker([0, 0], o({ radius: 5, color: '#2b8a3e', weight: 2, fill: false, interactive: true })),
     icptSigma: L.circle([0, 0], o({ radius: 1, color: '#2b8a3e', weight: 1, dashArray: '4 3', fill: false })),
-    tgtTruth: L.circleMarker([0, 0], o({ radius: 4, color: '#495057', weight: 1.5, fill: false, dashArray: '2 2' })),
-    usvTruth: L.circleMarker([0, 0], o({ radius: 4, color: '#495057', weight: 1.5, fill: false, dashArray: '2 2' })),
+    tgtTruth: L.circleMarker([0, 0], o({ radius: 4, color: '#495057', weight: 1.5, fill: false, dashArray: '2 2',
+      className: 'auslun-truth' })),
+    usvTruth: L.circleMarker([0, 0], o({ radius: 4, color: '#495057', weight: 1.5, fill: false, dashArray: '2 2',
+      className: 'auslun-truth' })),
   };
   glyphs.usv.bindTooltip('USV estimate');
   glyphs.tgt.bindTooltip('target estimate');
   glyphs.icpt.bindTooltip('intercept point');
-  for (const g of Object.values(glyphs)) layers.live.addLayer(g);
+  glyphs.podAxis.bindTooltip('pod line of sight', { sticky: true });
+  glyphs.nav.bindTooltip('USV command', { sticky: true });
+  const label = { permanent: true, direction: 'right', offset: [6, 0], className: 'auslun-truth-label' };
+  glyphs.tgtTruth.bindTooltip('target: simulator truth (unknown to the GCS)', label);
+  glyphs.usvTruth.bindTooltip('USV: simulator truth (unknown to the GCS)', label);
+  for (const [k, g] of Object.entries(glyphs)) (TRUTH.includes(k) ? layers.truth : layers.live).addLayer(g);
   return glyphs;
 }
 
-function show(layer, on) {
-  const live = layers.live;
-  if (on && !live.hasLayer(layer)) live.addLayer(layer);
-  if (!on && live.hasLayer(layer)) live.removeLayer(layer);
+const TRUTH = ['tgtTruth', 'usvTruth'];
+
+function show(layer, on, group = layers.live) {
+  if (on && !group.hasLayer(layer)) group.addLayer(layer);
+  if (!on && group.hasLayer(layer)) group.removeLayer(layer);
 }
 
 export function resetLiveMap() {
   layers.live.clearLayers();
+  layers.truth.clearLayers();
+  resetRunCoverage();
   glyphs = null;
 }
 
@@ -70,6 +87,8 @@ function drawPod(g, s) {
     const at = (a) => [uav[1] + range * Math.sin(deg2rad(a)), uav[0] + range * Math.cos(deg2rad(a))];
     g.podAxis.setLatLngs([[uav[1], uav[0]], at(yaw)]);
     g.podFov.setLatLngs([[uav[1], uav[0]], at(yaw - half), at(yaw + half)]);
+    g.podAxis.setTooltipContent(`pod line of sight: bearing ${bearingText(yaw)}, pitch ${fmt(pitch, 2)}° down, `
+      + `HFOV ${fmt(s.pod.hfov_deg, 2)}°${pitch > 0.02 ? `, meets the water at ${fmt(range, 0)} m` : ''}`);
   }
   show(g.podAxis, on); show(g.podFov, on);
 }
@@ -82,7 +101,8 @@ function drawUsv(g, s) {
   }
   g.usv.setLatLng([u.y_m, u.x_m]);
   g.usvEll.setLatLngs(ellipsePoints(u));
-  g.usv.setTooltipContent(`USV (${fmt(u.x_m)}, ${fmt(u.y_m)}) m, σ ${fmt(u.sigma_xy_m, 2)} m`);
+  const course = courseText(u.vx_m_s, u.vy_m_s);
+  g.usv.setTooltipContent(`USV (${fmt(u.x_m)}, ${fmt(u.y_m)}) m, σ ${fmt(u.sigma_xy_m, 2)} m${course ? `, ${course}` : ''}`);
   const last = state.track[state.track.length - 1];
   if (!last || Math.hypot(last[0] - u.y_m, last[1] - u.x_m) > 1) {
     state.track.push([u.y_m, u.x_m]);
@@ -94,6 +114,8 @@ function drawUsv(g, s) {
   if (n && isFinite(n.heading_deg) && isFinite(n.distance_m)) {
     const h = deg2rad(n.heading_deg);
     g.nav.setLatLngs([[u.y_m, u.x_m], [u.y_m + n.distance_m * Math.sin(h), u.x_m + n.distance_m * Math.cos(h)]]);
+    g.nav.setTooltipContent(`USV command: heading ${bearingText(n.heading_deg)} ± ${fmt(n.heading_sigma_deg, 1)}°, `
+      + `${fmt(n.distance_m, 0)} m to the aim point`);
     show(g.nav, true);
   } else show(g.nav, false);
   const ip = n && Array.isArray(n.intercept_xy_m) ? n.intercept_xy_m : null;
@@ -115,17 +137,21 @@ export function drawLive(s) {
     g.tgt.setLatLng([t.y_m, t.x_m]);
     g.tgtEll.setLatLngs(ellipsePoints(t));
     const moving = movingText(t.moving_probability);
-    g.tgt.setTooltipContent(`target (${fmt(t.x_m)}, ${fmt(t.y_m)}) m, σ ${fmt(t.sigma_xy_m, 2)} m${moving ? `, ${moving}` : ''}${t.predicted ? ' (predicted: out of view)' : ''}`);
+    const course = courseText(t.vx_m_s, t.vy_m_s);
+    g.tgt.setTooltipContent(`target (${fmt(t.x_m)}, ${fmt(t.y_m)}) m, σ ${fmt(t.sigma_xy_m, 2)} m${moving ? `, ${moving}` : ''}${course ? `, ${course}` : ''}${t.predicted ? ' (predicted: out of view)' : ''}`);
     g.tgtEll.setStyle({ dashArray: t.predicted ? '5 4' : null });
     show(g.tgt, true); show(g.tgtEll, true);
   } else { show(g.tgt, false); show(g.tgtEll, false); }
   drawUsv(g, s);
-  // simulated runs carry the truth: hollow grey circles
+  followUsv(s.usv);
+  // simulated runs carry the truth: labelled hollow grey circles, in the truth layer
   const truth = s.truth || {};
   for (const [key, glyph] of [['target_xy_m', g.tgtTruth], ['usv_xy_m', g.usvTruth]]) {
     const p = truth[key];
     const on = Array.isArray(p) && p.length >= 2 && isFinite(p[0]) && isFinite(p[1]);
     if (on) glyph.setLatLng([p[1], p[0]]);
-    show(glyph, on);
+    show(glyph, on, layers.truth);
   }
+  if (s.run_id) setTruthAvailable(Boolean(s.truth));
+  if (s.run_id) drawRunCoverage(s);
 }

@@ -1,5 +1,7 @@
 // The Leaflet map in local metres (L.CRS.Simple: x east -> lng, y north -> lat): the metric
 // grid, the layers every view draws into, the UAV marker and the search polygon (Geoman).
+// Panes from the bottom: the operator's base image (150, base_layer.js), the plan's
+// footprints (350) and the searched area (360) under the overlays (400: grid, polygon, live).
 import { $, deg2rad, round2 } from './util.js';
 import { state } from './state.js';
 import { showMessage } from './messages.js';
@@ -7,7 +9,8 @@ import { showMessage } from './messages.js';
 // options of every drawn glyph the operator cannot edit
 export const ignore = { pmIgnore: true, snapIgnore: true, interactive: false };
 export let map = null;
-export const layers = { grid: null, sector: null, plan: null, live: null };
+export const layers = { grid: null, sector: null, plan: null, live: null, runPlan: null, searched: null, truth: null };
+const LAYER_NAMES = ['grid', 'sector', 'plan', 'runPlan', 'searched', 'live'];
 export let uavMarker = null;
 let onPolygonChanged = () => {};
 
@@ -163,7 +166,10 @@ export function createMap({ polygonChanged: onChange }) {
   });
   map.fitBounds([[-1500, -1500], [1500, 1500]]);
   L.control.scale({ imperial: false, metric: true, maxWidth: 160 }).addTo(map);
-  for (const name of ['grid', 'sector', 'plan', 'live']) layers[name] = L.layerGroup([], { pmIgnore: true }).addTo(map);
+  map.createPane('footprintPane').style.zIndex = 350;
+  map.createPane('searchedPane').style.zIndex = 360;
+  for (const name of LAYER_NAMES) layers[name] = L.layerGroup([], { pmIgnore: true }).addTo(map);
+  layers.truth = L.layerGroup([], { pmIgnore: true }); // shown by the "simulator truth" toggle (map_controls.js)
   uavMarker = L.marker([0, 0], {
     draggable: true, pmIgnore: true, snapIgnore: true, zIndexOffset: 1000, title: 'UAV hover point (drag to move)',
     icon: L.divIcon({ className: 'uav-icon', html: '✈', iconSize: [22, 22], iconAnchor: [11, 11] }),

@@ -1,13 +1,14 @@
 // The live plan preview: every edit (debounced 0.3 s) sends the mission to POST /api/plan;
-// the times, coverage, rings and warnings are shown and the rings and sweeps drawn on the map.
-// Stale answers are dropped.
+// the times, coverage, rings and warnings are shown, and on the map each sweep's footprint
+// (the server's annular sector) and its optical axis path.  Stale answers are dropped.
 import { $, fmt } from './util.js';
 import { state } from './state.js';
 import { api } from './api.js';
 import { clearFieldMarks, markFields, reportError, showMessage } from './messages.js';
-import { arcPoints, ignore, layers, polygonVertices } from './map.js';
+import { arcPoints, layers, polygonVertices } from './map.js';
+import { bearingText } from './compass.js';
+import { FOOTPRINT_PANE, footprintLatLngs, footprintTooltip, ringColour } from './footprints.js';
 
-const RING_COLOURS = ['#0b7285', '#5f3dc4', '#e67700', '#2b8a3e', '#c2255c', '#1864ab'];
 const SWEEP_COLOUR = '#e03131';
 const PREVIEW_FIELDS = ['preview-total', 'preview-baseline', 'preview-reduction', 'preview-split', 'preview-coverage',
   'preview-rings'];
@@ -78,36 +79,39 @@ function showPlan(plan, mission) {
     li.textContent = w;
     warn.append(li);
   }
-  $('preview-status').textContent = `planned (${plan.strategy || 'auto'}); red arcs: active yaw sweeps at each ring's centre range`;
+  $('preview-status').textContent = `planned (${plan.strategy || 'auto'}); on the map: each sweep's footprint `
+    + '(coloured by ring) and its optical axis (red)';
   drawPlan(plan, mission);
   hooks.afterPlan();
 }
 
-function sweepTooltip(i, r, j, sw) {
-  return `ring ${i + 1} (range ${fmt(r, 0)} m), sweep ${j + 1}: yaw ${fmt(sw.yaw_start_deg, 2)}° → `
-    + `${fmt(sw.yaw_end_deg, 2)}°, pitch ${fmt(sw.pitch_deg, 2)}°, HFOV ${fmt(sw.hfov_deg, 2)}°, `
-    + `${fmt(sw.sweep_rate_deg_s, 2)}°/s${sw.chain !== undefined ? `, chain ${sw.chain}` : ''}`;
+function sweepTooltip(f) {
+  return `ring ${f.ring + 1}, segment ${f.segment + 1}: optical axis at ${fmt(f.axis_m, 0)} m, bearings `
+    + `${bearingText(f.yaw_start_deg)} → ${bearingText(f.yaw_end_deg)}, pitch ${fmt(f.pitch_deg, 2)}° down, `
+    + `HFOV ${fmt(f.hfov_deg, 2)}°, chain ${f.chain + 1}`;
 }
 
-// Each ring dashed over the whole admissible sector, each sweep a red arc at the ring's range.
+// Each segment's footprint on the water (the server's annular sector, coloured by ring) and,
+// over it, its optical axis path at the centre range, in red.
 function drawPlan(plan, mission) {
   const planLayer = layers.plan;
   planLayer.clearLayers();
   const ux = mission.uav.x;
   const uy = mission.uav.y;
-  const span = mission.search.yaw_span_deg;
-  const c = mission.search.yaw_center_deg;
-  (plan.rings || []).forEach((ring, i) => {
-    const colour = RING_COLOURS[i % RING_COLOURS.length];
-    const r = ring.range_m;
-    if (!(r > 0)) return;
-    const full = span >= 360 ? arcPoints(ux, uy, r, 0, 360, 1) : arcPoints(ux, uy, r, c - span / 2, c + span / 2, 1);
-    planLayer.addLayer(L.polyline(full, Object.assign({ color: colour, weight: 1, dashArray: '3 5', opacity: 0.7 }, ignore)));
-    (ring.sweeps || []).forEach((sw, j) => {
-      const line = L.polyline(arcPoints(ux, uy, r, sw.yaw_start_deg, sw.yaw_end_deg),
-        { color: SWEEP_COLOUR, weight: 4, opacity: 0.9, pmIgnore: true, snapIgnore: true });
-      line.bindTooltip(sweepTooltip(i, r, j, sw), { sticky: true });
-      planLayer.addLayer(line);
+  const fps = plan.footprints || [];
+  for (const f of fps) {
+    const colour = ringColour(f.ring);
+    const poly = L.polygon(footprintLatLngs(f), {
+      pane: FOOTPRINT_PANE, color: colour, weight: 0.6, opacity: 0.6, fillColor: colour, fillOpacity: 0.22,
+      pmIgnore: true, snapIgnore: true, className: 'auslun-footprint',
     });
-  });
+    poly.bindTooltip(footprintTooltip(f), { sticky: true });
+    planLayer.addLayer(poly);
+  }
+  for (const f of fps) {
+    const line = L.polyline(arcPoints(ux, uy, f.axis_m, f.yaw_start_deg, f.yaw_end_deg),
+      { color: SWEEP_COLOUR, weight: 2.5, opacity: 0.9, pmIgnore: true, snapIgnore: true, className: 'auslun-sweep' });
+    line.bindTooltip(sweepTooltip(f), { sticky: true });
+    planLayer.addLayer(line);
+  }
 }
