@@ -15,6 +15,7 @@ import { followUsv, setTruthAvailable } from './map_controls.js';
 
 const MAX_RANGE_M = 8000; // the line of sight at or above the horizon is drawn this long
 let glyphs = null;
+const TRUTH = ['tgtTruth', 'usvTruth']; // the glyphs of the truth layer
 
 function ellipsePoints(e) {
   const [a, b] = Array.isArray(e.ellipse_m) ? e.ellipse_m : [e.sigma_xy_m || 0, e.sigma_xy_m || 0];
@@ -61,8 +62,6 @@ function ensureGlyphs() {
   for (const [k, g] of Object.entries(glyphs)) (TRUTH.includes(k) ? layers.truth : layers.live).addLayer(g);
   return glyphs;
 }
-
-const TRUTH = ['tgtTruth', 'usvTruth'];
 
 function show(layer, on, group = layers.live) {
   if (on && !group.hasLayer(layer)) group.addLayer(layer);
