@@ -15,6 +15,7 @@ import { createMap, map, updatePolygonInfo } from './js/map.js';
 import { buildAdvancedFields, buildMission, drawSector, initMissionForm, loadMissionIntoEditor,
   polygonChanged } from './js/mission_form.js';
 import { initPlanPreview } from './js/plan_preview.js';
+import { initMapControls } from './js/map_controls.js';
 import { initMissions, refreshMissions } from './js/missions.js';
 import { initTemplates } from './js/templates.js';
 import { applyState, followActiveRun, initRuns, restoreLastRun, updateControls } from './js/runs.js';
@@ -65,6 +66,7 @@ async function main() {
     return;
   }
   createMap({ polygonChanged });
+  initMapControls();
   labelMapButtons();
   initMissionForm();
   initPlanPreview({ buildMission, afterPlan: drawSector });

@@ -147,7 +147,11 @@ def test_panel_target_line() -> None:
 _NODE_SCRIPT = r"""
 const els = new Map();
 globalThis.document = { getElementById(id) {
-  if (!els.has(id)) els.set(id, { id, textContent: '', value: null, classList: { toggle() {} } });
+  if (!els.has(id)) {
+    els.set(id, { id, textContent: '', value: null, title: '', dataset: {}, style: {}, parentElement: null,
+                  classList: { toggle() {}, add() {}, remove() {}, contains() { return false; } },
+                  setAttribute() {}, getAttribute() { return null; }, append() {}, querySelector() { return null; } });
+  }
   return els.get(id);
 } };
 const glyphs = [];
@@ -158,11 +162,13 @@ class Glyph {
   setStyle(o) { Object.assign(this.style, o); return this; }
 }
 globalThis.L = { polyline: () => new Glyph('polyline'), polygon: () => new Glyph('polygon'),
-                 circleMarker: () => new Glyph('circleMarker'), circle: () => new Glyph('circle') };
+                 circleMarker: () => new Glyph('circleMarker'), circle: () => new Glyph('circle'),
+                 latLng: (lat, lng) => ({ lat, lng }) };
 const { layers } = await import('./map.js');
 const on = new Set();
-layers.live = { addLayer: (g) => on.add(g), hasLayer: (g) => on.has(g), removeLayer: (g) => on.delete(g),
-                clearLayers: () => on.clear() };
+const group = () => ({ addLayer: (g) => on.add(g), hasLayer: (g) => on.has(g), removeLayer: (g) => on.delete(g),
+                       clearLayers: () => on.clear() });
+for (const k of Object.keys(layers)) layers[k] = group();
 const { movingText, showLiveValues } = await import('./live_panel.js');
 const { drawLive } = await import('./live_map.js');
 const states = JSON.parse(process.argv[2]);
