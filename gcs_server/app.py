@@ -1,8 +1,9 @@
 """The FastAPI application: ``create_app(settings)`` builds everything (no import-time state).
 
 Routes: ``/api/...`` (REST, OpenAPI at ``/docs`` and ``/openapi.json``), ``/ws/state`` (live
-state), ``/viser/`` (the 3D scene), ``/`` (the operator console from ``web/``: ``index.html``,
-``style.css``, the entry module ``app.js`` and its ES modules under ``js/``).  Control endpoints need the bearer token
+state), ``/ws/video`` (the pod's image and its detection boxes), ``/viser/`` (the 3D scene), ``/``
+(the operator console from ``web/``: ``index.html``, ``style.css`` and the stylesheets under
+``css/``, the entry module ``app.js`` and its ES modules under ``js/``).  Control endpoints need the bearer token
 kept in ``<data dir>/token`` (mode 0600, generated at first start); read-only endpoints and
 the state stream are open, which is why the server binds to loopback by default.
 """
@@ -25,8 +26,9 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from auslun_core import __version__
 from gcs_server import viser_proxy
-from gcs_server.api import config, health, missions, plan, runs, templates, ws
+from gcs_server.api import config, health, missions, plan, runs, templates, video_view, ws
 from gcs_server.api import vehicle as vehicle_api
+from gcs_server.camera_feed import CameraFeed, video_tap
 from gcs_server.runtime import Runtime
 from gcs_server.scene import MissionScene, follow_runtime, runtime_controls
 from gcs_server.settings import Settings
@@ -44,7 +46,8 @@ def is_console_file(path: str) -> bool:
     """The console's own files (the page, its style, its ES modules) and the vendored libraries."""
     p = path.strip("/")
     is_module = p.startswith("js/") and p.endswith(".js") and "/" not in p[3:]
-    return p in CONSOLE_FILES or is_module or p.startswith("vendor/")
+    is_style = p.startswith("css/") and p.endswith(".css") and "/" not in p[4:]
+    return p in CONSOLE_FILES or is_module or is_style or p.startswith("vendor/")
 
 
 class ConsoleFiles(StaticFiles):
@@ -76,7 +79,7 @@ def load_or_create_token(data_dir: Path) -> tuple[str, bool]:
 
 @asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-    """The services of a running server (store, runtime, state stream, scene, vehicle link),
+    """The services of a running server (store, runtime, state stream, camera feed, scene, vehicle link),
     started with the app and closed in reverse order when it stops."""
     settings: Settings = app.state.settings
     store = Store(settings.data_dir)
@@ -86,6 +89,11 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
                if settings.link == "mavlink" else None)
     runtime = Runtime(store, settings, vehicle=vehicle)
     broadcaster = ws.Broadcaster(lambda: runtime.state, settings.state_rate_hz, runtime.take_recent_events)
+    tap = video_tap(vehicle)
+    no_image = ("no video stream: the server was started without --video (the camera's onboard detections "
+                "are used)") if settings.link == "mavlink" and tap is None else None
+    camera_feed = CameraFeed(settings.video_view_fps, video=tap, get_mode=lambda: runtime.state.get("mode"),
+                             render_scale=settings.video_view_scale, unavailable=no_image)
     scene: MissionScene | None = None
     if settings.scene:
         scene = MissionScene(settings.viser_port, token=app.state.token, max_rate_hz=settings.state_rate_hz,
@@ -95,6 +103,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
 
     def on_state(state: dict[str, Any]) -> None:
         broadcaster.notify()
+        camera_feed.on_tick(runtime.simulator, runtime.run_id)
         if follow is not None:
             follow(state)
 
@@ -102,10 +111,13 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     app.state.store, app.state.runtime, app.state.broadcaster = store, runtime, broadcaster
     app.state.scene = scene
     app.state.vehicle = vehicle
+    app.state.camera_feed = camera_feed
     broadcaster.start()
+    camera_feed.start()
     try:
         yield
     finally:
+        await camera_feed.stop()
         await broadcaster.stop()
         await runtime.shutdown()
         if scene is not None:
@@ -140,7 +152,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.token_created = created
     app.add_exception_handler(RequestValidationError, validation_error)
     for router in (health.router, config.router, plan.router, missions.router, templates.router, runs.router,
-                   vehicle_api.router, ws.router):
+                   vehicle_api.router, ws.router, video_view.router):
         app.include_router(router)
     app.include_router(viser_proxy.router)  # before the "/" mount, which would shadow /viser/
     if WEB_DIR.is_dir():

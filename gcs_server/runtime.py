@@ -90,6 +90,7 @@ class Runtime:
         self.vehicle = vehicle
         self.active_run: _Active | None = None
         self.run_id: str | None = None
+        self.simulator: Simulator | None = None  # the active (or last) run's simulator; None on MAVLink
         self.state: dict[str, Any] = idle_state()
         self._task: asyncio.Task[None] | None = None
         self._recent: list[dict[str, Any]] = []
@@ -110,6 +111,7 @@ class Runtime:
         spec.setdefault("target", "random")
         scen = scenario_from_dict(spec, np.random.default_rng([seed, 1]))
         mission_doc = Mission.from_dict(mission_body).to_dict()  # validated again: nothing malformed reaches the core
+        sim: Simulator | None = None
         if self.settings.link == "mavlink":
             if self.vehicle is None:
                 raise RunConflict("the server has no vehicle link")
@@ -126,6 +128,7 @@ class Runtime:
             active = _Active(sim.run, sim.tick, paced=True)
         rid = self.store.create_run(mission_id, seed, scenario)
         self.active_run, self.run_id = active, rid
+        self.simulator = sim
         self.plan_doc = active.run.plan.to_dict()
         self.mission_doc = mission_doc
         self._recent = []

@@ -13,6 +13,8 @@
 | AUSLUN_LENS | pod (the zoom lens where the camera refuses an HFOV: the paper's pod, or siyi_a8_mini, ...) |
 | AUSLUN_SPEED | 1.0 (simulated time per wall second) |
 | AUSLUN_STATE_RATE_HZ | 10 |
+| AUSLUN_VIDEO_VIEW_FPS | 10 (the camera view's highest frame rate, /ws/video) |
+| AUSLUN_VIDEO_VIEW_SCALE | 0.5 (with link sim: the camera view drawn at this fraction of 1280x720, scaled up) |
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ class Settings:
     lens: str = "pod"
     speed: float = 1.0
     state_rate_hz: float = 10.0
+    video_view_fps: float = 10.0
+    video_view_scale: float = 0.5
     scene: bool = True
 
     def __post_init__(self) -> None:
@@ -71,6 +75,10 @@ class Settings:
             raise SettingsError(f"speed: must be > 0, got {self.speed}")
         if not 0 < self.state_rate_hz <= 100:
             raise SettingsError(f"state_rate_hz: must be in (0, 100], got {self.state_rate_hz}")
+        if not 0 < self.video_view_fps <= 30:
+            raise SettingsError(f"video_view_fps: must be in (0, 30], got {self.video_view_fps}")
+        if not 0.25 <= self.video_view_scale <= 1:
+            raise SettingsError(f"video_view_scale: must be in [0.25, 1], got {self.video_view_scale}")
 
     def mavlink_ids(self) -> tuple[int, int]:
         """``mavlink_id`` as (sysid, compid)."""
@@ -87,7 +95,9 @@ class Settings:
                 "AUSLUN_DATA_DIR": ("data_dir", Path), "AUSLUN_LINK": ("link", str),
                 "AUSLUN_MAVLINK": ("mavlink", str), "AUSLUN_VIDEO": ("video", str), "AUSLUN_LENS": ("lens", str),
                 "AUSLUN_MAVLINK_ID": ("mavlink_id", str),
-                "AUSLUN_SPEED": ("speed", float), "AUSLUN_STATE_RATE_HZ": ("state_rate_hz", float)}
+                "AUSLUN_SPEED": ("speed", float), "AUSLUN_STATE_RATE_HZ": ("state_rate_hz", float),
+                "AUSLUN_VIDEO_VIEW_FPS": ("video_view_fps", float),
+                "AUSLUN_VIDEO_VIEW_SCALE": ("video_view_scale", float)}
         for var, (name, typ) in conv.items():
             if var in env:
                 try:

@@ -20,7 +20,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         settings = Settings.from_env(host=args.host, port=args.port, data_dir=Path(args.data_dir) if args.data_dir
                                      else None, link=args.link, speed=args.speed, viser_port=args.viser_port,
                                      mavlink=args.mavlink, video=args.video, lens=args.lens,
-                                     mavlink_id=args.mavlink_id)
+                                     mavlink_id=args.mavlink_id, video_view_fps=args.video_view_fps,
+                                     video_view_scale=args.video_view_scale)
     except SettingsError as exc:
         emit(f"error: {exc}", err=True)
         return 2
@@ -63,4 +64,10 @@ def add_parsers(sub: Any) -> None:
                                   "zooms by RANGE): pod (default, the paper's pod), siyi_a8_mini, siyi_zr10 or "
                                   "siyi_zr30 (AUSLUN_LENS)")
     s.add_argument("--speed", type=float, help="with --link sim: simulated time per wall second (default 1)")
+    s.add_argument("--video-view-fps", type=float, metavar="FPS",
+                   help="the camera view's highest frame rate on /ws/video (default 10, AUSLUN_VIDEO_VIEW_FPS); "
+                        "frames are made only while a console shows them")
+    s.add_argument("--video-view-scale", type=float, metavar="S",
+                   help="with --link sim: the camera view is drawn at this fraction of 1280x720 and scaled up "
+                        "(default 0.5, a quarter of the full render's CPU; 1: full detail; AUSLUN_VIDEO_VIEW_SCALE)")
     s.set_defaults(func=cmd_serve)
