@@ -22,6 +22,7 @@ import { setMode } from './js/live_panel.js';
 import { connectStream } from './js/state_stream.js';
 import { checkHealth } from './js/health.js';
 import { initViser } from './js/scene_frame.js';
+import { initCameraView } from './js/camera_view.js';
 
 const CONFIG_RETRY_MS = 3000;
 
@@ -52,6 +53,7 @@ async function main() {
   initMissions();
   initTemplates();
   initRuns();
+  initCameraView();
   await loadConfigWhenServed();
 
   buildAdvancedFields();
