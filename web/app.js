@@ -25,6 +25,7 @@ import { checkHealth, checkToken } from './js/health.js';
 import { initViser } from './js/scene_frame.js';
 import { initAlarms, alarmStatus } from './js/alarms.js';
 import { initLiveness } from './js/liveness.js';
+import { initCameraView } from './js/camera_view.js';
 
 const CONFIG_RETRY_MS = 3000;
 
@@ -73,6 +74,7 @@ async function main() {
   initMissions();
   initTemplates();
   initRuns();
+  initCameraView();
   await loadConfigWhenServed();
 
   buildAdvancedFields();

@@ -257,8 +257,10 @@ def test_map_tells_the_truth_of_the_plan(browser_stack: None, server: dict[str, 
             near_far = sorted((f["near_m"], f["far_m"]) for f in fps)
             drawn = sorted((a, b) for a, b, _ in span)
             assert len(drawn) == len(near_far)
-            assert all(abs(a - c) < 0.05 and abs(b - d) < 0.05 for (a, b), (c, d) in zip(drawn, near_far, strict=True))
-            assert all("° T" in tip and "footprint" in tip for _, _, tip in span), span[0][2]
+            # each API band has its drawn sector (matched by nearest band: two bands of nearly the same
+            # near range may sort either way)
+            assert all(min(max(abs(a - c), abs(b - d)) for a, b in drawn) < 0.05 for c, d in near_far), (drawn, near_far)
+            assert all("° T" in tip and "footprint" in tip for _, _, tip in span), [tip for _, _, tip in span]
             # the sectors overlap the polygon on screen (the centre arc of the ring lies outside it)
             poly_box = page.locator('.leaflet-overlay-pane path[stroke="#0b4f8a"][fill="#4dabf7"]').bounding_box()
             hits = sum(1 for i in range(len(fps)) if _overlaps(footprint_paths.nth(i).bounding_box(), poly_box))
