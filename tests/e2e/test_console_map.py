@@ -259,7 +259,8 @@ def test_map_tells_the_truth_of_the_plan(browser_stack: None, server: dict[str, 
             assert len(drawn) == len(near_far)
             # each API band has its drawn sector (matched by nearest band: two bands of nearly the same
             # near range may sort either way)
-            assert all(min(max(abs(a - c), abs(b - d)) for a, b in drawn) < 0.05 for c, d in near_far), (drawn, near_far)
+            assert all(min(max(abs(a - c), abs(b - d)) for a, b in drawn) < 0.05 for c, d in near_far), (
+                drawn, near_far)
             assert all("° T" in tip and "footprint" in tip for _, _, tip in span), [tip for _, _, tip in span]
             # the sectors overlap the polygon on screen (the centre arc of the ring lies outside it)
             poly_box = page.locator('.leaflet-overlay-pane path[stroke="#0b4f8a"][fill="#4dabf7"]').bounding_box()
