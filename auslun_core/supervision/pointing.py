@@ -92,6 +92,12 @@ class SupervisorParams:
             one view, that view follows every frame).  2 Hz: what a guidance datalink
             carries, with the USV moving 1.5 m between commands hundreds of metres long; at
             every frame this made the mission loop about 1.2 times slower.
+        designation_wait_s: an operator's designation waits this long for a detection of its
+            identity within its box's radius, then is dropped.
+        designation_hold_s: once matched, detections of that identity are taken only within
+            the designated direction (followed frame to frame) for this long.
+        manual_rate_hold_s: in MANUAL, the operator's rates apply for this long after the
+            command that gave them (a dead man's hold: a console that stops sending stops the pod).
     """
 
     dock_xy_m: tuple[float, float] = (60.0, -30.0)
@@ -129,6 +135,9 @@ class SupervisorParams:
     target_in_passing: bool = True
     guide_refresh_s: float = 0.5
     passing_fusion_s: float = 1.0
+    designation_wait_s: float = 3.0
+    designation_hold_s: float = 5.0
+    manual_rate_hold_s: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("target_loss_timeout_s", "usv_loss_timeout_s", "recovery_timeout_s",

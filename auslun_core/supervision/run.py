@@ -21,18 +21,21 @@ Pure: no threads, sockets, clocks or I/O; time arrives in the observations.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
+from auslun_core.camera import vfov_from_hfov
 from auslun_core.estimation.track import TrackEstimate, carried
 from auslun_core.estimation.tracker import INTEGRITY_COUNTERS
 from auslun_core.interfaces import DriverSet
-from auslun_core.observation import Event, Observation
+from auslun_core.observation import Detection, Event, Identity, Observation
 from auslun_core.supervision.executor import ScanExecutor
 from auslun_core.supervision.modes import TERMINAL_MODES, Mode, OperatorCommand, OperatorKind
+from auslun_core.supervision.pointing import line_of_sight_L
 from auslun_core.supervision.supervisor import Supervisor
 from auslun_core.types import FloatArray
 
@@ -252,6 +255,17 @@ def handoff_time(records: Sequence[dict[str, Any]]) -> float | None:
 
 
 # ------------------------------------------------------------------------------ the run
+#: observations kept by time for the operator's designations (frames drawn on a console a
+#: moment ago: 5 s at 10 frames/s)
+OBSERVATION_RING = 50
+#: the smallest angular radius of a designation (rad): a box drawn around a small detection
+DESIGNATION_MIN_RADIUS_RAD = math.radians(0.5)
+
+
+class FrameUnknown(LookupError):
+    """A designation on a frame the run no longer holds (or never stepped on)."""
+
+
 class MissionRun:
     """One mission: ``supervisor`` stepped on the observations of ``drivers`` (module docstring).
 
@@ -290,6 +304,7 @@ class MissionRun:
         self._pending: list[OperatorCommand] = [OperatorCommand(OperatorKind.START)]
         self._timed_out = False
         self._video_state: str | None = None
+        self._recent_obs: deque[Observation] = deque(maxlen=OBSERVATION_RING)
 
     # -------------------------------------------------------------------- driving it
     @property
@@ -312,6 +327,7 @@ class MissionRun:
         if self.t0_s is None:
             self.t0_s = obs.t_s
         self._obs = obs
+        self._recent_obs.append(obs)
         self.frames += 1
         cmds = tuple(self._pending)
         self._pending.clear()
@@ -326,6 +342,47 @@ class MissionRun:
         if obs.t_s - self.t0_s >= self.duration_s and self.supervisor.mode not in TERMINAL_MODES:
             self._timed_out = True
         return new
+
+    def observation_at(self, t_s: float, tol_s: float = 1e-6) -> Observation | None:
+        """The observation stepped on at ``t_s`` (the frame's time, s) among the last
+        :data:`OBSERVATION_RING`; None if it is not (or no longer) held."""
+        for obs in reversed(self._recent_obs):
+            if abs(obs.t_s - t_s) <= tol_s:
+                return obs
+        return None
+
+    def designate(self, t_s: float, identity: str, u: float, v: float, width: float, height: float,
+                  reason: str = "") -> OperatorCommand:
+        """Queue the operator's designation of a box drawn on the frame of time ``t_s``: centre
+        (``u`` right, ``v`` down, in [-1, 1] as in :class:`~auslun_core.observation.Detection`),
+        ``width`` and ``height`` as fractions of the image's; its line of sight in L is taken in
+        that frame's pose (UAV attitude, pod angles and HFOV), its radius from the box's
+        half-diagonal (at least :data:`DESIGNATION_MIN_RADIUS_RAD`).  Returns the command.
+
+        Raises:
+            FrameUnknown: the run does not hold that frame.
+            ValueError: a bad identity or box (the message names the field).
+        """
+        if identity not in ("target", "usv"):
+            raise ValueError(f"identity: must be target or usv, got {identity!r}")
+        for name, x, lo, hi in (("box.u", u, -1.0, 1.0), ("box.v", v, -1.0, 1.0), ("box.width", width, 0.0, 2.0),
+                                ("box.height", height, 0.0, 2.0)):
+            if not (math.isfinite(x) and lo <= x <= hi) or (name in ("box.width", "box.height") and x <= 0):
+                raise ValueError(f"{name}: must be in {'(0' if lo == 0 else '[-1'}, {hi:g}], got {x!r}")
+        obs = self.observation_at(t_s)
+        if obs is None:
+            held = f"{self._recent_obs[0].t_s:.2f}-{self._recent_obs[-1].t_s:.2f} s" if self._recent_obs else "none"
+            raise FrameUnknown(f"the frame at t={t_s:.3f} s is not among the run's last {OBSERVATION_RING} frames "
+                               f"(held: {held})")
+        aspect = self.supervisor.params.aspect_ratio
+        los = line_of_sight_L(obs, Detection(Identity(identity), 1.0, u, v, width), aspect)
+        half = 0.5 * math.hypot(width * obs.pod.hfov_rad, height * vfov_from_hfov(obs.pod.hfov_rad, aspect))
+        cmd = OperatorCommand(OperatorKind.DESIGNATE, identity=identity,
+                              line_of_sight=(float(los[0]), float(los[1]), float(los[2])),
+                              radius_rad=min(max(half, DESIGNATION_MIN_RADIUS_RAD), math.radians(45.0)),
+                              reason=reason)
+        self.command(cmd)
+        return cmd
 
     def poll(self) -> list[dict[str, Any]] | None:
         """The frame clock: if the drivers have a new camera frame, observe and :meth:`step` on
@@ -459,5 +516,5 @@ class MissionRun:
             truth=truth, link=link, scan=ScanProgressState.of(sup.scan, self.t_s))
 
 
-__all__ = ["GroundTruth", "LinkState", "MissionResult", "MissionRun", "NavigationState", "PodState", "RunState",
-           "ScanProgressState", "TrackState", "TruthState", "counters", "handoff_time", "record_events"]
+__all__ = ["FrameUnknown", "GroundTruth", "LinkState", "MissionResult", "MissionRun", "NavigationState", "PodState",
+           "RunState", "ScanProgressState", "TrackState", "TruthState", "counters", "handoff_time", "record_events"]

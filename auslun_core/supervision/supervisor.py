@@ -26,6 +26,34 @@ reason.  Guards, from the paper:
   GUIDE; no reacquisition within ``recovery_timeout_s`` -> ACQUIRE_USV.
 * HANDOFF holds ``handoff_hold_s`` -> DONE.  The operator's abort -> ABORTED from any mode.
 
+The operator's actions through the camera view (token-protected at the server, each an event):
+
+* Designation (``designate``): a box drawn on a frame, as the line of sight in L of its centre
+  in that frame's pose and an angular radius (:meth:`MissionRun.designate
+  <auslun_core.supervision.run.MissionRun.designate>`).  A *target* designation is taken in
+  SEARCH, TRACK_TARGET, CONFIRM and MANUAL (:data:`TARGET_DESIGNATION_MODES`); elsewhere (the
+  target already confirmed, the USV under way) it is ignored with an event.  It waits up to
+  ``designation_wait_s`` for a confident target detection whose line of sight is within the
+  radius (the nearest one, the false-target exclusions not applied), then -> TRACK_TARGET
+  (``target_designated``) on it: the scan is interrupted where it stood (SEARCH), the target
+  track starts afresh on the designated vessel (in TRACK_TARGET or CONFIRM another vessel's
+  track is dropped), MANUAL is left without its resume point.  For ``designation_hold_s``
+  after the match only detections within the radius of the designated direction (followed
+  frame to frame) are the target's.  A *USV* designation (ACQUIRE_USV, GUIDE, RECOVER_USV:
+  :data:`USV_DESIGNATION_MODES`) changes no mode by itself: for ``designation_hold_s`` after
+  its match only USV detections in its direction count, so the modes' own guards (USV detected,
+  reacquired) act on the designated vessel.  A designation no detection matched in time is
+  dropped with an event.
+* Manual pod control (``pod``): from any mode in flight (:data:`RESUMABLE_MODES`) -> MANUAL.
+  The pod follows the operator: rates (limited to ``pod_rate_rad_s``; the HFOV within its
+  bounds, the pitch within :data:`MANUAL_PITCH_RANGE_RAD`) integrated from the pod's angles
+  at the entry, each applying ``manual_rate_hold_s`` after its command, or absolute targets.
+  The estimators keep running (the target's in the search and target modes, the USV's, with
+  the target predicted, once the USV is being sought; the USV keeps its navigation commands
+  when it had them).  Entering from SEARCH interrupts the scan as a detection does.
+* ``resume``: MANUAL -> the mode it was entered from, the scan plan resuming where it stood
+  (the executor's cursor, a half image back); the left mode's loss and range timers restart.
+
 Pod alignment integrates the image error on the previous command (theta* = theta_cmd +
 g alpha) while the pod is at that command (its chi flags), rather than on the angle feedback,
 whose noise would otherwise shake the pod; while the pod is still slewing, the feedback is
@@ -51,8 +79,11 @@ from auslun_core.supervision.executor import ScanExecutor
 from auslun_core.supervision.guidance import Intercept, intercept_command
 from auslun_core.supervision.modes import (
     INITIAL_MODE,
+    RESUMABLE_MODES,
+    TARGET_DESIGNATION_MODES,
     TERMINAL_MODES,
     TRANSITIONS,
+    USV_DESIGNATION_MODES,
     Mode,
     OperatorCommand,
     OperatorKind,
@@ -100,6 +131,41 @@ class _RevisitState:
     predicted_xy_m: FloatArray | None = None
     return_by_s: float = math.inf  # the USV must be found again by then, or its recovery starts
     seen_s: float = -math.inf  # the target's last confident detection in this revisit
+
+
+#: the pitch (rad, positive down) manual pod control keeps within
+MANUAL_PITCH_RANGE_RAD = (math.radians(-20.0), math.radians(90.0))
+#: the modes whose estimator steps are the USV's (the target predicted) while in MANUAL
+_USV_PHASE = frozenset({Mode.ACQUIRE_USV, Mode.GUIDE, Mode.REVISIT_TARGET, Mode.RECOVER_USV, Mode.HANDOFF})
+
+
+@dataclass
+class _Manual:
+    """MANUAL under way: the mode it left, the pod's set point (pitch, yaw relative to the
+    body, HFOV, rad), the operator's rates (rad/s) and when they were given, the time the set
+    point was last integrated to, and the laser (on if the left mode had it on)."""
+
+    left: Mode
+    pitch_rad: float
+    yaw_rad: float
+    hfov_rad: float
+    laser_on: bool
+    t_s: float
+    rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rates_t_s: float = -math.inf
+
+
+@dataclass
+class _Designation:
+    """An operator's designation: identity, line of sight in L (unit) and angular radius, when
+    it was given, the operator's reason, and when a detection first matched it (None: not yet)."""
+
+    identity: Identity
+    los: FloatArray
+    radius_rad: float
+    t_s: float
+    reason: str
+    matched_s: float | None = None
 
 
 class Supervisor:
@@ -153,10 +219,14 @@ class Supervisor:
         self._t = 0.0
         #: lines of sight (unit vectors in L) and angular radii excluded as false targets this pass
         self.false_targets: list[tuple[FloatArray, float]] = []
+        self._manual: _Manual | None = None
+        self._designation: _Designation | None = None
 
     # ------------------------------------------------------------------ transitions
     def _go(self, trigger: Trigger, t: float, reason: str) -> None:
         nxt = TRANSITIONS[self.mode].get(trigger)
+        if trigger is Trigger.RESUME and self.mode is Mode.MANUAL and self._manual is not None:
+            nxt = self._manual.left  # the history transition (modes.RESUMABLE_MODES)
         if nxt is None:
             raise RuntimeError(f"no transition {self.mode} --{trigger}-->")
         data: dict[str, object] = {"from": self.mode.value, "to": nxt.value, "trigger": trigger.value}
@@ -178,7 +248,7 @@ class Supervisor:
             self._datalink_range_m = obs.datalink_range_m
         self._events = []
         for c in commands:
-            self._operator(c, t)
+            self._operator(c, t, obs)
         if obs.link_ok != self._link_ok:
             self._link_ok = obs.link_ok
             self._event(t, "link", "UAV link lost: pod held, estimates stale" if not obs.link_ok
@@ -189,16 +259,20 @@ class Supervisor:
                         if obs.pod_fault else "pod control is ours again: the mission goes on")
         if not obs.link_ok or obs.pod_fault or self.mode in TERMINAL_MODES or self.mode is Mode.IDLE:
             return Actions(self._hold(obs), None, tuple(self._events))
+        if self._designation is not None:
+            self._check_designation(obs)
         handler = {
             Mode.SEARCH: self._search, Mode.TRACK_TARGET: self._track_target, Mode.CONFIRM: self._track_target,
             Mode.ACQUIRE_USV: self._acquire_usv, Mode.GUIDE: self._guide, Mode.REVISIT_TARGET: self._revisit,
             Mode.RECOVER_USV: self._recover,
-            Mode.HANDOFF: self._handoff,
+            Mode.HANDOFF: self._handoff, Mode.MANUAL: self._manual_step,
         }[self.mode]
         cmd = handler(obs)
         self._last_cmd = cmd
         self._cmd_history.append(obs.t_s if obs.clock_s is None else obs.clock_s, cmd)
-        usv_cmd = self.usv_command if self.mode in (Mode.GUIDE, Mode.REVISIT_TARGET, Mode.RECOVER_USV) else None
+        steering = (Mode.GUIDE, Mode.REVISIT_TARGET, Mode.RECOVER_USV)
+        usv_cmd = self.usv_command if self.mode in steering or (
+            self._manual is not None and self._manual.left in steering) else None
         return Actions(cmd, usv_cmd, tuple(self._events))
 
     def _track_event(self, est: TrackEstimate, track: str) -> None:
@@ -210,15 +284,22 @@ class Supervisor:
             self._event(est.t_s, "track", f"{track} track {est.event}", track=track,
                         reinitialised=est.event.startswith("re-initialised"))
 
-    def _operator(self, c: OperatorCommand, t: float) -> None:
+    def _operator(self, c: OperatorCommand, t: float, obs: Observation) -> None:
         if c.kind is OperatorKind.ABORT:
             if self.mode not in TERMINAL_MODES:
+                self._manual = self._designation = None
                 self._go(Trigger.ABORT, t, "operator abort")
         elif c.kind is OperatorKind.START:
             if self.mode is Mode.IDLE:
                 self._go(Trigger.START, t, "operator start")
             else:
                 self._event(t, "operator", f"start ignored in {self.mode}")
+        elif c.kind is OperatorKind.DESIGNATE:
+            self._designate(c, t)
+        elif c.kind is OperatorKind.POD:
+            self._pod_command(c, t, obs)
+        elif c.kind is OperatorKind.RESUME:
+            self._resume(c, t)
         else:
             self._mask_usv_until = t + c.duration_s
             self._event(t, "recovery_test", f"USV detections masked for {c.duration_s:g} s (forced visual loss)",
@@ -234,6 +315,166 @@ class Supervisor:
     def _hold(self, obs: Observation) -> PodCommand:
         return hold_command(self._last_cmd, obs, self.params.pod_rate_rad_s)
 
+    # ------------------------------------------------------------------ the operator's actions
+    @staticmethod
+    def _why(c: OperatorCommand) -> str:
+        return f": {c.reason}" if c.reason else ""
+
+    def _designate(self, c: OperatorCommand, t: float) -> None:
+        ident = Identity(c.identity or "")
+        allowed = TARGET_DESIGNATION_MODES if ident is Identity.TARGET else USV_DESIGNATION_MODES
+        if self.mode not in allowed:
+            self._event(t, "designation", f"{ident.value} designation ignored in {self.mode}{self._why(c)}",
+                        identity=ident.value, accepted=False)
+            return
+        assert c.line_of_sight is not None
+        self._designation = _Designation(ident, np.asarray(c.line_of_sight, dtype=float), c.radius_rad, t, c.reason)
+        self._event(t, "designation", f"operator designates the {ident.value}{self._why(c)}", identity=ident.value,
+                    accepted=True, radius_deg=math.degrees(c.radius_rad), reason_given=c.reason)
+
+    def _angle_to(self, obs: Observation, det: Detection, los: FloatArray) -> float:
+        return math.acos(min(1.0, max(-1.0, float(np.dot(line_of_sight_L(obs, det, self.params.aspect_ratio), los)))))
+
+    def _designated_detection(self, obs: Observation, d: _Designation) -> Detection | None:
+        """The confident detection of the designation's identity nearest its direction, within its radius."""
+        best: tuple[float, Detection] | None = None
+        for det in obs.detections:
+            if det.identity is not d.identity or det.confidence < self.params.confidence_min:
+                continue
+            a = self._angle_to(obs, det, d.los)
+            if a <= d.radius_rad and (best is None or a < best[0]):
+                best = (a, det)
+        return None if best is None else best[1]
+
+    def _check_designation(self, obs: Observation) -> None:
+        """Match a waiting designation on this frame (-> TRACK_TARGET for the target), follow a
+        matched one, drop it when it has waited or held long enough (module docstring)."""
+        d = self._designation
+        assert d is not None
+        t, p = obs.t_s, self.params
+        allowed = TARGET_DESIGNATION_MODES if d.identity is Identity.TARGET else USV_DESIGNATION_MODES
+        if d.matched_s is None and self.mode not in allowed:
+            self._designation = None
+            self._event(t, "designation", f"{d.identity.value} designation dropped: the run is now in {self.mode}",
+                        identity=d.identity.value)
+            return
+        det = self._designated_detection(obs, d)
+        if d.matched_s is not None:
+            if t - d.matched_s > p.designation_hold_s or (d.identity is Identity.TARGET and
+                                                          self.mode not in (Mode.TRACK_TARGET, Mode.CONFIRM)):
+                self._designation = None
+            elif det is not None:
+                d.los = line_of_sight_L(obs, det, p.aspect_ratio)
+            return
+        if det is None:
+            if t - d.t_s > p.designation_wait_s:
+                self._designation = None
+                self._event(t, "designation", f"no {d.identity.value} detection within "
+                                              f"{math.degrees(d.radius_rad):.1f} deg of the designated box in "
+                                              f"{p.designation_wait_s:g} s: designation dropped",
+                            identity=d.identity.value)
+            return
+        angle = math.degrees(self._angle_to(obs, det, d.los))
+        d.matched_s = t
+        d.los = line_of_sight_L(obs, det, p.aspect_ratio)
+        why = f" ({d.reason})" if d.reason else ""
+        if d.identity is Identity.USV:
+            self._last_seen = t
+            self._event(t, "designation", f"designated USV matched: detection {det.confidence:.2f}, {angle:.1f} deg "
+                                          f"from the box{why}", identity="usv")
+            return
+        if self.mode is Mode.SEARCH:
+            here = self.scan.pointing(t, obs.uav_attitude_rad[2]) or (
+                obs.pod.pitch_rad, obs.pod.yaw_rad, obs.pod.hfov_rad)
+            self._last_cmd = PodCommand(here[0], here[1], here[2], p.pod_rate_rad_s, True)
+            self.scan.interrupt(t)
+        elif self.mode is Mode.MANUAL:
+            self._manual = None
+        if self.target.counters.get("frames", 0) or self.target_estimate is not None:
+            self.target = VesselTracker(self.target.params)
+            self._passing = []
+            self.target_estimate = None
+            self._event(t, "target", "target track restarted on the designated vessel")
+        self._last_seen = t
+        self._go(Trigger.TARGET_DESIGNATED, t, f"operator designated the target{why}: detection "
+                                               f"{det.confidence:.2f}, {angle:.1f} deg from the box")
+
+    def _designated(self, obs: Observation, identity: Identity, dets: list[Detection]) -> list[Detection] | None:
+        """``dets`` within a matched designation of ``identity`` (None: no such designation)."""
+        d = self._designation
+        if d is None or d.matched_s is None or d.identity is not identity:
+            return None
+        return [x for x in dets if self._angle_to(obs, x, d.los) <= d.radius_rad]
+
+    def _pod_command(self, c: OperatorCommand, t: float, obs: Observation) -> None:
+        p = self.params
+        if self.mode not in RESUMABLE_MODES and self.mode is not Mode.MANUAL:
+            self._event(t, "operator", f"manual pod control ignored in {self.mode}")
+            return
+        if self.mode is not Mode.MANUAL:
+            left = self.mode
+            if left is Mode.SEARCH:
+                self.scan.interrupt(t)
+            laser = left in (Mode.TRACK_TARGET, Mode.CONFIRM, Mode.REVISIT_TARGET)
+            self._manual = _Manual(left, obs.pod.pitch_rad, obs.pod.yaw_rad, obs.pod.hfov_rad, laser, t)
+            self._go(Trigger.MANUAL, t, f"operator takes the pod from {left}{self._why(c)}")
+        m = self._manual
+        assert m is not None
+        self._manual_integrate(t)
+        lim = p.pod_rate_rad_s
+        pr, yr, fr = (min(max(r, -lim), lim) for r in (c.pitch_rate_rad_s, c.yaw_rate_rad_s, c.hfov_rate_rad_s))
+        m.rates = (pr, yr, fr)
+        m.rates_t_s = t
+        if c.pitch_rad is not None or c.yaw_rad is not None or c.hfov_rad is not None:
+            m.pitch_rad = m.pitch_rad if c.pitch_rad is None else c.pitch_rad
+            m.yaw_rad = m.yaw_rad if c.yaw_rad is None else c.yaw_rad
+            m.hfov_rad = m.hfov_rad if c.hfov_rad is None else c.hfov_rad
+            self._manual_clamp(m)
+            self._event(t, "manual", f"pod set to pitch {math.degrees(m.pitch_rad):.1f}, yaw "
+                                     f"{math.degrees(m.yaw_rad):.1f}, HFOV {math.degrees(m.hfov_rad):.2f} deg"
+                                     f"{self._why(c)}")
+
+    def _manual_clamp(self, m: _Manual) -> None:
+        lo, hi = MANUAL_PITCH_RANGE_RAD
+        m.pitch_rad = min(max(m.pitch_rad, lo), hi)
+        m.hfov_rad = min(max(m.hfov_rad, self.params.hfov_min_rad), self.params.hfov_max_rad)
+
+    def _manual_integrate(self, t: float) -> None:
+        """The set point moved by the rates from its last time to ``t`` (each rate applies up to
+        ``manual_rate_hold_s`` after its command)."""
+        m = self._manual
+        assert m is not None
+        dt = max(0.0, min(t, m.rates_t_s + self.params.manual_rate_hold_s) - m.t_s)
+        m.t_s = max(m.t_s, t)
+        if dt > 0:
+            m.pitch_rad += m.rates[0] * dt
+            m.yaw_rad += m.rates[1] * dt
+            m.hfov_rad += m.rates[2] * dt
+            self._manual_clamp(m)
+
+    def _manual_step(self, obs: Observation) -> PodCommand:
+        """MANUAL: the operator's set point; the estimators keep running (module docstring)."""
+        m = self._manual
+        assert m is not None
+        self._manual_integrate(obs.t_s)
+        if m.left in _USV_PHASE:
+            self._update_usv(obs)
+        elif self.target_estimate is not None or self._any(obs, Identity.TARGET) is not None:
+            self._step_target(obs)
+        return PodCommand(m.pitch_rad, m.yaw_rad, m.hfov_rad, self.params.pod_rate_rad_s, m.laser_on)
+
+    def _resume(self, c: OperatorCommand, t: float) -> None:
+        m = self._manual
+        if self.mode is not Mode.MANUAL or m is None:
+            self._event(t, "operator", f"resume ignored in {self.mode}: not under manual pod control")
+            return
+        self._go(Trigger.RESUME, t, f"operator gives the pod back: resuming {m.left}{self._why(c)}")
+        self._manual = None
+        self._last_seen = t  # the mode's loss timers restart
+        if m.left is Mode.SEARCH and not self.scan.complete:
+            self._event(t, "manual", f"scan resumes at segment {self.scan.cursor.index + 1} of "
+                                     f"{len(self.scan.segments)}", segment=self.scan.cursor.index)
+
     # ------------------------------------------------------------------ helpers
     def _excluded(self, obs: Observation, det: Detection) -> bool:
         if not self.false_targets:
@@ -243,7 +484,10 @@ class Supervisor:
 
     def _best(self, obs: Observation, identity: Identity) -> Detection | None:
         dets = [d for d in obs.detections if d.identity is identity and d.confidence >= self.params.confidence_min]
-        if identity is Identity.TARGET and self.mode is Mode.SEARCH:
+        designated = self._designated(obs, identity, dets)
+        if designated is not None:
+            dets = designated
+        elif identity is Identity.TARGET and self.mode is Mode.SEARCH:
             dets = [d for d in dets if not self._excluded(obs, d)]
         if identity is Identity.USV and obs.t_s < self._mask_usv_until:
             return None
@@ -256,6 +500,8 @@ class Supervisor:
         if identity is Identity.USV and obs.t_s < self._mask_usv_until:
             return None
         dets = [d for d in obs.detections if d.identity is identity]
+        designated = self._designated(obs, identity, dets)
+        dets = dets if designated is None else designated
         return max(dets, key=lambda d: d.confidence) if dets else None
 
     def _rotation(self, obs: Observation) -> FloatArray:
