@@ -43,6 +43,10 @@ height), ``laser`` (the latest laser return, on the boresight: ``u``, ``v``, ``r
 ``tick_wall_time`` (when the tick was taken), ``pitch_deg``/``yaw_deg`` of the pod,
 ``render_ms`` and ``render_size``.  The endpoint sends a client its next frame once it has
 acknowledged the last one (:mod:`gcs_server.api.video_view`).
+
+The headers of the last :data:`FRAME_RING` frames made are kept by frame id (:meth:`CameraFeed.frame`),
+so that an operator's designation drawn on a frame is resolved in that frame's pose (its mission
+time, the pod's angles and HFOV).
 """
 
 from __future__ import annotations
@@ -86,6 +90,8 @@ VIDEO_RING = 16
 #: on the video link, the newest frame goes out without boxes when the detector has had none
 #: matching a kept frame for this long
 VIDEO_DETECTOR_WAIT_S = 0.5
+#: frame headers kept by frame id for the operator's designations (10 s at 10 frames/s)
+FRAME_RING = 100
 
 
 def pack(header: dict[str, Any], jpeg: bytes) -> bytes:
@@ -248,6 +254,26 @@ class CameraFeed:
         self.render_s_total = self.encode_s_total = 0.0
         self.bytes_total = 0
         self.last_error = ""
+        self._frames: deque[dict[str, Any]] = deque(maxlen=FRAME_RING)
+
+    # ------------------------------------------------------------------ frames made
+    def _remember(self, header: dict[str, Any]) -> None:
+        self._frames.append({k: header.get(k) for k in ("frame_id", "source", "run_id", "t_s", "pitch_deg",
+                                                        "yaw_deg", "hfov_deg", "mode")})
+
+    def frame(self, frame_id: int) -> dict[str, Any] | None:
+        """The header (frame id, source, run id, mission time, pod angles and HFOV in degrees,
+        mode) of a frame among the last :data:`FRAME_RING` made; None if unknown or too old."""
+        for h in reversed(list(self._frames)):
+            if h["frame_id"] == frame_id:
+                return h
+        return None
+
+    @property
+    def frame_ids(self) -> tuple[int, int] | None:
+        """The oldest and newest frame ids held (None: none)."""
+        frames = list(self._frames)
+        return (frames[0]["frame_id"], frames[-1]["frame_id"]) if frames else None
 
     # ------------------------------------------------------------------ lifetime
     def start(self) -> None:
@@ -355,6 +381,7 @@ class CameraFeed:
                   "yaw_deg": math.degrees(pose.yaw_left_rad), "mode": snap.mode,
                   "render_ms": round(1e3 * render_s, 2),
                   "render_size": [self.render_params.width_px, self.render_params.height_px]}
+        self._remember(header)
         return self._encode(header, img)
 
     # ------------------------------------------------------------------ the video link
@@ -409,6 +436,7 @@ class CameraFeed:
                 "boxes": boxes, "box_aspect": {}, "laser": None,
                 "hfov_deg": None if hfov is None else math.degrees(hfov), "mode": self.get_mode(),
                 "stream_state": getattr(source, "state", None)}
+            self._remember(header)
             try:
                 self._deliver(self._encode(header, img))
             except Exception as exc:

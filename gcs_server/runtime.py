@@ -38,8 +38,15 @@ from auslun_core.mission import Mission
 from auslun_core.observation import Identity
 from auslun_core.sim.runner import Simulator, supervisor_for
 from auslun_core.sim.scenario import scenario_from_dict
-from auslun_core.supervision.modes import Mode, OperatorCommand, OperatorKind
-from auslun_core.supervision.run import MissionRun
+from auslun_core.supervision.modes import (
+    RESUMABLE_MODES,
+    TARGET_DESIGNATION_MODES,
+    USV_DESIGNATION_MODES,
+    Mode,
+    OperatorCommand,
+    OperatorKind,
+)
+from auslun_core.supervision.run import FrameUnknown, MissionRun
 from gcs_server.schemas import StateMessage
 from gcs_server.settings import Settings
 from gcs_server.store import BackgroundWriter, Store
@@ -169,6 +176,42 @@ class Runtime:
         if mode is not Mode.GUIDE:
             raise RunConflict(f"the recovery test needs the USV under guidance (mode GUIDE); the run is in {mode}")
         run.command(OperatorCommand(OperatorKind.RECOVERY_TEST, duration_s))
+
+    def designate(self, rid: str, t_s: float, identity: str, box: tuple[float, float, float, float],
+                  reason: str = "") -> None:
+        """The operator's designation of ``box`` (u, v, width, height, normalised) drawn on the
+        frame of mission time ``t_s``.  Raises RunConflict where it does not apply or the run
+        no longer holds that frame, ValueError (naming the field) for a bad box."""
+        run = self._check(rid)
+        mode = run.supervisor.mode
+        allowed = TARGET_DESIGNATION_MODES if identity == "target" else USV_DESIGNATION_MODES
+        if identity in ("target", "usv") and mode not in allowed:
+            raise RunConflict(f"a {identity} designation applies in {', '.join(sorted(m.value for m in allowed))}; "
+                              f"the run is in {mode}")
+        try:
+            run.designate(t_s, identity, *box, reason=reason)
+        except FrameUnknown as exc:
+            raise RunConflict(str(exc)) from exc
+
+    def pod(self, rid: str, rates_rad_s: tuple[float, float, float],
+            targets_rad: tuple[float | None, float | None, float | None], reason: str = "") -> None:
+        """Manual pod control: (pitch, yaw, HFOV) rates and/or absolute targets; the run goes to
+        MANUAL (RunConflict from a mode it cannot be taken from)."""
+        run = self._check(rid)
+        mode = run.supervisor.mode
+        if mode not in RESUMABLE_MODES and mode is not Mode.MANUAL:
+            raise RunConflict(f"manual pod control needs a mission in flight; the run is in {mode}")
+        run.command(OperatorCommand(OperatorKind.POD, pitch_rate_rad_s=rates_rad_s[0], yaw_rate_rad_s=rates_rad_s[1],
+                                    hfov_rate_rad_s=rates_rad_s[2], pitch_rad=targets_rad[0], yaw_rad=targets_rad[1],
+                                    hfov_rad=targets_rad[2], reason=reason))
+
+    def resume(self, rid: str, reason: str = "") -> None:
+        """MANUAL -> the mode it was entered from (RunConflict when not in MANUAL)."""
+        run = self._check(rid)
+        mode = run.supervisor.mode
+        if mode is not Mode.MANUAL:
+            raise RunConflict(f"resume needs manual pod control (mode MANUAL); the run is in {mode}")
+        run.command(OperatorCommand(OperatorKind.RESUME, reason=reason))
 
     async def _loop(self, rid: str, active: _Active) -> None:
         speed = self.settings.speed

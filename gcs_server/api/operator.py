@@ -1,0 +1,104 @@
+"""The operator's actions through the camera view (token-protected, each an event of the run):
+designate the target or the USV by a box drawn on a frame, manual pod control, resume.
+
+Degrees at this edge; boxes normalised as in :class:`~auslun_core.observation.Detection`
+(``u`` right and ``v`` down in [-1, 1], centre of the box; ``width``, ``height`` fractions of the
+image's).  A designation names the camera-view frame it was drawn on (``frame_id`` of
+``/ws/video``); the server resolves that frame's mission time and pose (409 if the frame is too
+old or unknown).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from fastapi import APIRouter, HTTPException, Request, status
+from pydantic import BaseModel, Field
+
+from gcs_server.api.deps import Auth, RuntimeDep, unprocessable
+from gcs_server.camera_feed import CameraFeed
+from gcs_server.runtime import NoSuchRun, RunConflict
+
+router = APIRouter(prefix="/api/runs", tags=["operator"])
+
+#: the largest rate (deg/s) the API takes; the supervisor limits it to the pod's slew rate
+MAX_RATE_DEG_S = 360.0
+
+
+class Box(BaseModel):
+    u: float = Field(ge=-1.0, le=1.0, description="box centre, right positive, normalised [-1, 1]")
+    v: float = Field(ge=-1.0, le=1.0, description="box centre, down positive, normalised [-1, 1]")
+    width: float = Field(gt=0.0, le=2.0, description="box width, fraction of the image width")
+    height: float = Field(gt=0.0, le=2.0, description="box height, fraction of the image height")
+
+
+class Designate(BaseModel):
+    frame_id: int = Field(ge=0, description="the /ws/video frame the box was drawn on")
+    identity: Literal["target", "usv"]
+    box: Box
+    reason: str = Field("", max_length=200, description="the operator's words, for the event")
+
+
+class PodControl(BaseModel):
+    pitch_rate_deg_s: float = Field(0.0, ge=-MAX_RATE_DEG_S, le=MAX_RATE_DEG_S, description="positive down")
+    yaw_rate_deg_s: float = Field(0.0, ge=-MAX_RATE_DEG_S, le=MAX_RATE_DEG_S, description="positive left")
+    hfov_rate_deg_s: float = Field(0.0, ge=-MAX_RATE_DEG_S, le=MAX_RATE_DEG_S, description="positive wider")
+    pitch_deg: float | None = Field(None, ge=-90.0, le=90.0)
+    yaw_deg: float | None = Field(None, ge=-360.0, le=360.0)
+    hfov_deg: float | None = Field(None, gt=0.0, le=180.0)
+    reason: str = Field("", max_length=200)
+
+
+class Resume(BaseModel):
+    reason: str = Field("", max_length=200)
+
+
+def _call(run_id: str, fn: object, *args: object, **kw: object) -> None:
+    try:
+        fn(run_id, *args, **kw)  # type: ignore[operator]
+    except NoSuchRun as exc:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no run {run_id!r}") from exc
+    except RunConflict as exc:
+        raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from exc
+
+
+def _rad(x: float | None) -> float | None:
+    return None if x is None else math.radians(x)
+
+
+@router.post("/{run_id}/designate", dependencies=[Auth])
+async def designate(run_id: str, req: Designate, request: Request, runtime: RuntimeDep) -> dict[str, object]:
+    feed: CameraFeed = request.app.state.camera_feed
+    frame = feed.frame(req.frame_id)
+    if frame is None:
+        held = feed.frame_ids
+        raise HTTPException(status.HTTP_409_CONFLICT, f"frame {req.frame_id} is unknown or too old: the server holds "
+                            + ("no frame" if held is None else f"frames {held[0]}-{held[1]}"))
+    if frame.get("run_id") not in (None, run_id):
+        raise HTTPException(status.HTTP_409_CONFLICT, f"frame {req.frame_id} belongs to run {frame['run_id']}")
+    b = req.box
+    try:
+        _call(run_id, runtime.designate, float(frame["t_s"]), req.identity, (b.u, b.v, b.width, b.height),
+              reason=req.reason)
+    except ValueError as exc:
+        field, _, reason = str(exc).partition(": ")
+        raise unprocessable(field, reason) from exc
+    return {"status": f"{req.identity} designation on frame {req.frame_id} requested", "t_s": frame["t_s"]}
+
+
+@router.post("/{run_id}/pod", dependencies=[Auth])
+async def pod(run_id: str, req: PodControl, runtime: RuntimeDep) -> dict[str, str]:
+    _call(run_id, runtime.pod,
+          (math.radians(req.pitch_rate_deg_s), math.radians(req.yaw_rate_deg_s), math.radians(req.hfov_rate_deg_s)),
+          (_rad(req.pitch_deg), _rad(req.yaw_deg), _rad(req.hfov_deg)), reason=req.reason)
+    return {"status": "manual pod command queued"}
+
+
+@router.post("/{run_id}/resume", dependencies=[Auth])
+async def resume(run_id: str, runtime: RuntimeDep, req: Resume | None = None) -> dict[str, str]:
+    _call(run_id, runtime.resume, reason="" if req is None else req.reason)
+    return {"status": "resume requested"}
+
+
+__all__ = ["router"]
