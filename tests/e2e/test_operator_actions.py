@@ -1,0 +1,128 @@
+"""The operator acting through the camera view, in a real browser against a real ``auslun serve``
+on the simulator (Debian's chromium via ``playwright``, as in ``test_console_live.py``).
+
+* Manual pod control: the on-screen pad and the arrow keys put the run in MANUAL and turn the
+  pod; "resume" gives it back to the mission, which goes on in the mode it left.
+* Click-to-designate: with the pod turned onto the target by hand, a box dragged around the
+  target's detection on the image gets the run to TRACK_TARGET on it within 2 s of mission time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from tests.e2e.test_console_live import ARTIFACTS, CASES, _console, _open, _post_json, browser_stack, make_server
+
+__all__ = ["browser_stack", "make_server"]
+
+#: the target of the corridor run, local metres (the UAV hovers at the origin, 7.5 m up)
+TARGET_M = (500.0, 30.0)
+TARGET_LENGTH_M = 10.0
+
+
+def _state(page: Any) -> dict[str, Any]:
+    s: dict[str, Any] = page.evaluate("window.auslun.state.live")
+    return s
+
+
+def _wait_mode(page: Any, mode: str, timeout_s: float = 20.0) -> dict[str, Any]:
+    page.wait_for_function(f"window.auslun.state.live && window.auslun.state.live.mode === '{mode}'",
+                           timeout=timeout_s * 1000)
+    return _state(page)
+
+
+def test_manual_pod_control_and_click_to_designate(browser_stack: None, make_server: Any, tmp_path: Path) -> None:
+    from playwright.sync_api import expect, sync_playwright
+
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    server = make_server(speed=2.0)
+    body = json.loads((CASES / "corridor.json").read_text())
+    mission = _post_json(server.url + "api/missions", {"mission": body}, server.token)
+    with sync_playwright() as pw:
+        ctx, page, errors = _open(pw, tmp_path, "operator")
+        try:
+            expect.set_options(timeout=20_000)
+            _console(page, server)
+            run = _post_json(server.url + "api/runs", {"mission_id": mission["id"], "seed": 5, "scenario": {
+                "target": {"x": TARGET_M[0], "y": TARGET_M[1]}}}, server.token)
+            rid = run["id"]
+            _wait_mode(page, "SEARCH")
+            page.wait_for_function("window.auslunCamera && window.auslunCamera.drawn > 3")
+
+            # ---- the pad: held "pan left" -> MANUAL, the pod's yaw grows (left positive)
+            yaw0 = _state(page)["pod"]["yaw_deg"]
+            pad_left = page.locator(".cam-pad button[data-pod='left']")
+            pad_left.dispatch_event("pointerdown")
+            page.wait_for_timeout(1200)
+            pad_left.dispatch_event("pointerup")
+            _wait_mode(page, "MANUAL")
+            expect(page.locator("#mode")).to_have_attribute("data-mode", "MANUAL")
+            page.wait_for_timeout(400)
+            yaw1 = _state(page)["pod"]["yaw_deg"]
+            assert yaw1 > yaw0 + 0.5, (yaw0, yaw1)
+            # ---- the keys, with the camera view focused: ArrowRight turns it back
+            page.locator("#camera-view").focus() if page.evaluate(
+                "document.getElementById('camera-view').tabIndex >= 0") else page.locator("#cam-resume").focus()
+            page.keyboard.down("ArrowRight")
+            page.wait_for_timeout(1200)
+            page.keyboard.up("ArrowRight")
+            page.wait_for_timeout(400)
+            yaw2 = _state(page)["pod"]["yaw_deg"]
+            assert yaw2 < yaw1 - 0.5, (yaw1, yaw2)
+            # ---- resume: back to the mission, in the mode it left
+            page.click("#cam-resume")
+            _wait_mode(page, "SEARCH")
+
+            # ---- the operator turns the pod onto the target (absolute aim), then designates it
+            att = _state(page)["uav_attitude"]
+            r = math.hypot(*TARGET_M)
+            yaw_rel = math.degrees(math.atan2(TARGET_M[1], TARGET_M[0])) - att["yaw_deg"]
+            pitch = math.degrees(math.atan2(7.5, r))
+            hfov = math.degrees(2 * math.atan(TARGET_LENGTH_M / (2 * r * 0.15)))  # the target a 0.15-wide box
+            _post_json(server.url + f"api/runs/{rid}/pod", {"pitch_deg": pitch, "yaw_deg": yaw_rel, "hfov_deg": hfov,
+                                                           "reason": "e2e: aim at the target"}, server.token)
+            _wait_mode(page, "MANUAL")
+            page.wait_for_function(
+                "window.auslunCamera.frames.slice(-1).some((f) => f.box_list.some((b) => b.identity === 'target'))",
+                timeout=30_000)
+            frame = page.evaluate("window.auslunCamera.frames[window.auslunCamera.frames.length - 1]")
+            box = next(b for b in frame["box_list"] if b["identity"] == "target")
+            cb = page.locator("#cam-canvas").bounding_box()
+            assert cb is not None
+            # the box in page pixels: u, v in [-1, 1] (right, down), width a fraction of the image width
+            cx, cy = cb["x"] + (box["u"] + 1) / 2 * cb["width"], cb["y"] + (box["v"] + 1) / 2 * cb["height"]
+            half = max(box["width"] * cb["width"], 12.0)
+            page.mouse.move(cx - half, cy - half)
+            page.mouse.down()
+            page.mouse.move(cx, cy, steps=3)
+            page.mouse.move(cx + half, cy + half, steps=3)
+            t_drag = frame["t_s"]
+            page.mouse.up()
+            _wait_mode(page, "TRACK_TARGET", timeout_s=20.0)
+            events = page.evaluate("fetch('api/runs/" + rid + "/events.jsonl').then((r) => r.text())")
+            modes = [json.loads(x) for x in events.splitlines() if x.strip()]
+            entered = [e["t_s"] for e in modes if e["kind"] == "mode" and e.get("to") == "TRACK_TARGET"
+                       and e["t_s"] >= t_drag - 1e-6]
+            assert entered, [e for e in modes if e["kind"] in ("mode", "designation")]
+            took_s = entered[0] - t_drag
+            print(f"\ndrag on frame {frame['frame_id']} (t = {t_drag:.1f} s) -> TRACK_TARGET at {entered[0]:.1f} s: "
+                  f"{took_s:.2f} s of mission time")
+            assert took_s < 2.0, took_s
+            assert any(e["kind"] == "designation" and "designates the target" in e["reason"] for e in modes)
+            # the track is the designated vessel's: near the target, not another vessel
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline:
+                s = _state(page)
+                if s.get("target"):
+                    break
+                page.wait_for_timeout(200)
+            assert s.get("target"), "no target track after the designation"
+            assert math.hypot(s["target"]["x_m"] - TARGET_M[0], s["target"]["y_m"] - TARGET_M[1]) < 30.0, s["target"]
+            page.screenshot(path=str(ARTIFACTS / "operator-designate.png"))
+        finally:
+            ctx.close()
+    assert not errors, f"JavaScript errors in the console: {errors}"
