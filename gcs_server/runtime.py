@@ -15,7 +15,9 @@ and the clock differ by link:
   they are loaded into the detector at the start.
 
 The core decides; this shell only paces the steps, queues operator commands, writes events
-as they happen and telemetry once per mission second, and keeps the latest state for the
+as they happen, telemetry once per mission second and the compact state for the replay
+(``RECORD_RATE_HZ`` per mission second, at most ``RECORD_MAX_STATES`` per run: past that the
+record is thinned to half and recorded at half the rate), and keeps the latest state for the
 stream: a :class:`~gcs_server.schemas.StateMessage` (degrees) made from the run's
 :class:`~auslun_core.supervision.run.RunState` (SI units), kept as its JSON-ready dict.
 Nothing here blocks the event loop for longer than one tick.
@@ -48,6 +50,11 @@ from gcs_server.vehicle import VehicleLink
 log = logging.getLogger(__name__)
 
 MAVLINK_POLL_S = 0.005  # wall time between polls of the MAVLink drivers while no new frame has come
+RECORD_RATE_HZ = 4.0  # recorded states per mission second, for the replay
+RECORD_MAX_STATES = 20_000  # a run's record is thinned to half (and its rate halved) when it reaches this
+#: the keys of the state message a replay needs (the rest is the stream's: wall time, recent events...)
+RECORD_KEYS = ("t_s", "mode", "plan_progress", "scan", "pod", "uav", "uav_attitude", "target", "usv",
+               "usv_target_distance_m", "navigation", "truth", "link")
 
 
 class RunConflict(Exception):
@@ -174,6 +181,7 @@ class Runtime:
         speed = self.settings.speed
         wall0 = time.monotonic()
         next_tel = -1.0
+        rec = _Recorder(self.writer, self.store, rid)
         seq = 0
         run = active.run
         try:
@@ -195,6 +203,7 @@ class Runtime:
                 if run.t_s >= next_tel - 1e-6:
                     self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(st))
                     next_tel = (next_tel + 1.0) if next_tel >= 0 else math.floor(run.t_s) + 1.0
+                rec.offer(st)
                 if not active.paced:
                     await asyncio.sleep(0)  # the vehicle paces the frames
                     continue
@@ -202,7 +211,9 @@ class Runtime:
                 await asyncio.sleep(delay if delay > 0 else 0)
             status = "aborted" if run.outcome == "aborted" else "completed"
             summary = run.summary()
-            self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(self._publish(rid, run, status)))
+            final = self._publish(rid, run, status)
+            self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(final))
+            rec.offer(final, force=True)
             self.writer.submit(self.store.finish_run, rid, status, summary["outcome"], summary)
         except asyncio.CancelledError:
             self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "server shutdown"})
@@ -240,3 +251,44 @@ def _telemetry_row(st: dict[str, Any]) -> dict[str, Any]:
             "target_y_m": tgt.get("y_m"), "target_sigma_m": tgt.get("sigma_xy_m"), "usv_x_m": usv.get("x_m"),
             "usv_y_m": usv.get("y_m"), "usv_sigma_m": usv.get("sigma_xy_m"),
             "usv_target_distance_m": st.get("usv_target_distance_m")}
+
+
+class _Recorder:
+    """A run's replay record: the compact state every ``1 / RECORD_RATE_HZ`` mission seconds,
+    written through the background writer; at ``RECORD_MAX_STATES`` the stored record is thinned
+    to half and the period doubled, so a run's record stays bounded at any length."""
+
+    def __init__(self, writer: BackgroundWriter, store: Store, rid: str) -> None:
+        self.writer, self.store, self.rid = writer, store, rid
+        self.period_s = 1.0 / RECORD_RATE_HZ
+        self.next_t = -math.inf
+        self.count = 0
+
+    def offer(self, st: dict[str, Any], force: bool = False) -> None:
+        t = st.get("t_s")
+        if t is None or (not force and t < self.next_t - 1e-9):
+            return
+        self.next_t = (t if self.next_t == -math.inf else max(self.next_t, t - self.period_s)) + self.period_s
+        self.writer.submit(self.store.add_state, self.rid, t, compact_state(st))
+        self.count += 1
+        if self.count >= RECORD_MAX_STATES:
+            self.writer.submit(self.store.thin_states, self.rid)
+            self.count = (self.count + 1) // 2
+            self.period_s *= 2
+            log.info("run %s: replay record thinned, now %.2f s between states", self.rid, self.period_s)
+
+
+def compact_state(st: dict[str, Any]) -> dict[str, Any]:
+    """The part of a state message the replay needs (no wall time, recent events or covariance
+    matrix), its floats rounded to the millimetre (or the thousandth of a degree)."""
+    return {k: _rounded(st[k]) for k in RECORD_KEYS if st.get(k) is not None}
+
+
+def _rounded(v: Any) -> Any:
+    if isinstance(v, float):
+        return round(v, 3) if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _rounded(x) for k, x in v.items() if k != "cov_xy_m2"}
+    if isinstance(v, list):
+        return [_rounded(x) for x in v]
+    return v

@@ -355,3 +355,20 @@ def _track(t: TrackState | None, now_s: float) -> TrackOut | None:
 
 
 RunPublic.model_rebuild()  # its snapshot is a StateMessage, defined after it
+
+
+class RunRecord(BaseModel):
+    """What the console's replay of a run needs (``GET /api/runs/{id}/record``): the recorded
+    states (the state message's ``t_s``, ``mode``, ``plan_progress``, ``scan``, ``pod``, ``uav``,
+    ``uav_attitude``, ``target``, ``usv``, ``usv_target_distance_m``, ``navigation``, ``truth``,
+    ``link`` where the run had them; floats to 3 decimals, no covariance matrix), in mission time
+    order, with the run's events and mode changes."""
+
+    run_id: str
+    status: str
+    mission_id: str
+    duration_s: float = Field(description="mission time of the last recorded state (0 without one), s")
+    rate_hz: float = Field(description="nominal recorded states per mission second (lower for a very long run)")
+    states: list[dict[str, Any]]
+    events: list[dict[str, Any]] = Field(description="the run's events (t_s, kind, reason and their data)")
+    modes: list[dict[str, Any]] = Field(description="the mode changes: t, mode (the new one), reason")

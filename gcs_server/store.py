@@ -1,5 +1,6 @@
 """SQLite persistence (WAL) in the data directory: missions, their detector templates, runs,
-events, telemetry.
+events, telemetry, and the record of each run's states for the replay (``states``: the compact
+state message, JSON, a few per mission second).
 
 A run that was still ``running`` when the server stopped is marked ``interrupted`` at the
 next start; nothing else is touched.  Every write is its own transaction, so a crash loses at
@@ -32,6 +33,9 @@ CREATE TABLE IF NOT EXISTS telemetry (
     hfov_deg REAL, target_x_m REAL, target_y_m REAL, target_sigma_m REAL, usv_x_m REAL, usv_y_m REAL,
     usv_sigma_m REAL, usv_target_distance_m REAL);
 CREATE INDEX IF NOT EXISTS telemetry_run ON telemetry (run_id, t_s);
+CREATE TABLE IF NOT EXISTS states (
+    run_id TEXT NOT NULL, t_s REAL NOT NULL, body TEXT NOT NULL);
+CREATE INDEX IF NOT EXISTS states_run ON states (run_id, t_s);
 CREATE TABLE IF NOT EXISTS templates (
     mission_id TEXT NOT NULL, identity TEXT NOT NULL, png BLOB NOT NULL, width_px INTEGER NOT NULL,
     height_px INTEGER NOT NULL, sha256 TEXT NOT NULL, filename TEXT, updated_at REAL NOT NULL,
@@ -236,6 +240,28 @@ class Store:
     def telemetry(self, rid: str) -> list[tuple[Any, ...]]:
         return [tuple(r) for r in self._q(f"SELECT {', '.join(TELEMETRY_COLUMNS)} FROM telemetry WHERE run_id=? "
                                           "ORDER BY t_s", (rid,))]
+
+    # ------------------------------------------------------------------ the replay record
+    def add_state(self, rid: str, t_s: float, state: dict[str, Any]) -> None:
+        """One recorded state of a run (the compact state message, for the replay)."""
+        self._q("INSERT INTO states VALUES (?, ?, ?)", (rid, float(t_s), json.dumps(state, separators=(",", ":"))))
+
+    def state_count(self, rid: str) -> int:
+        return int(self._q("SELECT COUNT(*) FROM states WHERE run_id=?", (rid,))[0][0])
+
+    def thin_states(self, rid: str) -> int:
+        """Halve a run's record: drop every other state (the first and last are kept); returns
+        the number left.  The runtime calls it when a run's record reaches its bound."""
+        with self._lock:
+            self._db.execute("DELETE FROM states WHERE rowid IN (SELECT rowid FROM (SELECT rowid, ROW_NUMBER() "
+                             "OVER (ORDER BY t_s, rowid) AS n, COUNT(*) OVER () AS c FROM states WHERE run_id=?) "
+                             "WHERE n % 2 = 0 AND n < c)", (rid,))
+            return int(self._db.execute("SELECT COUNT(*) FROM states WHERE run_id=?", (rid,)).fetchone()[0])
+
+    def states(self, rid: str) -> list[dict[str, Any]]:
+        """A run's recorded states, in mission time order."""
+        return [json.loads(r["body"]) for r in self._q("SELECT body FROM states WHERE run_id=? ORDER BY t_s, rowid",
+                                                       (rid,))]
 
 
 def _number(v: Any) -> float | None:
