@@ -26,6 +26,7 @@ import { initViser } from './js/scene_frame.js';
 import { initAlarms, alarmStatus } from './js/alarms.js';
 import { initLiveness } from './js/liveness.js';
 import { initCameraView } from './js/camera_view.js';
+import { initReplay } from './js/replay.js';
 
 const CONFIG_RETRY_MS = 3000;
 
@@ -75,6 +76,7 @@ async function main() {
   initTemplates();
   initRuns();
   initCameraView();
+  initReplay();
   await loadConfigWhenServed();
 
   buildAdvancedFields();

@@ -146,6 +146,7 @@ function followMode(s) {
 
 // One message of the state stream.
 export function applyState(s) {
+  if (state.replay) { state.live = s; return; } // a replay is shown: the live state waits (replay.js)
   const prev = state.live;
   state.live = s;
   if (s.run_id && s.run_id !== state.followId) followRun(s.run_id);

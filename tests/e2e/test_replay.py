@@ -1,0 +1,231 @@
+"""The replay of a run in chromium against a real ``auslun serve``.
+
+A synthetic 600 s run is written through the store before the server starts (its record at the
+runtime's rate: a state every 1 / RECORD_RATE_HZ s, events every 5 s, a mode change at 300 s).
+The console replays it: 20 scrubs to random times, each measured in the page from the slider's
+input to the frame after it was painted (requestAnimationFrame, then a task), all under 200 ms,
+each showing that time's state and the events up to it; play at 20x advances the mission time;
+the idle live stream never overwrites the replayed view; "back to live" leaves the replay.
+Debian's chromium via the ``playwright`` package (never ``playwright install``), loopback only.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from gcs_server.runtime import RECORD_RATE_HZ
+from gcs_server.store import Store
+
+ROOT = Path(__file__).resolve().parents[2]
+CHROMIUM = Path("/usr/bin/chromium")
+VENDOR_FILES = (ROOT / "web/vendor/leaflet/leaflet.js", ROOT / "web/vendor/leaflet-geoman/leaflet-geoman.js")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--no-first-run", "--disable-sync"]
+CASES = ROOT / "auslun_core" / "cases"
+DURATION_S = 600.0
+SCRUB_BUDGET_MS = 200.0
+
+
+def _require_browser_stack() -> None:
+    problems = []
+    if not (CHROMIUM.is_file() and os.access(CHROMIUM, os.X_OK)):
+        problems.append(f"{CHROMIUM} is missing: run `make browser-deps` (apt-get install -y chromium)")
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        problems.append("the Python package `playwright` is missing (part of `make test`)")
+    problems += [f"{f.relative_to(ROOT)} is missing: run `make web-vendor`" for f in VENDOR_FILES if not f.is_file()]
+    if problems:
+        pytest.fail("browser test cannot run:\n  - " + "\n  - ".join(problems), pytrace=False)
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def _auslun() -> list[str]:
+    script = Path(sys.executable).with_name("auslun")
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-c", "import sys; from auslun_core.cli import main; sys.exit(main())"]
+
+
+def _state(t: float) -> dict[str, Any]:
+    """The synthetic run's compact state at mission time t: the USV runs a circle, the target drifts."""
+    guide = t >= 300.0
+    a = 2 * math.pi * t / DURATION_S
+    st: dict[str, Any] = {
+        "t_s": round(t, 3), "mode": "GUIDE" if guide else "SCAN", "plan_progress": min(1.0, t / 300.0),
+        "scan": {"segment": min(int(t // 10), 20), "swept_fraction": (t % 10) / 10, "passes": 0},
+        "pod": {"pitch_deg": 2.0 + math.sin(a), "yaw_deg": -30 + 40 * math.sin(3 * a), "hfov_deg": 12.0},
+        "uav": {"x_m": 0.0, "y_m": 0.0, "z_m": 7.5},
+        "target": {"x_m": 500 + 0.05 * t, "y_m": 100.0, "z_m": 0.0, "vx_m_s": 0.05, "vy_m_s": 0.0,
+                   "sigma_xy_m": 8.0, "ellipse_m": [12.0, 5.0], "ellipse_angle_deg": 30.0, "predicted": False,
+                   "moving_probability": 0.3, "measured_t_s": round(t, 3), "age_s": 0.0},
+        "truth": {"target_xy_m": [503 + 0.05 * t, 98.0], "usv_xy_m": [300 + 200 * math.cos(a), 200 * math.sin(a)]},
+    }
+    if guide:
+        st["usv"] = {"x_m": 300 + 200 * math.cos(a), "y_m": 200 * math.sin(a), "z_m": 0.0, "vx_m_s": 1.0,
+                     "vy_m_s": 0.0, "sigma_xy_m": 3.0, "ellipse_m": [4.0, 2.0], "ellipse_angle_deg": 0.0}
+        st["navigation"] = {"heading_deg": 20.0, "heading_sigma_deg": 2.0, "distance_m": 150.0}
+        st["usv_target_distance_m"] = 150.0
+    return st
+
+
+def _events() -> list[dict[str, Any]]:
+    ev = [{"t_s": 5.0 * k + 0.5, "kind": "detect", "reason": f"synthetic event {k}", "data": {"k": k}}
+          for k in range(int(DURATION_S // 5))]
+    ev.insert(60, {"t_s": 300.0, "kind": "mode", "reason": "target localized", "data": {"from": "SCAN", "to": "GUIDE"}})
+    return sorted(ev, key=lambda e: e["t_s"])
+
+
+def _synthetic_run(data_dir: Path) -> str:
+    store = Store(data_dir)
+    try:
+        mission = store.create_mission("replay test", json.loads((CASES / "corridor.json").read_text()))
+        rid = store.create_run(mission["id"], 7, None)
+        n = int(DURATION_S * RECORD_RATE_HZ)
+        for i in range(n + 1):
+            t = i / RECORD_RATE_HZ
+            store.add_state(rid, t, _state(t))
+        store.add_events(rid, 0, _events())
+        store.finish_run(rid, "completed", "handoff", {"outcome": "handoff", "sim_time_s": DURATION_S})
+        return rid
+    finally:
+        store.close()
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
+    data = tmp_path / "data"
+    rid = _synthetic_run(data)
+    port = _free_port()
+    env = dict(os.environ, AUSLUN_VISER_PORT=str(_free_port()))
+    log_path = tmp_path / "serve.log"
+    with open(log_path, "a") as log:
+        proc = subprocess.Popen([*_auslun(), "serve", "--host", "127.0.0.1", "--port", str(port), "--data-dir",
+                                 str(data), "--speed", "20"], stdout=log, stderr=subprocess.STDOUT, env=env)
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            if proc.poll() is not None:
+                pytest.fail(f"`auslun serve` exited:\n{log_path.read_text()}", pytrace=False)
+            try:
+                with urllib.request.urlopen(url + "api/health", timeout=2) as r:  # noqa: S310 - loopback
+                    if json.loads(r.read()).get("status") == "ok":
+                        break
+            except (OSError, ValueError):
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail(f"`auslun serve` did not answer in 30 s:\n{log_path.read_text()}", pytrace=False)
+            time.sleep(0.1)
+        yield url, rid, tmp_path
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+SCRUBS_JS = """async (times) => {
+  const slider = document.getElementById('replay-time');
+  const out = [];
+  for (const t of times) {
+    const t0 = performance.now();
+    slider.value = String(t);
+    slider.dispatchEvent(new Event('input', { bubbles: true }));
+    await new Promise((r) => requestAnimationFrame(() => setTimeout(r, 0)));
+    out.push({ t: Number(slider.value), ms: performance.now() - t0,
+               live_t: document.getElementById('live-t').textContent,
+               events: document.getElementById('events').children.length,
+               mode: document.getElementById('mode').dataset.mode });
+  }
+  return out;
+}"""
+
+
+def test_replay_of_a_600_s_run_scrubs_in_under_200_ms_and_plays_at_20x(browser_stack: None,
+                                                                        server: tuple[str, str, Path]) -> None:
+    from playwright.sync_api import expect, sync_playwright
+
+    url, rid, tmp = server
+    events = _events()
+    with sync_playwright() as pw:
+        ctx = pw.chromium.launch_persistent_context(str(tmp / "chromium"), executable_path=str(CHROMIUM),
+                                                    headless=True, args=CHROMIUM_ARGS,
+                                                    viewport={"width": 1500, "height": 950})
+        try:
+            page = ctx.new_page()
+            errors: list[str] = []
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            page.set_default_timeout(15_000)
+            expect.set_options(timeout=15_000)
+            page.goto(url, wait_until="domcontentloaded")
+            page.wait_for_function("window.auslun !== undefined && window.auslun.config.modes.length > 0")
+            # the console follows the last run first (its event log read): then the replay
+            page.wait_for_function(f"document.getElementById('events').children.length === {len(events)}")
+            page.wait_for_function(f"document.querySelector('#replay-run option[value=\"{rid}\"]') !== null")
+            page.select_option("#replay-run", rid)
+            expect(page.locator("#replay-bar")).to_have_attribute("data-on", "true")
+            expect(page.locator("#replay-t")).to_contain_text("/ 600 s")
+            page.wait_for_timeout(500)  # the run's plan (the searched area) is read once
+
+            rng = __import__("random").Random(15)
+            times = [rng.uniform(0, DURATION_S) for _ in range(20)]
+            results = page.evaluate(SCRUBS_JS, times)
+            ms = [r["ms"] for r in results]
+            print(f"scrub ms: max {max(ms):.1f}, mean {sum(ms) / len(ms):.1f}, all {[round(x, 1) for x in ms]}")
+            assert max(ms) < SCRUB_BUDGET_MS, ms
+            for r in results:
+                t_state = math.floor(r["t"] * RECORD_RATE_HZ) / RECORD_RATE_HZ
+                assert r["live_t"] == f"{math.floor(t_state * 10 + 0.5) / 10:.1f} s", r  # as JS toFixed(1)
+                assert r["events"] == min(500, sum(1 for e in events if e["t_s"] <= r["t"])), r
+                assert r["mode"] == ("GUIDE" if r["t"] >= 300 else "SCAN"), r
+            # the USV track drawn up to the time shown
+            assert page.evaluate("document.querySelector('path.auslun-replay-track') !== null")
+
+            # the idle live stream does not overwrite the replayed view
+            page.evaluate(SCRUBS_JS, [450.3])
+            page.wait_for_timeout(1500)
+            expect(page.locator("#live-t")).to_have_text("450.3 s")  # the state of 450.25 s
+            expect(page.locator("#mode")).to_have_attribute("data-mode", "GUIDE")
+
+            # play at 20x: about 20 s of mission time per second
+            page.evaluate(SCRUBS_JS, [10.0])
+            page.select_option("#replay-speed", "20")
+            page.click("#replay-play")
+            page.wait_for_timeout(1500)
+            page.click("#replay-play")
+            shown = float(page.locator("#replay-time").input_value())
+            assert 10.0 + 15.0 <= shown <= 10.0 + 40.0, shown
+
+            page.click("#replay-exit")
+            expect(page.locator("#replay-bar")).to_have_attribute("data-on", "false")
+            assert page.evaluate("window.auslun.state.replay") is None
+            expect(page.locator("#live-t")).to_have_text("–")  # the idle live state again
+            assert not errors, errors
+        finally:
+            ctx.close()
+
+
+@pytest.fixture
+def browser_stack() -> None:
+    _require_browser_stack()
