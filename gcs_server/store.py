@@ -258,6 +258,11 @@ class Store:
                              "WHERE n % 2 = 0 AND n < c)", (rid,))
             return int(self._db.execute("SELECT COUNT(*) FROM states WHERE run_id=?", (rid,)).fetchone()[0])
 
+    def last_state(self, rid: str) -> dict[str, Any] | None:
+        """A run's last recorded state (None without one)."""
+        rows = self._q("SELECT body FROM states WHERE run_id=? ORDER BY t_s DESC, rowid DESC LIMIT 1", (rid,))
+        return json.loads(rows[0]["body"]) if rows else None
+
     def states(self, rid: str) -> list[dict[str, Any]]:
         """A run's recorded states, in mission time order."""
         return [json.loads(r["body"]) for r in self._q("SELECT body FROM states WHERE run_id=? ORDER BY t_s, rowid",

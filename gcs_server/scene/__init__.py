@@ -1,10 +1,11 @@
-"""The GCS's 3D scene (viser): the mission, its plan and the live state, and a control panel.
+"""The GCS's 3D scene (viser): the mission, its plan and the live state, and a read-only panel.
 
 ``geometry`` (pure: the pod frustum in viser's OpenCV convention with a vertical FOV, the one
 conversion; ring footprints, sweep arcs, the pod footprint, line and mesh arrays),
-``mission_scene`` (:class:`MissionScene`: the viser server and its nodes), ``panel`` (the GUI
-controls and their hand-over to the app's event loop), ``runtime_wiring`` (the panel's
-callbacks on the runtime and the runtime's state callback).
+``mission_scene`` (:class:`MissionScene`: the viser server and its nodes), ``panel`` (the
+read-only GUI: mission, mode, legend; the actions' hand-over to the app's event loop),
+``runtime_wiring`` (the actions on the runtime, the runtime's state callback and the mission
+shown while no run is active).
 
 May import numpy, viser, the core (camera, frames, planning, types) and, for the wiring,
 :mod:`gcs_server.runtime` and :mod:`gcs_server.store`; never the app, the API routes or the

@@ -9,13 +9,16 @@ water, target and USV estimates with their 1-sigma ellipses, the USV track, the 
 with its 1-sigma circle and the navigation vector (USV to the intercept point, else to the
 target).  An estimate carried forward out of view (``predicted``) is drawn faded: a paler,
 half-transparent marker and, instead of the measured 1-sigma ellipse, a lighter 1-sigma ellipse
-with a paler 2-sigma ring (viser's lines have no dash).  Every live node is created once in
-:meth:`MissionScene.start` and then only moved, re-shaped, re-coloured or hidden through its
-handle, so a long run never adds scene nodes.  The geometry is in
-:mod:`gcs_server.scene.geometry`, the buttons in :mod:`gcs_server.scene.panel`.
+with a paler 2-sigma ring (viser's lines have no dash).  The UAV, the estimates and the intercept
+point carry screen-size labels, and every line (ellipses included) is drawn a fixed number of
+pixels wide, so they stay visible at any zoom; the panel has a legend of the colours.  Every
+live node is created once in :meth:`MissionScene.start` and then only moved, re-shaped,
+re-coloured or hidden through its handle, so a long run never adds scene nodes.  The geometry is
+in :mod:`gcs_server.scene.geometry`, the read-only panel in :mod:`gcs_server.scene.panel`.
 
-Threads: :meth:`update` and :meth:`set_mission` run in the app's event loop; the GUI buttons run
-in viser's own loop and hand their callbacks over to the app's loop (captured by :meth:`start`).
+Threads: :meth:`update` and :meth:`set_mission` run in the app's event loop; the panel's actions
+(:meth:`trigger`, no GUI control) hand their callbacks over to the app's loop (captured by
+:meth:`start`).
 """
 
 from __future__ import annotations
@@ -63,6 +66,30 @@ PREDICTED_FADE = 0.45  # a predicted estimate's marker and 1-sigma ellipse: this
 PREDICTED_FADE_2SIGMA = 0.7  # ... and its 2-sigma ring
 PREDICTED_OPACITY = 0.5  # a predicted estimate's marker
 _Z_LIFT_M = 0.6  # lines drawn just above the ring footprints (which lie 0.3 m above the water)
+ELLIPSE_PX = 3.0  # the estimates' sigma ellipses: this many screen pixels wide at any zoom
+#: the screen-size labels of the live nodes (child nodes: they move and hide with them)
+LABELS = {"uav": "UAV", "target": "target", "usv": "USV", "intercept": "intercept"}
+
+
+def _swatch(color: tuple[int, int, int], line: bool = False) -> str:
+    h = "3px" if line else "10px"
+    return (f'<span style="display:inline-block;width:14px;height:{h};margin-right:6px;vertical-align:middle;'
+            f'background:rgb{color}"></span>')
+
+
+def legend_html() -> str:
+    """The panel's legend: each colour of the scene and what it stands for."""
+    rows = [(_swatch(POLYGON_COLOR, True), "search polygon"),
+            ("".join(_swatch(c) for c in RING_COLORS[:3]), "planned rings (one colour per ring)"),
+            (_swatch(SWEEP_COLOR, True), "sweeps (each segment's centre range)"),
+            (_swatch((30, 30, 30)), "UAV, with its pod frustum"),
+            (_swatch(FOOTPRINT_COLOR, True), "the pod's footprint on the water"),
+            (_swatch(TARGET_COLOR), "target estimate, its 1σ ellipse"),
+            (_swatch(USV_COLOR), "USV estimate, its 1σ ellipse and track"),
+            (_swatch(faded(TARGET_COLOR, PREDICTED_FADE)), "predicted out of view: paler, 1σ and 2σ rings"),
+            (_swatch(NAV_COLOR), "intercept point (1σ circle), USV command arrow")]
+    items = "".join(f'<div style="margin:2px 0">{sw}{text}</div>' for sw, text in rows)
+    return f'<div style="font-size:12px;line-height:1.35"><b>Legend</b>{items}</div>'
 
 
 class MissionScene:
@@ -97,6 +124,7 @@ class MissionScene:
         self._uav_xyz = params.UAV_POSITION_M
         self._last_t = -math.inf
         self._last_key: tuple[Any, ...] = ()
+        self.idle_watch: asyncio.Task[None] | None = None  # set by runtime_wiring.follow_runtime
 
     # -------------------------------------------------------------------- lifecycle
     @property
@@ -129,7 +157,7 @@ class MissionScene:
         self.server = server
         server.scene.set_up_direction("+z")
         self._add_live_nodes(server.scene)
-        self.panel.build(server, loop)
+        self.panel.build(server, loop, legend_html())
         self._resize_markers()
 
     def _add_live_nodes(self, sc: viser.SceneApi) -> None:
@@ -148,13 +176,13 @@ class MissionScene:
         n = len(UNIT_CIRCLE)
         for key, color in ESTIMATE_COLORS.items():
             live[key] = sc.add_icosphere(f"/live/{key}", radius=1.0, color=color, subdivisions=2, visible=False)
-            live[f"{key}_cov"] = sc.add_line_segments(f"/live/{key}_cov", UNIT_CIRCLE, color, thickness=2.0,
+            live[f"{key}_cov"] = sc.add_line_segments(f"/live/{key}_cov", UNIT_CIRCLE, color, thickness=ELLIPSE_PX,
                                                       thickness_units="screen", visible=False)
             # out of view: a lighter 1-sigma ellipse and a paler 2-sigma ring, shown instead of the above
             live[f"{key}_cov_predicted"] = sc.add_line_segments(
                 f"/live/{key}_cov_predicted", SIGMA_RINGS,
                 ring_colors((n, faded(color, PREDICTED_FADE)), (n, faded(color, PREDICTED_FADE_2SIGMA))),
-                thickness=2.0, thickness_units="screen", visible=False)
+                thickness=ELLIPSE_PX, thickness_units="screen", visible=False)
         live["intercept"] = sc.add_icosphere("/live/intercept", radius=1.0, color=NAV_COLOR, subdivisions=2,
                                              visible=False)
         live["intercept_sigma"] = sc.add_line_segments("/live/intercept_sigma", UNIT_CIRCLE, NAV_COLOR,
@@ -163,8 +191,14 @@ class MissionScene:
                                              thickness_units="screen", visible=False)
         live["nav"] = sc.add_arrows("/live/nav", np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]]), NAV_COLOR,
                                     visible=False)
+        for key, text in LABELS.items():
+            live[f"{key}_label"] = sc.add_label(f"/live/{key}/label", text, font_screen_scale=0.9,
+                                                anchor="bottom-left", depth_test=False)
 
     def stop(self) -> None:
+        if self.idle_watch is not None:
+            self.idle_watch.cancel()
+            self.idle_watch = None
         if self.server is not None:
             self.server.stop()
             self.server = None

@@ -1,9 +1,10 @@
-"""The scene's control panel (viser GUI): the mission and mode lines, seed, start, abort, the
-forced visual loss of the recovery test, the outcome of the last action, and, with a token,
-a per-client token field.
+"""The scene's panel (viser GUI), read-only: the mission and mode lines, a legend of what the
+scene draws, and the outcome of the last action.  The console is the one control surface: the
+panel has no buttons, seed or token field.
 
-The buttons run in viser's own event loop; their callbacks are handed over to the app's loop
-(given to :meth:`ControlPanel.build`), where the runtime lives.
+The actions (start, abort, recovery test) stay callable from the server's own code through
+:meth:`ControlPanel.trigger` (with the operator token when one is set); they run their callbacks
+in the app's loop (given to :meth:`ControlPanel.build`), where the runtime lives.
 """
 
 from __future__ import annotations
@@ -24,14 +25,15 @@ _LABELS = {"start": "Start", "abort": "Abort", "recovery": "Recovery test"}
 
 
 class ControlPanel:
-    """The GUI of a :class:`~gcs_server.scene.mission_scene.MissionScene`.
+    """The read-only GUI of a :class:`~gcs_server.scene.mission_scene.MissionScene`, and its
+    actions for the server's code (no GUI control calls them).
 
     Args:
-        on_start: ``await on_start(seed)`` when the operator presses start.
+        on_start: ``await on_start(seed)`` for :meth:`trigger` ``("start")`` (seed 1).
         on_abort: ``await on_abort()`` for abort.
-        on_recovery_test: ``await on_recovery_test(duration_s)`` for the forced visual loss.
-        token: if set, the buttons need this operator token typed in the panel (the bearer token
-            of the REST control endpoints); the scene itself stays viewable.
+        on_recovery_test: ``await on_recovery_test(duration_s)`` for the forced visual loss (8 s).
+        token: if set, :meth:`trigger` needs this operator token (the bearer token of the REST
+            control endpoints); the scene itself stays viewable.
     """
 
     def __init__(self, *, on_start: StartCallback | None = None, on_abort: AbortCallback | None = None,
@@ -41,56 +43,32 @@ class ControlPanel:
         self.gui: dict[str, Any] = {}
         self.status_text = ""
         self.mode_text = ""
-        self._client_tokens: dict[int, Any] = {}
         self._loop: asyncio.AbstractEventLoop | None = None
 
-    def build(self, server: viser.ViserServer, loop: asyncio.AbstractEventLoop | None) -> None:
-        """Add the controls to ``server``; the callbacks will run in ``loop`` (None: the caller's)."""
+    def build(self, server: viser.ViserServer, loop: asyncio.AbstractEventLoop | None,
+              legend_html: str = "") -> None:
+        """Add the read-only panel to ``server``; actions will run in ``loop`` (None: the caller's)."""
         self._loop = loop
         gui = self.gui
-        gui["mission"] = server.gui.add_markdown("**No mission**", order=0)
+        gui["mission"] = server.gui.add_markdown("**No mission yet**: save one in the console", order=0)
         gui["mode"] = server.gui.add_markdown("Mode: idle", order=1)
-        gui["seed"] = server.gui.add_number("Seed", 1, min=0, max=2**31 - 1, step=1, order=10)
-        gui["start"] = server.gui.add_button("Start run", color="green", order=11)
-        gui["abort"] = server.gui.add_button("Abort", color="red", order=12)
-        gui["loss"] = server.gui.add_number("Loss (s)", 8.0, min=0.5, max=300.0, step=0.5, order=13,
-                                            hint="duration of the forced visual loss")
-        gui["recovery"] = server.gui.add_button("Trigger recovery test", order=14)
         gui["status"] = server.gui.add_markdown("", order=20)
-        for action in ("start", "abort", "recovery"):
-            gui[action].on_click(self._click_handler(action))
-        if self.token is not None:
-            @server.on_client_connect
-            def _(client: viser.ClientHandle) -> None:
-                # Per client, so a typed token is never broadcast to the other viewers.
-                self._client_tokens[client.client_id] = client.gui.add_text(
-                    "Operator token", "", order=5, hint="the token file of the server's data directory")
-
-            @server.on_client_disconnect
-            def _(client: viser.ClientHandle) -> None:
-                self._client_tokens.pop(client.client_id, None)
+        if legend_html:
+            gui["legend"] = server.gui.add_html(legend_html, order=30)
 
     def clear(self) -> None:
         self.gui.clear()
-        self._client_tokens.clear()
 
     # -------------------------------------------------------------------- actions
-    def _click_handler(self, action: str) -> Callable[[viser.GuiEvent[viser.GuiButtonHandle]], Awaitable[None]]:
-        async def clicked(event: viser.GuiEvent[viser.GuiButtonHandle]) -> None:
-            field = self._client_tokens.get(event.client_id) if event.client_id is not None else None
-            await self.trigger(action, token=None if field is None else str(field.value).strip())
-        return clicked
-
     def _callback(self, action: str) -> Callable[[], Awaitable[object]] | None:
-        gui = self.gui
         if action == "start" and self.on_start is not None:
-            on_start, seed = self.on_start, int(gui["seed"].value) if "seed" in gui else 1
-            return lambda: on_start(seed)
+            on_start = self.on_start
+            return lambda: on_start(1)
         if action == "abort" and self.on_abort is not None:
             return self.on_abort
         if action == "recovery" and self.on_recovery_test is not None:
-            on_rec, loss = self.on_recovery_test, float(gui["loss"].value) if "loss" in gui else 8.0
-            return lambda: on_rec(loss)
+            on_rec = self.on_recovery_test
+            return lambda: on_rec(8.0)
         return None
 
     async def trigger(self, action: str, *, token: str | None = None) -> str:

@@ -72,7 +72,7 @@ def test_the_record_is_bounded_thinned_to_half_and_its_rate_halved(tmp_path, mon
     store = Store(tmp_path)
     try:
         rid = store.create_run("m", 1, None)
-        rec = runtime_mod._Recorder(_Now(), store, rid)  # type: ignore[arg-type]
+        rec = runtime_mod._Recorder(_Now(), store, rid)
         dt = 0.05
         for i in range(int(600 / dt) + 1):
             rec.offer({"t_s": i * dt, "mode": "SCAN", "uav": {"x_m": 1.23456, "y_m": 0.0, "z_m": 40.0}})
