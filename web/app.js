@@ -27,6 +27,7 @@ import { initAlarms, alarmStatus } from './js/alarms.js';
 import { initLiveness } from './js/liveness.js';
 import { initCameraView } from './js/camera_view.js';
 import { initReplay } from './js/replay.js';
+import { initSceneView } from './js/scene_view.js';
 
 const CONFIG_RETRY_MS = 3000;
 
@@ -77,6 +78,7 @@ async function main() {
   initRuns();
   initCameraView();
   initReplay();
+  initSceneView();
   await loadConfigWhenServed();
 
   buildAdvancedFields();

@@ -229,3 +229,44 @@ def test_replay_of_a_600_s_run_scrubs_in_under_200_ms_and_plays_at_20x(browser_s
 @pytest.fixture
 def browser_stack() -> None:
     _require_browser_stack()
+
+
+def test_the_3d_view_loads_when_first_shown_full_size_with_the_last_runs_mission(
+        browser_stack: None, server: tuple[str, str, Path]) -> None:
+    from playwright.sync_api import expect, sync_playwright
+
+    url, _, tmp = server
+    with sync_playwright() as pw:
+        ctx = pw.chromium.launch_persistent_context(str(tmp / "chromium-3d"), executable_path=str(CHROMIUM),
+                                                    headless=True, args=CHROMIUM_ARGS,
+                                                    viewport={"width": 1500, "height": 950})
+        try:
+            page = ctx.new_page()
+            errors: list[str] = []
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            page.set_default_timeout(20_000)
+            expect.set_options(timeout=20_000)
+            page.goto(url, wait_until="domcontentloaded")
+            page.wait_for_function("window.auslun !== undefined && window.auslun.config.modes.length > 0")
+            page.wait_for_timeout(500)
+            assert page.get_attribute("#viser", "src") == "about:blank"  # nothing loaded before it is shown
+            page.click("#scene-open")
+            expect(page.locator("#viser")).to_have_attribute("src", "viser/")
+            expect(page.locator("#scene-view-bar")).to_be_visible()
+            box = page.locator("#viser").bounding_box()
+            assert box is not None and box["width"] >= 1490 and box["height"] >= 800, box
+            # the scene shows the last run's mission at once (its panel names it: the mission file's name)
+            # at its last state, with its legend
+            frame = page.frame_locator("#viser")
+            expect(frame.get_by_text("Coastal corridor").first).to_be_visible()
+            expect(frame.get_by_text("completed").first).to_be_visible()
+            expect(frame.get_by_text("Legend").first).to_be_visible()
+            assert frame.get_by_role("button", name="Start run").count() == 0  # no second control surface
+            page.keyboard.press("Escape")
+            expect(page.locator("#scene-view-bar")).to_be_hidden()
+            assert page.evaluate("document.getElementById('scene-box').open") is False
+            box = page.locator("#viser").bounding_box()
+            assert box is None or box["width"] < 600
+            assert not errors, errors
+        finally:
+            ctx.close()
