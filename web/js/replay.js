@@ -152,7 +152,7 @@ export async function startReplay(id) {
   document.body.classList.add('replaying');
   $('replay-bar').dataset.on = 'true';
   for (const el of ['replay-time', 'replay-play', 'replay-speed', 'replay-exit']) $(el).disabled = false;
-  $('replay-what').textContent = `replaying run ${id} (${rec.status})`;
+  $('replay-what').textContent = `replay: run ${id} (${rec.status})`;
   $('replay-run').value = id;
   showAt(0);
   return true;
