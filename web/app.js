@@ -27,6 +27,8 @@ import { initAlarms, alarmStatus } from './js/alarms.js';
 import { initLiveness } from './js/liveness.js';
 import { initCameraView } from './js/camera_view.js';
 import { initPodControl } from './js/pod_control.js';
+import { initReplay } from './js/replay.js';
+import { initSceneView } from './js/scene_view.js';
 
 const CONFIG_RETRY_MS = 3000;
 
@@ -77,6 +79,8 @@ async function main() {
   initRuns();
   initCameraView();
   initPodControl();
+  initReplay();
+  initSceneView();
   await loadConfigWhenServed();
 
   buildAdvancedFields();
