@@ -22,8 +22,9 @@ from typing import Any
 from auslun_core.cli.common import CliError, emit, machine_description
 from auslun_core.sim.scenario import load_scenario
 
-_STARTUP_CODE = ("import sys; from auslun_core.cli import main; import auslun_core.sim.runner; "
-                 "from auslun_core.sim.scenario import load_scenario; load_scenario(sys.argv[1])")
+_STARTUP_CODE = ("import sys; from auslun_core.cli import build_parser; build_parser(['simulate']); "
+                 "import auslun_core.sim.runner; from auslun_core.sim.scenario import load_scenario; "
+                 "load_scenario(sys.argv[1])")
 
 
 def _mission_wall(scenario: str, seed: int) -> tuple[float, float]:
