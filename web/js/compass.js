@@ -7,6 +7,13 @@ export function bearingDeg(ccwFromEastDeg) {
   return b < 0 ? b + 360 : b;
 }
 
+// The inverse: an angle counter-clockwise from east (deg, in (-180, 180]) of a compass bearing
+// (the form's yaw sector centre; the mission file keeps counter-clockwise from +x).
+export function ccwFromBearing(bearingDegTrue) {
+  const a = (((90 - bearingDegTrue) % 360) + 360) % 360;
+  return a > 180 ? a - 360 : a;
+}
+
 // "045° T" (three digits, whole degrees); '–' for a missing angle.
 export function bearingText(ccwFromEastDeg) {
   if (typeof ccwFromEastDeg !== 'number' || !isFinite(ccwFromEastDeg)) return '–';

@@ -1,6 +1,7 @@
 // The run panel's live view: the mode badge, the timeline of mode bands (colours from the
 // served config), the event log and the live values (times, pod, estimates, link).
-import { $, ageText, bearingText, esc, fmt } from './util.js';
+import { $, ageText, esc, fmt } from './util.js';
+import { bearingText } from './compass.js';
 import { state } from './state.js';
 import { isMode, modeColour, modeDescription, modeLabel } from './config.js';
 

@@ -1,7 +1,8 @@
 // The mission form <-> the mission-file object (degrees, metres): name, hover point, yaw
 // sector, the advanced search and pod parameters (placeholders: the server's defaults), and
 // the yaw sector drawn on the map.
-import { $, ccwFromCompass, compassFromCcw, deg2rad, round2, setValue, tidy } from './util.js';
+import { $, deg2rad, round2, setValue, tidy } from './util.js';
+import { bearingDeg, ccwFromBearing } from './compass.js';
 import { state } from './state.js';
 import { defaultMission, fieldDefault } from './config.js';
 import { clearFieldMarks } from './messages.js';
@@ -78,7 +79,7 @@ export function buildMission() {
   // the form shows the sector's centre as a compass bearing; the mission file keeps it
   // counter-clockwise from +x (east)
   const centre = readNumber('yaw-center', 'search.yaw_center_deg', errors);
-  m.search.yaw_center_deg = centre === undefined ? undefined : ccwFromCompass(centre);
+  m.search.yaw_center_deg = centre === undefined ? undefined : ccwFromBearing(centre);
   m.search.yaw_span_deg = readNumber('yaw-span', 'search.yaw_span_deg', errors);
   m.pod = Object.assign({}, base.pod || {});
   for (const [sec, key] of ADVANCED) {
@@ -108,7 +109,7 @@ export function loadMissionIntoEditor(mission, { id = null, fit = true } = {}) {
   setValue('uav-x', m.uav.x ?? defaults.uav.x);
   setValue('uav-y', m.uav.y ?? defaults.uav.y);
   setValue('uav-z', m.uav.z ?? defaults.uav.z);
-  setValue('yaw-center', tidy(compassFromCcw(Number(m.search.yaw_center_deg ?? defaults.search.yaw_center_deg)), 10));
+  setValue('yaw-center', tidy(bearingDeg(Number(m.search.yaw_center_deg ?? defaults.search.yaw_center_deg)), 10));
   setValue('yaw-span', m.search.yaw_span_deg ?? defaults.search.yaw_span_deg);
   for (const [sec, key] of ADVANCED) setValue(`adv-${sec}-${key}`, m[sec][key]);
   if (Array.isArray(m.pod.zoom_steps_deg)) {
@@ -158,7 +159,7 @@ export function drawSector() {
   const sector = layers.sector;
   sector.clearLayers();
   const u = uavXY();
-  const c = ccwFromCompass(Number($('yaw-center').value));
+  const c = ccwFromBearing(Number($('yaw-center').value));
   const s = Number($('yaw-span').value);
   if (!u || !isFinite(c) || !isFinite(s) || s <= 0) return;
   const r = sectorRadius();

@@ -17,16 +17,6 @@ export function setPill(id, text, ok) {
   el.className = `pill ${ok ? 'ok' : 'bad'}`;
 }
 
-// Angles at the console's edge: the core and the API measure headings counter-clockwise from
-// east (+x); an operator reads compass bearings, degrees true, clockwise from north.
-export const compassFromCcw = (ccwDeg) => ((((90 - ccwDeg) % 360) + 360) % 360);
-export const ccwFromCompass = (compassDeg) => {
-  const a = (((90 - compassDeg) % 360) + 360) % 360;
-  return a > 180 ? a - 360 : a;
-};
-export const bearingText = (ccwDeg, digits = 0) => (typeof ccwDeg === 'number' && isFinite(ccwDeg)
-  ? `${String(Math.round(compassFromCcw(ccwDeg) * 10 ** digits) / 10 ** digits % 360).padStart(3, '0')}° true` : '–');
-
 // An age in seconds as an operator reads it ("0.4 s", "12 s", "3 min 5 s").
 export function ageText(s) {
   if (typeof s !== 'number' || !isFinite(s)) return '–';
