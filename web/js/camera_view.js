@@ -276,6 +276,7 @@ function onReport(msg) {
   else if (msg.type === 'closed') {
     view.open = false;
     view.status = { type: 'status', state: 'reconnecting' };
+    showNoVideo('reconnecting'); // at once: the last image must not look live
   }
 }
 

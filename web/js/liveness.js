@@ -33,6 +33,8 @@ function tick() {
   const stale = isStale();
   $('runpanel').classList.toggle('stale', stale);
   $('mode').classList.toggle('stale', stale);
+  const cam = document.getElementById('camera-view');
+  if (cam) cam.classList.toggle('stale', stale);
   const banner = $('stale-banner');
   if (stale) {
     const why = state.wsOpen ? 'the server sends nothing' : 'no connection to the server';
