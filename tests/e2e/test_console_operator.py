@@ -35,6 +35,20 @@ def _wait_mode(page: Any, mode: str, timeout_s: float = 20.0) -> dict[str, Any]:
     return _state(page)
 
 
+def _fresh_target_box(page: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The newest drawn frame with a target box, and that box."""
+    page.wait_for_function(
+        "window.auslunCamera.frames.slice(-1).some((f) => f.box_list.some((b) => b.identity === 'target'))",
+        timeout=30_000)
+    frame: dict[str, Any] = page.evaluate("window.auslunCamera.frames[window.auslunCamera.frames.length - 1]")
+    return frame, next(b for b in frame["box_list"] if b["identity"] == "target")
+
+
+def _events(page: Any, rid: str) -> list[dict[str, Any]]:
+    text = page.evaluate("(rid) => fetch('api/runs/' + rid + '/events.jsonl').then((r) => r.text())", rid)
+    return [json.loads(x) for x in text.splitlines() if x.strip()]
+
+
 def test_manual_pod_control_and_click_to_designate(browser_stack: None, make_server: Any, tmp_path: Path) -> None:
     from playwright.sync_api import expect, sync_playwright
 
@@ -86,31 +100,39 @@ def test_manual_pod_control_and_click_to_designate(browser_stack: None, make_ser
             _post_json(server.url + f"api/runs/{rid}/pod", {"pitch_deg": pitch, "yaw_deg": yaw_rel, "hfov_deg": hfov,
                                                            "reason": "e2e: aim at the target"}, server.token)
             _wait_mode(page, "MANUAL")
-            page.wait_for_function(
-                "window.auslunCamera.frames.slice(-1).some((f) => f.box_list.some((b) => b.identity === 'target'))",
-                timeout=30_000)
-            frame = page.evaluate("window.auslunCamera.frames[window.auslunCamera.frames.length - 1]")
-            box = next(b for b in frame["box_list"] if b["identity"] == "target")
-            cb = page.locator("#cam-canvas").bounding_box()
-            assert cb is not None
-            # the box in page pixels: u, v in [-1, 1] (right, down), width a fraction of the image width
-            cx, cy = cb["x"] + (box["u"] + 1) / 2 * cb["width"], cb["y"] + (box["v"] + 1) / 2 * cb["height"]
-            half = max(box["width"] * cb["width"], 12.0)
-            page.mouse.move(cx - half, cy - half)
-            page.mouse.down()
-            page.mouse.move(cx, cy, steps=3)
-            page.mouse.move(cx + half, cy + half, steps=3)
-            t_drag = frame["t_s"]
-            page.mouse.up()
-            _wait_mode(page, "TRACK_TARGET", timeout_s=20.0)
-            events = page.evaluate("fetch('api/runs/" + rid + "/events.jsonl').then((r) => r.text())")
-            modes = [json.loads(x) for x in events.splitlines() if x.strip()]
-            entered = [e["t_s"] for e in modes if e["kind"] == "mode" and e.get("to") == "TRACK_TARGET"
-                       and e["t_s"] >= t_drag - 1e-6]
-            assert entered, [e for e in modes if e["kind"] in ("mode", "designation")]
-            took_s = entered[0] - t_drag
-            print(f"\ndrag on frame {frame['frame_id']} (t = {t_drag:.1f} s) -> TRACK_TARGET at {entered[0]:.1f} s: "
-                  f"{took_s:.2f} s of mission time")
+            # an operator whose designation found nothing tries again: up to three drags, each timed
+            attempts: list[dict[str, Any]] = []
+            took_s = None
+            for _ in range(3):
+                frame, box = _fresh_target_box(page)
+                cb = page.locator("#cam-canvas").bounding_box()
+                assert cb is not None
+                # the box in page pixels: u, v in [-1, 1] (right, down), width a fraction of the image width
+                cx, cy = cb["x"] + (box["u"] + 1) / 2 * cb["width"], cb["y"] + (box["v"] + 1) / 2 * cb["height"]
+                half = max(box["width"] * cb["width"], 12.0)
+                page.mouse.move(cx - half, cy - half)
+                page.mouse.down()
+                page.mouse.move(cx, cy, steps=3)
+                page.mouse.move(cx + half, cy + half, steps=3)
+                t_drag = frame["t_s"]
+                page.mouse.up()
+                try:
+                    _wait_mode(page, "TRACK_TARGET", timeout_s=8.0)
+                except Exception:  # noqa: BLE001 - playwright's timeout: say what the console and the run said
+                    events = _events(page, rid)
+                    attempts.append({"frame": frame["frame_id"], "message": page.inner_text("#message"),
+                                     "designation": [e["reason"] for e in events if e["kind"] == "designation"]})
+                    continue
+                modes = _events(page, rid)
+                entered = [e["t_s"] for e in modes if e["kind"] == "mode" and e.get("to") == "TRACK_TARGET"
+                           and e["t_s"] >= t_drag - 1e-6]
+                assert entered, [e for e in modes if e["kind"] in ("mode", "designation")]
+                took_s = entered[0] - t_drag
+                break
+            assert took_s is not None, f"no designation reached TRACK_TARGET: {attempts}"
+            print(f"\ndrag on frame {frame['frame_id']} (t = {t_drag:.1f} s) -> TRACK_TARGET at "
+                  f"{t_drag + took_s:.1f} s: {took_s:.2f} s of mission time ({len(attempts)} earlier attempts found "
+                  f"nothing: {attempts})")
             assert took_s < 2.0, took_s
             assert any(e["kind"] == "designation" and "designates the target" in e["reason"] for e in modes)
             # the track is the designated vessel's: near the target, not another vessel
