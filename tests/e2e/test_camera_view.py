@@ -17,7 +17,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -27,6 +26,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from support_browser import auslun_command as _auslun
+from support_browser import free_port as _free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
@@ -58,18 +59,8 @@ def _require_browser_stack() -> None:
         pytest.fail("browser end-to-end test cannot run:\n  - " + "\n  - ".join(problems), pytrace=False)
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
-def _auslun() -> list[str]:
-    script = Path(sys.executable).with_name("auslun")
-    if script.exists():
-        return [str(script)]
-    return [sys.executable, "-c", "import sys; from auslun_core.cli import main; sys.exit(main())"]
 
 
 def _request(url: str, body: Any = None, token: str | None = None) -> Any:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import socket
 import subprocess
 import sys
 import time
@@ -29,6 +28,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from support_browser import auslun_command as _auslun
+from support_browser import free_port as _free_port
+from support_browser import get_json as _get_json
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
@@ -60,23 +62,10 @@ def _require_browser_stack() -> None:
         pytest.fail("browser end-to-end test cannot run:\n  - " + "\n  - ".join(problems), pytrace=False)
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
-def _auslun() -> list[str]:
-    script = Path(sys.executable).with_name("auslun")
-    if script.exists():
-        return [str(script)]
-    return [sys.executable, "-c", "import sys; from auslun_core.cli import main; sys.exit(main())"]
 
 
-def _get_json(url: str) -> Any:
-    with urllib.request.urlopen(url, timeout=2) as resp:  # noqa: S310 - loopback only
-        return json.loads(resp.read())
 
 
 def _post_json(url: str, body: Any, token: str) -> Any:
