@@ -44,9 +44,11 @@ height), ``laser`` (the latest laser return, on the boresight: ``u``, ``v``, ``r
 ``render_ms`` and ``render_size``.  The endpoint sends a client its next frame once it has
 acknowledged the last one (:mod:`gcs_server.api.video_view`).
 
-The headers of the last :data:`FRAME_RING` frames made are kept by frame id (:meth:`CameraFeed.frame`),
-so that an operator's designation drawn on a frame is resolved in that frame's pose (its mission
-time, the pod's angles and HFOV).
+The headers and JPEG bytes of the last :data:`FRAME_RING` frames made are kept by frame id
+(:meth:`CameraFeed.frame`, :meth:`CameraFeed.frame_image`; about 10-20 MB), so that an operator's
+designation drawn on a frame is resolved in that frame's pose (its mission time, the pod's angles
+and HFOV) and, on the video link, its template cropped from that frame's pixels (the JPEG the
+operator saw, quality :data:`JPEG_QUALITY`).
 """
 
 from __future__ import annotations
@@ -257,16 +259,27 @@ class CameraFeed:
         self._frames: deque[dict[str, Any]] = deque(maxlen=FRAME_RING)
 
     # ------------------------------------------------------------------ frames made
-    def _remember(self, header: dict[str, Any]) -> None:
-        self._frames.append({k: header.get(k) for k in ("frame_id", "source", "run_id", "t_s", "pitch_deg",
-                                                        "yaw_deg", "hfov_deg", "mode")})
+    def _remember(self, header: dict[str, Any], jpeg: bytes) -> None:
+        kept = {k: header.get(k) for k in ("frame_id", "source", "run_id", "t_s", "pitch_deg", "yaw_deg", "hfov_deg",
+                                           "mode", "width", "height")}
+        kept["jpeg"] = jpeg
+        self._frames.append(kept)
 
     def frame(self, frame_id: int) -> dict[str, Any] | None:
         """The header (frame id, source, run id, mission time, pod angles and HFOV in degrees,
-        mode) of a frame among the last :data:`FRAME_RING` made; None if unknown or too old."""
+        mode, image size) of a frame among the last :data:`FRAME_RING` made; None if unknown or too old."""
         for h in reversed(list(self._frames)):
             if h["frame_id"] == frame_id:
-                return h
+                return {k: v for k, v in h.items() if k != "jpeg"}
+        return None
+
+    def frame_image(self, frame_id: int) -> np.ndarray | None:
+        """The image (BGR, as sent: the JPEG decoded) of a frame among the last :data:`FRAME_RING`
+        made; None if unknown or too old.  The operator's designation crops its template from it."""
+        for h in reversed(list(self._frames)):
+            if h["frame_id"] == frame_id:
+                img = cv2.imdecode(np.frombuffer(h["jpeg"], np.uint8), cv2.IMREAD_COLOR)
+                return None if img is None else np.asarray(img)
         return None
 
     @property
@@ -381,7 +394,6 @@ class CameraFeed:
                   "yaw_deg": math.degrees(pose.yaw_left_rad), "mode": snap.mode,
                   "render_ms": round(1e3 * render_s, 2),
                   "render_size": [self.render_params.width_px, self.render_params.height_px]}
-        self._remember(header)
         return self._encode(header, img)
 
     # ------------------------------------------------------------------ the video link
@@ -436,7 +448,6 @@ class CameraFeed:
                 "boxes": boxes, "box_aspect": {}, "laser": None,
                 "hfov_deg": None if hfov is None else math.degrees(hfov), "mode": self.get_mode(),
                 "stream_state": getattr(source, "state", None)}
-            self._remember(header)
             try:
                 self._deliver(self._encode(header, img))
             except Exception as exc:
@@ -455,6 +466,7 @@ class CameraFeed:
         header.update(width=int(w), height=int(h), encode_ms=round(1e3 * encode_s, 2))
         jpeg = buf.tobytes()
         self.bytes_total += len(jpeg)
+        self._remember(header, jpeg)
         return pack(header, jpeg)
 
     def _deliver(self, msg: bytes) -> None:

@@ -111,6 +111,9 @@ class Runtime:
         self.plan_doc: dict[str, Any] | None = None
         self.mission_doc: dict[str, Any] | None = None
         self.writer = BackgroundWriter()
+        #: the template detector's templates of the active run on a video link (the mission's,
+        #: an identity's replaced by the operator's crop on a designation); empty otherwise
+        self.run_templates: dict[Identity, list[NDArray[np.uint8]]] = {}
 
     @property
     def active(self) -> bool:
@@ -126,6 +129,7 @@ class Runtime:
         scen = scenario_from_dict(spec, np.random.default_rng([seed, 1]))
         mission_doc = Mission.from_dict(mission_body).to_dict()  # validated again: nothing malformed reaches the core
         sim: Simulator | None = None
+        self.run_templates = {}
         if self.settings.link == "mavlink":
             if self.vehicle is None:
                 raise RunConflict("the server has no vehicle link")
@@ -133,7 +137,8 @@ class Runtime:
             if missing:
                 raise RunConflict(f"the vehicle on {self.vehicle.device} is not ready: {'; '.join(missing)}")
             if self.vehicle.needs_templates:
-                self.vehicle.load_templates(self._templates(mission_id))
+                self.run_templates = self._templates(mission_id)
+                self.vehicle.load_templates(self.run_templates)
             self.vehicle.use_lens(scen.mission.pod.lens)  # the mission's own lens record, else --lens
             run = MissionRun(self.vehicle.drivers, supervisor_for(scen), duration_s=scen.duration_s, real_link=True)
             active = _Active(run, run.poll, paced=False)
@@ -184,17 +189,52 @@ class Runtime:
             raise RunConflict(f"the recovery test needs the USV under guidance (mode GUIDE); the run is in {mode}")
         run.command(OperatorCommand(OperatorKind.RECOVERY_TEST, duration_s))
 
+    @property
+    def template_detector(self) -> bool:
+        """Whether the active run's detections are the GCS's template detector on the video (a
+        designation then crops its template from the frame)."""
+        return self.active and self.vehicle is not None and self.vehicle.needs_templates and bool(self.run_templates)
+
     def designate(self, rid: str, t_s: float, identity: str, box: tuple[float, float, float, float],
-                  reason: str = "") -> None:
+                  reason: str = "", template: NDArray[np.uint8] | None = None, frame_id: int | None = None) -> None:
         """The operator's designation of ``box`` (u, v, width, height, normalised) drawn on the
         frame of mission time ``t_s``.  Raises RunConflict where it does not apply or the run
-        no longer holds that frame, ValueError (naming the field) for a bad box."""
+        no longer holds that frame, ValueError (naming the field) for a bad box.
+
+        ``template``: the box's pixels cropped from that frame (the video link's template
+        detector, :attr:`template_detector`).  It replaces the identity's templates for the rest
+        of the run (the mission's stored templates are not touched), before the designation is
+        queued, so that the detector's next frames can find the designated vessel within the
+        designation's wait; the run records a ``template`` event.  Decision: replace, not add,
+        since the operator designates because the detector's idea of that vessel was wrong or
+        missing, and a wrong template kept would go on finding the wrong vessel."""
         run = self._check(rid)
         mode = run.supervisor.mode
         allowed = TARGET_DESIGNATION_MODES if identity == "target" else USV_DESIGNATION_MODES
         if identity in ("target", "usv") and mode not in allowed:
             raise RunConflict(f"a {identity} designation applies in {', '.join(sorted(m.value for m in allowed))}; "
                               f"the run is in {mode}")
+        if template is not None and run.observation_at(t_s) is None:  # checked before the templates change
+            raise RunConflict(f"the frame at t={t_s:.3f} s is not among the run's last frames: no template taken")
+        if template is not None:
+            if not self.template_detector or self.vehicle is None:
+                raise RunConflict("this run's detections do not come from the template detector: no template to set")
+            ident = Identity(identity)
+            before = self.run_templates.get(ident)
+            self.run_templates[ident] = [np.ascontiguousarray(template, dtype=np.uint8)]
+            try:
+                self.vehicle.load_templates(self.run_templates)
+            except ValueError as exc:
+                if before is None:
+                    self.run_templates.pop(ident, None)
+                else:
+                    self.run_templates[ident] = before
+                raise ValueError(f"box: the cropped template is unusable: {exc}") from exc
+            h, w = template.shape[:2]
+            run.note("template", f"the {identity}'s template is now the operator's {w}x{h} px crop of "
+                                 f"{'frame ' + str(frame_id) if frame_id is not None else 'the frame'} "
+                                 f"(t = {t_s:.2f} s)", identity=identity, width_px=int(w), height_px=int(h),
+                     frame_id=frame_id, frame_t_s=float(t_s))
         try:
             run.designate(t_s, identity, *box, reason=reason)
         except FrameUnknown as exc:

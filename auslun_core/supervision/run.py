@@ -305,6 +305,7 @@ class MissionRun:
         self._timed_out = False
         self._video_state: str | None = None
         self._recent_obs: deque[Observation] = deque(maxlen=OBSERVATION_RING)
+        self._noted: list[dict[str, Any]] = []
 
     # -------------------------------------------------------------------- driving it
     @property
@@ -334,6 +335,9 @@ class MissionRun:
         actions = self.supervisor.step(obs, cmds)
         self.drivers.apply(actions.pod, actions.usv)
         new = record_events(actions.events, self.modes)
+        if self._noted:
+            new = [dict(e, t=obs.t_s) for e in self._noted] + new
+            self._noted.clear()
         if self.handoff_t is None:
             self.handoff_t = handoff_time(new)
         self.events.extend(new)
@@ -342,6 +346,12 @@ class MissionRun:
         if obs.t_s - self.t0_s >= self.duration_s and self.supervisor.mode not in TERMINAL_MODES:
             self._timed_out = True
         return new
+
+    def note(self, kind: str, reason: str, **data: Any) -> None:
+        """An event of something done to the run from outside the supervisor (e.g. the detector's
+        templates changed by a designation), recorded at the next step's time, before that step's
+        own events."""
+        self._noted.append({"t": self.t_s, "kind": kind, "reason": reason, **data})
 
     def observation_at(self, t_s: float, tol_s: float = 1e-6) -> Observation | None:
         """The observation stepped on at ``t_s`` (the frame's time, s) among the last

@@ -6,6 +6,12 @@ Degrees at this edge; boxes normalised as in :class:`~auslun_core.observation.De
 image's).  A designation names the camera-view frame it was drawn on (``frame_id`` of
 ``/ws/video``); the server resolves that frame's mission time and pose (409 if the frame is too
 old or unknown).
+
+On the video link (the GCS's template detector), a designation also crops the box's pixels from
+the frame it was drawn on (the JPEG the console showed) and makes it that identity's template for
+the rest of the run (:meth:`gcs_server.runtime.Runtime.designate`; 422 naming ``box`` for a box
+smaller than 16 px a side or flat inside); the answer then says the template's size
+(``template_px``).  On the simulator the detections are the simulated detector's: no template.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from fastapi import APIRouter, HTTPException, Request, status
 from pydantic import BaseModel, Field
 
 from gcs_server.api.deps import Auth, RuntimeDep, unprocessable
+from gcs_server.api.templates import crop_template
 from gcs_server.camera_feed import CameraFeed
 from gcs_server.runtime import NoSuchRun, RunConflict
 
@@ -78,13 +85,23 @@ async def designate(run_id: str, req: Designate, request: Request, runtime: Runt
     if frame.get("run_id") not in (None, run_id):
         raise HTTPException(status.HTTP_409_CONFLICT, f"frame {req.frame_id} belongs to run {frame['run_id']}")
     b = req.box
+    template = None
     try:
+        if frame.get("source") == "video" and runtime.run_id == run_id and runtime.template_detector:
+            img = feed.frame_image(req.frame_id)
+            if img is None:
+                raise HTTPException(status.HTTP_409_CONFLICT, f"frame {req.frame_id}: its image is no longer held")
+            template = crop_template(img, b.u, b.v, b.width, b.height)
         _call(run_id, runtime.designate, float(frame["t_s"]), req.identity, (b.u, b.v, b.width, b.height),
-              reason=req.reason)
+              reason=req.reason, template=template, frame_id=req.frame_id)
     except ValueError as exc:
         field, _, reason = str(exc).partition(": ")
         raise unprocessable(field, reason) from exc
-    return {"status": f"{req.identity} designation on frame {req.frame_id} requested", "t_s": frame["t_s"]}
+    out: dict[str, object] = {"status": f"{req.identity} designation on frame {req.frame_id} requested",
+                              "t_s": frame["t_s"]}
+    if template is not None:
+        out["template_px"] = [int(template.shape[1]), int(template.shape[0])]
+    return out
 
 
 @router.post("/{run_id}/pod", dependencies=[Auth])

@@ -70,6 +70,33 @@ def decode_template(raw: bytes) -> tuple[bytes, int, int]:
     return png.tobytes(), int(w), int(h)
 
 
+def crop_template(img: np.ndarray, u: float, v: float, width: float, height: float) -> np.ndarray:
+    """The pixels of a box drawn on an image, as a detector template (a designation on the video).
+
+    The box is normalised as in :class:`~auslun_core.observation.Detection` (centre ``u`` right
+    and ``v`` down in [-1, 1], ``width``/``height`` fractions of the image's) and cropped as
+    drawn, clipped to the image.  The same rules as an uploaded template apply: each side
+    :data:`TEMPLATE_MIN_PX` px or more, not flat.
+
+    Raises:
+        ValueError: ``box: <reason>`` for a box that gives no usable template.
+    """
+    h_img, w_img = img.shape[:2]
+    cx, cy = (u + 1.0) / 2.0 * w_img, (v + 1.0) / 2.0 * h_img
+    x0, x1 = max(0, round(cx - width * w_img / 2)), min(w_img, round(cx + width * w_img / 2))
+    y0, y1 = max(0, round(cy - height * h_img / 2)), min(h_img, round(cy + height * h_img / 2))
+    if x1 - x0 < TEMPLATE_MIN_PX or y1 - y0 < TEMPLATE_MIN_PX:
+        raise ValueError(f"box: {max(0, x1 - x0)}x{max(0, y1 - y0)} px on the {w_img}x{h_img} px frame: each side "
+                         f"must be {TEMPLATE_MIN_PX} px or more to serve as the detector's template")
+    crop = np.ascontiguousarray(img[y0:y1, x0:x1])
+    grey = crop if crop.ndim == 2 else cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)
+    std = float(grey.std())
+    if std < TEMPLATE_MIN_STD_DN:
+        raise ValueError(f"box: flat image inside the box (grey-level standard deviation {std:.2f} < "
+                         f"{TEMPLATE_MIN_STD_DN:g}): nothing there to match")
+    return crop
+
+
 def _mission_or_404(store: StoreDep, mission_id: str) -> None:
     if store.get_mission(mission_id) is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no mission {mission_id!r}")
@@ -110,4 +137,4 @@ def delete_template(mission_id: str, identity: TemplateIdentity, store: StoreDep
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"mission {mission_id!r} has no {identity.value} template")
 
 
-__all__ = ["TemplateIdentity", "TemplatePublic", "decode_template", "router"]
+__all__ = ["TemplateIdentity", "TemplatePublic", "crop_template", "decode_template", "router"]

@@ -77,11 +77,12 @@ def _post_json(url: str, body: Any, token: str) -> Any:
 class Server:
     """``auslun serve`` on a fixed loopback port and data dir, which can be killed and started again."""
 
-    def __init__(self, tmp: Path, speed: float) -> None:
+    def __init__(self, tmp: Path, speed: float, extra: tuple[str, ...] = ()) -> None:
         self.port, self.viser_port = _free_port(), _free_port()
         self.data_dir = tmp / "data"
         self.log = tmp / "serve.log"
         self.speed = speed
+        self.extra = extra  # more `auslun serve` flags (e.g. a MAVLink link)
         self.url = f"http://127.0.0.1:{self.port}/"
         self.proc: subprocess.Popen[bytes] | None = None
 
@@ -89,7 +90,8 @@ class Server:
         env = dict(os.environ, AUSLUN_VISER_PORT=str(self.viser_port))
         with open(self.log, "a") as log:
             self.proc = subprocess.Popen([*_auslun(), "serve", "--host", "127.0.0.1", "--port", str(self.port),
-                                          "--data-dir", str(self.data_dir), "--speed", str(self.speed)],
+                                          "--data-dir", str(self.data_dir), "--speed", str(self.speed),
+                                          *self.extra],
                                          stdout=log, stderr=subprocess.STDOUT, env=env)
         deadline = time.monotonic() + 30
         while True:
@@ -133,8 +135,8 @@ def browser_stack() -> None:
 def make_server(tmp_path: Path) -> Iterator[Any]:
     servers: list[Server] = []
 
-    def make(speed: float) -> Server:
-        s = Server(tmp_path, speed)
+    def make(speed: float, extra: tuple[str, ...] = ()) -> Server:
+        s = Server(tmp_path, speed, extra)
         s.start()
         servers.append(s)
         return s

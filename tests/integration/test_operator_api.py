@@ -74,6 +74,7 @@ def test_token_conflicts_and_validation(client):
                json={"frame_id": header["frame_id"], "identity": "target", "box": box, "reason": "look there"})
     assert r.status_code == 200, r.text
     assert r.json()["t_s"] == header["t_s"]
+    assert "template_px" not in r.json()  # the simulator's detector takes no template from the frame
     # manual pod control, then resume
     yaw0 = state(c, rid)["pod"]["yaw_deg"]
     r = c.post(f"/api/runs/{rid}/pod", json={"yaw_rate_deg_s": 50, "reason": "pan"}, headers=auth(c))

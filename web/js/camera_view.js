@@ -126,7 +126,7 @@ function startPipeline(canvas, url, report) {
     const drawnAt = performance.timeOrigin + performance.now();
     report({
       type: 'drawn', frame_id: header.frame_id, image_frame_id: imageFrameId, boxes_frame_id: boxesFrameId,
-      t_s: header.t_s, mode: header.mode, hfov_deg: header.hfov_deg, width: W, height: H,
+      t_s: header.t_s, source: header.source, mode: header.mode, hfov_deg: header.hfov_deg, width: W, height: H,
       boxes: Array.isArray(header.boxes) ? header.boxes.length : null,
       box_list: Array.isArray(header.boxes) ? header.boxes : [],
       latency_ms: drawnAt - 1000 * header.wall_time, received_ms: receivedAt - 1000 * header.wall_time,

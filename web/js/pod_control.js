@@ -137,11 +137,13 @@ function initDrag(stage, canvas) {
     const identity = $('cam-identity').value;
     const box = { u: (s.x + p.x) - 1, v: (s.y + p.y) - 1, width: Math.abs(p.x - s.x), height: Math.abs(p.y - s.y) };
     try {
-      await api('POST', `api/runs/${rid}/designate`, {
+      const r = await api('POST', `api/runs/${rid}/designate`, {
         auth: true, what: `${identity} designation`,
         body: { frame_id: Number(s.frameId), identity, box, reason: `box drawn on frame ${s.frameId}` },
       });
-      showMessage(`${identity} designated on frame ${s.frameId}`, 'ok');
+      // on the video link the box's pixels become the identity's template (the server says its size)
+      const tpl = r && Array.isArray(r.template_px) ? `; the box (${r.template_px[0]}×${r.template_px[1]} px) is now its template` : '';
+      showMessage(`${identity} designated on frame ${s.frameId}${tpl}`, 'ok');
     } catch (err) {
       reportError(err);
     }
