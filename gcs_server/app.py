@@ -30,7 +30,7 @@ from gcs_server.api import config, health, missions, operator, plan, replay, run
 from gcs_server.api import vehicle as vehicle_api
 from gcs_server.camera_feed import CameraFeed, video_tap
 from gcs_server.runtime import Runtime
-from gcs_server.scene import MissionScene, follow_runtime, runtime_controls
+from gcs_server.scene import MissionScene, follow_runtime
 from gcs_server.settings import Settings
 from gcs_server.store import Store
 from gcs_server.vehicle import VehicleLink
@@ -96,8 +96,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
                              render_scale=settings.video_view_scale, unavailable=no_image)
     scene: MissionScene | None = None
     if settings.scene:
-        scene = MissionScene(settings.viser_port, token=app.state.token, max_rate_hz=settings.state_rate_hz,
-                             **runtime_controls(store, runtime))
+        scene = MissionScene(settings.viser_port, max_rate_hz=settings.state_rate_hz)
         scene.start()
     follow = follow_runtime(scene, runtime) if scene is not None else None
 

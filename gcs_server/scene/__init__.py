@@ -3,9 +3,8 @@
 ``geometry`` (pure: the pod frustum in viser's OpenCV convention with a vertical FOV, the one
 conversion; ring footprints, sweep arcs, the pod footprint, line and mesh arrays),
 ``mission_scene`` (:class:`MissionScene`: the viser server and its nodes), ``panel`` (the
-read-only GUI: mission, mode, legend; the actions' hand-over to the app's event loop),
-``runtime_wiring`` (the actions on the runtime, the runtime's state callback and the mission
-shown while no run is active).
+read-only GUI: mission, mode, legend; no actions, the console is the one control surface),
+``runtime_wiring`` (the runtime's state callback and the mission shown while no run is active).
 
 May import numpy, viser, the core (camera, frames, planning, types) and, for the wiring,
 :mod:`gcs_server.runtime` and :mod:`gcs_server.store`; never the app, the API routes or the
@@ -14,6 +13,6 @@ drivers.
 
 from gcs_server.scene.geometry import frustum_pose
 from gcs_server.scene.mission_scene import MissionScene
-from gcs_server.scene.runtime_wiring import follow_runtime, runtime_controls
+from gcs_server.scene.runtime_wiring import follow_runtime
 
-__all__ = ["MissionScene", "follow_runtime", "frustum_pose", "runtime_controls"]
+__all__ = ["MissionScene", "follow_runtime", "frustum_pose"]

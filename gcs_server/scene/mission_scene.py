@@ -16,9 +16,8 @@ live node is created once in :meth:`MissionScene.start` and then only moved, re-
 re-coloured or hidden through its handle, so a long run never adds scene nodes.  The geometry is
 in :mod:`gcs_server.scene.geometry`, the read-only panel in :mod:`gcs_server.scene.panel`.
 
-Threads: :meth:`update` and :meth:`set_mission` run in the app's event loop; the panel's actions
-(:meth:`trigger`, no GUI control) hand their callbacks over to the app's loop (captured by
-:meth:`start`).
+Threads: :meth:`update` and :meth:`set_mission` run in the app's event loop.  The scene has no
+actions: the console is the one control surface.
 """
 
 from __future__ import annotations
@@ -48,7 +47,7 @@ from gcs_server.scene.geometry import (
     ring_colors,
     ring_drawing,
 )
-from gcs_server.scene.panel import AbortCallback, ControlPanel, RecoveryCallback, StartCallback
+from gcs_server.scene.panel import ControlPanel
 
 DEFAULT_ASPECT = params.ASPECT_RATIO
 RING_COLORS = ((31, 119, 180), (44, 160, 44), (148, 103, 189), (23, 190, 207), (188, 189, 34), (140, 86, 75),
@@ -93,25 +92,21 @@ def legend_html() -> str:
 
 
 class MissionScene:
-    """The mission's 3D scene and its control panel.
+    """The mission's 3D scene and its read-only panel.
 
     Args:
         port: viser port on ``host`` (0: a free port, see :attr:`port`).
         host: bind address (loopback: the scene is reached through the FastAPI proxy).
-        on_start, on_abort, on_recovery_test, token: the control panel's callbacks and operator
-            token (see :class:`~gcs_server.scene.panel.ControlPanel`).
         max_rate_hz: :meth:`update` applies at most this many states per second (mode and status
             changes always go through); None applies every state.
         track_points: the USV track keeps the last this many points.
     """
 
-    def __init__(self, port: int = 8080, *, host: str = "127.0.0.1", on_start: StartCallback | None = None,
-                 on_abort: AbortCallback | None = None, on_recovery_test: RecoveryCallback | None = None,
-                 token: str | None = None, max_rate_hz: float | None = 10.0, track_points: int = 500) -> None:
+    def __init__(self, port: int = 8080, *, host: str = "127.0.0.1", max_rate_hz: float | None = 10.0,
+                 track_points: int = 500) -> None:
         self.requested_port = port
         self.host = host
-        self.panel = ControlPanel(on_start=on_start, on_abort=on_abort, on_recovery_test=on_recovery_test,
-                                  token=token)
+        self.panel = ControlPanel()
         self.min_period_s = 0.0 if not max_rate_hz else 1.0 / max_rate_hz
         self.server: viser.ViserServer | None = None
         self.run_id: str | None = None
@@ -137,27 +132,13 @@ class MissionScene:
         """Scene nodes on the server (for leak checks)."""
         return 0 if self.server is None else len(self.server.scene._handle_from_node_name)
 
-    @property
-    def status_text(self) -> str:
-        """The outcome of the last panel action."""
-        return self.panel.status_text
-
-    async def trigger(self, action: str, *, token: str | None = None) -> str:
-        """Run one panel action (``start``, ``abort``, ``recovery``); see :meth:`ControlPanel.trigger`."""
-        return await self.panel.trigger(action, token=token)
-
     def start(self) -> None:
-        """Start viser and create the live nodes; call from the app's event loop (the buttons'
-        callbacks are run there)."""
-        try:
-            loop: asyncio.AbstractEventLoop | None = asyncio.get_running_loop()
-        except RuntimeError:
-            loop = None
+        """Start viser and create the live nodes."""
         server = viser.ViserServer(host=self.host, port=self.requested_port, label="AUSLUN", verbose=False)
         self.server = server
         server.scene.set_up_direction("+z")
         self._add_live_nodes(server.scene)
-        self.panel.build(server, loop, legend_html())
+        self.panel.build(server, legend_html())
         self._resize_markers()
 
     def _add_live_nodes(self, sc: viser.SceneApi) -> None:

@@ -1,5 +1,5 @@
-"""The scene on the runtime: the panel's callbacks (:func:`runtime_controls`) and the state
-callback that draws a run's mission and moves the live nodes (:func:`follow_runtime`).
+"""The scene on the runtime: the state callback that draws a run's mission and moves the live
+nodes (:func:`follow_runtime`).
 
 While no run is active the scene is never empty: it shows the newest saved mission if it was
 saved (or edited) after the last run started, else the last run's mission at that run's last
@@ -20,37 +20,6 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 IDLE_CHECK_S = 2.0  # while no run is active, how often the scene looks for a newer mission to show
-
-
-def runtime_controls(store: Store, runtime: Runtime) -> dict[str, Any]:
-    """The panel's callbacks on the runtime: start the mission of the latest run (else the newest
-    stored mission), abort or trigger the recovery test of the active run.  Errors (RunConflict...)
-    propagate to the panel."""
-    from gcs_server.runtime import RunConflict
-
-    async def on_start(seed: int) -> None:
-        runs = store.list_runs()
-        m = store.get_mission(runs[-1]["mission_id"]) if runs else None
-        if m is None:
-            missions = store.list_missions()
-            if not missions:
-                raise RunConflict("no stored mission: create one in the console first")
-            m = store.get_mission(missions[-1]["id"])
-        assert m is not None
-        runtime.start(m["id"], m["mission"], seed, None)
-
-    def active_run() -> str:
-        if runtime.run_id is None or not runtime.active:
-            raise RunConflict("no active run")
-        return runtime.run_id
-
-    async def on_abort() -> None:
-        runtime.abort(active_run())
-
-    async def on_recovery_test(duration_s: float) -> None:
-        runtime.recovery_test(active_run(), duration_s)
-
-    return {"on_start": on_start, "on_abort": on_abort, "on_recovery_test": on_recovery_test}
 
 
 def idle_mission(store: Store) -> tuple[tuple[Any, ...], dict[str, Any], str | None] | None:

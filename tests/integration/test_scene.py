@@ -28,8 +28,8 @@ from auslun_core.camera import image_ray_ground_hits, vfov_from_hfov
 from auslun_core.mission import load_mission
 from auslun_core.planning.rings import RingPlanner
 from gcs_server import viser_proxy
-from gcs_server.runtime import RunConflict, Runtime
-from gcs_server.scene import MissionScene, follow_runtime, frustum_pose, runtime_controls
+from gcs_server.runtime import Runtime
+from gcs_server.scene import MissionScene, follow_runtime, frustum_pose
 from gcs_server.settings import Settings
 from gcs_server.store import Store
 
@@ -177,64 +177,36 @@ def test_scene_throttles_but_passes_mode_changes() -> None:
         s.stop()
 
 
-def test_panel_callbacks_run_in_the_app_loop_and_show_errors() -> None:
-    calls: list[tuple[Any, ...]] = []
-
-    async def main() -> None:
-        app_loop = asyncio.get_running_loop()
-
-        async def on_start(seed: int) -> None:
-            calls.append(("start", seed, asyncio.get_running_loop() is app_loop))
-            raise RunConflict("a run is already active: abc")
-
-        async def on_abort() -> None:
-            calls.append(("abort", asyncio.get_running_loop() is app_loop))
-
-        s = MissionScene(0, on_start=on_start, on_abort=on_abort, token="s3cret")
-        s.start()
-        try:
-            viser_loop = server_of(s)._event_loop  # where viser runs button callbacks
-
-            async def click(action: str, token: str) -> str:
-                return await asyncio.wrap_future(
-                    asyncio.run_coroutine_threadsafe(s.trigger(action, token=token), viser_loop))
-
-            assert "refused" in await click("abort", "wrong") and not calls
-            msg = await click("start", "s3cret")
-            assert msg == "Start failed: a run is already active: abc" and s.status_text == msg
-            assert s.panel.gui["status"].content == msg
-            assert await click("abort", "s3cret") == "Abort: done"
-            assert "not available" in await click("recovery", "s3cret")
-        finally:
-            s.stop()
-
-    asyncio.run(main())
-    assert calls == [("start", 1, True), ("abort", True)]
+def test_the_panel_has_no_control() -> None:
+    """The console is the one control surface: the scene's GUI is text only (no button, field or slider)."""
+    s = MissionScene(0)
+    s.start()
+    try:
+        kinds = {type(h).__name__ for h in s.panel.gui.values()}
+        assert kinds and kinds <= {"GuiMarkdownHandle", "GuiHtmlHandle"}, kinds
+        assert not hasattr(s, "trigger") and not hasattr(s.panel, "trigger")
+    finally:
+        s.stop()
 
 
 def test_runtime_wiring(tmp_path: Path) -> None:
-    """runtime_controls + follow_runtime: start from the panel, the run's mission drawn, abort."""
+    """follow_runtime: a run started through the runtime (as the console's REST call does) is drawn."""
     async def main() -> None:
         store = Store(tmp_path)
         runtime = Runtime(store, Settings(data_dir=tmp_path, speed=20.0))
-        s = MissionScene(0, max_rate_hz=None, **runtime_controls(store, runtime))
+        s = MissionScene(0, max_rate_hz=None)
         s.start()
         runtime.on_state = follow_runtime(s, runtime)
         try:
-            assert "no stored mission" in await s.trigger("start")
-            assert "no active run" in await s.trigger("abort")
             body, _ = case("corridor")
-            store.create_mission("corridor", body)
-            assert await s.trigger("start") == "Start: done"
+            mid = store.create_mission("corridor", body)["id"]
+            runtime.start(mid, body, 1, None)
             t0 = time.monotonic()
             while s.run_id is None and time.monotonic() - t0 < 10:
                 await asyncio.sleep(0.01)
             assert s.run_id == runtime.run_id
             assert node(s, "/plan/sweeps") is not None
-            assert "already active" in await s.trigger("start")  # one run at a time
-            msg = await s.trigger("recovery")  # refused outside GUIDE, with the runtime's reason
-            assert msg == "Recovery test: done" or (msg.startswith("Recovery test failed") and "GUIDE" in msg)
-            assert await s.trigger("abort") == "Abort: done"
+            runtime.abort(runtime.run_id)
             t0 = time.monotonic()
             while runtime.active and time.monotonic() - t0 < 10:
                 await asyncio.sleep(0.01)
