@@ -48,7 +48,7 @@ from auslun_core.supervision.modes import (
     OperatorCommand,
     OperatorKind,
 )
-from auslun_core.supervision.run import FrameUnknown, MissionRun
+from auslun_core.supervision.run import VIDEO_DESIGNATION_TOL_S, FrameUnknown, MissionRun
 from gcs_server.schemas import StateMessage
 from gcs_server.settings import Settings
 from gcs_server.store import BackgroundWriter, Store
@@ -214,7 +214,8 @@ class Runtime:
         if identity in ("target", "usv") and mode not in allowed:
             raise RunConflict(f"a {identity} designation applies in {', '.join(sorted(m.value for m in allowed))}; "
                               f"the run is in {mode}")
-        if template is not None and run.observation_at(t_s) is None:  # checked before the templates change
+        tol_s = VIDEO_DESIGNATION_TOL_S if self.vehicle is not None and self.vehicle.needs_templates else 1e-6
+        if template is not None and run.observation_at(t_s, tol_s) is None:  # checked before the templates change
             raise RunConflict(f"the frame at t={t_s:.3f} s is not among the run's last frames: no template taken")
         if template is not None:
             if not self.template_detector or self.vehicle is None:
@@ -236,7 +237,7 @@ class Runtime:
                                  f"(t = {t_s:.2f} s)", identity=identity, width_px=int(w), height_px=int(h),
                      frame_id=frame_id, frame_t_s=float(t_s))
         try:
-            run.designate(t_s, identity, *box, reason=reason)
+            run.designate(t_s, identity, *box, reason=reason, tol_s=tol_s)
         except FrameUnknown as exc:
             raise RunConflict(str(exc)) from exc
 

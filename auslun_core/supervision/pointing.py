@@ -96,6 +96,15 @@ class SupervisorParams:
             identity within its box's radius, then is dropped.
         designation_hold_s: once matched, detections of that identity are taken only within
             the designated direction (followed frame to frame) for this long.
+        designation_pose_sigma_rad: the pod's pointing feedback noise (per axis, the paper's
+            sigma_alpha = sigma_epsilon).  The designated direction is taken in one frame's pose
+            and each detection's in its own, so a detection of the same vessel differs from it by
+            about sqrt(2) times this per axis: the match radius is the box's radius and two
+            such sigmas added in quadrature (2.0 deg at 0.71 deg), or a detection of the
+            designated vessel would miss a box drawn tight around it (seen on the MAVLink video
+            link: 0.8 deg off a 1.0 deg box).  Two, not three: a vessel 2.5 deg from the
+            designated one stays out (the supervisor test's decoy, 30 m off at 700 m); within
+            the radius only the nearest detection is taken.
         manual_rate_hold_s: in MANUAL, the operator's rates apply for this long after the
             command that gave them (a dead man's hold: a console that stops sending stops the pod).
     """
@@ -137,6 +146,7 @@ class SupervisorParams:
     passing_fusion_s: float = 1.0
     designation_wait_s: float = 3.0
     designation_hold_s: float = 5.0
+    designation_pose_sigma_rad: float = P.AZIMUTH_SIGMA_RAD
     manual_rate_hold_s: float = 0.5
 
     def __post_init__(self) -> None:

@@ -262,6 +262,13 @@ OBSERVATION_RING = 50
 DESIGNATION_MIN_RADIUS_RAD = math.radians(0.5)
 
 
+#: a designation on a video link's frame takes the pose of the nearest observation within this
+#: time (s): the camera view may show frames the detector skipped.  At the pod's slew rate
+#: (60 deg/s) a pose 0.3 s off is off by at most 18 deg, but an operator draws on a still view
+#: (in MANUAL, once the pod has settled, the poses of neighbouring frames agree).
+VIDEO_DESIGNATION_TOL_S = 0.3
+
+
 class FrameUnknown(LookupError):
     """A designation on a frame the run no longer holds (or never stepped on)."""
 
@@ -354,20 +361,26 @@ class MissionRun:
         self._noted.append({"t": self.t_s, "kind": kind, "reason": reason, **data})
 
     def observation_at(self, t_s: float, tol_s: float = 1e-6) -> Observation | None:
-        """The observation stepped on at ``t_s`` (the frame's time, s) among the last
-        :data:`OBSERVATION_RING`; None if it is not (or no longer) held."""
-        for obs in reversed(self._recent_obs):
-            if abs(obs.t_s - t_s) <= tol_s:
-                return obs
-        return None
+        """The observation stepped on nearest ``t_s`` (the frame's time, s) among the last
+        :data:`OBSERVATION_RING`, if it is within ``tol_s`` of it; None if none is (or no longer) held."""
+        best: Observation | None = None
+        for obs in self._recent_obs:
+            if abs(obs.t_s - t_s) <= tol_s and (best is None or abs(obs.t_s - t_s) < abs(best.t_s - t_s)):
+                best = obs
+        return best
 
     def designate(self, t_s: float, identity: str, u: float, v: float, width: float, height: float,
-                  reason: str = "") -> OperatorCommand:
+                  reason: str = "", tol_s: float = 1e-6) -> OperatorCommand:
         """Queue the operator's designation of a box drawn on the frame of time ``t_s``: centre
         (``u`` right, ``v`` down, in [-1, 1] as in :class:`~auslun_core.observation.Detection`),
         ``width`` and ``height`` as fractions of the image's; its line of sight in L is taken in
         that frame's pose (UAV attitude, pod angles and HFOV), its radius from the box's
         half-diagonal (at least :data:`DESIGNATION_MIN_RADIUS_RAD`).  Returns the command.
+
+        ``tol_s``: the pose is the nearest observation's within this time of ``t_s``.  On the
+        simulator every camera-view frame is an observation (the default, exact); on a video link
+        the view may show a frame the detector skipped (it was busy), so the server takes the
+        nearest observation within :data:`VIDEO_DESIGNATION_TOL_S`.
 
         Raises:
             FrameUnknown: the run does not hold that frame.
@@ -379,7 +392,7 @@ class MissionRun:
                                 ("box.height", height, 0.0, 2.0)):
             if not (math.isfinite(x) and lo <= x <= hi) or (name in ("box.width", "box.height") and x <= 0):
                 raise ValueError(f"{name}: must be in {'(0' if lo == 0 else '[-1'}, {hi:g}], got {x!r}")
-        obs = self.observation_at(t_s)
+        obs = self.observation_at(t_s, tol_s)
         if obs is None:
             held = f"{self._recent_obs[0].t_s:.2f}-{self._recent_obs[-1].t_s:.2f} s" if self._recent_obs else "none"
             raise FrameUnknown(f"the frame at t={t_s:.3f} s is not among the run's last {OBSERVATION_RING} frames "
@@ -526,5 +539,6 @@ class MissionRun:
             truth=truth, link=link, scan=ScanProgressState.of(sup.scan, self.t_s))
 
 
-__all__ = ["FrameUnknown", "GroundTruth", "LinkState", "MissionResult", "MissionRun", "NavigationState", "PodState",
-           "RunState", "ScanProgressState", "TrackState", "TruthState", "counters", "handoff_time", "record_events"]
+__all__ = ["VIDEO_DESIGNATION_TOL_S", "FrameUnknown", "GroundTruth", "LinkState", "MissionResult", "MissionRun",
+           "NavigationState", "PodState", "RunState", "ScanProgressState", "TrackState", "TruthState", "counters",
+           "handoff_time", "record_events"]

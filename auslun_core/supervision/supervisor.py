@@ -328,9 +328,11 @@ class Supervisor:
                         identity=ident.value, accepted=False)
             return
         assert c.line_of_sight is not None
-        self._designation = _Designation(ident, np.asarray(c.line_of_sight, dtype=float), c.radius_rad, t, c.reason)
+        radius = math.hypot(c.radius_rad, 2.0 * math.sqrt(2.0) * self.params.designation_pose_sigma_rad)
+        self._designation = _Designation(ident, np.asarray(c.line_of_sight, dtype=float), radius, t, c.reason)
         self._event(t, "designation", f"operator designates the {ident.value}{self._why(c)}", identity=ident.value,
-                    accepted=True, radius_deg=math.degrees(c.radius_rad), reason_given=c.reason)
+                    accepted=True, radius_deg=math.degrees(radius), box_radius_deg=math.degrees(c.radius_rad),
+                    reason_given=c.reason)
 
     def _angle_to(self, obs: Observation, det: Detection, los: FloatArray) -> float:
         return math.acos(min(1.0, max(-1.0, float(np.dot(line_of_sight_L(obs, det, self.params.aspect_ratio), los)))))
@@ -400,11 +402,15 @@ class Supervisor:
                                                f"{det.confidence:.2f}, {angle:.1f} deg from the box")
 
     def _designated(self, obs: Observation, identity: Identity, dets: list[Detection]) -> list[Detection] | None:
-        """``dets`` within a matched designation of ``identity`` (None: no such designation)."""
+        """The one of ``dets`` nearest a matched designation of ``identity``'s followed direction,
+        if within its radius (an empty list: none is; None: no such designation).  One only: with
+        the pose slack of the radius another vessel may lie within it too."""
         d = self._designation
         if d is None or d.matched_s is None or d.identity is not identity:
             return None
-        return [x for x in dets if self._angle_to(obs, x, d.los) <= d.radius_rad]
+        near = [(self._angle_to(obs, x, d.los), i) for i, x in enumerate(dets)]
+        inside = [(a, i) for a, i in near if a <= d.radius_rad]
+        return [dets[min(inside)[1]]] if inside else []
 
     def _pod_command(self, c: OperatorCommand, t: float, obs: Observation) -> None:
         p = self.params

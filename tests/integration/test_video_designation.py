@@ -97,8 +97,13 @@ def test_a_box_drawn_on_the_video_becomes_the_targets_template_and_track(tmp_pat
                        headers=hdr)
             assert r.status_code == 200, r.text
             wait_for(lambda: run.supervisor.mode.value == "MANUAL", 10.0, 0.1, "MANUAL")
-            wait_for(lambda: abs(run.state().pod.hfov_rad - math.radians(hfov)) < math.radians(0.2)
-                     and abs(math.degrees(run.state().pod.pitch_rad) - pitch) < 0.3, 15.0, 0.1, "the pod on the target")
+            def on_target() -> bool:
+                pod = run.state().pod
+                return (abs(pod.hfov_rad - math.radians(hfov)) < math.radians(0.2)
+                        and abs(math.degrees(pod.pitch_rad) - pitch) < 0.3
+                        and abs(math.degrees(pod.yaw_rad) - yaw_rel) < 0.3)
+
+            wait_for(on_target, 20.0, 0.1, "the pod on the target")
             with c.websocket_connect("/ws/video?fps=10") as ws:
                 before = [_frame(ws) for _ in range(10)]  # aimed at the target: the wrong template finds nothing
                 h = before[-1]
@@ -108,7 +113,11 @@ def test_a_box_drawn_on_the_video_becomes_the_targets_template_and_track(tmp_pat
                 r = c.post(f"/api/runs/{rid}/designate", json={"frame_id": h["frame_id"], "identity": "target",
                            "box": {"u": 0.0, "v": 0.0, "width": 0.2, "height": 0.15}}, headers=hdr)
                 assert r.status_code == 200, r.text
-                wait_for(lambda: run.supervisor.mode.value == "TRACK_TARGET", 10.0, 0.05, "TRACK_TARGET")
+                try:
+                    wait_for(lambda: run.supervisor.mode.value == "TRACK_TARGET", 10.0, 0.05, "TRACK_TARGET")
+                except AssertionError as exc:
+                    said = [e for e in run.events if e["kind"] in ("mode", "designation", "template")]
+                    raise AssertionError(f"{exc}: {said}; pod {run.state().pod}, aimed {pitch, yaw_rel, hfov}") from exc
                 after = [_frame(ws) for _ in range(10)]
             # the track is the designated vessel's: its estimate near the target once the laser ranged it
             wait_for(lambda: run.summary()["estimator"]["target"]["bearing_range"] >= 3, 30.0, 0.2,

@@ -246,7 +246,7 @@ def test_designation_waits_then_drops_and_is_ignored_where_it_does_not_apply():
     sup, w = make()
     step(sup, w, OperatorCommand("start"))
     obs = w.observe()
-    away = Detection(Identity.TARGET, 1.0, 0.0, 0.0, 0.01)
+    away = Detection(Identity.TARGET, 1.0, -0.95, 0.95, 0.01)  # a corner near the UAV: water only
     w.apply(sup.step(obs, (OperatorCommand("pod"),)))  # MANUAL: the pod looks nowhere near the target
     events = []
     events += step(sup, w, designation(obs, away)).events
@@ -287,6 +287,9 @@ def test_on_the_simulator_a_box_drawn_on_a_frame_tracks_that_vessel_within_2_s()
     t_frame, det = frame
     with pytest.raises(FrameUnknown):
         run.designate(t_frame - 60.0, "target", det.u, det.v, det.width, det.width)
+    with pytest.raises(FrameUnknown):  # between two frames: exact by default
+        run.designate(t_frame + 0.04, "target", det.u, det.v, det.width, det.width)
+    assert run.observation_at(t_frame + 0.04, 0.3) is run.observation_at(t_frame)  # the nearest within 0.3 s
     with pytest.raises(ValueError, match="box.width"):
         run.designate(t_frame, "target", det.u, det.v, 0.0, det.width)
     t0 = sim.t_s
