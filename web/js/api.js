@@ -69,8 +69,9 @@ function describeHttpError(status, body, what) {
   return new ApiError(status, `${what} failed: ${statusHead(status)}${text ? ': ' + text : ''}`, fields);
 }
 
-// Throws ApiError with a readable message; returns the parsed JSON (or the text).
-export async function api(method, path, { body, auth = false, form, what } = {}) {
+// Throws ApiError with a readable message; returns the parsed JSON (or the text), or with
+// `raw` the Response itself when it succeeded (a binary answer: an image and its headers).
+export async function api(method, path, { body, auth = false, form, what, raw: rawResponse = false } = {}) {
   const label = what || `${method} /${path}`;
   const headers = { Accept: 'application/json' };
   if (auth && getToken()) headers.Authorization = `Bearer ${getToken()}`;
@@ -87,6 +88,7 @@ export async function api(method, path, { body, auth = false, form, what } = {})
   } catch (err) {
     throw new ApiError(0, `${label} failed: cannot reach the server (${err.message || err})`);
   }
+  if (rawResponse && resp.ok) return resp;
   const ctype = resp.headers.get('content-type') || '';
   let data = null;
   const raw = await resp.text();

@@ -1,16 +1,23 @@
-// A base image under the map, from a file the operator picks: PNG or JPEG, placed in the
-// mission's local frame by its corners in local metres (x east, y north; north up, no
-// rotation) or by a world file (.pgw / .jgw / .wld: pixel size, no rotation terms, the centre
-// of the upper-left pixel).  The file is read in the browser (an object URL): it never leaves
-// it, and nothing comes from the internet.  Shown in its own pane under the grid and the
-// polygon, with an opacity slider.
+// A base image under the map, from a file the operator picks.  PNG or JPEG: read in the browser
+// (an object URL: the file never leaves it) and placed in the mission's local frame by its
+// corners in local metres (x east, y north; north up, no rotation) or by a world file (.pgw /
+// .jgw / .wld: pixel size, no rotation terms, the centre of the upper-left pixel).  GeoTIFF or
+// MBTiles: browsers decode neither, so the file goes to `POST /api/base-layer` with the
+// mission's geographic origin (the Import fields, as for a GeoJSON / KML import) and the saved
+// mission's id; the server answers one PNG warped into the local frame and its corners
+// (X-Bounds-M), placed as a PNG's, and keeps nothing.  Nothing comes from the internet.  Shown in
+// its own pane under the grid and the polygon, with an opacity slider.
+import { $ } from './util.js';
+import { api } from './api.js';
 import { showMessage } from './messages.js';
 import { map } from './map.js';
 import { control, panelToggle } from './map_panel.js';
+import { state } from './state.js';
 
 export const BASE_PANE = 'basePane';
 const IMAGE_TYPES = ['image/png', 'image/jpeg'];
-const base = { overlay: null, url: null, size: null, name: '' };
+const SERVER_FILE = /\.(tiff?|mbtiles)$/i;
+const base = { overlay: null, url: null, size: null, name: '', info: '' };
 const el = {};
 
 // Corners [west, south, east, north] (m) from a world file's six lines and the image size (px).
@@ -54,7 +61,8 @@ function apply() {
       pane: BASE_PANE, opacity, interactive: false, className: 'auslun-base-image', alt: base.name,
     }).addTo(map);
   }
-  el.status.textContent = `${base.name} (${base.size[0]}×${base.size[1]} px) at x ${c[0]}…${c[2]} m, y ${c[1]}…${c[3]} m`;
+  el.status.textContent = `${base.name} (${base.size[0]}×${base.size[1]} px) at x ${c[0]}…${c[2]} m, y ${c[1]}…${c[3]} m`
+    + (base.info ? ` · ${base.info}` : '');
 }
 
 function removeBase() {
@@ -63,6 +71,7 @@ function removeBase() {
   base.overlay = null;
   base.url = null;
   base.size = null;
+  base.info = '';
   el.file.value = '';
   el.world.value = '';
   el.status.textContent = 'no base image';
@@ -77,25 +86,86 @@ function imageSize(url) {
   });
 }
 
-async function loadImage() {
-  const file = el.file.files && el.file.files[0];
-  if (!file) return;
-  if (!IMAGE_TYPES.includes(file.type) && !/\.(png|jpe?g)$/i.test(file.name)) {
-    showMessage(`Base image not loaded: ${file.name} is not a PNG or JPEG file.`, 'error');
-    return;
-  }
-  const url = URL.createObjectURL(file);
+// Shows the image at `url` (revoked if it does not load) in place of the current one.
+async function showImage(url, name, info) {
+  let size;
   try {
-    base.size = await imageSize(url);
+    size = await imageSize(url);
   } catch (err) {
     URL.revokeObjectURL(url);
-    showMessage(`Base image not loaded: ${err.message}.`, 'error');
-    return;
+    throw err;
   }
   if (base.overlay) { map.removeLayer(base.overlay); base.overlay = null; }
   if (base.url) URL.revokeObjectURL(base.url);
-  base.url = url;
-  base.name = file.name;
+  Object.assign(base, { url, size, name, info });
+}
+
+function refuse(text) {
+  el.file.classList.add('invalid');
+  el.status.textContent = text;
+  showMessage(`Base image not loaded: ${text}.`, 'error');
+}
+
+// A GeoTIFF or MBTiles file: warped and placed by the server (the origin of the Import fields).
+async function loadViaServer(file) {
+  const lat = $('origin-lat').value.trim();
+  const lon = $('origin-lon').value.trim();
+  if (lat === '' || lon === '') {
+    refuse(`${file.name} is placed by its geographic coordinates: give the mission's origin first (origin lat and lon, under Import)`);
+    return;
+  }
+  const params = new URLSearchParams({ origin_lat: lat, origin_lon: lon });
+  const alt = $('origin-alt').value.trim();
+  if (alt !== '') params.set('origin_alt', alt);
+  if (state.missionId) params.set('mission_id', state.missionId);
+  const form = new FormData();
+  form.append('file', file, file.name);
+  el.status.textContent = `reading ${file.name} on the server…`;
+  let resp;
+  try {
+    resp = await api('POST', `api/base-layer?${params}`, { form, auth: true, raw: true, what: `Loading the base image ${file.name}` });
+  } catch (err) {
+    el.file.classList.add('invalid');
+    el.status.textContent = `not loaded: ${err.message}`;
+    showMessage(err.message, 'error');
+    return;
+  }
+  const bounds = (resp.headers.get('X-Bounds-M') || '').split(',').map(Number);
+  if (bounds.length !== 4 || bounds.some((v) => !isFinite(v))) {
+    refuse(`the server gave no corners for ${file.name}`);
+    return;
+  }
+  const info = resp.headers.get('X-Base-Layer') || '';
+  try {
+    await showImage(URL.createObjectURL(await resp.blob()), file.name, info);
+  } catch (err) {
+    refuse(err.message);
+    return;
+  }
+  el.world.value = '';
+  setCorners(bounds);
+  apply();
+  showMessage(`Base image ${file.name} placed by the server (${info}); the file was not kept.`, 'ok');
+}
+
+async function loadImage() {
+  const file = el.file.files && el.file.files[0];
+  if (!file) return;
+  el.file.classList.remove('invalid');
+  if (SERVER_FILE.test(file.name) || file.type === 'image/tiff') {
+    await loadViaServer(file);
+    return;
+  }
+  if (!IMAGE_TYPES.includes(file.type) && !/\.(png|jpe?g)$/i.test(file.name)) {
+    refuse(`${file.name} is not a PNG, JPEG, GeoTIFF or MBTiles file`);
+    return;
+  }
+  try {
+    await showImage(URL.createObjectURL(file), file.name, '');
+  } catch (err) {
+    refuse(err.message);
+    return;
+  }
   if (!corners()) { // a first guess: the view, at the image's aspect ratio; the operator corrects it
     const b = map.getBounds();
     const w = (b.getEast() - b.getWest()) * 0.8;
@@ -121,7 +191,7 @@ async function loadWorldFile() {
 
 const FORM = `<button id="base-toggle" type="button" class="auslun-btn">base image</button>
   <div id="base-panel" class="auslun-ctl auslun-panel auslun-panel-down auslun-form" hidden>
-    <label class="auslun-wide">image (PNG, JPEG) <input id="base-file" type="file" accept="image/png,image/jpeg,.png,.jpg,.jpeg"></label>
+    <label class="auslun-wide">image (PNG, JPEG, GeoTIFF, MBTiles) <input id="base-file" type="file" accept="image/png,image/jpeg,image/tiff,.png,.jpg,.jpeg,.tif,.tiff,.mbtiles"></label>
     <label class="auslun-wide">world file (optional) <input id="base-world" type="file" accept=".pgw,.jgw,.wld,.pngw,.jpgw,.jpegw,text/plain"></label>
     <div class="auslun-grid">
       <label>west x <input id="base-west" type="number" step="any"></label>
@@ -132,7 +202,8 @@ const FORM = `<button id="base-toggle" type="button" class="auslun-btn">base ima
     <label class="auslun-wide">opacity <input id="base-opacity" type="range" min="0" max="1" step="0.05" value="0.7"></label>
     <div class="auslun-row"><button id="base-remove" type="button">remove</button></div>
     <div id="base-status" class="auslun-note">no base image</div>
-    <div class="auslun-note">corners in local metres, north up; the file stays in this browser</div>
+    <div class="auslun-note">PNG, JPEG: corners in local metres, north up; the file stays in this browser</div>
+    <div class="auslun-note">GeoTIFF, MBTiles: placed by the server from the origin under Import; not kept</div>
   </div>`;
 
 export function baseLayerControl() {
