@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import sqlite3
+import time
 from pathlib import Path
 
 import cv2
@@ -147,6 +148,29 @@ def test_the_coarsest_overview_still_as_fine_as_the_output_is_decoded(tmp_path: 
     small = render_base_layer(path, ORG, default_area())
     assert max(small.width_px, small.height_px) == 340
     assert colour(small) == 0 and "overview 1 of 2" in small.description, small.description
+
+
+def test_a_large_raster_is_averaged_down_to_4096_px(tmp_path: Path) -> None:
+    """6000 x 4000 px of 1.7 m (10 km x 4.4 km): shown at 4096 px on its long side, the marker in place."""
+    w, s, e, n = 54.555, 24.45, 54.655, 24.49
+    h_px, w_px, col, row = 4000, 6000, 4321, 1234
+    img = np.full((h_px, w_px), 40, np.uint8)
+    img[row - 4:row + 5, col - 4:col + 5] = 255
+    path = write_geotiff(tmp_path / "big.tif", img, keys=geokeys(2, 4326), photometric="minisblack",
+                         scale=((e - w) / w_px, (n - s) / h_px, 0), tie=(0, 0, 0, w, n, 0))
+    t0 = time.perf_counter()
+    layer = render_base_layer(path, ORG, default_area())
+    took = time.perf_counter() - t0
+    want = enu_bounds(lambda a, b: (n - b * (n - s), w + a * (e - w)))
+    assert _within(layer.bounds_m, want, 0.05), (layer.bounds_m, want)
+    assert layer.width_px == bl.MAX_OUT_PX and layer.height_px < bl.MAX_OUT_PX
+    assert layer.pixel_m == pytest.approx((want[2] - want[0]) / bl.MAX_OUT_PX, rel=1e-6)
+    mx, my = enu(n - (row + 0.5) / h_px * (n - s), w + (col + 0.5) / w_px * (e - w))
+    c, r, ow, oh = bright_centroid(layer.png)
+    err = math.hypot(*(np.subtract(local_of_pixel(c, r, layer.bounds_m, ow, oh), (float(mx), float(my)))))
+    print(f"6000x4000 px GeoTIFF -> {ow}x{oh} px at {layer.pixel_m:.2f} m in {took:.2f} s "
+          f"({len(layer.png) / 1e6:.1f} MB PNG); marker off by {err:.2f} m")
+    assert err < 0.5 * layer.pixel_m
 
 
 def test_the_mission_area_bounds_what_is_shown(tmp_path: Path) -> None:
