@@ -28,7 +28,7 @@ from auslun_core import __version__
 from gcs_server import viser_proxy
 from gcs_server.api import config, health, missions, operator, plan, replay, runs, templates, video_view, ws
 from gcs_server.api import vehicle as vehicle_api
-from gcs_server.camera_feed import CameraFeed, video_tap
+from gcs_server.camera_feed import CameraFeed, FrameRecorder, video_tap
 from gcs_server.runtime import Runtime
 from gcs_server.scene import MissionScene, follow_runtime, runtime_controls
 from gcs_server.settings import Settings
@@ -92,8 +92,13 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     tap = video_tap(vehicle)
     no_image = ("no video stream: the server was started without --video (the camera's onboard detections "
                 "are used)") if settings.link == "mavlink" and tap is None else None
+    has_image = settings.link == "sim" or tap is not None
+    recorder = (FrameRecorder(settings.record_video_fps, runtime.writer, store,
+                              speed=settings.speed if settings.link == "sim" else 1.0)
+                if settings.record_video_fps > 0 and has_image else None)
     camera_feed = CameraFeed(settings.video_view_fps, video=tap, get_mode=lambda: runtime.state.get("mode"),
-                             render_scale=settings.video_view_scale, unavailable=no_image)
+                             render_scale=settings.video_view_scale, unavailable=no_image, recorder=recorder,
+                             get_run_id=lambda: runtime.run_id if runtime.active else None)
     scene: MissionScene | None = None
     if settings.scene:
         scene = MissionScene(settings.viser_port, token=app.state.token, max_rate_hz=settings.state_rate_hz,

@@ -23,11 +23,25 @@ Where the image comes from:
   frames, the stream's own ``frames_dropped`` no longer counts the frames the detector skipped
   (the detector's ``dropped_frames`` still does).
 
-Frames are made only while at least one client is connected, at most at the highest rate a
-client asked for (capped by ``--video-view-fps``), on a grid of slots one period apart (a
-half-period early allowed, so that the ticks' jitter does not skip every other one; a late
-frame moves the grid, so no burst follows it).  A snapshot taken while the previous one is
-still being drawn replaces any not yet drawn (``frames_skipped``).
+Frames for the view are made only while at least one client is connected, at most at the
+highest rate a client asked for (capped by ``--video-view-fps``), on a grid of slots one period
+apart (a half-period early allowed, so that the ticks' jitter does not skip every other one; a
+late frame moves the grid, so no burst follows it).  A snapshot taken while the previous one is
+still being drawn replaces any not yet drawn (``frames_skipped``).  The record's snapshots have
+a slot of their own: one taken for the view never replaces one the record is waiting for, so a
+recorded frame always shows the tick of its slot (a tick taken for both is drawn once).
+
+The record for the replay (:class:`FrameRecorder`, ``--record-video-fps``, 0: off): while a run
+is active, a frame every ``max(1, speed) / fps`` mission seconds is also written to the store
+(``frames``, keyed by run and mission time), whether or not a client is connected.  It is the
+frame of the view with the same header (and ``recorded: true``), but smaller: scaled to
+:data:`RECORD_WIDTH_PX` wide (the simulator's half-size render as drawn, before the view scales it
+up) and encoded at :data:`RECORD_JPEG_QUALITY`, about 20 kB, against 75 kB for the view's.  On the
+simulator a frame that only the record wants is still a render (about 25-30 ms of CPU at half
+size on a 2-core AMD EPYC), made in the feed's thread like the others, so the run loop never
+waits for it; the default 2 frames/s cost 5-6 % of a core.  The encoding is done there too and
+the write goes through the store's background writer.  At :data:`RECORD_MAX_FRAMES` of a run the
+stored frames are thinned to half and the period doubled (like the state record).
 
 Wire format (one binary WebSocket message per frame, so that image and boxes cannot be
 mismatched): a 4-byte big-endian header length, the UTF-8 JSON header, then the JPEG bytes
@@ -71,6 +85,7 @@ from auslun_core.drivers.vehicle_sim.video_source import CameraScene, world_scen
 from auslun_core.observation import Detection
 from auslun_core.sim.runner import Simulator
 from auslun_core.sim.world import Arrival
+from gcs_server.store import BackgroundWriter, Store
 
 log = logging.getLogger(__name__)
 
@@ -92,6 +107,13 @@ VIDEO_RING = 16
 VIDEO_DETECTOR_WAIT_S = 0.5
 #: frame headers kept by frame id for the operator's designations (10 s at 10 frames/s)
 FRAME_RING = 100
+#: width of the frames recorded for the replay (px; the height keeps the image's aspect): half the view's
+RECORD_WIDTH_PX = 640
+#: JPEG quality of the recorded frames (a 640x360 render: about 20 kB at 70, against 25 kB at the view's 80)
+RECORD_JPEG_QUALITY = 70
+#: a run's recorded frames are thinned to half (and the record period doubled) when they reach this
+#: (30 min of mission at 2 frames/s, about 70 MB)
+RECORD_MAX_FRAMES = 3600
 
 
 def pack(header: dict[str, Any], jpeg: bytes) -> bytes:
@@ -205,8 +227,99 @@ class VideoClient:
         self.offered += 1
 
 
+class FrameRecorder:
+    """Which frames of a run go into its record for the replay, and their writing (module docstring).
+
+    A frame every :attr:`period_s` of mission time (``max(1, speed) / fps``: at most ``fps`` per
+    mission second and per wall second), on a grid like the state record's (a late frame moves it,
+    no burst follows).  :meth:`due` is asked with each frame the feed could make (from the event
+    loop on the simulator, from the feed's thread on the video link); :meth:`put` encodes a frame
+    small and hands the write to the store's background writer (from the feed's thread).
+
+    Args:
+        fps: recorded frames per second (> 0; ``--record-video-fps``).
+        writer: the store's background writer (the runtime's).
+        store: the store.
+        speed: simulated time per wall second (1 on the MAVLink link).
+        width_px: width of the recorded frames (the height keeps the aspect; never scaled up).
+        jpeg_quality: their JPEG quality, 1-100.
+        max_frames: a run's frames are thinned to half (and the period doubled) at this many.
+    """
+
+    def __init__(self, fps: float, writer: BackgroundWriter, store: Store, *, speed: float = 1.0,
+                 width_px: int = RECORD_WIDTH_PX, jpeg_quality: int = RECORD_JPEG_QUALITY,
+                 max_frames: int = RECORD_MAX_FRAMES) -> None:
+        if not (math.isfinite(fps) and fps > 0):
+            raise ValueError(f"fps: must be > 0, got {fps!r}")
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"speed: must be > 0, got {speed!r}")
+        if not 1 <= jpeg_quality <= 100:
+            raise ValueError(f"jpeg_quality: must be in 1..100, got {jpeg_quality!r}")
+        if width_px < 16 or max_frames < 2:
+            raise ValueError(f"width_px: must be >= 16 and max_frames >= 2, got {width_px!r}, {max_frames!r}")
+        self.fps = float(fps)
+        self.writer, self.store = writer, store
+        self.base_period_s = max(1.0, float(speed)) / self.fps
+        self.width_px, self.jpeg_quality, self.max_frames = int(width_px), int(jpeg_quality), int(max_frames)
+        self._lock = threading.Lock()
+        self._run: str | None = None
+        self._next_t = -math.inf
+        self.period_s = self.base_period_s
+        self.count = 0  # the current run's frames stored (after any thinning)
+        self.frames_recorded = self.bytes_total = 0
+        self.encode_s_total = 0.0
+
+    def due(self, run_id: str, t_s: float) -> bool:
+        """Whether the frame of mission time ``t_s`` of run ``run_id`` goes into the record (takes
+        its slot).  A new run starts a new grid."""
+        with self._lock:
+            if run_id != self._run:
+                self._run, self._next_t, self.period_s, self.count = run_id, -math.inf, self.base_period_s, 0
+            if t_s < self._next_t - 1e-9:
+                return False
+            start = t_s if self._next_t == -math.inf else max(self._next_t, t_s - self.period_s)
+            self._next_t = start + self.period_s
+            return True
+
+    def put(self, run_id: str, header: dict[str, Any], img: Any) -> None:
+        """Record the frame ``img`` (BGR) of ``header`` (the view's header, unchanged): scaled to
+        :attr:`width_px` wide, JPEG-encoded, written through the background writer."""
+        t0 = time.perf_counter()
+        h, w = img.shape[:2]
+        if w > self.width_px:
+            size = (self.width_px, max(1, round(h * self.width_px / w)))
+            img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+        if not ok:
+            raise ValueError("cv2.imencode refused the recorded frame")
+        encode_s = time.perf_counter() - t0
+        jpeg = buf.tobytes()
+        rh, rw = img.shape[:2]
+        rec = {**header, "recorded": True, "width": int(rw), "height": int(rh), "encode_ms": round(1e3 * encode_s, 2)}
+        self.writer.submit(self.store.add_frame, run_id, float(header["t_s"]), int(header["frame_id"]), rec, jpeg)
+        with self._lock:
+            self.frames_recorded += 1
+            self.bytes_total += len(jpeg)
+            self.encode_s_total += encode_s
+            if run_id != self._run:
+                return
+            self.count += 1
+            if self.count >= self.max_frames:
+                self.writer.submit(self.store.thin_frames, run_id)
+                self.count = (self.count + 1) // 2
+                self.period_s *= 2
+                log.info("run %s: camera frames of the record thinned, now %.2f s between frames", run_id,
+                         self.period_s)
+
+    def status(self) -> dict[str, Any]:
+        n = self.frames_recorded
+        return {"record_fps": self.fps, "record_period_s": round(self.period_s, 3), "frames_recorded": n,
+                "record_kb_mean": round(self.bytes_total / n / 1024, 1) if n else None,
+                "record_encode_ms_mean": round(1e3 * self.encode_s_total / n, 2) if n else None}
+
+
 class CameraFeed:
-    """Makes the camera view's frames (module docstring).
+    """Makes the camera view's frames, and those of the run's record (module docstring).
 
     Args:
         max_fps: the highest frame rate a client may have (``--video-view-fps``).
@@ -218,12 +331,16 @@ class CameraFeed:
             them up (1: full detail; see :data:`RENDER_SCALE`).
         unavailable: why this server has no image at all (e.g. a MAVLink link without ``--video``),
             for the clients' status messages; None: it has one.
+        recorder: records the active run's frames for the replay (None: no record).
+        get_run_id: the active run's id, None between runs (the video link's record and headers;
+            the simulator's comes with each tick).
     """
 
     def __init__(self, max_fps: float, *, video: VideoTap | None = None,
                  get_mode: Callable[[], str | None] | None = None, jpeg_quality: int = JPEG_QUALITY,
                  frame_size: tuple[int, int] = FRAME_SIZE, render_scale: float = RENDER_SCALE,
-                 unavailable: str | None = None) -> None:
+                 unavailable: str | None = None, recorder: FrameRecorder | None = None,
+                 get_run_id: Callable[[], str | None] | None = None) -> None:
         if not (math.isfinite(max_fps) and max_fps > 0):
             raise ValueError(f"max_fps: must be > 0, got {max_fps!r}")
         if not 1 <= jpeg_quality <= 100:
@@ -239,10 +356,13 @@ class CameraFeed:
         self.render_params = RenderParams(width_px=max(64, round(self.frame_size[0] * render_scale)),
                                           height_px=max(64, round(self.frame_size[1] * render_scale)))
         self.unavailable = unavailable
+        self.recorder = recorder
+        self.get_run_id = get_run_id or (lambda: None)
         self.clients: set[VideoClient] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._cond = threading.Condition()
-        self._pending: SimSnapshot | None = None
+        self._pending: SimSnapshot | None = None  # the newest snapshot for the view, not yet drawn
+        self._pending_record: SimSnapshot | None = None  # the newest for the record, not yet drawn
         self._stop = False
         self._thread: threading.Thread | None = None
         self._next_slot = -math.inf
@@ -327,14 +447,18 @@ class CameraFeed:
     # ------------------------------------------------------------------ the simulator
     def on_tick(self, sim: Simulator | None, run_id: str | None) -> None:
         """After a simulator tick (event loop, right after the runtime published the tick's state):
-        take the snapshot of this tick if a frame is due.  Cheap; nothing is drawn here."""
-        if sim is None or not self.clients:
+        take the snapshot of this tick if a frame is due, for the view or the run's record.  Cheap;
+        nothing is drawn here."""
+        recorder = self.recorder if run_id is not None else None
+        if sim is None or (not self.clients and recorder is None):
             return
         world = sim.world
         if sim is self._last_sim and world.t_s == self._last_tick_t:
             return  # the same tick published again (the run's final state)
         self._last_sim, self._last_tick_t = sim, world.t_s
-        if not self._due():
+        live = bool(self.clients) and self._due()
+        record = recorder is not None and run_id is not None and recorder.due(run_id, world.t_s)
+        if not (live or record):
             return
         self._frame_id += 1
         snap = SimSnapshot(frame_id=self._frame_id, run_id=run_id, seed=sim.seed, scene=world_scene(world),
@@ -342,9 +466,12 @@ class CameraFeed:
                            laser_period_s=1.0 / world.params.laser_rate_hz, mode=sim.run.supervisor.mode.value,
                            tick_wall_time=time.time())
         with self._cond:
-            if self._pending is not None:
-                self.frames_skipped += 1
-            self._pending = snap
+            if live:
+                self.frames_skipped += self._pending is not None
+                self._pending = snap
+            if record:
+                self.frames_skipped += self._pending_record is not None
+                self._pending_record = snap
             self._cond.notify_all()
 
     def _renderer_for(self, seed: int) -> tuple[FrameRenderer, np.random.Generator]:
@@ -354,12 +481,14 @@ class CameraFeed:
             self._renderer = (seed, renderer, np.random.default_rng([seed, 15, 2]))
         return self._renderer[1], self._renderer[2]
 
-    def _render_sim(self, snap: SimSnapshot) -> bytes:
+    def _render_sim(self, snap: SimSnapshot, live: bool = True, record: bool = False) -> bytes | None:
+        """Draw a snapshot: the record's frame (``record``) and the view's message (``live``; else None)."""
         renderer, rng = self._renderer_for(snap.seed)
         scene = snap.scene
         t0 = time.perf_counter()
-        img = renderer.render(scene.pose, scene.vessels, rng)
-        if img.shape[1] != self.frame_size[0] or img.shape[0] != self.frame_size[1]:
+        drawn = renderer.render(scene.pose, scene.vessels, rng)
+        img = drawn
+        if live and (img.shape[1] != self.frame_size[0] or img.shape[0] != self.frame_size[1]):
             img = cv2.resize(img, self.frame_size, interpolation=cv2.INTER_LINEAR)
         render_s = time.perf_counter() - t0
         wall = time.time()
@@ -381,6 +510,10 @@ class CameraFeed:
                   "yaw_deg": math.degrees(pose.yaw_left_rad), "mode": snap.mode,
                   "render_ms": round(1e3 * render_s, 2),
                   "render_size": [self.render_params.width_px, self.render_params.height_px]}
+        if record and self.recorder is not None and snap.run_id is not None:
+            self._record(snap.run_id, header, drawn)  # the render as drawn: never scaled up for the record
+        if not live:
+            return None
         self._remember(header)
         return self._encode(header, img)
 
@@ -390,10 +523,10 @@ class CameraFeed:
         seen = 0
         source_id: int | None = None
         last_sent_t = -math.inf
-        last_sent_wall = time.monotonic()
+        last_sent_wall = last_match_wall = time.monotonic()
         while True:
             with self._cond:
-                while not self._stop and not self.clients:
+                while not self._stop and not self.clients and not self._recording():
                     self._cond.wait(0.5)
                 if self._stop:
                     return
@@ -420,22 +553,35 @@ class CameraFeed:
             if running:
                 t_det, dets = tap.detections()
                 match = next((f for f in ring if f[0] == t_det), None)
-                if match is not None and match[0] > last_sent_t:
-                    pick, boxes = match, [box_of(d) for d in dets]
-            if pick is None and ring[-1][0] > last_sent_t and (
-                    not running or time.monotonic() - last_sent_wall > VIDEO_DETECTOR_WAIT_S):
+                if match is not None:
+                    last_match_wall = time.monotonic()
+                    if match[0] > last_sent_t:
+                        pick, boxes = match, [box_of(d) for d in dets]
+            # "fallen behind": no detector output matching a kept frame for VIDEO_DETECTOR_WAIT_S (not the
+            # time since the last frame went out: the record alone takes one every 0.5 s)
+            behind = time.monotonic() - max(last_sent_wall, last_match_wall) > VIDEO_DETECTOR_WAIT_S
+            if pick is None and ring[-1][0] > last_sent_t and (not running or behind):
                 pick = ring[-1]
-            if pick is None or not self._due():
+            if pick is None:
+                continue
+            run_id = self.get_run_id()
+            live = bool(self.clients) and self._due()
+            record = self.recorder is not None and run_id is not None and self.recorder.due(run_id, pick[0])
+            if not (live or record):
                 continue
             last_sent_t, last_sent_wall = pick[0], time.monotonic()
             self._frame_id += 1
             t_s, img, wall = pick
             hfov = tap.hfov_rad_at(t_s)
             header: dict[str, Any] = {
-                "source": "video", "frame_id": self._frame_id, "run_id": None, "t_s": t_s, "wall_time": wall,
+                "source": "video", "frame_id": self._frame_id, "run_id": run_id, "t_s": t_s, "wall_time": wall,
                 "boxes": boxes, "box_aspect": {}, "laser": None,
                 "hfov_deg": None if hfov is None else math.degrees(hfov), "mode": self.get_mode(),
                 "stream_state": getattr(source, "state", None)}
+            if record and run_id is not None:
+                self._record(run_id, header, img)
+            if not live:
+                continue
             self._remember(header)
             try:
                 self._deliver(self._encode(header, img))
@@ -444,6 +590,19 @@ class CameraFeed:
                 log.exception("camera view: encoding the video frame at t=%.3f s failed", t_s)
 
     # ------------------------------------------------------------------ common
+    def _recording(self) -> bool:
+        """Whether the video link's frames are wanted for a run's record now."""
+        return self.recorder is not None and self.get_run_id() is not None
+
+    def _record(self, run_id: str, header: dict[str, Any], img: Any) -> None:
+        """Hand a frame to the record (a failure is logged and kept in ``last_error``; the view goes on)."""
+        assert self.recorder is not None
+        try:
+            self.recorder.put(run_id, header, img)
+        except Exception as exc:
+            self.last_error = f"record: {exc}"
+            log.exception("camera view: recording the frame at t=%.3f s failed", header.get("t_s", math.nan))
+
     def _encode(self, header: dict[str, Any], img: Any) -> bytes:
         t0 = time.perf_counter()
         ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
@@ -482,17 +641,24 @@ class CameraFeed:
             return
         while True:
             with self._cond:
-                while self._pending is None and not self._stop:
+                while self._pending is None and self._pending_record is None and not self._stop:
                     self._cond.wait(0.5)
                 if self._stop:
                     return
-                snap, self._pending = self._pending, None
-            assert snap is not None
-            try:
-                self._deliver(self._render_sim(snap))
-            except Exception as exc:
-                self.last_error = f"render: {exc}"
-                log.exception("camera view: rendering the frame at t=%.2f s failed", snap.scene.t_s)
+                view, rec = self._pending, self._pending_record
+                self._pending = self._pending_record = None
+            # the record's snapshot is never newer than the view's: drawn first (once, if it is the same)
+            jobs = [(rec, view is rec, True)] if rec is not None else []
+            if view is not None and view is not rec:
+                jobs.append((view, True, False))
+            for snap, live, record in jobs:
+                try:
+                    msg = self._render_sim(snap, live=live, record=record)
+                    if msg is not None:
+                        self._deliver(msg)
+                except Exception as exc:
+                    self.last_error = f"render: {exc}"
+                    log.exception("camera view: rendering the frame at t=%.2f s failed", snap.scene.t_s)
 
     def describe(self, sim: Simulator | None, run_active: bool) -> str:
         """Why there may be no frame, for the clients' status messages."""
@@ -515,7 +681,9 @@ class CameraFeed:
                 "render_ms_mean": round(1e3 * self.render_s_total / n, 2) if n else None,
                 "encode_ms_mean": round(1e3 * self.encode_s_total / encoded, 2) if self.frames_sent else None,
                 "jpeg_kb_mean": round(self.bytes_total / encoded / 1024, 1) if self.frames_sent else None,
-                "last_error": self.last_error}
+                "last_error": self.last_error,
+                **(self.recorder.status() if self.recorder is not None else {"record_fps": 0.0,
+                                                                              "frames_recorded": 0})}
 
 
 def video_tap(vehicle: Any) -> VehicleVideoTap | None:
@@ -525,5 +693,6 @@ def video_tap(vehicle: Any) -> VehicleVideoTap | None:
     return VehicleVideoTap(vehicle)
 
 
-__all__ = ["FRAME_SIZE", "HEADER_LEN", "JPEG_QUALITY", "RENDER_SCALE", "CameraFeed", "SimSnapshot", "VehicleVideoTap",
-           "VideoClient", "VideoTap", "box_of", "pack", "unpack", "video_tap"]
+__all__ = ["FRAME_SIZE", "HEADER_LEN", "JPEG_QUALITY", "RECORD_JPEG_QUALITY", "RECORD_MAX_FRAMES", "RECORD_WIDTH_PX",
+           "RENDER_SCALE", "CameraFeed", "FrameRecorder", "SimSnapshot", "VehicleVideoTap", "VideoClient", "VideoTap",
+           "box_of", "pack", "unpack", "video_tap"]

@@ -372,3 +372,15 @@ class RunRecord(BaseModel):
     states: list[dict[str, Any]]
     events: list[dict[str, Any]] = Field(description="the run's events (t_s, kind, reason and their data)")
     modes: list[dict[str, Any]] = Field(description="the mode changes: t, mode (the new one), reason")
+
+
+class FrameIndex(BaseModel):
+    """The camera-view frames recorded of a run for the replay (``GET /api/runs/{id}/frames``), as
+    parallel lists in mission time order; each frame is read by its time from
+    ``GET /api/runs/{id}/frames/{t_s}``."""
+
+    run_id: str
+    count: int = Field(description="frames recorded")
+    t_s: list[float] = Field(description="mission time of each frame, s (increasing)")
+    frame_id: list[int] = Field(description="the camera view's frame id of each frame")
+    bytes_total: int = Field(description="JPEG bytes of all the frames")

@@ -15,6 +15,14 @@
 | AUSLUN_STATE_RATE_HZ | 10 |
 | AUSLUN_VIDEO_VIEW_FPS | 10 (the camera view's highest frame rate, /ws/video) |
 | AUSLUN_VIDEO_VIEW_SCALE | 0.5 (with link sim: the camera view drawn at this fraction of 1280x720, scaled up) |
+| AUSLUN_RECORD_VIDEO_FPS | 2 (camera-view frames recorded per second for the replay, 0: none; see below) |
+
+``record_video_fps``: while a run is active the camera feed records its frames (640 px wide, JPEG
+quality 70: about 20 kB each) for the replay (:class:`gcs_server.camera_feed.FrameRecorder`),
+whether or not a console shows the camera view, at this many frames per mission second and never
+more than this many per wall second (at ``--speed`` S > 1: a frame every S / fps mission
+seconds).  On the simulator each recorded frame is a render (about 25-30 ms of CPU at the default
+``video_view_scale`` on a 2-core AMD EPYC: 5-6 % of a core at 2 frames/s).
 """
 
 from __future__ import annotations
@@ -45,6 +53,7 @@ class Settings:
     state_rate_hz: float = 10.0
     video_view_fps: float = 10.0
     video_view_scale: float = 0.5
+    record_video_fps: float = 2.0
     scene: bool = True
 
     def __post_init__(self) -> None:
@@ -79,6 +88,9 @@ class Settings:
             raise SettingsError(f"video_view_fps: must be in (0, 30], got {self.video_view_fps}")
         if not 0.25 <= self.video_view_scale <= 1:
             raise SettingsError(f"video_view_scale: must be in [0.25, 1], got {self.video_view_scale}")
+        if not 0 <= self.record_video_fps <= 10:
+            raise SettingsError(f"record_video_fps: must be in [0, 10] (0: no frames recorded), "
+                                f"got {self.record_video_fps}")
 
     def mavlink_ids(self) -> tuple[int, int]:
         """``mavlink_id`` as (sysid, compid)."""
@@ -97,7 +109,8 @@ class Settings:
                 "AUSLUN_MAVLINK_ID": ("mavlink_id", str),
                 "AUSLUN_SPEED": ("speed", float), "AUSLUN_STATE_RATE_HZ": ("state_rate_hz", float),
                 "AUSLUN_VIDEO_VIEW_FPS": ("video_view_fps", float),
-                "AUSLUN_VIDEO_VIEW_SCALE": ("video_view_scale", float)}
+                "AUSLUN_VIDEO_VIEW_SCALE": ("video_view_scale", float),
+                "AUSLUN_RECORD_VIDEO_FPS": ("record_video_fps", float)}
         for var, (name, typ) in conv.items():
             if var in env:
                 try:

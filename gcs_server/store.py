@@ -1,6 +1,8 @@
 """SQLite persistence (WAL) in the data directory: missions, their detector templates, runs,
-events, telemetry, and the record of each run's states for the replay (``states``: the compact
-state message, JSON, a few per mission second).
+events, telemetry, and the record of each run for the replay: its states (``states``: the
+compact state message, JSON, a few per mission second) and its camera-view frames (``frames``:
+the frame's header, JSON, and its JPEG, keyed by run and mission time; written by
+:class:`gcs_server.camera_feed.FrameRecorder`).
 
 A run that was still ``running`` when the server stopped is marked ``interrupted`` at the
 next start; nothing else is touched.  Every write is its own transaction, so a crash loses at
@@ -36,6 +38,9 @@ CREATE INDEX IF NOT EXISTS telemetry_run ON telemetry (run_id, t_s);
 CREATE TABLE IF NOT EXISTS states (
     run_id TEXT NOT NULL, t_s REAL NOT NULL, body TEXT NOT NULL);
 CREATE INDEX IF NOT EXISTS states_run ON states (run_id, t_s);
+CREATE TABLE IF NOT EXISTS frames (
+    run_id TEXT NOT NULL, t_s REAL NOT NULL, frame_id INTEGER NOT NULL, header TEXT NOT NULL, jpeg BLOB NOT NULL,
+    PRIMARY KEY (run_id, t_s));
 CREATE TABLE IF NOT EXISTS templates (
     mission_id TEXT NOT NULL, identity TEXT NOT NULL, png BLOB NOT NULL, width_px INTEGER NOT NULL,
     height_px INTEGER NOT NULL, sha256 TEXT NOT NULL, filename TEXT, updated_at REAL NOT NULL,
@@ -217,6 +222,21 @@ class Store:
                                                                      and x.get("success")),
                 "mission_time_s": _number(s.get("sim_time_s"))}
 
+    def delete_run(self, rid: str) -> bool:
+        """Delete a run and everything recorded of it (events, telemetry, states, camera frames), in
+        one transaction; False for an unknown run.  The caller makes sure it is not the active one."""
+        with self._lock:
+            self._db.execute("BEGIN")
+            try:
+                n = self._db.execute("DELETE FROM runs WHERE id=?", (rid,)).rowcount
+                for table in ("events", "telemetry", "states", "frames"):
+                    self._db.execute(f"DELETE FROM {table} WHERE run_id=?", (rid,))  # noqa: S608 - fixed names
+                self._db.execute("COMMIT")
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+            return bool(n)
+
     def _mission_name(self, mid: str) -> str | None:
         rows = self._q("SELECT name FROM missions WHERE id=?", (mid,))
         return rows[0]["name"] if rows else None
@@ -267,6 +287,37 @@ class Store:
         """A run's recorded states, in mission time order."""
         return [json.loads(r["body"]) for r in self._q("SELECT body FROM states WHERE run_id=? ORDER BY t_s, rowid",
                                                        (rid,))]
+
+    # ------------------------------------------------------------------ the replay's camera frames
+    def add_frame(self, rid: str, t_s: float, frame_id: int, header: dict[str, Any], jpeg: bytes) -> None:
+        """One recorded camera-view frame of a run (a second one at the same mission time replaces it)."""
+        self._q("INSERT OR REPLACE INTO frames VALUES (?, ?, ?, ?, ?)",
+                (rid, float(t_s), int(frame_id), json.dumps(header, separators=(",", ":"), allow_nan=False),
+                 sqlite3.Binary(jpeg)))
+
+    def frame_index(self, rid: str) -> list[tuple[float, int, int]]:
+        """(mission time, frame id, JPEG bytes) of each recorded frame of a run, in time order."""
+        return [(float(r[0]), int(r[1]), int(r[2])) for r in
+                self._q("SELECT t_s, frame_id, length(jpeg) FROM frames WHERE run_id=? ORDER BY t_s", (rid,))]
+
+    def frame_at(self, rid: str, t_s: float) -> tuple[dict[str, Any], bytes] | None:
+        """(header, JPEG) of the run's frame recorded at or just before mission time ``t_s``; None
+        without one."""
+        rows = self._q("SELECT header, jpeg FROM frames WHERE run_id=? AND t_s<=? ORDER BY t_s DESC LIMIT 1",
+                       (rid, float(t_s)))
+        return (json.loads(rows[0]["header"]), bytes(rows[0]["jpeg"])) if rows else None
+
+    def frame_count(self, rid: str) -> int:
+        return int(self._q("SELECT COUNT(*) FROM frames WHERE run_id=?", (rid,))[0][0])
+
+    def thin_frames(self, rid: str) -> int:
+        """Halve a run's recorded frames: drop every other one (the first and last are kept);
+        returns the number left (the recorder calls it when a run's frames reach their bound)."""
+        with self._lock:
+            self._db.execute("DELETE FROM frames WHERE rowid IN (SELECT rowid FROM (SELECT rowid, ROW_NUMBER() "
+                             "OVER (ORDER BY t_s) AS n, COUNT(*) OVER () AS c FROM frames WHERE run_id=?) "
+                             "WHERE n % 2 = 0 AND n < c)", (rid,))
+            return int(self._db.execute("SELECT COUNT(*) FROM frames WHERE run_id=?", (rid,)).fetchone()[0])
 
 
 def _number(v: Any) -> float | None:

@@ -21,7 +21,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
                                      else None, link=args.link, speed=args.speed, viser_port=args.viser_port,
                                      mavlink=args.mavlink, video=args.video, lens=args.lens,
                                      mavlink_id=args.mavlink_id, video_view_fps=args.video_view_fps,
-                                     video_view_scale=args.video_view_scale)
+                                     video_view_scale=args.video_view_scale,
+                                     record_video_fps=args.record_video_fps)
     except SettingsError as exc:
         emit(f"error: {exc}", err=True)
         return 2
@@ -70,4 +71,9 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--video-view-scale", type=float, metavar="S",
                    help="with --link sim: the camera view is drawn at this fraction of 1280x720 and scaled up "
                         "(default 0.5, a quarter of the full render's CPU; 1: full detail; AUSLUN_VIDEO_VIEW_SCALE)")
+    s.add_argument("--record-video-fps", type=float, metavar="FPS",
+                   help="camera-view frames recorded per mission second for the replay while a run is active, "
+                        "whether or not a console shows them, never more per wall second (default 2, 0: none; "
+                        "640 px wide JPEGs of about 20 kB; on the simulator each is a render of about 25-30 ms "
+                        "of CPU; AUSLUN_RECORD_VIDEO_FPS)")
     s.set_defaults(func=cmd_serve)

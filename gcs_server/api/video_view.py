@@ -5,8 +5,9 @@ Each frame is one binary message (:func:`gcs_server.camera_feed.pack`: 4-byte bi
 length, UTF-8 JSON header, JPEG).  A text message ``{"type": "status", ...}`` comes at the
 connection and then each second without a frame, saying why (``state``: no run, run ended,
 waiting for the video stream, ...).  ``?fps=N`` asks for a lower rate than the server's
-``--video-view-fps`` (the cap).  Frames are made only while a client is connected; each client
-has a one-slot mailbox holding the newest frame (:class:`gcs_server.camera_feed.VideoClient`).
+``--video-view-fps`` (the cap).  Frames for the view are made only while a client is connected
+(those of the run's record for the replay are made anyway: ``GET /api/runs/{id}/frames``); each
+client has a one-slot mailbox holding the newest frame (:class:`gcs_server.camera_feed.VideoClient`).
 
 Flow control: one frame in flight per client.  The client sends the text message ``ack`` when
 it has drawn a frame; the next frame (the newest in its mailbox) is sent then, or after
@@ -105,6 +106,7 @@ async def _until_acked(acked: asyncio.Event, closed: asyncio.Task[None]) -> None
 @router.get("/api/video")
 def video_status(request: Request, runtime: RuntimeDep) -> dict[str, Any]:
     """The camera view's feed: clients, rate, frames rendered/skipped/sent, mean render and
-    encode times, mean JPEG size, and why there may be no frame (``state``)."""
+    encode times, mean JPEG size, the record's rate and frames recorded, and why there may be no
+    frame (``state``)."""
     feed: CameraFeed = request.app.state.camera_feed
     return {**feed.status(), "state": feed.describe(runtime.simulator, runtime.active)}

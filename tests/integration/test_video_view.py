@@ -44,7 +44,9 @@ def auth(client: TestClient) -> dict[str, str]:
 
 @pytest.fixture
 def client(tmp_path: Path) -> Any:
-    app = create_app(Settings(data_dir=tmp_path / "var", speed=1.0, port=8000, viser_port=0, scene=False))
+    # the replay's record off: here nothing is rendered without a client (with it, see test_replay_frames.py)
+    app = create_app(Settings(data_dir=tmp_path / "var", speed=1.0, port=8000, viser_port=0, scene=False,
+                              record_video_fps=0.0))
     with TestClient(app) as c:
         yield c
 

@@ -22,6 +22,14 @@
 // window.auslunCamera.frames; the panel shows the p50 of the last P50_WINDOW.
 // Text messages ({"type": "status"}) say why no frame comes; after NO_VIDEO_MS without a frame
 // the view says "no video".  Reconnects by itself, backing off from 0.5 s to 5 s.
+//
+// The replay (replay_camera.js) takes the view over with setCameraReplay(true): the socket is
+// closed (no live frame is drawn, none is made for this page) until setCameraReplay(false), and
+// drawRecordedFrame(buf) draws a recorded frame (the same packed message, from GET
+// api/runs/{id}/frames/{t_s}) through the same decoding and overlay, labelled as a recorded
+// frame at its mission time, never as live.  A recorded frame takes no designation
+// (canvas.dataset.frameId is emptied; dataset.recordedT holds its mission time); its drawn reports
+// go to window.auslunCamera.recorded, not to .frames or the latency figures.
 import { $ } from './util.js';
 import { modeColour } from './config.js';
 
@@ -50,6 +58,8 @@ function startPipeline(canvas, url, report) {
   let decodeErrors = 0;
   let imageFrameId = '';
   let boxesFrameId = '';
+  let live = true;  // false while a replay has the view: the socket closed, no live frame drawn
+  let generation = 0;  // a recorded frame is drawn only if no 'clear' came after it
 
   ctx.fillStyle = '#0b0f14';
   ctx.fillRect(0, 0, canvas.width, canvas.height);
@@ -69,7 +79,7 @@ function startPipeline(canvas, url, report) {
 
   // The overlay of one header: boresight, boxes, laser spot, HFOV and mode.  Sets the frame id
   // whose boxes were drawn ('' when the header has no detector output for its frame).
-  function drawOverlay(header, W, H) {
+  function drawOverlay(header, W, H, recorded) {
     const scale = W / 1280;
     ctx.strokeStyle = 'rgba(255, 255, 255, 0.45)';
     ctx.lineWidth = 1.5 * scale;
@@ -110,11 +120,15 @@ function startPipeline(canvas, url, report) {
     const fov = typeof header.hfov_deg === 'number' ? `HFOV ${header.hfov_deg.toFixed(2)}°` : 'HFOV –';
     const t = typeof header.t_s === 'number' ? `t ${header.t_s.toFixed(1)} s` : '';
     drawLabel(`${header.mode || '–'}  ${fov}  ${t}  #${header.frame_id}`, 8 * scale, 40 * scale, '#ffffff', scale);
-    if (!boxes) drawLabel('no detector output for this frame', 8 * scale, 74 * scale, '#ffd43b', scale);
+    if (recorded) {
+      const at = typeof header.t_s === 'number' ? header.t_s.toFixed(2) : '–';
+      drawLabel(`REPLAY: recorded frame at t = ${at} s, not live`, 8 * scale, 74 * scale, '#ffd43b', scale);
+    }
+    if (!boxes) drawLabel('no detector output for this frame', 8 * scale, (recorded ? 108 : 74) * scale, '#ffd43b', scale);
     boxesFrameId = boxes ? String(header.frame_id) : '';
   }
 
-  function draw(header, bitmap, decodeMs, receivedAt) {
+  function draw(header, bitmap, decodeMs, receivedAt, meta) {
     const W = bitmap.width;
     const H = bitmap.height;
     if (canvas.width !== W) canvas.width = W;
@@ -122,9 +136,10 @@ function startPipeline(canvas, url, report) {
     ctx.drawImage(bitmap, 0, 0);
     bitmap.close();
     imageFrameId = String(header.frame_id);
-    drawOverlay(header, W, H);
+    drawOverlay(header, W, H, Boolean(meta));
     const drawnAt = performance.timeOrigin + performance.now();
     report({
+      recorded: Boolean(meta), request: meta ? meta.request : null, drawn_at_ms: drawnAt,
       type: 'drawn', frame_id: header.frame_id, image_frame_id: imageFrameId, boxes_frame_id: boxesFrameId,
       t_s: header.t_s, mode: header.mode, hfov_deg: header.hfov_deg, width: W, height: H,
       boxes: Array.isArray(header.boxes) ? header.boxes.length : null,
@@ -146,8 +161,9 @@ function startPipeline(canvas, url, report) {
     decoding = true;
     try {
       while (pending) {
-        const { header, blob, receivedAt } = pending;
+        const { header, blob, receivedAt, meta } = pending;
         pending = null;
+        if (!meta && !live) continue;  // a live frame that came before the replay took the view
         let bitmap;
         const t0 = performance.now();
         try {
@@ -157,29 +173,39 @@ function startPipeline(canvas, url, report) {
           ack();
           continue;
         }
-        draw(header, bitmap, performance.now() - t0, receivedAt);
-        ack();
+        if (!meta && !live) { bitmap.close(); continue; }
+        if (meta && (live || meta.generation !== generation)) { bitmap.close(); continue; }  // no longer wanted
+        draw(header, bitmap, performance.now() - t0, receivedAt, meta);
+        if (!meta) ack();
       }
     } finally {
       decoding = false;
     }
   }
 
-  function onFrame(buf) {
+  // A packed frame (header length, JSON header, JPEG): a live one from the socket (meta null), or
+  // a recorded one of the replay (meta: {request}).  The newest waiting one is decoded next.
+  function onFrame(buf, meta = null) {
     if (buf.byteLength < 4) return;
     const n = new DataView(buf).getUint32(0, false);
     if (buf.byteLength < 4 + n) return;
     let header;
     try { header = JSON.parse(decoder.decode(new Uint8Array(buf, 4, n))); } catch (_) { return; }
+    if (!meta && !live) return;
+    if (meta) meta.generation = generation;
     if (pending) skipped += 1;
     const receivedAt = performance.timeOrigin + performance.now();
-    pending = { header, receivedAt, blob: new Blob([new Uint8Array(buf, 4 + n)], { type: 'image/jpeg' }) };
+    pending = { header, receivedAt, meta, blob: new Blob([new Uint8Array(buf, 4 + n)], { type: 'image/jpeg' }) };
     if (!decoding) pump();
   }
 
+  let retryTimer = null;
   function connect() {
+    retryTimer = null;
+    if (!live) return;
     const retry = () => {
-      setTimeout(connect, retryMs);
+      if (!live) return;
+      retryTimer = setTimeout(connect, retryMs);
       retryMs = Math.min(RETRY_MAX_MS, retryMs * 2);
     };
     let ws;
@@ -207,7 +233,38 @@ function startPipeline(canvas, url, report) {
     ws.onerror = () => { /* onclose follows */ };
   }
 
+  // The replay's control: {type: 'live', on} (off: the socket closed until on again),
+  // {type: 'frame', buf, request} (a recorded frame to draw) and {type: 'clear'} (none to show).
+  function control(msg) {
+    if (msg.type === 'frame') { if (!live) onFrame(msg.buf, { request: msg.request ?? null }); return; }
+    if (msg.type === 'clear') {  // no recorded frame to show: none is left on the canvas
+      generation += 1;
+      if (pending && pending.meta) pending = null;
+      ctx.fillStyle = '#0b0f14';
+      ctx.fillRect(0, 0, canvas.width, canvas.height);
+      return;
+    }
+    if (msg.type !== 'live' || Boolean(msg.on) === live) return;
+    live = Boolean(msg.on);
+    if (!live) {
+      if (pending && !pending.meta) pending = null;
+      if (retryTimer !== null) { clearTimeout(retryTimer); retryTimer = null; }
+      if (socket) {
+        const ws = socket;
+        socket = null;
+        ws.onclose = null;  // closed on purpose: no "closed" report, no retry
+        ws.onmessage = null;
+        ws.close();
+      }
+    } else {
+      if (pending && pending.meta) pending = null;
+      retryMs = RETRY_MIN_MS;
+      connect();
+    }
+  }
+
   connect();
+  return control;
 }
 
 // ------------------------------------------------------------------ the page
@@ -220,7 +277,10 @@ const view = {
   open: false,
   offscreen: false, // drawn by a worker
   lastFrameAt: 0,   // performance.now() of the last report of a frame drawn
+  replay: false,    // a replay has the view (setCameraReplay)
+  recorded: [],     // the 'drawn' reports of the replay's recorded frames (t_s, frame_id, request, drawn_at_ms, ...)
 };
+let control = null;  // the pipeline's control (posted to the worker, or called on this thread)
 
 function percentile(values, q) {
   if (!values.length) return NaN;
@@ -241,10 +301,37 @@ function showNoVideo(reason) {
   $('cam-state').className = 'cam-pill bad';
 }
 
+function onRecordedDrawn(msg) {
+  if (!view.replay) return;
+  const canvas = $('cam-canvas');
+  canvas.dataset.frameId = '';  // no designation on a recorded frame
+  canvas.dataset.recordedT = String(msg.t_s);
+  canvas.dataset.recordedFrameId = msg.image_frame_id;
+  canvas.dataset.boxesFrameId = msg.boxes_frame_id;
+  view.recorded.push(msg);
+  if (view.recorded.length > LATENCY_KEEP) view.recorded.splice(0, view.recorded.length - LATENCY_KEEP);
+  $('cam-novideo').hidden = true;
+  setText('cam-state', 'recorded');
+  $('cam-state').className = 'cam-pill rec';
+  const mode = $('cam-mode');
+  const m = msg.mode || '–';
+  if (mode.textContent !== m) {
+    mode.textContent = m;
+    mode.style.background = modeColour(m);
+  }
+  setText('cam-fov', typeof msg.hfov_deg === 'number' ? `HFOV ${msg.hfov_deg.toFixed(2)}°` : 'HFOV –');
+  setText('cam-frame', `recorded frame at t = ${typeof msg.t_s === 'number' ? msg.t_s.toFixed(2) : '–'} s`);
+  setText('cam-latency', 'latency –');
+}
+
 function onDrawn(msg) {
+  if (msg.recorded) { onRecordedDrawn(msg); return; }
+  if (view.replay) return;
   const canvas = $('cam-canvas');
   canvas.dataset.frameId = msg.image_frame_id;
   canvas.dataset.boxesFrameId = msg.boxes_frame_id;
+  delete canvas.dataset.recordedT;
+  delete canvas.dataset.recordedFrameId;
   view.drawn += 1;
   view.skipped = msg.skipped;
   view.lastFrameAt = performance.now();
@@ -275,12 +362,14 @@ function onReport(msg) {
   else if (msg.type === 'open') view.open = true;
   else if (msg.type === 'closed') {
     view.open = false;
+    if (view.replay) return;
     view.status = { type: 'status', state: 'reconnecting' };
     showNoVideo('reconnecting'); // at once: the last image must not look live
   }
 }
 
 function watchdog() {
+  if (view.replay) return;
   if (performance.now() - view.lastFrameAt > NO_VIDEO_MS) {
     showNoVideo(view.status && view.status.state);
     setText('cam-latency', 'latency –');
@@ -293,6 +382,52 @@ function videoUrl() {
   const fps = new URLSearchParams(window.location.search).get('video_fps');
   if (fps) url.searchParams.set('fps', fps);
   return url.toString();
+}
+
+// The replay takes the view (on) or gives it back to the live stream (off: "no video" at once,
+// until a live frame is drawn: the recorded image must not look live).
+export function setCameraReplay(on) {
+  const was = view.replay;
+  view.replay = Boolean(on);
+  if (control) control({ type: 'live', on: !view.replay });
+  if (view.replay && !was) {
+    setText('cam-state', 'replay');
+    $('cam-state').className = 'cam-pill rec';
+    setText('cam-latency', 'latency –');
+    $('cam-canvas').dataset.frameId = '';
+  } else if (!view.replay && was) {
+    const canvas = $('cam-canvas');
+    delete canvas.dataset.recordedT;
+    delete canvas.dataset.recordedFrameId;
+    view.lastFrameAt = 0;
+    setText('cam-frame', 'frame –');
+    showNoVideo(view.status && view.status.state);
+  }
+}
+
+// Draw a recorded frame (a packed message: its ArrayBuffer is handed over) while the replay has the view.
+export function drawRecordedFrame(buf, request = null) {
+  if (view.replay && control) control({ type: 'frame', buf, request });
+}
+
+// A note over the camera image in the replay (why no recorded frame is shown); '' hides it.
+// With clear, the canvas is emptied too (no frame of another time is left under the note).
+export function showCameraNote(text, clear = false) {
+  if (!view.replay) return;
+  const el = $('cam-novideo');
+  el.hidden = !text;
+  if (text) {
+    el.textContent = text;
+    setText('cam-frame', 'frame –');
+  }
+  if (clear) {
+    if (control) control({ type: 'clear' });
+    const canvas = $('cam-canvas');
+    delete canvas.dataset.recordedT;
+    delete canvas.dataset.recordedFrameId;
+    canvas.dataset.boxesFrameId = '';
+    setText('cam-state', 'replay');
+  }
 }
 
 export function initCameraView() {
@@ -309,20 +444,24 @@ export function initCameraView() {
       worker.onmessage = (ev) => onReport(ev.data);
       worker.onerror = (ev) => { view.status = { type: 'status', state: `camera worker: ${ev.message || 'error'}` }; };
       worker.postMessage({ type: 'init', canvas: offscreen, url }, [offscreen]);
+      const w = worker;
+      control = (msg) => w.postMessage(msg, msg.buf ? [msg.buf] : []);
       view.offscreen = true;
     } catch (_) {
       if (worker) worker.terminate();
       worker = null;
     }
   }
-  if (!worker) startPipeline(canvas, url, onReport);
+  if (!worker) control = startPipeline(canvas, url, onReport);
   setInterval(watchdog, 500);
 }
 
 // ------------------------------------------------------------------ the worker
 if (IN_WORKER) {
+  let workerControl = null;
   self.onmessage = (ev) => {
     const m = ev.data;
-    if (m && m.type === 'init') startPipeline(m.canvas, m.url, (msg) => self.postMessage(msg));
+    if (m && m.type === 'init') workerControl = startPipeline(m.canvas, m.url, (msg) => self.postMessage(msg));
+    else if (m && workerControl) workerControl(m);
   };
 }

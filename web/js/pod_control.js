@@ -132,6 +132,7 @@ function initDrag(stage, canvas) {
     rect.hidden = true;
     if (Math.hypot(ev.clientX - s.px, ev.clientY - s.py) < MIN_DRAG_PX) return;
     const p = norm(ev);
+    if (state.replay) { showMessage('a recorded frame of the replay takes no designation: back to live first', 'warn'); return; }
     const rid = runId();
     if (!rid || !s.frameId) { showMessage('no running run or no frame to designate on', 'warn'); return; }
     const identity = $('cam-identity').value;

@@ -4,7 +4,9 @@
 // the map (drawLive, as the live stream does), in the run panel's values and mode, with the
 // events up to then and the USV track so far.  While a replay is on, state.replay is set and the
 // live stream leaves the view alone (runs.js applyState); "back to live" follows the live run
-// again.  The camera view is not replayed (no frames are recorded).
+// again.  The camera view shows the frame recorded at or just before the time shown
+// (replay_camera.js: fetched lazily, one at a time, the newest time wins), or says that the run
+// has no camera frames.
 import { $, esc, fmt } from './util.js';
 import { state } from './state.js';
 import { api } from './api.js';
@@ -13,6 +15,7 @@ import { reportError, showMessage } from './messages.js';
 import { drawLive, resetLiveMap } from './live_map.js';
 import { addEvents, clearEvents, drawTimeline, setMode, showLiveValues } from './live_panel.js';
 import { applyState, followRun } from './runs.js';
+import { replayCameraAt, startReplayCamera, stopReplayCamera } from './replay_camera.js';
 
 const SPEEDS = [0.5, 1, 2, 5, 10, 20];
 const TRACK_STEP_M = 1; // the replayed USV track keeps a point per metre moved, as the live one does
@@ -91,6 +94,7 @@ export function showAt(t) {
     addEvents(rp.rec.events.slice(Math.max(rp.eventsShown, k - 400), k));
     rp.eventsShown = k;
   }
+  replayCameraAt(tt);
   const slider = $('replay-time');
   if (Number(slider.value) !== tt && !rp.dragging) slider.value = String(tt);
   $('replay-t').textContent = `${fmt(tt, 1)} / ${fmt(rp.duration, 0, ' s')}`;
@@ -154,6 +158,7 @@ export async function startReplay(id) {
   for (const el of ['replay-time', 'replay-play', 'replay-speed', 'replay-exit']) $(el).disabled = false;
   $('replay-what').textContent = `replay: run ${id} (${rec.status})`;
   $('replay-run').value = id;
+  startReplayCamera(id);
   showAt(0);
   return true;
 }
@@ -164,6 +169,7 @@ export function stopReplay() {
   setPlaying(false);
   rp = null;
   state.replay = null;
+  stopReplayCamera();
   if (trackLine) trackLine.remove();
   document.body.classList.remove('replaying');
   $('replay-bar').dataset.on = 'false';
