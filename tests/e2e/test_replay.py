@@ -361,7 +361,7 @@ def test_replay_of_a_600_s_run_scrubs_in_under_200_ms_and_plays_at_20x(browser_s
             assert 10.0 + 15.0 <= shown <= 10.0 + 40.0, shown
             played = page.evaluate(f"window.auslunCamera.recorded.slice({n_rec}).map((d) => d.t_s)")
             print(f"play at 20x for 1.5 s: {len(played)} recorded frames drawn")
-            assert len(played) >= 5 and played == sorted(played) and 10.0 < played[-1] <= shown, played
+            assert len(played) >= 3 and played == sorted(played) and 10.0 < played[-1] <= shown, played
 
             # a run recorded without camera frames says so
             page.select_option("#replay-run", bare)

@@ -59,7 +59,7 @@ function startPipeline(canvas, url, report) {
   let imageFrameId = '';
   let boxesFrameId = '';
   let live = true;  // false while a replay has the view: the socket closed, no live frame drawn
-  let generation = 0;  // a recorded frame is drawn only if no 'clear' came after it
+  let generation = 0;  // the page's count of clears: a recorded frame is drawn only if none came after it
 
   ctx.fillStyle = '#0b0f14';
   ctx.fillRect(0, 0, canvas.width, canvas.height);
@@ -139,7 +139,8 @@ function startPipeline(canvas, url, report) {
     drawOverlay(header, W, H, Boolean(meta));
     const drawnAt = performance.timeOrigin + performance.now();
     report({
-      recorded: Boolean(meta), request: meta ? meta.request : null, drawn_at_ms: drawnAt,
+      recorded: Boolean(meta), request: meta ? meta.request : null, generation: meta ? meta.generation : null,
+      drawn_at_ms: drawnAt,
       type: 'drawn', frame_id: header.frame_id, image_frame_id: imageFrameId, boxes_frame_id: boxesFrameId,
       t_s: header.t_s, mode: header.mode, hfov_deg: header.hfov_deg, width: W, height: H,
       boxes: Array.isArray(header.boxes) ? header.boxes.length : null,
@@ -192,7 +193,6 @@ function startPipeline(canvas, url, report) {
     let header;
     try { header = JSON.parse(decoder.decode(new Uint8Array(buf, 4, n))); } catch (_) { return; }
     if (!meta && !live) return;
-    if (meta) meta.generation = generation;
     if (pending) skipped += 1;
     const receivedAt = performance.timeOrigin + performance.now();
     pending = { header, receivedAt, meta, blob: new Blob([new Uint8Array(buf, 4 + n)], { type: 'image/jpeg' }) };
@@ -236,9 +236,12 @@ function startPipeline(canvas, url, report) {
   // The replay's control: {type: 'live', on} (off: the socket closed until on again),
   // {type: 'frame', buf, request} (a recorded frame to draw) and {type: 'clear'} (none to show).
   function control(msg) {
-    if (msg.type === 'frame') { if (!live) onFrame(msg.buf, { request: msg.request ?? null }); return; }
+    if (msg.type === 'frame') {
+      if (!live && msg.generation === generation) onFrame(msg.buf, { request: msg.request ?? null, generation });
+      return;
+    }
     if (msg.type === 'clear') {  // no recorded frame to show: none is left on the canvas
-      generation += 1;
+      generation = msg.generation;
       if (pending && pending.meta) pending = null;
       ctx.fillStyle = '#0b0f14';
       ctx.fillRect(0, 0, canvas.width, canvas.height);
@@ -281,6 +284,7 @@ const view = {
   recorded: [],     // the 'drawn' reports of the replay's recorded frames (t_s, frame_id, request, drawn_at_ms, ...)
 };
 let control = null;  // the pipeline's control (posted to the worker, or called on this thread)
+let recGeneration = 0;  // the replay's clears so far: a report of a recorded frame drawn before the last is stale
 
 function percentile(values, q) {
   if (!values.length) return NaN;
@@ -302,7 +306,7 @@ function showNoVideo(reason) {
 }
 
 function onRecordedDrawn(msg) {
-  if (!view.replay) return;
+  if (!view.replay || msg.generation !== recGeneration) return;
   const canvas = $('cam-canvas');
   canvas.dataset.frameId = '';  // no designation on a recorded frame
   canvas.dataset.recordedT = String(msg.t_s);
@@ -407,7 +411,7 @@ export function setCameraReplay(on) {
 
 // Draw a recorded frame (a packed message: its ArrayBuffer is handed over) while the replay has the view.
 export function drawRecordedFrame(buf, request = null) {
-  if (view.replay && control) control({ type: 'frame', buf, request });
+  if (view.replay && control) control({ type: 'frame', buf, request, generation: recGeneration });
 }
 
 // A note over the camera image in the replay (why no recorded frame is shown); '' hides it.
@@ -421,7 +425,8 @@ export function showCameraNote(text, clear = false) {
     setText('cam-frame', 'frame –');
   }
   if (clear) {
-    if (control) control({ type: 'clear' });
+    recGeneration += 1;
+    if (control) control({ type: 'clear', generation: recGeneration });
     const canvas = $('cam-canvas');
     delete canvas.dataset.recordedT;
     delete canvas.dataset.recordedFrameId;
