@@ -120,8 +120,12 @@ def test_a_box_drawn_on_the_video_becomes_the_targets_template_and_track(tmp_pat
                     raise AssertionError(f"{exc}: {said}; pod {run.state().pod}, aimed {pitch, yaw_rel, hfov}") from exc
                 after = [_frame(ws) for _ in range(10)]
             # the track is the designated vessel's: its estimate near the target once the laser ranged it
-            wait_for(lambda: run.summary()["estimator"]["target"]["bearing_range"] >= 3, 30.0, 0.2,
-                     "three laser-gated updates of the target track")
+            try:
+                wait_for(lambda: run.summary()["estimator"]["target"]["bearing_range"] >= 3, 30.0, 0.2,
+                         "three laser-gated updates of the target track")
+            except AssertionError as exc:
+                said = [(e["t"], e["kind"], e["reason"]) for e in run.events if e["kind"] not in ("manual",)]
+                raise AssertionError(f"{exc}: {said[-12:]}; {run.summary()['estimator']['target']}") from exc
             est = run.state().target
             assert est is not None
             events = [json.loads(x) for x in c.get(f"/api/runs/{rid}/events.jsonl").text.splitlines() if x.strip()]
