@@ -25,6 +25,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from auslun_core import __version__
+from auslun_core.drivers.mavlink import MavlinkSigning
 from gcs_server import viser_proxy
 from gcs_server.api import config, health, missions, operator, plan, replay, runs, templates, video_view, ws
 from gcs_server.api import vehicle as vehicle_api
@@ -40,6 +41,8 @@ log = logging.getLogger(__name__)
 WEB_DIR = Path(__file__).resolve().parent.parent / "web"
 CONSOLE_FILES = frozenset({"", ".", "index.html", "app.js", "style.css"})
 JS_MEDIA_TYPE = "text/javascript; charset=utf-8"
+#: in the data directory: the bound our MAVLink signing timestamps stay below (survives restarts)
+SIGNING_TIMESTAMP_FILE = "mavlink_signing_timestamp"
 
 
 def is_console_file(path: str) -> bool:
@@ -77,6 +80,15 @@ def load_or_create_token(data_dir: Path) -> tuple[str, bool]:
     return token, True
 
 
+def mavlink_signing(settings: Settings) -> MavlinkSigning | None:
+    """The link's signing with ``--mavlink-key`` (None without): the bound on our signing
+    timestamps is kept in the data directory, so they never repeat across restarts."""
+    key = settings.signing_key()
+    if key is None:
+        return None
+    return MavlinkSigning(key, timestamp_file=settings.data_dir / SIGNING_TIMESTAMP_FILE)
+
+
 @asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     """The services of a running server (store, runtime, state stream, camera feed, scene, vehicle link),
@@ -85,7 +97,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     store = Store(settings.data_dir)
     if store.interrupted:
         log.warning("%d run(s) were active when the server stopped: marked interrupted", store.interrupted)
-    vehicle = (VehicleLink(settings.mavlink, settings.video, settings.lens, mavlink_ids=settings.mavlink_ids())
+    vehicle = (VehicleLink(settings.mavlink, settings.video, settings.lens, mavlink_ids=settings.mavlink_ids(),
+                           signing=mavlink_signing(settings))
                if settings.link == "mavlink" else None)
     runtime = Runtime(store, settings, vehicle=vehicle)
     broadcaster = ws.Broadcaster(lambda: runtime.state, settings.state_rate_hz, runtime.take_recent_events)

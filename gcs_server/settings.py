@@ -10,6 +10,7 @@
 | AUSLUN_MAVLINK | udpin:127.0.0.1:14550 (pymavlink connection string; with link mavlink) |
 | AUSLUN_VIDEO | none (udp://127.0.0.1:5600, rtp://.., FILE.sdp, rtsp://.. or auto: detect on this video) |
 | AUSLUN_MAVLINK_ID | 250/190 (our MAVLink system/component id; not QGC's 255/190 nor MAVProxy's 255/230) |
+| AUSLUN_MAVLINK_KEY | none (with link mavlink: a MAVLink 2 signing key file: 32 bytes, 64 hex or a passphrase) |
 | AUSLUN_LENS | pod (the zoom lens where the camera refuses an HFOV: the paper's pod, or siyi_a8_mini, ...) |
 | AUSLUN_SPEED | 1.0 (simulated time per wall second) |
 | AUSLUN_STATE_RATE_HZ | 10 |
@@ -23,7 +24,10 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from auslun_core.drivers.mavlink.signing import SigningKey
 
 
 class SettingsError(ValueError):
@@ -40,6 +44,7 @@ class Settings:
     mavlink: str = "udpin:127.0.0.1:14550"
     video: str | None = None
     mavlink_id: str = "250/190"
+    mavlink_key: Path | None = None
     lens: str = "pod"
     speed: float = 1.0
     state_rate_hz: float = 10.0
@@ -61,6 +66,7 @@ class Settings:
             except ValueError as exc:
                 raise SettingsError(f"video: {exc}") from exc
         self.mavlink_ids()  # raises naming the setting
+        self.signing_key()
         if self.lens != "pod":
             from auslun_core.lens import load_lenses
 
@@ -87,6 +93,18 @@ class Settings:
             raise SettingsError(f"mavlink_id: expected SYSID/COMPID, each 1-255, got {self.mavlink_id!r}")
         return int(sys_s), int(comp_s)
 
+    def signing_key(self) -> SigningKey | None:
+        """The MAVLink signing key of ``mavlink_key``, None without one (read from the file at
+        each call: pymavlink is loaded only when there is a key)."""
+        if self.mavlink_key is None:
+            return None
+        from auslun_core.drivers.mavlink.signing import load_key
+
+        try:
+            return load_key(self.mavlink_key)
+        except ValueError as exc:
+            raise SettingsError(f"mavlink_key (--mavlink-key, AUSLUN_MAVLINK_KEY): {exc}") from exc
+
     @classmethod
     def from_env(cls, env: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
         env = os.environ if env is None else env
@@ -94,7 +112,7 @@ class Settings:
         conv = {"AUSLUN_HOST": ("host", str), "AUSLUN_PORT": ("port", int), "AUSLUN_VISER_PORT": ("viser_port", int),
                 "AUSLUN_DATA_DIR": ("data_dir", Path), "AUSLUN_LINK": ("link", str),
                 "AUSLUN_MAVLINK": ("mavlink", str), "AUSLUN_VIDEO": ("video", str), "AUSLUN_LENS": ("lens", str),
-                "AUSLUN_MAVLINK_ID": ("mavlink_id", str),
+                "AUSLUN_MAVLINK_ID": ("mavlink_id", str), "AUSLUN_MAVLINK_KEY": ("mavlink_key", Path),
                 "AUSLUN_SPEED": ("speed", float), "AUSLUN_STATE_RATE_HZ": ("state_rate_hz", float),
                 "AUSLUN_VIDEO_VIEW_FPS": ("video_view_fps", float),
                 "AUSLUN_VIDEO_VIEW_SCALE": ("video_view_scale", float)}

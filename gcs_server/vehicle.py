@@ -26,7 +26,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auslun_core import params
-from auslun_core.drivers.mavlink import LinkParams, MavlinkLink, MavlinkPod, MavlinkPose, mavlink, mavlink_driver_set
+from auslun_core.drivers.mavlink import (
+    LinkParams,
+    MavlinkLink,
+    MavlinkPod,
+    MavlinkPose,
+    MavlinkSigning,
+    mavlink,
+    mavlink_driver_set,
+)
 from auslun_core.drivers.video import StreamSource, VisionDetector, request_video_stream
 from auslun_core.interfaces import DriverSet
 from auslun_core.lens import LensModel, load_lenses, pinhole_lens
@@ -133,13 +141,15 @@ class VehicleLink:
         lens: the zoom lens the pod uses where the camera refuses an HFOV (``pod``: the paper's
             pod, a pinhole zoom between its HFOV limits; else a shipped record's name).
         mavlink_ids: our (sysid, compid) on the link (None: the link's default, 250/190).
+        signing: MAVLink 2 signing (``--mavlink-key``; None: unsigned): what arrives unsigned,
+            badly signed or replayed is dropped and counted (``status()["signing"]``).
     """
 
     def __init__(self, device: str, video: str | None = None, lens: str = "pod",
-                 mavlink_ids: tuple[int, int] | None = None) -> None:
+                 mavlink_ids: tuple[int, int] | None = None, signing: MavlinkSigning | None = None) -> None:
         self.device = device
         ids = {} if mavlink_ids is None else {"sysid": mavlink_ids[0], "compid": mavlink_ids[1]}
-        self.link = MavlinkLink(device, LinkParams(**ids))
+        self.link = MavlinkLink(device, LinkParams(**ids), signing=signing)
         self.video: VideoDetection | None = None
         self._stop = threading.Event()
         if video == "auto":
@@ -149,7 +159,8 @@ class VehicleLink:
             self.video = VideoDetection(StreamSource(video, clock=self._vehicle_clock).start(), wanted=video)
         self.lens = _lens(lens)
         self.drivers: DriverSet = mavlink_driver_set(self.link, self.video, lens=self.lens)
-        log.info("vehicle link on %s%s", device, f", video {video}" if video else "")
+        log.info("vehicle link on %s%s, %s", device, f", video {video}" if video else "",
+                 "signed" if signing is not None else "UNSIGNED (no --mavlink-key: anyone on the link may command)")
 
     @property
     def pod(self) -> MavlinkPod | None:
@@ -215,7 +226,8 @@ class VehicleLink:
         return out
 
     def status(self) -> dict[str, Any]:
-        """For ``/api/health``: the device, readiness and the components heard."""
+        """For ``/api/health``: the device, readiness, the components heard and signing (``on``;
+        with a key also what it dropped: ``dropped`` per kind, ``dropped_by_message``)."""
         link = self.link
         comps = [{"sysid": c.sysid, "compid": c.compid, "type": _TYPE_NAMES.get(c.mav_type, str(c.mav_type)),
                   "alive": link.alive(c)} for c in sorted(link.components.values(), key=lambda c: (c.sysid, c.compid))]
@@ -223,6 +235,7 @@ class VehicleLink:
         return {"device": self.device, "mavlink_id": [link.sysid, link.compid], "foreign_acks": link.foreign_acks,
                 "ready": not missing, "missing": missing, "components": comps,
                 "clock_s": link.clock_s, "video": self.video.status() if self.video is not None else None,
+                "signing": link.signing.status() if link.signing is not None else {"on": False},
                 "pod": None if self.pod is None else self.pod.status()}
 
     def close(self) -> None:

@@ -248,6 +248,18 @@ def _check_sim_vehicle(args: argparse.Namespace) -> tuple[str, str]:
     return host, port
 
 
+def _signing(path: str | None) -> Any:
+    """The vehicle's MAVLink signing with ``--mavlink-key FILE`` (None without; CliError naming the flag)."""
+    if path is None:
+        return None
+    from auslun_core.drivers.mavlink.signing import MavlinkSigning, load_key
+
+    try:
+        return MavlinkSigning(load_key(path))
+    except ValueError as exc:
+        raise CliError(f"--mavlink-key: {exc}") from exc
+
+
 def _with_lens(scenario: Any, name: str) -> Any:
     """The scenario with its pod's camera the shipped lens ``name`` (its HFOV range and record)."""
     import dataclasses
@@ -281,6 +293,7 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
     from auslun_core.drivers.vehicle_sim.stack import VehicleStack, camera_renderer
 
     host, port = _check_sim_vehicle(args)
+    signing = _signing(args.mavlink_key)
     scenario = load_scenario(args.scenario, rng=np.random.default_rng([args.seed, 1]))
     if args.lens is not None:
         scenario = _with_lens(scenario, args.lens)
@@ -305,10 +318,13 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
             raise CliError(f"--video: cannot serve {args.video}: {exc}") from exc
     with stack:
         stack.connect(f"udpout:{host}:{port}", speed=args.speed, onboard_detections=onboard,
-                      autopilot=args.autopilot)
+                      autopilot=args.autopilot, signing=signing)
         emit(f"simulated MAVLink vehicle ({scenario.name}, seed {args.seed}, x{args.speed:g}, "
              f"{args.autopilot} autopilot) sending to "
              f"udp {host}:{port}; connect the GCS with udpin:{host}:{port}", flush=True)
+        if signing is not None:
+            emit(f"MAVLink signing on: {signing.key.describe()} from {args.mavlink_key}; unsigned, badly signed "
+                 f"and replayed messages are dropped", flush=True)
         if info is not None:
             assert stack.sender is not None
             emit(f"camera video {args.video_codec.upper()} at {args.video_bitrate / 1e6:g} Mbit/s to "
@@ -317,6 +333,10 @@ def cmd_sim_vehicle(args: argparse.Namespace) -> int:
                  f"{'on' if onboard else 'off'}", flush=True)
         stack.start()
         _wait(args.duration)
+    if signing is not None:
+        dropped = signing.counters.as_dict()["dropped"]
+        words = {"unsigned": "unsigned", "bad_signature": "badly signed", "replayed": "replayed"}
+        emit("MAVLink signing: " + ", ".join(f"{dropped[k]} {w}" for k, w in words.items()) + " dropped", flush=True)
     return 0
 
 
@@ -417,6 +437,10 @@ def add_parsers(sub: Any) -> None:
                    help="the camera's zoom lens, a shipped record (siyi_a8_mini, siyi_zr10, siyi_zr30): its HFOV "
                         "range becomes the pod's, and with --autopilot ardupilot RANGE maps onto its multiplier; the "
                         "GCS takes the same with serve --lens NAME or the mission's pod.lens")
+    v.add_argument("--mavlink-key", metavar="FILE",
+                   help="sign every message with this MAVLink 2 key and refuse (and count) unsigned, badly signed "
+                        "or replayed ones, commands included; FILE as for serve --mavlink-key (32 raw bytes, 64 hex "
+                        "digits or a MAVProxy passphrase line)")
     v.add_argument("--autopilot", choices=["auslun", "ardupilot"], default="auslun",
                    help="the vehicle's behaviour: auslun (default: the zoom takes an HFOV) or ardupilot (ArduPilot "
                         "with a SIYI pod: HFOV zoom DENIED, RANGE onto the zoom multiplier, the zoom in "

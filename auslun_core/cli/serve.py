@@ -20,7 +20,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
         settings = Settings.from_env(host=args.host, port=args.port, data_dir=Path(args.data_dir) if args.data_dir
                                      else None, link=args.link, speed=args.speed, viser_port=args.viser_port,
                                      mavlink=args.mavlink, video=args.video, lens=args.lens,
-                                     mavlink_id=args.mavlink_id, video_view_fps=args.video_view_fps,
+                                     mavlink_id=args.mavlink_id,
+                                     mavlink_key=Path(args.mavlink_key) if args.mavlink_key else None,
+                                     video_view_fps=args.video_view_fps,
                                      video_view_scale=args.video_view_scale)
     except SettingsError as exc:
         emit(f"error: {exc}", err=True)
@@ -30,6 +32,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
     link = settings.link if settings.link == "sim" else f"mavlink {settings.mavlink}"
     if settings.link == "mavlink" and settings.video:
         link += f", video {settings.video}"
+    if settings.link == "mavlink":
+        key = settings.signing_key()
+        link += (f", MAVLink signing on ({key.describe()} from {settings.mavlink_key})" if key is not None
+                 else ", MAVLink UNSIGNED: anyone on the link may command (--mavlink-key FILE to sign)")
     emit(f"AUSLUN GCS on {url}  (API docs {url}docs, 3D scene {url}viser/, link {link}, "
           f"speed x{settings.speed:g})", flush=True)
     if app.state.token_created:
@@ -60,6 +66,11 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--mavlink-id", metavar="SYSID/COMPID",
                    help="with --link mavlink: our MAVLink address (default 250/190, AUSLUN_MAVLINK_ID), apart from "
                         "QGroundControl's 255/190 and MAVProxy's 255/230 behind a router")
+    s.add_argument("--mavlink-key", metavar="FILE",
+                   help="with --link mavlink: sign every MAVLink message with this MAVLink 2 key and drop (and count) "
+                        "what arrives unsigned, badly signed or replayed (AUSLUN_MAVLINK_KEY). FILE holds 32 raw "
+                        "bytes, 64 hex digits, or one passphrase line (the key is its SHA-256, as MAVProxy's "
+                        "`signing setup PASSPHRASE`)")
     s.add_argument("--lens", help="with --link mavlink: the zoom lens where the camera refuses an HFOV (ArduPilot "
                                   "zooms by RANGE): pod (default, the paper's pod), siyi_a8_mini, siyi_zr10 or "
                                   "siyi_zr30 (AUSLUN_LENS)")

@@ -1,5 +1,6 @@
 // The server pill of the top bar (GET /api/health): status, version, link and, on a MAVLink
-// link, whether the vehicle is ready and, with a video stream, its state, rate, timing and latency.
+// link, whether the vehicle is ready, whether the link is signed and what signing dropped, and,
+// with a video stream, its state, rate, timing and latency.
 import { setPill } from './util.js';
 import { api } from './api.js';
 import { state } from './state.js';
@@ -12,6 +13,17 @@ export function videoText(video) {
   const timing = video.timing === 'sei' ? 'stamped' : 'arrival-timed';
   return ` · video ${video.fps} fps, ${timing}, ${video.latency_ms} ms`
     + (video.frames_lost ? `, ${video.frames_lost} lost` : '');
+}
+
+// MAVLink signing, for an operator: on or off, and what it dropped (unsigned, badly signed,
+// replayed), only the kinds that happened: "MAVLink signing: on · 3 unsigned dropped".
+const DROP_WORDS = { unsigned: 'unsigned', bad_signature: 'badly signed', replayed: 'replayed' };
+export function signingText(signing) {
+  if (!signing) return '';
+  if (!signing.on) return ' · MAVLink signing: off';
+  const dropped = signing.dropped || {};
+  const parts = Object.keys(DROP_WORDS).filter((k) => dropped[k] > 0).map((k) => `${dropped[k]} ${DROP_WORDS[k]}`);
+  return ' · MAVLink signing: on' + (parts.length ? ` · ${parts.join(', ')} dropped` : '');
 }
 
 function videoOk(video) {
@@ -27,7 +39,9 @@ export async function checkHealth() {
     const link = h.link === 'mavlink' && v
       ? ` · MAVLink ${v.device}: ${v.ready ? 'vehicle ready' : 'waiting (' + v.missing.join('; ') + ')'}`
       : (h.link ? ` · link ${h.link}` : '');
-    setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${link}${videoText(v && v.video)}`,
+    const signing = h.link === 'mavlink' && v ? signingText(v.signing) : '';
+    setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${link}${signing}`
+      + videoText(v && v.video),
       h.status === 'ok' && (!v || v.ready) && videoOk(v && v.video));
     return true;
   } catch (err) {

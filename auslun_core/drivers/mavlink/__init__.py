@@ -15,6 +15,8 @@ module             role
 ``lens``           :class:`LensModel`: a zoom lens's HFOV per multiplier, the shipped lens records
 ``sensors``        :class:`MavlinkLaser`, :class:`MavlinkDatalink` (the USV), :class:`MavlinkPose`
 ``detections``     the onboard-detection message and :class:`MavlinkDetector`
+``signing``        MAVLink 2 signing: the key file, what may pass unsigned, replay protection,
+                   the timestamp we sign with, the counts of what was dropped
 ``driverset``      :func:`mavlink_driver_set`: the five drivers over one link
 =================  =========================================================================
 
@@ -50,6 +52,7 @@ from auslun_core.drivers.mavlink.link import (
 )
 from auslun_core.drivers.mavlink.pod import MavlinkPod, MavlinkPodParams
 from auslun_core.drivers.mavlink.sensors import MavlinkDatalink, MavlinkLaser, MavlinkPose
+from auslun_core.drivers.mavlink.signing import MavlinkSigning, SigningKey, load_key
 
 __all__ = [
     "DETECTIONS_NAME",
@@ -71,10 +74,13 @@ __all__ = [
     "MessageCounter",
     "MavlinkPod",
     "MavlinkPose",
+    "MavlinkSigning",
+    "SigningKey",
     "NoDetector",
     "MavlinkPodParams",
     "decode_detections",
     "encode_detections",
+    "load_key",
     "mavlink",
     "mavlink_driver_set",
     "mavutil",

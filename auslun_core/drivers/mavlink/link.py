@@ -25,6 +25,8 @@ os.environ["MAVLINK20"] = "1"  # before pymavlink.mavutil: ids > 255 (GIMBAL_*, 
 
 from pymavlink import mavutil  # noqa: E402
 
+from auslun_core.drivers.mavlink.signing import MavlinkSigning  # noqa: E402
+
 log = logging.getLogger(__name__)
 
 mavlink: Any = mavutil.mavlink  # the generated dialect module (ardupilotmega, MAVLink 2)
@@ -147,15 +149,21 @@ class MavlinkLink:
     Args:
         device: pymavlink connection string, e.g. ``udpin:127.0.0.1:14550``.
         params: timing (None: defaults).
+        signing: MAVLink 2 signing (None: none): everything sent is signed, and what arrives
+            unsigned, badly signed or replayed is dropped before any handler sees it and counted
+            in ``signing.counters`` (:mod:`~auslun_core.drivers.mavlink.signing`).
 
     Use :meth:`close` (or the context manager) to stop the thread and close the socket.
     """
 
-    def __init__(self, device: str, params: LinkParams | None = None) -> None:
+    def __init__(self, device: str, params: LinkParams | None = None, signing: MavlinkSigning | None = None) -> None:
         self.params = params if params is not None else LinkParams()
         self.sysid, self.compid = self.params.sysid, self.params.compid
         self._conn: Any = mavutil.mavlink_connection(device, source_system=self.sysid, source_component=self.compid,
                                                      dialect=DIALECT, autoreconnect=False)
+        self.signing = signing
+        if signing is not None:
+            signing.install(self._conn)  # before the receive thread: nothing is read unchecked
         self.foreign_acks = 0  # COMMAND_ACKs addressed to another GCS (seen behind a router), not kept
         self._send_lock = threading.Lock()
         self._cond = threading.Condition()

@@ -78,8 +78,10 @@ unless ``onboard_detections=False`` (when the GCS runs its own vision detector o
 :meth:`SimulatedVehicle.detector` gives them to a harness directly, and ``on_frame`` is called
 in the vehicle thread after every tick (e.g. to render and stream the frame).  With ``video``
 set, the camera advertises that stream (VIDEO_STREAM_INFORMATION).
-:attr:`SimulatedVehicle.link_down` silences every component (link loss).  What the components
-do with the messages they receive is :mod:`auslun_core.drivers.vehicle_sim.vehicle_commands`.
+:attr:`SimulatedVehicle.link_down` silences every component (link loss).  With ``signing``
+every component signs, and unsigned, badly signed or replayed commands are dropped and
+counted.  What the components do with the messages they receive is
+:mod:`auslun_core.drivers.vehicle_sim.vehicle_commands`.
 """
 
 from __future__ import annotations
@@ -108,6 +110,7 @@ from auslun_core.drivers.mavlink.frames import (
     euler_to_quat,
     pod_to_gimbal_status,
 )
+from auslun_core.drivers.mavlink.signing import MavlinkSigning
 from auslun_core.drivers.vehicle_sim.vehicle_commands import (
     AUTOPILOT_COMPID,
     COMPONENT_IDS,
@@ -162,14 +165,18 @@ class SimulatedVehicle:
             for these streamed messages, e.g. ``{"ODOMETRY": 0.0}`` for a vehicle without ODOMETRY.
         refused_intervals: streamed messages whose MAV_CMD_SET_MESSAGE_INTERVAL the vehicle
             refuses, with the MAV_RESULT it answers (they keep their default rate).
+        signing: MAVLink 2 signing (None: none): every component signs what it sends, and what
+            arrives unsigned, badly signed or replayed (a gimbal, zoom or USV navigation command
+            too) is dropped before the components see it and counted in ``signing.counters``
+            (:mod:`~auslun_core.drivers.mavlink.signing`; wall-clock timestamps, no file).
     """
 
     def __init__(self, world: World, device: str, *, dt_s: float = 0.1, speed: float = 1.0,
                  laser_messages: tuple[str, ...] = ("DISTANCE_SENSOR", "RANGEFINDER"),
                  onboard_detections: bool = True, on_frame: Callable[[World], None] | None = None,
                  video: VideoStreamInfo | None = None, autopilot: str = "auslun",
-                 rates_hz: Mapping[str, float] | None = None, refused_intervals: Mapping[str, int] | None = None
-                 ) -> None:
+                 rates_hz: Mapping[str, float] | None = None, refused_intervals: Mapping[str, int] | None = None,
+                 signing: MavlinkSigning | None = None) -> None:
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise ValueError(f"dt_s: must be a finite number > 0, got {dt_s!r}")
         if not (speed > 0 and math.isfinite(speed)):
@@ -191,6 +198,11 @@ class SimulatedVehicle:
         self.frames_sent = 0
         self._conn: Any = mavutil.mavlink_connection(device, source_system=UAV_SYSID, source_component=AUTOPILOT_COMPID,
                                                      dialect=DIALECT, autoreconnect=False)
+        self.signing = signing
+        if signing is not None:
+            # the connection's own decoder checks what arrives, and signs as the autopilot (one
+            # timestamp per stream: no second signer with the autopilot's ids)
+            signing.install(self._conn)
         self._enc = {name: self._encoder(sysid, compid) for name, (sysid, compid) in COMPONENT_IDS.items()}
         self.link_down = False
         self.commands = VehicleCommands(world, self._send, video, autopilot)
@@ -214,6 +226,10 @@ class SimulatedVehicle:
         self._thread = threading.Thread(target=self._run, name="sim-vehicle", daemon=True)
 
     def _encoder(self, sysid: int, compid: int) -> Any:
+        if self.signing is not None:
+            if (sysid, compid) == (UAV_SYSID, AUTOPILOT_COMPID):
+                return self._conn.mav
+            return self.signing.mavlink(self._conn, sysid, compid)
         enc = mavlink.MAVLink(self._conn, srcSystem=sysid, srcComponent=compid)
         enc.robust_parsing = True
         return enc

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from auslun_core.drivers.mavlink.signing import MavlinkSigning
 from auslun_core.drivers.vehicle_sim.mavlink_vehicle import SimulatedVehicle
 from auslun_core.drivers.vehicle_sim.render import FrameRenderer, RenderParams
 from auslun_core.drivers.vehicle_sim.video_source import VideoPublisher
@@ -90,17 +91,19 @@ class VehicleStack:
         return self.video_info
 
     def connect(self, device: str, *, speed: float = 1.0, onboard_detections: bool | None = None,
-                autopilot: str = "auslun") -> SimulatedVehicle:
+                autopilot: str = "auslun", signing: MavlinkSigning | None = None) -> SimulatedVehicle:
         """The vehicle on the MAVLink connection string ``device`` (not started), feeding the
         video publisher if there is one.  ``onboard_detections`` (the simulated detector's
         output over MAVLink) defaults to on without video and off with it; ``autopilot`` picks
         the vehicle's behaviour (``auslun`` or ``ardupilot``, see
-        :class:`~auslun_core.drivers.vehicle_sim.mavlink_vehicle.SimulatedVehicle`)."""
+        :class:`~auslun_core.drivers.vehicle_sim.mavlink_vehicle.SimulatedVehicle`); with
+        ``signing`` it signs and refuses what is not signed with its key."""
         if self.vehicle is not None:
             raise RuntimeError("connect: the vehicle is already connected")
         onboard = self.video_info is None if onboard_detections is None else onboard_detections
         self.vehicle = SimulatedVehicle(self.world, device, speed=speed, onboard_detections=onboard,
-                                        on_frame=self.publisher, video=self.video_info, autopilot=autopilot)
+                                        on_frame=self.publisher, video=self.video_info, autopilot=autopilot,
+                                        signing=signing)
         return self.vehicle
 
     def start(self) -> VehicleStack:
