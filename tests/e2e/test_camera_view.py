@@ -17,8 +17,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import subprocess
-import sys
 import time
 import urllib.request
 from collections.abc import Iterator
@@ -26,41 +24,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from support_browser import auslun_command as _auslun
-from support_browser import free_port as _free_port
+from support_browser import CHROMIUM, CHROMIUM_ARGS, require_browser_stack, served
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
-CHROMIUM = Path("/usr/bin/chromium")
-VENDOR_FILES = (ROOT / "web/vendor/leaflet/leaflet.js", ROOT / "web/vendor/leaflet-geoman/leaflet-geoman.js")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--no-first-run", "--disable-sync"]
 CASES = ROOT / "auslun_core" / "cases"
 SEED = 3  # the corridor case's run of this seed has the USV in view from its second second
 FRAMES = 100  # drawn frames measured (>= 50: the issue's sample), 10 s at 10 frames/s
 FPS = 10
 P50_MAX_MS, P99_MAX_MS = 150.0, 300.0
-
-
-def _require_browser_stack() -> None:
-    problems = []
-    if not (CHROMIUM.is_file() and os.access(CHROMIUM, os.X_OK)):
-        problems.append(f"{CHROMIUM} is missing: run `make browser-deps` (as root: apt-get install -y chromium); "
-                        "never `playwright install`")
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        problems.append(f"the Python package `playwright` is missing from {sys.executable}: "
-                        "`pip install playwright` (part of `make test`)")
-    for f in VENDOR_FILES:
-        if not f.is_file():
-            problems.append(f"{f.relative_to(ROOT)} is missing: run `make web-vendor` (npm ci + copy into web/vendor/)")
-    if problems:
-        pytest.fail("browser end-to-end test cannot run:\n  - " + "\n  - ".join(problems), pytrace=False)
-
-
-
-
 
 
 def _request(url: str, body: Any = None, token: str | None = None) -> Any:
@@ -121,44 +93,14 @@ def _percentile(values: list[float], q: float) -> float:
 
 @pytest.fixture
 def browser_stack() -> None:
-    _require_browser_stack()
+    require_browser_stack()
 
 
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[dict[str, Any]]:
     """A real ``auslun serve`` on free loopback ports with a fresh data dir, at real time."""
-    port = _free_port()
-    data_dir = tmp_path / "data"
-    log_path = tmp_path / "serve.log"
-    env = dict(os.environ, AUSLUN_VISER_PORT=str(_free_port()))
-    with open(log_path, "w") as log:
-        proc = subprocess.Popen([*_auslun(), "serve", "--host", "127.0.0.1", "--port", str(port),
-                                 "--data-dir", str(data_dir), "--speed", "1", "--video-view-fps", str(FPS)],
-                                stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path, env=env)
-    base = f"http://127.0.0.1:{port}/"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"`auslun serve` exited with {proc.returncode}:\n{log_path.read_text()}", pytrace=False)
-            try:
-                if _request(base + "api/health").get("status") == "ok":
-                    break
-            except (OSError, ValueError):
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail(f"`auslun serve` did not answer /api/health in 30 s:\n{log_path.read_text()}",
-                            pytrace=False)
-            time.sleep(0.2)
-        token = (data_dir / "token").read_text().strip()
-        yield {"url": base, "token": token, "log": log_path, "data_dir": data_dir, "pid": proc.pid}
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=10)
+    with served(tmp_path, "--speed", "1", "--video-view-fps", str(FPS)) as s:
+        yield s
 
 
 def test_camera_view_frames_boxes_and_latency(browser_stack: None, server: dict[str, Any]) -> None:

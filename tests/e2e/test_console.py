@@ -16,99 +16,23 @@ short test checks that the mode colours and the form's defaults are the ones ser
 from __future__ import annotations
 
 import json
-import os
 import re
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from support_browser import auslun_command as _auslun
-from support_browser import free_port as _free_port
+from support_browser import CHROMIUM, CHROMIUM_ARGS, require_browser_stack, served
 from support_browser import get_json as _get_json
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
-CHROMIUM = Path("/usr/bin/chromium")
-VENDOR_FILES = (ROOT / "web/vendor/leaflet/leaflet.js", ROOT / "web/vendor/leaflet-geoman/leaflet-geoman.js")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--no-first-run", "--disable-sync"]
 #: the search polygon, local metres (x east, y north); the UAV hovers at the origin
 POLYGON_M = [(250.0, -300.0), (750.0, -300.0), (750.0, 300.0), (250.0, 300.0)]
 #: a seed whose simulated run reaches GUIDE a few seconds (wall, at 20x) after the start
 SEED = 2
 GUIDE_WAIT_S = 30.0
-
-
-def _require_browser_stack() -> None:
-    """Fail (not skip) with what to do when a piece of the browser test is missing."""
-    problems = []
-    if not (CHROMIUM.is_file() and os.access(CHROMIUM, os.X_OK)):
-        problems.append(f"{CHROMIUM} is missing: run `make browser-deps` (as root: apt-get install -y chromium); "
-                        "never `playwright install`")
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        problems.append(f"the Python package `playwright` is missing from {sys.executable}: "
-                        "`pip install playwright` (part of `make test`)")
-    for f in VENDOR_FILES:
-        if not f.is_file():
-            problems.append(f"{f.relative_to(ROOT)} is missing: run `make web-vendor` (npm ci + copy into web/vendor/)")
-    if problems:
-        pytest.fail("browser end-to-end test cannot run:\n  - " + "\n  - ".join(problems), pytrace=False)
-
-
-
-
-
-
-
-
-@pytest.fixture
-def browser_stack() -> None:
-    """Checked before the server starts, so a missing browser fails at once."""
-    _require_browser_stack()
-
-
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[dict[str, Any]]:
-    """A real ``auslun serve`` on free loopback ports with a fresh data dir, at 20x speed."""
-    port = _free_port()
-    data_dir = tmp_path / "data"
-    log_path = tmp_path / "serve.log"
-    env = dict(os.environ, AUSLUN_VISER_PORT=str(_free_port()))
-    with open(log_path, "w") as log:
-        proc = subprocess.Popen([*_auslun(), "serve", "--host", "127.0.0.1", "--port", str(port),
-                                 "--data-dir", str(data_dir), "--speed", "20"],
-                                stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path, env=env)
-    base = f"http://127.0.0.1:{port}/"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"`auslun serve` exited with {proc.returncode}:\n{log_path.read_text()}", pytrace=False)
-            try:
-                if _get_json(base + "api/health").get("status") == "ok":
-                    break
-            except (OSError, ValueError):
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail(f"`auslun serve` did not answer /api/health in 30 s:\n{log_path.read_text()}",
-                            pytrace=False)
-            time.sleep(0.2)
-        token = (data_dir / "token").read_text().strip()
-        assert token, "empty token file"
-        yield {"url": base, "token": token, "log": log_path, "data_dir": data_dir}
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=10)
 
 
 def _map_click_points(page: Any, points_m: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -155,6 +79,18 @@ def _press_recovery_test(page: Any, expect: Any) -> bool:
         return True
     assert "refused (409)" in text and "GUIDE" in text, f"unclear refusal message: {text!r}"
     return False
+
+
+@pytest.fixture
+def browser_stack() -> None:
+    require_browser_stack()
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[dict[str, Any]]:
+    """A real ``auslun serve`` on free loopback ports with a fresh data dir, at 20x speed."""
+    with served(tmp_path, "--speed", "20") as s:
+        yield s
 
 
 def test_console_end_to_end(browser_stack: None, server: dict[str, Any]) -> None:

@@ -14,9 +14,6 @@ Debian's chromium via the ``playwright`` package (never ``playwright install``),
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -25,18 +22,11 @@ from typing import Any
 import numpy as np
 import pytest
 import tifffile
-from support_browser import auslun_command as _auslun
-from support_browser import free_port as _free_port
-from support_browser import get_json as _get_json
+from support_browser import AXE, CHROMIUM, CHROMIUM_ARGS, require_browser_stack, served
 from support_geo import ORIGIN, enu_bounds, geokeys, tile_lonlat, write_geotiff, write_mbtiles
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
-CHROMIUM = Path("/usr/bin/chromium")
-AXE = ROOT / "web" / "node_modules" / "axe-core" / "axe.min.js"
-VENDOR_FILES = (ROOT / "web/vendor/leaflet/leaflet.js", ROOT / "web/vendor/leaflet-geoman/leaflet-geoman.js")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--no-first-run", "--disable-sync"]
 #: a 5 km x 4.4 km lon/lat box around the origin
 BOX = (54.58, 24.45, 54.63, 24.49)
 MARKER = (54.6102, 24.4741)
@@ -45,62 +35,6 @@ _OVERLAY_BOUNDS = """() => { let b = null;
   window.auslun.map.eachLayer((l) => { if (l instanceof L.ImageOverlay && l.options.className === 'auslun-base-image')
     b = l.getBounds(); });
   return b && [b.getWest(), b.getSouth(), b.getEast(), b.getNorth()]; }"""
-
-
-def _require_browser_stack() -> None:
-    problems = []
-    if not (CHROMIUM.is_file() and os.access(CHROMIUM, os.X_OK)):
-        problems.append(f"{CHROMIUM} is missing: run `make browser-deps`; never `playwright install`")
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        problems.append(f"the Python package `playwright` is missing from {sys.executable}")
-    for f in (*VENDOR_FILES, AXE):
-        if not f.is_file():
-            problems.append(f"{f.relative_to(ROOT)} is missing: run `make web-vendor`")
-    if problems:
-        pytest.fail("browser end-to-end test cannot run:\n  - " + "\n  - ".join(problems), pytrace=False)
-
-
-@pytest.fixture
-def browser_stack() -> None:
-    _require_browser_stack()
-
-
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[dict[str, Any]]:
-    """A real ``auslun serve`` on free loopback ports with a fresh data dir."""
-    port = _free_port()
-    data_dir = tmp_path / "data"
-    log_path = tmp_path / "serve.log"
-    env = dict(os.environ, AUSLUN_VISER_PORT=str(_free_port()))
-    with open(log_path, "w") as log:
-        proc = subprocess.Popen([*_auslun(), "serve", "--host", "127.0.0.1", "--port", str(port),
-                                 "--data-dir", str(data_dir)], stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path,
-                                env=env)
-    base = f"http://127.0.0.1:{port}/"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"`auslun serve` exited with {proc.returncode}:\n{log_path.read_text()}", pytrace=False)
-            try:
-                if _get_json(base + "api/health").get("status") == "ok":
-                    break
-            except (OSError, ValueError):
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail(f"`auslun serve` did not answer /api/health in 30 s:\n{log_path.read_text()}",
-                            pytrace=False)
-            time.sleep(0.2)
-        yield {"url": base, "token": (data_dir / "token").read_text().strip(), "log": log_path}
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=10)
 
 
 def _map_points(page: Any, points_m: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -124,6 +58,18 @@ def _axe(page: Any) -> list[dict[str, Any]]:
     page.add_script_tag(path=str(AXE))
     result: dict[str, Any] = page.evaluate("async () => await axe.run(document, {resultTypes: ['violations']})")
     return [v for v in result["violations"] if v.get("impact") in ("serious", "critical")]
+
+
+@pytest.fixture
+def browser_stack() -> None:
+    require_browser_stack(axe=True)
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[dict[str, Any]]:
+    """A real ``auslun serve`` on free loopback ports with a fresh data dir."""
+    with served(tmp_path, ) as s:
+        yield s
 
 
 def test_geotiff_and_mbtiles_through_the_file_picker(browser_stack: None, server: dict[str, Any],

@@ -17,27 +17,18 @@ kept in ``tests/e2e/artifacts/``.
 from __future__ import annotations
 
 import json
-import os
 import re
-import subprocess
-import sys
-import time
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from support_browser import auslun_command as _auslun
-from support_browser import free_port as _free_port
+from support_browser import CHROMIUM, CHROMIUM_ARGS, require_browser_stack, served
 from support_browser import get_json as _get_json
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
-CHROMIUM = Path("/usr/bin/chromium")
-VENDOR_FILES = (ROOT / "web/vendor/leaflet/leaflet.js", ROOT / "web/vendor/leaflet-geoman/leaflet-geoman.js")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--no-first-run", "--disable-sync"]
 #: a triangle east of the UAV (at the origin), local metres: the ring's centre arc lies outside it
 TRIANGLE_M = [(250.0, -300.0), (750.0, 0.0), (250.0, 300.0)]
 #: the target, late in the (anticlockwise) sweep: SEARCH lasts ~36 s of mission time, GUIDE at ~50 s
@@ -47,75 +38,11 @@ LEGEND_SYMBOLS = {"uav", "polygon", "sector", "footprint", "sweep", "run-footpri
                   "pod", "target", "target-ellipse", "usv", "track", "nav", "intercept", "truth", "grid", "base"}
 
 
-def _require_browser_stack() -> None:
-    problems = []
-    if not (CHROMIUM.is_file() and os.access(CHROMIUM, os.X_OK)):
-        problems.append(f"{CHROMIUM} is missing: run `make browser-deps`; never `playwright install`")
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        problems.append(f"the Python package `playwright` is missing from {sys.executable}")
-    for f in VENDOR_FILES:
-        if not f.is_file():
-            problems.append(f"{f.relative_to(ROOT)} is missing: run `make web-vendor`")
-    if problems:
-        pytest.fail("browser end-to-end test cannot run:\n  - " + "\n  - ".join(problems), pytrace=False)
-
-
-
-
-
-
-
-
 def _post_json(url: str, body: Any, token: str) -> Any:
     req = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",  # noqa: S310 - loopback
                                  headers={"Content-Type": "application/json", "Authorization": f"Bearer {token}"})
     with urllib.request.urlopen(req, timeout=10) as resp:  # noqa: S310 - loopback only
         return json.loads(resp.read())
-
-
-@pytest.fixture
-def browser_stack() -> None:
-    _require_browser_stack()
-
-
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[dict[str, Any]]:
-    """A real ``auslun serve`` on free loopback ports with a fresh data dir, at SPEED x."""
-    port = _free_port()
-    data_dir = tmp_path / "data"
-    log_path = tmp_path / "serve.log"
-    env = dict(os.environ, AUSLUN_VISER_PORT=str(_free_port()))
-    with open(log_path, "w") as log:
-        proc = subprocess.Popen([*_auslun(), "serve", "--host", "127.0.0.1", "--port", str(port),
-                                 "--data-dir", str(data_dir), "--speed", str(SPEED)],
-                                stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path, env=env)
-    base = f"http://127.0.0.1:{port}/"
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"`auslun serve` exited with {proc.returncode}:\n{log_path.read_text()}", pytrace=False)
-            try:
-                if _get_json(base + "api/health").get("status") == "ok":
-                    break
-            except (OSError, ValueError):
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail(f"`auslun serve` did not answer /api/health in 30 s:\n{log_path.read_text()}",
-                            pytrace=False)
-            time.sleep(0.2)
-        token = (data_dir / "token").read_text().strip()
-        assert token, "empty token file"
-        yield {"url": base, "token": token, "log": log_path, "data_dir": data_dir}
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=10)
 
 
 def _map_points(page: Any, points_m: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -157,6 +84,18 @@ def _searched(page: Any) -> tuple[int, float, int]:
                               " return [e.dataset.segment, e.dataset.fraction]; }")
     n = page.locator(".leaflet-searched-pane path.auslun-searched").count()
     return (int(seg), float(frac), n) if seg not in ("", None) else (-1, 0.0, n)
+
+
+@pytest.fixture
+def browser_stack() -> None:
+    require_browser_stack()
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[dict[str, Any]]:
+    """A real ``auslun serve`` on free loopback ports with a fresh data dir, at SPEED x."""
+    with served(tmp_path, "--speed", str(SPEED)) as s:
+        yield s
 
 
 def test_map_tells_the_truth_of_the_plan(browser_stack: None, server: dict[str, Any]) -> None:
