@@ -5,26 +5,34 @@
 //   of the frame drawn under it (canvas.dataset.frameId) and the identity chosen (target or USV)
 //   to POST api/runs/{id}/designate;
 // * manual pod control: the arrow keys (pan, tilt) and + / - (zoom) while the camera view has
-//   the focus, the on-screen pad, or a gamepad (left stick: pan/tilt, right stick vertical: zoom)
-//   send rates (deg/s) to POST api/runs/{id}/pod every SEND_MS while held, and zero rates on
-//   release (the server stops the rates by itself too, half a second after the last command);
-//   the run goes to MANUAL;
-// * resume: POST api/runs/{id}/resume gives the pod back to the mode it was taken from.
+//   the focus, the on-screen pad, or a gamepad (mapping in gamepad.js) send rates (deg/s) to
+//   POST api/runs/{id}/pod every SEND_MS while held, and zero rates once on release (the server
+//   stops the rates by itself too, half a second after the last command); the run goes to MANUAL;
+// * resume (the button, or the gamepad's start): POST api/runs/{id}/resume gives the pod back to
+//   the mode it was taken from.
+//
+// Decisions: the zero rates of a release are sent again on the next tick if a command was still
+// in flight (never dropped); a resume forgets the motion (no zero rates after it, which would take
+// the pod again) and the gamepad is not read again until all its inputs are back at rest, so a
+// stick still deflected when start is pressed does not take the pod back at once.
 import { $ } from './util.js';
 import { api } from './api.js';
 import { reportError, showMessage } from './messages.js';
 import { state } from './state.js';
+import { GAMEPAD_HELP, readGamepad } from './gamepad.js';
 
 const SEND_MS = 100;
 const PAN_DEG_S = 10;
 const ZOOM_DEG_S = 2;
-const DEADZONE = 0.15;
 const MIN_DRAG_PX = 6;
 
 const held = new Map();  // what is held (key or pad button) -> [pitch, yaw, hfov] rates, deg/s
 let timer = null;
-let wasMoving = false;
+let moving = false;  // the last rates sent were not all zero: a zero command is owed on release
 let sending = false;
+let padResume = false;  // the gamepad's resume button was down at the last poll (a press is an edge)
+let padLatched = false;  // after a resume: the gamepad is ignored until it rests
+let resumes = 0;  // resumes so far: a command answered after a resume does not owe a zero
 
 function runId() {
   const s = state.live;
@@ -40,20 +48,26 @@ const KEYS = { ArrowUp: 'up', ArrowDown: 'down', ArrowLeft: 'left', ArrowRight: 
 
 function gamepadRates() {
   const pads = typeof navigator.getGamepads === 'function' ? navigator.getGamepads() : [];
+  const r = [0, 0, 0];
+  let resumeDown = false;
   for (const gp of pads || []) {
-    if (!gp || !gp.axes || gp.axes.length < 2) continue;
-    const ax = (i) => (Math.abs(gp.axes[i] || 0) > DEADZONE ? gp.axes[i] : 0);
-    const r = [2 * PAN_DEG_S * ax(1), -2 * PAN_DEG_S * ax(0), 2 * ZOOM_DEG_S * (gp.axes.length > 3 ? ax(3) : 0)];
-    if (r.some((x) => x !== 0)) return r;
+    if (!gp || !gp.connected) continue;
+    const g = readGamepad(gp);
+    for (let i = 0; i < 3; i += 1) r[i] += g.rates[i];
+    resumeDown = resumeDown || g.resume;
   }
-  return null;
+  if (resumeDown && !padResume) resume();
+  padResume = resumeDown;
+  if (padLatched) {
+    if (r.some((x) => x !== 0) || resumeDown) return [0, 0, 0];
+    padLatched = false;
+  }
+  return r;
 }
 
 function currentRates() {
-  const r = [0, 0, 0];
+  const r = gamepadRates();
   for (const v of held.values()) for (let i = 0; i < 3; i += 1) r[i] += v[i];
-  const g = gamepadRates();
-  if (g) for (let i = 0; i < 3; i += 1) r[i] += g[i];
   return r;
 }
 
@@ -61,12 +75,16 @@ async function send(rates) {
   const rid = runId();
   if (!rid || sending) return;
   sending = true;
+  const nonzero = rates.some((x) => x !== 0);
+  const epoch = resumes;
   try {
     await api('POST', `api/runs/${rid}/pod`, {
       auth: true, what: 'manual pod control',
       body: { pitch_rate_deg_s: rates[0], yaw_rate_deg_s: rates[1], hfov_rate_deg_s: rates[2] },
     });
+    if (epoch === resumes) moving = nonzero;
   } catch (err) {
+    moving = false;  // the server stops the rates by itself; an error is not repeated every tick
     reportError(err);
   } finally {
     sending = false;
@@ -75,9 +93,7 @@ async function send(rates) {
 
 function tick() {
   const r = currentRates();
-  const moving = r.some((x) => x !== 0);
-  if (moving || wasMoving) send(r);
-  wasMoving = moving;
+  if (r.some((x) => x !== 0) || moving) send(r);
 }
 
 function press(what, rates) {
@@ -92,6 +108,9 @@ function release(what) {
 async function resume() {
   const rid = runId();
   if (!rid) return;
+  moving = false;
+  resumes += 1;
+  padLatched = true;
   try {
     await api('POST', `api/runs/${rid}/resume`, { auth: true, body: { reason: 'operator resumed' }, what: 'resume' });
     showMessage('pod given back to the mission', 'ok');
@@ -148,6 +167,27 @@ function initDrag(stage, canvas) {
   });
 }
 
+// ------------------------------------------------------------------ the gamepad's pill
+function initGamepadStatus() {
+  const pill = $('cam-gamepad');
+  if (!pill) return;
+  pill.title = GAMEPAD_HELP;
+  const show = () => {
+    const pads = typeof navigator.getGamepads === 'function' ? [...(navigator.getGamepads() || [])] : [];
+    const gp = pads.find((p) => p && p.connected);
+    pill.textContent = gp ? 'gamepad' : 'no gamepad';
+    pill.classList.toggle('ok', Boolean(gp));
+    pill.title = gp ? `${gp.id}${gp.mapping === 'standard' ? '' : ' (not standard: sticks only)'}. ${GAMEPAD_HELP}`
+      : `no gamepad seen (press one of its buttons). ${GAMEPAD_HELP}`;
+  };
+  window.addEventListener('gamepadconnected', (ev) => {
+    show();
+    showMessage(`gamepad connected: ${ev.gamepad ? ev.gamepad.id : ''}`, 'ok');
+  });
+  window.addEventListener('gamepaddisconnected', show);
+  show();
+}
+
 export function initPodControl() {
   const view = $('camera-view');
   const stage = view && view.querySelector('.cam-stage');
@@ -169,5 +209,6 @@ export function initPodControl() {
   view.addEventListener('keyup', (ev) => { if (KEYS[ev.key]) release(`key-${ev.key}`); });
   view.addEventListener('focusout', () => { for (const k of [...held.keys()]) if (k.startsWith('key-')) release(k); });
   initDrag(stage, canvas);
+  initGamepadStatus();
   timer = timer || setInterval(tick, SEND_MS);
 }
