@@ -156,6 +156,13 @@ class MissionScene:
         server = viser.ViserServer(host=self.host, port=self.requested_port, label="AUSLUN", verbose=False)
         self.server = server
         server.scene.set_up_direction("+z")
+        # No environment map (viser's default HDRI) and no shadows: the scene is a diagram of
+        # lines, rings and markers, which they hardly change, but in software WebGL (no GPU, as
+        # on the 2-core test machines) the HDRI's prefiltering and the shadow passes' shaders
+        # made the scene's first frames one GPU task of 5-20 s, during which the browser
+        # composited nothing: the console froze.  Without them the longest is ~0.1-0.2 s.
+        server.scene.configure_environment_map(None)
+        server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self._add_live_nodes(server.scene)
         self.panel.build(server, loop, legend_html())
         self._resize_markers()

@@ -11,7 +11,8 @@ fail the tests, they are never skipped.
   the same.
 * Layout: no control moves by a pixel between IDLE and DONE (bounding boxes compared).
 * Accessibility: axe-core finds no violation of serious or critical impact, idle and mid-run.
-* Responsiveness: clicks show their response within 100 ms with the 3D view closed.
+* Responsiveness: clicks show their response within 100 ms with the 3D view closed, and within
+  300 ms with it open and in view (each control's first click after the scene opened included).
 """
 
 from __future__ import annotations
@@ -340,8 +341,21 @@ def test_clicks_answer_within_100_ms(browser_stack: None, make_server: Any, tmp_
     assert not errors, f"JavaScript errors in the console: {errors}"
 
 
+_IN_VIEW = """() => {
+  const f = document.getElementById('viser');
+  f.scrollIntoView({ block: 'nearest' });
+  const r = f.getBoundingClientRect();
+  return r.top >= 0 && r.bottom <= innerHeight;
+}"""
+
+
 def test_clicks_answer_within_300_ms_with_the_3d_view_open(browser_stack: None, make_server: Any,
                                                            tmp_path: Path) -> None:
+    """The run panel's 3D box open and in view (the scene drawing the live run) while the
+    operator clicks the console's controls: every click, each control's first since the scene
+    opened included, shows its response within 300 ms."""
+    from urllib.parse import urlsplit
+
     from playwright.sync_api import sync_playwright
 
     server = make_server(speed=10.0)
@@ -355,17 +369,25 @@ def test_clicks_answer_within_300_ms_with_the_3d_view_open(browser_stack: None, 
             page.click("#scene-box > summary")
             frame = page.frame_locator("#viser")
             frame.locator("canvas").first.wait_for(timeout=30_000)  # the scene is up and drawing
-            page.wait_for_timeout(6000)  # its start-up (scripts, WebGL in software, the first scene) is over
+            # its start-up (scripts, WebGL in software, the first scene) is over; the run panel's
+            # content grows above the box meanwhile: it is kept in view, so the scene draws
+            in_view = False
+            for _ in range(12):
+                page.wait_for_timeout(500)
+                in_view = page.evaluate(_IN_VIEW)
+            assert in_view, page.locator("#viser").bounding_box()
+            scene = next(f for f in page.frames if "/viser/" in f.url)
+            # the scene is on the other loopback name: another site, in its own renderer process
+            assert urlsplit(scene.url).hostname == "localhost", scene.url
             first, times = [], []
             for k in range(5):
                 for sel in ("#token-show", "#advanced > summary", "#alarm-mute", "#runpanel details > summary"):
                     (first if k == 0 else times).append(page.evaluate(_CLICK_TO_PAINT, sel))
             p50, worst = statistics.median(times), max(times)
-            print(f"\nclick to paint with the 3D view open, during a run: median {p50:.0f} ms, worst {worst:.0f} ms "
-                  f"({len(times)} clicks); each control's first click {', '.join(f'{t:.0f}' for t in first)} ms")
-            # the goal (< 300 ms) holds for every click but a control's first since the scene opened,
-            # which cost 216-1166 ms on these 2 cores (software WebGL beside the page): that part is not
-            # met yet, and is printed, not asserted
+            print(f"\nclick to paint with the 3D view open and in view, during a run: each control's first click "
+                  f"{', '.join(f'{t:.0f}' for t in first)} ms; later clicks median {p50:.0f} ms, worst {worst:.0f} ms "
+                  f"({len(times)} clicks)")
+            assert max(first) < 300.0, first
             assert worst < 300.0, times
         finally:
             ctx.close()

@@ -241,7 +241,8 @@ def test_the_3d_view_loads_when_first_shown_full_size_with_the_last_runs_mission
             page.wait_for_timeout(500)
             assert page.get_attribute("#viser", "src") == "about:blank"  # nothing loaded before it is shown
             page.click("#scene-open")
-            expect(page.locator("#viser")).to_have_attribute("src", "viser/")
+            # the scene comes from the other loopback name: another site, so its own renderer process
+            expect(page.locator("#viser")).to_have_attribute("src", url.replace("127.0.0.1", "localhost") + "viser/")
             expect(page.locator("#scene-view-bar")).to_be_visible()
             box = page.locator("#viser").bounding_box()
             assert box is not None and box["width"] >= 1490 and box["height"] >= 800, box
