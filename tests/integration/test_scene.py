@@ -143,7 +143,8 @@ def test_scene_nodes_do_not_grow(scene: MissionScene) -> None:
         if i == 600:  # every live property has been set by now (target predicted and not, intercept or not)
             messages_600 = len(buf.message_from_id)
     per_update_s = (time.perf_counter() - t0) / 995
-    assert per_update_s < 5e-3
+    # a figure, not a limit (timing on a shared 2-core machine is no test): `auslun bench serve` measures
+    print(f"\nscene update: {1e3 * per_update_s:.2f} ms each (995 updates)")
     # updates replace, they do not pile up: one kept message per live property set
     assert len(buf.message_from_id) == messages_600 <= messages + 30
     track = node(scene, "/live/usv_track")
