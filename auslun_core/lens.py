@@ -273,7 +273,21 @@ def load_lenses(path: str | Path | None = None) -> dict[str, LensModel]:
     return out
 
 
+def named_lens(name: str) -> LensModel:
+    """The lens a server's ``--lens`` names: ``pod``, the paper's pod (a pinhole zoom between its
+    HFOV limits), or a shipped record's name.
+
+    Raises:
+        KeyError: no shipped record of that name.
+    """
+    if name == "pod":
+        from auslun_core import params
+
+        return pinhole_lens("pod", params.HFOV_MAX_RAD, params.HFOV_MIN_RAD)
+    return load_lenses()[name]
+
+
 # --------------------------------------------------------------------------------------- controller
 
 
-__all__ = ["LENSES_FILE", "LensModel", "lens_from_dict", "lens_to_dict", "load_lenses", "pinhole_lens"]
+__all__ = ["LENSES_FILE", "LensModel", "lens_from_dict", "lens_to_dict", "load_lenses", "named_lens", "pinhole_lens"]

@@ -26,7 +26,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from auslun_core import __version__
 from gcs_server import viser_proxy
-from gcs_server.api import config, health, missions, operator, plan, replay, runs, templates, video_view, ws
+from gcs_server.api import config, health, missions, operator, plan, records, replay, runs, templates, video_view, ws
 from gcs_server.api import vehicle as vehicle_api
 from gcs_server.camera_feed import CameraFeed, video_tap
 from gcs_server.runtime import Runtime
@@ -151,7 +151,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.token_created = created
     app.add_exception_handler(RequestValidationError, validation_error)
     for router in (health.router, config.router, plan.router, missions.router, templates.router, runs.router,
-                   replay.router, vehicle_api.router, ws.router, video_view.router, operator.router):
+                   records.router, replay.router, vehicle_api.router, ws.router, video_view.router, operator.router):
         app.include_router(router)
     app.include_router(viser_proxy.router)  # before the "/" mount, which would shadow /viser/
     if WEB_DIR.is_dir():

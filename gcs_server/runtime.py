@@ -20,6 +20,8 @@ as they happen, telemetry once per mission second and the compact state for the 
 record is thinned to half and recorded at half the rate), and keeps the latest state for the
 stream: a :class:`~gcs_server.schemas.StateMessage` (degrees) made from the run's
 :class:`~auslun_core.supervision.run.RunState` (SI units), kept as its JSON-ready dict.
+A MAVLink run also keeps its files in ``DATA/runs/`` (:mod:`gcs_server.records`): the link's
+.tlog, the manifest ``auslun replay`` needs, and the video where it is received.
 Nothing here blocks the event loop for longer than one tick.
 """
 
@@ -30,12 +32,14 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from auslun_core.drivers.mavlink.replay import RunManifest
 from auslun_core.mission import Mission
 from auslun_core.observation import Identity
 from auslun_core.sim.runner import Simulator, supervisor_for
@@ -49,6 +53,7 @@ from auslun_core.supervision.modes import (
     OperatorKind,
 )
 from auslun_core.supervision.run import VIDEO_DESIGNATION_TOL_S, FrameUnknown, MissionRun
+from gcs_server.records import run_files, write_manifest
 from gcs_server.schemas import StateMessage
 from gcs_server.settings import Settings
 from gcs_server.store import BackgroundWriter, Store
@@ -114,6 +119,8 @@ class Runtime:
         #: the template detector's templates of the active run on a video link (the mission's,
         #: an identity's replaced by the operator's crop on a designation); empty otherwise
         self.run_templates: dict[Identity, list[NDArray[np.uint8]]] = {}
+        #: the manifest of the active (or last) MAVLink run, for its replay (gcs_server.records)
+        self.run_manifest: RunManifest | None = None
 
     @property
     def active(self) -> bool:
@@ -146,6 +153,8 @@ class Runtime:
             sim = Simulator(scen, seed)
             active = _Active(sim.run, sim.tick, paced=True)
         rid = self.store.create_run(mission_id, seed, scenario)
+        if self.settings.link == "mavlink":
+            self._begin_records(rid, spec, seed)
         self.active_run, self.run_id = active, rid
         self.simulator = sim
         self.plan_doc = active.run.plan.to_dict()
@@ -153,6 +162,39 @@ class Runtime:
         self._recent = []
         self._task = asyncio.get_running_loop().create_task(self._loop(rid, active), name=f"run-{rid}")
         return rid
+
+    def _begin_records(self, rid: str, spec: dict[str, Any], seed: int) -> None:
+        """Start the run's files (:mod:`gcs_server.records`): the link's .tlog, the video where it
+        is received, and the run manifest the replay needs (``spec``: the scenario as built)."""
+        assert self.vehicle is not None
+        files = run_files(self.settings.data_dir, rid)
+        link, pod = self.vehicle.link, self.vehicle.pod
+        zoom = pod.zoom.answers() if pod is not None else {"accepted": [], "refused": []}
+        try:
+            started = self.vehicle.start_records(files.tlog, files.video, int(self.settings.record_video_mb * 1e6))
+        except OSError as exc:  # the run goes on without its files rather than not at all
+            log.error("run %s: its link record cannot be written (%s): no tlog, no replay of it", rid, exc)
+            self.run_manifest = None
+            return
+        self.run_manifest = RunManifest(run_id=rid, scenario=spec, seed=seed, started_unix_s=started,
+                                        gcs_id=(link.sysid, link.compid), lens=self.settings.lens,
+                                        detections="video" if self.vehicle.needs_templates else "onboard", zoom=zoom)
+        self.writer.submit(write_manifest, files.manifest, self.run_manifest)
+
+    def _update_manifest(self, rid: str, run: MissionRun, recorded: dict[str, Any] | None = None) -> None:
+        """The run manifest again, with the operator's commands the run took (and, at the end, its
+        modes and outcome)."""
+        if self.run_manifest is None or self.run_manifest.run_id != rid:
+            return
+        self.run_manifest = replace(self.run_manifest, commands=tuple(run.commands), recorded=recorded)
+        self.writer.submit(write_manifest, run_files(self.settings.data_dir, rid).manifest, self.run_manifest)
+
+    def _end_records(self, rid: str, run: MissionRun, status: str) -> None:
+        if self.vehicle is None or self.run_manifest is None or self.run_manifest.run_id != rid:
+            return
+        self.vehicle.records.stop()  # at once, not behind the writer: the next run may start right after
+        self._update_manifest(rid, run, {"status": status, "outcome": run.outcome if status != "interrupted" else None,
+                                         "modes": list(run.modes)})
 
     def _templates(self, mission_id: str) -> dict[Identity, list[NDArray[np.uint8]]]:
         """The mission's target and USV templates (and other-vessel one if any), decoded."""
@@ -268,12 +310,16 @@ class Runtime:
         rec = _Recorder(self.writer, self.store, rid)
         seq = 0
         run = active.run
+        commands = 0
         try:
             while not run.done:
                 events = active.advance()
                 if events is None:  # no new frame from the vehicle yet
                     await asyncio.sleep(MAVLINK_POLL_S)
                     continue
+                if len(run.commands) != commands:
+                    commands = len(run.commands)
+                    self._update_manifest(rid, run)
                 if events:
                     rows = [{"t_s": e["t"], "kind": e["kind"], "reason": e["reason"],
                              "data": {k: v for k, v in e.items() if k not in ("t", "kind", "reason")}}
@@ -298,12 +344,15 @@ class Runtime:
             final = self._publish(rid, run, status)
             self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(final))
             rec.offer(final, force=True)
+            self._end_records(rid, run, status)
             self.writer.submit(self.store.finish_run, rid, status, summary["outcome"], summary)
         except asyncio.CancelledError:
+            self._end_records(rid, run, "interrupted")
             self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "server shutdown"})
             raise
         except Exception:  # pragma: no cover - a bug in the loop must not leave the run "running"
             log.exception("run %s failed", rid)
+            self._end_records(rid, run, "interrupted")
             self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "internal error"})
 
     def _publish(self, rid: str, run: MissionRun, status: str) -> dict[str, Any]:

@@ -11,6 +11,7 @@
 | AUSLUN_VIDEO | none (udp://127.0.0.1:5600, rtp://.., FILE.sdp, rtsp://.. or auto: detect on this video) |
 | AUSLUN_MAVLINK_ID | 250/190 (our MAVLink system/component id; not QGC's 255/190 nor MAVProxy's 255/230) |
 | AUSLUN_LENS | pod (the zoom lens where the camera refuses an HFOV: the paper's pod, or siyi_a8_mini, ...) |
+| AUSLUN_RECORD_VIDEO_MB | 500 (with link mavlink and video: each run's MPEG-TS recording stops at this size; 0: none) |
 | AUSLUN_SPEED | 1.0 (simulated time per wall second) |
 | AUSLUN_STATE_RATE_HZ | 10 |
 | AUSLUN_VIDEO_VIEW_FPS | 10 (the camera view's highest frame rate, /ws/video) |
@@ -41,6 +42,7 @@ class Settings:
     video: str | None = None
     mavlink_id: str = "250/190"
     lens: str = "pod"
+    record_video_mb: float = 500.0
     speed: float = 1.0
     state_rate_hz: float = 10.0
     video_view_fps: float = 10.0
@@ -71,6 +73,10 @@ class Settings:
             raise SettingsError(f"port: must be 1..65535, got {self.port}")
         if not 0 <= self.viser_port < 65536:
             raise SettingsError(f"viser_port: must be 0..65535, got {self.viser_port}")
+        if not 0 <= self.record_video_mb <= 1e6:
+            raise SettingsError(f"record_video_mb: must be 0 (no recording) to 1000000 MB, got {self.record_video_mb}")
+        if 0 < self.record_video_mb < 0.1:
+            raise SettingsError(f"record_video_mb: at least 0.1 MB (or 0: no recording), got {self.record_video_mb}")
         if not self.speed > 0:
             raise SettingsError(f"speed: must be > 0, got {self.speed}")
         if not 0 < self.state_rate_hz <= 100:
@@ -94,7 +100,7 @@ class Settings:
         conv = {"AUSLUN_HOST": ("host", str), "AUSLUN_PORT": ("port", int), "AUSLUN_VISER_PORT": ("viser_port", int),
                 "AUSLUN_DATA_DIR": ("data_dir", Path), "AUSLUN_LINK": ("link", str),
                 "AUSLUN_MAVLINK": ("mavlink", str), "AUSLUN_VIDEO": ("video", str), "AUSLUN_LENS": ("lens", str),
-                "AUSLUN_MAVLINK_ID": ("mavlink_id", str),
+                "AUSLUN_MAVLINK_ID": ("mavlink_id", str), "AUSLUN_RECORD_VIDEO_MB": ("record_video_mb", float),
                 "AUSLUN_SPEED": ("speed", float), "AUSLUN_STATE_RATE_HZ": ("state_rate_hz", float),
                 "AUSLUN_VIDEO_VIEW_FPS": ("video_view_fps", float),
                 "AUSLUN_VIDEO_VIEW_SCALE": ("video_view_scale", float)}

@@ -20,16 +20,18 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auslun_core import params
 from auslun_core.drivers.mavlink import LinkParams, MavlinkLink, MavlinkPod, MavlinkPose, mavlink, mavlink_driver_set
+from auslun_core.drivers.mavlink.tlog import RecordedDriverSet, TlogRecorder
 from auslun_core.drivers.video import StreamSource, VisionDetector, request_video_stream
+from auslun_core.drivers.video.recording import TsRecorder
 from auslun_core.interfaces import DriverSet
-from auslun_core.lens import LensModel, load_lenses, pinhole_lens
+from auslun_core.lens import LensModel, named_lens
 from auslun_core.observation import Detection, Identity
 
 log = logging.getLogger(__name__)
@@ -37,6 +39,39 @@ log = logging.getLogger(__name__)
 _TYPE_NAMES = {int(mavlink.MAV_TYPE_QUADROTOR): "quadrotor", int(mavlink.MAV_TYPE_GIMBAL): "gimbal",
                int(mavlink.MAV_TYPE_CAMERA): "camera", int(mavlink.MAV_TYPE_SURFACE_BOAT): "surface boat",
                int(mavlink.MAV_TYPE_GENERIC): "generic", int(mavlink.MAV_TYPE_GCS): "gcs"}
+
+
+class RunRecording:
+    """A run's records of the link (module :mod:`auslun_core.drivers.mavlink.tlog`): the .tlog of
+    every packet both ways with a step record per observation the run stepped on
+    (:class:`~auslun_core.drivers.mavlink.tlog.RecordedDriverSet`), and, where a video stream is
+    received, its packets remuxed into an MPEG-TS file up to a size cap
+    (:class:`~auslun_core.drivers.video.recording.TsRecorder`)."""
+
+    def __init__(self, link: MavlinkLink) -> None:
+        self.tlog = TlogRecorder(link)
+        self._source: StreamSource | None = None
+        self.ts: TsRecorder | None = None
+
+    def start(self, tlog: Path, source: StreamSource | None, video: Path | None, video_max_bytes: int) -> float:
+        """Record into ``tlog`` (and ``video`` from ``source``, if both and a cap > 0) from now on;
+        the wall time (s since 1970) of the start."""
+        self.stop()
+        if source is not None and video is not None and video_max_bytes > 0:
+            self.ts, self._source = TsRecorder(video, video_max_bytes), source
+            source.record(self.ts)
+        return self.tlog.start(tlog)
+
+    def stop(self) -> dict[str, Path | None]:
+        """Close the files being written; their paths (None: no file, e.g. no video came)."""
+        tlog = self.tlog.stop()
+        video = None
+        if self._source is not None:
+            self._source.record(None)
+            self._source = None
+        if self.ts is not None:
+            video, self.ts = self.ts.close(), None
+        return {"tlog": tlog, "video": video}
 
 
 class VideoDetection:
@@ -118,9 +153,7 @@ class VideoDetection:
 
 
 def _lens(name: str) -> LensModel:
-    if name == "pod":
-        return pinhole_lens("pod", params.HFOV_MAX_RAD, params.HFOV_MIN_RAD)
-    return load_lenses()[name]
+    return named_lens(name)
 
 
 class VehicleLink:
@@ -148,8 +181,20 @@ class VehicleLink:
         elif video is not None:
             self.video = VideoDetection(StreamSource(video, clock=self._vehicle_clock).start(), wanted=video)
         self.lens = _lens(lens)
-        self.drivers: DriverSet = mavlink_driver_set(self.link, self.video, lens=self.lens)
+        self._records = RunRecording(self.link)
+        self.drivers: DriverSet = RecordedDriverSet.of(mavlink_driver_set(self.link, self.video, lens=self.lens),
+                                                       self.link, self._records.tlog)
         log.info("vehicle link on %s%s", device, f", video {video}" if video else "")
+
+    @property
+    def records(self) -> RunRecording:
+        """The runs' records of this link: its .tlog, and the video where it is received."""
+        return self._records
+
+    def start_records(self, tlog: Path, video: Path | None, video_max_bytes: int) -> float:
+        """Record a run from now on (:class:`RunRecording`); the wall time it started at."""
+        return self._records.start(tlog, self.video.source if self.video is not None else None, video,
+                                   video_max_bytes)
 
     @property
     def pod(self) -> MavlinkPod | None:
@@ -227,6 +272,7 @@ class VehicleLink:
 
     def close(self) -> None:
         self._stop.set()
+        self._records.stop()
         if self.video is not None:
             self.video.close()
         self.link.close()

@@ -5,6 +5,7 @@
     auslun simulate [--scenario S] [--seed N] [--link sim|mavlink] [--json] [--log FILE.jsonl] [--plot FILE.png]
     auslun campaign [--scenario S] [--runs N] [--workers N] [--engine local|dask] [--json]
     auslun sim-vehicle [--scenario S] [--udp HOST:PORT] [--video tcp:HOST:PORT] [--write-templates DIR]
+    auslun replay RUN.tlog [--run RUN.json] [--json]
     auslun serve [--host H] [--port P] [--link sim|mavlink] [--mavlink CONNECTION] [--video tcp:HOST:PORT]
     auslun bench plan|estimate|link|mission|serve|vision ...
 
@@ -22,6 +23,7 @@ module              commands
 ``plan``            ``auslun plan``
 ``estimate``        ``auslun estimate``
 ``mission``         ``auslun simulate``, ``campaign``, ``sim-vehicle``
+``replay``          ``auslun replay`` (a recorded MAVLink run re-run from its .tlog)
 ``serve``           ``auslun serve``
 ``bench/``          every ``auslun bench ...`` (one module per benchmark)
 ``common``          the shared base: ``emit``, ``CliError``, the exit code, the machine line
@@ -52,7 +54,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     import, a tenth of a second) are built only when ``argv`` names ``bench``, or when no
     ``argv`` is given: ``auslun simulate``, run hundreds of times by campaigns and timed by
     ``bench mission``, does not pay for them."""
-    from auslun_core.cli import bench, estimate, mission, plan, serve
+    from auslun_core.cli import bench, estimate, mission, plan, replay, serve
 
     ap = argparse.ArgumentParser(
         prog="auslun",
@@ -67,6 +69,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     bench_sub = b.add_subparsers(dest="bench", required=True, metavar="BENCH")
     estimate.add_parsers(sub)
     mission.add_parsers(sub)
+    replay.add_parsers(sub)
     serve.add_parsers(sub)
     if argv is None or "bench" in argv:
         bench.add_parsers(bench_sub)

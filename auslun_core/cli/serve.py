@@ -21,6 +21,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
                                      else None, link=args.link, speed=args.speed, viser_port=args.viser_port,
                                      mavlink=args.mavlink, video=args.video, lens=args.lens,
                                      mavlink_id=args.mavlink_id, video_view_fps=args.video_view_fps,
+                                     record_video_mb=args.record_video_mb,
                                      video_view_scale=args.video_view_scale)
     except SettingsError as exc:
         emit(f"error: {exc}", err=True)
@@ -63,6 +64,9 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--lens", help="with --link mavlink: the zoom lens where the camera refuses an HFOV (ArduPilot "
                                   "zooms by RANGE): pod (default, the paper's pod), siyi_a8_mini, siyi_zr10 or "
                                   "siyi_zr30 (AUSLUN_LENS)")
+    s.add_argument("--record-video-mb", type=float, metavar="MB",
+                   help="with --link mavlink and --video: each run's video is kept as DATA/runs/RUN.ts (MPEG-TS, "
+                        "remuxed as received) up to this size (default 500, AUSLUN_RECORD_VIDEO_MB; 0: not kept)")
     s.add_argument("--speed", type=float, help="with --link sim: simulated time per wall second (default 1)")
     s.add_argument("--video-view-fps", type=float, metavar="FPS",
                    help="the camera view's highest frame rate on /ws/video (default 10, AUSLUN_VIDEO_VIEW_FPS); "

@@ -309,6 +309,9 @@ class MissionRun:
         self._last_t = -math.inf
         self._obs: Observation | None = None
         self._pending: list[OperatorCommand] = [OperatorCommand(OperatorKind.START)]
+        #: the operator's commands as the steps took them: (the step's time, command), the run's
+        #: own START left out (a replay of the run queues them again before the same steps)
+        self.commands: list[tuple[float, OperatorCommand]] = []
         self._timed_out = False
         self._video_state: str | None = None
         self._recent_obs: deque[Observation] = deque(maxlen=OBSERVATION_RING)
@@ -339,6 +342,7 @@ class MissionRun:
         self.frames += 1
         cmds = tuple(self._pending)
         self._pending.clear()
+        self.commands.extend((float(obs.t_s), c) for c in cmds if c.kind is not OperatorKind.START)
         actions = self.supervisor.step(obs, cmds)
         self.drivers.apply(actions.pod, actions.usv)
         new = record_events(actions.events, self.modes)

@@ -9,6 +9,7 @@ import logging
 import socket
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -95,8 +96,75 @@ def test_serve_over_mavlink_reaches_handoff(tmp_path: Path, caplog: pytest.LogCa
         assert 0.8 * (times[-1] - times[0]) <= len(times) <= 1.2 * (times[-1] - times[0]) + 2  # about once a second
         events = [json.loads(line) for line in c.get(f"/api/runs/{rid}/events.jsonl").text.splitlines()]
         assert any(e["kind"] == "mode" and e.get("to") == "HANDOFF" for e in events)
+        tlog = tmp_path / "var" / "runs" / f"{rid}.tlog"
+        got = c.get(f"/api/runs/{rid}/link.tlog")
+        assert got.status_code == 200 and got.headers["content-type"] == "application/octet-stream"
+        assert got.content == tlog.read_bytes()
+        assert c.get(f"/api/runs/{rid}/run.json").json()["recorded"]["outcome"] == "handoff"
+        assert c.get(f"/api/runs/{rid}/video.ts").status_code == 404  # no video on this link
+        assert c.get("/api/runs/0123456789ab/link.tlog").status_code == 404
     errors = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
     assert not errors, errors  # the run loop, the 3D scene and the drivers logged no error
+    _check_tlog(tlog, summary["frames"], with_mavlogdump=autopilot == "auslun")
+    _check_replay(tlog, run["modes"], autopilot)
+
+
+def _check_tlog(tlog: Path, frames: int, with_mavlogdump: bool) -> None:
+    """The run's tlog as pymavlink reads it (as mavlogdump.py and MAVExplorer do): both directions,
+    MAVProxy's link bits, one step record per frame the run stepped on."""
+    from auslun_core.drivers.mavlink import mavutil
+
+    counts: Counter[str] = Counter()
+    links: Counter[int] = Counter()
+    conn = mavutil.mavlink_connection(str(tlog))
+    while (m := conn.recv_match()) is not None:
+        counts[m.get_type()] += 1
+        links[m._link] += 1
+    conn.close()
+    print(f"tlog {tlog.stat().st_size / 1e3:.0f} kB: {sum(counts.values())} messages, by link {dict(links)}, "
+          f"{dict(counts.most_common(8))}")
+    assert counts["BAD_DATA"] == 0
+    assert counts["HEARTBEAT"] >= 10 and counts["ODOMETRY"] >= 100 and counts["GIMBAL_DEVICE_ATTITUDE_STATUS"] >= 100
+    assert counts["GIMBAL_MANAGER_SET_PITCHYAW"] >= 10  # ours, sent
+    assert links[2] == frames  # the step records
+    assert links[3] >= counts["GIMBAL_MANAGER_SET_PITCHYAW"] + counts["SET_POSITION_TARGET_LOCAL_NED"]
+    if not with_mavlogdump:
+        return
+    dump = subprocess.run([str(Path(sys.executable).with_name("mavlogdump.py")), "--types", "HEARTBEAT", str(tlog)],
+                          capture_output=True, text=True, timeout=60, check=False)
+    assert dump.returncode == 0 and dump.stdout.count("HEARTBEAT") == counts["HEARTBEAT"], dump.stderr[-500:]
+
+
+def _check_replay(tlog: Path, modes: list[dict[str, Any]], autopilot: str) -> None:
+    """The goal: `auslun replay` on the tlog gives the stored mode timeline, the same modes in the
+    same order, each within 0.5 s."""
+    out = subprocess.run([sys.executable, "-m", "auslun_core.cli", "replay", str(tlog), "--json", "--no-progress"],
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert out.returncode == 0, out.stderr[-2000:]
+    rep = json.loads(out.stdout)
+    replayed = [m for m in rep["modes"] if m["reason"] != "initial"]
+    assert [m["mode"] for m in replayed] == [m["mode"] for m in modes], (replayed, modes)
+    dts = [r["t"] - m["t"] for r, m in zip(replayed, modes, strict=True)]
+    print(f"replay ({autopilot}): {len(dts)} mode changes, time differences {[round(d, 3) for d in dts]} s; "
+          f"{rep['replay']}")
+    assert all(abs(d) <= 0.5 for d in dts), dts
+    assert rep["outcome"] == "handoff" and rep["replay"]["step_mismatches"] == 0
+    assert rep["recorded"]["same_modes"] and rep["recorded"]["max_abs_dt_s"] == max(abs(d) for d in dts)
+    if autopilot == "auslun":  # an operator's command in the manifest is taken again at its step
+        _check_replayed_abort(tlog, next(m["t"] for m in modes if m["mode"] == "CONFIRM"))
+
+
+def _check_replayed_abort(tlog: Path, t_s: float) -> None:
+    from dataclasses import replace
+
+    from auslun_core.drivers.mavlink.replay import RunManifest, replay_run
+    from auslun_core.supervision.modes import OperatorCommand, OperatorKind
+
+    manifest = RunManifest.from_dict(json.loads(tlog.with_suffix(".json").read_text()))
+    aborted = replay_run(tlog, replace(manifest, commands=((t_s + 1.0, OperatorCommand(OperatorKind.ABORT)),)))
+    last = aborted.result.modes[-1]
+    assert aborted.result.outcome == "aborted" and last["mode"] == "ABORTED" and aborted.ended
+    assert t_s + 1.0 <= last["t"] <= t_s + 1.2, last  # the first frame at or after the command's step
 
 
 def _free_tcp_port() -> int:
@@ -170,6 +238,8 @@ def test_serve_with_video_finds_the_target_with_the_uploaded_template(tmp_path: 
             run = _wait(lambda: (lambda j: j if j["status"] != "running" else None)(c.get(f"/api/runs/{rid}").json()),
                         300.0, 1.0)
             video = c.get("/api/health").json()["vehicle"]["video"]
+            got = c.get(f"/api/runs/{rid}/video.ts")
+            assert got.status_code == 200 and got.headers["content-type"] == "video/mp2t"
     finally:
         proc.terminate()
         _, err = proc.communicate(timeout=15)
@@ -182,3 +252,17 @@ def test_serve_with_video_finds_the_target_with_the_uploaded_template(tmp_path: 
     assert video["detector"]["frames_processed"] > 100
     est = run["summary"]["estimator"]["target"]
     assert est["bearing_range"] >= 10  # confirmed on laser ranges of what the template detector found
+    # the run's video as received, beside its tlog: ffprobe reads it, about as long as the run
+    ts = tmp_path / "var" / "runs" / f"{rid}.ts"
+    assert got.content == ts.read_bytes() and len(got.content) <= settings.record_video_mb * 1e6
+    probe = subprocess.run(["ffprobe", "-v", "error", "-show_streams", "-show_format", "-of", "json", str(ts)],
+                           capture_output=True, text=True, timeout=60, check=True)
+    doc = json.loads(probe.stdout)
+    (stream,) = doc["streams"]
+    assert stream["codec_name"] == "h264" and doc["format"]["format_name"] == "mpegts"
+    wall_s = run["ended_at"] - run["started_at"]
+    print(f"video recording: {ts.stat().st_size / 1e6:.1f} MB, {float(doc['format']['duration']):.1f} s of video "
+          f"for a run of {wall_s:.1f} s wall")
+    assert 0.5 * wall_s <= float(doc["format"]["duration"]) <= wall_s + 5
+    # the replay of a video run: the template detector's output from the tlog's step records
+    _check_replay(tmp_path / "var" / "runs" / f"{rid}.tlog", run["modes"], "video")

@@ -16,6 +16,10 @@ module             role
 ``sensors``        :class:`MavlinkLaser`, :class:`MavlinkDatalink` (the USV), :class:`MavlinkPose`
 ``detections``     the onboard-detection message and :class:`MavlinkDetector`
 ``driverset``      :func:`mavlink_driver_set`: the five drivers over one link
+``tlog``           the link's record as a .tlog (both ways, MAVProxy's format) and the GCS's
+                   step records in it (:class:`~auslun_core.drivers.mavlink.tlog.TlogRecorder`)
+``replay``         a recorded run re-run offline on its tlog
+                   (:func:`~auslun_core.drivers.mavlink.replay.replay_run`, ``auslun replay``)
 =================  =========================================================================
 
 May import the core (``auslun_core`` outside ``cli``), :mod:`auslun_core.interfaces`,

@@ -169,6 +169,7 @@ class MavlinkLink:
         self._clock = 0.0  # UAV autopilot time (s)
         self._handlers: list[Callable[[Any], None]] = []
         self._services: list[Callable[[float], None]] = []
+        self._send_hooks: list[Callable[[Any], None]] = []
         self.odometry_reset_counter: int | None = None
         self.odometry_estimator_type: int | None = None
         self._thread = threading.Thread(target=self._run, name=f"mavlink-link {device}", daemon=True)
@@ -202,8 +203,14 @@ class MavlinkLink:
                 return c
         return None
 
+    def now(self) -> float:
+        """The link's wall clock (s, monotonic): what heartbeat time-outs, re-sends and answer
+        waits are measured on, in the link and in the drivers on it.  A replay of a recorded
+        link (:mod:`~auslun_core.drivers.mavlink.replay`) puts the record's time stamps here."""
+        return time.monotonic()
+
     def alive(self, comp: Component | None) -> bool:
-        return comp is not None and time.monotonic() - comp.last_heartbeat_wall_s <= self.params.heartbeat_timeout_s
+        return comp is not None and self.now() - comp.last_heartbeat_wall_s <= self.params.heartbeat_timeout_s
 
     def wait(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
         """Wait until ``predicate()`` holds (re-checked on every received message)."""
@@ -228,7 +235,7 @@ class MavlinkLink:
         p = list(params) + [0.0] * (7 - len(params))
         if command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:  # noted before it goes, so its answer finds it
             with self._cond:
-                self._intervals.sent((target.sysid, target.compid), int(p[0]), time.monotonic())
+                self._intervals.sent((target.sysid, target.compid), int(p[0]), self.now())
         self.send(lambda m: m.command_long_send(target.sysid, target.compid, command, 0, *p))
 
     def interval_answer(self, target: Component, message_id: int) -> tuple[int, float] | None:
@@ -246,6 +253,26 @@ class MavlinkLink:
         """Call ``fn(wall_now)`` in the receive thread every loop (~20 Hz)."""
         self._services.append(fn)
 
+    def add_send_hook(self, fn: Callable[[Any], None]) -> None:
+        """Call ``fn(msg)`` for every message sent over the link, once it went out (pymavlink's
+        send callback, in the sending thread, under the send lock; e.g. a .tlog writer)."""
+        self._send_hooks.append(fn)
+        if len(self._send_hooks) == 1:
+            self._conn.mav.set_send_callback(self._sent)
+
+    @property
+    def dispatching(self) -> threading.Condition:
+        """Held while a received message is dispatched to the handlers (re-entrant): who holds it
+        reads the drivers' state between two messages, e.g. an observation recorded for a replay."""
+        return self._cond
+
+    def _sent(self, msg: Any) -> None:
+        for fn in self._send_hooks:
+            try:
+                fn(msg)
+            except Exception:  # a hook must not break sending
+                log.exception("mavlink send hook failed")
+
     def close(self) -> None:
         self._stop.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
@@ -262,7 +289,7 @@ class MavlinkLink:
     def _run(self) -> None:
         next_hb = 0.0
         while not self._stop.is_set():
-            now = time.monotonic()
+            now = self.now()
             if now >= next_hb:
                 next_hb = now + self.params.heartbeat_period_s
                 self.send(lambda m: m.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
@@ -300,7 +327,7 @@ class MavlinkLink:
                 if self.is_for_us(msg):
                     self._acks[int(msg.command)] = int(msg.result)
                     if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-                        self._intervals.acked(src, int(msg.result), time.monotonic())
+                        self._intervals.acked(src, int(msg.result), self.now())
                 else:
                     self.foreign_acks += 1
             if self.uav is not None and src == (self.uav.sysid, self.uav.compid):
@@ -326,7 +353,7 @@ class MavlinkLink:
     def _on_heartbeat(self, msg: Any, src: tuple[int, int]) -> None:
         if src == (self.sysid, self.compid):
             return
-        now = time.monotonic()
+        now = self.now()
         c = self.components.get(src)
         if c is None:
             c = Component(src[0], src[1], int(msg.type), int(msg.autopilot), now)

@@ -15,7 +15,6 @@ from __future__ import annotations
 import logging
 import math
 import threading
-import time
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
@@ -148,10 +147,10 @@ class MavlinkPod:
         log.warning("the operator takes gimbal control back from %s", taken)
         with self._lock:
             self.watch.note("control", "the operator takes the gimbal back"
-                            + ("" if taken is None else f" from {taken[0]}/{taken[1]}"), time.monotonic())
+                            + ("" if taken is None else f" from {taken[0]}/{taken[1]}"), self._link.now())
         self._configured = False
         self._last_setup = -math.inf
-        self._service(time.monotonic())
+        self._service(self._link.now())
         return True
 
     def status(self) -> dict[str, Any]:
@@ -189,15 +188,15 @@ class MavlinkPod:
             if old is None or (old.pitch_rad, old.yaw_rad, old.max_rate_rad_s) != (cmd.pitch_rad, cmd.yaw_rad,
                                                                                    cmd.max_rate_rad_s):
                 self._angles_dirty = True
-                self._last_cmd_change = time.monotonic()
+                self._last_cmd_change = self._link.now()
             if old is None or old.hfov_rad != cmd.hfov_rad:
                 self._zoom_dirty = True
-                self._last_cmd_change = time.monotonic()
+                self._last_cmd_change = self._link.now()
                 self.zoom.set_target(cmd.hfov_rad)
             if old is None or old.laser_on != cmd.laser_on:
                 self._laser_dirty = True
             self.watch.on_command(cmd.pitch_rad, cmd.yaw_rad, cmd.hfov_rad)
-        self._service(time.monotonic())
+        self._service(self._link.now())
 
     def feedback(self) -> tuple[float, PodFeedback]:
         p = self.params
@@ -280,7 +279,7 @@ class MavlinkPod:
             self._info = True
             self._last_setup = -math.inf  # go on with the setup at once
         elif mtype == "NAMED_VALUE_INT" and message_name(msg) == POD_CHI_NAME:
-            self._chi, self._chi_t = int(msg.value), time.monotonic()
+            self._chi, self._chi_t = int(msg.value), self._link.now()
         elif mtype == "GIMBAL_MANAGER_STATUS":
             primary = (int(msg.primary_control_sysid), int(msg.primary_control_compid))
             if primary == (self._link.sysid, self._link.compid):
@@ -290,12 +289,12 @@ class MavlinkPod:
             elif self._configured and primary != (0, 0) and primary != self.control_taken_by:
                 log.warning("gimbal control taken by %d/%d", *primary)
             with self._lock:
-                self.watch.on_primary(primary, time.monotonic())
+                self.watch.on_primary(primary, self._link.now())
         elif mtype == "COMMAND_ACK" and not self._link.is_for_us(msg):
             # an answer to another GCS behind a router: if it is a pod command, someone else drives our pod
             with self._lock:
                 self.watch.on_foreign_ack((int(msg.target_system), int(msg.target_component)), int(msg.command),
-                                          int(msg.result), time.monotonic())
+                                          int(msg.result), self._link.now())
             return
         elif mtype == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE:
             self._configured = msg.result == mavlink.MAV_RESULT_ACCEPTED
@@ -306,7 +305,7 @@ class MavlinkPod:
                     self.zoom.on_ack(zoom_type, int(msg.result))
         elif mtype == "CAMERA_SETTINGS":
             with self._lock:
-                self.zoom.on_zoom_level(float(msg.zoomLevel), time.monotonic())
+                self.zoom.on_zoom_level(float(msg.zoomLevel), self._link.now())
                 if self._by_level():
                     self._hfov_history.append((msg.time_boot_ms / 1e3, self.zoom.hfov_estimate_rad))
         elif mtype == "GIMBAL_DEVICE_ATTITUDE_STATUS":
@@ -324,19 +323,19 @@ class MavlinkPod:
                 self._rates = (float(msg.angular_velocity_y), float(msg.angular_velocity_z))
                 self._have_attitude = True
                 self._angle_history.append((msg.time_boot_ms / 1e3, self._pitch, self._yaw))
-                self.watch.on_angles(self._pitch, self._yaw, time.monotonic())
+                self.watch.on_angles(self._pitch, self._yaw, self._link.now())
         elif mtype == "CAMERA_FOV_STATUS":
             if math.isfinite(msg.hfov) and msg.hfov > 0:
                 with self._lock:
                     self._hfov = math.radians(msg.hfov)
-                    self._fov_wall = time.monotonic()
+                    self._fov_wall = self._link.now()
                     self.zoom.on_fov_status(self._hfov, self._fov_wall)
                     if not self._by_level():  # in RANGE mode this hfov is a fixed parameter
                         self._hfov_history.append((msg.time_boot_ms / 1e3, self._hfov))
         if mtype in ("CAMERA_FOV_STATUS", "CAMERA_SETTINGS"):
             _, fb = self.feedback()
             with self._lock:  # our own zoom loop's view: the pod's chi flags follow whoever commanded last
-                self.watch.on_hfov(fb.hfov_rad, self.zoom.settled, time.monotonic())
+                self.watch.on_hfov(fb.hfov_rad, self.zoom.settled, self._link.now())
 
     def _ask_intervals(self, comp: Component, wants: tuple[tuple[int, int], ...]) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL for each (message id, period us) of ``wants`` not yet
@@ -357,7 +356,7 @@ class MavlinkPod:
             if tries >= INTERVAL_TRIES:
                 continue  # given up on: counts as done
             done = False
-            now = time.monotonic()
+            now = self._link.now()
             if now - self._interval_sent_at.get(key, -math.inf) < 0.5 * link.params.setup_retry_s:
                 continue  # asked less than a round ago (a set-up round run early): wait for its answer
             self._interval_tries[key] = tries + 1

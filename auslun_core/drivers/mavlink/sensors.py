@@ -18,7 +18,6 @@ from __future__ import annotations
 import logging
 import math
 import threading
-import time
 from collections import deque
 from typing import Any
 
@@ -118,8 +117,8 @@ class MavlinkDatalink:
         if not math.isfinite(cmd.heading_rad):
             raise ValueError(f"UsvCommand.heading_rad: must be finite, got {cmd.heading_rad!r}")
         with self._lock:
-            self._nav, self._nav_wall = cmd, time.monotonic()
-        self._send_nav(cmd, time.monotonic())
+            self._nav, self._nav_wall = cmd, self._link.now()
+        self._send_nav(cmd, self._link.now())
 
     def _send_nav(self, cmd: UsvCommand, now: float) -> None:
         usv = self._link.usv

@@ -288,6 +288,20 @@ class ZoomController:
         """The zoom types the camera refused."""
         return frozenset(self._refused)
 
+    def answers(self) -> dict[str, list[int]]:
+        """The zoom types the camera has accepted and refused so far (what a replay of a later run
+        needs to start where this controller stood, :meth:`assume_answers`)."""
+        return {"accepted": sorted(self._accepted), "refused": sorted(self._refused)}
+
+    def assume_answers(self, accepted: Iterable[int], refused: Iterable[int]) -> None:
+        """Start from these answers of the camera (:meth:`answers` of the controller of an earlier
+        run on the same link), as if they had come; the range map learnt then is not carried."""
+        before = self.method
+        self._refused = {int(t) for t in refused}
+        self._accepted = {int(t) for t in accepted} - self._refused
+        if self.method != before:
+            self._method_changed()
+
     @property
     def awaiting_ack(self) -> int | None:
         """The zoom type of the last command sent, until its COMMAND_ACK arrives."""

@@ -15,6 +15,8 @@ module           role
 ``rtsp_relay``   the gst-rtsp-server relay the sender runs for ``rtsp://`` (system Python)
 ``source``       :class:`StreamSource`, the GCS side: reads, reconnects, keeps the newest frame,
                  stamps it with its capture time (SEI, else arrival minus latency)
+``recording``    :class:`~auslun_core.drivers.video.recording.TsRecorder`: the received packets
+                 remuxed into an MPEG-TS file, up to a size cap
 ``advert``       :class:`VideoStreamInfo` and :func:`request_video_stream`: the stream's
                  MAVLink advert (VIDEO_STREAM_INFORMATION)
 ``matching``     :class:`TemplateDetector`: multi-scale template matching (cv2) on one frame

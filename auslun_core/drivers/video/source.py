@@ -48,7 +48,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import av
 
@@ -62,6 +62,12 @@ log = logging.getLogger(__name__)
 LOW_LATENCY_OPTIONS = {"fflags": "nobuffer+discardcorrupt", "flags": "low_delay", "probesize": "262144",
                        "analyzeduration": "1000000", "max_delay": "0", "reorder_queue_size": "0"}
 STATES = ("connecting", "streaming", "stalled", "backoff", "closed")
+
+
+class PacketSink(Protocol):
+    """What takes the stream's packets as they are demuxed (:meth:`StreamSource.record`)."""
+
+    def packet(self, stream: Any, packet: Any) -> None: ...
 
 
 class _StreamEnd(Exception):
@@ -128,6 +134,7 @@ class StreamSource:
         self.last_error = ""
         self._thread = threading.Thread(target=self._run, name=f"video-source {self.address}", daemon=True)
         self._started = False
+        self._recorder: PacketSink | None = None
 
     # ------------------------------------------------------------------ FrameSource
     def start(self) -> StreamSource:
@@ -153,6 +160,11 @@ class StreamSource:
             self._taken = True
             t_s, frame, counter = self._latest
             return self.frames, t_s, frame, counter
+
+    def record(self, sink: PacketSink | None) -> None:
+        """Give every packet received from now on, still compressed, to ``sink`` (e.g. a
+        :class:`~auslun_core.drivers.video.recording.TsRecorder`); None: stop."""
+        self._recorder = sink
 
     # ------------------------------------------------------------------ status
     @property
@@ -295,6 +307,9 @@ class StreamSource:
                 return got
             if packet.size == 0:
                 continue
+            sink = self._recorder
+            if sink is not None:
+                sink.packet(stream, packet)
             stamp = find_stamp(bytes(packet), codec)
             if stamp is not None and packet.pts is not None:
                 stamps[int(packet.pts)] = stamp
@@ -346,4 +361,4 @@ class StreamSource:
             self._cond.notify_all()
 
 
-__all__ = ["LOW_LATENCY_OPTIONS", "STATES", "StreamSource"]
+__all__ = ["LOW_LATENCY_OPTIONS", "STATES", "PacketSink", "StreamSource"]
