@@ -32,10 +32,14 @@ How it reproduces the run
   in the tlog, as the vehicle gave them to the live commands.  The operator's commands are queued
   again before the first step at or after the time of the step that took them.
 
-Limits: the replay starts its drivers afresh on the tlog's prelude (the last seconds of traffic
-before the run, :data:`~auslun_core.drivers.mavlink.tlog.PRELUDE_S`); the camera's zoom answers
-known before the run are restored from the manifest, the zoom's learnt RANGE map is not; the
-operator taking the gimbal back (an action on the pod, not on the run) is not replayed.
+Limits: the replay is open loop: the vehicle in the tlog moved the pod and the USV as the live
+commands asked, so a change that makes the GCS command otherwise is studied on what the camera
+saw then, which holds only until the pod would have looked elsewhere.  The replay starts its
+drivers afresh on the tlog's prelude (the last seconds of traffic before the run,
+:data:`~auslun_core.drivers.mavlink.tlog.PRELUDE_S`); the camera's zoom answers known before the
+run are restored from the manifest, the zoom's learnt RANGE map is not; the operator taking the
+gimbal back (an action on the pod, not on the run) is not replayed; a run the server did not
+finish (a crash) has the operator's commands of its manifest's last writing.
 """
 
 from __future__ import annotations
