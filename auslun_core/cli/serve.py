@@ -24,7 +24,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
                                      mavlink_key=Path(args.mavlink_key) if args.mavlink_key else None,
                                      video_view_fps=args.video_view_fps,
                                      video_view_scale=args.video_view_scale,
-                                     record_video_fps=args.record_video_fps)
+                                     record_video_fps=args.record_video_fps,
+                                     record_video_mb=args.record_video_mb)
     except SettingsError as exc:
         emit(f"error: {exc}", err=True)
         return 2
@@ -75,6 +76,9 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--lens", help="with --link mavlink: the zoom lens where the camera refuses an HFOV (ArduPilot "
                                   "zooms by RANGE): pod (default, the paper's pod), siyi_a8_mini, siyi_zr10 or "
                                   "siyi_zr30 (AUSLUN_LENS)")
+    s.add_argument("--record-video-mb", type=float, metavar="MB",
+                   help="with --link mavlink and --video: each run's video is kept as DATA/runs/RUN.ts (MPEG-TS, "
+                        "remuxed as received) up to this size (default 500, AUSLUN_RECORD_VIDEO_MB; 0: not kept)")
     s.add_argument("--speed", type=float, help="with --link sim: simulated time per wall second (default 1)")
     s.add_argument("--video-view-fps", type=float, metavar="FPS",
                    help="the camera view's highest frame rate on /ws/video (default 10, AUSLUN_VIDEO_VIEW_FPS); "
