@@ -3,16 +3,16 @@
 Routes: ``/api/...`` (REST, OpenAPI at ``/docs`` and ``/openapi.json``), ``/ws/state`` (live
 state), ``/ws/video`` (the pod's image and its detection boxes), ``/viser/`` (the 3D scene), ``/``
 (the operator console from ``web/``: ``index.html``, ``style.css`` and the stylesheets under
-``css/``, the entry module ``app.js`` and its ES modules under ``js/``).  Control endpoints need the bearer token
-kept in ``<data dir>/token`` (mode 0600, generated at first start); read-only endpoints and
-the state stream are open, which is why the server binds to loopback by default.
+``css/``, the entry module ``app.js`` and its ES modules under ``js/``).  Control endpoints need the
+operator's bearer token kept in ``<data dir>/token``; the viewer's token (``<data dir>/viewer-token``)
+reads and watches only (both mode 0600, generated at first start, :mod:`gcs_server.tokens`).  On
+loopback the reads, the streams and the 3D scene are open; off loopback each needs a token
+(:mod:`gcs_server.access`, the middleware in front of every route).
 """
 
 from __future__ import annotations
 
 import logging
-import os
-import secrets
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -27,13 +27,28 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from auslun_core import __version__
 from auslun_core.drivers.mavlink import MavlinkSigning
 from gcs_server import viser_proxy
-from gcs_server.api import base_layer, config, health, missions, operator, plan, replay, runs, templates, video_view, ws
+from gcs_server.access import AccessControl, AuditLog
+from gcs_server.api import (
+    base_layer,
+    config,
+    health,
+    missions,
+    operator,
+    plan,
+    replay,
+    runs,
+    session,
+    templates,
+    video_view,
+    ws,
+)
 from gcs_server.api import vehicle as vehicle_api
 from gcs_server.camera_feed import CameraFeed, FrameRecorder, video_tap
 from gcs_server.runtime import Runtime
 from gcs_server.scene import MissionScene, follow_runtime
-from gcs_server.settings import Settings
+from gcs_server.settings import Settings, SettingsError
 from gcs_server.store import Store
+from gcs_server.tokens import TokenStore, load_or_create_tokens
 from gcs_server.vehicle import VehicleLink
 
 log = logging.getLogger(__name__)
@@ -43,6 +58,8 @@ CONSOLE_FILES = frozenset({"", ".", "index.html", "app.js", "style.css"})
 JS_MEDIA_TYPE = "text/javascript; charset=utf-8"
 #: in the data directory: the bound our MAVLink signing timestamps stay below (survives restarts)
 SIGNING_TIMESTAMP_FILE = "mavlink_signing_timestamp"
+#: in the data directory: the record of control requests and refusals (:class:`gcs_server.access.AuditLog`)
+AUDIT_FILE = "audit.jsonl"
 
 
 def is_console_file(path: str) -> bool:
@@ -65,19 +82,6 @@ class ConsoleFiles(StaticFiles):
         if path.endswith(".js") and response.status_code == 200:
             response.headers["content-type"] = JS_MEDIA_TYPE
         return response
-
-
-def load_or_create_token(data_dir: Path) -> tuple[str, bool]:
-    """The operator token; created (0600) at first start.  Returns (token, created)."""
-    path = data_dir / "token"
-    if path.exists():
-        return path.read_text().strip(), False
-    data_dir.mkdir(parents=True, exist_ok=True)
-    token = secrets.token_urlsafe(24)
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(token + "\n")
-    return token, True
 
 
 def mavlink_signing(settings: Settings) -> MavlinkSigning | None:
@@ -160,18 +164,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The application for ``settings`` (default: from the environment); the services start
     with its lifespan."""
     settings = settings or Settings.from_env()
-    token, created = load_or_create_token(settings.data_dir)
+    try:
+        tokens, created = load_or_create_tokens(settings.data_dir)
+    except ValueError as exc:
+        raise SettingsError(f"data_dir: {exc}") from exc
     app = FastAPI(title="AUSLUN ground-control station", version=__version__, lifespan=lifespan,
                   description="Pod-search planning, localization, guidance and recovery for a fixed-hover UAV. "
-                              "Degrees and metres at this edge; control endpoints need the bearer token.")
+                              "Degrees and metres at this edge; control endpoints need the operator's bearer "
+                              "token, and off loopback every read needs the operator's or the viewer's.")
     app.state.settings = settings
-    app.state.token = token
-    app.state.token_created = created
+    #: the roles' current tokens (files read again when they change: ``auslun token rotate``)
+    app.state.tokens = TokenStore(settings.data_dir)
+    #: the tokens as they were at the start (``app.state.tokens`` has the current ones)
+    app.state.token, app.state.viewer_token = tokens["operator"], tokens["viewer"]
+    app.state.tokens_created = created  # the roles whose token was made now
+    app.state.token_created = "operator" in created
     app.add_exception_handler(RequestValidationError, validation_error)
     for router in (health.router, config.router, plan.router, missions.router, templates.router, runs.router,
-                   replay.router, vehicle_api.router, ws.router, video_view.router, operator.router, base_layer.router):
+                   replay.router, vehicle_api.router, ws.router, video_view.router, operator.router, base_layer.router,
+                   session.router):
         app.include_router(router)
     app.include_router(viser_proxy.router)  # before the "/" mount, which would shadow /viser/
     if WEB_DIR.is_dir():
         app.mount("/", ConsoleFiles(directory=WEB_DIR, html=True), name="web")
+    app.add_middleware(AccessControl, settings=settings, tokens=app.state.tokens, is_public=is_console_file,
+                       audit=AuditLog(settings.data_dir / AUDIT_FILE))
     return app

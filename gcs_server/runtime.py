@@ -14,6 +14,10 @@ and the clock differ by link:
   With a video stream, the run's mission must have its target and USV templates (409 otherwise);
   they are loaded into the detector at the start.
 
+Each operator command accepted is also an event of the run, of kind ``command``, with its
+``action``, the caller's ``role`` and ``client`` address (:meth:`Runtime.command_event`, the one
+place they are recorded).
+
 The core decides; this shell only paces the steps, queues operator commands, writes events
 as they happen, telemetry once per mission second and the compact state for the replay
 (``RECORD_RATE_HZ`` per mission second, at most ``RECORD_MAX_STATES`` per run: past that the
@@ -49,6 +53,7 @@ from auslun_core.supervision.modes import (
     OperatorKind,
 )
 from auslun_core.supervision.run import VIDEO_DESIGNATION_TOL_S, FrameUnknown, MissionRun
+from gcs_server.access import current_actor
 from gcs_server.schemas import StateMessage
 from gcs_server.settings import Settings
 from gcs_server.store import BackgroundWriter, Store
@@ -58,6 +63,8 @@ log = logging.getLogger(__name__)
 
 MAVLINK_POLL_S = 0.005  # wall time between polls of the MAVLink drivers while no new frame has come
 RECORD_RATE_HZ = 4.0  # recorded states per mission second, for the replay
+#: manual pod commands from one client less than this apart (s) are one action: one ``command`` event
+POD_STREAM_GAP_S = 2.0
 RECORD_MAX_STATES = 20_000  # a run's record is thinned to half (and its rate halved) when it reaches this
 #: the keys of the state message a replay needs (the rest is the stream's: wall time, recent events...)
 RECORD_KEYS = ("t_s", "mode", "plan_progress", "scan", "pod", "uav", "uav_attitude", "target", "usv",
@@ -114,6 +121,7 @@ class Runtime:
         #: the template detector's templates of the active run on a video link (the mission's,
         #: an identity's replaced by the operator's crop on a designation); empty otherwise
         self.run_templates: dict[Identity, list[NDArray[np.uint8]]] = {}
+        self._pod_stream: tuple[str | None, float] | None = None  # (client, wall time) of the last pod command
 
     @property
     def active(self) -> bool:
@@ -151,8 +159,28 @@ class Runtime:
         self.plan_doc = active.run.plan.to_dict()
         self.mission_doc = mission_doc
         self._recent = []
+        self._pod_stream = None
+        self.command_event(active.run, "start", mission_id=mission_id, seed=seed)
         self._task = asyncio.get_running_loop().create_task(self._loop(rid, active), name=f"run-{rid}")
         return rid
+
+    def command_event(self, run: MissionRun, action: str, **data: Any) -> None:
+        """Record the operator's command ``action`` (accepted) as a ``command`` event of ``run``,
+        with the caller's ``role`` and ``client`` (``host:port``) from the request being handled
+        (:func:`gcs_server.access.current_actor`; both None when no request is, e.g. a script
+        driving the runtime).  Decision: manual pod commands come 10 a second while a key is held;
+        a stream of them from one client, each less than :data:`POD_STREAM_GAP_S` after the last,
+        is one action and one event (the supervisor's own ``manual`` events say what the pod did)."""
+        who = current_actor()
+        role, client = (who.role, who.client) if who is not None else (None, None)
+        if action == "pod":
+            now = time.monotonic()
+            last, self._pod_stream = self._pod_stream, (client, now)
+            if last is not None and last[0] == client and now - last[1] < POD_STREAM_GAP_S:
+                return
+        who_text = f"the {role or 'unknown role'} at {client or 'an unknown address'}"
+        run.note("command", f"{action.replace('_', ' ')} by {who_text}", action=action, role=role, client=client,
+                 **data)
 
     def _templates(self, mission_id: str) -> dict[Identity, list[NDArray[np.uint8]]]:
         """The mission's target and USV templates (and other-vessel one if any), decoded."""
@@ -180,7 +208,9 @@ class Runtime:
         return self.active_run.run
 
     def abort(self, rid: str) -> None:
-        self._check(rid).command(OperatorCommand(OperatorKind.ABORT))
+        run = self._check(rid)
+        run.command(OperatorCommand(OperatorKind.ABORT))
+        self.command_event(run, "abort")
 
     def recovery_test(self, rid: str, duration_s: float) -> None:
         run = self._check(rid)
@@ -188,6 +218,7 @@ class Runtime:
         if mode is not Mode.GUIDE:
             raise RunConflict(f"the recovery test needs the USV under guidance (mode GUIDE); the run is in {mode}")
         run.command(OperatorCommand(OperatorKind.RECOVERY_TEST, duration_s))
+        self.command_event(run, "recovery_test", duration_s=duration_s)
 
     @property
     def template_detector(self) -> bool:
@@ -240,6 +271,7 @@ class Runtime:
             run.designate(t_s, identity, *box, reason=reason, tol_s=tol_s)
         except FrameUnknown as exc:
             raise RunConflict(str(exc)) from exc
+        self.command_event(run, "designate", identity=identity, frame_id=frame_id, frame_t_s=float(t_s))
 
     def pod(self, rid: str, rates_rad_s: tuple[float, float, float],
             targets_rad: tuple[float | None, float | None, float | None], reason: str = "") -> None:
@@ -252,6 +284,7 @@ class Runtime:
         run.command(OperatorCommand(OperatorKind.POD, pitch_rate_rad_s=rates_rad_s[0], yaw_rate_rad_s=rates_rad_s[1],
                                     hfov_rate_rad_s=rates_rad_s[2], pitch_rad=targets_rad[0], yaw_rad=targets_rad[1],
                                     hfov_rad=targets_rad[2], reason=reason))
+        self.command_event(run, "pod")
 
     def resume(self, rid: str, reason: str = "") -> None:
         """MANUAL -> the mode it was entered from (RunConflict when not in MANUAL)."""
@@ -260,6 +293,7 @@ class Runtime:
         if mode is not Mode.MANUAL:
             raise RunConflict(f"resume needs manual pod control (mode MANUAL); the run is in {mode}")
         run.command(OperatorCommand(OperatorKind.RESUME, reason=reason))
+        self.command_event(run, "resume")
 
     async def _loop(self, rid: str, active: _Active) -> None:
         speed = self.settings.speed

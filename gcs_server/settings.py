@@ -17,6 +17,19 @@
 | AUSLUN_VIDEO_VIEW_FPS | 10 (the camera view's highest frame rate, /ws/video) |
 | AUSLUN_VIDEO_VIEW_SCALE | 0.5 (with link sim: the camera view drawn at this fraction of 1280x720, scaled up) |
 | AUSLUN_RECORD_VIDEO_FPS | 2 (camera-view frames recorded per second for the replay, 0: none; see below) |
+| AUSLUN_TLS_CERT, AUSLUN_TLS_KEY | none (serve HTTPS with this PEM certificate and key: `auslun cert` makes them) |
+| AUSLUN_INSECURE_HTTP | 0 (1: serve plain HTTP on a non-loopback address anyway, loudly logged) |
+| AUSLUN_REQUIRE_TOKEN | 0 (1: every read needs a token as off loopback, even bound to loopback; see below) |
+
+Access (:mod:`gcs_server.access`): bound to a loopback address (``127.0.0.0/8``, ``::1``,
+``localhost``) the reads, the state stream, the camera view and the 3D scene are open, as only
+this machine reaches them; bound to any other address (``0.0.0.0`` included) each of them needs
+the operator's or the viewer's token (:attr:`Settings.reads_need_token`), and the server must
+speak TLS (``tls_cert`` and ``tls_key``) unless ``insecure_http`` says otherwise: the check is
+:meth:`Settings.__post_init__`'s, so ``auslun serve`` exits with code 2 naming ``host`` before it
+binds anything.  ``require_token``: the off-loopback rules on a loopback address, for a server
+behind a reverse proxy or an SSH tunnel on this machine (every client then comes from
+loopback), and how the tests check those rules without binding a LAN address.
 
 ``record_video_fps``: while a run is active the camera feed records its frames (640 px wide, JPEG
 quality 70: about 20 kB each) for the replay (:class:`gcs_server.camera_feed.FrameRecorder`),
@@ -28,9 +41,12 @@ seconds).  On the simulator each recorded frame is a render (about 25-30 ms of C
 
 from __future__ import annotations
 
+import ipaddress
 import os
+import socket
+import ssl
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -40,6 +56,37 @@ if TYPE_CHECKING:
 
 class SettingsError(ValueError):
     """A setting with a bad value (names the setting)."""
+
+
+def is_loopback_host(host: str) -> bool:
+    """Whether binding ``host`` listens on loopback only: a loopback IP (``127.0.0.0/8``,
+    ``::1``), ``localhost`` (or ``*.localhost``), or a name every address of which is loopback.
+    Decision: a name that does not resolve counts as not loopback (the stricter rule), and so do
+    ``0.0.0.0``, ``::`` and the empty host (every interface)."""
+    h = host.strip().strip("[]").lower()
+    if not h:
+        return False
+    if h == "localhost" or h.endswith(".localhost"):
+        return True
+    try:
+        return ipaddress.ip_address(h).is_loopback
+    except ValueError:
+        pass
+    try:
+        infos = socket.getaddrinfo(h, None)
+    except (OSError, UnicodeError):
+        return False
+    addrs = {str(info[4][0]).split("%")[0] for info in infos}
+    return bool(addrs) and all(ipaddress.ip_address(a).is_loopback for a in addrs)
+
+
+def _flag(text: str) -> bool:
+    v = text.strip().lower()
+    if v in ("1", "true", "yes", "on"):
+        return True
+    if v in ("0", "false", "no", "off", ""):
+        return False
+    raise ValueError(text)
 
 
 @dataclass(frozen=True)
@@ -60,6 +107,10 @@ class Settings:
     video_view_scale: float = 0.5
     record_video_fps: float = 2.0
     scene: bool = True
+    tls_cert: Path | None = None
+    tls_key: Path | None = None
+    insecure_http: bool = False
+    require_token: bool = False
 
     def __post_init__(self) -> None:
         if self.link not in ("sim", "mavlink"):
@@ -97,6 +148,52 @@ class Settings:
         if not 0 <= self.record_video_fps <= 10:
             raise SettingsError(f"record_video_fps: must be in [0, 10] (0: no frames recorded), "
                                 f"got {self.record_video_fps}")
+        self._check_tls()
+        if not self.tls and not self.insecure_http and not is_loopback_host(self.host):
+            raise SettingsError(f"host: {self.host!r} is not a loopback address, and off loopback the server "
+                                "speaks TLS: give --tls-cert FILE --tls-key FILE (`auslun cert` makes a "
+                                "self-signed pair), or --insecure-http to serve plain HTTP anyway (tokens and "
+                                "commands then cross the network readable by anyone on it)")
+
+    def _check_tls(self) -> None:
+        if (self.tls_cert is None) != (self.tls_key is None):
+            given, lacking = ("tls_cert", "tls_key") if self.tls_key is None else ("tls_key", "tls_cert")
+            raise SettingsError(f"{lacking} (--{lacking.replace('_', '-')}): needed with {given}")
+        if self.tls_cert is None or self.tls_key is None:
+            return
+        for name, path in (("tls_cert", self.tls_cert), ("tls_key", self.tls_key)):
+            if not path.is_file():
+                raise SettingsError(f"{name} (--{name.replace('_', '-')}): no file {path}")
+        try:
+            ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER).load_cert_chain(self.tls_cert, self.tls_key)
+        except (ssl.SSLError, OSError, ValueError) as exc:
+            raise SettingsError(f"tls_cert, tls_key (--tls-cert, --tls-key): {self.tls_cert} and {self.tls_key} "
+                                f"are not a PEM certificate and its private key: {exc}") from exc
+
+    @property
+    def tls(self) -> bool:
+        """Whether the server speaks HTTPS (and WSS)."""
+        return self.tls_cert is not None and self.tls_key is not None
+
+    @property
+    def loopback(self) -> bool:
+        """Whether the server is bound to loopback only."""
+        return is_loopback_host(self.host)
+
+    @property
+    def reads_need_token(self) -> bool:
+        """Whether reads, the streams and the 3D scene need a token: off loopback, or with
+        ``require_token``."""
+        return self.require_token or not self.loopback
+
+    def insecure_warning(self) -> str | None:
+        """The warning to log loudly when the server speaks plain HTTP off loopback
+        (``insecure_http``), else None."""
+        if self.tls or self.loopback:
+            return None
+        return (f"INSECURE: plain HTTP on {self.host}:{self.port}, beyond loopback (--insecure-http): the tokens, "
+                "the session cookies and every command cross the network readable and alterable by anyone on it. "
+                "Use --tls-cert FILE --tls-key FILE (`auslun cert` makes them).")
 
     def mavlink_ids(self) -> tuple[int, int]:
         """``mavlink_id`` as (sysid, compid)."""
@@ -128,12 +225,17 @@ class Settings:
                 "AUSLUN_SPEED": ("speed", float), "AUSLUN_STATE_RATE_HZ": ("state_rate_hz", float),
                 "AUSLUN_VIDEO_VIEW_FPS": ("video_view_fps", float),
                 "AUSLUN_VIDEO_VIEW_SCALE": ("video_view_scale", float),
-                "AUSLUN_RECORD_VIDEO_FPS": ("record_video_fps", float)}
+                "AUSLUN_RECORD_VIDEO_FPS": ("record_video_fps", float),
+                "AUSLUN_TLS_CERT": ("tls_cert", Path), "AUSLUN_TLS_KEY": ("tls_key", Path),
+                "AUSLUN_INSECURE_HTTP": ("insecure_http", _flag), "AUSLUN_REQUIRE_TOKEN": ("require_token", _flag)}
         for var, (name, typ) in conv.items():
             if var in env:
                 try:
                     vals[name] = typ(env[var])
                 except ValueError as exc:
-                    raise SettingsError(f"{var}: cannot read {env[var]!r} as {typ.__name__}") from exc
-        base = cls(**vals)
-        return replace(base, **{k: v for k, v in overrides.items() if v is not None})
+                    kind = "0 or 1" if typ is _flag else getattr(typ, "__name__", str(typ))
+                    raise SettingsError(f"{var}: cannot read {env[var]!r} as {kind}") from exc
+        # one construction of the merged values: the checks that tie settings together (a
+        # non-loopback host and TLS) see the command line's options and the environment's at once
+        vals.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**vals)

@@ -6,6 +6,9 @@
     auslun campaign [--scenario S] [--runs N] [--workers N] [--engine local|dask] [--json]
     auslun sim-vehicle [--scenario S] [--udp HOST:PORT] [--video tcp:HOST:PORT] [--write-templates DIR]
     auslun serve [--host H] [--port P] [--link sim|mavlink] [--mavlink CONNECTION] [--video tcp:HOST:PORT]
+                 [--tls-cert FILE --tls-key FILE | --insecure-http] [--require-token]
+    auslun token rotate [--data-dir D] [--viewer]
+    auslun cert [--out DIR] [--host NAME ...] [--days N]
     auslun bench plan|estimate|link|mission|serve|vision ...
 
 MISSION is a mission JSON file or the name of a shipped case (yas, corridor, bay).
@@ -23,6 +26,7 @@ module              commands
 ``estimate``        ``auslun estimate``
 ``mission``         ``auslun simulate``, ``campaign``, ``sim-vehicle``
 ``serve``           ``auslun serve``
+``security``        ``auslun token rotate``, ``auslun cert``
 ``bench/``          every ``auslun bench ...`` (one module per benchmark)
 ``common``          the shared base: ``emit``, ``CliError``, the exit code, the machine line
 ``plotting``        the plan figure
@@ -52,7 +56,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     import, a tenth of a second) are built only when ``argv`` names ``bench``, or when no
     ``argv`` is given: ``auslun simulate``, run hundreds of times by campaigns and timed by
     ``bench mission``, does not pay for them."""
-    from auslun_core.cli import bench, estimate, mission, plan, serve
+    from auslun_core.cli import bench, estimate, mission, plan, security, serve
 
     ap = argparse.ArgumentParser(
         prog="auslun",
@@ -68,6 +72,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     estimate.add_parsers(sub)
     mission.add_parsers(sub)
     serve.add_parsers(sub)
+    security.add_parsers(sub)
     if argv is None or "bench" in argv:
         bench.add_parsers(bench_sub)
     return ap

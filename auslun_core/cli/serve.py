@@ -4,10 +4,13 @@ command-line edge (prints, exit code 2 with a message naming the setting)."""
 from __future__ import annotations
 
 import argparse
+import logging
 from pathlib import Path
 from typing import Any
 
 from auslun_core.cli.common import emit
+
+log = logging.getLogger(__name__)
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
@@ -24,12 +27,21 @@ def cmd_serve(args: argparse.Namespace) -> int:
                                      mavlink_key=Path(args.mavlink_key) if args.mavlink_key else None,
                                      video_view_fps=args.video_view_fps,
                                      video_view_scale=args.video_view_scale,
-                                     record_video_fps=args.record_video_fps)
+                                     record_video_fps=args.record_video_fps,
+                                     tls_cert=Path(args.tls_cert) if args.tls_cert else None,
+                                     tls_key=Path(args.tls_key) if args.tls_key else None,
+                                     insecure_http=args.insecure_http, require_token=args.require_token)
+        app = create_app(settings)
     except SettingsError as exc:
+        # before anything is bound: a non-loopback host without TLS ends here, with code 2
         emit(f"error: {exc}", err=True)
         return 2
-    app = create_app(settings)
-    url = f"http://{settings.host}:{settings.port}/"
+    warning = settings.insecure_warning()
+    if warning is not None:
+        log.warning("%s", warning)
+        emit(f"\n{'!' * 78}\n{warning}\n{'!' * 78}\n", err=True, flush=True)
+    host = f"[{settings.host}]" if ":" in settings.host else settings.host
+    url = f"{'https' if settings.tls else 'http'}://{host}:{settings.port}/"
     link = settings.link if settings.link == "sim" else f"mavlink {settings.mavlink}"
     if settings.link == "mavlink" and settings.video:
         link += f", video {settings.video}"
@@ -39,11 +51,18 @@ def cmd_serve(args: argparse.Namespace) -> int:
                  else ", MAVLink UNSIGNED: anyone on the link may command (--mavlink-key FILE to sign)")
     emit(f"AUSLUN GCS on {url}  (API docs {url}docs, 3D scene {url}viser/, link {link}, "
           f"speed x{settings.speed:g})", flush=True)
-    if app.state.token_created:
-        emit(f"operator token (shown once, kept in {settings.data_dir / 'token'}): {app.state.token}", flush=True)
-    else:
-        emit(f"operator token: in {settings.data_dir / 'token'}", flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    for role, name, token in (("operator", "token", app.state.token), ("viewer", "viewer-token",
+                                                                         app.state.viewer_token)):
+        if role in app.state.tokens_created:
+            emit(f"{role} token (shown once, kept in {settings.data_dir / name}): {token}", flush=True)
+        else:
+            emit(f"{role} token: in {settings.data_dir / name}", flush=True)
+    emit("access: " + ("every read, stream and the 3D scene need a token (operator or viewer)"
+                       if settings.reads_need_token else "reads open on loopback") + "; commands need the operator "
+         "token", flush=True)
+    tls: dict[str, Any] = ({"ssl_certfile": str(settings.tls_cert), "ssl_keyfile": str(settings.tls_key)}
+                           if settings.tls else {})
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning", **tls)
     return 0
 
 
@@ -51,7 +70,8 @@ def add_parsers(sub: Any) -> None:
     """Register ``auslun serve`` (its benchmark is in :mod:`auslun_core.cli.bench.serve`)."""
     s = sub.add_parser("serve", help="start the ground-control station server",
                        description="Start the GCS: REST API, live state stream and operator console.")
-    s.add_argument("--host", help="bind address (default 127.0.0.1, AUSLUN_HOST)")
+    s.add_argument("--host", help="bind address (default 127.0.0.1, AUSLUN_HOST); any address but loopback "
+                                  "needs --tls-cert and --tls-key (or --insecure-http), and a token for every read")
     s.add_argument("--port", type=int, help="HTTP port (default 8000, AUSLUN_PORT)")
     s.add_argument("--viser-port", type=int, help="viser scene port on loopback (default 8080, AUSLUN_VISER_PORT)")
     s.add_argument("--data-dir", help="data directory (default ./var, AUSLUN_DATA_DIR)")
@@ -87,4 +107,15 @@ def add_parsers(sub: Any) -> None:
                         "whether or not a console shows them, never more per wall second (default 2, 0: none; "
                         "640 px wide JPEGs of about 20 kB; on the simulator each is a render of about 25-30 ms "
                         "of CPU; AUSLUN_RECORD_VIDEO_FPS)")
+    s.add_argument("--tls-cert", metavar="FILE", help="serve HTTPS and WSS with this PEM certificate (with "
+                                                      "--tls-key; `auslun cert` makes a self-signed pair; "
+                                                      "AUSLUN_TLS_CERT)")
+    s.add_argument("--tls-key", metavar="FILE", help="the certificate's PEM private key (AUSLUN_TLS_KEY)")
+    s.add_argument("--insecure-http", action="store_true", default=None,
+                   help="serve plain HTTP on a non-loopback address anyway (logged loudly: tokens and commands "
+                        "cross the network in clear; AUSLUN_INSECURE_HTTP=1)")
+    s.add_argument("--require-token", action="store_true", default=None,
+                   help="every read, stream and the 3D scene need a token even on loopback, as off loopback: "
+                        "behind a reverse proxy or SSH tunnel on this machine every client looks local "
+                        "(AUSLUN_REQUIRE_TOKEN=1)")
     s.set_defaults(func=cmd_serve)

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, Request, status
 
 from auslun_core import __version__
-from gcs_server.api.deps import Auth
+from gcs_server.access import Principal
+from gcs_server.api.deps import BearerDep
 from gcs_server.schemas import Health
 
 router = APIRouter(prefix="/api", tags=["health"])
@@ -20,8 +23,15 @@ def health(request: Request) -> Health:
                   vehicle=vehicle.status() if vehicle is not None else None)
 
 
-@router.get("/auth", dependencies=[Auth])
-def auth_check() -> dict[str, str]:
-    """Whether the bearer token is the operator's: 200 if it is, 401 otherwise (the console's
-    token field says at once whether the token is right, not at the first action)."""
-    return {"status": "ok", "role": "operator"}
+@router.get("/auth")
+def auth_check(request: Request, _cred: BearerDep) -> dict[str, Any]:
+    """The role of the credential (the bearer token, else the console's session cookie): 200 with
+    ``role`` ``operator`` or ``viewer`` (read-only), 401 without a valid one.  ``commands``: whether
+    this credential commands (the operator's bearer token only); ``reads_need_token``: whether
+    reads need a token here (off loopback)."""
+    who: Principal | None = getattr(request.state, "principal", None)
+    if who is None or who.role is None:
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "missing or wrong bearer token (see the token and "
+                            "viewer-token files in the data directory)", headers={"WWW-Authenticate": "Bearer"})
+    return {"status": "ok", "role": who.role, "via": who.via, "commands": who.operator,
+            "reads_need_token": request.app.state.settings.reads_need_token}

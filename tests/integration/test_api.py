@@ -161,6 +161,7 @@ def test_restart_keeps_missions_and_marks_the_active_run_interrupted(tmp_path):
         rid = c.post("/api/runs", json={"mission_id": mid}, headers=auth(c)).json()["id"]
         time.sleep(0.5)
     assert oct((data / "token").stat().st_mode & 0o777) == "0o600"
+    assert oct((data / "viewer-token").stat().st_mode & 0o777) == "0o600"
     with TestClient(create_app(Settings(data_dir=data, viser_port=0))) as c:
         assert [m["id"] for m in c.get("/api/missions").json()] == [mid]
         assert c.get(f"/api/runs/{rid}").json()["status"] == "interrupted"
@@ -324,7 +325,8 @@ def test_the_run_list_carries_seed_mission_and_figures_and_the_token_can_be_chec
     with make_client(speed=400.0) as c:
         assert c.get("/api/auth").status_code == 401
         assert c.get("/api/auth", headers={"Authorization": "Bearer wrong"}).status_code == 401
-        assert c.get("/api/auth", headers=auth(c)).json() == {"status": "ok", "role": "operator"}
+        assert c.get("/api/auth", headers=auth(c)).json() == {"status": "ok", "role": "operator", "via": "bearer",
+                                                              "commands": True, "reads_need_token": False}
         mid = c.post("/api/missions", json={"mission": corridor()}, headers=auth(c)).json()["id"]
         rid = c.post("/api/runs", json={"mission_id": mid, "seed": 4}, headers=auth(c)).json()["id"]
         listed = c.get("/api/runs").json()
