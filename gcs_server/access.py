@@ -31,7 +31,8 @@ otherwise read the streams of a server on 127.0.0.1.  Clients that are not brows
 
 Every response carries a Content-Security-Policy that keeps the page to its own origin
 (:data:`CONSOLE_CSP`; the 3D scene's page, viser's single inlined bundle, gets
-:data:`SCENE_CSP`, with its inline script and WebAssembly but still nothing from elsewhere).
+:data:`SCENE_CSP`, with its inline script, its WebAssembly and its generated functions, but
+still nothing from elsewhere).
 FastAPI's ``/docs`` and ``/redoc`` load their scripts from a CDN and get none.
 
 Each request that asks to change something and each refusal is appended to
@@ -76,7 +77,10 @@ SELF_CHECKED = frozenset({"/api/session", "/api/auth"})
 CONSOLE_CSP = ("default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
                "img-src 'self' data: blob:; connect-src 'self'; worker-src 'self'; frame-src 'self'; "
                "frame-ancestors 'self'; base-uri 'self'; form-action 'self'; object-src 'none'")
-SCENE_CSP = ("default-src 'self'; script-src 'self' 'unsafe-inline' 'wasm-unsafe-eval' blob:; "
+#: viser's page is one inlined bundle: its script is inline, it compiles WebAssembly, and the
+#: bindings of that WebAssembly (Emscripten's embind) make their functions with ``new Function``;
+#: what keeps it to its own origin is the rest (connections, images, frames: 'self' only)
+SCENE_CSP = ("default-src 'self'; script-src 'self' 'unsafe-inline' 'unsafe-eval' 'wasm-unsafe-eval' blob:; "
              "style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self' data:; "
              "connect-src 'self' data: blob:; worker-src 'self' blob:; frame-ancestors 'self'; base-uri 'self'; "
              "form-action 'self'; object-src 'none'")

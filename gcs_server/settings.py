@@ -46,7 +46,7 @@ import os
 import socket
 import ssl
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -111,6 +111,8 @@ class Settings:
     tls_key: Path | None = None
     insecure_http: bool = False
     require_token: bool = False
+    #: whether ``host`` is loopback, found once (a host name may need a DNS look-up)
+    _loopback: bool = field(init=False, repr=False, compare=False, default=True)
 
     def __post_init__(self) -> None:
         if self.link not in ("sim", "mavlink"):
@@ -149,7 +151,8 @@ class Settings:
             raise SettingsError(f"record_video_fps: must be in [0, 10] (0: no frames recorded), "
                                 f"got {self.record_video_fps}")
         self._check_tls()
-        if not self.tls and not self.insecure_http and not is_loopback_host(self.host):
+        object.__setattr__(self, "_loopback", is_loopback_host(self.host))
+        if not self.tls and not self.insecure_http and not self._loopback:
             raise SettingsError(f"host: {self.host!r} is not a loopback address, and off loopback the server "
                                 "speaks TLS: give --tls-cert FILE --tls-key FILE (`auslun cert` makes a "
                                 "self-signed pair), or --insecure-http to serve plain HTTP anyway (tokens and "
@@ -178,7 +181,7 @@ class Settings:
     @property
     def loopback(self) -> bool:
         """Whether the server is bound to loopback only."""
-        return is_loopback_host(self.host)
+        return self._loopback
 
     @property
     def reads_need_token(self) -> bool:

@@ -1,5 +1,10 @@
 """What the browser tests (tests/e2e) share: loopback ports, the ``auslun`` command of this
-interpreter, a JSON GET on loopback."""
+interpreter, a JSON GET on loopback, axe-core loaded into a page.
+
+The console is served with a Content-Security-Policy without ``'unsafe-eval'``: Playwright's
+``page.wait_for_function`` must be given a function (``"() => window.auslun.state.tokenOk"``),
+since it evaluates a bare expression with ``eval`` in the page once it has to poll, which the
+policy refuses; ``page.evaluate`` takes either."""
 
 from __future__ import annotations
 
@@ -30,3 +35,10 @@ def auslun_command() -> list[str]:
 def get_json(url: str) -> Any:
     with urllib.request.urlopen(url, timeout=2) as resp:  # noqa: S310 - loopback only
         return json.loads(resp.read())
+
+
+def inject_axe(page: Any, axe_js: Path) -> None:
+    """Load axe-core into ``page``.  Not as a ``<script>`` tag: the console's
+    Content-Security-Policy (``script-src 'self'``) refuses an inline script, as it should; an
+    evaluation through the browser's DevTools protocol is not subject to it."""
+    page.evaluate(axe_js.read_text() + "\n;0")

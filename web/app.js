@@ -5,6 +5,8 @@
  * vendor/ by `make web-vendor` and loaded as classic scripts before this module.  Talks to
  * gcs_server: REST under api/ (GET api/config once at start-up: modes, colours, defaults), the
  * live state on ws/state, the 3D scene under viser/.  Every API failure ends up in #message.
+ * The token in the field is traded for the session cookie first (POST api/session): off loopback
+ * nothing but the page itself is served without it.
  */
 import { $, sleep } from './js/util.js';
 import { api, getToken, initToken } from './js/api.js';
@@ -21,7 +23,7 @@ import { initTemplates } from './js/templates.js';
 import { applyState, followActiveRun, initRuns, restoreLastRun, updateControls } from './js/runs.js';
 import { setMode } from './js/live_panel.js';
 import { connectStream } from './js/state_stream.js';
-import { checkHealth, checkToken } from './js/health.js';
+import { checkHealth, checkToken, renewSession } from './js/health.js';
 import { initViser } from './js/scene_frame.js';
 import { initAlarms, alarmStatus } from './js/alarms.js';
 import { initLiveness } from './js/liveness.js';
@@ -31,6 +33,7 @@ import { initReplay } from './js/replay.js';
 import { initSceneView } from './js/scene_view.js';
 
 const CONFIG_RETRY_MS = 3000;
+const SESSION_RENEW_MS = 10 * 60 * 1000; // the session cookie lasts an hour
 
 // The console cannot lay out its form without the served configuration: wait for it.
 async function loadConfigWhenServed() {
@@ -81,6 +84,7 @@ async function main() {
   initPodControl();
   initReplay();
   initSceneView();
+  await checkToken(getToken()); // the session first: off loopback the configuration needs it
   await loadConfigWhenServed();
 
   buildAdvancedFields();
@@ -90,12 +94,12 @@ async function main() {
   const ok = await checkHealth();
   if (!ok) showMessage('The server does not answer GET /api/health: is `auslun serve` running?', 'error', { key: 'server' });
   else if (!getToken()) showMessage('Enter the operator token (top right) to save missions and control runs.', 'info');
-  await checkToken(getToken());
   refreshMissions();
   followActiveRun();
   // after a reconnection: the run and mission the server has (it may have restarted)
   connectStream(applyState, () => { checkHealth(); checkToken(getToken()); refreshMissions(); restoreLastRun(); });
   setInterval(checkHealth, 5000);
+  setInterval(renewSession, SESSION_RENEW_MS);
   // the 3D scene loads only when its panel is opened: the console stays fast without it
   const scene = $('scene-box');
   scene.addEventListener('toggle', () => { if (scene.open && !state.viserStarted) { state.viserStarted = true; initViser(); } });

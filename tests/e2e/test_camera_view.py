@@ -180,16 +180,16 @@ def test_camera_view_frames_boxes_and_latency(browser_stack: None, server: dict[
             page.set_default_timeout(15_000)
             expect.set_options(timeout=15_000)
             page.goto(url, wait_until="domcontentloaded")
-            page.wait_for_function("window.auslunCamera !== undefined && window.auslunCamera.open")
+            page.wait_for_function("() => window.auslunCamera !== undefined && window.auslunCamera.open")
             expect(page.locator("#cam-novideo")).to_contain_text("no video")
             expect(page.locator("#cam-novideo")).to_contain_text("no run")
             assert _request(url + "api/video")["frames_rendered"] == 0, "frames rendered before any run"
 
             _request(url + "api/runs", {"mission_id": mid, "seed": SEED}, token)
-            page.wait_for_function("window.auslunCamera.drawn >= 1")
+            page.wait_for_function("() => window.auslunCamera.drawn >= 1")
             cpu0, chrome0, t0 = _cpu_s(server["pid"]), _chromium_cpu_s(), time.monotonic()
             drawn0 = page.evaluate("window.auslunCamera.drawn")
-            page.wait_for_function(f"window.auslunCamera.drawn >= {drawn0 + FRAMES}", timeout=FRAMES * 1000)
+            page.wait_for_function(f"() => window.auslunCamera.drawn >= {drawn0 + FRAMES}", timeout=FRAMES * 1000)
             wall = time.monotonic() - t0
             cpu, chrome = _cpu_s(server["pid"]) - cpu0, _chromium_cpu_s() - chrome0
             view = page.evaluate("({frames: window.auslunCamera.frames, skipped: window.auslunCamera.skipped,"

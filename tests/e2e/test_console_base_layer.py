@@ -28,6 +28,7 @@ import tifffile
 from support_browser import auslun_command as _auslun
 from support_browser import free_port as _free_port
 from support_browser import get_json as _get_json
+from support_browser import inject_axe
 from support_geo import ORIGIN, enu_bounds, geokeys, tile_lonlat, write_geotiff, write_mbtiles
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -121,7 +122,7 @@ def _on_screen(page: Any, bounds: tuple[float, ...]) -> float:
 
 
 def _axe(page: Any) -> list[dict[str, Any]]:
-    page.add_script_tag(path=str(AXE))
+    inject_axe(page, AXE)
     result: dict[str, Any] = page.evaluate("async () => await axe.run(document, {resultTypes: ['violations']})")
     return [v for v in result["violations"] if v.get("impact") in ("serious", "critical")]
 
@@ -158,9 +159,9 @@ def test_geotiff_and_mbtiles_through_the_file_picker(browser_stack: None, server
             page.set_default_timeout(20_000)
             expect.set_options(timeout=20_000)
             page.goto(server["url"], wait_until="domcontentloaded")
-            page.wait_for_function("window.auslun !== undefined && window.auslun.config.modes.length > 0")
+            page.wait_for_function("() => window.auslun !== undefined && window.auslun.config.modes.length > 0")
             page.fill("#token", server["token"])
-            page.wait_for_function("window.auslun.state.tokenOk === true")
+            page.wait_for_function("() => window.auslun.state.tokenOk === true")
             page.click("#base-toggle")
             expect(page.locator("#base-panel")).to_be_visible()
             img_el = page.locator(".leaflet-base-pane img.auslun-base-image")

@@ -23,6 +23,7 @@ import signal
 import statistics
 import subprocess
 import time
+import urllib.error
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
@@ -32,6 +33,7 @@ import pytest
 from support_browser import auslun_command as _auslun
 from support_browser import free_port as _free_port
 from support_browser import get_json as _get_json
+from support_browser import inject_axe
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
@@ -101,6 +103,9 @@ class Server:
             try:
                 if _get_json(self.url + "api/health").get("status") == "ok":
                     return
+            except urllib.error.HTTPError as exc:
+                if exc.code == 401:  # --require-token: up, and asking for a token
+                    return
             except (OSError, ValueError):
                 pass
             if time.monotonic() > deadline:
@@ -159,9 +164,9 @@ def _open(pw: Any, tmp: Path, name: str) -> tuple[Any, Any, list[str]]:
 
 def _console(page: Any, server: Server) -> None:
     page.goto(server.url, wait_until="domcontentloaded")
-    page.wait_for_function("window.auslun !== undefined && window.auslun.config.modes.length > 0")
+    page.wait_for_function("() => window.auslun !== undefined && window.auslun.config.modes.length > 0")
     page.fill("#token", server.token)
-    page.wait_for_function("window.auslun.state.tokenOk === true")
+    page.wait_for_function("() => window.auslun.state.tokenOk === true")
 
 
 def _mission(server: Server, case: str = "corridor") -> dict[str, Any]:
@@ -188,8 +193,8 @@ def test_a_dead_server_is_shown_within_2_s_and_the_interrupted_run_comes_back(br
             _console(page, server)
             page.mouse.click(700, 500)  # a user gesture: browsers start audio only after one
             run = _post_json(server.url + "api/runs", {"mission_id": mission["id"], "seed": 2}, server.token)
-            page.wait_for_function(f"window.auslun.state.live && window.auslun.state.live.run_id === '{run['id']}'"
-                                   " && window.auslun.state.live.mode !== 'IDLE'")
+            page.wait_for_function(f"() => window.auslun.state.live && window.auslun.state.live.run_id === "
+                                   f"'{run['id']}' && window.auslun.state.live.mode !== 'IDLE'")
             live_mode = page.get_attribute("#mode", "data-mode")
             assert live_mode not in (None, "IDLE", "DONE", "ABORTED")
             expect(page.locator("#stale-banner")).to_be_hidden()
@@ -198,7 +203,7 @@ def test_a_dead_server_is_shown_within_2_s_and_the_interrupted_run_comes_back(br
             # the server dies: the display must say so within 2 s
             page.evaluate("window.__killedAt = performance.now()")
             server.kill()
-            page.wait_for_function("!document.getElementById('stale-banner').hidden", timeout=5_000)
+            page.wait_for_function("() => !document.getElementById('stale-banner').hidden", timeout=5_000)
             shown_after_s = page.evaluate("(performance.now() - window.__killedAt) / 1000")
             print(f"\nstale shown {shown_after_s * 1000:.0f} ms after the server was killed")
             assert shown_after_s < 2.0, shown_after_s
@@ -208,17 +213,17 @@ def test_a_dead_server_is_shown_within_2_s_and_the_interrupted_run_comes_back(br
             expect(page.locator("#cam-state")).to_have_text("no video")
             alarm = page.locator("#alarms .alarm-active")
             expect(alarm).to_contain_text("Server link lost")
-            page.wait_for_function("window.auslun.alarmStatus.sounding && window.auslun.alarmStatus.tones > 0")
+            page.wait_for_function("() => window.auslun.alarmStatus.sounding && window.auslun.alarmStatus.tones > 0")
             # controls are off while nothing answers
             expect(page.locator("#start")).to_be_disabled()
             expect(page.locator("#abort")).to_be_disabled()
             # mute stops the sound; acknowledging keeps the alarm listed while the link is down
             page.click("#alarm-mute")
-            page.wait_for_function("!window.auslun.alarmStatus.sounding")
+            page.wait_for_function("() => !window.auslun.alarmStatus.sounding")
             page.click("#alarm-mute")
-            page.wait_for_function("window.auslun.alarmStatus.sounding")
+            page.wait_for_function("() => window.auslun.alarmStatus.sounding")
             alarm.locator("button").click()
-            page.wait_for_function("!window.auslun.alarmStatus.sounding")
+            page.wait_for_function("() => !window.auslun.alarmStatus.sounding")
             expect(page.locator("#alarms .alarm-active")).to_have_count(1)
             page.wait_for_timeout(1500)
             expect(page.locator("#stale-banner")).to_contain_text(" s ago")
@@ -281,7 +286,7 @@ def test_no_control_moves_between_idle_and_done(browser_stack: None, make_server
 
 
 def _axe(page: Any) -> list[dict[str, Any]]:
-    page.add_script_tag(path=str(AXE))
+    inject_axe(page, AXE)
     result: dict[str, Any] = page.evaluate("async () => await axe.run(document, {resultTypes: ['violations']})")
     return [v for v in result["violations"] if v.get("impact") in ("serious", "critical")]
 
@@ -298,7 +303,7 @@ def test_axe_core_finds_no_serious_violation(browser_stack: None, make_server: A
             _console(page, server)
             idle = _axe(page)
             _post_json(server.url + "api/runs", {"mission_id": mission["id"], "seed": 3}, server.token)
-            page.wait_for_function("window.auslun.state.live && window.auslun.state.live.status === 'running'")
+            page.wait_for_function("() => window.auslun.state.live && window.auslun.state.live.status === 'running'")
             page.wait_for_timeout(1500)
             running = _axe(page)
         finally:
@@ -327,7 +332,7 @@ def test_clicks_answer_within_100_ms(browser_stack: None, make_server: Any, tmp_
         try:
             _console(page, server)
             _post_json(server.url + "api/runs", {"mission_id": mission["id"], "seed": 2}, server.token)
-            page.wait_for_function("window.auslun.state.live && window.auslun.state.live.status === 'running'")
+            page.wait_for_function("() => window.auslun.state.live && window.auslun.state.live.status === 'running'")
             page.wait_for_timeout(1000)
             times = []
             for _ in range(5):
@@ -353,7 +358,7 @@ def test_clicks_answer_within_300_ms_with_the_3d_view_open(browser_stack: None, 
         try:
             _console(page, server)
             _post_json(server.url + "api/runs", {"mission_id": mission["id"], "seed": 2}, server.token)
-            page.wait_for_function("window.auslun.state.live && window.auslun.state.live.status === 'running'")
+            page.wait_for_function("() => window.auslun.state.live && window.auslun.state.live.status === 'running'")
             page.click("#scene-box > summary")
             frame = page.frame_locator("#viser")
             frame.locator("canvas").first.wait_for(timeout=30_000)  # the scene is up and drawing

@@ -177,7 +177,7 @@ def test_map_tells_the_truth_of_the_plan(browser_stack: None, server: dict[str, 
             page.set_default_timeout(15_000)
             expect.set_options(timeout=15_000)
             page.goto(server["url"], wait_until="domcontentloaded")
-            page.wait_for_function("window.auslun !== undefined && window.auslun.config.modes.length > 0")
+            page.wait_for_function("() => window.auslun !== undefined && window.auslun.config.modes.length > 0")
             page.fill("#token", server["token"])
             page.fill("#mission-name", "e2e map mission")
             for sel, v in (("#uav-x", "0"), ("#uav-y", "0"), ("#uav-z", "7.5"), ("#yaw-center", "90"),
@@ -228,7 +228,7 @@ def test_map_tells_the_truth_of_the_plan(browser_stack: None, server: dict[str, 
                 page.wait_for_timeout(120)
             page.mouse.click(*clicks[0])
             expect(page.locator("#polygon-info")).to_contain_text("3 vertices")
-            page.wait_for_function("window.auslun.state.lastPlan && window.auslun.state.lastPlan.footprints",
+            page.wait_for_function("() => window.auslun.state.lastPlan && window.auslun.state.lastPlan.footprints",
                                    timeout=20_000)
             plan = page.evaluate("window.auslun.state.lastPlan")
             fps = plan["footprints"]
@@ -309,7 +309,7 @@ def test_map_tells_the_truth_of_the_plan(browser_stack: None, server: dict[str, 
             expect(page.locator("#run-info")).to_contain_text(run["id"])
             run_fp = page.locator(".leaflet-footprint-pane path.auslun-run-footprint")
             expect(run_fp).to_have_count(len(fps))
-            page.wait_for_function("document.getElementById('searched-status').dataset.segment !== ''")
+            page.wait_for_function("() => document.getElementById('searched-status').dataset.segment !== ''")
             expect(page.locator("#mode")).to_have_attribute("data-mode", "SEARCH")
             first = _searched(page)
             page.wait_for_timeout(2500)

@@ -42,7 +42,7 @@ def _state(page: Any) -> dict[str, Any]:
 
 
 def _wait_mode(page: Any, mode: str, timeout_s: float = 20.0) -> dict[str, Any]:
-    page.wait_for_function(f"window.auslun.state.live && window.auslun.state.live.mode === '{mode}'",
+    page.wait_for_function(f"() => window.auslun.state.live && window.auslun.state.live.mode === '{mode}'",
                            timeout=timeout_s * 1000)
     return _state(page)
 
@@ -50,7 +50,7 @@ def _wait_mode(page: Any, mode: str, timeout_s: float = 20.0) -> dict[str, Any]:
 def _fresh_target_box(page: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     """The newest drawn frame with a target box, and that box."""
     page.wait_for_function(
-        "window.auslunCamera.frames.slice(-1).some((f) => f.box_list.some((b) => b.identity === 'target'))",
+        "() => window.auslunCamera.frames.slice(-1).some((f) => f.box_list.some((b) => b.identity === 'target'))",
         timeout=30_000)
     frame: dict[str, Any] = page.evaluate("window.auslunCamera.frames[window.auslunCamera.frames.length - 1]")
     return frame, next(b for b in frame["box_list"] if b["identity"] == "target")
@@ -77,7 +77,7 @@ def test_manual_pod_control_and_click_to_designate(browser_stack: None, make_ser
                 "target": {"x": TARGET_M[0], "y": TARGET_M[1]}}}, server.token)
             rid = run["id"]
             _wait_mode(page, "SEARCH")
-            page.wait_for_function("window.auslunCamera && window.auslunCamera.drawn > 3")
+            page.wait_for_function("() => window.auslunCamera && window.auslunCamera.drawn > 3")
 
             # ---- the pad: held "pan left" -> MANUAL, the pod's yaw grows (left positive)
             yaw0 = _state(page)["pod"]["yaw_deg"]
@@ -208,7 +208,7 @@ def test_click_to_designate_on_the_mavlink_video_link(browser_stack: None, make_
                 run = _post_json(server.url + "api/runs", {"mission_id": mission["id"]}, server.token)
                 rid = run["id"]
                 _wait_mode(page, "SEARCH", timeout_s=30.0)
-                page.wait_for_function("window.auslunCamera && window.auslunCamera.drawn > 3")
+                page.wait_for_function("() => window.auslunCamera && window.auslunCamera.drawn > 3")
                 # the operator turns the pod onto the target and zooms in (absolute aim)
                 att = _state(page)["uav_attitude"]
                 rng_m = math.hypot(*VIDEO_TARGET_M)
@@ -238,7 +238,7 @@ def test_click_to_designate_on_the_mavlink_video_link(browser_stack: None, make_
                 page.mouse.up()
                 _wait_mode(page, "TRACK_TARGET", timeout_s=10.0)
                 expect(page.locator("#message")).to_contain_text("is now its template")
-                page.wait_for_function("window.auslunCamera.frames.slice(-3).some("
+                page.wait_for_function("() => window.auslunCamera.frames.slice(-3).some("
                                        "(f) => f.box_list.some((b) => b.identity === 'target'))", timeout=10_000)
                 events = _events(page, rid)
                 page.screenshot(path=str(ARTIFACTS / "operator-designate-video.png"))

@@ -32,6 +32,7 @@ import numpy as np
 import pytest
 from support_browser import auslun_command as _auslun
 from support_browser import free_port as _free_port
+from support_browser import inject_axe
 
 from gcs_server.camera_feed import RECORD_WIDTH_PX
 from gcs_server.runtime import RECORD_RATE_HZ
@@ -277,10 +278,10 @@ def test_replay_of_a_600_s_run_scrubs_in_under_200_ms_and_plays_at_20x(browser_s
             page.set_default_timeout(15_000)
             expect.set_options(timeout=15_000)
             page.goto(url, wait_until="domcontentloaded")
-            page.wait_for_function("window.auslun !== undefined && window.auslun.config.modes.length > 0")
+            page.wait_for_function("() => window.auslun !== undefined && window.auslun.config.modes.length > 0")
             # the console follows the last run first (its event log read): then the replay
-            page.wait_for_function(f"document.getElementById('events').children.length === {len(events)}")
-            page.wait_for_function(f"document.querySelector('#replay-run option[value=\"{rid}\"]') !== null")
+            page.wait_for_function(f"() => document.getElementById('events').children.length === {len(events)}")
+            page.wait_for_function(f"() => document.querySelector('#replay-run option[value=\"{rid}\"]') !== null")
             page.select_option("#replay-run", rid)
             expect(page.locator("#replay-bar")).to_have_attribute("data-on", "true")
             expect(page.locator("#replay-t")).to_contain_text("/ 600 s")
@@ -332,7 +333,7 @@ def test_replay_of_a_600_s_run_scrubs_in_under_200_ms_and_plays_at_20x(browser_s
                 assert all(abs(a - b) <= COLOUR_TOLERANCE for a, b in zip(colour, expected, strict=True)), \
                     (t, colour, expected)
             # the replayed camera view (its recorded-frame pill and label) keeps axe-core's serious/critical at 0
-            page.add_script_tag(path=str(AXE))
+            inject_axe(page, AXE)
             axe = page.evaluate("async () => await axe.run(document, {resultTypes: ['violations']})")
             bad = [(v["id"], v["impact"], [n["target"] for n in v["nodes"]][:5]) for v in axe["violations"]
                    if v.get("impact") in ("serious", "critical")]
@@ -404,7 +405,7 @@ def test_the_3d_view_loads_when_first_shown_full_size_with_the_last_runs_mission
             page.set_default_timeout(20_000)
             expect.set_options(timeout=20_000)
             page.goto(url, wait_until="domcontentloaded")
-            page.wait_for_function("window.auslun !== undefined && window.auslun.config.modes.length > 0")
+            page.wait_for_function("() => window.auslun !== undefined && window.auslun.config.modes.length > 0")
             page.wait_for_timeout(500)
             assert page.get_attribute("#viser", "src") == "about:blank"  # nothing loaded before it is shown
             page.click("#scene-open")

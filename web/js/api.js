@@ -1,5 +1,9 @@
-// The one fetch wrapper of the console (the operator token on control requests) and the
-// readable error it throws: every HTTP failure names the field and the reason where it can.
+// The one fetch wrapper of the console (the token on control requests) and the readable error it
+// throws: every HTTP failure names the field and the reason where it can.  The session
+// (POST api/session): the token traded for an HttpOnly cookie that the page's fetches, its
+// WebSockets and the 3D scene's iframe carry, since browsers put no header on those; off loopback
+// every read needs it.  The cookie reads and watches only: commands send the token as
+// `Authorization: Bearer`.
 import { $ } from './util.js';
 
 const TOKEN_KEY = 'auslun.token';
@@ -50,9 +54,9 @@ function detailText(detail, fields) {
 function statusHead(status) {
   switch (status) {
     case 401:
-      return getToken() ? 'unauthorized (401): the server rejected the operator token; check the token field'
+      return getToken() ? 'unauthorized (401): the server rejected the token; check the token field'
         : 'unauthorized (401): enter the operator token (printed by `auslun serve`, stored in DATA_DIR/token)';
-    case 403: return 'forbidden (403)';
+    case 403: return 'forbidden (403): viewer: read-only';
     case 404: return 'not found (404)';
     case 409: return 'refused (409)';
     case 413: return 'too large (413)';
@@ -99,4 +103,24 @@ export async function api(method, path, { body, auth = false, form, what, raw: r
   }
   if (!resp.ok) throw describeHttpError(resp.status, data, label);
   return data;
+}
+
+// Trade `token` for the session cookie: the answer ({role, reads_need_token, expires_in_s}), or
+// null when the server refuses the token (401).  Throws ApiError when the server cannot be reached.
+export async function openSession(token) {
+  let resp;
+  try {
+    resp = await fetch('api/session', { method: 'POST', cache: 'no-store',
+      headers: { Authorization: `Bearer ${token}`, Accept: 'application/json' } });
+  } catch (err) {
+    throw new ApiError(0, `the session failed: cannot reach the server (${err.message || err})`);
+  }
+  if (resp.status === 401) return null;
+  if (!resp.ok) throw new ApiError(resp.status, `the session failed: ${statusHead(resp.status)}`);
+  return resp.json();
+}
+
+// Clear the session cookie (the token field was emptied).
+export async function closeSession() {
+  try { await fetch('api/session', { method: 'DELETE', cache: 'no-store' }); } catch (_) { /* the server is down */ }
 }

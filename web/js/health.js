@@ -2,9 +2,10 @@
 // link, whether the vehicle is ready, whether the link is signed and what signing dropped, and,
 // with a video stream, its state, rate, timing and latency.
 import { setPill } from './util.js';
-import { api } from './api.js';
+import { api, closeSession, getToken, openSession } from './api.js';
 import { state } from './state.js';
-import { clearMessage } from './messages.js';
+import { clearMessage, showMessage } from './messages.js';
+import { applyRole } from './role.js';
 
 // The video link, for an operator: streaming or not, frames/s, how frames are timed, the latency.
 export function videoText(video) {
@@ -45,27 +46,50 @@ export async function checkHealth() {
       h.status === 'ok' && (!v || v.ready) && videoOk(v && v.video));
     return true;
   } catch (err) {
+    if (err.status === 401) {  // off loopback, without a valid token: the server is there
+      setPill('server-status', 'server: token needed', false);
+      return true;
+    }
     setPill('server-status', 'server: unreachable', false);
     return false;
   }
 }
 
-// Whether the server takes the token in the field (GET /api/auth): said at once, not at the
-// first action.
+// Whether the server takes the token in the field, and as whose (POST /api/session, which also
+// sets the session cookie): said at once, not at the first action.  state.tokenOk: the operator's
+// (commands); state.role: 'operator', 'viewer' (read-only: the command controls are off) or null.
 let tokenSeq = 0;
+let lastCheck = 0;
 export async function checkToken(token) {
   const seq = ++tokenSeq;
-  if (!token) { setPill('token-status', 'no token', false); state.tokenOk = false; return false; }
-  let ok = false;
-  let text = 'token: cannot check';
-  try {
-    const resp = await fetch('api/auth', { headers: { Authorization: `Bearer ${token}`, Accept: 'application/json' },
-      cache: 'no-store' });
-    ok = resp.ok;
-    text = ok ? 'token accepted' : (resp.status === 401 ? 'token rejected' : `token: HTTP ${resp.status}`);
-  } catch (_) { /* the server is down: said by the server pill */ }
-  if (seq !== tokenSeq) return ok; // a newer check is under way
-  state.tokenOk = ok;
-  setPill('token-status', text, ok);
-  return ok;
+  lastCheck = performance.now();
+  let role = null;
+  let text = 'no token';
+  if (!token) {
+    if (state.role) closeSession();
+  } else {
+    text = 'token: cannot check';
+    try {
+      const session = await openSession(token);
+      role = session ? session.role : null;
+      if (session) state.readsNeedToken = session.reads_need_token;
+      text = !session ? 'token rejected' : (role === 'operator' ? 'token accepted' : 'viewer: read-only');
+    } catch (_) { /* the server is down: said by the server pill */ }
+  }
+  if (seq !== tokenSeq) return role === 'operator'; // a newer check is under way
+  const changed = state.role !== role;
+  state.role = role;
+  state.tokenOk = role === 'operator';
+  setPill('token-status', text, role !== null);
+  if (changed) {
+    applyRole();
+    if (role === 'viewer') showMessage('viewer token: read-only; reads and watching work, commands need the operator token.', 'info');
+  }
+  return state.tokenOk;
+}
+
+// Renew the session (its cookie lasts an hour): every few minutes, and when a stream closed (the
+// cookie may have run out while the machine slept); at most once every 5 s.
+export function renewSession() {
+  if (getToken() && performance.now() - lastCheck > 5000) checkToken(getToken());
 }

@@ -156,5 +156,5 @@ export function showLiveValues(s) {
   const fault = s.link ? s.link.pod_fault : null;
   $('live-pod-control').textContent = s.link ? (fault ? `ALARM: ${fault} (mission held)` : 'ours') : '–';
   $('live-pod-control').classList.toggle('invalid', Boolean(fault));
-  $('take-pod').disabled = !(fault && fault.startsWith('gimbal control taken'));
+  $('take-pod').disabled = !(fault && fault.startsWith('gimbal control taken')) || state.role === 'viewer';
 }

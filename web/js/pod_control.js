@@ -14,6 +14,7 @@ import { $ } from './util.js';
 import { api } from './api.js';
 import { reportError, showMessage } from './messages.js';
 import { state } from './state.js';
+import { isViewer, READ_ONLY } from './role.js';
 
 const SEND_MS = 100;
 const PAN_DEG_S = 10;
@@ -59,7 +60,7 @@ function currentRates() {
 
 async function send(rates) {
   const rid = runId();
-  if (!rid || sending) return;
+  if (!rid || sending || isViewer()) return;
   sending = true;
   try {
     await api('POST', `api/runs/${rid}/pod`, {
@@ -91,7 +92,7 @@ function release(what) {
 
 async function resume() {
   const rid = runId();
-  if (!rid) return;
+  if (!rid || isViewer()) return;
   try {
     await api('POST', `api/runs/${rid}/resume`, { auth: true, body: { reason: 'operator resumed' }, what: 'resume' });
     showMessage('pod given back to the mission', 'ok');
@@ -133,6 +134,7 @@ function initDrag(stage, canvas) {
     if (Math.hypot(ev.clientX - s.px, ev.clientY - s.py) < MIN_DRAG_PX) return;
     const p = norm(ev);
     if (state.replay) { showMessage('a recorded frame of the replay takes no designation: back to live first', 'warn'); return; }
+    if (isViewer()) { showMessage(`${READ_ONLY}: a designation needs the operator token`, 'warn'); return; }
     const rid = runId();
     if (!rid || !s.frameId) { showMessage('no running run or no frame to designate on', 'warn'); return; }
     const identity = $('cam-identity').value;

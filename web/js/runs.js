@@ -12,6 +12,7 @@ import { addEvents, clearEvents, drawTimeline, requestTimeline, setMode, showLiv
 import { drawLive, resetLiveMap } from './live_map.js';
 import { isStale } from './liveness.js';
 import { initRunList, refreshRuns, showRunSummary } from './run_list.js';
+import { onRoleChange, READ_ONLY } from './role.js';
 
 function activeRunId() {
   if (state.live && state.live.run_id && state.live.status === 'running') return state.live.run_id;
@@ -289,13 +290,14 @@ export function updateControls() {
   let why = '';
   const startOk = !stale && !running && state.tokenOk && polygonOk;
   if (stale) why = 'The server is not answering: controls are off until it is back.';
+  else if (state.role === 'viewer') why = `${READ_ONLY}: commands need the operator token.`;
   else if (!state.tokenOk) why = 'Enter the operator token (top right) to start or control runs.';
   else if (running) why = mode === 'GUIDE' ? '' : 'The USV recovery test is possible while guiding the USV.';
   else if (!polygonOk) why = 'Draw or load a search polygon to start a run.';
   $('start').disabled = !startOk;
   $('abort').disabled = !(running && state.tokenOk);
   $('recovery-test').disabled = !(running && state.tokenOk && mode === 'GUIDE');
-  $('mission-delete').disabled = !state.missionId;
+  $('mission-delete').disabled = !state.missionId || state.role === 'viewer';
   const el = $('controls-why');
   const text = why || '\u00a0';
   if (el.textContent !== text) el.textContent = text;
@@ -343,6 +345,7 @@ export function initRuns() {
   });
   $('recovery-test').addEventListener('click', recoveryTest);
   $('take-pod').addEventListener('click', takePod);
+  onRoleChange(updateControls);
   window.addEventListener('resize', drawTimeline);
   setInterval(() => {
     if (!state.wsOpen && state.followId && !state.finalRun) fetchRun(state.followId);

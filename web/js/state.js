@@ -21,7 +21,9 @@ export const state = {
   wsRetry: 500,
   everLive: false,       // a state message has arrived since the page opened
   health: null,          // latest GET /api/health
-  tokenOk: false,        // the server accepts the token in the field
+  tokenOk: false,        // the server accepts the token in the field as the operator's (commands)
+  role: null,            // the token's role: 'operator', 'viewer' (read-only) or null (none, or rejected)
+  readsNeedToken: false, // the server is off loopback: every read needs the session
   runs: [],              // GET /api/runs (oldest first)
   restoring: false,      // the last run and its mission are being restored
 };

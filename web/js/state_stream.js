@@ -6,6 +6,7 @@ import { setPill } from './util.js';
 import { state } from './state.js';
 import { clearMessage, showMessage } from './messages.js';
 import { noteState } from './liveness.js';
+import { renewSession } from './health.js';
 
 export function connectStream(onState, onReconnect) {
   const url = new URL('ws/state', document.baseURI);
@@ -45,6 +46,7 @@ export function connectStream(onState, onReconnect) {
     setPill('ws-status', 'live stream: reconnecting', false);
     if (was) showMessage('Live stream lost; reconnecting.', 'warn', { key: 'server', ttlMs: 0 });
     state.wsRetry = Math.min(5000, state.wsRetry * 2);
+    renewSession(); // off loopback the session may have run out
     retry();
   };
   ws.onerror = () => { /* onclose follows and reports */ };

@@ -3,14 +3,16 @@ import { $ } from './util.js';
 import { state } from './state.js';
 import { api } from './api.js';
 import { reportError, showMessage } from './messages.js';
+import { onRoleChange } from './role.js';
 
 const IDENTITIES = ['target', 'usv'];
 
 function showTemplate(ident, id, t) {
   const img = $(`tpl-${ident}-img`);
   const info = $(`tpl-${ident}-info`);
-  $(`tpl-${ident}-file`).disabled = !id;
-  $(`tpl-${ident}-delete`).disabled = !t;
+  const viewer = state.role === 'viewer'; // read-only
+  $(`tpl-${ident}-file`).disabled = !id || viewer;
+  $(`tpl-${ident}-delete`).disabled = !t || viewer;
   if (t) {
     img.src = `api/missions/${encodeURIComponent(id)}/templates/${ident}?v=${t.sha256.slice(0, 12)}`;
     img.hidden = false;
@@ -72,4 +74,5 @@ export function initTemplates() {
     $(`tpl-${ident}-file`).addEventListener('change', (ev) => upload(ident, ev));
     $(`tpl-${ident}-delete`).addEventListener('click', () => remove(ident));
   }
+  onRoleChange(() => refreshTemplates(true));
 }
