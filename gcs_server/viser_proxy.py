@@ -8,8 +8,9 @@ The client opens its websocket on the page's own URL without the query and the t
 viser's server ignores the websocket path, so every ``/viser...`` websocket goes to its root.
 The ``viser-v<version>`` subprotocol is negotiated upstream and passed back to the browser.
 
-Access rules as for ``/ws/state``: the scene is a read-only view, open on loopback; its control
-buttons check the operator token themselves (see :class:`gcs_server.scene.MissionScene`).
+Access rules as for ``/ws/state`` (:mod:`gcs_server.access`, in front of every route): the scene
+is a read-only view (its panel has no control), open on loopback to pages of this origin, and
+off loopback to the operator's or the viewer's token.
 The upstream port is the started scene's (``app.state.scene.port``); 503 without a scene.
 """
 

@@ -68,8 +68,9 @@ def add_parsers(sub: Any) -> None:
     r.add_argument("--viewer", action="store_true", help="rotate the viewer's token (default: the operator's)")
     r.set_defaults(func=cmd_token_rotate)
     c = sub.add_parser("cert", help="make a self-signed TLS certificate for `auslun serve --tls-cert --tls-key`",
-                       description="Write cert.pem and key.pem (mode 0600): a self-signed certificate (ECDSA P-256) "
-                                   "whose subject alternative names are the given hosts and addresses.")
+                       description="Write cert.pem and key.pem (the key with mode 0600): a self-signed "
+                                   "certificate (ECDSA P-256) whose subject alternative names are the given hosts "
+                                   "and addresses.")
     c.add_argument("--out", metavar="DIR", help="where to write them (default: the data directory, ./var or "
                                                 "AUSLUN_DATA_DIR)")
     c.add_argument("--host", action="append", metavar="NAME",

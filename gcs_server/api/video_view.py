@@ -1,5 +1,6 @@
 """WS /ws/video: the pod's live image with that frame's detection boxes, for the console's camera
-view; GET /api/video: the feed's counters.  Read-only, like ``/ws/state`` (no token).
+view; GET /api/video: the feed's counters.  Read-only, like ``/ws/state`` (open on loopback, a
+token off it: :mod:`gcs_server.access`).
 
 Each frame is one binary message (:func:`gcs_server.camera_feed.pack`: 4-byte big-endian header
 length, UTF-8 JSON header, JPEG).  A text message ``{"type": "status", ...}`` comes at the

@@ -1,6 +1,7 @@
 """WS /ws/state: the live state at the configured rate, to every client; GET /api/state: the
 latest one, for scripts that poll.  Both carry one message type,
-:class:`~gcs_server.schemas.StateMessage` (in the OpenAPI schema).
+:class:`~gcs_server.schemas.StateMessage` (in the OpenAPI schema).  Who may read them (open on
+loopback, a token off it; pages of other origins never): :mod:`gcs_server.access`.
 
 One broadcaster task sends the runtime's state when a new one is published (the runtime
 calls :meth:`Broadcaster.notify`), at most ``state_rate_hz`` times a second, and once a

@@ -306,3 +306,33 @@ def test_a_rotated_token_is_taken_without_a_restart(off_loopback: LiveServer, ca
 def test_token_rotate_refuses_a_missing_data_dir(tmp_path: Path, capsys: Any) -> None:
     assert cli_main(["token", "rotate", "--data-dir", str(tmp_path / "nope")]) == 2
     assert "--data-dir" in capsys.readouterr().err and not (tmp_path / "nope").exists()
+
+
+def test_the_streams_take_no_command(tmp_path: Path) -> None:
+    """What a viewer sends on ``/ws/state`` and ``/ws/video`` commands nothing: the run goes on
+    (at x1, for minutes) and its only command event is the operator's start."""
+    settings = Settings(data_dir=tmp_path / "var", port=free_port(), scene=False, speed=1.0, record_video_fps=0.0,
+                        require_token=True)
+    with LiveServer(settings) as srv:
+        _streams_take_no_command(srv)
+
+
+def _streams_take_no_command(srv: LiveServer) -> None:
+    op, viewer = srv.token(), srv.token("viewer-token")
+    with httpx.Client(base_url=srv.url, timeout=10, headers=bearer(viewer)) as c:
+        mid = c.post("/api/missions", json={"mission": _mission()}, headers=bearer(op)).json()["id"]
+        rid = c.post("/api/runs", json={"mission_id": mid, "seed": 2}, headers=bearer(op)).json()["id"]
+        tries = ['{"type": "abort"}', "abort", json.dumps({"kind": "abort", "run_id": rid}),
+                 json.dumps({"type": "pod", "yaw_rate_deg_s": 30}), "ack"]
+        for path in ("/ws/state", "/ws/video"):
+            with ws_connect(srv.ws + path, open_timeout=5, additional_headers=bearer(viewer)) as ws:
+                ws.recv(timeout=10)
+                for msg in tries:
+                    ws.send(msg)
+                ws.send(b"\x00abort")
+                ws.recv(timeout=10)
+        time.sleep(1.0)
+        run = c.get(f"/api/runs/{rid}").json()
+        assert run["status"] == "running" and run["mode"] != "MANUAL", run["mode"]
+        events = [json.loads(x) for x in c.get(f"/api/runs/{rid}/events.jsonl").text.splitlines()]
+    assert [e["action"] for e in events if e["kind"] == "command"] == ["start"]
