@@ -290,7 +290,8 @@ def test_a_rotated_token_is_taken_without_a_restart(off_loopback: LiveServer, ca
         assert c.get("/api/state", headers=bearer(old_op)).status_code == 401
         r = c.put(f"/api/missions/{mid}", json={"mission": _mission()}, headers=bearer(new_op))
         assert r.status_code == 200, r.text
-        print(f"operator token rotated and in force in {1000 * (time.monotonic() - t0):.1f} ms (no restart)")
+        with capsys.disabled():
+            print(f"\noperator token rotated and in force in {1000 * (time.monotonic() - t0):.1f} ms (no restart)")
         assert c.get("/api/state").status_code == 200  # the viewer's session: its token is unchanged
         assert cli_main(["token", "rotate", "--viewer", "--data-dir", str(srv.data_dir)]) == 0
         new_viewer = srv.token("viewer-token")
