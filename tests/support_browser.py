@@ -1,5 +1,11 @@
 """What the browser tests (tests/e2e) share: loopback ports, the ``auslun`` command of this
-interpreter, a JSON GET on loopback, the browser stack's check and a served ``auslun serve``."""
+interpreter, a JSON GET on loopback, axe-core loaded into a page, the browser stack's check and
+a served ``auslun serve``.
+
+The console is served with a Content-Security-Policy without ``'unsafe-eval'``: Playwright's
+``page.wait_for_function`` must be given a function (``"() => window.auslun.state.tokenOk"``),
+since it evaluates a bare expression with ``eval`` in the page once it has to poll, which the
+policy refuses; ``page.evaluate`` takes either."""
 
 from __future__ import annotations
 
@@ -106,3 +112,10 @@ def served(tmp_path: Path, *args: str, data_dir: Path | None = None) -> Iterator
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=10)
+
+
+def inject_axe(page: Any, axe_js: Path) -> None:
+    """Load axe-core into ``page``.  Not as a ``<script>`` tag: the console's
+    Content-Security-Policy (``script-src 'self'``) refuses an inline script, as it should; an
+    evaluation through the browser's DevTools protocol is not subject to it."""
+    page.evaluate(axe_js.read_text() + "\n;0")

@@ -82,7 +82,7 @@ def _mode(page: Any) -> str:
 
 
 def _wait_mode(page: Any, mode: str, timeout_s: float = 20.0) -> None:
-    page.wait_for_function(f"window.auslun.state.live && window.auslun.state.live.mode === '{mode}'",
+    page.wait_for_function(f"() => window.auslun.state.live && window.auslun.state.live.mode === '{mode}'",
                            timeout=timeout_s * 1000)
 
 

@@ -20,6 +20,7 @@ import { api } from './api.js';
 import { reportError, showMessage } from './messages.js';
 import { state } from './state.js';
 import { GAMEPAD_HELP, readGamepad } from './gamepad.js';
+import { isViewer, READ_ONLY } from './role.js';
 
 const SEND_MS = 100;
 const PAN_DEG_S = 10;
@@ -73,7 +74,7 @@ function currentRates() {
 
 async function send(rates) {
   const rid = runId();
-  if (!rid || sending) return;
+  if (!rid || sending || isViewer()) return;
   sending = true;
   const nonzero = rates.some((x) => x !== 0);
   const epoch = resumes;
@@ -107,7 +108,7 @@ function release(what) {
 
 async function resume() {
   const rid = runId();
-  if (!rid) return;
+  if (!rid || isViewer()) return;
   moving = false;
   resumes += 1;
   padLatched = true;
@@ -152,6 +153,7 @@ function initDrag(stage, canvas) {
     if (Math.hypot(ev.clientX - s.px, ev.clientY - s.py) < MIN_DRAG_PX) return;
     const p = norm(ev);
     if (state.replay) { showMessage('a recorded frame of the replay takes no designation: back to live first', 'warn'); return; }
+    if (isViewer()) { showMessage(`${READ_ONLY}: a designation needs the operator token`, 'warn'); return; }
     const rid = runId();
     if (!rid || !s.frameId) { showMessage('no running run or no frame to designate on', 'warn'); return; }
     const identity = $('cam-identity').value;
