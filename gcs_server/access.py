@@ -85,6 +85,34 @@ SCENE_CSP = ("default-src 'self'; script-src 'self' 'unsafe-inline' 'unsafe-eval
              "connect-src 'self' data: blob:; worker-src 'self' blob:; frame-ancestors 'self'; base-uri 'self'; "
              "form-action 'self'; object-src 'none'")
 _NO_CSP_PREFIXES = ("/docs", "/redoc")
+#: the loopback names whose console loads the 3D scene from the other one (web/js/scene_frame.js:
+#: another site for the browser, so the scene's software WebGL runs in a renderer process of its
+#: own): the console's policy lets it frame and probe that origin, the scene's lets it be framed by it
+_OTHER_LOOPBACK = {"127.0.0.1": "localhost", "localhost": "127.0.0.1"}
+
+
+def other_loopback_origin(scope: Scope) -> str | None:
+    """``http://localhost:P`` for a request to ``127.0.0.1:P`` (and the other way round); None
+    on any other host.  Only the two loopback names: a policy never names a LAN origin."""
+    host = _host_port(_header(scope, b"host") or "", 80)
+    if host is None or host[0] not in _OTHER_LOOPBACK:
+        return None
+    scheme = "https" if scope.get("scheme") in ("https", "wss") else "http"
+    return f"{scheme}://{_OTHER_LOOPBACK[host[0]]}:{host[1]}"
+
+
+def csp_for(path: str, other: str | None) -> str | None:
+    """The Content-Security-Policy of ``path`` (None: none), with the other loopback origin
+    (:func:`other_loopback_origin`) where the console frames the scene from it."""
+    if path == "/viser" or path.startswith("/viser/"):
+        return SCENE_CSP if other is None else SCENE_CSP.replace("frame-ancestors 'self'",
+                                                                 f"frame-ancestors 'self' {other}")
+    if path.startswith(_NO_CSP_PREFIXES):
+        return None
+    if other is None:
+        return CONSOLE_CSP
+    return CONSOLE_CSP.replace("connect-src 'self'", f"connect-src 'self' {other}").replace(
+        "frame-src 'self'", f"frame-src 'self' {other}")
 
 @dataclass(frozen=True)
 class Principal:
@@ -255,7 +283,10 @@ class AccessControl:
             if self.settings.reads_need_token and not public and principal.role is None:
                 await self._refuse_http(send, principal, method, path)
                 return
-            send = self._with_headers(send, path, method, principal)
+            # the other loopback name only where reads are open (with a token required the scene
+            # stays on the console's origin: the session cookie is that host's alone)
+            other = None if self.settings.reads_need_token else other_loopback_origin(scope)
+            send = self._with_headers(send, path, method, principal, other)
         scope.setdefault("state", {})["principal"] = principal
         reset = _ACTOR.set(principal)
         try:
@@ -307,16 +338,16 @@ class AccessControl:
         await send({"type": "http.response.body", "body": body})
 
     @staticmethod
-    def _security_headers(path: str) -> list[tuple[bytes, bytes]]:
+    def _security_headers(path: str, other: str | None = None) -> list[tuple[bytes, bytes]]:
         out = [(b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"no-referrer")]
-        if path == "/viser" or path.startswith("/viser/"):
-            out.append((b"content-security-policy", SCENE_CSP.encode()))
-        elif not path.startswith(_NO_CSP_PREFIXES):
-            out.append((b"content-security-policy", CONSOLE_CSP.encode()))
+        csp = csp_for(path, other)
+        if csp is not None:
+            out.append((b"content-security-policy", csp.encode()))
         return out
 
-    def _with_headers(self, send: Send, path: str, method: str, principal: Principal) -> Send:
-        extra = self._security_headers(path)
+    def _with_headers(self, send: Send, path: str, method: str, principal: Principal,
+                      other: str | None = None) -> Send:
+        extra = self._security_headers(path, other)
         audited = self.audit is not None and method not in READ_METHODS and (method, path) not in COMPUTE_ONLY
         audit = self.audit
 

@@ -337,3 +337,24 @@ def _streams_take_no_command(srv: LiveServer) -> None:
         assert run["status"] == "running" and run["mode"] != "MANUAL", run["mode"]
         events = [json.loads(x) for x in c.get(f"/api/runs/{rid}/events.jsonl").text.splitlines()]
     assert [e["action"] for e in events if e["kind"] == "command"] == ["start"]
+
+
+def test_the_console_on_a_loopback_name_may_frame_the_scene_from_the_other() -> None:
+    """The console on 127.0.0.1 loads the 3D scene from localhost (its own renderer process):
+    the policies name exactly that one other origin, and no other host ever gets it."""
+    from gcs_server.access import csp_for, other_loopback_origin
+
+    def scope(host: str, scheme: str = "http") -> dict[str, object]:
+        return {"type": "http", "scheme": scheme, "headers": [(b"host", host.encode())]}
+
+    assert other_loopback_origin(scope("127.0.0.1:8000")) == "http://localhost:8000"
+    assert other_loopback_origin(scope("localhost:8443", "https")) == "https://127.0.0.1:8443"
+    assert other_loopback_origin(scope("gcs.local:8000")) is None
+    assert other_loopback_origin(scope("192.168.1.20:8000")) is None
+    console = csp_for("/", "http://localhost:8000")
+    assert console is not None and "frame-src 'self' http://localhost:8000;" in console
+    assert "connect-src 'self' http://localhost:8000;" in console and "script-src 'self';" in console
+    scene = csp_for("/viser/", "http://127.0.0.1:8000")
+    assert scene is not None and "frame-ancestors 'self' http://127.0.0.1:8000;" in scene
+    assert csp_for("/", None) == CONSOLE_CSP and csp_for("/viser/", None) == SCENE_CSP
+    assert csp_for("/docs", "http://localhost:8000") is None

@@ -8,7 +8,9 @@
 // console's own main thread, 100-300 ms a frame while the scene is shown, and every click of the
 // console waited for it.  On any other host name the scene stays on the console's origin (one
 // process; the figures in README are for loopback).  If the other name does not answer (a
-// server bound to one loopback address only), the console's origin is used.
+// server bound to one loopback address only), or the scene needs the console's session cookie
+// (`--require-token`: the cookie is the console's host's, the other name has none), the
+// console's origin is used.
 import { $, esc } from './util.js';
 
 const OTHER_LOOPBACK = { '127.0.0.1': 'localhost', localhost: '127.0.0.1' };
@@ -37,7 +39,10 @@ export async function initViser(attempt = 0) {
   try {
     const resp = await fetch('viser/', { cache: 'no-store' });
     if (resp.ok) {
-      const cross = crossSiteSceneUrl();
+      // without a cookie, does the scene answer? (no: reads need the session, which the other
+      // loopback name does not have)
+      const open = await fetch('viser/', { cache: 'no-store', credentials: 'omit' }).then((r) => r.ok, () => false);
+      const cross = open ? crossSiteSceneUrl() : null;
       frame.removeAttribute('srcdoc');
       frame.src = cross && await reachable(cross) ? cross : 'viser/';
       return;
