@@ -114,3 +114,27 @@ def wrap_angle_deg(angle_deg: float | NDArray[np.float64]) -> float | NDArray[np
         return np.where(out >= 180.0, out - 360.0, out)
     w = (float(angle_deg) + 180.0) % 360.0 - 180.0
     return w - 360.0 if w >= 180.0 else w
+
+
+def degrees_exact(angle_rad: float) -> float:
+    """The degrees of ``angle_rad`` for a file (edges only), chosen so that ``math.radians`` of
+    them gives ``angle_rad`` back exactly: a value read from a file, written and read again is
+    the same angle.  The shortest such decimal (at most 15 significant digits) where there is
+    one (``12.3`` rather than ``12.300000000000002``), else the float next to ``math.degrees``
+    that maps back, else ``math.degrees`` itself."""
+    deg = math.degrees(angle_rad)
+    if not math.isfinite(deg):
+        return deg
+    for digits in range(1, 16):
+        cand = float(f"{deg:.{digits}g}")
+        if math.radians(cand) == angle_rad:
+            return cand
+    if math.radians(deg) == angle_rad:
+        return deg
+    up = down = deg
+    for _ in range(4):
+        up, down = math.nextafter(up, math.inf), math.nextafter(down, -math.inf)
+        for cand in (up, down):
+            if math.radians(cand) == angle_rad:
+                return cand
+    return deg

@@ -13,14 +13,26 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from auslun_core.frames import degrees_exact
+
 LENSES_FILE = "lenses.json"
 _LENS_KEYS = frozenset({"name", "hfov_wide_deg", "zoom_max", "zoom_step", "table", "model", "source", "notes"})
+#: a record's name holds a character other than ASCII white space (a regular expression searched
+#: for; the mission's JSON Schema states the same)
+NON_BLANK_PATTERN = r"[^ \t\n\r\f\v]"
+#: a record's HFOVs (``hfov_wide_deg``, the table's), degrees: at least this, below 180
+HFOV_MIN_DEG = 0.05
+#: the largest ``zoom_max``
+ZOOM_MAX_LIMIT = 1000.0
+#: longest ``table``
+MAX_TABLE_ROWS = 1000
 
 
 # --------------------------------------------------------------------------------------------- lens
@@ -49,7 +61,7 @@ class LensModel:
         default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name.strip():
+        if not isinstance(self.name, str) or not re.search(NON_BLANK_PATTERN, self.name):
             raise ValueError(f"lens.name: must be a non-empty string, got {self.name!r}")
         w = "lens"
         if not (finite_number(self.hfov_wide_rad) and 0.0 < self.hfov_wide_rad < math.pi):
@@ -198,29 +210,31 @@ def lens_from_dict(d: Mapping[str, Any], where: str = "lens") -> LensModel:
         if key not in d:
             raise ValueError(f"{where}.{key}: required")
     name = d["name"]
-    if not isinstance(name, str) or not name.strip():
+    if not isinstance(name, str) or not re.search(NON_BLANK_PATTERN, name):
         raise ValueError(f"{where}.name: must be a non-empty string, got {name!r}")
     hw = d["hfov_wide_deg"]
-    if not (finite_number(hw) and 0.0 < hw < 180.0):
-        raise ValueError(f"{where}.hfov_wide_deg: must be in (0, 180), got {hw!r}")
+    if not (finite_number(hw) and HFOV_MIN_DEG <= hw < 180.0):
+        raise ValueError(f"{where}.hfov_wide_deg: must be in [{HFOV_MIN_DEG:g}, 180), got {hw!r}")
     zm = d["zoom_max"]
-    if not (finite_number(zm) and 1.0 <= zm <= 1000.0):
-        raise ValueError(f"{where}.zoom_max: must be in [1, 1000], got {zm!r}")
+    if not (finite_number(zm) and 1.0 <= zm <= ZOOM_MAX_LIMIT):
+        raise ValueError(f"{where}.zoom_max: must be in [1, {ZOOM_MAX_LIMIT:g}], got {zm!r}")
     step = d.get("zoom_step", 0.0)
     if not (finite_number(step) and step >= 0.0 and (step == 0.0 or step < zm - 1.0)):
         raise ValueError(f"{where}.zoom_step: must be 0 or in (0, zoom_max - 1), got {step!r}")
     table: tuple[tuple[float, float], ...] | None = None
     if d.get("table") is not None:
         raw = d["table"]
-        if not isinstance(raw, list) or len(raw) < 2:
-            raise ValueError(f"{where}.table: must be a list of at least 2 [zoom, hfov_deg] pairs, got {raw!r}")
+        if not isinstance(raw, list) or not 2 <= len(raw) <= MAX_TABLE_ROWS:
+            raise ValueError(f"{where}.table: must be a list of 2 to {MAX_TABLE_ROWS} [zoom, hfov_deg] pairs, "
+                             f"got {raw!r}")
         pairs: list[tuple[float, float]] = []
         for i, pair in enumerate(raw):
             if not (isinstance(pair, list | tuple) and len(pair) == 2 and all(finite_number(v) for v in pair)):
                 raise ValueError(f"{where}.table[{i}]: must be a [zoom, hfov_deg] pair of numbers, got {pair!r}")
             z, h = float(pair[0]), float(pair[1])
-            if not (z >= 1.0 and 0.0 < h < 180.0):
-                raise ValueError(f"{where}.table[{i}]: zoom must be >= 1 and hfov_deg in (0, 180), got {pair!r}")
+            if not (1.0 <= z <= ZOOM_MAX_LIMIT and HFOV_MIN_DEG <= h < 180.0):
+                raise ValueError(f"{where}.table[{i}]: zoom must be in [1, {ZOOM_MAX_LIMIT:g}] and hfov_deg in "
+                                 f"[{HFOV_MIN_DEG:g}, 180), got {pair!r}")
             if pairs and not (z > pairs[-1][0] and h < pairs[-1][1]):
                 raise ValueError(f"{where}.table[{i}]: zoom must increase and hfov_deg decrease along the table, "
                                  f"got {pair!r} after {list(pairs[-1])!r}")
@@ -243,12 +257,12 @@ def lens_from_dict(d: Mapping[str, Any], where: str = "lens") -> LensModel:
 
 def lens_to_dict(lens: LensModel) -> dict[str, Any]:
     """The record of ``lens`` in degrees, as :func:`lens_from_dict` reads it (round-trips)."""
-    out: dict[str, Any] = {"name": lens.name, "hfov_wide_deg": math.degrees(lens.hfov_wide_rad),
+    out: dict[str, Any] = {"name": lens.name, "hfov_wide_deg": degrees_exact(lens.hfov_wide_rad),
                            "zoom_max": lens.zoom_max}
     if lens.zoom_step:
         out["zoom_step"] = lens.zoom_step
     if lens.table is not None:
-        out["table"] = [[z, math.degrees(h)] for z, h in lens.table]
+        out["table"] = [[z, degrees_exact(h)] for z, h in lens.table]
     return out
 
 

@@ -4,12 +4,22 @@ Defaults are the paper's parameter table (tab:simulation_parameters, held by
 :mod:`auslun_core.params`).  Files and the API speak degrees (``*_deg``); the dataclasses hold
 radians.  Every validation error names the field (in the file's own dotted form, e.g.
 ``search.ring_overlap``) and the reason.
+
+The rules of the file form are stated once, here: each number's interval in the file's own
+unit (:data:`FIELD_LIMITS`, checked on the value as written, before any conversion), the
+coordinate bound, the vertex and name limits, the aspect-ratio pattern.  The mission file's
+JSON Schema (:mod:`auslun_core.mission_schema`, the API's OpenAPI document) is built from the
+same constants; the rules a JSON Schema cannot state (a simple polygon, one field bounded by
+another) are :data:`CROSS_FIELD_RULES`.  Decision: the bounds are engineering limits wide
+enough for any pod on a hovering UAV (they keep the planner's arithmetic finite and its time
+bounded: a 1000-vertex polygon plans in about 5 s, an aspect ratio of 1e-4 took 30 s).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -21,10 +31,92 @@ from shapely.geometry import Polygon
 
 from auslun_core import params
 from auslun_core.camera import ZoomModel
-from auslun_core.lens import LensModel, lens_from_dict, lens_to_dict, load_lenses
+from auslun_core.frames import degrees_exact
+from auslun_core.lens import NON_BLANK_PATTERN, LensModel, lens_from_dict, lens_to_dict, load_lenses
 
 #: Mission files shipped with the package (the three planning cases of the paper's table).
 CASE_NAMES = ("yas", "corridor", "bay")
+
+#: bound on |x| and |y| of the polygon's vertices and of the hover point (m, local frame): far
+#: beyond the detection range of a camera on a hovering UAV (the tangent plane is within 0.2 km
+#: of the sea's surface there)
+COORD_LIMIT_M = 50_000.0
+#: most entries of ``polygon`` (a closed ring's repeated first vertex counts)
+MAX_POLYGON_VERTICES = 1000
+#: longest ``name``, characters
+NAME_MAX_CHARS = 200
+#: a ``name`` holds a character other than ASCII white space (a regular expression searched for)
+NAME_PATTERN = NON_BLANK_PATTERN
+#: the string forms of ``pod.aspect_ratio``: ``"W:H"`` or a decimal (digits and one point each)
+ASPECT_PATTERN = r"^[0-9]+(\.[0-9]+)?(:[0-9]+(\.[0-9]+)?)?$"
+#: longest ``pod.zoom_steps_deg`` list, and the largest ``pod.zoom_step_count``
+MAX_ZOOM_STEPS = 1000
+
+
+@dataclass(frozen=True)
+class Interval:
+    """The admissible interval of a mission-file number, in the file's unit (degrees, metres,
+    seconds), closed unless ``lo_open`` / ``hi_open``."""
+
+    lo: float
+    hi: float
+    lo_open: bool = False
+    hi_open: bool = False
+
+    def holds(self, v: float) -> bool:
+        above = v > self.lo if self.lo_open else v >= self.lo
+        below = v < self.hi if self.hi_open else v <= self.hi
+        return above and below
+
+    def __str__(self) -> str:
+        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}{')' if self.hi_open else ']'}"
+
+
+_COORD = Interval(-COORD_LIMIT_M, COORD_LIMIT_M)
+_HFOV = Interval(0.05, 180.0, hi_open=True)
+_SPEED = Interval(0.0, 100.0, lo_open=True)
+
+#: every number of the mission file with its interval (file units), by dotted field name;
+#: ``pod.zoom_steps_deg[]`` is each entry of that list
+FIELD_LIMITS: dict[str, Interval] = {
+    "polygon[][]": _COORD,
+    "uav.x": _COORD,
+    "uav.y": _COORD,
+    "uav.z": Interval(0.1, 10_000.0),
+    "search.yaw_center_deg": Interval(-360.0, 360.0),
+    "search.yaw_span_deg": Interval(0.01, 360.0),
+    "search.target_length_m": Interval(0.1, 1000.0),
+    "search.min_width_fraction": Interval(0.001, 1.0),
+    "search.ring_overlap": Interval(0.0, 1.0, hi_open=True),
+    "search.in_view_time_s": Interval(0.01, 3600.0),
+    "search.pointing_margin_deg": Interval(0.0, 10.0, hi_open=True),
+    "search.pitch_max_deg": Interval(0.01, 90.0),
+    "pod.hfov_min_deg": _HFOV,
+    "pod.hfov_max_deg": _HFOV,
+    "pod.zoom_steps_deg[]": _HFOV,
+    "pod.zoom_step_count": Interval(2, MAX_ZOOM_STEPS),
+    "pod.aspect_ratio": Interval(0.25, 4.0),
+    "pod.max_rate_deg_s": Interval(0.1, 1000.0),
+    "pod.zoom_full_range_s": Interval(0.01, 600.0),
+    "vessels.usv_max_speed_m_s": _SPEED,
+    "vessels.target_max_speed_m_s": _SPEED,
+    "vessels.usv_cruise_speed_m_s": _SPEED,
+}
+
+#: the rules of the file form that relate one value to another, which a JSON Schema cannot
+#: state (the mission's schema lists them in its description; a refusal names the field)
+CROSS_FIELD_RULES: tuple[str, ...] = (
+    "polygon: a simple polygon (no self-intersection) of non-zero area, with at least 3 distinct vertices "
+    "once a repeated closing vertex is dropped",
+    "pod.hfov_min_deg <= pod.hfov_max_deg; with pod.lens both within the lens's range (their defaults), "
+    "which must reach no narrower than 0.05 deg",
+    "pod.zoom_steps_deg: each within [hfov_min_deg, hfov_max_deg]; pod.zoom_step_count needs "
+    "hfov_min_deg < hfov_max_deg, far enough apart for that many distinct steps",
+    "pod.aspect_ratio as a string: its value (W / H) in [0.25, 4]",
+    "pod.lens record: zoom_step 0 or below zoom_max - 1; table from zoom 1 at hfov_wide_deg to zoom_max, "
+    "zoom increasing and hfov_deg decreasing",
+    "vessels.usv_cruise_speed_m_s <= vessels.usv_max_speed_m_s",
+)
 
 
 class MissionError(ValueError):
@@ -74,7 +166,7 @@ class SearchParams:
                f"must be in (0, 1], got {self.min_width_fraction:g}")
         _check(0.0 <= self.ring_overlap < 1.0, "search.ring_overlap", f"must be in [0, 1), got {self.ring_overlap:g}")
         _check(self.in_view_time_s > 0, "search.in_view_time_s", f"must be > 0, got {self.in_view_time_s:g}")
-        _check(0.0 <= self.pointing_margin_rad < math.radians(10), "search.pointing_margin_deg",
+        _check(0.0 <= self.pointing_margin_rad < math.radians(10) + 1e-12, "search.pointing_margin_deg",
                f"must be in [0, 10), got {math.degrees(self.pointing_margin_rad):g}")
         _check(0.0 < self.pitch_max_rad <= math.pi / 2 + 1e-12, "search.pitch_max_deg",
                f"must be in (0, 90], got {math.degrees(self.pitch_max_rad):g}")
@@ -187,7 +279,11 @@ class Mission:
     # ----------------------------------------------------------------------- file form
     @classmethod
     def from_dict(cls, data: Any) -> Mission:
-        """Build from the mission-file form (degrees); raises :class:`MissionError`."""
+        """Build from the mission-file form (degrees); raises :class:`MissionError`.
+
+        Every number is checked against :data:`FIELD_LIMITS` as written, then converted; keys
+        this module does not know are kept at the top level (:attr:`extra`) and ignored inside
+        the sections."""
         if not isinstance(data, Mapping):
             raise MissionError("mission", "expected a JSON object")
         polygon = _polygon(data.get("polygon"))
@@ -195,49 +291,55 @@ class Mission:
         s = _section(data, "search")
         p = _section(data, "pod")
         search = SearchParams(
-            yaw_center_rad=math.radians(_num(s, "search", "yaw_center_deg", 0.0)),
-            yaw_span_rad=math.radians(_num(s, "search", "yaw_span_deg", params.YAW_SPAN_DEG)),
-            target_length_m=_num(s, "search", "target_length_m", params.TARGET_LENGTH_M),
-            min_width_fraction=_num(s, "search", "min_width_fraction", params.MIN_WIDTH_FRACTION),
-            ring_overlap=_num(s, "search", "ring_overlap", params.RING_OVERLAP),
-            in_view_time_s=_num(s, "search", "in_view_time_s", params.IN_VIEW_TIME_S),
-            pointing_margin_rad=math.radians(_num(s, "search", "pointing_margin_deg", 0.25)),
-            pitch_max_rad=math.radians(_num(s, "search", "pitch_max_deg", 90.0)),
+            yaw_center_rad=math.radians(_ranged(s, "search", "yaw_center_deg", 0.0)),
+            yaw_span_rad=math.radians(_ranged(s, "search", "yaw_span_deg", params.YAW_SPAN_DEG)),
+            target_length_m=_ranged(s, "search", "target_length_m", params.TARGET_LENGTH_M),
+            min_width_fraction=_ranged(s, "search", "min_width_fraction", params.MIN_WIDTH_FRACTION),
+            ring_overlap=_ranged(s, "search", "ring_overlap", params.RING_OVERLAP),
+            in_view_time_s=_ranged(s, "search", "in_view_time_s", params.IN_VIEW_TIME_S),
+            pointing_margin_rad=math.radians(_ranged(s, "search", "pointing_margin_deg", 0.25)),
+            pitch_max_rad=math.radians(_ranged(s, "search", "pitch_max_deg", 90.0)),
         )
         lens = _lens(p)
         pod = PodParams(
             zoom=_zoom(p, lens),
             lens=lens,
             aspect_ratio=_aspect(p.get("aspect_ratio", params.ASPECT_RATIO)),
-            max_rate_rad_s=math.radians(_num(p, "pod", "max_rate_deg_s", 20.0)),
-            zoom_full_range_s=_num(p, "pod", "zoom_full_range_s", 4.0),
+            max_rate_rad_s=math.radians(_ranged(p, "pod", "max_rate_deg_s", 20.0)),
+            zoom_full_range_s=_ranged(p, "pod", "zoom_full_range_s", 4.0),
         )
         v = _section(data, "vessels")
         vessels = VesselParams(
-            usv_max_speed_m_s=_num(v, "vessels", "usv_max_speed_m_s", params.USV_MAX_SPEED_M_S),
-            target_max_speed_m_s=_num(v, "vessels", "target_max_speed_m_s", params.TARGET_MAX_SPEED_M_S),
-            usv_cruise_speed_m_s=_num(v, "vessels", "usv_cruise_speed_m_s", params.USV_CRUISE_SPEED_M_S),
+            usv_max_speed_m_s=_ranged(v, "vessels", "usv_max_speed_m_s", params.USV_MAX_SPEED_M_S),
+            target_max_speed_m_s=_ranged(v, "vessels", "target_max_speed_m_s", params.TARGET_MAX_SPEED_M_S),
+            usv_cruise_speed_m_s=_ranged(v, "vessels", "usv_cruise_speed_m_s", params.USV_CRUISE_SPEED_M_S),
         )
         known = {"name", "polygon", "uav", "search", "pod", "vessels"}
-        name = data.get("name", "mission")
-        if not isinstance(name, str) or not name.strip():
-            raise MissionError("name", "must be a non-empty string")
+        name = _name(data.get("name", "mission"))
         extra = {k: v for k, v in data.items() if k not in known}
         return cls(name=name, polygon_xy_m=polygon, uav_position_m=uav, search=search, pod=pod, vessels=vessels,
                    extra=extra)
 
     def to_dict(self) -> dict[str, Any]:
-        """The mission-file form (degrees); ``from_dict(to_dict())`` round-trips."""
+        """The mission-file form (degrees); ``from_dict(to_dict())`` gives an equal mission
+        (the degrees are chosen to convert back to the very same radians)."""
         s, p = self.search, self.pod
+        deg = degrees_exact
         pod: dict[str, Any] = {
-            "hfov_min_deg": math.degrees(p.zoom.hfov_min_rad),
-            "hfov_max_deg": math.degrees(p.zoom.hfov_max_rad),
+            "hfov_min_deg": deg(p.zoom.hfov_min_rad),
+            "hfov_max_deg": deg(p.zoom.hfov_max_rad),
             "aspect_ratio": p.aspect_ratio,
-            "max_rate_deg_s": math.degrees(p.max_rate_rad_s),
+            "max_rate_deg_s": deg(p.max_rate_rad_s),
             "zoom_full_range_s": p.zoom_full_range_s,
         }
         if p.zoom.steps_rad:
-            pod["zoom_steps_deg"] = [math.degrees(v) for v in p.zoom.steps_rad]
+            n = len(p.zoom.steps_rad)
+            geometric = n >= 2 and p.zoom.hfov_min_rad < p.zoom.hfov_max_rad and \
+                ZoomModel.geometric(p.zoom.hfov_min_rad, p.zoom.hfov_max_rad, n).steps_rad == p.zoom.steps_rad
+            if geometric:  # the count reads back as the very same steps (their degrees might not)
+                pod["zoom_step_count"] = n
+            else:
+                pod["zoom_steps_deg"] = [deg(v) for v in p.zoom.steps_rad]
         if p.lens is not None:
             pod["lens"] = lens_to_dict(p.lens)
         out: dict[str, Any] = {
@@ -245,14 +347,14 @@ class Mission:
             "polygon": [list(v) for v in self.polygon_xy_m],
             "uav": dict(zip("xyz", self.uav_position_m, strict=True)),
             "search": {
-                "yaw_center_deg": math.degrees(s.yaw_center_rad),
-                "yaw_span_deg": math.degrees(s.yaw_span_rad),
+                "yaw_center_deg": deg(s.yaw_center_rad),
+                "yaw_span_deg": deg(s.yaw_span_rad),
                 "target_length_m": s.target_length_m,
                 "min_width_fraction": s.min_width_fraction,
                 "ring_overlap": s.ring_overlap,
                 "in_view_time_s": s.in_view_time_s,
-                "pointing_margin_deg": math.degrees(s.pointing_margin_rad),
-                "pitch_max_deg": math.degrees(s.pitch_max_rad),
+                "pointing_margin_deg": deg(s.pointing_margin_rad),
+                "pitch_max_deg": deg(s.pitch_max_rad),
             },
             "pod": pod,
             "vessels": {"usv_max_speed_m_s": self.vessels.usv_max_speed_m_s,
@@ -303,14 +405,51 @@ def _section(data: Mapping[str, Any], name: str) -> Mapping[str, Any]:
     return sec
 
 
-def _num(sec: Mapping[str, Any], where: str, key: str, default: float) -> float:
-    v = sec.get(key, default)
+def json_integer(v: Any) -> int | None:
+    """``v`` as a JSON integer (``3`` and ``3.0`` alike, as JSON Schema's ``integer`` reads them),
+    else None (booleans, fractions, non-numbers)."""
+    if isinstance(v, bool):
+        return None
+    if isinstance(v, int):
+        return v
+    if isinstance(v, float) and math.isfinite(v) and v.is_integer():
+        return int(v)
+    return None
+
+
+def _number(v: Any, field_name: str) -> float:
+    """A JSON number (not a boolean) as a finite float; MissionError naming ``field_name``."""
     if isinstance(v, bool) or not isinstance(v, int | float):
-        raise MissionError(f"{where}.{key}", f"expected a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise MissionError(f"{where}.{key}", f"must be finite, got {v}")
+        raise MissionError(field_name, f"expected a number, got {v!r}")
+    try:
+        x = float(v)
+    except OverflowError:
+        raise MissionError(field_name, f"must be finite, got {v}") from None
+    if not math.isfinite(x):
+        raise MissionError(field_name, f"must be finite, got {x}")
+    return x
+
+
+def _num(sec: Mapping[str, Any], where: str, key: str, default: float) -> float:
+    return _number(sec.get(key, default), f"{where}.{key}")
+
+
+def _ranged(sec: Mapping[str, Any], where: str, key: str, default: float) -> float:
+    """The number ``sec[key]`` (or ``default``), within its :data:`FIELD_LIMITS` interval as written."""
+    name = f"{where}.{key}"
+    v = _number(sec.get(key, default), name)
+    lim = FIELD_LIMITS[name]
+    if not lim.holds(v):
+        raise MissionError(name, f"must be in {lim}, got {v:g}")
     return v
+
+
+def _name(raw: Any) -> str:
+    if not isinstance(raw, str) or not re.search(NAME_PATTERN, raw):
+        raise MissionError("name", "must be a non-empty string (not only white space)")
+    if len(raw) > NAME_MAX_CHARS:
+        raise MissionError("name", f"at most {NAME_MAX_CHARS} characters, got {len(raw)}")
+    return raw
 
 
 def _polygon(raw: Any) -> tuple[tuple[float, float], ...]:
@@ -318,6 +457,11 @@ def _polygon(raw: Any) -> tuple[tuple[float, float], ...]:
         raise MissionError("polygon", "missing (a list of [x, y] vertices in metres)")
     if not isinstance(raw, list):
         raise MissionError("polygon", "expected a list of [x, y] vertices in metres")
+    if len(raw) < 3:
+        raise MissionError("polygon", f"needs at least 3 vertices, got {len(raw)}")
+    if len(raw) > MAX_POLYGON_VERTICES:
+        raise MissionError("polygon", f"at most {MAX_POLYGON_VERTICES} vertices, got {len(raw)}")
+    lim = FIELD_LIMITS["polygon[][]"]
     pts: list[tuple[float, float]] = []
     for i, v in enumerate(raw):
         if (
@@ -326,9 +470,9 @@ def _polygon(raw: Any) -> tuple[tuple[float, float], ...]:
             or any(isinstance(c, bool) or not isinstance(c, int | float) for c in v)
         ):
             raise MissionError(f"polygon[{i}]", f"expected [x, y] numbers, got {v!r}")
-        x, y = float(v[0]), float(v[1])
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise MissionError(f"polygon[{i}]", f"vertex must be finite, got {[x, y]}")
+        x, y = (_number(c, f"polygon[{i}]") for c in v)
+        if not (lim.holds(x) and lim.holds(y)):
+            raise MissionError(f"polygon[{i}]", f"x and y must be in {lim} m, got {[x, y]}")
         pts.append((x, y))
     if len(pts) >= 2 and pts[0] == pts[-1]:
         pts.pop()  # a closed ring is accepted
@@ -338,26 +482,23 @@ def _polygon(raw: Any) -> tuple[tuple[float, float], ...]:
 def _uav(raw: Any) -> tuple[float, float, float]:
     if isinstance(raw, Mapping):
         x0, y0, z0 = params.UAV_POSITION_M
-        return (_num(raw, "uav", "x", x0), _num(raw, "uav", "y", y0), _num(raw, "uav", "z", z0))
+        return (_ranged(raw, "uav", "x", x0), _ranged(raw, "uav", "y", y0), _ranged(raw, "uav", "z", z0))
     raise MissionError("uav", f"expected an object {{x, y, z}} in metres, got {raw!r}")
 
 
 def _aspect(raw: Any) -> float:
+    lim = FIELD_LIMITS["pod.aspect_ratio"]
     if isinstance(raw, str):
-        try:
-            if ":" in raw:
-                a, b = raw.split(":", 1)
-                value = float(a) / float(b)
-            else:
-                value = float(raw)
-        except (ValueError, ZeroDivisionError) as exc:
-            raise MissionError("pod.aspect_ratio", f"cannot read {raw!r} (use 1.778 or '16:9')") from exc
+        if not re.match(ASPECT_PATTERN, raw):
+            raise MissionError("pod.aspect_ratio", f"cannot read {raw!r} (use 1.778 or '16:9')")
+        a, _, b = raw.partition(":")
+        value = float(a) / float(b or 1) if float(b or 1) else math.inf
     elif isinstance(raw, int | float) and not isinstance(raw, bool):
-        value = float(raw)
+        value = _number(raw, "pod.aspect_ratio")
     else:
         raise MissionError("pod.aspect_ratio", f"expected a number or 'W:H', got {raw!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise MissionError("pod.aspect_ratio", f"must be a finite number > 0, got {raw!r}")
+    if not (math.isfinite(value) and lim.holds(value)):
+        raise MissionError("pod.aspect_ratio", f"must be in {lim}, got {raw!r}")
     return value
 
 
@@ -381,14 +522,13 @@ def _lens(p: Mapping[str, Any]) -> LensModel | None:
 
 def _zoom(p: Mapping[str, Any], lens: LensModel | None = None) -> ZoomModel:
     """The HFOV limits (defaults: the lens's range where a lens is given, else the paper's pod)."""
-    lo_default = math.degrees(lens.hfov_narrow_rad) if lens is not None else params.HFOV_MIN_DEG
-    hi_default = math.degrees(lens.hfov_wide_rad) if lens is not None else params.HFOV_MAX_DEG
-    lo = _num(p, "pod", "hfov_min_deg", lo_default)
-    hi = _num(p, "pod", "hfov_max_deg", hi_default)
-    if not 0 < lo < 180:
-        raise MissionError("pod.hfov_min_deg", f"must be in (0, 180), got {lo:g}")
-    if not 0 < hi < 180:
-        raise MissionError("pod.hfov_max_deg", f"must be in (0, 180), got {hi:g}")
+    lo_default = degrees_exact(lens.hfov_narrow_rad) if lens is not None else params.HFOV_MIN_DEG
+    hi_default = degrees_exact(lens.hfov_wide_rad) if lens is not None else params.HFOV_MAX_DEG
+    if lens is not None and not FIELD_LIMITS["pod.hfov_min_deg"].holds(lo_default):
+        raise MissionError("pod.lens", f"its narrowest HFOV, {lo_default:g} deg, is outside the mission's "
+                                       f"{FIELD_LIMITS['pod.hfov_min_deg']} deg")
+    lo = _ranged(p, "pod", "hfov_min_deg", lo_default)
+    hi = _ranged(p, "pod", "hfov_max_deg", hi_default)
     if lo > hi:
         raise MissionError("pod.hfov_min_deg", f"must not exceed hfov_max_deg ({hi:g}), got {lo:g}")
     if lens is not None and (lo < lo_default - 1e-6 or hi > hi_default + 1e-6):
@@ -403,14 +543,26 @@ def _zoom(p: Mapping[str, Any], lens: LensModel | None = None) -> ZoomModel:
     if steps is not None:
         if not isinstance(steps, list) or not steps:
             raise MissionError("pod.zoom_steps_deg", "expected a non-empty list of HFOVs in degrees")
+        if len(steps) > MAX_ZOOM_STEPS:
+            raise MissionError("pod.zoom_steps_deg", f"at most {MAX_ZOOM_STEPS} steps, got {len(steps)}")
         vals = []
         for i, v in enumerate(steps):
-            if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= float(v) <= hi:
+            x = _number(v, f"pod.zoom_steps_deg[{i}]")
+            if not (FIELD_LIMITS["pod.zoom_steps_deg[]"].holds(x) and lo <= x <= hi):
                 raise MissionError(f"pod.zoom_steps_deg[{i}]", f"must be a number within [{lo:g}, {hi:g}], got {v!r}")
-            vals.append(math.radians(float(v)))
+            vals.append(math.radians(x))
         return ZoomModel(lo_r, hi_r, tuple(sorted(set(vals))))
     if count is not None:
-        if isinstance(count, bool) or not isinstance(count, int) or count < 2:
-            raise MissionError("pod.zoom_step_count", f"must be an integer >= 2, got {count!r}")
-        return ZoomModel.geometric(lo_r, hi_r, count)
+        n = json_integer(count)
+        if n is None or not FIELD_LIMITS["pod.zoom_step_count"].holds(n):
+            raise MissionError("pod.zoom_step_count",
+                               f"must be an integer in {FIELD_LIMITS['pod.zoom_step_count']}, got {count!r}")
+        count = n
+        if not lo < hi:
+            raise MissionError("pod.zoom_step_count", f"needs hfov_min_deg < hfov_max_deg, got {lo:g} and {hi:g}")
+        try:
+            return ZoomModel.geometric(lo_r, hi_r, int(count))
+        except ValueError:  # the steps coincide in floating point
+            raise MissionError("pod.zoom_step_count", f"{int(count)} steps between {lo:g} and {hi:g} deg are not "
+                                                      "distinct: fewer steps or limits further apart") from None
     return ZoomModel(lo_r, hi_r)

@@ -4,7 +4,11 @@ Each segment of a plan is swept by rotating the pinhole footprint of its (pitch,
 the vertical through the UAV (the UAV is level and fixed, so the footprint at yaw psi is the
 footprint at yaw 0 turned by psi).  The footprints are sampled at a yaw step of at most
 min(0.1 deg, HFOV / 20) and unioned with shapely; every sample is really seen, so the union
-is inside the continuous sweep and coverage figures are conservative.
+is inside the continuous sweep and coverage figures are conservative.  A plan of more than
+:data:`MAX_FOOTPRINT_SAMPLES` samples (narrow fields of view over many rings: a 1 deg lens took
+35 s) has its steps widened by one common factor until it has that many: the evaluation's time
+stays bounded, the figures stay conservative (coarser scallops), and the plans of the shipped
+cases (at most 3 602 samples) are evaluated as before.
 
 Detectability is judged like the independent verifier does: a polygon point covered by a
 segment is seen with the pod at the segment yaw closest to the point's bearing; a broadside
@@ -25,6 +29,9 @@ from shapely.geometry.base import BaseGeometry
 
 from auslun_core.camera import footprint_xy
 from auslun_core.planning.plan import ScanPlan, Segment
+
+#: most footprint samples of one plan's evaluation (see the module's docstring)
+MAX_FOOTPRINT_SAMPLES = 10_000
 
 
 @dataclass(frozen=True)
@@ -67,8 +74,15 @@ class PlanMetrics:
         }
 
 
-def segment_coverage(plan: ScanPlan, seg: Segment, clip_m: float, yaw_step_rad: float) -> BaseGeometry:
-    """Union of the true footprints of one segment's sweep (local frame), within ``clip_m``."""
+def _sample_count(seg: Segment, yaw_step_rad: float, step_scale: float = 1.0) -> int:
+    step = min(yaw_step_rad, seg.hfov_rad / 20.0) * step_scale
+    return max(2, int(math.ceil(seg.span_rad / step)) + 1)
+
+
+def segment_coverage(plan: ScanPlan, seg: Segment, clip_m: float, yaw_step_rad: float,
+                     step_scale: float = 1.0) -> BaseGeometry:
+    """Union of the true footprints of one segment's sweep (local frame), within ``clip_m``;
+    ``step_scale`` widens the sample step (see :data:`MAX_FOOTPRINT_SAMPLES`)."""
     m = plan.mission
     base = footprint_xy(
         seg.pitch_rad, 0.0, seg.hfov_rad, aspect_ratio=m.pod.aspect_ratio, altitude_m=m.altitude_m,
@@ -76,8 +90,7 @@ def segment_coverage(plan: ScanPlan, seg: Segment, clip_m: float, yaw_step_rad: 
     )
     if len(base) < 3:
         return shapely.Polygon()
-    step = min(yaw_step_rad, seg.hfov_rad / 20.0)
-    n = max(2, int(math.ceil(seg.span_rad / step)) + 1)
+    n = _sample_count(seg, yaw_step_rad, step_scale)
     yaws = np.linspace(seg.yaw_start_rad, seg.yaw_end_rad, n)
     c, s = np.cos(yaws)[:, None], np.sin(yaws)[:, None]
     x = base[None, :, 0] * c - base[None, :, 1] * s
@@ -105,8 +118,10 @@ def evaluate_plan(
     disk_far = Point(ux, uy).buffer(r_far, quad_segs=512)
     seg_unions: list[list[BaseGeometry]] = []
     ring_areas: list[float] = []
+    samples = sum(_sample_count(seg, yaw_step_rad) for ring in plan.rings for seg in ring.segments)
+    scale = max(1.0, samples / MAX_FOOTPRINT_SAMPLES)
     for ring in plan.rings:
-        unions = [shapely.intersection(segment_coverage(plan, seg, clip_m, yaw_step_rad), disk_clip)
+        unions = [shapely.intersection(segment_coverage(plan, seg, clip_m, yaw_step_rad, scale), disk_clip)
                   for seg in ring.segments]
         seg_unions.append(unions)
         ring_areas.append(float(shapely.union_all(unions).area) if unions else 0.0)

@@ -16,9 +16,12 @@ USV start and traffic drawn with a seeded generator) or from a JSON file of the 
     }
 
 Everything but ``mission`` is optional (defaults: random target, the default dock region,
-cruise 3 m/s, no traffic, no faults, 1800 s).  Metres, seconds, local ENU.  Every validation
-error is a :class:`ScenarioError` naming the field in the file's dotted form
-(``faults[0].kind``, ``target.x``, ``usv.dock.radius_m``).
+cruise 3 m/s, no traffic, no faults, 1800 s).  Metres, seconds, local ENU.  Every number has
+its interval (:data:`SCENARIO_LIMITS`: positions within the mission's coordinate bound,
+speeds within 50 m/s, durations up to 24 h; at most 20 vessels and 100 faults), which the
+JSON Schema of :mod:`auslun_core.sim.scenario_schema` states too.  Every validation error is a
+:class:`ScenarioError` naming the field in the file's dotted form (``faults[0].kind``,
+``target.x``, ``usv.dock.radius_m``).
 
 The target object:
 
@@ -42,6 +45,7 @@ stationary scenario for the same seed.  :meth:`Scenario.to_dict` writes the draw
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from enum import StrEnum
@@ -51,7 +55,18 @@ from typing import Any
 import numpy as np
 import shapely
 
-from auslun_core.mission import CASE_NAMES, Mission, MissionError, load_mission, read_json_file
+from auslun_core.mission import (
+    CASE_NAMES,
+    COORD_LIMIT_M,
+    NAME_MAX_CHARS,
+    NAME_PATTERN,
+    Interval,
+    Mission,
+    MissionError,
+    json_integer,
+    load_mission,
+    read_json_file,
+)
 
 #: Seed used when a scenario is built by name without a generator (a name alone is deterministic).
 DEFAULT_SCENARIO_SEED = 20240607
@@ -71,6 +86,31 @@ TRAFFIC_SPEED_RANGE_M_S = (0.2, 1.0)
 MAX_TARGET_DRIFT_M_S = 5.0
 #: Fastest turn of the target's velocity vector (file ``target.turn_deg_s``): a slow turn.
 MAX_TARGET_TURN_DEG_S = 10.0
+#: Most vessels of a scenario's traffic (listed, or ``count``), and most faults.
+MAX_TRAFFIC = 20
+MAX_FAULTS = 100
+#: The keys of a scenario file.
+SCENARIO_KEYS = frozenset({"name", "note", "mission", "target", "usv", "traffic", "faults", "duration_s"})
+
+_COORD = Interval(-COORD_LIMIT_M, COORD_LIMIT_M)
+_VELOCITY = Interval(-50.0, 50.0)
+_TIME = Interval(0.0, 86_400.0)
+#: every number of the scenario file with its interval (m, m/s, s, deg/s), by dotted field name
+#: (``traffic[]``: each listed vessel, ``faults[]``: each fault); like the mission's, engineering
+#: bounds (24 h, 50 m/s, the mission's coordinate bound) that keep the simulation finite
+SCENARIO_LIMITS: dict[str, Interval] = {
+    "duration_s": Interval(0.0, _TIME.hi, lo_open=True),
+    "target.x": _COORD, "target.y": _COORD, "target.vx": _VELOCITY, "target.vy": _VELOCITY,
+    "target.drift_m_s[]": Interval(0.0, MAX_TARGET_DRIFT_M_S),
+    "target.turn_deg_s": Interval(-MAX_TARGET_TURN_DEG_S, MAX_TARGET_TURN_DEG_S),
+    "usv.dock.x": _COORD, "usv.dock.y": _COORD, "usv.dock.radius_m": Interval(0.0, 5000.0),
+    "usv.cruise_speed_m_s": Interval(0.0, 50.0, lo_open=True),
+    "traffic.count": Interval(0, MAX_TRAFFIC),
+    "traffic[].x": _COORD, "traffic[].y": _COORD, "traffic[].vx": _VELOCITY, "traffic[].vy": _VELOCITY,
+    "traffic[].length_m": Interval(0.0, 500.0, lo_open=True),
+    "faults[].t_start_s": _TIME,
+    "faults[].duration_s": Interval(0.0, _TIME.hi, lo_open=True),
+}
 
 
 class ScenarioError(MissionError):
@@ -327,22 +367,22 @@ def scenario_from_dict(data: Any, rng: np.random.Generator | None = None, *,
     """Build from the file form; raises :class:`ScenarioError` naming the field."""
     if not isinstance(data, Mapping):
         raise ScenarioError("scenario", "expected a JSON object")
-    unknown = sorted(set(data) - {"name", "note", "mission", "target", "usv", "traffic", "faults", "duration_s"})
+    unknown = sorted(set(data) - SCENARIO_KEYS)
     if unknown:
         raise ScenarioError(unknown[0], "unknown key")
     gen = rng if rng is not None else np.random.default_rng(DEFAULT_SCENARIO_SEED)
     mission, ref = _mission(data.get("mission"), base_dir)
     name = data.get("name", mission.name)
-    if not isinstance(name, str) or not name.strip():
-        raise ScenarioError("name", "must be a non-empty string")
+    if not isinstance(name, str) or not re.search(NAME_PATTERN, name) or len(name) > NAME_MAX_CHARS:
+        raise ScenarioError("name", f"must be a non-empty string (not only white space) of at most {NAME_MAX_CHARS} "
+                                    "characters")
     target, velocity, drift, turn = _target(data.get("target", "random"), mission, gen)
     dock, cruise = _usv(data.get("usv", {}), mission)
     traffic = _traffic(data.get("traffic", []), mission, gen)
     if drift is not None:  # after the traffic: the same draws as the file without drift_m_s
         velocity = draw_drift_velocity(*drift, gen)
     faults = _faults(data.get("faults", []))
-    duration = _num(data, "", "duration_s", 1800.0)
-    _check(duration > 0, "duration_s", f"must be > 0, got {duration:g}")
+    duration = _ranged(data, "", "duration_s", 1800.0)
     return Scenario(mission=mission, target_xy_m=target, dock=dock, target_velocity_m_s=velocity,
                     target_turn_rate_rad_s=turn, usv_cruise_speed_m_s=cruise, traffic=traffic, faults=faults,
                     duration_s=duration, name=name, mission_ref=ref)
@@ -361,9 +401,23 @@ def _num(sec: Mapping[str, Any], where: str, key: str, default: float | None = N
     v = sec.get(key, default)
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise ScenarioError(name, f"expected a number, got {v!r}")
-    v = float(v)
+    try:
+        v = float(v)
+    except OverflowError:
+        raise ScenarioError(name, f"must be finite, got {v}") from None
     if not math.isfinite(v):
         raise ScenarioError(name, f"must be finite, got {v}")
+    return v
+
+
+def _ranged(sec: Mapping[str, Any], where: str, key: str, default: float | None = None, *,
+            limit: str | None = None) -> float:
+    """``_num`` within its :data:`SCENARIO_LIMITS` interval (``limit``: the table's key, when
+    ``where`` is an indexed path such as ``traffic[2]``)."""
+    v = _num(sec, where, key, default)
+    lim = SCENARIO_LIMITS[limit or (f"{where}.{key}" if where else key)]
+    if not lim.holds(v):
+        raise ScenarioError(f"{where}.{key}" if where else key, f"must be in {lim}, got {v:g}")
     return v
 
 
@@ -416,7 +470,10 @@ def _check_drift_max(value: Any, name: str) -> float:
     """A drift speed bound (m/s): a finite number in [0, MAX_TARGET_DRIFT_M_S]."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ScenarioError(name, f"expected a number (m/s), got {value!r}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        raise ScenarioError(name, f"must be finite, got {value}") from None
     _check(math.isfinite(v), name, f"must be finite, got {v}")
     _check(v >= 0, name, f"must be >= 0 m/s, got {v:g}")
     _check(v <= MAX_TARGET_DRIFT_M_S, name,
@@ -455,8 +512,8 @@ def _target(raw: Any, mission: Mission, rng: np.random.Generator) -> _Target:
     if drift is not None and "x" not in sec and "y" not in sec:
         xy = random_point_in_polygon(mission, rng)
     else:
-        xy = (_num(sec, "target", "x"), _num(sec, "target", "y"))
-    v = (_num(sec, "target", "vx", 0.0), _num(sec, "target", "vy", 0.0))
+        xy = (_ranged(sec, "target", "x"), _ranged(sec, "target", "y"))
+    v = (_ranged(sec, "target", "vx", 0.0), _ranged(sec, "target", "vy", 0.0))
     return xy, v, drift, math.radians(turn_deg)
 
 
@@ -467,38 +524,41 @@ def _usv(raw: Any, mission: Mission) -> tuple[DockRegion, float]:
     if "dock" in sec:
         d = _object(sec["dock"], "usv.dock")
         _keys(d, "usv.dock", {"x", "y", "radius_m"})
-        radius = _num(d, "usv.dock", "radius_m", DOCK_RADIUS_M)
-        _check(radius >= 0, "usv.dock.radius_m", f"must be >= 0, got {radius:g}")
-        dock = DockRegion(_num(d, "usv.dock", "x"), _num(d, "usv.dock", "y"), radius)
-    cruise = _num(sec, "usv", "cruise_speed_m_s", 3.0)
-    _check(cruise > 0, "usv.cruise_speed_m_s", f"must be > 0, got {cruise:g}")
+        radius = _ranged(d, "usv.dock", "radius_m", DOCK_RADIUS_M)
+        dock = DockRegion(_ranged(d, "usv.dock", "x"), _ranged(d, "usv.dock", "y"), radius)
+    cruise = _ranged(sec, "usv", "cruise_speed_m_s", 3.0)
     return dock, cruise
 
 
 def _traffic(raw: Any, mission: Mission, rng: np.random.Generator) -> tuple[VesselSpec, ...]:
     if isinstance(raw, Mapping):
         _keys(raw, "traffic", {"count"})
-        count = raw.get("count")
-        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-            raise ScenarioError("traffic.count", f"must be an integer >= 0, got {count!r}")
+        count = json_integer(raw.get("count"))
+        if count is None or not SCENARIO_LIMITS["traffic.count"].holds(count):
+            raise ScenarioError("traffic.count", f"must be an integer in {SCENARIO_LIMITS['traffic.count']}, "
+                                                 f"got {raw.get('count')!r}")
         return random_traffic(mission, count, rng)
     if not isinstance(raw, list):
         raise ScenarioError("traffic", f"expected {{\"count\": N}} or a list of vessels, got {raw!r}")
+    if len(raw) > MAX_TRAFFIC:
+        raise ScenarioError("traffic", f"at most {MAX_TRAFFIC} vessels, got {len(raw)}")
     out = []
     for i, item in enumerate(raw):
         where = f"traffic[{i}]"
         sec = _object(item, where)
         _keys(sec, where, {"x", "y", "vx", "vy", "length_m"})
-        length = _num(sec, where, "length_m", 12.0)
-        _check(length > 0, f"{where}.length_m", f"must be > 0, got {length:g}")
-        out.append(VesselSpec(_num(sec, where, "x"), _num(sec, where, "y"), _num(sec, where, "vx", 0.0),
-                              _num(sec, where, "vy", 0.0), length))
+        length = _ranged(sec, where, "length_m", 12.0, limit="traffic[].length_m")
+        x, y = (_ranged(sec, where, k, limit=f"traffic[].{k}") for k in ("x", "y"))
+        vx, vy = (_ranged(sec, where, k, 0.0, limit=f"traffic[].{k}") for k in ("vx", "vy"))
+        out.append(VesselSpec(x, y, vx, vy, length))
     return tuple(out)
 
 
 def _faults(raw: Any) -> tuple[FaultSpec, ...]:
     if not isinstance(raw, list):
         raise ScenarioError("faults", f"expected a list of {{kind, t_start_s, duration_s}}, got {raw!r}")
+    if len(raw) > MAX_FAULTS:
+        raise ScenarioError("faults", f"at most {MAX_FAULTS} faults, got {len(raw)}")
     kinds = {k.value for k in FaultKind}
     out = []
     for i, item in enumerate(raw):
@@ -506,11 +566,9 @@ def _faults(raw: Any) -> tuple[FaultSpec, ...]:
         sec = _object(item, where)
         _keys(sec, where, {"kind", "t_start_s", "duration_s"})
         kind = sec.get("kind")
-        if kind not in kinds:
+        if not isinstance(kind, str) or kind not in kinds:
             raise ScenarioError(f"{where}.kind", f"must be one of {', '.join(sorted(kinds))}, got {kind!r}")
-        t0 = _num(sec, where, "t_start_s")
-        _check(t0 >= 0, f"{where}.t_start_s", f"must be >= 0, got {t0:g}")
-        dur = _num(sec, where, "duration_s")
-        _check(dur > 0, f"{where}.duration_s", f"must be > 0, got {dur:g}")
+        t0 = _ranged(sec, where, "t_start_s", limit="faults[].t_start_s")
+        dur = _ranged(sec, where, "duration_s", limit="faults[].duration_s")
         out.append(FaultSpec(FaultKind(kind), t0, dur))
     return tuple(out)

@@ -260,16 +260,16 @@ _OK: dict[str, Any] = {"name": "op", "hfov_wide_deg": 60.0, "zoom_max": 10.0}
 
 
 @pytest.mark.parametrize(("change", "message"), [
-    ({"hfov_wide_deg": 200}, "lens.hfov_wide_deg: must be in (0, 180), got 200"),
-    ({"hfov_wide_deg": 0}, "lens.hfov_wide_deg: must be in (0, 180), got 0"),
-    ({"hfov_wide_deg": "60"}, "lens.hfov_wide_deg: must be in (0, 180), got '60'"),
+    ({"hfov_wide_deg": 200}, "lens.hfov_wide_deg: must be in [0.05, 180), got 200"),
+    ({"hfov_wide_deg": 0}, "lens.hfov_wide_deg: must be in [0.05, 180), got 0"),
+    ({"hfov_wide_deg": "60"}, "lens.hfov_wide_deg: must be in [0.05, 180), got '60'"),
     ({"zoom_max": 0.5}, "lens.zoom_max: must be in [1, 1000], got 0.5"),
     ({"zoom_max": math.nan}, "lens.zoom_max: must be in [1, 1000], got nan"),
     ({"name": ""}, "lens.name: must be a non-empty string"),
     ({"name": None}, "lens.name: required"),
     ({"hfov_wide": 60.0}, "lens.hfov_wide: unknown key"),
     ({"zoom_step": -0.1}, "lens.zoom_step: must be 0 or in (0, zoom_max - 1), got -0.1"),
-    ({"table": [[1, 60.0]]}, "lens.table: must be a list of at least 2"),
+    ({"table": [[1, 60.0]]}, "lens.table: must be a list of 2 to 1000"),
     ({"table": [[1, 60.0], [10]]}, "lens.table[1]: must be a [zoom, hfov_deg] pair"),
     ({"table": [[1.5, 60.0], [10, 8.0]]}, "lens.table[0]: must start at zoom 1"),
     ({"table": [[1, 59.0], [10, 8.0]]}, "lens.table[0]: hfov_deg must equal hfov_wide_deg"),
