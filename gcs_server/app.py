@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -29,6 +30,7 @@ from gcs_server import viser_proxy
 from gcs_server.api import config, health, missions, operator, plan, replay, runs, templates, video_view, ws
 from gcs_server.api import vehicle as vehicle_api
 from gcs_server.camera_feed import CameraFeed, video_tap
+from gcs_server.openapi import allowed_methods, build_openapi
 from gcs_server.runtime import Runtime
 from gcs_server.scene import MissionScene, follow_runtime
 from gcs_server.settings import Settings
@@ -53,10 +55,20 @@ def is_console_file(path: str) -> bool:
 class ConsoleFiles(StaticFiles):
     """The console's own files and the vendored libraries; nothing else of ``web/``
     (node_modules, package files, make rules) is served.  Scripts go out as JavaScript whatever
-    the host's MIME table says (browsers refuse an ES module of another type)."""
+    the host's MIME table says (browsers refuse an ES module of another type).
+
+    Mounted at ``/``, it receives every request no route matched, including a route's path with
+    a method the route does not take: that is a 405 with ``Allow`` (an ``OPTIONS`` a 204 with
+    it), not a 404."""
 
     async def get_response(self, path: str, scope: Any) -> Any:
         if not is_console_file(path):
+            allowed = allowed_methods(scope.get("app"), scope)
+            if allowed:
+                allow = ", ".join(sorted(allowed))
+                if scope["method"] == "OPTIONS":
+                    return Response(status_code=204, headers={"Allow": allow})
+                raise StarletteHTTPException(status_code=405, headers={"Allow": allow})
             raise StarletteHTTPException(status_code=404)
         response = await super().get_response(path, scope)
         if path.endswith(".js") and response.status_code == 200:
@@ -138,6 +150,18 @@ async def validation_error(_: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": detail}, status_code=422)
 
 
+async def http_error(request: Request, exc: Exception) -> Response:
+    """HTTP errors as FastAPI answers them, except the 400 of a body that cannot be parsed
+    (malformed multipart data, raised by Starlette and FastAPI before a route runs): that is bad
+    input like any other, a 422 naming ``body`` with the reason."""
+    assert isinstance(exc, StarletteHTTPException)
+    if exc.status_code == 400:
+        reason = str(exc.detail)
+        return JSONResponse({"detail": [{"loc": ["body"], "msg": f"body: {reason}", "type": "value_error",
+                                         "field": "body", "reason": reason}]}, status_code=422)
+    return await http_exception_handler(request, exc)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The application for ``settings`` (default: from the environment); the services start
     with its lifespan."""
@@ -150,10 +174,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.token = token
     app.state.token_created = created
     app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_exception_handler(StarletteHTTPException, http_error)
     for router in (health.router, config.router, plan.router, missions.router, templates.router, runs.router,
                    replay.router, vehicle_api.router, ws.router, video_view.router, operator.router):
         app.include_router(router)
     app.include_router(viser_proxy.router)  # before the "/" mount, which would shadow /viser/
     if WEB_DIR.is_dir():
         app.mount("/", ConsoleFiles(directory=WEB_DIR, html=True), name="web")
+    app.openapi = lambda: build_openapi(app)  # type: ignore[method-assign]
     return app

@@ -3,40 +3,25 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema
 
 from auslun_core.supervision.modes import Mode
 from auslun_core.supervision.run import RunState, ScanProgressState, TrackState
 
-
-class Origin(BaseModel):
-    """Geodetic origin of the local ENU frame (WGS84, degrees and metres)."""
-
-    model_config = ConfigDict(extra="forbid")
-    lat: float = Field(ge=-90, le=90)
-    lon: float = Field(ge=-180, le=180)
-    alt: float = 0.0
-
-
-class MissionCreate(BaseModel):
-    """A mission: the mission-file object, or a GeoJSON / KML polygon with a geodetic origin."""
-
-    model_config = ConfigDict(extra="forbid")
-    mission: dict[str, Any] | None = None
-    geojson: dict[str, Any] | None = None
-    kml: str | None = None
-    origin: Origin | None = None
-    name: str | None = Field(default=None, min_length=1, max_length=200)
+#: the mission document of the OpenAPI document (components, :mod:`gcs_server.openapi`)
+MissionDocumentRef = WithJsonSchema({"allOf": [{"$ref": "#/components/schemas/MissionDocument"}]})
 
 
 class MissionPublic(BaseModel):
+    """A stored mission: ``mission`` is its document in file form (defaults filled in)."""
+
     id: str
     name: str
-    created_at: float
-    updated_at: float
-    mission: dict[str, Any]
+    created_at: float = Field(description="Unix time, s")
+    updated_at: float = Field(description="Unix time, s")
+    mission: Annotated[dict[str, Any], MissionDocumentRef]
 
 
 class MissionSummary(BaseModel):
@@ -47,10 +32,14 @@ class MissionSummary(BaseModel):
 
 
 class RunCreate(BaseModel):
+    """Start a run of a stored mission: its seed, and the simulated world (the scenario file
+    without its mission; default: a random target, the default dock, no traffic or fault)."""
+
     model_config = ConfigDict(extra="forbid")
     mission_id: str = Field(min_length=1, max_length=64)
     seed: int = Field(default=1, ge=0, le=2**31 - 1)
-    scenario: dict[str, Any] | None = None
+    scenario: Annotated[dict[str, Any] | None, WithJsonSchema(
+        {"anyOf": [{"$ref": "#/components/schemas/ScenarioWorld"}, {"type": "null"}]})] = None
 
 
 class RecoveryTest(BaseModel):

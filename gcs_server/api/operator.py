@@ -23,6 +23,7 @@ from fastapi import APIRouter, HTTPException, Request, status
 from pydantic import BaseModel, Field
 
 from gcs_server.api.deps import Auth, RuntimeDep, unprocessable
+from gcs_server.api.errors import errors
 from gcs_server.api.templates import crop_template
 from gcs_server.camera_feed import CameraFeed
 from gcs_server.runtime import NoSuchRun, RunConflict
@@ -74,7 +75,9 @@ def _rad(x: float | None) -> float | None:
     return None if x is None else math.radians(x)
 
 
-@router.post("/{run_id}/designate", dependencies=[Auth])
+@router.post("/{run_id}/designate", dependencies=[Auth],
+             responses=errors(404, 409, e409="the frame is unknown, too old or another run's; the run is not active "
+                              "or not in a mode that takes a designation (the reason is given)"))
 async def designate(run_id: str, req: Designate, request: Request, runtime: RuntimeDep) -> dict[str, object]:
     feed: CameraFeed = request.app.state.camera_feed
     frame = feed.frame(req.frame_id)
@@ -104,7 +107,7 @@ async def designate(run_id: str, req: Designate, request: Request, runtime: Runt
     return out
 
 
-@router.post("/{run_id}/pod", dependencies=[Auth])
+@router.post("/{run_id}/pod", dependencies=[Auth], responses=errors(404, 409, e409="the run is not active"))
 async def pod(run_id: str, req: PodControl, runtime: RuntimeDep) -> dict[str, str]:
     _call(run_id, runtime.pod,
           (math.radians(req.pitch_rate_deg_s), math.radians(req.yaw_rate_deg_s), math.radians(req.hfov_rate_deg_s)),
@@ -112,7 +115,8 @@ async def pod(run_id: str, req: PodControl, runtime: RuntimeDep) -> dict[str, st
     return {"status": "manual pod command queued"}
 
 
-@router.post("/{run_id}/resume", dependencies=[Auth])
+@router.post("/{run_id}/resume", dependencies=[Auth],
+             responses=errors(404, 409, e409="the run is not active or not in MANUAL"))
 async def resume(run_id: str, runtime: RuntimeDep, req: Resume | None = None) -> dict[str, str]:
     _call(run_id, runtime.resume, reason="" if req is None else req.reason)
     return {"status": "resume requested"}

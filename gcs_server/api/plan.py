@@ -1,19 +1,28 @@
 """POST /api/plan: the planner's output for a mission body (nothing saved), with the ground
-footprint of each of its segments for the map."""
+footprint of each of its segments for the map.
+
+It takes the very bodies ``POST /api/missions`` takes (the mission file as it is; a GeoJSON or
+KML polygon by content type, with the origin as query parameters): one reader,
+:func:`gcs_server.api.missions.mission_document`.  A valid mission the planner cannot plan (the
+polygon outside the admissible sector, beyond the detection range, ...) is a 422 naming the
+field like a validation error, with the type ``planning_error``."""
 
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any
+from typing import Any
 
 import numpy as np
-from fastapi import APIRouter, Body
+from fastapi import APIRouter, Request
+from starlette.concurrency import run_in_threadpool
 
 from auslun_core.camera import vfov_from_hfov
 from auslun_core.mission import MissionError
 from auslun_core.planning.plan import ScanPlan
 from auslun_core.planning.report import jsonable, plan_report
 from gcs_server.api.deps import unprocessable, validated_mission
+from gcs_server.api.errors import errors
+from gcs_server.api.missions import MISSION_BODY, AltQuery, LatQuery, LonQuery, media_type, mission_document, read_body
 from gcs_server.scene.geometry import capped_range_m, footprint_band_m, sector_outline_xy
 from gcs_server.schemas import FootprintOut, PlanOut
 
@@ -51,21 +60,33 @@ def footprints(plan: ScanPlan) -> list[FootprintOut]:
 
 def plan_response(body: Any) -> dict[str, Any]:
     """The plan document of ``auslun plan --json --baseline`` for a mission-file object, plus
-    ``footprints``; 422 naming the field when the body is not a valid mission."""
+    ``footprints``; 422 naming the field when the body is not a valid mission or cannot be
+    planned."""
     mission = validated_mission(body)
     try:
         report = plan_report(mission, "auto", with_baseline=True)
     except MissionError as exc:
-        raise unprocessable(exc.field, exc.reason) from exc
+        err = unprocessable(exc.field, exc.reason)
+        err.detail[0]["type"] = "planning_error"
+        raise err from exc
     out: dict[str, Any] = jsonable(report.document)
     out["footprints"] = [f.model_dump() for f in footprints(report.plan)]
     return out
 
 
-@router.post("/plan", response_model=PlanOut)
-def plan(
-    body: Annotated[dict[str, Any], Body(description="a mission-file object (degrees, metres)")],
-) -> dict[str, Any]:
+def _plan_sync(raw: bytes, ctype: str, origin: tuple[float, float, float] | None) -> dict[str, Any]:
+    return plan_response(mission_document(raw, ctype, None, origin))
+
+
+@router.post("/plan", response_model=PlanOut, openapi_extra=MISSION_BODY,
+             responses=errors(415, 422, e422="bad input, or a valid mission the planner cannot plan (type "
+                                            "'planning_error'): each field and the reason"))
+async def plan(request: Request, origin_lat: LatQuery = None, origin_lon: LonQuery = None,
+               origin_alt: AltQuery = 0.0) -> dict[str, Any]:
     """The output of `auslun plan --json --baseline` for this mission, and each segment's
-    footprint on the water (``footprints``) for the map."""
-    return plan_response(body)
+    footprint on the water (``footprints``) for the map.  The same bodies as ``POST
+    /api/missions``."""
+    raw = await read_body(request)
+    origin = None if origin_lat is None or origin_lon is None else (origin_lat, origin_lon, origin_alt)
+    # planning takes up to seconds: off the event loop
+    return await run_in_threadpool(_plan_sync, raw, media_type(request.headers.get("content-type")), origin)

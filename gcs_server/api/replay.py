@@ -7,6 +7,7 @@ import logging
 from fastapi import APIRouter, HTTPException, status
 
 from gcs_server.api.deps import StoreDep
+from gcs_server.api.errors import errors
 from gcs_server.schemas import RunRecord
 
 log = logging.getLogger(__name__)
@@ -14,7 +15,7 @@ log = logging.getLogger(__name__)
 router = APIRouter(prefix="/api/runs", tags=["replay"])
 
 
-@router.get("/{run_id}/record")
+@router.get("/{run_id}/record", responses=errors(404))
 def record(run_id: str, store: StoreDep) -> RunRecord:
     """The run's recorded states, events and mode changes (404 for an unknown run)."""
     run = store.get_run(run_id)

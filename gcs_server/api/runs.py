@@ -10,7 +10,9 @@ from fastapi import APIRouter, HTTPException, status
 from fastapi.responses import PlainTextResponse
 
 from auslun_core.mission import MissionError
+from auslun_core.planning import PlanningError
 from gcs_server.api.deps import Auth, RuntimeDep, StoreDep, unprocessable
+from gcs_server.api.errors import errors
 from gcs_server.runtime import NoSuchRun, RunConflict
 from gcs_server.schemas import RecoveryTest, RunCreate, RunPublic, StateMessage
 from gcs_server.store import TELEMETRY_COLUMNS
@@ -18,12 +20,28 @@ from gcs_server.store import TELEMETRY_COLUMNS
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 
+class CsvResponse(PlainTextResponse):
+    media_type = "text/csv"
+
+
+class NdjsonResponse(PlainTextResponse):
+    media_type = "application/x-ndjson"
+
+
 def _conflict(exc: Exception) -> HTTPException:
     return HTTPException(status.HTTP_409_CONFLICT, str(exc))
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, dependencies=[Auth])
+@router.post("", status_code=status.HTTP_201_CREATED, dependencies=[Auth],
+             responses=errors(404, 409, e404="no such mission", e409="a run is already active, the vehicle is "
+                              "not ready, the mission cannot be planned or lacks its templates (the reason is "
+                              "given)"))
 async def start(req: RunCreate, store: StoreDep, runtime: RuntimeDep) -> RunPublic:
+    """Start a run (one at a time).  A stored mission the planner cannot plan (a polygon outside
+    the sector or beyond the detection range, ...) is a 409 naming the field: the request is
+    well formed, the mission it names cannot be flown; a bad scenario is a 422."""
+    if req.scenario is not None and "mission" in req.scenario:
+        raise unprocessable("scenario.mission", "not taken: the run flies the stored mission of mission_id")
     m = store.get_mission(req.mission_id)
     if m is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no mission {req.mission_id!r}")
@@ -32,6 +50,10 @@ async def start(req: RunCreate, store: StoreDep, runtime: RuntimeDep) -> RunPubl
     except RunConflict as exc:
         raise _conflict(exc) from exc
     except MissionError as exc:
+        if isinstance(exc, PlanningError) or exc.field == "mission" or exc.field.startswith("mission."):
+            field = exc.field.removeprefix("mission.")
+            raise HTTPException(status.HTTP_409_CONFLICT, f"mission {req.mission_id!r} cannot be flown: {field}: "
+                                f"{exc.reason}") from exc
         raise unprocessable(f"scenario.{exc.field}", exc.reason) from exc
     return await get(rid, store, runtime)
 
@@ -41,7 +63,7 @@ def list_(store: StoreDep) -> list[RunPublic]:
     return [RunPublic(**r) for r in store.list_runs()]
 
 
-@router.get("/{run_id}")
+@router.get("/{run_id}", responses=errors(404))
 async def get(run_id: str, store: StoreDep, runtime: RuntimeDep) -> RunPublic:
     r = store.get_run(run_id)
     if r is None:
@@ -52,7 +74,7 @@ async def get(run_id: str, store: StoreDep, runtime: RuntimeDep) -> RunPublic:
     return RunPublic(**r, snapshot=None if snap is None else StateMessage.model_validate(snap))
 
 
-@router.post("/{run_id}/abort", dependencies=[Auth])
+@router.post("/{run_id}/abort", dependencies=[Auth], responses=errors(404, 409, e409="the run has ended"))
 async def abort(run_id: str, runtime: RuntimeDep) -> dict[str, str]:
     try:
         runtime.abort(run_id)
@@ -63,7 +85,8 @@ async def abort(run_id: str, runtime: RuntimeDep) -> dict[str, str]:
     return {"status": "abort requested"}
 
 
-@router.post("/{run_id}/recovery-test", dependencies=[Auth])
+@router.post("/{run_id}/recovery-test", dependencies=[Auth],
+             responses=errors(404, 409, e409="the run has ended or is not in GUIDE (the reason is given)"))
 async def recovery_test(run_id: str, req: RecoveryTest, runtime: RuntimeDep) -> dict[str, str]:
     try:
         runtime.recovery_test(run_id, req.duration_s)
@@ -74,7 +97,8 @@ async def recovery_test(run_id: str, req: RecoveryTest, runtime: RuntimeDep) -> 
     return {"status": f"forced visual loss of {req.duration_s:g} s requested"}
 
 
-@router.get("/{run_id}/telemetry.csv", response_class=PlainTextResponse)
+@router.get("/{run_id}/telemetry.csv", response_class=CsvResponse,
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}}}, **errors(404)})
 def telemetry(run_id: str, store: StoreDep) -> PlainTextResponse:
     if store.get_run(run_id) is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no run {run_id!r}")
@@ -82,12 +106,13 @@ def telemetry(run_id: str, store: StoreDep) -> PlainTextResponse:
     w = csv.writer(buf)
     w.writerow(TELEMETRY_COLUMNS)
     w.writerows(store.telemetry(run_id))
-    return PlainTextResponse(buf.getvalue(), media_type="text/csv")
+    return CsvResponse(buf.getvalue())
 
 
-@router.get("/{run_id}/events.jsonl", response_class=PlainTextResponse)
+@router.get("/{run_id}/events.jsonl", response_class=NdjsonResponse,
+            responses={200: {"content": {"application/x-ndjson": {"schema": {"type": "string"}}}}, **errors(404)})
 def events(run_id: str, store: StoreDep) -> PlainTextResponse:
     if store.get_run(run_id) is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no run {run_id!r}")
     text = "".join(json.dumps(e, default=float) + "\n" for e in store.events(run_id))
-    return PlainTextResponse(text, media_type="application/x-ndjson")
+    return NdjsonResponse(text)

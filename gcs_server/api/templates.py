@@ -21,6 +21,7 @@ from fastapi import APIRouter, File, HTTPException, Response, UploadFile, status
 from pydantic import BaseModel
 
 from gcs_server.api.deps import Auth, StoreDep, unprocessable
+from gcs_server.api.errors import errors
 
 router = APIRouter(prefix="/api/missions", tags=["templates"])
 
@@ -102,7 +103,7 @@ def _mission_or_404(store: StoreDep, mission_id: str) -> None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no mission {mission_id!r}")
 
 
-@router.put("/{mission_id}/templates/{identity}", dependencies=[Auth])
+@router.put("/{mission_id}/templates/{identity}", dependencies=[Auth], responses=errors(404, 422))
 async def put_template(mission_id: str, identity: TemplateIdentity, store: StoreDep,
                        file: Annotated[UploadFile, File(description="the template image")]) -> TemplatePublic:
     """Store (or replace) the mission's template for ``identity``."""
@@ -114,14 +115,15 @@ async def put_template(mission_id: str, identity: TemplateIdentity, store: Store
     return TemplatePublic(**info)
 
 
-@router.get("/{mission_id}/templates")
+@router.get("/{mission_id}/templates", responses=errors(404))
 def list_templates(mission_id: str, store: StoreDep) -> list[TemplatePublic]:
     _mission_or_404(store, mission_id)
     return [TemplatePublic(**t) for t in store.list_templates(mission_id)]
 
 
 @router.get("/{mission_id}/templates/{identity}", response_class=Response,
-            responses={200: {"content": {"image/png": {}}}})
+            responses={200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}}},
+                       **errors(404, e404="no such mission, or no template of that identity")})
 def get_template(mission_id: str, identity: TemplateIdentity, store: StoreDep) -> Response:
     _mission_or_404(store, mission_id)
     png = store.template_png(mission_id, identity.value)
@@ -130,7 +132,8 @@ def get_template(mission_id: str, identity: TemplateIdentity, store: StoreDep) -
     return Response(png, media_type="image/png", headers={"Cache-Control": "no-cache"})
 
 
-@router.delete("/{mission_id}/templates/{identity}", status_code=status.HTTP_204_NO_CONTENT, dependencies=[Auth])
+@router.delete("/{mission_id}/templates/{identity}", status_code=status.HTTP_204_NO_CONTENT, dependencies=[Auth],
+               responses=errors(404, e404="no such mission, or no template of that identity"))
 def delete_template(mission_id: str, identity: TemplateIdentity, store: StoreDep) -> None:
     _mission_or_404(store, mission_id)
     if not store.delete_template(mission_id, identity.value):

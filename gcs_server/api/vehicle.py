@@ -7,6 +7,9 @@ from typing import Any
 from fastapi import APIRouter, HTTPException, Request, status
 
 from gcs_server.api.deps import Auth
+from gcs_server.api.errors import errors
+
+NO_POD = errors(409, e409="the server runs the embedded simulator: no pod to contest")
 
 router = APIRouter(prefix="/api/vehicle", tags=["vehicle"])
 
@@ -20,14 +23,14 @@ def _pod(request: Request) -> Any:
     return pod
 
 
-@router.get("/pod")
+@router.get("/pod", responses=NO_POD)
 def pod_status(request: Request) -> dict[str, Any]:
     """Who holds the gimbal (``ours``, ``taken`` with ``taken_by``, ``not yet``), the contests seen,
     the pod fault and the last notices (another GCS's commands, moves, zooms)."""
     return dict(_pod(request).status())
 
 
-@router.post("/pod/take-control", dependencies=[Auth])
+@router.post("/pod/take-control", dependencies=[Auth], responses=NO_POD)
 def take_control(request: Request) -> dict[str, Any]:
     """Take the gimbal back from another controller (MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE with our
     ids, re-sent until the gimbal manager names us).  ``sent`` is false when it is ours already."""

@@ -40,13 +40,18 @@ def idle_mission(store: Store) -> tuple[tuple[Any, ...], dict[str, Any], str | N
     return None
 
 
-def _plan_of(body: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """A stored mission body's mission document and its plan (the run's planner)."""
+def _plan_of(body: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """A stored mission body's mission document and its plan (the run's planner); no plan for a
+    valid mission the planner cannot plan (it is drawn without rings)."""
     from auslun_core.mission import Mission
-    from auslun_core.planning.rings import RingPlanner
+    from auslun_core.planning.rings import PlanningError, RingPlanner
 
     mission = Mission.from_dict(body)
-    return mission.to_dict(), RingPlanner("auto").plan(mission).to_dict()
+    try:
+        return mission.to_dict(), RingPlanner("auto").plan(mission).to_dict()
+    except PlanningError as exc:
+        log.info("scene: mission %r has no plan (%s)", mission.name, exc)
+        return mission.to_dict(), None
 
 
 def follow_runtime(scene: MissionScene, runtime: Runtime) -> Callable[[dict[str, Any]], None]:

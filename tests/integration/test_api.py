@@ -85,12 +85,17 @@ def test_geojson_and_kml_import(make_client):
             [lon0 + 0.005, lat0 + 0.003], [lon0 + 0.005, lat0 - 0.003]]
     gj = {"type": "Feature", "properties": {"name": "bay east"}, "geometry": {"type": "Polygon", "coordinates": [ring]}}
     with make_client() as c:
-        r = c.post("/api/missions", json={"geojson": gj, "origin": {"lat": lat0, "lon": lon0}}, headers=auth(c))
+        geo = {**auth(c), "Content-Type": "application/geo+json"}
+        r = c.post(f"/api/missions?origin_lat={lat0}&origin_lon={lon0}", content=json.dumps(gj), headers=geo)
         assert r.status_code == 201, r.text
         poly = r.json()["mission"]["polygon"]
         assert r.json()["name"] == "bay east" and len(poly) == 4
         assert 400 < poly[0][0] < 600 and -400 < poly[0][1] < -250  # ~0.005 deg lon east, 0.003 deg lat south
-        assert c.post("/api/missions", json={"geojson": gj}, headers=auth(c)).json()["detail"][0]["field"] == "origin"
+        r = c.post("/api/missions", content=json.dumps(gj), headers=geo)
+        assert r.status_code == 422 and r.json()["detail"][0]["field"] == "origin"
+        # the JSON envelopes of earlier releases for geographic polygons are gone: the error says what to send
+        r = c.post("/api/missions", json={"geojson": gj, "origin": {"lat": lat0, "lon": lon0}}, headers=auth(c))
+        assert r.status_code == 422 and "application/geo+json" in r.json()["detail"][0]["reason"]
         coords = " ".join(f"{lo},{la},0" for lo, la in ring)
         kml = (f"<kml xmlns='http://www.opengis.net/kml/2.2'><Placemark><name>k</name><Polygon><outerBoundaryIs>"
                f"<LinearRing><coordinates>{coords}</coordinates></LinearRing></outerBoundaryIs></Polygon>"

@@ -1,5 +1,7 @@
-"""Property-based API fuzzing from the OpenAPI schema (schemathesis): no 5xx, no traceback
-in a response, and nothing stored from a rejected request."""
+"""Property-based API fuzzing from the OpenAPI schema (schemathesis), in process: no 5xx, no
+traceback in a response, and nothing stored from a rejected request, on the operations that
+write missions (the whole contract, every check on every operation, is
+test_api_contract.py's)."""
 
 import atexit
 import json
@@ -18,7 +20,8 @@ DATA = Path(tempfile.mkdtemp(prefix="auslun-fuzz-")) / "var"
 atexit.register(shutil.rmtree, DATA.parent, True)
 APP = create_app(Settings(data_dir=DATA, speed=50.0, viser_port=0))
 AUTH = {"Authorization": f"Bearer {APP.state.token}"}
-schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
+schema = schemathesis.openapi.from_asgi("/openapi.json", APP).include(
+    method=["POST", "PUT", "DELETE"], path_regex="^/api/missions")
 
 
 def stored() -> str:

@@ -34,8 +34,8 @@ export async function saveMission() {
   const updating = Boolean(state.missionId);
   try {
     const rec = updating
-      ? await api('PUT', `api/missions/${encodeURIComponent(state.missionId)}`, { body: { mission }, auth: true, what: 'Saving the mission' })
-      : await api('POST', 'api/missions', { body: { mission }, auth: true, what: 'Saving the mission' });
+      ? await api('PUT', `api/missions/${encodeURIComponent(state.missionId)}`, { body: mission, auth: true, what: 'Saving the mission' })
+      : await api('POST', 'api/missions', { body: mission, auth: true, what: 'Saving the mission' });
     state.base = JSON.parse(JSON.stringify(rec && rec.mission ? rec.mission : mission));
     state.missionId = rec && rec.id ? rec.id : state.missionId;
     state.dirty = false;

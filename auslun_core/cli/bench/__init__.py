@@ -8,6 +8,7 @@ benchmark, each with its command and its parser.
     auslun bench serve [--clients N ...] [--duration S] [--rest-requests N] [--json]
     auslun bench vision [--frames N] [--seed S] [--codec h264|h265|none] [--bitrate BPS] [--json]
     auslun bench video [--frames N] [--bitrate B] [--rate HZ] [--duration S] [--json]
+    auslun bench api [--seed S] [--max-examples N] [--phases P,..] [--workers N] [--json]
 
 Role: part of the command-line edge.  Benchmarks read the wall clock, start processes and
 open sockets; they print through :func:`auslun_core.cli.common.emit` (degrees, a table or
@@ -24,7 +25,7 @@ from typing import Any
 
 def add_parsers(bench_sub: Any) -> None:
     """Register every ``auslun bench`` sub-command, in the order ``--help`` lists them."""
-    from auslun_core.cli.bench import estimation, mission, plan, serve, video, vision
+    from auslun_core.cli.bench import api, estimation, mission, plan, serve, video, vision
 
     plan.add_parsers(bench_sub)
     estimation.add_parsers(bench_sub)
@@ -32,3 +33,4 @@ def add_parsers(bench_sub: Any) -> None:
     serve.add_parsers(bench_sub)
     vision.add_parsers(bench_sub)
     video.add_parsers(bench_sub)
+    api.add_parsers(bench_sub)
