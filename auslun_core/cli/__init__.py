@@ -6,7 +6,8 @@
     auslun campaign [--scenario S] [--runs N] [--workers N] [--engine local|dask] [--json]
     auslun sim-vehicle [--scenario S] [--udp HOST:PORT] [--video tcp:HOST:PORT] [--write-templates DIR]
     auslun serve [--host H] [--port P] [--link sim|mavlink] [--mavlink CONNECTION] [--video tcp:HOST:PORT]
-    auslun bench plan|estimate|link|mission|serve|vision ...
+    auslun remote missions add|list ..., auslun remote runs start|abort|watch ... [--server URL] [--json]
+    auslun bench plan|estimate|link|mission|serve|vision|video|api ...
 
 MISSION is a mission JSON file or the name of a shipped case (yas, corridor, bay).
 
@@ -23,6 +24,7 @@ module              commands
 ``estimate``        ``auslun estimate``
 ``mission``         ``auslun simulate``, ``campaign``, ``sim-vehicle``
 ``serve``           ``auslun serve``
+``remote``          ``auslun remote missions ...``, ``auslun remote runs ...`` (an HTTP client of a server)
 ``bench/``          every ``auslun bench ...`` (one module per benchmark)
 ``common``          the shared base: ``emit``, ``CliError``, the exit code, the machine line
 ``plotting``        the plan figure
@@ -52,7 +54,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     import, a tenth of a second) are built only when ``argv`` names ``bench``, or when no
     ``argv`` is given: ``auslun simulate``, run hundreds of times by campaigns and timed by
     ``bench mission``, does not pay for them."""
-    from auslun_core.cli import bench, estimate, mission, plan, serve
+    from auslun_core.cli import bench, estimate, mission, plan, remote, serve
 
     ap = argparse.ArgumentParser(
         prog="auslun",
@@ -68,6 +70,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     estimate.add_parsers(sub)
     mission.add_parsers(sub)
     serve.add_parsers(sub)
+    remote.add_parsers(sub)
     if argv is None or "bench" in argv:
         bench.add_parsers(bench_sub)
     return ap
