@@ -10,7 +10,8 @@
                  [--tls-cert FILE --tls-key FILE | --insecure-http] [--require-token]
     auslun token rotate [--data-dir D] [--viewer]
     auslun cert [--out DIR] [--host NAME ...] [--days N]
-    auslun bench plan|estimate|link|mission|serve|vision ...
+    auslun remote missions add|list ..., auslun remote runs start|abort|watch ... [--server URL] [--json]
+    auslun bench plan|estimate|link|mission|serve|vision|video|api ...
 
 MISSION is a mission JSON file or the name of a shipped case (yas, corridor, bay).
 
@@ -29,6 +30,7 @@ module              commands
 ``replay``          ``auslun replay`` (a recorded MAVLink run re-run from its .tlog)
 ``serve``           ``auslun serve``
 ``security``        ``auslun token rotate``, ``auslun cert``
+``remote``          ``auslun remote missions ...``, ``auslun remote runs ...`` (an HTTP client of a server)
 ``bench/``          every ``auslun bench ...`` (one module per benchmark)
 ``common``          the shared base: ``emit``, ``CliError``, the exit code, the machine line
 ``plotting``        the plan figure
@@ -58,7 +60,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     import, a tenth of a second) are built only when ``argv`` names ``bench``, or when no
     ``argv`` is given: ``auslun simulate``, run hundreds of times by campaigns and timed by
     ``bench mission``, does not pay for them."""
-    from auslun_core.cli import bench, estimate, mission, plan, replay, security, serve
+    from auslun_core.cli import bench, estimate, mission, plan, remote, replay, security, serve
 
     ap = argparse.ArgumentParser(
         prog="auslun",
@@ -76,6 +78,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     replay.add_parsers(sub)
     serve.add_parsers(sub)
     security.add_parsers(sub)
+    remote.add_parsers(sub)
     if argv is None or "bench" in argv:
         bench.add_parsers(bench_sub)
     return ap

@@ -21,6 +21,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
 
 from gcs_server.api.deps import StoreDep
+from gcs_server.api.errors import errors
 from gcs_server.camera_feed import pack
 from gcs_server.schemas import FrameIndex, RunRecord
 
@@ -36,7 +37,7 @@ def _no_run(run_id: str) -> HTTPException:
     return HTTPException(status.HTTP_404_NOT_FOUND, f"no run {run_id!r}")
 
 
-@router.get("/{run_id}/record")
+@router.get("/{run_id}/record", responses=errors(404))
 def record(run_id: str, store: StoreDep) -> RunRecord:
     """The run's recorded states, events and mode changes (404 for an unknown run)."""
     run = store.get_run(run_id)
