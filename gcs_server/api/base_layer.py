@@ -26,6 +26,7 @@ from typing import Annotated
 from fastapi import APIRouter, File, HTTPException, Query, Response, UploadFile, status
 
 from gcs_server.api.deps import Auth, StoreDep, unprocessable
+from gcs_server.api.errors import errors
 from gcs_server.base_layer import (
     MAX_FILE_BYTES,
     BaseLayerError,
@@ -49,7 +50,8 @@ def _header_text(text: str) -> str:
 
 @router.post("/base-layer", dependencies=[Auth], response_class=Response,
              responses={200: {"content": {"image/png": {}},
-                              "description": "the image; X-Bounds-M: west,south,east,north (local metres)"}})
+                              "description": "the image; X-Bounds-M: west,south,east,north (local metres)"},
+                        **errors(404, 422, e404="no such mission")})
 def base_layer(store: StoreDep, file: Annotated[UploadFile, File(description="a GeoTIFF or an MBTiles file")],
                origin_lat: Annotated[float, Query(ge=-90, le=90, description="origin latitude (deg, WGS84)")],
                origin_lon: Annotated[float, Query(ge=-180, le=180, description="origin longitude (deg, WGS84)")],

@@ -51,7 +51,7 @@ def record(run_id: str, store: StoreDep) -> RunRecord:
                      rate_hz=round(rate, 3), states=states, events=store.events(run_id), modes=run["modes"])
 
 
-@router.get("/{run_id}/frames")
+@router.get("/{run_id}/frames", responses=errors(404))
 def frames(run_id: str, store: StoreDep) -> FrameIndex:
     """The run's recorded camera frames: mission time and frame id of each (404 for an unknown run;
     an empty index for a run recorded without them)."""
@@ -64,7 +64,8 @@ def frames(run_id: str, store: StoreDep) -> FrameIndex:
 
 @router.get("/{run_id}/frames/{t_s}", response_class=Response,
             responses={200: {"content": {FRAME_MEDIA_TYPE: {}, "image/jpeg": {}},
-                             "description": "the packed frame (or, with format=jpeg, its JPEG)"}})
+                             "description": "the packed frame (or, with format=jpeg, its JPEG)"},
+                       **errors(404, 422, e404="no such run, or no frame recorded by then")})
 def frame(run_id: str, store: StoreDep,
           t_s: Annotated[float, Path(ge=0, allow_inf_nan=False,
                                      description="mission time, s: the frame recorded at or just before it")],
