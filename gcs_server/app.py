@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import secrets
+import sqlite3
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -138,6 +139,12 @@ async def validation_error(_: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": detail}, status_code=422)
 
 
+async def storage_error(_: Request, exc: Exception) -> JSONResponse:
+    """503 when the store cannot do what a route asked (a full disk, ...): counted and logged by
+    the store's health, which ``/api/health`` shows."""
+    return JSONResponse({"detail": f"storage: {exc} (see /api/health)"}, status_code=503)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The application for ``settings`` (default: from the environment); the services start
     with its lifespan."""
@@ -150,6 +157,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.token = token
     app.state.token_created = created
     app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_exception_handler(sqlite3.Error, storage_error)
     for router in (health.router, config.router, plan.router, missions.router, templates.router, runs.router,
                    replay.router, vehicle_api.router, ws.router, video_view.router, operator.router, base_layer.router):
         app.include_router(router)

@@ -21,6 +21,12 @@ record is thinned to half and recorded at half the rate), and keeps the latest s
 stream: a :class:`~gcs_server.schemas.StateMessage` (degrees) made from the run's
 :class:`~auslun_core.supervision.run.RunState` (SI units), kept as its JSON-ready dict.
 Nothing here blocks the event loop for longer than one tick.
+
+When a write of the run's record fails (a full disk: :class:`~gcs_server.store.StorageHealth`),
+the run is aborted with a ``storage`` event saying why, as an operator's abort would: a run whose
+record cannot be kept cannot be replayed or audited, and an operator who learns it from the
+stream and ``/api/health`` decides what comes next (decision; the issue leaves continuing or
+stopping open, and stopping is the state the supervisor knows how to leave the vehicles in).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import sqlite3
 import time
 from collections.abc import Callable
 from typing import Any
@@ -107,6 +114,8 @@ class Runtime:
         self.simulator: Simulator | None = None  # the active (or last) run's simulator; None on MAVLink
         self.state: dict[str, Any] = idle_state()
         self._task: asyncio.Task[None] | None = None
+        self._starting = False  # a start is building its run (in a worker thread)
+        self._unsaved_ends: dict[str, tuple[str, str | None, dict[str, Any]]] = {}  # runs whose end the store refused
         self._recent: list[dict[str, Any]] = []
         self.plan_doc: dict[str, Any] | None = None
         self.mission_doc: dict[str, Any] | None = None
@@ -119,10 +128,27 @@ class Runtime:
     def active(self) -> bool:
         return self._task is not None and not self._task.done()
 
-    def start(self, mission_id: str, mission_body: dict[str, Any], seed: int,
-              scenario: dict[str, Any] | None) -> str:
-        if self.active:
-            raise RunConflict(f"a run is already active: {self.run_id}")
+    async def start(self, mission_id: str, mission_body: dict[str, Any], seed: int,
+                    scenario: dict[str, Any] | None) -> str:
+        """Start a run; its id.  The run (the simulator, or the MAVLink run on the vehicle's
+        drivers) is built in a worker thread: it plans the mission, tens of milliseconds that
+        would otherwise stall the state stream of every viewer at each start (``bench soak``).
+
+        Raises:
+            RunConflict: a run is active or starting, or the vehicle is not ready.
+            MissionError: a bad scenario (names the field).
+        """
+        if self.active or self._starting:
+            raise RunConflict(f"a run is already {'active: ' + str(self.run_id) if self.active else 'starting'}")
+        self._starting = True
+        self._store_unsaved_ends()
+        try:
+            return await self._start(mission_id, mission_body, seed, scenario)
+        finally:
+            self._starting = False
+
+    async def _start(self, mission_id: str, mission_body: dict[str, Any], seed: int,
+                     scenario: dict[str, Any] | None) -> str:
         spec = dict(scenario or {})
         spec["mission"] = mission_body
         spec.setdefault("target", "random")
@@ -140,10 +166,12 @@ class Runtime:
                 self.run_templates = self._templates(mission_id)
                 self.vehicle.load_templates(self.run_templates)
             self.vehicle.use_lens(scen.mission.pod.lens)  # the mission's own lens record, else --lens
-            run = MissionRun(self.vehicle.drivers, supervisor_for(scen), duration_s=scen.duration_s, real_link=True)
+            drivers = self.vehicle.drivers
+            run = await asyncio.to_thread(lambda: MissionRun(drivers, supervisor_for(scen), duration_s=scen.duration_s,
+                                                             real_link=True))
             active = _Active(run, run.poll, paced=False)
         else:
-            sim = Simulator(scen, seed)
+            sim = await asyncio.to_thread(Simulator, scen, seed)
             active = _Active(sim.run, sim.tick, paced=True)
         rid = self.store.create_run(mission_id, seed, scenario)
         self.active_run, self.run_id = active, rid
@@ -268,8 +296,13 @@ class Runtime:
         rec = _Recorder(self.writer, self.store, rid)
         seq = 0
         run = active.run
+        failed0 = self.store.health.failed_writes  # write failures before the run: not its business
+        storage_stopped = False
         try:
             while not run.done:
+                if not storage_stopped and self.store.health.failed_writes > failed0:
+                    storage_stopped = True
+                    self._storage_failed(rid, run)
                 events = active.advance()
                 if events is None:  # no new frame from the vehicle yet
                     await asyncio.sleep(MAVLINK_POLL_S)
@@ -298,13 +331,38 @@ class Runtime:
             final = self._publish(rid, run, status)
             self.writer.submit(self.store.add_telemetry, rid, _telemetry_row(final))
             rec.offer(final, force=True)
-            self.writer.submit(self.store.finish_run, rid, status, summary["outcome"], summary)
+            self.writer.submit(self._finish, rid, status, summary["outcome"], summary)
         except asyncio.CancelledError:
-            self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "server shutdown"})
+            self.writer.submit(self._finish, rid, "interrupted", None, {"reason": "server shutdown"})
             raise
         except Exception:  # pragma: no cover - a bug in the loop must not leave the run "running"
             log.exception("run %s failed", rid)
-            self.writer.submit(self.store.finish_run, rid, "interrupted", None, {"reason": "internal error"})
+            self.writer.submit(self._finish, rid, "interrupted", None, {"reason": "internal error"})
+
+    def _finish(self, rid: str, status: str, outcome: str | None, summary: dict[str, Any]) -> None:
+        """The run's end, stored (in the writer thread); kept to be stored again at the next start
+        or shutdown if the store cannot take it now (a full disk), so that a run whose end could
+        not be written is not left ``running`` (or, after a restart, ``interrupted``) once the
+        disk has room again."""
+        try:
+            self.store.finish_run(rid, status, outcome, summary)
+        except sqlite3.Error:
+            self._unsaved_ends[rid] = (status, outcome, summary)
+            raise
+        self._unsaved_ends.pop(rid, None)
+
+    def _store_unsaved_ends(self) -> None:
+        for rid, (status, outcome, summary) in list(self._unsaved_ends.items()):
+            self.writer.submit(self._finish, rid, status, outcome, summary)
+
+    def _storage_failed(self, rid: str, run: MissionRun) -> None:
+        """A write of the run's record failed: a ``storage`` event, and the run aborted."""
+        health = self.store.health
+        reason = (f"storage failed ({health.last_error}; {health.free_bytes()} bytes free): the run's record "
+                  "cannot be kept, so the run is aborted")
+        log.error("run %s: %s", rid, reason)
+        run.note("storage", reason, error=health.last_error, failed_writes=health.failed_writes)
+        run.command(OperatorCommand(OperatorKind.ABORT, reason=reason))
 
     def _publish(self, rid: str, run: MissionRun, status: str) -> dict[str, Any]:
         st = StateMessage.of_run(run.state(), status=status, run_id=rid, wall_time=time.time(),
@@ -314,9 +372,11 @@ class Runtime:
             self.on_state(st)
         return st
 
-    def take_recent_events(self) -> None:
-        """Called by the stream after a state was sent: events go out once."""
-        self._recent = []
+    def take_recent_events(self) -> list[dict[str, Any]]:
+        """The events since the last call, for the stream's next message (each goes out once;
+        the state's own ``events``, for ``GET /api/state``, are the last 20 of them)."""
+        out, self._recent = self._recent, []
+        return out
 
     async def shutdown(self) -> None:
         if self._task is not None and not self._task.done():
@@ -325,6 +385,7 @@ class Runtime:
                 await self._task
             except asyncio.CancelledError:
                 pass
+        self._store_unsaved_ends()
         self.writer.close()
 
 

@@ -80,10 +80,14 @@ class RunPublic(BaseModel):
 
 
 class Health(BaseModel):
-    status: str
+    status: str = Field(description="ok, or degraded while the store's writes fail (see storage)")
     version: str
     link: str = "sim"
     vehicle: dict[str, Any] | None = None
+    storage: dict[str, Any] | None = Field(default=None, description="the store: ok, failed_writes, last_error, "
+                                           "last_error_at (Unix s), free_bytes, pending_writes, writer_errors")
+    stream: dict[str, Any] | None = Field(default=None, description="the state stream: viewers, published, "
+                                          "delivered, replaced (unsent, by a newer state in a viewer's mailbox)")
 
 
 class ModeInfo(BaseModel):
@@ -303,6 +307,9 @@ class StateMessage(BaseModel):
     truth: TruthOut | None = Field(default=None, description="simulated runs only")
     link: LinkOut | None = Field(default=None, description="MAVLink runs only")
     events: list[RecentEvent] = []
+    seq: int | None = Field(default=None, ge=1, description="the stream's message number (1, 2, ... from the server's "
+                            "start; a gap: messages replaced in this client's one-slot mailbox before it took them); "
+                            "none on the state sent at connection and on GET /api/state")
 
     @classmethod
     def idle(cls, wall_time: float) -> StateMessage:

@@ -4,18 +4,34 @@ state message, JSON, a few per mission second).
 
 A run that was still ``running`` when the server stopped is marked ``interrupted`` at the
 next start; nothing else is touched.  Every write is its own transaction, so a crash loses at
-most the row being written.
+most the row being written (``auslun bench crash``: SIGKILLs at random moments of runs, then
+``PRAGMA integrity_check`` and every mission and finished run checked).
+
+A write that fails (a full disk: ``database or disk is full``; a file-size limit: ``disk I/O
+error``) raises as before and is counted in :class:`StorageHealth` (``/api/health`` under
+``storage``; logged at once, then at most once every ``LOG_EVERY_S`` while it goes on): the
+runtime stops the active run on it, the routes answer 503 naming the storage, and reads go on.
 """
 
 from __future__ import annotations
 
+import functools
 import json
+import logging
+import math
+import queue
+import shutil
 import sqlite3
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+
+log = logging.getLogger(__name__)
+
+LOG_EVERY_S = 10.0  # while writes keep failing, one log line per this many seconds
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS missions (
@@ -46,23 +62,100 @@ TELEMETRY_COLUMNS = ("t_s", "mode", "pod_pitch_deg", "pod_yaw_deg", "hfov_deg", 
                      "target_sigma_m", "usv_x_m", "usv_y_m", "usv_sigma_m", "usv_target_distance_m")
 
 
+class StorageHealth:
+    """What the store's writes met: the failed ones counted, the last error and when, ``ok``
+    again after the next write that succeeds.  Thread-safe (the writer thread and the routes)."""
+
+    def __init__(self, data_dir: Path) -> None:
+        self.data_dir = data_dir
+        self._lock = threading.Lock()
+        self.ok = True
+        self.failed_writes = 0
+        self.last_error: str | None = None
+        self.last_error_at: float | None = None
+        self._logged_at = -math.inf
+        self._unlogged = 0
+
+    def failed(self, what: str, exc: BaseException) -> None:
+        """A write (``what``: the store method) failed with ``exc``: counted and logged (the first
+        of a series at once, with the free space; then a summary every ``LOG_EVERY_S``)."""
+        now = time.monotonic()
+        with self._lock:
+            first = self.ok
+            self.ok = False
+            self.failed_writes += 1
+            self.last_error, self.last_error_at = f"{what}: {exc}", time.time()
+            self._unlogged += 1
+            due = first or now - self._logged_at >= LOG_EVERY_S
+            if due:
+                self._logged_at, n, self._unlogged = now, self._unlogged, 0
+        if first:
+            log.error("storage: a write failed (%s: %s); %s bytes free in %s", what, exc, self.free_bytes(),
+                      self.data_dir)
+        elif due:
+            log.error("storage: %d more writes failed (last: %s: %s); %d failed in all", n, what, exc,
+                      self.failed_writes)
+
+    def succeeded(self) -> None:
+        if not self.ok:
+            with self._lock:
+                was, self.ok = self.ok, True
+            if not was:
+                log.warning("storage: writes succeed again (%d failed in all)", self.failed_writes)
+
+    def free_bytes(self) -> int | None:
+        try:
+            return int(shutil.disk_usage(self.data_dir).free)
+        except OSError:
+            return None
+
+    def as_dict(self) -> dict[str, Any]:
+        with self._lock:
+            return {"ok": self.ok, "failed_writes": self.failed_writes, "last_error": self.last_error,
+                    "last_error_at": self.last_error_at, "free_bytes": self.free_bytes()}
+
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _writes(fn: _F) -> _F:
+    """A store method that writes: its sqlite3 errors are counted in the store's health (and
+    raised as before), its success clears the health's failing state."""
+
+    @functools.wraps(fn)
+    def wrapper(self: Store, *args: Any, **kw: Any) -> Any:
+        try:
+            out = fn(self, *args, **kw)
+        except sqlite3.Error as exc:
+            self.health.failed(fn.__name__, exc)
+            raise
+        self.health.succeeded()
+        return out
+
+    return wrapper  # type: ignore[return-value]
+
+
 class BackgroundWriter:
     """Runs store writes on one worker thread, in order, so that the event loop never waits
-    for SQLite.  ``close()`` drains the queue."""
+    for SQLite.  ``close()`` drains the queue.  A write that fails is dropped: a sqlite3 error
+    is counted and logged by the store (:class:`StorageHealth`), anything else (a bug) is logged
+    with its traceback and counted in ``errors``; the writes after it go on."""
 
     def __init__(self) -> None:
-        import queue
-
         self._q: queue.Queue[tuple[Any, tuple[Any, ...]] | None] = queue.Queue()
+        self.errors = 0
         self._thread = threading.Thread(target=self._run, name="store-writer", daemon=True)
         self._thread.start()
+
+    @property
+    def pending(self) -> int:
+        """Writes queued and not yet done."""
+        return self._q.qsize()
 
     def submit(self, fn: Any, *args: Any) -> None:
         self._q.put((fn, args))
 
     def _run(self) -> None:
-        import logging
-
         while True:
             item = self._q.get()
             if item is None:
@@ -70,8 +163,11 @@ class BackgroundWriter:
             fn, args = item
             try:
                 fn(*args)
-            except Exception:  # pragma: no cover - logged, the stream goes on
-                logging.getLogger(__name__).exception("store write failed")
+            except sqlite3.Error:
+                pass  # counted and logged by the store's health
+            except Exception:
+                self.errors += 1
+                log.exception("store write %s failed", getattr(fn, "__name__", fn))
 
     def close(self) -> None:
         self._q.put(None)
@@ -83,6 +179,7 @@ class Store:
 
     def __init__(self, data_dir: Path) -> None:
         data_dir.mkdir(parents=True, exist_ok=True)
+        self.health = StorageHealth(data_dir)
         self.path = data_dir / "auslun.sqlite3"
         self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
         self._db.row_factory = sqlite3.Row
@@ -91,8 +188,12 @@ class Store:
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")
             self._db.executescript(SCHEMA)
-            self.interrupted = self._db.execute(
-                "UPDATE runs SET status='interrupted', ended_at=? WHERE status='running'", (time.time(),)).rowcount
+            try:
+                self.interrupted = self._db.execute(
+                    "UPDATE runs SET status='interrupted', ended_at=? WHERE status='running'", (time.time(),)).rowcount
+            except sqlite3.Error as exc:  # e.g. a full disk: the server starts, reads, and says so
+                self.interrupted = 0
+                self.health.failed("mark_interrupted", exc)
 
     def close(self) -> None:
         with self._lock:
@@ -103,18 +204,21 @@ class Store:
             return list(self._db.execute(sql, args))
 
     # ------------------------------------------------------------------ missions
+    @_writes
     def create_mission(self, name: str, body: dict[str, Any]) -> dict[str, Any]:
         mid = uuid.uuid4().hex[:12]
         now = time.time()
         self._q("INSERT INTO missions VALUES (?, ?, ?, ?, ?)", (mid, name, json.dumps(body), now, now))
         return self.get_mission(mid) or {}
 
+    @_writes
     def update_mission(self, mid: str, name: str, body: dict[str, Any]) -> dict[str, Any] | None:
         with self._lock:
             n = self._db.execute("UPDATE missions SET name=?, body=?, updated_at=? WHERE id=?",
                                  (name, json.dumps(body), time.time(), mid)).rowcount
         return self.get_mission(mid) if n else None
 
+    @_writes
     def delete_mission(self, mid: str) -> bool:
         with self._lock:
             self._db.execute("BEGIN")
@@ -140,6 +244,7 @@ class Store:
                 for r in self._q("SELECT id, name, created_at, updated_at FROM missions ORDER BY created_at")]
 
     # ------------------------------------------------------------------ detector templates
+    @_writes
     def put_template(self, mid: str, identity: str, png: bytes, width_px: int, height_px: int,
                      filename: str | None) -> dict[str, Any] | None:
         """Store (or replace) a mission's template image; None if the mission does not exist."""
@@ -166,22 +271,26 @@ class Store:
         rows = self._q("SELECT png FROM templates WHERE mission_id=? AND identity=?", (mid, identity))
         return bytes(rows[0]["png"]) if rows else None
 
+    @_writes
     def delete_template(self, mid: str, identity: str) -> bool:
         with self._lock:
             return bool(self._db.execute("DELETE FROM templates WHERE mission_id=? AND identity=?",
                                          (mid, identity)).rowcount)
 
     # ------------------------------------------------------------------ runs
+    @_writes
     def create_run(self, mission_id: str, seed: int, scenario: dict[str, Any] | None) -> str:
         rid = uuid.uuid4().hex[:12]
         self._q("INSERT INTO runs (id, mission_id, seed, scenario, status, mode, started_at) VALUES (?,?,?,?,?,?,?)",
                 (rid, mission_id, seed, json.dumps(scenario) if scenario else None, "running", "IDLE", time.time()))
         return rid
 
+    @_writes
     def finish_run(self, rid: str, status: str, outcome: str | None, summary: dict[str, Any]) -> None:
         self._q("UPDATE runs SET status=?, outcome=?, ended_at=?, summary=? WHERE id=?",
                 (status, outcome, time.time(), json.dumps(summary, default=float), rid))
 
+    @_writes
     def set_run_mode(self, rid: str, mode: str) -> None:
         self._q("UPDATE runs SET mode=? WHERE id=?", (mode, rid))
 
@@ -222,6 +331,7 @@ class Store:
         return rows[0]["name"] if rows else None
 
     # ------------------------------------------------------------------ events and telemetry
+    @_writes
     def add_events(self, rid: str, first_seq: int, events: list[dict[str, Any]]) -> None:
         rows = [(rid, first_seq + i, float(e["t_s"]), e["kind"], e["reason"], json.dumps(e.get("data", {}),
                                                                                           default=float))
@@ -233,6 +343,7 @@ class Store:
         return [{"t_s": r["t_s"], "kind": r["kind"], "reason": r["reason"], **json.loads(r["data"])}
                 for r in self._q("SELECT * FROM events WHERE run_id=? ORDER BY seq", (rid,))]
 
+    @_writes
     def add_telemetry(self, rid: str, row: dict[str, Any]) -> None:
         self._q(f"INSERT INTO telemetry (run_id, {', '.join(TELEMETRY_COLUMNS)}) VALUES "
                 f"(?, {', '.join('?' * len(TELEMETRY_COLUMNS))})", (rid, *(row.get(c) for c in TELEMETRY_COLUMNS)))
@@ -242,6 +353,7 @@ class Store:
                                           "ORDER BY t_s", (rid,))]
 
     # ------------------------------------------------------------------ the replay record
+    @_writes
     def add_state(self, rid: str, t_s: float, state: dict[str, Any]) -> None:
         """One recorded state of a run (the compact state message, for the replay)."""
         self._q("INSERT INTO states VALUES (?, ?, ?)", (rid, float(t_s), json.dumps(state, separators=(",", ":"))))
@@ -249,6 +361,7 @@ class Store:
     def state_count(self, rid: str) -> int:
         return int(self._q("SELECT COUNT(*) FROM states WHERE run_id=?", (rid,))[0][0])
 
+    @_writes
     def thin_states(self, rid: str) -> int:
         """Halve a run's record: drop every other state (the first and last are kept); returns
         the number left.  The runtime calls it when a run's record reaches its bound."""

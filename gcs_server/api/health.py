@@ -14,10 +14,15 @@ router = APIRouter(prefix="/api", tags=["health"])
 @router.get("/health")
 def health(request: Request) -> Health:
     """Server status, the link, and on a MAVLink link what has been heard from the vehicle (open,
-    like the other read-only routes)."""
+    like the other read-only routes); the store's write failures (``status`` is ``degraded``
+    while writes fail) and the state stream's counters."""
     vehicle = getattr(request.app.state, "vehicle", None)
-    return Health(status="ok", version=__version__, link=request.app.state.settings.link,
-                  vehicle=vehicle.status() if vehicle is not None else None)
+    storage = request.app.state.store.health.as_dict()
+    storage["pending_writes"] = request.app.state.runtime.writer.pending
+    storage["writer_errors"] = request.app.state.runtime.writer.errors
+    return Health(status="ok" if storage["ok"] else "degraded", version=__version__,
+                  link=request.app.state.settings.link, vehicle=vehicle.status() if vehicle is not None else None,
+                  storage=storage, stream=request.app.state.broadcaster.stats())
 
 
 @router.get("/auth", dependencies=[Auth])

@@ -28,7 +28,7 @@ async def start(req: RunCreate, store: StoreDep, runtime: RuntimeDep) -> RunPubl
     if m is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no mission {req.mission_id!r}")
     try:
-        rid = runtime.start(req.mission_id, m["mission"], req.seed, req.scenario)
+        rid = await runtime.start(req.mission_id, m["mission"], req.seed, req.scenario)
     except RunConflict as exc:
         raise _conflict(exc) from exc
     except MissionError as exc:

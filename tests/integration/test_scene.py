@@ -200,7 +200,7 @@ def test_runtime_wiring(tmp_path: Path) -> None:
         try:
             body, _ = case("corridor")
             mid = store.create_mission("corridor", body)["id"]
-            runtime.start(mid, body, 1, None)
+            await runtime.start(mid, body, 1, None)
             t0 = time.monotonic()
             while s.run_id is None and time.monotonic() - t0 < 10:
                 await asyncio.sleep(0.01)

@@ -1,5 +1,6 @@
 // The server pill of the top bar (GET /api/health): status, version, link and, on a MAVLink
-// link, whether the vehicle is ready and, with a video stream, its state, rate, timing and latency.
+// link, whether the vehicle is ready and, with a video stream, its state, rate, timing and latency;
+// while the store's writes fail (a full disk), the storage error.
 import { setPill } from './util.js';
 import { api } from './api.js';
 import { state } from './state.js';
@@ -27,7 +28,8 @@ export async function checkHealth() {
     const link = h.link === 'mavlink' && v
       ? ` · MAVLink ${v.device}: ${v.ready ? 'vehicle ready' : 'waiting (' + v.missing.join('; ') + ')'}`
       : (h.link ? ` · link ${h.link}` : '');
-    setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${link}${videoText(v && v.video)}`,
+    const storage = h.storage && !h.storage.ok ? ` · storage failing: ${h.storage.last_error}` : '';
+    setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${storage}${link}${videoText(v && v.video)}`,
       h.status === 'ok' && (!v || v.ready) && videoOk(v && v.video));
     return true;
   } catch (err) {

@@ -8,6 +8,9 @@ benchmark, each with its command and its parser.
     auslun bench serve [--clients N ...] [--duration S] [--rest-requests N] [--json]
     auslun bench vision [--frames N] [--seed S] [--codec h264|h265|none] [--bitrate BPS] [--json]
     auslun bench video [--frames N] [--bitrate B] [--rate HZ] [--duration S] [--json]
+    auslun bench crash [--kills N] [--seed S] [--speed X] [--json]
+    auslun bench soak [--mission-time S] [--speed X] [--viewers N] [--json]
+    auslun bench fuzz [--packets N] [--video-packets N] [--parts mavlink,video,disk] [--json]
 
 Role: part of the command-line edge.  Benchmarks read the wall clock, start processes and
 open sockets; they print through :func:`auslun_core.cli.common.emit` (degrees, a table or
@@ -24,7 +27,7 @@ from typing import Any
 
 def add_parsers(bench_sub: Any) -> None:
     """Register every ``auslun bench`` sub-command, in the order ``--help`` lists them."""
-    from auslun_core.cli.bench import estimation, mission, plan, serve, video, vision
+    from auslun_core.cli.bench import crash, estimation, fuzz, mission, plan, serve, soak, video, vision
 
     plan.add_parsers(bench_sub)
     estimation.add_parsers(bench_sub)
@@ -32,3 +35,6 @@ def add_parsers(bench_sub: Any) -> None:
     serve.add_parsers(bench_sub)
     vision.add_parsers(bench_sub)
     video.add_parsers(bench_sub)
+    crash.add_parsers(bench_sub)  # the reliability evidence: crash, soak, fuzz
+    soak.add_parsers(bench_sub)
+    fuzz.add_parsers(bench_sub)

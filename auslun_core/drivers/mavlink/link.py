@@ -141,6 +141,63 @@ class IntervalRequests:
             q.popleft()
 
 
+#: at most this many components are kept (the UAV's and the USV's always); a HEARTBEAT from a new
+#: one past it drops the silent ones, or is refused and counted if none is silent
+MAX_COMPONENTS = 64
+#: a UAV time stamp further ahead of the link clock than ``CLOCK_SLACK_S`` plus ``CLOCK_MAX_RATE``
+#: times the wall time since the clock last moved is taken only when ``CLOCK_JUMP_CONFIRMATIONS``
+#: stamps in a row agree with it (within ``CLOCK_JUMP_AGREE_S``): a corrupted or forged stamp would
+#: otherwise push the clock, which only moves forward, out of reach of the real ones (the run's
+#: frame clock would stop).  The rate allows a simulated vehicle faster than real time (x20 in the
+#: tests); a real jump (the link back after a long loss) costs two messages.
+CLOCK_SLACK_S = 2.0
+CLOCK_MAX_RATE = 100.0
+CLOCK_JUMP_CONFIRMATIONS = 3
+CLOCK_JUMP_AGREE_S = 10.0
+ERROR_LOG_EVERY_S = 10.0  # while errors go on, one summary line per this many seconds
+
+
+class LinkErrors:
+    """What a link received that it could not use, counted by kind (``/api/health``, the fuzz
+    benchmark) and logged: the first of each kind at once, then a summary at most every
+    :data:`ERROR_LOG_EVERY_S`.  Thread-safe enough for counters (the receive thread writes).
+
+    Kinds: ``bad_data`` (pymavlink's BAD_DATA: bad CRC, framing or length), ``receive_errors``
+    (the parser or the socket raised), ``handler_errors`` (a driver's handler raised on a
+    message), ``clock_rejected`` (a UAV time stamp too far ahead, :data:`CLOCK_SLACK_S`),
+    ``components_refused`` (a new component past :data:`MAX_COMPONENTS`), ``setup_changes_refused``
+    (a set-up answer that would change what the drivers settled on, e.g. the gimbal manager's
+    device, :class:`~auslun_core.drivers.mavlink.pod.MavlinkPod`)."""
+
+    KINDS = ("bad_data", "receive_errors", "handler_errors", "clock_rejected", "components_refused",
+             "setup_changes_refused")
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.counts = dict.fromkeys(self.KINDS, 0)
+        self._unlogged = dict.fromkeys(self.KINDS, 0)
+        self._logged_at = -1e18
+
+    def count(self, kind: str, detail: str = "") -> None:
+        first = self.counts[kind] == 0
+        self.counts[kind] += 1
+        self._unlogged[kind] += 1
+        now = time.monotonic()
+        if first:
+            log.warning("mavlink %s: first %s%s", self.name, kind.replace("_", " "), f" ({detail})" if detail else "")
+            self._unlogged[kind] = 0
+        elif now - self._logged_at >= ERROR_LOG_EVERY_S:
+            self._logged_at = now
+            news = {k: v for k, v in self._unlogged.items() if v}
+            self._unlogged = dict.fromkeys(self.KINDS, 0)
+            log.warning("mavlink %s: since the last report %s; in all %s", self.name,
+                        ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in news.items()),
+                        ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in self.counts.items() if v))
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.counts)
+
+
 class MavlinkLink:
     """A MAVLink 2 connection as a GCS, with discovery, heartbeats and a receive thread.
 
@@ -169,6 +226,9 @@ class MavlinkLink:
         self._clock = 0.0  # UAV autopilot time (s)
         self._handlers: list[Callable[[Any], None]] = []
         self._services: list[Callable[[float], None]] = []
+        self.errors = LinkErrors(device)  # what could not be used, counted and logged
+        self._clock_candidate: tuple[float, int] | None = None  # a far-ahead stamp and how many agreed
+        self._clock_wall_s = 0.0  # monotonic time the clock last moved
         self.odometry_reset_counter: int | None = None
         self.odometry_estimator_type: int | None = None
         self._thread = threading.Thread(target=self._run, name=f"mavlink-link {device}", daemon=True)
@@ -280,16 +340,23 @@ class MavlinkLink:
                 log.debug("receive failed: %s", exc)
                 time.sleep(0.05)
                 continue
+            except Exception as exc:  # the parser on a malformed packet: counted, the thread goes on
+                self.errors.count("receive_errors", f"{type(exc).__name__}: {exc}")
+                continue
             while msg is not None:
                 self._dispatch(msg)
                 try:
                     msg = self._conn.recv_match(blocking=False)
                 except OSError:
                     msg = None
+                except Exception as exc:
+                    self.errors.count("receive_errors", f"{type(exc).__name__}: {exc}")
+                    msg = None
 
     def _dispatch(self, msg: Any) -> None:
         mtype = msg.get_type()
         if mtype == "BAD_DATA":
+            self.errors.count("bad_data", str(getattr(msg, "reason", "")))
             return
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         with self._cond:
@@ -310,13 +377,33 @@ class MavlinkLink:
                 elif mtype == "ODOMETRY":
                     t = msg.time_usec / 1e6
                 if t is not None and t > self._clock:
-                    self._clock = t
+                    self._advance_clock(t)
             for h in self._handlers:
                 try:
                     h(msg)
-                except Exception:
-                    log.exception("mavlink handler failed on %s", mtype)
+                except Exception as exc:
+                    if self.errors.counts["handler_errors"] == 0:
+                        log.exception("mavlink handler failed on %s", mtype)
+                    self.errors.count("handler_errors", f"{mtype}: {type(exc).__name__}: {exc}")
             self._cond.notify_all()
+
+    def _advance_clock(self, t: float) -> None:
+        """The UAV's time stamp ``t`` (> the clock): taken, unless it is too far ahead of a
+        running clock and not yet confirmed (:data:`CLOCK_SLACK_S` and the constants after it)."""
+        now = time.monotonic()
+        ahead = t - self._clock
+        if self._clock == 0.0 or ahead <= CLOCK_SLACK_S + CLOCK_MAX_RATE * (now - self._clock_wall_s):
+            self._clock, self._clock_wall_s, self._clock_candidate = t, now, None
+            return
+        cand = self._clock_candidate
+        n = cand[1] + 1 if cand is not None and 0.0 <= t - cand[0] <= CLOCK_JUMP_AGREE_S else 1
+        if n >= CLOCK_JUMP_CONFIRMATIONS:
+            log.warning("mavlink %s: the UAV's clock jumped %.1f s ahead (%d stamps agree): taken", self.errors.name,
+                        ahead, n)
+            self._clock, self._clock_wall_s, self._clock_candidate = t, now, None
+            return
+        self._clock_candidate = (t, n)
+        self.errors.count("clock_rejected", f"{ahead:.1f} s ahead")
 
     def is_for_us(self, msg: Any) -> bool:
         """A COMMAND_ACK's target (MAVLink 2 extension fields; 0 or absent: anyone) is us."""
@@ -328,6 +415,12 @@ class MavlinkLink:
             return
         now = time.monotonic()
         c = self.components.get(src)
+        if c is None and len(self.components) >= MAX_COMPONENTS:
+            keep = {k for k, v in self.components.items() if v is self.uav or v is self.usv or self.alive(v)}
+            self.components = {k: v for k, v in self.components.items() if k in keep}
+            if len(self.components) >= MAX_COMPONENTS:
+                self.errors.count("components_refused", f"sys {src[0]} comp {src[1]}")
+                return
         if c is None:
             c = Component(src[0], src[1], int(msg.type), int(msg.autopilot), now)
             self.components[src] = c
@@ -430,6 +523,7 @@ __all__ = [
     "Component",
     "IntervalRequests",
     "LinkClock",
+    "LinkErrors",
     "LinkParams",
     "MavlinkLink",
     "MessageCounter",

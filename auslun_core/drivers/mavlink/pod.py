@@ -273,7 +273,18 @@ class MavlinkPod:
             return
         mtype = msg.get_type()
         if mtype == "GIMBAL_MANAGER_INFORMATION":
-            c = link.components.get((msg.get_srcSystem(), msg.get_srcComponent()))
+            # the answer to our set-up request is kept for the link's lifetime: a later one (the
+            # manager sends it once) that names another manager or device is not taken, since a
+            # corrupted or forged one made every pitch/yaw command go to a gimbal that is not
+            # there, silently (``bench fuzz``)
+            src = (msg.get_srcSystem(), msg.get_srcComponent())
+            if self._info:
+                if int(msg.gimbal_device_id) != self._device_id or (
+                        self._manager is not None and src != (self._manager.sysid, self._manager.compid)):
+                    link.errors.count("setup_changes_refused", f"GIMBAL_MANAGER_INFORMATION from {src[0]}/{src[1]}, "
+                                                               f"device {int(msg.gimbal_device_id)}")
+                return
+            c = link.components.get(src)
             if c is not None:
                 self._manager = c
             self._device_id = int(msg.gimbal_device_id)

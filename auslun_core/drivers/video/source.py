@@ -12,6 +12,12 @@ vision detector.  Its thread opens the stream with low-latency options (``fflags
 - ``join_discards``: packets that could not decode before the first frame of a connection (a
   receiver that joins a live stream mid-GOP has no parameter sets or reference yet: normal, and
   not a fault); ``decode_errors``: undecodable packets after that first frame (loss or corruption);
+- ``corrupt_frames``: frames the decoder made from damaged data and flagged corrupt (FFmpeg
+  conceals the damage; they are passed on like the others, since a frame with a lost slice is
+  mostly sound and the estimators gate what is off, and counted);
+- ``read_errors``: anything else that broke a connection's reading (the stream is closed and
+  opened again, as after a stream error; never the end of the thread);
+- while errors go on, one log line every ``ERROR_LOG_EVERY_S`` sums them up;
 - a stream that fails to open, errors, or stays silent for ``read_timeout_s`` is closed and opened
   again after a back-off that doubles from ``backoff_min_s`` to ``backoff_max_s`` (reset by a
   decoded frame).  :attr:`StreamSource.state` is ``connecting``, ``streaming``, ``stalled`` (open
@@ -62,6 +68,7 @@ log = logging.getLogger(__name__)
 LOW_LATENCY_OPTIONS = {"fflags": "nobuffer+discardcorrupt", "flags": "low_delay", "probesize": "262144",
                        "analyzeduration": "1000000", "max_delay": "0", "reorder_queue_size": "0"}
 STATES = ("connecting", "streaming", "stalled", "backoff", "closed")
+ERROR_LOG_EVERY_S = 10.0
 
 
 class _StreamEnd(Exception):
@@ -121,6 +128,9 @@ class StreamSource:
         self._latencies: deque[float] = deque(maxlen=50)
         self._last_stamp_counter: int | None = None
         self.frames = self.frames_dropped = self.frames_lost = self.decode_errors = self.join_discards = 0
+        self.corrupt_frames = self.read_errors = 0
+        self._errors_logged: tuple[float, int] = (time.monotonic(), 0)  # (when, error total then)
+        self._logged_decode = self._logged_corrupt = 0
         self.connects = self.connect_failures = self.stream_errors = 0
         self.stamped_frames = 0
         self.timing = "none"
@@ -194,7 +204,8 @@ class StreamSource:
         return {"uri": self.address, "state": self.state, "codec": self.codec,
                 "size": [self.width_px, self.height_px], "frames": self.frames, "fps": round(self.fps, 2),
                 "frames_dropped": self.frames_dropped, "frames_lost": self.frames_lost,
-                "decode_errors": self.decode_errors, "join_discards": self.join_discards, "connects": self.connects,
+                "decode_errors": self.decode_errors, "corrupt_frames": self.corrupt_frames,
+                "read_errors": self.read_errors, "join_discards": self.join_discards, "connects": self.connects,
                 "connect_failures": self.connect_failures, "stream_errors": self.stream_errors,
                 "timing": self.timing, "latency_ms": round(1e3 * self.latency_s, 1),
                 "latency_measured": self.latency_measured, "last_frame_age_s": age, "last_error": self.last_error}
@@ -266,6 +277,10 @@ class StreamSource:
                 self.stream_errors += 1
                 self.last_error = f"read: {exc}"
                 log.info("video %s lost: %s", self.address, exc)
+            except Exception as exc:  # damaged data that broke the reader: open the stream again
+                self.read_errors += 1
+                self.last_error = f"read: {type(exc).__name__}: {exc}"
+                log.exception("video %s: reading failed; the stream is opened again", self.address)
             finally:
                 try:
                     container.close()
@@ -305,15 +320,32 @@ class StreamSource:
             except av.error.InvalidDataError as exc:
                 if got:
                     self.decode_errors += 1
+                    self._log_errors()
                 else:  # joined mid-stream: no parameter sets or reference frame yet
                     self.join_discards += 1
                 log.debug("video %s: undecodable packet: %s", self.address, exc)
                 continue
             for frame in frames:
+                if frame.is_corrupt:
+                    self.corrupt_frames += 1
+                    self._log_errors()
                 st = stamps.pop(int(frame.pts), None) if frame.pts is not None else None
                 self._publish(frame.to_ndarray(format="bgr24"), st)
                 got = True
         raise _StreamEnd("end of stream")
+
+    def _log_errors(self) -> None:
+        """One warning for the first damaged packet or frame, then one every ``ERROR_LOG_EVERY_S``."""
+        total = self.decode_errors + self.corrupt_frames
+        when, then = self._errors_logged
+        now = time.monotonic()
+        if then == 0 or now - when >= ERROR_LOG_EVERY_S:
+            self._errors_logged = (now, total)
+            log.warning("video %s: damaged data: %d undecodable packets and %d corrupt frames since the last report "
+                        "(%d and %d in all; %d frames lost)", self.address, self.decode_errors - self._logged_decode,
+                        self.corrupt_frames - self._logged_corrupt, self.decode_errors, self.corrupt_frames,
+                        self.frames_lost)
+            self._logged_decode, self._logged_corrupt = self.decode_errors, self.corrupt_frames
 
     def _publish(self, img: Image, stamp: FrameStamp | None) -> None:
         now_v = self._clock()
