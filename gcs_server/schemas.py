@@ -84,7 +84,8 @@ class Health(BaseModel):
     version: str
     link: str = "sim"
     vehicle: dict[str, Any] | None = None
-    storage: dict[str, Any] | None = Field(default=None, description="the store: ok, failed_writes, last_error, "
+    storage: dict[str, Any] | None = Field(default=None, description="the store: ok (no write failed in the last "
+                                           "30 s), writes_ok (the newest write succeeded), failed_writes, last_error, "
                                            "last_error_at (Unix s), free_bytes, pending_writes, writer_errors")
     stream: dict[str, Any] | None = Field(default=None, description="the state stream: viewers, published, "
                                           "delivered, replaced (unsent, by a newer state in a viewer's mailbox)")

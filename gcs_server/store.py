@@ -9,8 +9,9 @@ most the row being written (``auslun bench crash``: SIGKILLs at random moments o
 
 A write that fails (a full disk: ``database or disk is full``; a file-size limit: ``disk I/O
 error``) raises as before and is counted in :class:`StorageHealth` (``/api/health`` under
-``storage``; logged at once, then at most once every ``LOG_EVERY_S`` while it goes on): the
-runtime stops the active run on it, the routes answer 503 naming the storage, and reads go on.
+``storage``, ``degraded`` until none has failed for ``DEGRADED_HOLD_S``; logged at once, then at
+most once every ``LOG_EVERY_S`` while it goes on): the runtime stops the active run on it, the
+routes answer 503 naming the storage, and reads go on.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from typing import Any, TypeVar
 log = logging.getLogger(__name__)
 
 LOG_EVERY_S = 10.0  # while writes keep failing, one log line per this many seconds
+DEGRADED_HOLD_S = 30.0  # the health says degraded until no write has failed for this long
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS missions (
@@ -63,26 +65,34 @@ TELEMETRY_COLUMNS = ("t_s", "mode", "pod_pitch_deg", "pod_yaw_deg", "hfov_deg", 
 
 
 class StorageHealth:
-    """What the store's writes met: the failed ones counted, the last error and when, ``ok``
-    again after the next write that succeeds.  Thread-safe (the writer thread and the routes)."""
+    """What the store's writes met, thread-safe (the writer thread and the routes): the failed
+    ones counted, the last error and when; ``writes_ok`` is whether the newest write succeeded,
+    ``ok`` whether none failed in the last ``DEGRADED_HOLD_S`` (decision: on a nearly full disk
+    small writes still fit between failing ones, and an ``ok`` that flips at each was no
+    statement of the problem)."""
 
     def __init__(self, data_dir: Path) -> None:
         self.data_dir = data_dir
         self._lock = threading.Lock()
-        self.ok = True
+        self.writes_ok = True
         self.failed_writes = 0
         self.last_error: str | None = None
         self.last_error_at: float | None = None
+        self._failed_mono = -math.inf
         self._logged_at = -math.inf
         self._unlogged = 0
+
+    @property
+    def ok(self) -> bool:
+        return time.monotonic() - self._failed_mono >= DEGRADED_HOLD_S
 
     def failed(self, what: str, exc: BaseException) -> None:
         """A write (``what``: the store method) failed with ``exc``: counted and logged (the first
         of a series at once, with the free space; then a summary every ``LOG_EVERY_S``)."""
         now = time.monotonic()
         with self._lock:
-            first = self.ok
-            self.ok = False
+            first = self.writes_ok
+            self.writes_ok, self._failed_mono = False, now
             self.failed_writes += 1
             self.last_error, self.last_error_at = f"{what}: {exc}", time.time()
             self._unlogged += 1
@@ -97,9 +107,9 @@ class StorageHealth:
                       self.failed_writes)
 
     def succeeded(self) -> None:
-        if not self.ok:
+        if not self.writes_ok:
             with self._lock:
-                was, self.ok = self.ok, True
+                was, self.writes_ok = self.writes_ok, True
             if not was:
                 log.warning("storage: writes succeed again (%d failed in all)", self.failed_writes)
 
@@ -111,8 +121,9 @@ class StorageHealth:
 
     def as_dict(self) -> dict[str, Any]:
         with self._lock:
-            return {"ok": self.ok, "failed_writes": self.failed_writes, "last_error": self.last_error,
-                    "last_error_at": self.last_error_at, "free_bytes": self.free_bytes()}
+            return {"ok": self.ok, "writes_ok": self.writes_ok, "failed_writes": self.failed_writes,
+                    "last_error": self.last_error, "last_error_at": self.last_error_at,
+                    "free_bytes": self.free_bytes()}
 
 
 _F = TypeVar("_F", bound=Callable[..., Any])

@@ -28,7 +28,8 @@ export async function checkHealth() {
     const link = h.link === 'mavlink' && v
       ? ` · MAVLink ${v.device}: ${v.ready ? 'vehicle ready' : 'waiting (' + v.missing.join('; ') + ')'}`
       : (h.link ? ` · link ${h.link}` : '');
-    const storage = h.storage && !h.storage.ok ? ` · storage failing: ${h.storage.last_error}` : '';
+    const storage = h.storage && !h.storage.ok
+      ? ` · storage ${h.storage.writes_ok ? 'failed' : 'failing'}: ${h.storage.last_error}` : '';
     setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${storage}${link}${videoText(v && v.video)}`,
       h.status === 'ok' && (!v || v.ready) && videoOk(v && v.video));
     return true;

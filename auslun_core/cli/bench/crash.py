@@ -189,8 +189,9 @@ def _verify(server: ServerProcess, ledger: _Ledger) -> dict[str, Any]:
 
 
 def bench_crash(kills: int = 20, seed: int = 1, speed: float = 50.0, work_dir: Path | None = None,
-                progress: Any = None) -> dict[str, Any]:
-    """``kills`` SIGKILLs and restarts on one data directory; the figures (module docstring)."""
+                progress: Any = None, kill_window_s: tuple[float, float] = (0.3, 6.0)) -> dict[str, Any]:
+    """``kills`` SIGKILLs and restarts on one data directory, each a random time within
+    ``kill_window_s`` into its cycle; the figures (module docstring)."""
     import numpy as np
 
     rng = random.Random(seed)
@@ -209,7 +210,7 @@ def bench_crash(kills: int = 20, seed: int = 1, speed: float = 50.0, work_dir: P
                                                                     random.Random(rng.random()), bodies, counts),
                                       daemon=True)
             writer.start()
-            kill_after_s = rng.uniform(0.3, 6.0)
+            kill_after_s = rng.uniform(*kill_window_s)
             kill_at = time.monotonic() + kill_after_s
             now = {"doing": "no mission yet"}
             seen: dict[str, str] = {}

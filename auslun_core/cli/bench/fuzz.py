@@ -535,7 +535,9 @@ def fuzz_disk(work: Path, method: str = "auto") -> dict[str, Any]:
                     filler.unlink()
                 save = c.post("/api/missions", json={"mission": load_mission("corridor").to_dict()})
                 out["save_after_free_http"] = save.status_code
-                out["health_after_free"] = c.get("/api/health").json().get("status")
+                hf = c.get("/api/health").json()
+                out["health_after_free"] = hf.get("status")
+                out["writes_ok_after_free"] = (hf.get("storage") or {}).get("writes_ok")
                 nxt = c.post("/api/runs", json={"mission_id": mid})  # stores the aborted run's end first
                 out["next_run_http"] = nxt.status_code
                 out["run_stored_status_after_free"] = c.get(f"/api/runs/{rid}").json().get("status")
@@ -618,9 +620,10 @@ def cmd_bench_fuzz(args: argparse.Namespace) -> int:
         emit(f"  /api/health {d['health_http']} {d['health_status']}: {d['storage']}")
         emit(f"  a save answers {d['save_when_full_http']} ({d['save_when_full_detail']}), reads "
              f"{d['read_when_full_http']}; the run stored as {d['run_stored_status']}"
-             + (f"; after freeing space a save answers {d.get('save_after_free_http')}, the health is "
-                f"{d.get('health_after_free')}, the next run starts ({d.get('next_run_http')}) and the aborted run "
-                f"is stored as {d.get('run_stored_status_after_free')}" if d["method"] == "tmpfs" else "")
+             + (f"; after freeing space a save answers {d.get('save_after_free_http')} (writes_ok "
+                f"{d.get('writes_ok_after_free')}, the health {d.get('health_after_free')} for 30 s), the next run "
+                f"starts ({d.get('next_run_http')}) and the aborted run is stored as "
+                f"{d.get('run_stored_status_after_free')}" if d["method"] == "tmpfs" else "")
              + f"; {d['log_storage_errors']} storage lines in the log; server "
                f"{'alive' if not _crashed(d) else 'CRASHED'}")
     emit(f"crashes: {res['crashes']}; seed {res['seed']}; loopback; data in {res['work_dir']}; "
