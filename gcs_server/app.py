@@ -13,6 +13,7 @@ loopback the reads, the streams and the 3D scene are open; off loopback each nee
 from __future__ import annotations
 
 import logging
+import sqlite3
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -185,6 +186,12 @@ async def http_error(request: Request, exc: Exception) -> Response:
     return await http_exception_handler(request, exc)
 
 
+async def storage_error(_: Request, exc: Exception) -> JSONResponse:
+    """503 when the store cannot do what a route asked (a full disk, ...): counted and logged by
+    the store's health, which ``/api/health`` shows."""
+    return JSONResponse({"detail": f"storage: {exc} (see /api/health)"}, status_code=503)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The application for ``settings`` (default: from the environment); the services start
     with its lifespan."""
@@ -206,6 +213,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.token_created = "operator" in created
     app.add_exception_handler(RequestValidationError, validation_error)
     app.add_exception_handler(StarletteHTTPException, http_error)
+    app.add_exception_handler(sqlite3.Error, storage_error)
     for router in (health.router, config.router, plan.router, missions.router, templates.router, runs.router,
                    records.router, replay.router, vehicle_api.router, ws.router, video_view.router, operator.router,
                    base_layer.router, session.router):

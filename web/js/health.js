@@ -1,6 +1,7 @@
 // The server pill of the top bar (GET /api/health): status, version, link and, on a MAVLink
 // link, whether the vehicle is ready, whether the link is signed and what signing dropped, and,
-// with a video stream, its state, rate, timing and latency.
+// with a video stream, its state, rate, timing and latency; while the store's writes fail (a full
+// disk), the storage error.
 import { setPill } from './util.js';
 import { api, closeSession, getToken, openSession } from './api.js';
 import { state } from './state.js';
@@ -41,7 +42,9 @@ export async function checkHealth() {
       ? ` · MAVLink ${v.device}: ${v.ready ? 'vehicle ready' : 'waiting (' + v.missing.join('; ') + ')'}`
       : (h.link ? ` · link ${h.link}` : '');
     const signing = h.link === 'mavlink' && v ? signingText(v.signing) : '';
-    setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${link}${signing}`
+    const storage = h.storage && !h.storage.ok
+      ? ` · storage ${h.storage.writes_ok ? 'failed' : 'failing'}: ${h.storage.last_error}` : '';
+    setPill('server-status', `server ${h.status}${h.version ? ' · v' + h.version : ''}${storage}${link}${signing}`
       + videoText(v && v.video),
       h.status === 'ok' && (!v || v.ready) && videoOk(v && v.video));
     return true;
