@@ -86,7 +86,7 @@ def test_a_full_store_stops_the_run_with_a_storage_event(tmp_path: Path) -> None
         h = c.get("/api/health").json()
         assert h["status"] == "degraded" and h["storage"]["ok"] is False and h["storage"]["failed_writes"] >= 1
         assert "database or disk is full" in h["storage"]["last_error"]
-        big = dict(mission, name="m" * 8000)  # more than the free room left in the pages (no new page may come)
+        big = dict(mission, notes="m" * 8000)  # kept and ignored: more than the free room left in the pages
         r = c.post("/api/missions", json={"mission": big}, headers=hdr)
         assert r.status_code == 503 and r.json()["detail"].startswith("storage: database or disk is full")
         assert c.get("/api/missions").status_code == 200 and c.get(f"/api/runs/{rid}").status_code == 200
