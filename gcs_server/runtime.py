@@ -132,7 +132,8 @@ class Runtime:
                     scenario: dict[str, Any] | None) -> str:
         """Start a run; its id.  The run (the simulator, or the MAVLink run on the vehicle's
         drivers) is built in a worker thread: it plans the mission, tens of milliseconds that
-        would otherwise stall the state stream of every viewer at each start (``bench soak``).
+        would otherwise stall the state stream of every viewer at each start (``bench soak``);
+        the store's work too (its lock may be held by the writer through a WAL checkpoint).
 
         Raises:
             RunConflict: a run is active or starting, or the vehicle is not ready.
@@ -163,7 +164,7 @@ class Runtime:
             if missing:
                 raise RunConflict(f"the vehicle on {self.vehicle.device} is not ready: {'; '.join(missing)}")
             if self.vehicle.needs_templates:
-                self.run_templates = self._templates(mission_id)
+                self.run_templates = await asyncio.to_thread(self._templates, mission_id)
                 self.vehicle.load_templates(self.run_templates)
             self.vehicle.use_lens(scen.mission.pod.lens)  # the mission's own lens record, else --lens
             drivers = self.vehicle.drivers
@@ -173,7 +174,7 @@ class Runtime:
         else:
             sim = await asyncio.to_thread(Simulator, scen, seed)
             active = _Active(sim.run, sim.tick, paced=True)
-        rid = self.store.create_run(mission_id, seed, scenario)
+        rid = await asyncio.to_thread(self.store.create_run, mission_id, seed, scenario)  # off the loop, as the run
         self.active_run, self.run_id = active, rid
         self.simulator = sim
         self.plan_doc = active.run.plan.to_dict()

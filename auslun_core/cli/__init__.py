@@ -6,7 +6,7 @@
     auslun campaign [--scenario S] [--runs N] [--workers N] [--engine local|dask] [--json]
     auslun sim-vehicle [--scenario S] [--udp HOST:PORT] [--video tcp:HOST:PORT] [--write-templates DIR]
     auslun serve [--host H] [--port P] [--link sim|mavlink] [--mavlink CONNECTION] [--video tcp:HOST:PORT]
-    auslun bench plan|estimate|link|mission|serve|vision ...
+    auslun bench plan|estimate|link|mission|serve|vision|video|crash|soak|fuzz ...
 
 MISSION is a mission JSON file or the name of a shipped case (yas, corridor, bay).
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import csv
 import io
 import json
@@ -24,7 +25,7 @@ def _conflict(exc: Exception) -> HTTPException:
 
 @router.post("", status_code=status.HTTP_201_CREATED, dependencies=[Auth])
 async def start(req: RunCreate, store: StoreDep, runtime: RuntimeDep) -> RunPublic:
-    m = store.get_mission(req.mission_id)
+    m = await asyncio.to_thread(store.get_mission, req.mission_id)
     if m is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no mission {req.mission_id!r}")
     try:
@@ -43,7 +44,9 @@ def list_(store: StoreDep) -> list[RunPublic]:
 
 @router.get("/{run_id}")
 async def get(run_id: str, store: StoreDep, runtime: RuntimeDep) -> RunPublic:
-    r = store.get_run(run_id)
+    # the store in a worker thread: its lock may be held by the writer through a WAL checkpoint
+    # (130 ms measured, more on a busy disk), and the event loop that streams the state must not wait
+    r = await asyncio.to_thread(store.get_run, run_id)
     if r is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no run {run_id!r}")
     snap = runtime.state if runtime.run_id == run_id else None

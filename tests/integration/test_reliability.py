@@ -35,8 +35,9 @@ def test_crash_loop_restarts_clean_and_loses_nothing(tmp_path: Path) -> None:
     assert res["integrity_ok"] == 5, [c["integrity"] for c in res["cycles"]]
     assert res["lost_or_changed"] == 0 and res["clean_restarts"] == 5, res["cycles"]
     assert res["missions_acknowledged"] > 0 and res["runs_started"] >= 5
-    assert res["runs_interrupted"] >= 1  # some kills came mid-run: marked, not left running
-    assert res["runs_finished"] + res["runs_interrupted"] <= res["runs_started"]
+    # some kills came mid-run: those runs are marked, not left running; one run at most per kill
+    # (a kill may cut a start after the run was stored and before its answer came: not counted started)
+    assert 1 <= res["runs_interrupted"] <= 5
 
 
 def test_soak_loses_nothing_it_does_not_count(tmp_path: Path) -> None:
@@ -55,7 +56,8 @@ def test_mavlink_fuzz_mid_run_the_link_works_again(tmp_path: Path) -> None:
     _show("mavlink fuzz", res)
     assert res["server_alive"] and res["server_exit_code"] in (0, -15) and res["log_tracebacks"] == 0
     assert res["link_errors"]["bad_data"] > 1000 and res["link_errors"]["handler_errors"] == 0
-    assert res["link_works_after_s"] is not None and res["link_works_after_s"] < 3.0  # goal 1 s, printed above
+    assert res["run_running_after_fuzz"] and res["link_works_after_s"] is not None, res["link_check"]
+    assert res["link_works_after_s"] < 3.0  # goal 1 s, printed above
     assert res["run_status"] == "completed" and res["run_outcome"] == "handoff", res["run_modes"]
 
 

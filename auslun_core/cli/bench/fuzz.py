@@ -11,7 +11,8 @@ that the link or run works again afterwards, or stops safely with a clear event.
     vehicle's own ids (which only MAVLink 2 signing can tell apart); ``v1`` MAVLink 1 frames;
     ``multi``, several in one datagram.  After the last one: the time until the link works
     again (the vehicle ready, a new message from the UAV, and the run stepping on a new camera
-    frame), then the run's outcome.  The kernel's drops on the GCS's socket are read from
+    frame; the vehicle at x10, x4 for a fuzz longer than 5 s, so that the run outlasts it), then
+    the run's outcome.  The kernel's drops on the GCS's socket are read from
     ``/proc/net/udp``.
 ``video``
     ``auslun serve --link mavlink --video udp://...`` and an H.264 MPEG-TS stream sent to it
@@ -189,8 +190,12 @@ def _wait(pred: Callable[[], Any], timeout_s: float, step_s: float = 0.1) -> Any
 
 def fuzz_mavlink(work: Path, packets: int = 100_000, rate_hz: float = 5000.0, seed: int = 1,
                  progress: Callable[[int], None] | None = None) -> dict[str, Any]:
-    """The ``mavlink`` part (module docstring); its figures."""
+    """The ``mavlink`` part (module docstring); its figures.  The vehicle runs at x10, slower
+    for a long fuzz (x4 past 5 s of it), so that the run outlasts the fuzz: the link check
+    wants a new frame stepped after it."""
     import httpx
+
+    vehicle_speed = 10.0 if packets / rate_hz <= 5.0 else 4.0
 
     udp = free_port(socket.SOCK_DGRAM)
     server = ServerProcess(work / "var-mavlink", work / "serve-mavlink.log",
@@ -198,10 +203,11 @@ def fuzz_mavlink(work: Path, packets: int = 100_000, rate_hz: float = 5000.0, se
     server.start()
     vlog = open(work / "sim-vehicle.log", "wb")  # noqa: SIM115
     vehicle = subprocess.Popen([sys.executable, "-m", "auslun_core.cli", "sim-vehicle", "--scenario", "corridor",
-                                "--seed", "3", "--udp", f"127.0.0.1:{udp}", "--speed", "10", "--duration", "900"],
+                                "--seed", "3", "--udp", f"127.0.0.1:{udp}", "--speed", f"{vehicle_speed:g}",
+                                "--duration", "900"],
                                stdout=vlog, stderr=subprocess.STDOUT)
     base = server.base
-    out: dict[str, Any] = {"packets": packets, "rate_hz": rate_hz}
+    out: dict[str, Any] = {"packets": packets, "rate_hz": rate_hz, "vehicle_speed": vehicle_speed}
     try:
         h = _wait(lambda: (lambda j: j if j and j["vehicle"]["ready"] else None)(_get(base, "/api/health")), 60.0)
         if h is None:
@@ -244,15 +250,21 @@ def fuzz_mavlink(work: Path, packets: int = 100_000, rate_hz: float = 5000.0, se
         frames_end = (at_end.get("link") or {}).get("frames", 0)
         out["frames_during_fuzz"] = frames_end - (before.get("link") or {}).get("frames", 0)
         recovered = None
+        last: dict[str, Any] = {}
         while time.monotonic() - t_end < 30.0:
             h = _get(base, "/api/health")
             st = _get(base, "/api/state")
-            if h and st and h["vehicle"]["ready"] and h["vehicle"]["clock_s"] > clock_end \
-                    and (st.get("link") or {}).get("frames", 0) > frames_end:
-                recovered = time.monotonic() - t_end
-                break
+            if h and st:
+                last = {"ready": h["vehicle"]["ready"], "missing": h["vehicle"]["missing"],
+                        "clock_s": h["vehicle"]["clock_s"], "clock_at_end_s": clock_end,
+                        "frames": (st.get("link") or {}).get("frames", 0), "frames_at_end": frames_end}
+                if last["ready"] and last["clock_s"] > clock_end and last["frames"] > frames_end:
+                    recovered = time.monotonic() - t_end
+                    break
             time.sleep(LINK_WORKS_POLL_S)
         out["link_works_after_s"] = None if recovered is None else round(recovered, 3)
+        out["link_check"] = last  # what the check saw last (why, if it never held)
+        out["run_running_after_fuzz"] = (_get(base, f"/api/runs/{rid}") or {}).get("status") == "running"
         drops1 = udp_drops(udp)
         out["kernel_drops"] = None if drops0 is None or drops1 is None else drops1 - drops0
         run = _wait(lambda: (lambda j: j if j and j["status"] != "running" else None)(_get(base, f"/api/runs/{rid}")),

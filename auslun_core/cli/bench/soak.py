@@ -60,22 +60,18 @@ class _Viewer:
     error: str | None = None
 
 
-async def _view(url: str, v: _Viewer, stop: asyncio.Event) -> None:
+async def _view(url: str, v: _Viewer, sockets: list[Any]) -> None:
+    """One viewer: reads every message as it comes (no task per message: the bench's own CPU
+    is latency too) until the bench closes its socket."""
     import websockets
 
     try:
         async with websockets.connect(url, max_queue=None) as ws:
+            sockets.append(ws)
             await ws.recv()  # the catch-up state: no seq, as old as it is
-            while not stop.is_set():
-                recv = asyncio.ensure_future(ws.recv())
-                halt = asyncio.ensure_future(stop.wait())
-                done, _ = await asyncio.wait({recv, halt}, return_when=asyncio.FIRST_COMPLETED)
-                if recv not in done:
-                    recv.cancel()
-                    return
-                halt.cancel()
+            async for text in ws:
                 now = time.time()
-                st = json.loads(recv.result())
+                st = json.loads(text)
                 seq = st.get("seq")
                 if isinstance(seq, int):
                     if v.last_seq is not None:
@@ -87,9 +83,12 @@ async def _view(url: str, v: _Viewer, stop: asyncio.Event) -> None:
                         v.first_seq = seq
                     v.last_seq = seq
                 v.received += 1
-                v.events.extend((round(float(e["t_s"]), 3), e["kind"], e["reason"]) for e in st.get("events") or ())
+                if st.get("events"):
+                    v.events.extend((round(float(e["t_s"]), 3), e["kind"], e["reason"]) for e in st["events"])
                 if st.get("status") == "running" and st.get("wall_time"):
                     v.latencies_ms.append((now - float(st["wall_time"])) * 1e3)
+    except websockets.ConnectionClosedOK:
+        pass
     except Exception as exc:  # a viewer that failed is reported, not hidden
         v.error = f"{type(exc).__name__}: {exc}"
 
@@ -109,7 +108,7 @@ async def _soak(server: ServerProcess, mission_time_s: float, viewers: int, seed
     import httpx
 
     auth = server.auth()
-    stop = asyncio.Event()
+    sockets: list[Any] = []
     vs = [_Viewer() for _ in range(viewers)]
     rss: list[tuple[float, int]] = []  # (mission time flown, bytes)
     async with httpx.AsyncClient(base_url=server.base, headers=auth, timeout=10.0) as c:
@@ -118,7 +117,7 @@ async def _soak(server: ServerProcess, mission_time_s: float, viewers: int, seed
             r = await c.post("/api/missions", json={"mission": load_mission(name).to_dict()})
             r.raise_for_status()
             mids.append(r.json()["id"])
-        tasks = [asyncio.create_task(_view(f"ws://127.0.0.1:{server.port}/ws/state", v, stop)) for v in vs]
+        tasks = [asyncio.create_task(_view(f"ws://127.0.0.1:{server.port}/ws/state", v, sockets)) for v in vs]
         await asyncio.sleep(0.5)  # every viewer connected before the first run
         rss_start = server.rss_bytes()
         cpu0, wall0 = _cpu_s(server.pid), time.monotonic()
@@ -171,7 +170,7 @@ async def _soak(server: ServerProcess, mission_time_s: float, viewers: int, seed
             if all(v.error is not None or (v.last_seq or 0) >= published for v in vs):
                 break
             await asyncio.sleep(0.1)
-        stop.set()
+        await asyncio.gather(*(ws.close() for ws in sockets))
         await asyncio.gather(*tasks)
         health = (await c.get("/api/health")).json()
         stored: list[tuple[float, str, str]] = []
