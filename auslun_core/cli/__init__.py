@@ -11,7 +11,7 @@
     auslun token rotate [--data-dir D] [--viewer]
     auslun cert [--out DIR] [--host NAME ...] [--days N]
     auslun remote missions add|list ..., auslun remote runs start|abort|watch ... [--server URL] [--json]
-    auslun bench plan|estimate|link|mission|serve|vision|video|api ...
+    auslun bench plan|estimate|link|mission|serve|vision|video|api|crash|soak|fuzz ...
 
 MISSION is a mission JSON file or the name of a shipped case (yas, corridor, bay).
 
