@@ -143,11 +143,20 @@ def evaluate_plan(
     )
 
 
+#: the grid of the detectability estimate is laid over the polygon's bounding box with at most
+#: this many times ``grid_points`` points: a sliver (a 7 000 m2 triangle 22 km long) had 5e8 of
+#: them (90 s) and now gets fewer points inside; the shipped cases (box / area at most 2.4) keep
+#: their grids
+MAX_GRID_BOX_FACTOR = 10
+
+
 def polygon_grid(plan: ScanPlan, grid_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """A regular grid of about ``grid_points`` points inside the polygon (local frame)."""
+    """A regular grid of about ``grid_points`` points inside the polygon (local frame); fewer for
+    a polygon that fills less than 1 / :data:`MAX_GRID_BOX_FACTOR` of its bounding box."""
     poly = plan.mission.polygon
     minx, miny, maxx, maxy = poly.bounds
-    spacing = math.sqrt(poly.area / max(grid_points, 100))
+    n = max(grid_points, 100)
+    spacing = max(math.sqrt(poly.area / n), math.sqrt((maxx - minx) * (maxy - miny) / (MAX_GRID_BOX_FACTOR * n)))
     xs = np.arange(minx + spacing / 2, maxx, spacing)
     ys = np.arange(miny + spacing / 2, maxy, spacing)
     X, Y = (a.ravel() for a in np.meshgrid(xs, ys))
