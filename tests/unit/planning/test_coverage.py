@@ -216,3 +216,47 @@ def test_shipped_cases_fully_covered_and_detectable(case: str) -> None:
     assert all(a > 0 for a in met.ring_footprint_area_m2)
     assert met.grid_points > 10000
     assert shapely.is_valid(m.polygon)
+
+
+# --------------------------------------------------------------------------- bounded evaluation
+def test_the_evaluation_bounds_leave_the_shipped_cases_as_they_were() -> None:
+    """The shipped cases' plans (and baselines) have fewer footprint samples than the cap and
+    fill more than 1 / MAX_GRID_BOX_FACTOR of their bounding boxes: their metrics do not move."""
+    from auslun_core.planning.baseline import SectorBaseline
+    from auslun_core.planning.coverage import MAX_FOOTPRINT_SAMPLES, MAX_GRID_BOX_FACTOR, _sample_count
+
+    for name in CASE_NAMES:
+        m = load_mission(name)
+        fixed = RingPlanner("fixed").plan(m)
+        for plan in (fixed, RingPlanner("zoom").plan(m), SectorBaseline().plan(m, fixed)):
+            n = sum(_sample_count(s, D(0.1)) for r in plan.rings for s in r.segments)
+            assert n <= MAX_FOOTPRINT_SAMPLES, (name, n)
+        x0, y0, x1, y1 = m.polygon.bounds
+        assert (x1 - x0) * (y1 - y0) / m.polygon.area < MAX_GRID_BOX_FACTOR
+
+
+def test_a_sliver_and_a_narrow_lens_are_evaluated_within_their_bounds() -> None:
+    """A 22 km sliver (5e8 grid points before the bound) and a 1 deg fixed lens over 40 rings
+    (3 times the sample cap): the grid and the samples stay bounded; the times are printed."""
+    import time
+
+    from auslun_core.planning.coverage import MAX_FOOTPRINT_SAMPLES, MAX_GRID_BOX_FACTOR, _sample_count, polygon_grid
+
+    sliver = Mission.from_dict({"polygon": [[9954.41, -20165.33], [0.25, 0.95], [0.0, 0.0]]})
+    plan = RingPlanner("fixed").plan(sliver)
+    x0, y0, x1, y1 = sliver.polygon.bounds
+    assert (x1 - x0) * (y1 - y0) / sliver.polygon.area > 1000 * MAX_GRID_BOX_FACTOR
+    t = time.perf_counter()
+    xs, _ = polygon_grid(plan, 20000)
+    metrics = evaluate_plan(plan)
+    print(f"sliver: {len(xs)} grid points inside, evaluation {time.perf_counter() - t:.2f} s")
+    assert 0 < len(xs) <= 20000 and metrics.grid_points == len(xs)
+    narrow = Mission.from_dict({"polygon": [[0.0, 0.0], [100.0, 0.0], [0.0, 100.0]],
+                                "pod": {"lens": {"name": "tele", "hfov_wide_deg": 1.05, "zoom_max": 1.0}}})
+    plan = RingPlanner("fixed").plan(narrow)
+    samples = sum(_sample_count(s, D(0.1)) for r in plan.rings for s in r.segments)
+    assert samples > 3 * MAX_FOOTPRINT_SAMPLES
+    t = time.perf_counter()
+    metrics = evaluate_plan(plan)
+    print(f"1 deg lens: {len(plan.rings)} rings, {samples} samples wanted, evaluation {time.perf_counter() - t:.2f} s")
+    assert 0 < metrics.coverage_fraction <= 1.0
