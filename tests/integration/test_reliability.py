@@ -87,3 +87,17 @@ def test_a_full_disk_stops_the_run_and_the_server_says_why(tmp_path: Path, metho
         assert "disk is full" in res["storage_event"]
         assert res["save_after_free_http"] == 201 and res["writes_ok_after_free"] is True
         assert res["run_stored_status_after_free"] == "aborted"
+
+
+@pytest.mark.parametrize(("argv", "flag"), [
+    (["crash", "--kills", "0"], "--kills"), (["crash", "--speed", "0"], "--speed"),
+    (["soak", "--mission-time", "-1"], "--mission-time"), (["soak", "--viewers", "0"], "--viewers"),
+    (["fuzz", "--parts", "mavlink,disco"], "--parts"), (["fuzz", "--rate", "0"], "--rate"),
+    (["fuzz", "--packets", "0"], "--packets"),
+])
+def test_the_benches_refuse_bad_flags_naming_them(capsys: pytest.CaptureFixture[str], argv: list[str],
+                                                  flag: str) -> None:
+    from auslun_core.cli import main
+
+    assert main(["bench", *argv]) == 2
+    assert flag in capsys.readouterr().err
