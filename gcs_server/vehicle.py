@@ -220,12 +220,10 @@ class VehicleLink:
         comps = [{"sysid": c.sysid, "compid": c.compid, "type": _TYPE_NAMES.get(c.mav_type, str(c.mav_type)),
                   "alive": link.alive(c)} for c in sorted(link.components.values(), key=lambda c: (c.sysid, c.compid))]
         missing = self.missing()
-        out = {"device": self.device, "mavlink_id": [link.sysid, link.compid], "foreign_acks": link.foreign_acks,
-               "ready": not missing, "missing": missing, "components": comps,
-               "clock_s": link.clock_s, "video": self.video.status() if self.video is not None else None,
-               "pod": None if self.pod is None else self.pod.status()}
-        out["link_errors"] = link.errors.as_dict()  # what the link received and could not use (LinkErrors)
-        return out
+        return {"device": self.device, "mavlink_id": [link.sysid, link.compid], "foreign_acks": link.foreign_acks,
+                "ready": not missing, "missing": missing, "components": comps,
+                "clock_s": link.clock_s, "video": self.video.status() if self.video is not None else None,
+                "pod": None if self.pod is None else self.pod.status()}
 
     def close(self) -> None:
         self._stop.set()

@@ -17,11 +17,14 @@ def health(request: Request) -> Health:
     like the other read-only routes); the store's write failures (``status`` is ``degraded``
     while writes fail) and the state stream's counters."""
     vehicle = getattr(request.app.state, "vehicle", None)
+    status = vehicle.status() if vehicle is not None else None
+    if status is not None:
+        status["link_errors"] = vehicle.link.errors.as_dict()  # what the link received and could not use
     storage = request.app.state.store.health.as_dict()
     storage["pending_writes"] = request.app.state.runtime.writer.pending
     storage["writer_errors"] = request.app.state.runtime.writer.errors
     return Health(status="ok" if storage["ok"] else "degraded", version=__version__,
-                  link=request.app.state.settings.link, vehicle=vehicle.status() if vehicle is not None else None,
+                  link=request.app.state.settings.link, vehicle=status,
                   storage=storage, stream=request.app.state.broadcaster.stats())
 
 
