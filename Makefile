@@ -25,7 +25,7 @@ run: $(STAMP) web-vendor
 	$(BIN)/auslun serve
 
 test: lint web-vendor browser-deps video-deps mavproxy-deps
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadgroup
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check auslun_core gcs_server tests
