@@ -25,7 +25,8 @@ run: $(STAMP) web-vendor
 	$(BIN)/auslun serve
 
 test: lint web-vendor browser-deps video-deps mavproxy-deps
-	$(BIN)/python -m pytest -n 2 --dist loadgroup
+	@rc=0; $(BIN)/python -m pytest -n 2 -m 'not realtime' || rc=$$?; \
+	  $(BIN)/python -m pytest -m realtime || rc=$$?; exit $$rc
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check auslun_core gcs_server tests

@@ -11,6 +11,7 @@ from fastapi import APIRouter, HTTPException, Request, status
 from fastapi.responses import FileResponse
 
 from gcs_server.api.deps import StoreDep
+from gcs_server.api.errors import errors
 from gcs_server.records import RunFiles, run_files
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
@@ -30,7 +31,7 @@ def _file(path: Path, run_id: str, what: str, media_type: str) -> FileResponse:
 
 @router.get("/{run_id}/link.tlog", response_class=FileResponse,
             responses={200: {"content": {"application/octet-stream": {}}, "description": "the run's .tlog"},
-                       404: {"description": "unknown run, or a run without a MAVLink record"}})
+                       **errors(404, e404="unknown run, or a run without a MAVLink record")})
 def link_tlog(run_id: str, request: Request, store: StoreDep) -> FileResponse:
     """The run's MAVLink telemetry log (both directions, MAVProxy's format; while the run goes,
     what was written so far)."""
@@ -39,7 +40,7 @@ def link_tlog(run_id: str, request: Request, store: StoreDep) -> FileResponse:
 
 @router.get("/{run_id}/run.json", response_class=FileResponse,
             responses={200: {"content": {"application/json": {}}, "description": "the run's manifest"},
-                       404: {"description": "unknown run, or a run without a MAVLink record"}})
+                       **errors(404, e404="unknown run, or a run without a MAVLink record")})
 def run_manifest(run_id: str, request: Request, store: StoreDep) -> FileResponse:
     """What ``auslun replay`` needs beside the tlog: save it as the tlog's name with ``.json``."""
     return _file(_files(request, store, run_id).manifest, run_id, "run manifest", "application/json")
@@ -47,7 +48,7 @@ def run_manifest(run_id: str, request: Request, store: StoreDep) -> FileResponse
 
 @router.get("/{run_id}/video.ts", response_class=FileResponse,
             responses={200: {"content": {"video/mp2t": {}}, "description": "the run's video"},
-                       404: {"description": "unknown run, or no video was received"}})
+                       **errors(404, e404="unknown run, or no video was received")})
 def video_ts(run_id: str, request: Request, store: StoreDep) -> FileResponse:
     """The video as received during the run (MPEG-TS, up to the server's ``record_video_mb``)."""
     return _file(_files(request, store, run_id).video, run_id, "video recording", "video/mp2t")
